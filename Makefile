@@ -1,0 +1,30 @@
+# qf: the two commands a user needs. Each sets everything up on first use.
+SHELL := /bin/bash
+MISSION ?= missions/paper_scenario.yaml
+DURATION ?=
+RUN_ARGS ?=
+
+.PHONY: setup run test test-unit test-integration lint clean
+
+setup:
+	@tools/setup.sh
+
+run: setup
+	@source tools/qf_env.sh && python tools/run_mission.py --mission $(MISSION) \
+	  $(if $(DURATION),--duration $(DURATION)) $(RUN_ARGS)
+
+# pytest exits 5 when it collected no test: that is a failure here too.
+test: setup lint
+	@source tools/qf_env.sh && python -m pytest test -q
+
+test-unit: setup
+	@source tools/qf_env.sh && python -m pytest test/unit -q
+
+test-integration: setup
+	@source tools/qf_env.sh && python -m pytest test/integration -q
+
+lint: setup
+	@source tools/qf_env.sh && ruff check src tools test && mypy
+
+clean:
+	rm -rf build install log .venv

@@ -1,0 +1,22 @@
+from setuptools import find_packages, setup
+
+package_name = 'qf_agent'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='qf developers',
+    maintainer_email='dev@qf.invalid',
+    description='Quadcopter agent: LQR PI control (servomechanism or explicit model following) and command-source failover.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': ['agent = qf_agent.agent_node:main'],
+    },
+)

@@ -1,0 +1,22 @@
+cmake_minimum_required(VERSION 3.8)
+project(qf_interfaces)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/VirtualLeaderCommand.msg"
+  "msg/CommandRelay.msg"
+  "msg/ControlInput.msg"
+  "msg/AgentStatus.msg"
+  "msg/GroundStationStatus.msg"
+  DEPENDENCIES std_msgs geometry_msgs
+)
+
+include(cmake/relocate_imported_includes.cmake)
+qf_relocate_imported_includes()
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()

@@ -1,0 +1,40 @@
+# What one agent is doing, published at the status rate.
+
+# stamp: agent clock; frame_id: world
+std_msgs/Header header
+# quadcopter number (global numbering: 1-3 formation 1, 4-7 formation 2)
+uint32 agent
+# formation of the agent
+uint32 formation
+# control scheme: servo (LQR PI servomechanism) or model_following
+string scheme
+# where the tracked command comes from: ground_station, relay:quadN, none
+string command_source
+# flight mode: waiting (no command yet), tracking, holding (no source; hover
+# at the last commanded point), landing, landed
+string mode
+# station named in the command in use (empty when none)
+string station
+# mission phase named in the command in use
+string phase
+# age of the command in use when this status was sent [s]
+float64 command_age
+# commanded slot: virtual leader plus formation offset [m; world frame]
+geometry_msgs/Point commanded_position
+# what the controller tracks now: y_r of the reference model (equal to the
+# commanded slot for the servomechanism) [m; world frame]
+geometry_msgs/Point reference
+# measured position [m; world frame]
+geometry_msgs/Point position
+# measured yaw [rad]
+float64 yaw
+# tracking error y_q - y_r [m; world frame]
+geometry_msgs/Vector3 tracking_error
+# formation error: position minus commanded slot [m; world frame]
+geometry_msgs/Vector3 formation_error
+# ||Upsilon||_2 of the latest control vector (mixed units: N and rad/s^2)
+float64 control_effort
+# number of the nearest other quadcopter heard from, 0 when none
+uint32 nearest_neighbour
+# distance to it [m]; NaN when no neighbour has been heard from
+float64 nearest_neighbour_distance

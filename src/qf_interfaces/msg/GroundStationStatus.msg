@@ -1,0 +1,24 @@
+# Heartbeat of a ground station, for its peer station and for operators.
+
+# stamp: station clock; frame_id: world
+std_msgs/Header header
+# node name of the station, e.g. formation1/ground_station
+string station
+# formation the station owns
+uint32 formation
+# formations it commands now (its own, plus the peer's while covering it)
+uint32[] covering
+# mission time of each covered formation, in the order of covering [s]
+float64[] covering_mission_time
+# commanded virtual-leader altitude of each covered formation [m; world z]
+float64[] covering_altitude
+# phase of its own formation's mission
+string phase
+# mission time of its own formation [s]
+float64 mission_time
+# virtual-leader altitude it commands now for its own formation [m; world z]
+float64 commanded_altitude
+# true while it holds its formation's altitude to keep the height separation
+bool altitude_hold
+# one line on what it is doing (takeover, hand-back, hold, ...)
+string note

@@ -1,0 +1,20 @@
+# A ground station's command to one quadcopter: where the formation's virtual
+# leader is now. The agent adds its own formation offset to get its slot.
+
+# stamp: when the station issued the command (station clock); frame_id: world
+std_msgs/Header header
+# formation the command is for (1: triangle, 2: parallelogram)
+uint32 formation
+# node name of the station that issued it, e.g. formation1/ground_station;
+# it changes when the standby station takes over the formation
+string station
+# sequence number of the issuing station, one per command period
+uint64 seq
+# mission phase: join, track, sweep, hover, land, done
+string phase
+# mission time of the command [s], counted from the start of the mission
+float64 mission_time
+# virtual leader position [m; world frame, ENU, z up]
+geometry_msgs/Point position
+# virtual leader yaw [rad; about world z]
+float64 yaw
