@@ -1,0 +1,116 @@
+"""One formation's virtual leader as a station commands it (pure, no rclpy).
+
+The mission clock of a formation is ``mission_time = now - epoch`` on the node
+clock; a station that takes a formation over sets the epoch from the mission
+time the previous station reported, so the virtual leader continues where it
+was. Every period the planned virtual-leader altitude passes the run-time
+altitude guard against the other formation's last reported altitude: the
+station never commands an altitude that breaks the separation (it holds and
+says so); horizontal motion is never held.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .planner.mission import FormationPlan
+from .planner.separation import Footprint, formation_footprint, safe_altitude
+from .planner.virtual_leader import VirtualLeaderTrajectory
+
+PHASE_WAITING = "waiting"
+
+
+@dataclass(frozen=True)
+class VirtualLeaderCommandPlan:
+    """What to send to every agent of the formation this period.
+
+    :ivar mission_time: [s] of the formation's mission.
+    :ivar position: virtual-leader position [m; world ENU] after the altitude guard.
+    :ivar yaw: [rad].
+    :ivar phase: leg phase, ``done`` after the last leg.
+    :ivar altitude_held: True when the guard held the altitude this period.
+    :ivar reason: the guard's reason when held.
+    """
+
+    mission_time: float
+    position: np.ndarray
+    yaw: float
+    phase: str
+    altitude_held: bool
+    reason: str
+
+
+class FormationCommander:
+    """Drives one formation's virtual leader on the station's clock.
+
+    :param plan: the formation's validated plan.
+    :param min_altitude_separation: vertical gap to keep to the other formation [m].
+    :param footprint_margin: margin around the slot hull when testing overlap [m].
+    """
+
+    def __init__(self, plan: FormationPlan, min_altitude_separation: float,
+                 footprint_margin: float) -> None:
+        self.plan = plan
+        self.trajectory = VirtualLeaderTrajectory(plan)
+        self.min_altitude_separation = min_altitude_separation
+        self.footprint_margin = footprint_margin
+        self.epoch: float | None = None
+        self._last_safe_altitude: float | None = None
+        self.last: VirtualLeaderCommandPlan | None = None
+
+    @property
+    def started(self) -> bool:
+        return self.epoch is not None
+
+    def start(self, now: float, mission_time: float = 0.0) -> None:
+        """Run the mission clock from ``mission_time`` [s] at node time ``now`` [s]."""
+        self.epoch = now - max(0.0, mission_time)
+
+    def stop(self) -> None:
+        """Stop commanding (hand-back or yield); the clock restarts on the next start."""
+        self.epoch = None
+
+    def mission_time(self, now: float) -> float:
+        return 0.0 if self.epoch is None else max(0.0, now - self.epoch)
+
+    def altitude(self, now: float) -> float:
+        """VL altitude commanded last, or planned now before the first command [m]."""
+        if self.last is not None:
+            return float(self.last.position[2])
+        return float(self.trajectory.sample(self.mission_time(now)).position[2])
+
+    def footprint(self, vl_position: np.ndarray) -> Footprint:
+        return formation_footprint(self.plan, vl_position, self.footprint_margin)
+
+    def planned_footprint(self, mission_time: float) -> Footprint:
+        """Footprint where the plan puts the formation at ``mission_time`` [s]."""
+        return self.footprint(self.trajectory.sample(max(0.0, mission_time)).position)
+
+    def command(self, now: float, other_altitude: float | None,
+                other_footprint: Footprint | None, margin: float = 0.0,
+                prefer_above: bool = True) -> VirtualLeaderCommandPlan:
+        """The virtual leader to command now, after the altitude guard.
+
+        :param now: node time [s].
+        :param other_altitude: the other formation's last reported VL altitude
+            [m; world z], None when unknown (no peer heard).
+        :param other_footprint: its footprint, None when unknown (treated as overlapping).
+        :param margin: extra vertical gap for the other's motion since its report [m].
+        :param prefer_above: side to take when level with the other formation; the
+            two stations must pass opposite values so they never pick the same side.
+        """
+        t = self.mission_time(now)
+        sample = self.trajectory.sample(t)
+        position = np.array(sample.position, dtype=float)
+        decision = safe_altitude(
+            float(position[2]), self.footprint(position), other_altitude, other_footprint,
+            self.min_altitude_separation, last_safe_altitude=self._last_safe_altitude,
+            margin=margin, prefer_above=prefer_above,
+        )
+        position[2] = decision.altitude
+        self._last_safe_altitude = decision.altitude
+        self.last = VirtualLeaderCommandPlan(t, position, float(sample.yaw), sample.phase,
+                                             decision.held, decision.reason)
+        return self.last

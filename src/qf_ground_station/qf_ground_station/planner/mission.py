@@ -1,0 +1,859 @@
+"""Mission files: loading, strict validation and the frozen mission model.
+
+A mission file describes one or two formations (paper, Sections 2 and 4): for
+each formation its control scheme, agent mass, the agents with their offsets
+from the formation's virtual leader (VL), an optional relay graph, and the
+mission planner's legs (join, track, sweep, hover) that drive the VL.  The file
+format is documented in ``docs/mission-format.md``.
+
+Everything is checked before anything flies.  :func:`parse_mission` refuses a
+mission with a :class:`MissionError` whose message starts with the field path
+(``formations[0].agents[2].offset: expected 3 finite numbers, found [1, 'a', 3]``)
+for:
+
+* structure: unknown keys (the message lists the allowed ones), missing keys,
+  wrong types, NaN/inf, non-positive durations, speeds, periods and masses,
+  unknown phases, schemes and fault kinds;
+* identity: duplicate agent ids, an agent id used in two formations, duplicate
+  formation ids, a relay graph naming agents outside the formation;
+* geometry, sampled on the common mission-time grid ``mission.sample_dt``
+  (both formations run concurrently from t = 0): two offsets of one formation
+  closer than ``min_separation``; any two slots of any formations closer than
+  ``min_separation``; overlapping footprints with altitudes closer than
+  ``min_altitude_separation``; a slot commanded at or below the ground;
+  a leg faster than ``max_speed``; a sweep faster than the bandwidth bound
+  ``min_sweep_period`` or ending off its line.
+
+Frames and units: positions are in the ``world`` frame (ENU, z up) in metres,
+times in seconds of mission time (t = 0 when the mission starts), yaw in
+radians about world z, speeds in m/s, masses in kg.
+
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+import yaml
+
+Vector3 = tuple[float, float, float]
+"""A 3-vector [m; world frame, ENU, z up]."""
+
+PHASES: tuple[str, ...] = ('join', 'track', 'sweep', 'hover')
+"""Phases a leg may have, in the order the paper introduces them."""
+
+DONE_PHASE = 'done'
+"""Phase reported by the virtual leader after the last leg (holds the end point)."""
+
+SCHEMES: tuple[str, ...] = ('servo', 'model_following')
+"""Control schemes: LQR PI servomechanism and LQR PI explicit model following."""
+
+FAULT_KINDS: tuple[str, ...] = ('cut_uplink', 'cut_relay', 'stop_station', 'restart_station')
+"""Kinds of injected faults (used by failover)."""
+
+DEFAULT_MAX_SPEED = 4.0
+"""Default bound on the peak virtual-leader speed of any leg [m/s]."""
+
+DEFAULT_MIN_SWEEP_PERIOD = 15.0
+"""Default lower bound on a sweep's period [s] (closed-loop bandwidth, see docs)."""
+
+DEFAULT_SAMPLE_DT = 0.5
+"""Default step of the plan-time separation grid [s]."""
+
+_HALF_PERIOD_TOLERANCE = 1e-6
+"""How far from a whole number of half periods a sweep may end [half periods]."""
+
+_NAME_PATTERN = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9_.-]*$')
+
+
+class MissionError(ValueError):
+    """A mission file or mapping that must not be flown.
+
+    ``str(error)`` reads ``<source>: <path>: <detail>``.
+
+    :ivar source: file name or label of the mission that was refused.
+    :ivar path: field path of the offending value, e.g. ``formations[0].agents[2].offset``.
+    :ivar detail: what was expected and what was found.
+    """
+
+    def __init__(self, source: str, path: str, detail: str) -> None:
+        super().__init__(f'{source}: {path}: {detail}')
+        self.source = source
+        self.path = path
+        self.detail = detail
+
+
+# --------------------------------------------------------------------------
+# The mission model
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One quadcopter of a formation.
+
+    :ivar id: global quadcopter number (1-3 formation 1, 4-7 formation 2 in the paper).
+    :ivar offset: commanded slot relative to the virtual leader [m; world frame].
+        The slot is ``VL position + offset``; the offset does not rotate with yaw.
+    :ivar initial_position: where the quadcopter starts (on the ground, z = 0, in the
+        shipped missions) [m; world frame].
+    """
+
+    id: int
+    offset: Vector3
+    initial_position: Vector3
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One resolved leg of a mission plan, chained from the previous leg's end.
+
+    Times are mission time; the leg covers ``[start_time, end_time)``.
+
+    :ivar phase: ``join`` or ``hover`` (hold ``start``), ``track`` (straight line at
+        constant speed) or ``sweep`` (straight line plus a sinusoid across it in X-Y).
+    :ivar start_time: mission time the leg begins [s].
+    :ivar duration: length of the leg in time [s], > 0. For track and sweep it is
+        ``|end - start| / speed``.
+    :ivar start: VL position at the start of the leg [m; world frame].
+    :ivar end: VL position at the end of the leg [m; world frame]; equal to ``start``
+        for join and hover.
+    :ivar speed: progress speed along ``start -> end`` [m/s]; 0 for join and hover.
+    :ivar amplitude: sweep amplitude across the leg direction [m]; 0 unless sweep.
+    :ivar period: sweep period [s]; ``None`` unless sweep.
+    """
+
+    phase: str
+    start_time: float
+    duration: float
+    start: Vector3
+    end: Vector3
+    speed: float = 0.0
+    amplitude: float = 0.0
+    period: float | None = None
+
+    @property
+    def end_time(self) -> float:
+        """Mission time the leg ends [s]."""
+        return self.start_time + self.duration
+
+    @property
+    def peak_speed(self) -> float:
+        """Largest VL speed during the leg [m/s].
+
+        For a sweep the along-leg and across-leg velocities are orthogonal, so the
+        peak is ``sqrt(speed**2 + (2*pi*amplitude/period)**2)``.
+        """
+        if self.period is None:
+            return self.speed
+        return math.hypot(self.speed, 2.0 * math.pi * self.amplitude / self.period)
+
+
+@dataclass(frozen=True)
+class FormationPlan:
+    """One formation: its agents, scheme, and the plan its ground station flies.
+
+    :ivar id: formation number (1: triangle, 2: parallelogram in the paper).
+    :ivar scheme: ``servo`` (LQR PI servomechanism) or ``model_following``.
+    :ivar mass: mass of each quadcopter of the formation [kg] (homogeneous formation).
+    :ivar agents: the quadcopters, in file order.
+    :ivar relay_graph: ``(agent, neighbours)`` pairs, sorted by agent: the neighbours
+        (in file order) whose relays the agent accepts when its uplink is lost.
+        Agents not listed accept no relays. See :meth:`relay_sources`.
+    :ivar start: VL position of the join [m; world frame].
+    :ivar yaw: commanded VL yaw for the whole plan [rad; about world z].
+    :ivar legs: the resolved legs; the first is always ``join``.
+    """
+
+    id: int
+    scheme: str
+    mass: float
+    agents: tuple[AgentSpec, ...]
+    relay_graph: tuple[tuple[int, tuple[int, ...]], ...]
+    start: Vector3
+    yaw: float
+    legs: tuple[Leg, ...]
+
+    @property
+    def duration(self) -> float:
+        """Mission time at which the last leg ends [s]."""
+        return self.legs[-1].end_time
+
+    @property
+    def end(self) -> Vector3:
+        """VL position held after the last leg [m; world frame]."""
+        return self.legs[-1].end
+
+    @property
+    def agent_ids(self) -> tuple[int, ...]:
+        """Quadcopter numbers of the formation, in file order."""
+        return tuple(agent.id for agent in self.agents)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """Offsets of the agents from the VL, shape (n_agents, 3) [m; world frame]."""
+        return np.array([agent.offset for agent in self.agents], dtype=float)
+
+    def agent(self, agent_id: int) -> AgentSpec:
+        """The agent with global number ``agent_id``.
+
+        :raises KeyError: the agent is not in this formation.
+        """
+        for agent in self.agents:
+            if agent.id == agent_id:
+                return agent
+        raise KeyError(f'agent {agent_id} is not in formation {self.id} '
+                       f'(agents {list(self.agent_ids)})')
+
+    def relay_sources(self, agent_id: int) -> tuple[int, ...]:
+        """Neighbours whose relays ``agent_id`` accepts, in file order (may be empty)."""
+        for agent, neighbours in self.relay_graph:
+            if agent == agent_id:
+                return neighbours
+        return ()
+
+    @property
+    def relay_map(self) -> dict[int, tuple[int, ...]]:
+        """The relay graph as a fresh dict ``agent -> neighbours`` (every agent present)."""
+        return {agent_id: self.relay_sources(agent_id) for agent_id in self.agent_ids}
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One injected fault (consumed by failover and the test harness).
+
+    :ivar at: mission time the fault starts [s], >= 0.
+    :ivar kind: one of :data:`FAULT_KINDS`.
+    :ivar agent: quadcopter whose uplink is cut (``cut_uplink``), else ``None``.
+    :ivar formation: formation whose station stops or restarts (``stop_station``,
+        ``restart_station``), else ``None``.
+    :ivar from_agent: relaying quadcopter of a cut relay (``cut_relay``), else ``None``.
+    :ivar to_agent: receiving quadcopter of a cut relay (``cut_relay``), else ``None``.
+    :ivar duration: how long a cut lasts [s]; ``None`` for "until the end of the
+        run" and always ``None`` for station faults.
+    """
+
+    at: float
+    kind: str
+    agent: int | None = None
+    formation: int | None = None
+    from_agent: int | None = None
+    to_agent: int | None = None
+    duration: float | None = None
+
+    @property
+    def until(self) -> float:
+        """Mission time the fault ends [s]; ``inf`` when it lasts to the end."""
+        return math.inf if self.duration is None else self.at + self.duration
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A validated mission.
+
+    :ivar name: mission name (letters, digits, ``_ . -``; used in bag folder names).
+    :ivar min_separation: least distance between any two commanded slots, of any
+        formations, at any commanded point [m].
+    :ivar min_altitude_separation: least vertical gap between the slot altitude bands
+        of two formations whose footprints overlap horizontally [m].
+    :ivar footprint_margin: margin added around each formation's slot hull when
+        testing horizontal overlap [m].
+    :ivar max_speed: bound on the peak VL speed of every leg [m/s].
+    :ivar min_sweep_period: least sweep period [s] (closed-loop bandwidth bound).
+    :ivar sample_dt: step of the common mission-time grid of the plan checks [s].
+    :ivar formations: the formations, in file order.
+    :ivar faults: injected faults, sorted by ``at`` (stable).
+    :ivar source: file name or label the mission came from.
+    """
+
+    name: str
+    min_separation: float
+    min_altitude_separation: float
+    footprint_margin: float
+    max_speed: float
+    min_sweep_period: float
+    sample_dt: float
+    formations: tuple[FormationPlan, ...]
+    faults: tuple[Fault, ...] = ()
+    source: str = '<mission>'
+
+    @property
+    def duration(self) -> float:
+        """Mission time at which the last formation's last leg ends [s]."""
+        return max(formation.duration for formation in self.formations)
+
+    @property
+    def formation_ids(self) -> tuple[int, ...]:
+        """Formation numbers, in file order."""
+        return tuple(formation.id for formation in self.formations)
+
+    def formation(self, formation_id: int) -> FormationPlan:
+        """The formation numbered ``formation_id``.
+
+        :raises KeyError: no such formation in the mission.
+        """
+        for formation in self.formations:
+            if formation.id == formation_id:
+                return formation
+        raise KeyError(f'formation {formation_id} is not in mission {self.name!r} '
+                       f'(formations {list(self.formation_ids)})')
+
+    def formation_of(self, agent_id: int) -> FormationPlan:
+        """The formation that quadcopter ``agent_id`` belongs to.
+
+        :raises KeyError: no formation has that agent.
+        """
+        for formation in self.formations:
+            if agent_id in formation.agent_ids:
+                return formation
+        raise KeyError(f'agent {agent_id} is not in mission {self.name!r}')
+
+
+# --------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------
+
+class _StrictLoader(yaml.SafeLoader):
+    """Safe YAML loader that refuses duplicate keys in a mapping."""
+
+
+def _construct_mapping_without_duplicates(loader: _StrictLoader, node: yaml.MappingNode,
+                                          deep: bool = False) -> dict[Any, Any]:
+    loader.flatten_mapping(node)
+    seen: dict[Any, Any] = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in seen
+        except TypeError:  # unhashable key; let SafeLoader report it
+            duplicate = False
+        if duplicate:
+            raise yaml.constructor.ConstructorError(
+                'while constructing a mapping', node.start_mark,
+                f'found duplicate key {key!r}', key_node.start_mark)
+        seen[key] = loader.construct_object(value_node, deep=deep)
+    return seen
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
+                              _construct_mapping_without_duplicates)
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and validate a mission file.
+
+    :param path: the YAML mission file.
+    :return: the validated mission, with ``source`` set to ``str(path)``.
+    :raises MissionError: the file cannot be read, is not YAML (or repeats a key in
+        a mapping), is not a mapping, or fails any check of :func:`parse_mission`.
+    """
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as error:
+        raise MissionError(source, '(file)', f'cannot read the mission file: {error}') from error
+    try:
+        data = yaml.load(text, Loader=_StrictLoader)
+    except yaml.YAMLError as error:
+        raise MissionError(source, '(file)', f'expected a YAML document, found a YAML error '
+                                             f'{_describe_yaml_error(error)}') from error
+    return parse_mission(data, source=source)
+
+
+def _describe_yaml_error(error: yaml.YAMLError) -> str:
+    """``at line L, column C: problem (context)`` for a PyYAML error."""
+    if isinstance(error, yaml.MarkedYAMLError):
+        mark = error.problem_mark or error.context_mark
+        where = f'at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = error.problem or 'invalid YAML'
+        context = f' ({error.context})' if error.context else ''
+        return f'{where}: {problem}{context}'
+    return ': ' + ' '.join(str(error).split())
+
+
+class _FieldError(Exception):
+    """Internal: a field failed validation (path and detail, no source yet)."""
+
+    def __init__(self, path: str, detail: str) -> None:
+        super().__init__(path, detail)
+        self.path = path
+        self.detail = detail
+
+
+def _fail(path: str, detail: str) -> NoReturn:
+    raise _FieldError(path, detail)
+
+
+def parse_mission(data: Any, source: str = '<mission>') -> Mission:
+    """Validate a mission given as the mapping a YAML file decodes to.
+
+    :param data: the decoded document (normally a dict with ``mission``,
+        ``formations`` and optionally ``faults``).
+    :param source: file name or label used in error messages and kept in
+        :attr:`Mission.source`.
+    :return: the validated, resolved mission.
+    :raises MissionError: on the first problem found; the message names the field
+        path, what was expected and what was found.
+    """
+    try:
+        return _parse(data, source)
+    except _FieldError as error:
+        raise MissionError(source, error.path, error.detail) from None
+
+
+# --------------------------------------------------------------------------
+# Field helpers
+# --------------------------------------------------------------------------
+
+def _show(value: Any) -> str:
+    """Short repr of a found value for error messages."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + '...'
+
+
+def _type_name(value: Any) -> str:
+    return 'null' if value is None else type(value).__name__
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _mapping(value: Any, path: str, what: str, required: Sequence[str],
+             optional: Sequence[str] = ()) -> dict[str, Any]:
+    """Check ``value`` is a mapping with exactly the allowed string keys."""
+    allowed = list(required) + list(optional)
+    if not isinstance(value, dict):
+        _fail(path, f'expected {what} (a mapping with keys {", ".join(allowed)}), '
+                    f'found {_type_name(value)} {_show(value)}')
+    for key in value:
+        if key not in allowed:
+            _fail(_join(path, key), f'unknown key {key!r} in {what}; allowed keys: '
+                                    f'{", ".join(allowed)}')
+    for key in required:
+        if key not in value:
+            _fail(_join(path, key), f'missing; {what} requires keys {", ".join(required)}'
+                  + (f' (optional: {", ".join(optional)})' if optional else ''))
+    return value
+
+
+def _join(path: str, key: Any) -> str:
+    if path == _ROOT:
+        path = ''
+    if isinstance(key, str) and re.fullmatch(r'[A-Za-z_][A-Za-z0-9_]*', key):
+        return f'{path}.{key}' if path else key
+    return f'{path}[{key!r}]' if path else repr(key)
+
+
+def _number(value: Any, path: str, *, positive: bool = False,
+            nonnegative: bool = False) -> float:
+    """A finite real number (not bool), optionally > 0 or >= 0."""
+    bound = ' > 0' if positive else ' >= 0' if nonnegative else ''
+    if not _is_number(value) or not math.isfinite(value):
+        _fail(path, f'expected a finite number{bound}, found {_type_name(value)} {_show(value)}')
+    number = float(value)
+    if positive and number <= 0.0:
+        _fail(path, f'expected a finite number > 0, found {_show(value)}')
+    if nonnegative and number < 0.0:
+        _fail(path, f'expected a finite number >= 0, found {_show(value)}')
+    return number
+
+
+def _vector3(value: Any, path: str) -> Vector3:
+    """Exactly three finite numbers."""
+    if (not isinstance(value, (list, tuple)) or len(value) != 3
+            or not all(_is_number(v) and math.isfinite(v) for v in value)):
+        _fail(path, f'expected 3 finite numbers, found {_show(value)}')
+    return (float(value[0]), float(value[1]), float(value[2]))
+
+
+def _identifier(value: Any, path: str, what: str) -> int:
+    """A positive integer id (not bool)."""
+    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        _fail(path, f'expected {what} (an integer >= 1), found {_type_name(value)} {_show(value)}')
+    return int(value)
+
+
+def _choice(value: Any, path: str, choices: Sequence[str], what: str) -> str:
+    if not isinstance(value, str) or value not in choices:
+        _fail(path, f'expected {what}: one of {", ".join(choices)}; found {_show(value)}')
+    return value
+
+
+def _list(value: Any, path: str, what: str, *, nonempty: bool = True) -> list[Any]:
+    if not isinstance(value, list):
+        _fail(path, f'expected a list of {what}, found {_type_name(value)} {_show(value)}')
+    if nonempty and not value:
+        _fail(path, f'expected a non-empty list of {what}, found []')
+    return value
+
+
+def _distance(a: Sequence[float], b: Sequence[float]) -> float:
+    return math.dist(a, b)
+
+
+# --------------------------------------------------------------------------
+# Parsing proper
+# --------------------------------------------------------------------------
+
+_ROOT = '(top level)'
+_TOP_KEYS = ('mission', 'formations')
+_TOP_OPTIONAL = ('faults',)
+_MISSION_KEYS = ('name', 'min_separation', 'min_altitude_separation', 'footprint_margin')
+_MISSION_OPTIONAL = ('max_speed', 'min_sweep_period', 'sample_dt')
+_FORMATION_KEYS = ('id', 'scheme', 'mass', 'agents', 'plan')
+_FORMATION_OPTIONAL = ('relay_graph',)
+_AGENT_KEYS = ('id', 'offset', 'initial_position')
+_PLAN_KEYS = ('start', 'yaw', 'legs')
+_LEG_KEYS: dict[str, tuple[str, ...]] = {
+    'join': ('phase', 'duration'),
+    'hover': ('phase', 'duration'),
+    'track': ('phase', 'to', 'speed'),
+    'sweep': ('phase', 'to', 'speed', 'amplitude', 'period'),
+}
+_FAULT_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    # kind: (required, optional)
+    'cut_uplink': (('at', 'kind', 'agent'), ('duration',)),
+    'cut_relay': (('at', 'kind', 'from', 'to'), ('duration',)),
+    'stop_station': (('at', 'kind', 'formation'), ()),
+    'restart_station': (('at', 'kind', 'formation'), ()),
+}
+
+
+@dataclass(frozen=True)
+class _Limits:
+    min_separation: float
+    max_speed: float
+    min_sweep_period: float
+
+
+def _parse(data: Any, source: str) -> Mission:
+    top = _mapping(data, _ROOT, 'a mission document', _TOP_KEYS, _TOP_OPTIONAL)
+    header = _mapping(top['mission'], 'mission', 'the mission header',
+                      _MISSION_KEYS, _MISSION_OPTIONAL)
+
+    name = header['name']
+    if not isinstance(name, str) or not _NAME_PATTERN.fullmatch(name):
+        _fail('mission.name', 'expected a name of letters, digits, _ . - (not starting '
+                              f'with . or -), found {_show(name)}')
+    min_separation = _number(header['min_separation'], 'mission.min_separation', positive=True)
+    min_altitude_separation = _number(header['min_altitude_separation'],
+                                      'mission.min_altitude_separation', positive=True)
+    footprint_margin = _number(header['footprint_margin'], 'mission.footprint_margin',
+                               nonnegative=True)
+    max_speed = _number(header.get('max_speed', DEFAULT_MAX_SPEED), 'mission.max_speed',
+                        positive=True)
+    min_sweep_period = _number(header.get('min_sweep_period', DEFAULT_MIN_SWEEP_PERIOD),
+                               'mission.min_sweep_period', positive=True)
+    sample_dt = _number(header.get('sample_dt', DEFAULT_SAMPLE_DT), 'mission.sample_dt',
+                        positive=True)
+    limits = _Limits(min_separation, max_speed, min_sweep_period)
+
+    raw_formations = _list(top['formations'], 'formations', 'formations')
+    formations: list[FormationPlan] = []
+    formation_paths: dict[int, str] = {}
+    agent_paths: dict[int, str] = {}
+    for index, raw in enumerate(raw_formations):
+        path = f'formations[{index}]'
+        formation = _parse_formation(raw, path, limits, agent_paths)
+        if formation.id in formation_paths:
+            _fail(f'{path}.id', f'formation {formation.id} is already defined by '
+                                f'{formation_paths[formation.id]}')
+        formation_paths[formation.id] = path
+        formations.append(formation)
+
+    mission = Mission(
+        name=name,
+        min_separation=min_separation,
+        min_altitude_separation=min_altitude_separation,
+        footprint_margin=footprint_margin,
+        max_speed=max_speed,
+        min_sweep_period=min_sweep_period,
+        sample_dt=sample_dt,
+        formations=tuple(formations),
+        faults=(),
+        source=source,
+    )
+    _check_initial_positions(mission)
+    _check_plan_geometry(mission)
+    faults = _parse_faults(top.get('faults', []), mission)
+    return Mission(**{**_fields(mission), 'faults': faults})
+
+
+def _fields(mission: Mission) -> dict[str, Any]:
+    return {name: getattr(mission, name) for name in mission.__dataclass_fields__}
+
+
+def _parse_formation(raw: Any, path: str, limits: _Limits,
+                     agent_paths: dict[int, str]) -> FormationPlan:
+    entry = _mapping(raw, path, 'a formation', _FORMATION_KEYS, _FORMATION_OPTIONAL)
+    formation_id = _identifier(entry['id'], f'{path}.id', 'a formation number')
+    scheme = _choice(entry['scheme'], f'{path}.scheme', SCHEMES, 'a control scheme')
+    mass = _number(entry['mass'], f'{path}.mass', positive=True)
+
+    agents: list[AgentSpec] = []
+    for index, raw_agent in enumerate(_list(entry['agents'], f'{path}.agents', 'agents')):
+        agent_path = f'{path}.agents[{index}]'
+        agent_entry = _mapping(raw_agent, agent_path, 'an agent', _AGENT_KEYS)
+        agent_id = _identifier(agent_entry['id'], f'{agent_path}.id', 'a quadcopter number')
+        if agent_id in agent_paths:
+            _fail(f'{agent_path}.id', f'quadcopter {agent_id} is already used by '
+                                      f'{agent_paths[agent_id]}; numbers are global')
+        agent_paths[agent_id] = agent_path
+        offset = _vector3(agent_entry['offset'], f'{agent_path}.offset')
+        initial = _vector3(agent_entry['initial_position'], f'{agent_path}.initial_position')
+        for other_index, other in enumerate(agents):
+            gap = _distance(offset, other.offset)
+            if gap < limits.min_separation:
+                _fail(f'{agent_path}.offset',
+                      f'expected at least mission.min_separation = {limits.min_separation:g} m '
+                      f'from every other offset of the formation, found {gap:.3g} m from '
+                      f'quadcopter {other.id} ({path}.agents[{other_index}].offset = '
+                      f'{list(other.offset)})')
+        agents.append(AgentSpec(agent_id, offset, initial))
+
+    relay_graph = _parse_relay_graph(entry.get('relay_graph', {}), f'{path}.relay_graph',
+                                     tuple(agent.id for agent in agents), formation_id)
+    start, yaw, legs = _parse_plan(entry['plan'], f'{path}.plan', limits)
+    return FormationPlan(formation_id, scheme, mass, tuple(agents), relay_graph,
+                         start, yaw, legs)
+
+
+def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],
+                       formation_id: int) -> tuple[tuple[int, tuple[int, ...]], ...]:
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        _fail(path, f'expected a mapping quadcopter -> list of neighbours, found '
+                    f'{_type_name(raw)} {_show(raw)}')
+    members = f'the agents of formation {formation_id}: {", ".join(map(str, agent_ids))}'
+    graph: list[tuple[int, tuple[int, ...]]] = []
+    for key, value in raw.items():
+        key_path = f'{path}[{key!r}]'
+        if not isinstance(key, int) or isinstance(key, bool) or key not in agent_ids:
+            _fail(key_path, f'expected a key among {members}; found {_show(key)}')
+        if not isinstance(value, list):
+            _fail(key_path, f'expected a list of neighbours, found {_type_name(value)} '
+                            f'{_show(value)}')
+        neighbours: list[int] = []
+        for index, neighbour in enumerate(value):
+            neighbour_path = f'{key_path}[{index}]'
+            if (not isinstance(neighbour, int) or isinstance(neighbour, bool)
+                    or neighbour not in agent_ids):
+                _fail(neighbour_path, f'expected a neighbour among {members}; found '
+                                      f'{_show(neighbour)}')
+            if neighbour == key:
+                _fail(neighbour_path, f'quadcopter {key} cannot relay to itself')
+            if neighbour in neighbours:
+                _fail(neighbour_path, f'neighbour {neighbour} is listed twice')
+            neighbours.append(neighbour)
+        graph.append((key, tuple(neighbours)))
+    return tuple(sorted(graph))
+
+
+def _parse_plan(raw: Any, path: str, limits: _Limits) -> tuple[Vector3, float, tuple[Leg, ...]]:
+    plan = _mapping(raw, path, 'a plan', _PLAN_KEYS)
+    start = _vector3(plan['start'], f'{path}.start')
+    yaw = _number(plan['yaw'], f'{path}.yaw')
+    raw_legs = _list(plan['legs'], f'{path}.legs', 'legs')
+
+    legs: list[Leg] = []
+    position = start
+    time = 0.0
+    for index, raw_leg in enumerate(raw_legs):
+        leg_path = f'{path}.legs[{index}]'
+        leg = _parse_leg(raw_leg, leg_path, index, position, time, limits)
+        legs.append(leg)
+        position = leg.end
+        time = leg.end_time
+    return start, yaw, tuple(legs)
+
+
+def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
+               limits: _Limits) -> Leg:
+    if not isinstance(raw, dict):
+        _fail(path, f'expected a leg (a mapping with a phase: {", ".join(PHASES)}), found '
+                    f'{_type_name(raw)} {_show(raw)}')
+    if 'phase' not in raw:
+        _fail(f'{path}.phase', f'missing; every leg needs a phase: {", ".join(PHASES)}')
+    phase = _choice(raw['phase'], f'{path}.phase', PHASES, 'a leg phase')
+    entry = _mapping(raw, path, f'a {phase} leg', _LEG_KEYS[phase])
+
+    if index == 0 and phase != 'join':
+        _fail(f'{path}.phase', f'expected the first leg to be join (the VL holds at '
+                               f'plan.start while the agents take off and form up), '
+                               f'found {phase}')
+    if index > 0 and phase == 'join':
+        _fail(f'{path}.phase', 'expected join only as the first leg; use hover to hold '
+                               'later in the plan')
+
+    if phase in ('join', 'hover'):
+        duration = _number(entry['duration'], f'{path}.duration', positive=True)
+        return Leg(phase, time, duration, position, position)
+
+    end = _vector3(entry['to'], f'{path}.to')
+    speed = _number(entry['speed'], f'{path}.speed', positive=True)
+    length = _distance(position, end)
+    if length == 0.0:
+        _fail(f'{path}.to', f'expected a point other than the leg start {list(position)} '
+                            f'(the end of the previous leg); use hover to hold a point')
+    duration = length / speed
+
+    if phase == 'track':
+        if speed > limits.max_speed:
+            _fail(f'{path}.speed', f'expected at most mission.max_speed = '
+                                   f'{limits.max_speed:g} m/s, found {speed:g} m/s')
+        return Leg(phase, time, duration, position, end, speed)
+
+    amplitude = _number(entry['amplitude'], f'{path}.amplitude', positive=True)
+    period = _number(entry['period'], f'{path}.period', positive=True)
+    if math.hypot(end[0] - position[0], end[1] - position[1]) == 0.0:
+        _fail(f'{path}.to', f'expected a horizontal displacement from the leg start '
+                            f'{list(position)} (the sweep is across the leg direction in '
+                            f'the X-Y plane), found a vertical leg to {list(end)}')
+    if period < limits.min_sweep_period:
+        _fail(f'{path}.period', f'expected at least mission.min_sweep_period = '
+                                f'{limits.min_sweep_period:g} s (the sweep must stay within '
+                                f'the closed-loop bandwidth), found {period:g} s')
+    half_periods = duration / (period / 2.0)
+    whole = round(half_periods)
+    if whole < 1 or abs(half_periods - whole) > _HALF_PERIOD_TOLERANCE:
+        suggestions = sorted({max(1, math.floor(half_periods)), max(1, math.ceil(half_periods))})
+        options = ' or '.join(f'{2.0 * duration / n:.6g} s' for n in suggestions)
+        _fail(f'{path}.period', f'expected the sweep to last a whole number of half periods '
+                                f'so that it ends on its line at `to`; it lasts '
+                                f'{duration:.6g} s (|to - start| / speed) = {half_periods:.6g} '
+                                f'half periods of {period:g} s; try period {options}')
+    leg = Leg(phase, time, duration, position, end, speed, amplitude, period)
+    if leg.peak_speed > limits.max_speed:
+        _fail(f'{path}.speed', f'expected a peak VL speed sqrt(speed^2 + '
+                               f'(2 pi amplitude / period)^2) of at most mission.max_speed = '
+                               f'{limits.max_speed:g} m/s, found {leg.peak_speed:.3g} m/s')
+    return leg
+
+
+def _check_initial_positions(mission: Mission) -> None:
+    """No two quadcopters start closer than min_separation."""
+    seen: list[tuple[str, AgentSpec]] = []
+    for f_index, formation in enumerate(mission.formations):
+        for a_index, agent in enumerate(formation.agents):
+            path = f'formations[{f_index}].agents[{a_index}].initial_position'
+            for other_path, other in seen:
+                gap = _distance(agent.initial_position, other.initial_position)
+                if gap < mission.min_separation:
+                    _fail(path, f'expected at least mission.min_separation = '
+                                f'{mission.min_separation:g} m from every other initial '
+                                f'position, found {gap:.3g} m from quadcopter {other.id} '
+                                f'({other_path})')
+            seen.append((path, agent))
+
+
+def _check_plan_geometry(mission: Mission) -> None:
+    """Sampled checks: slots above ground, slot separation, altitude separation."""
+    # Imported here: separation and virtual_leader use this module's types.
+    from qf_ground_station.planner import separation
+    from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
+
+    index_of = {formation.id: i for i, formation in enumerate(mission.formations)}
+    times = separation.plan_times(mission, mission.sample_dt)
+    for formation in mission.formations:
+        positions = VirtualLeaderTrajectory(formation).sample_many(times)
+        lowest = positions[:, 2] + float(np.min(formation.offsets[:, 2]))
+        k = int(np.argmin(lowest))
+        if lowest[k] <= 0.0:
+            _fail(f'formations[{index_of[formation.id]}].plan',
+                  f'expected every commanded slot above the ground (z > 0), found '
+                  f'z = {lowest[k]:.3g} m at t = {times[k]:.6g} s')
+
+    closest = separation.min_slot_distance(mission, mission.sample_dt)
+    if closest.agents is not None and closest.distance < mission.min_separation:
+        assert closest.formations is not None
+        paths = ', '.join(f'formations[{index_of[f]}].plan' for f in closest.formations)
+        _fail(paths, f'expected slots at least mission.min_separation = '
+                     f'{mission.min_separation:g} m apart at every sampled time, found '
+                     f'quadcopters {closest.agents[0]} and {closest.agents[1]} '
+                     f'{closest.distance:.3g} m apart at t = {closest.time:.6g} s')
+
+    conflict = separation.check_altitude_separation(mission, mission.sample_dt)
+    if conflict is not None:
+        paths = ', '.join(f'formations[{index_of[f]}].plan' for f in conflict.formations)
+        _fail(paths, f'expected formations whose footprints overlap to be at least '
+                     f'mission.min_altitude_separation = {mission.min_altitude_separation:g} m '
+                     f'apart in height, found footprints of formations {conflict.formations[0]} '
+                     f'and {conflict.formations[1]} overlapping at t = {conflict.time:.6g} s '
+                     f'with a vertical gap of {conflict.vertical_gap:.3g} m between their slots')
+
+
+def _fault_agent(entry: dict[str, Any], path: str, key: str, agents: set[int]) -> int:
+    """The quadcopter named by ``entry[key]``; it must be in the mission."""
+    value = _identifier(entry[key], f'{path}.{key}', 'a quadcopter number')
+    if value not in agents:
+        _fail(f'{path}.{key}', f'expected a quadcopter of the mission '
+                               f'({", ".join(map(str, sorted(agents)))}), found {value}')
+    return value
+
+
+def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
+    if raw is None:
+        raw = []
+    entries = _list(raw, 'faults', 'faults', nonempty=False)
+    agents = {agent_id for formation in mission.formations for agent_id in formation.agent_ids}
+    formation_ids = set(mission.formation_ids)
+    faults: list[tuple[str, Fault]] = []
+    for index, raw_fault in enumerate(entries):
+        path = f'faults[{index}]'
+        if not isinstance(raw_fault, dict):
+            _fail(path, f'expected a fault (a mapping with at and kind), found '
+                        f'{_type_name(raw_fault)} {_show(raw_fault)}')
+        if 'kind' not in raw_fault:
+            _fail(f'{path}.kind', f'missing; every fault needs a kind: {", ".join(FAULT_KINDS)}')
+        kind = _choice(raw_fault['kind'], f'{path}.kind', FAULT_KINDS, 'a fault kind')
+        required, optional = _FAULT_KEYS[kind]
+        entry = _mapping(raw_fault, path, f'a {kind} fault', required, optional)
+        at = _number(entry['at'], f'{path}.at', nonnegative=True)
+        if at > mission.duration:
+            _fail(f'{path}.at', f'expected a mission time within the mission (0 to '
+                                f'{mission.duration:.6g} s), found {at:g} s')
+        duration = (_number(entry['duration'], f'{path}.duration', positive=True)
+                    if 'duration' in entry else None)
+
+        if kind == 'cut_uplink':
+            fault = Fault(at, kind, agent=_fault_agent(entry, path, 'agent', agents),
+                          duration=duration)
+        elif kind == 'cut_relay':
+            source = _fault_agent(entry, path, 'from', agents)
+            target = _fault_agent(entry, path, 'to', agents)
+            if source == target:
+                _fail(f'{path}.to', f'expected a quadcopter other than from = {source}')
+            fault = Fault(at, kind, from_agent=source, to_agent=target, duration=duration)
+        else:
+            formation = _identifier(entry['formation'], f'{path}.formation', 'a formation number')
+            if formation not in formation_ids:
+                _fail(f'{path}.formation', f'expected a formation of the mission '
+                                           f'({", ".join(map(str, sorted(formation_ids)))}), '
+                                           f'found {formation}')
+            fault = Fault(at, kind, formation=formation)
+        faults.append((path, fault))
+
+    faults.sort(key=lambda item: item[1].at)
+    stopped: set[int] = set()
+    for path, fault in faults:
+        if fault.kind == 'stop_station':
+            assert fault.formation is not None
+            if fault.formation in stopped:
+                _fail(path, f'station of formation {fault.formation} is already stopped at '
+                            f't = {fault.at:g} s; restart it first')
+            stopped.add(fault.formation)
+        elif fault.kind == 'restart_station':
+            assert fault.formation is not None
+            if fault.formation not in stopped:
+                _fail(path, f'expected an earlier stop_station of formation {fault.formation} '
+                            f'before restarting it at t = {fault.at:g} s, found none')
+            stopped.discard(fault.formation)
+    return tuple(fault for _, fault in faults)

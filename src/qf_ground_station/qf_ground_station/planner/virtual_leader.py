@@ -1,0 +1,202 @@
+"""Trajectory of a formation's virtual leader (VL) as a function of mission time.
+
+The mission planner of a ground station drives the VL through the legs of its
+formation's plan (paper, Section 4.2); each agent's commanded slot is the VL
+position plus the agent's offset.  With ``tau = t - leg.start_time`` and
+``T = leg.duration``, the VL position ``p(t)`` [m; world frame, ENU, z up] is
+
+* join, hover:  ``p = start``                       (hold the point)
+* track:        ``p = start + (end - start) * tau / T``
+  (straight line at constant ``speed = |end - start| / T``)
+* sweep:        ``p = start + (end - start) * tau / T + A sin(2 pi tau / P) n``
+  with ``n = (-d_y, d_x, 0) / |(d_x, d_y)|``, ``d = end - start``: the unit
+  vector across the leg direction in the X-Y plane, to the left of it.
+
+and after the last leg ``p = end`` of the last leg, phase ``done``.
+
+Track legs have no smoothing blend: the VL moves at constant speed from the
+first instant, so its velocity steps at leg boundaries while its position is
+continuous.  The servomechanism formation (paper, Fig. 7) must see the command
+directly; the model-following formation smooths it with its own reference
+model (Fig. 6).  Sweeps are validated to end after a whole number of half
+periods, so the sweep term is zero at both ends and position stays continuous.
+
+Legs cover half-open intervals ``[start_time, end_time)``: at a boundary the
+sample belongs to the leg that starts there.
+
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from qf_ground_station.planner.mission import DONE_PHASE, FormationPlan, Leg
+
+_CHAIN_TOLERANCE = 1e-9
+"""How far a leg may start from the previous leg's end [s and m]."""
+
+
+@dataclass(frozen=True, eq=False)
+class VirtualLeaderSample:
+    """The VL at one mission time.
+
+    :ivar time: mission time of the sample [s].
+    :ivar position: VL position, shape (3,), read-only [m; world frame].
+    :ivar velocity: VL velocity, shape (3,), read-only [m/s; world frame]; the
+        derivative of ``position`` within the current leg (zero when done).
+    :ivar yaw: commanded VL yaw [rad; about world z].
+    :ivar phase: phase of the current leg, or ``done`` after the last leg.
+    :ivar leg_index: index of the current leg in ``plan.legs``; ``len(plan.legs)``
+        once done (deliberately not -1, which would silently index the last leg).
+    """
+
+    time: float
+    position: np.ndarray
+    velocity: np.ndarray
+    yaw: float
+    phase: str
+    leg_index: int
+
+
+class VirtualLeaderTrajectory:
+    """The VL trajectory of one formation's plan.
+
+    :param plan: a validated formation (from :func:`~.mission.parse_mission`).
+    :raises ValueError: the legs do not chain (a leg starting elsewhere or at
+        another time than where and when the previous one ended), which can only
+        happen with hand-built :class:`~.mission.Leg` objects.
+    """
+
+    def __init__(self, plan: FormationPlan) -> None:
+        if not plan.legs:
+            raise ValueError(f'formation {plan.id}: expected at least one leg, found none')
+        position = np.asarray(plan.start, dtype=float)
+        time = 0.0
+        for index, leg in enumerate(plan.legs):
+            if (abs(leg.start_time - time) > _CHAIN_TOLERANCE
+                    or np.max(np.abs(np.asarray(leg.start) - position)) > _CHAIN_TOLERANCE):
+                raise ValueError(
+                    f'formation {plan.id}: legs[{index}] expected to start at t = {time:g} s '
+                    f'at {position.tolist()}, found t = {leg.start_time:g} s at {list(leg.start)}')
+            if not leg.duration > 0.0:
+                raise ValueError(f'formation {plan.id}: legs[{index}].duration expected > 0 s, '
+                                 f'found {leg.duration!r}')
+            position = np.asarray(leg.end, dtype=float)
+            time = leg.end_time
+        self._plan = plan
+        self._legs = plan.legs
+        self._starts = np.array([leg.start_time for leg in plan.legs])
+        self._duration = time
+
+    @property
+    def plan(self) -> FormationPlan:
+        """The formation plan being flown."""
+        return self._plan
+
+    @property
+    def duration(self) -> float:
+        """Mission time at which the last leg ends and the VL is ``done`` [s]."""
+        return self._duration
+
+    @property
+    def end_position(self) -> np.ndarray:
+        """Position held once done, shape (3,) [m; world frame]."""
+        return np.asarray(self._legs[-1].end, dtype=float)
+
+    def leg_index(self, t: float) -> int:
+        """Index of the leg flown at mission time ``t``; ``len(plan.legs)`` once done."""
+        _check_time(t)
+        if t >= self._duration:
+            return len(self._legs)
+        return int(np.searchsorted(self._starts, t, side='right')) - 1
+
+    def sample(self, t: float) -> VirtualLeaderSample:
+        """The VL at mission time ``t`` [s].
+
+        :param t: mission time [s], finite and >= 0.
+        :raises ValueError: ``t`` is negative, NaN or infinite.
+        """
+        index = self.leg_index(t)
+        if index == len(self._legs):
+            position = self.end_position
+            velocity = np.zeros(3)
+            phase = DONE_PHASE
+        else:
+            leg = self._legs[index]
+            position, velocity = _leg_state(leg, t - leg.start_time)
+            phase = leg.phase
+        position.setflags(write=False)
+        velocity.setflags(write=False)
+        return VirtualLeaderSample(float(t), position, velocity, self._plan.yaw, phase, index)
+
+    def sample_many(self, times: Sequence[float] | np.ndarray) -> np.ndarray:
+        """VL positions at many mission times, vectorised (for plan-time checks).
+
+        :param times: mission times [s], shape (n,), each finite and >= 0, any order.
+        :return: positions, shape (n, 3) [m; world frame]; row k is
+            ``sample(times[k]).position``.
+        :raises ValueError: a time is negative, NaN or infinite, or ``times`` is not 1-D.
+        """
+        t = np.asarray(times, dtype=float)
+        if t.ndim != 1:
+            raise ValueError(f'times: expected a 1-D array of mission times, found shape {t.shape}')
+        if t.size and (not np.all(np.isfinite(t)) or np.min(t) < 0.0):
+            bad = t[~np.isfinite(t) | (t < 0.0)][0]
+            raise ValueError(f'times: expected finite mission times >= 0 s, found {bad!r}')
+        out = np.empty((t.size, 3))
+        index = np.searchsorted(self._starts, t, side='right') - 1
+        done = t >= self._duration
+        out[done] = self.end_position
+        for k, leg in enumerate(self._legs):
+            mask = (index == k) & ~done
+            if not np.any(mask):
+                continue
+            out[mask] = _leg_positions(leg, t[mask] - leg.start_time)
+        return out
+
+
+def _check_time(t: float) -> None:
+    if not isinstance(t, (int, float, np.floating, np.integer)) or isinstance(t, bool) \
+            or not math.isfinite(t) or t < 0.0:
+        raise ValueError(f't: expected a finite mission time >= 0 s, found {t!r}')
+
+
+def _lateral(leg: Leg) -> np.ndarray:
+    """Unit vector across the leg, to the left of its X-Y direction, shape (3,)."""
+    dx = leg.end[0] - leg.start[0]
+    dy = leg.end[1] - leg.start[1]
+    norm = math.hypot(dx, dy)
+    return np.array([-dy / norm, dx / norm, 0.0])
+
+
+def _leg_positions(leg: Leg, tau: np.ndarray) -> np.ndarray:
+    """Positions at times ``tau`` since the leg start, shape (n, 3) [m]."""
+    start = np.asarray(leg.start, dtype=float)
+    if leg.phase in ('join', 'hover'):
+        return np.broadcast_to(start, (tau.size, 3)).copy()
+    delta = np.asarray(leg.end, dtype=float) - start
+    positions = start + np.outer(tau / leg.duration, delta)
+    if leg.phase == 'sweep':
+        assert leg.period is not None
+        positions += np.outer(leg.amplitude * np.sin(2.0 * math.pi * tau / leg.period),
+                              _lateral(leg))
+    return positions
+
+
+def _leg_state(leg: Leg, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """Position [m] and velocity [m/s] at ``tau`` seconds into the leg."""
+    position = _leg_positions(leg, np.array([tau]))[0]
+    if leg.phase in ('join', 'hover'):
+        return position, np.zeros(3)
+    velocity = (np.asarray(leg.end, dtype=float) - np.asarray(leg.start, dtype=float)) \
+        / leg.duration
+    if leg.phase == 'sweep':
+        assert leg.period is not None
+        omega = 2.0 * math.pi / leg.period
+        velocity = velocity + leg.amplitude * omega * math.cos(omega * tau) * _lateral(leg)
+    return position, velocity

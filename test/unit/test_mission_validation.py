@@ -1,0 +1,566 @@
+"""Mission files: every kind of bad file is refused with its field path; shipped missions load."""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from qf_ground_station.planner.mission import (
+    DEFAULT_MAX_SPEED,
+    DEFAULT_MIN_SWEEP_PERIOD,
+    DEFAULT_SAMPLE_DT,
+    Mission,
+    MissionError,
+    load_mission,
+    parse_mission,
+)
+
+MISSIONS = Path(__file__).resolve().parents[2] / 'missions'
+
+_VALID: dict[str, Any] = {
+    'mission': {
+        'name': 'unit',
+        'min_separation': 5.0,
+        'min_altitude_separation': 8.0,
+        'footprint_margin': 5.0,
+    },
+    'formations': [
+        {
+            'id': 1, 'scheme': 'servo', 'mass': 2.0,
+            'agents': [
+                {'id': 1, 'offset': [-10, 0, 0], 'initial_position': [-14, 63, 0]},
+                {'id': 2, 'offset': [20, -20, 0], 'initial_position': [16, 45, 0]},
+                {'id': 3, 'offset': [20, 20, 0], 'initial_position': [25, 77, 0]},
+            ],
+            'relay_graph': {1: [2, 3], 2: [1, 3], 3: [1, 2]},
+            'plan': {
+                'start': [0, 60, 10], 'yaw': 0.0,
+                'legs': [
+                    {'phase': 'join', 'duration': 15},
+                    {'phase': 'track', 'to': [30, 60, 30], 'speed': 2.5},
+                    {'phase': 'hover', 'duration': 5},
+                ],
+            },
+        },
+        {
+            'id': 2, 'scheme': 'model_following', 'mass': 3.0,
+            'agents': [
+                {'id': 4, 'offset': [-50, 20, 0], 'initial_position': [-44, 26, 0]},
+                {'id': 5, 'offset': [30, 20, 0], 'initial_position': [36, 14, 0]},
+                {'id': 6, 'offset': [-30, -20, 0], 'initial_position': [-34, -26, 0]},
+                {'id': 7, 'offset': [50, -20, 0], 'initial_position': [45, -14, 0]},
+            ],
+            'plan': {
+                'start': [0, 0, 10], 'yaw': 0.0,
+                'legs': [
+                    {'phase': 'join', 'duration': 15},
+                    {'phase': 'sweep', 'to': [60, 0, 10], 'speed': 2.0,
+                     'amplitude': 5.0, 'period': 20.0},
+                    {'phase': 'hover', 'duration': 5},
+                ],
+            },
+        },
+    ],
+}
+
+
+def valid() -> dict[str, Any]:
+    """A fresh copy of a mission that passes every check."""
+    return copy.deepcopy(_VALID)
+
+
+def refuses(data: Any, path: str, detail: str = '') -> MissionError:
+    """Assert ``data`` is refused with ``path`` (literal) followed by ``detail`` (regex)."""
+    with pytest.raises(MissionError, match=re.escape(path) + '.*' + detail) as caught:
+        parse_mission(data, source='unit.yaml')
+    return caught.value
+
+
+# --------------------------------------------------------------------------
+# Accepted missions
+# --------------------------------------------------------------------------
+
+def test_valid_mapping_parses_to_frozen_dataclasses_with_defaults() -> None:
+    mission = parse_mission(valid(), source='unit.yaml')
+    assert isinstance(mission, Mission)
+    assert mission.source == 'unit.yaml'
+    assert mission.max_speed == DEFAULT_MAX_SPEED
+    assert mission.min_sweep_period == DEFAULT_MIN_SWEEP_PERIOD
+    assert mission.sample_dt == DEFAULT_SAMPLE_DT
+    assert mission.formation_ids == (1, 2)
+    assert mission.formation(2).agent_ids == (4, 5, 6, 7)
+    assert mission.formation_of(6).id == 2
+    assert mission.faults == ()
+    with pytest.raises(AttributeError):
+        mission.name = 'other'  # type: ignore[misc]
+
+
+def test_legs_chain_and_track_duration_is_length_over_speed() -> None:
+    legs = parse_mission(valid()).formation(1).legs
+    assert [leg.phase for leg in legs] == ['join', 'track', 'hover']
+    assert legs[1].start == (0.0, 60.0, 10.0)
+    assert legs[1].start_time == 15.0
+    assert legs[1].duration == pytest.approx(math.hypot(30.0, 20.0) / 2.5, abs=1e-12)
+    assert legs[2].start == legs[1].end == (30.0, 60.0, 30.0)
+    assert legs[2].start_time == pytest.approx(legs[1].end_time, abs=1e-12)
+
+
+def test_relay_graph_is_kept_in_order_and_missing_agents_accept_no_relays() -> None:
+    data = valid()
+    data['formations'][0]['relay_graph'] = {2: [3, 1]}
+    formation = parse_mission(data).formation(1)
+    assert formation.relay_sources(2) == (3, 1)
+    assert formation.relay_sources(1) == ()
+    assert formation.relay_map == {1: (), 2: (3, 1), 3: ()}
+
+
+@pytest.mark.parametrize('path', sorted(MISSIONS.glob('*.yaml')), ids=lambda p: p.name)
+def test_every_shipped_mission_loads(path: Path) -> None:
+    mission = load_mission(path)
+    assert mission.name == path.stem
+    assert mission.duration > 0.0
+
+
+def test_shipped_missions_are_the_expected_set() -> None:
+    names = {path.stem for path in MISSIONS.glob('*.yaml')}
+    assert {'formation1', 'paper_scenario', 'same_trajectory', 'failover', 'test_short',
+            'test_formation1_short'} <= names
+
+
+def test_paper_scenario_has_the_papers_formations_and_fits_in_180_s() -> None:
+    mission = load_mission(MISSIONS / 'paper_scenario.yaml')
+    one, two = mission.formation(1), mission.formation(2)
+    assert (one.scheme, one.mass, one.agent_ids) == ('servo', 2.0, (1, 2, 3))
+    assert (two.scheme, two.mass, two.agent_ids) == ('model_following', 3.0, (4, 5, 6, 7))
+    assert [a.offset for a in one.agents] == [(-10, 0, 0), (20, -20, 0), (20, 20, 0)]
+    assert [a.offset for a in two.agents] == [(-50, 20, 0), (30, 20, 0), (-30, -20, 0),
+                                              (50, -20, 0)]
+    assert 'sweep' in [leg.phase for leg in two.legs]
+    assert mission.duration < 180.0
+    for formation in mission.formations:
+        for agent in formation.agents:
+            slot = [s + o for s, o in zip(formation.start, agent.offset, strict=True)]
+            assert agent.initial_position[2] == 0.0
+            assert math.dist(slot, agent.initial_position) <= 15.0
+
+
+def test_failover_mission_is_the_paper_scenario_plus_its_faults() -> None:
+    paper = load_mission(MISSIONS / 'paper_scenario.yaml')
+    failover = load_mission(MISSIONS / 'failover.yaml')
+    assert failover.formations == paper.formations
+    assert [(f.at, f.kind, f.agent, f.formation, f.duration) for f in failover.faults] == [
+        (40.0, 'cut_uplink', 2, None, 15.0),
+        (60.0, 'cut_uplink', 5, None, 15.0),
+        (90.0, 'stop_station', None, 1, None),
+        (120.0, 'restart_station', None, 1, None),
+    ]
+
+
+def test_short_test_missions_are_short() -> None:
+    both = load_mission(MISSIONS / 'test_short.yaml')
+    one = load_mission(MISSIONS / 'test_formation1_short.yaml')
+    assert both.formation_ids == (1, 2) and 35.0 <= both.duration <= 45.0
+    assert one.formation_ids == (1,) and 25.0 <= one.duration <= 35.0
+
+
+# --------------------------------------------------------------------------
+# Files that are not missions
+# --------------------------------------------------------------------------
+
+def test_file_that_is_not_yaml_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / 'broken.yaml'
+    path.write_text('mission: {name: [unclosed\n')
+    with pytest.raises(MissionError, match=re.escape(f'{path}: (file): expected a YAML document')):
+        load_mission(path)
+
+
+def test_file_that_is_not_a_mapping_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / 'list.yaml'
+    path.write_text('- mission\n- formations\n')
+    with pytest.raises(MissionError, match=re.escape('(top level): expected a mission document')):
+        load_mission(path)
+
+
+def test_empty_file_is_refused_as_not_a_mapping(tmp_path: Path) -> None:
+    path = tmp_path / 'empty.yaml'
+    path.write_text('')
+    with pytest.raises(MissionError, match=r'\(top level\).*found null'):
+        load_mission(path)
+
+
+def test_duplicate_yaml_key_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / 'dup.yaml'
+    path.write_text(yaml.safe_dump(valid()).replace('  min_separation: 5.0\n',
+                                                    '  min_separation: 5.0\n  min_separation: 1\n'))
+    with pytest.raises(MissionError, match="duplicate key 'min_separation'"):
+        load_mission(path)
+
+
+def test_missing_file_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(MissionError, match=re.escape('(file): cannot read the mission file')):
+        load_mission(tmp_path / 'absent.yaml')
+
+
+def test_file_round_trip_gives_the_same_mission_as_the_mapping(tmp_path: Path) -> None:
+    path = tmp_path / 'unit.yaml'
+    path.write_text(yaml.safe_dump(valid()))
+    assert load_mission(path).formations == parse_mission(valid()).formations
+
+
+# --------------------------------------------------------------------------
+# Structure: keys, types, values
+# --------------------------------------------------------------------------
+
+def test_unknown_top_level_key_is_refused_with_the_allowed_keys() -> None:
+    data = valid()
+    data['faultz'] = []
+    refuses(data, 'faultz', 'allowed keys: mission, formations, faults')
+
+
+def test_unknown_key_in_mission_header_is_refused() -> None:
+    data = valid()
+    data['mission']['min_sep'] = 3
+    refuses(data, 'mission.min_sep', 'allowed keys: name, min_separation')
+
+
+def test_unknown_key_in_agent_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['agents'][2]['mass'] = 3.0
+    refuses(data, 'formations[1].agents[2].mass', 'unknown key.*allowed keys: id, offset')
+
+
+def test_unknown_key_in_leg_is_refused_with_the_keys_of_its_phase() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['sped'] = 2
+    refuses(data, 'formations[0].plan.legs[1].sped', 'allowed keys: phase, to, speed$')
+
+
+def test_key_of_another_phase_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['amplitude'] = 3.0
+    refuses(data, 'formations[0].plan.legs[1].amplitude', 'track leg')
+
+
+def test_missing_header_field_is_refused() -> None:
+    data = valid()
+    del data['mission']['min_separation']
+    refuses(data, 'mission.min_separation', 'missing')
+
+
+def test_missing_leg_field_is_refused() -> None:
+    data = valid()
+    del data['formations'][0]['plan']['legs'][1]['speed']
+    refuses(data, 'formations[0].plan.legs[1].speed', 'missing')
+
+
+def test_missing_plan_is_refused() -> None:
+    data = valid()
+    del data['formations'][1]['plan']
+    refuses(data, 'formations[1].plan', 'missing')
+
+
+def test_offset_that_is_not_three_numbers_is_refused_with_what_was_found() -> None:
+    data = valid()
+    data['formations'][0]['agents'][2]['offset'] = [1, 'a', 3]
+    error = refuses(data, 'formations[0].agents[2].offset')
+    assert str(error) == ("unit.yaml: formations[0].agents[2].offset: expected 3 finite "
+                          "numbers, found [1, 'a', 3]")
+
+
+def test_vector_of_wrong_length_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['plan']['start'] = [0, 0]
+    refuses(data, 'formations[1].plan.start', 'expected 3 finite numbers, found \\[0, 0\\]')
+
+
+def test_string_number_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['mass'] = '2.0'
+    refuses(data, 'formations[0].mass', 'expected a finite number > 0, found str')
+
+
+def test_bool_is_not_a_number() -> None:
+    data = valid()
+    data['mission']['footprint_margin'] = True
+    refuses(data, 'mission.footprint_margin', 'found bool')
+
+
+def test_nan_is_refused() -> None:
+    data = valid()
+    data['mission']['min_separation'] = float('nan')
+    refuses(data, 'mission.min_separation', 'expected a finite number')
+
+
+def test_infinity_in_a_position_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['to'] = [30, float('inf'), 30]
+    refuses(data, 'formations[0].plan.legs[1].to', 'expected 3 finite numbers')
+
+
+def test_nan_from_a_yaml_file_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / 'nan.yaml'
+    path.write_text(yaml.safe_dump(valid()).replace('yaw: 0.0', 'yaw: .nan', 1))
+    with pytest.raises(MissionError, match=re.escape('formations[0].plan.yaw: expected a finite')):
+        load_mission(path)
+
+
+def test_zero_duration_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][0]['duration'] = 0
+    refuses(data, 'formations[0].plan.legs[0].duration', 'expected a finite number > 0, found 0')
+
+
+def test_negative_speed_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['speed'] = -1.0
+    refuses(data, 'formations[0].plan.legs[1].speed', '> 0, found -1.0')
+
+
+def test_zero_period_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['plan']['legs'][1]['period'] = 0.0
+    refuses(data, 'formations[1].plan.legs[1].period', '> 0')
+
+
+def test_zero_mass_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['mass'] = 0
+    refuses(data, 'formations[1].mass', '> 0')
+
+
+def test_negative_footprint_margin_is_refused() -> None:
+    data = valid()
+    data['mission']['footprint_margin'] = -1
+    refuses(data, 'mission.footprint_margin', '>= 0')
+
+
+def test_unknown_phase_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['phase'] = 'loiter'
+    refuses(data, 'formations[0].plan.legs[1].phase', 'join, track, sweep, hover.*loiter')
+
+
+def test_unknown_scheme_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['scheme'] = 'pid'
+    refuses(data, 'formations[1].scheme', 'servo, model_following.*pid')
+
+
+def test_bad_mission_name_is_refused() -> None:
+    data = valid()
+    data['mission']['name'] = 'my mission/1'
+    refuses(data, 'mission.name', 'letters, digits')
+
+
+def test_empty_agent_list_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['agents'] = []
+    refuses(data, 'formations[0].agents', 'non-empty list')
+
+
+# --------------------------------------------------------------------------
+# Identity
+# --------------------------------------------------------------------------
+
+def test_duplicate_agent_id_in_one_formation_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['agents'][2]['id'] = 1
+    refuses(data, 'formations[0].agents[2].id', 'already used by formations\\[0\\].agents\\[0\\]')
+
+
+def test_agent_id_used_in_two_formations_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['agents'][0]['id'] = 3
+    refuses(data, 'formations[1].agents[0].id', 'already used by formations\\[0\\].agents\\[2\\]')
+
+
+def test_non_integer_agent_id_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['agents'][0]['id'] = 'quad1'
+    refuses(data, 'formations[0].agents[0].id', 'integer >= 1')
+
+
+def test_duplicate_formation_id_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['id'] = 1
+    refuses(data, 'formations[1].id', 'already defined by formations\\[0\\]')
+
+
+def test_relay_graph_key_outside_the_formation_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['relay_graph'] = {4: [1]}
+    refuses(data, 'formations[0].relay_graph[4]', 'agents of formation 1: 1, 2, 3')
+
+
+def test_relay_graph_neighbour_outside_the_formation_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['relay_graph'] = {1: [2, 5]}
+    refuses(data, 'formations[0].relay_graph[1][1]', 'found 5')
+
+
+def test_relay_to_itself_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['relay_graph'] = {2: [2]}
+    refuses(data, 'formations[0].relay_graph[2][0]', 'itself')
+
+
+# --------------------------------------------------------------------------
+# Plan structure
+# --------------------------------------------------------------------------
+
+def test_plan_not_starting_with_join_is_refused() -> None:
+    data = valid()
+    del data['formations'][0]['plan']['legs'][0]
+    refuses(data, 'formations[0].plan.legs[0].phase', 'first leg to be join')
+
+
+def test_join_after_the_first_leg_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][2]['phase'] = 'join'
+    refuses(data, 'formations[0].plan.legs[2].phase', 'join only as the first leg')
+
+
+def test_track_to_its_own_start_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['to'] = [0, 60, 10]
+    refuses(data, 'formations[0].plan.legs[1].to', 'other than the leg start')
+
+
+def test_track_faster_than_max_speed_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['speed'] = 4.5
+    refuses(data, 'formations[0].plan.legs[1].speed', 'max_speed = 4 m/s, found 4.5')
+
+
+def test_sweep_whose_peak_speed_exceeds_max_speed_is_refused() -> None:
+    data = valid()
+    sweep = data['formations'][1]['plan']['legs'][1]
+    sweep.update(amplitude=10.0, period=15.0)   # 60 m at 2 m/s = 30 s = 4 half periods
+    refuses(data, 'formations[1].plan.legs[1].speed', 'peak VL speed')
+
+
+def test_sweep_period_below_the_bandwidth_bound_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['plan']['legs'][1]['period'] = 10.0
+    refuses(data, 'formations[1].plan.legs[1].period', 'min_sweep_period = 15 s')
+
+
+def test_sweep_ending_off_its_line_is_refused_with_a_suggested_period() -> None:
+    data = valid()
+    data['formations'][1]['plan']['legs'][1]['period'] = 25.0   # 30 s = 2.4 half periods
+    refuses(data, 'formations[1].plan.legs[1].period', 'whole number of half periods.*try period')
+
+
+def test_vertical_sweep_is_refused() -> None:
+    data = valid()
+    data['formations'][1]['plan']['legs'][1]['to'] = [0, 0, 70]
+    refuses(data, 'formations[1].plan.legs[1].to', 'horizontal displacement')
+
+
+# --------------------------------------------------------------------------
+# Geometry
+# --------------------------------------------------------------------------
+
+def test_two_offsets_of_a_formation_closer_than_min_separation_are_refused() -> None:
+    data = valid()
+    data['formations'][0]['agents'][2]['offset'] = [18, -17, 0]
+    refuses(data, 'formations[0].agents[2].offset', 'found 3.61 m from quadcopter 2')
+
+
+def test_initial_positions_closer_than_min_separation_are_refused() -> None:
+    data = valid()
+    data['formations'][1]['agents'][1]['initial_position'] = [16, 47, 0]
+    refuses(data, 'formations[1].agents[1].initial_position', 'from quadcopter 2')
+
+
+def test_slots_of_two_formations_coming_too_close_are_refused() -> None:
+    data = valid()
+    # Formation 2 holds its join; formation 1 flies quad 1's slot onto quad 5's slot.
+    data['formations'][1]['plan']['legs'][0]['duration'] = 60
+    data['formations'][0]['plan']['legs'][1]['to'] = [40, 20, 10]
+    data['formations'][0]['plan']['legs'][1]['speed'] = 3.0
+    error = refuses(data, 'formations[0].plan, formations[1].plan',
+                    'min_separation = 5 m apart.*quadcopters 1 and 5 0 m apart')
+    assert 'at t = ' in error.detail
+
+
+def test_overlapping_footprints_without_altitude_separation_are_refused() -> None:
+    data = valid()
+    # Formation 1 comes over formation 2 only 6 m higher: slots > 5 m apart but < 8 m in height.
+    data['formations'][0]['plan']['legs'][1]['to'] = [30, 0, 16]
+    data['formations'][0]['plan']['legs'][1]['speed'] = 3.0
+    error = refuses(data, 'formations[0].plan, formations[1].plan',
+                    'min_altitude_separation = 8 m apart in height')
+    assert 'vertical gap of' in error.detail
+
+
+def test_slot_at_ground_level_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['to'] = [30, 60, 0]
+    refuses(data, 'formations[0].plan', 'above the ground')
+
+
+# --------------------------------------------------------------------------
+# Faults
+# --------------------------------------------------------------------------
+
+def test_faults_are_parsed_and_sorted_by_time() -> None:
+    data = valid()
+    data['faults'] = [
+        {'at': 20, 'kind': 'restart_station', 'formation': 2},
+        {'at': 10, 'kind': 'stop_station', 'formation': 2},
+        {'at': 5, 'kind': 'cut_relay', 'from': 1, 'to': 2, 'duration': 3},
+        {'at': 1, 'kind': 'cut_uplink', 'agent': 4},
+    ]
+    faults = parse_mission(data).faults
+    assert [f.kind for f in faults] == ['cut_uplink', 'cut_relay', 'stop_station',
+                                        'restart_station']
+    assert faults[0].duration is None and faults[0].until == math.inf
+    assert (faults[1].from_agent, faults[1].to_agent, faults[1].until) == (1, 2, 8.0)
+
+
+def test_unknown_fault_kind_is_refused() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'jam_gps', 'agent': 1}]
+    refuses(data, 'faults[0].kind', 'cut_uplink, cut_relay, stop_station, restart_station')
+
+
+def test_fault_with_a_key_of_another_kind_is_refused() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'stop_station', 'formation': 1, 'duration': 10}]
+    refuses(data, 'faults[0].duration', 'allowed keys: at, kind, formation')
+
+
+def test_fault_without_its_target_is_refused() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'cut_uplink'}]
+    refuses(data, 'faults[0].agent', 'missing')
+
+
+def test_fault_on_an_unknown_agent_is_refused() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'cut_uplink', 'agent': 9}]
+    refuses(data, 'faults[0].agent', 'found 9')
+
+
+def test_fault_at_negative_time_is_refused() -> None:
+    data = valid()
+    data['faults'] = [{'at': -1, 'kind': 'cut_uplink', 'agent': 1}]
+    refuses(data, 'faults[0].at', '>= 0')
+
+
+def test_restart_without_a_stop_is_refused() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'restart_station', 'formation': 1}]
+    refuses(data, 'faults[0]', 'earlier stop_station of formation 1')
+
+
+def test_faults_that_are_not_a_list_are_refused() -> None:
+    data = valid()
+    data['faults'] = {'at': 5}
+    refuses(data, 'faults', 'expected a list of faults')
