@@ -1,0 +1,678 @@
+"""LQR PI control of one quadcopter: model following and servomechanism (eqs. 6-20).
+
+Pure numerics: no rclpy here.
+
+One design and one controller serve both schemes of the paper:
+
+* **model following** (formation 2): the command r drives a reference model
+  (eq. 4, :meth:`ReferenceModel.from_poles`) whose output y_r the plant follows;
+* **servomechanism** (formation 1): the same law with the pass-through model
+  (:meth:`ReferenceModel.passthrough`: A_r, B_r, C_r null, D_r = I), so
+  ``y_r = r`` and the plant follows the command directly.
+
+Design (:func:`design_lqr_pi`).  With ``A = blkdiag(A_q, A_r)``,
+``B = [B_q; 0]``, ``C = [C_q, −C_r]``, ``D = D_q``, the augmented system of
+eq. (11) in ``X̃ = [e_y; x_q; x_r]`` is::
+
+    Ã = [[0, C], [0, A]],     B̃ = [[D], [B]]
+
+and for the differentiated system ``ẇ = Ã w + B̃ v`` (eq. 13, ``w = dX̃/dt``,
+``v = dΥ/dt``) the gain ``K = R⁻¹ B̃ᵀ P`` minimises (eqs. 14-16)::
+
+    J = ∫₀^∞ (wᵀ Q w + vᵀ R v) dt,    Ãᵀ P + P Ã + Q − P B̃ R⁻¹ B̃ᵀ P = 0
+
+so ``q_integral`` weighs the tracking error Δy = ė_y, ``q_plant`` the plant
+state rates ẋ_q, ``q_reference`` the reference-model rates ẋ_r, and
+``r_control`` the control rates Υ̇.  ``K = [K_I, K_xq, K_xr]`` (eq. 17) and the
+control law (eq. 19, :class:`LqrPiController`) is::
+
+    ė_y = y_q − y_r,     Υ = −K_I e_y − K_xq x_q − K_xr x_r
+                           = K_I ∫ (y_r − y_q) dt − K_xq x_q − K_xr x_r
+
+Units: x_q as in :mod:`qf_plant_sim.dynamics` ([x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇,
+φ, φ̇] in m, m/s, rad, rad/s; world ENU), y_q = y_r = r = [x, y, z, ψ]
+[m, m, m, rad], e_y in [m·s, m·s, m·s, rad·s], Υ = [u − m g [N], τ_ψ, τ_θ,
+τ_φ [rad/s²]].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Final
+
+import control  # type: ignore[import-untyped]
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .reference_model import (
+    ControlDesignError,
+    ControllerInputError,
+    ReferenceModel,
+    ReferenceModelError,
+    as_finite_vector,
+)
+
+__all__ = [
+    'DEFAULT_Q_INTEGRAL',
+    'DEFAULT_Q_PLANT',
+    'DEFAULT_Q_REFERENCE',
+    'DEFAULT_REFERENCE_POLES',
+    'DEFAULT_R_CONTROL',
+    'SCHEMES',
+    'ControlDesignError',
+    'ControllerInputError',
+    'DesignReport',
+    'LqrPiController',
+    'LqrPiGains',
+    'PlantMatrices',
+    'ReferenceModelError',
+    'augmented_system',
+    'check_controllability',
+    'check_design',
+    'check_plant_matrices',
+    'check_reference_model',
+    'check_servo_rank_condition',
+    'check_weights',
+    'design_lqr_pi',
+    'make_controller',
+    'reference_model_for',
+]
+
+FloatArray = NDArray[np.float64]
+
+#: (A_q, B_q, C_q, D_q) of eq. (5); ``qf_plant_sim.dynamics.StateSpaceMatrices`` fits.
+PlantMatrices = Sequence[ArrayLike]
+
+# -- default weights --------------------------------------------------------------
+#
+# Shared by both schemes, so that the schemes differ only by the reference model
+# as in the paper's comparison (K_I and K_xq come out identical; model following
+# adds K_xr).  Q weighs w = d/dt [e_y; x_q; x_r] and R weighs dΥ/dt (eqs. 13-14).
+# Chosen on the hover model of the 2 kg and 3 kg vehicles for a 100 Hz control
+# rate, and checked on the nonlinear plant (test/unit/test_lqr_pi.py):
+#
+# * servo closed-loop poles: slowest real part -1.06 1/s (x, y), fastest
+#   |s| = 2.3 1/s, far below the 100 Hz rate;
+# * 10 m horizontal step: peak pitch/roll 0.39 rad (servo), 0.26 rad (model
+#   following); 10 m in x and y with 5 m down at once: 0.46 rad (servo);
+# * 5 m vertical step: thrust stays inside 0.45 m g ... 1.6 m g.
+
+#: Diagonal of Q on the tracking-error rates Δy = ė_y for [x, y, z, ψ]
+#: [1/m², 1/m², 1/m², 1/rad²].
+DEFAULT_Q_INTEGRAL: Final[tuple[float, ...]] = (1.0, 1.0, 2.0, 2.0)
+#: Diagonal of Q on ẋ_q, listed against the state [x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇, φ, φ̇]
+#: whose rate it weighs: 1 on the velocities ẋ, ẏ, ż and ψ̇ [s²/m², s²/rad²], 0.5 on the
+#: horizontal accelerations ẍ = −g θ, ÿ = g φ [s⁴/m²], 2 on the tilt rates θ̇, φ̇ [s²/rad²].
+DEFAULT_Q_PLANT: Final[tuple[float, ...]] = (
+    1.0, 0.5, 1.0, 0.5, 1.0, 0.0, 1.0, 0.0, 2.0, 0.0, 2.0, 0.0)
+#: Diagonal of Q on ẋ_r (a scalar is broadcast to every reference state).
+#: x_r is not controllable, so this changes the cost only, never the gain.
+DEFAULT_Q_REFERENCE: Final[float] = 0.0
+#: Diagonal of R on the control rates Υ̇ = [u̇ [N/s], τ̇_ψ, τ̇_θ, τ̇_φ [rad/s³]].
+DEFAULT_R_CONTROL: Final[tuple[float, ...]] = (0.01, 0.1, 0.5, 0.5)
+#: Reference-model pole pair per tracked output [1/s]: critically damped (no
+#: overshoot) and slower than every servo closed-loop pole (real part −1.06 1/s
+#: or less), so model following is smoother and cheaper than the servomechanism.
+DEFAULT_REFERENCE_POLES: Final[tuple[float, float]] = (-0.8, -0.8)
+
+
+# -- checks -----------------------------------------------------------------------
+
+def _matrix(value: ArrayLike, name: str) -> FloatArray:
+    matrix = np.array(value, dtype=float)
+    if matrix.ndim != 2:
+        raise ControlDesignError(f'{name}: expected a 2-D matrix but found {matrix.ndim} dimensions')
+    if not np.all(np.isfinite(matrix)):
+        raise ControlDesignError(f'{name} must be finite')
+    return matrix
+
+
+def _check_shape(matrix: FloatArray, shape: tuple[int, int], name: str) -> None:
+    if matrix.shape != shape:
+        raise ControlDesignError(f'{name}: expected {shape} but found {matrix.shape}')
+
+
+def check_plant_matrices(plant: PlantMatrices) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Normalise (A_q, B_q, C_q, D_q) to float matrices and check their shapes.
+
+    Returns
+    -------
+    tuple of ndarray
+        A_q (n_q, n_q), B_q (n_q, m_q), C_q (p_q, n_q), D_q (p_q, m_q).
+
+    Raises
+    ------
+    ControlDesignError
+        If there are not four matrices, a shape is inconsistent ("expected ...
+        but found ..."), an entry is not finite, or ``p_q > m_q``.
+    """
+    if len(plant) != 4:
+        raise ControlDesignError(f'plant: expected (A_q, B_q, C_q, D_q) but found {len(plant)} matrices')
+    a, b, c, d = (_matrix(value, name) for value, name in zip(plant, ('A_q', 'B_q', 'C_q', 'D_q')))
+    n = a.shape[0]
+    _check_shape(a, (n, n), 'A_q')
+    m = b.shape[1]
+    _check_shape(b, (n, m), 'B_q')
+    p = c.shape[0]
+    _check_shape(c, (p, n), 'C_q')
+    _check_shape(d, (p, m), 'D_q')
+    if p > m:
+        raise ControlDesignError(
+            f'the plant tracks {p} outputs with {m} inputs; LQR PI needs p_q <= m_q')
+    return a, b, c, d
+
+
+def _weight_vector(value: ArrayLike, length: int, name: str) -> FloatArray:
+    vector = np.array(value, dtype=float)
+    if vector.ndim == 0:
+        vector = np.full(length, float(vector))
+    if vector.shape != (length,):
+        raise ControlDesignError(f'{name}: expected {length} weights but found {vector.size}')
+    return vector
+
+
+def check_weights(q_integral: ArrayLike, q_plant: ArrayLike, q_reference: ArrayLike,
+                  r_control: ArrayLike, *, n_outputs: int, n_plant_states: int,
+                  n_reference_states: int, n_inputs: int) -> tuple[FloatArray, FloatArray]:
+    """Build Q = diag(q_integral, q_plant, q_reference) and R = diag(r_control) and check them.
+
+    A scalar weight is broadcast to the expected length.
+
+    Returns
+    -------
+    tuple of ndarray
+        Q, shape (p + n_q + n_r,)², positive semidefinite, and R, shape (m, m),
+        positive definite.
+
+    Raises
+    ------
+    ControlDesignError
+        "expected N weights but found M" on a wrong length; a NaN, infinite or
+        negative Q weight (Q not positive semidefinite); a NaN, infinite, zero
+        or negative R weight (R not positive definite).
+    """
+    parts = [
+        _weight_vector(q_integral, n_outputs, 'q_integral'),
+        _weight_vector(q_plant, n_plant_states, 'q_plant'),
+        _weight_vector(q_reference, n_reference_states, 'q_reference'),
+    ]
+    for name, part in zip(('q_integral', 'q_plant', 'q_reference'), parts):
+        bad = [(i, float(w)) for i, w in enumerate(part) if not np.isfinite(w) or w < 0.0]
+        if bad:
+            raise ControlDesignError(
+                f'Q must be positive semidefinite: {name} needs finite weights >= 0 '
+                f'but found (index, weight) {bad}')
+    r = _weight_vector(r_control, n_inputs, 'r_control')
+    bad = [(i, float(w)) for i, w in enumerate(r) if not np.isfinite(w) or w <= 0.0]
+    if bad:
+        raise ControlDesignError(
+            f'R must be positive definite: r_control needs finite weights > 0 '
+            f'but found (index, weight) {bad}')
+    return np.diag(np.concatenate(parts)), np.diag(r)
+
+
+def check_controllability(a_q: ArrayLike, b_q: ArrayLike) -> int:
+    """Check that (A_q, B_q) is controllable.
+
+    ``rank P = n_q`` with ``P = [B_q, A_q B_q, …, A_q^{n_q−1} B_q]`` (Section 3.2).
+
+    Returns
+    -------
+    int
+        The rank of P (= n_q).
+
+    Raises
+    ------
+    ControlDesignError
+        If the rank is below n_q; the message gives rank and n_q.
+    """
+    a = _matrix(a_q, 'A_q')
+    b = _matrix(b_q, 'B_q')
+    n = a.shape[0]
+    rank = int(np.linalg.matrix_rank(control.ctrb(a, b)))
+    if rank < n:
+        raise ControlDesignError(
+            f'(A_q, B_q) is not controllable: the controllability matrix has rank {rank} but n_q = {n}')
+    return rank
+
+
+def check_servo_rank_condition(a_q: ArrayLike, b_q: ArrayLike, c_q: ArrayLike, d_q: ArrayLike) -> int:
+    """Check the servomechanism rank condition, eq. (20).
+
+    ``rank [[A_q, B_q], [C_q, D_q]] = n_q + m_q``: no transmission zero at
+    s = 0, so the integrators of e_y together with the plant are controllable.
+    It holds for both schemes (the model-following augmented system adds only
+    the stable, uncontrollable x_r).
+
+    Returns
+    -------
+    int
+        The rank found (= n_q + m_q).
+
+    Raises
+    ------
+    ControlDesignError
+        If the rank is below n_q + m_q; the message gives both.
+    """
+    a, b, c, d = check_plant_matrices((a_q, b_q, c_q, d_q))
+    required = a.shape[0] + b.shape[1]
+    rank = int(np.linalg.matrix_rank(np.block([[a, b], [c, d]])))
+    if rank != required:
+        raise ControlDesignError(
+            f'servomechanism rank condition (eq. 20) fails: rank [[A_q, B_q], [C_q, D_q]] = {rank} '
+            f'but n_q + m_q = {required}')
+    return rank
+
+
+def check_reference_model(reference_model: ReferenceModel, n_outputs: int) -> NDArray[np.complex128]:
+    """Check that the reference model is Hurwitz and has one output per tracked output.
+
+    Returns
+    -------
+    ndarray
+        Eigenvalues of A_r [1/s] (empty for the servomechanism).
+
+    Raises
+    ------
+    ReferenceModelError
+        If the output count differs from p_q or A_r is not Hurwitz (the
+        eigenvalues are in the message).
+    """
+    if reference_model.n_outputs != n_outputs:
+        raise ReferenceModelError(
+            f'reference model: expected {n_outputs} outputs but found {reference_model.n_outputs}')
+    eigenvalues = reference_model.eigenvalues
+    if eigenvalues.size and not np.all(eigenvalues.real < 0.0):
+        raise ReferenceModelError(
+            'reference model A_r must be Hurwitz (all eigenvalues with strictly negative real part) '
+            f'but its eigenvalues are {np.array2string(eigenvalues, precision=4)}')
+    return eigenvalues
+
+
+@dataclass(frozen=True, eq=False)
+class DesignReport:
+    """Outcome of :func:`check_design`, for the node to log at start."""
+
+    n_plant_states: int             #: n_q
+    n_inputs: int                   #: m_q
+    n_outputs: int                  #: p_q
+    n_reference_states: int         #: n_r
+    controllability_rank: int       #: rank of [B_q, A_q B_q, …]
+    servo_rank: int                 #: rank of [[A_q, B_q], [C_q, D_q]] (eq. 20)
+    reference_eigenvalues: NDArray[np.complex128]  #: eigenvalues of A_r [1/s]
+
+    def summary(self) -> str:
+        """One line stating each check and its figures."""
+        eigenvalues = ('none (servomechanism, y_r = r)' if self.reference_eigenvalues.size == 0
+                       else np.array2string(self.reference_eigenvalues, precision=3))
+        return (f'controllable: rank {self.controllability_rank} = n_q {self.n_plant_states}; '
+                f'eq. 20 rank {self.servo_rank} = n_q + m_q {self.n_plant_states + self.n_inputs}; '
+                f'p_q {self.n_outputs} <= m_q {self.n_inputs}; reference model Hurwitz, '
+                f'n_r {self.n_reference_states}, eigenvalues {eigenvalues}; Q >= 0, R > 0')
+
+
+def check_design(plant: PlantMatrices, reference_model: ReferenceModel, q_integral: ArrayLike,
+                 q_plant: ArrayLike, q_reference: ArrayLike,
+                 r_control: ArrayLike) -> tuple[DesignReport, FloatArray, FloatArray]:
+    """Run every check :func:`design_lqr_pi` needs, in order, and report.
+
+    Order: plant shapes; weights (Q ⪰ 0, R ≻ 0, lengths); controllability of
+    (A_q, B_q); rank condition eq. (20); reference model Hurwitz with p_q
+    outputs.
+
+    Returns
+    -------
+    tuple
+        (DesignReport, Q, R).
+
+    Raises
+    ------
+    ControlDesignError
+        At the first failing check, with what was expected and what was found.
+    """
+    a, b, c, d = check_plant_matrices(plant)
+    n_q, m_q, p_q = a.shape[0], b.shape[1], c.shape[0]
+    q, r = check_weights(q_integral, q_plant, q_reference, r_control, n_outputs=p_q,
+                         n_plant_states=n_q, n_reference_states=reference_model.n_states,
+                         n_inputs=m_q)
+    controllability_rank = check_controllability(a, b)
+    servo_rank = check_servo_rank_condition(a, b, c, d)
+    eigenvalues = check_reference_model(reference_model, p_q)
+    report = DesignReport(n_q, m_q, p_q, reference_model.n_states, controllability_rank,
+                          servo_rank, eigenvalues)
+    return report, q, r
+
+
+def augmented_system(plant: PlantMatrices,
+                     reference_model: ReferenceModel) -> tuple[FloatArray, FloatArray]:
+    """Ã and B̃ of eq. (11) in the state X̃ = [e_y; x_q; x_r].
+
+    ::
+
+        A = [[A_q, 0], [0, A_r]],   B = [[B_q], [0]],   C = [C_q, −C_r],   D = D_q
+        Ã = [[0_{p×p}, C], [0, A]],   B̃ = [[D], [B]]
+
+    Returns
+    -------
+    tuple of ndarray
+        Ã, shape (p + n_q + n_r,)², and B̃, shape (p + n_q + n_r, m).
+    """
+    a_q, b_q, c_q, d_q = check_plant_matrices(plant)
+    n_q, m_q, p = a_q.shape[0], b_q.shape[1], c_q.shape[0]
+    n_r = reference_model.n_states
+    if reference_model.n_outputs != p:
+        raise ReferenceModelError(
+            f'reference model: expected {p} outputs but found {reference_model.n_outputs}')
+    size = p + n_q + n_r
+    a_tilde = np.zeros((size, size))
+    a_tilde[:p, p:p + n_q] = c_q
+    a_tilde[:p, p + n_q:] = -reference_model.C_r
+    a_tilde[p:p + n_q, p:p + n_q] = a_q
+    a_tilde[p + n_q:, p + n_q:] = reference_model.A_r
+    b_tilde = np.zeros((size, m_q))
+    b_tilde[:p] = d_q
+    b_tilde[p:p + n_q] = b_q
+    return a_tilde, b_tilde
+
+
+# -- design -----------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class LqrPiGains:
+    """Result of :func:`design_lqr_pi`: the gain of eq. (17) and what it was designed for."""
+
+    K: FloatArray          #: full gain [K_I, K_xq, K_xr], shape (m, p + n_q + n_r)
+    K_I: FloatArray        #: K_I^e on e_y, shape (m, p)
+    K_xq: FloatArray       #: K_p^{x_q} on x_q, shape (m, n_q)
+    K_xr: FloatArray       #: K_p^{x_r} on x_r, shape (m, n_r)
+    P: FloatArray          #: stabilising ARE solution (eq. 15)
+    closed_loop_eigenvalues: NDArray[np.complex128]  #: eig(Ã − B̃ K) [1/s]
+    A_tilde: FloatArray    #: Ã of eq. (11)
+    B_tilde: FloatArray    #: B̃ of eq. (11)
+    Q: FloatArray          #: state weight used
+    R: FloatArray          #: control weight used
+    plant: tuple[FloatArray, FloatArray, FloatArray, FloatArray]  #: (A_q, B_q, C_q, D_q)
+    reference_model: ReferenceModel
+    report: DesignReport
+
+    @property
+    def scheme(self) -> str:
+        """'servo' for the pass-through reference model, else 'model_following'."""
+        return 'servo' if self.reference_model.is_passthrough else 'model_following'
+
+
+def design_lqr_pi(plant: PlantMatrices, reference_model: ReferenceModel, q_integral: ArrayLike,
+                  q_plant: ArrayLike, q_reference: ArrayLike, r_control: ArrayLike) -> LqrPiGains:
+    """Design the LQR PI gain K = [K_I, K_xq, K_xr] (eqs. 11-17).
+
+    Builds Ã, B̃ (:func:`augmented_system`), solves the ARE (eq. 15)
+    ``Ãᵀ P + P Ã + Q − P B̃ R⁻¹ B̃ᵀ P = 0`` with :func:`control.lqr` and returns
+    ``K = R⁻¹ B̃ᵀ P`` (eq. 16) split as in eq. (17).  With
+    ``ReferenceModel.passthrough`` this is the servomechanism design (K_xr
+    empty); otherwise the model-following design.
+
+    Parameters
+    ----------
+    plant : (A_q, B_q, C_q, D_q)
+        Plant of eq. (5), e.g. ``qf_plant_sim.dynamics.linear_model(params)``.
+    reference_model : ReferenceModel
+        Eq. (4); its output count must equal p_q.
+    q_integral : array_like, shape (p_q,)
+        Diagonal of Q on the tracking-error rates Δy = ė_y.
+    q_plant : array_like, shape (n_q,)
+        Diagonal of Q on the plant-state rates ẋ_q.
+    q_reference : array_like, shape (n_r,) or scalar
+        Diagonal of Q on ẋ_r; it cannot change K (x_r is uncontrollable).
+    r_control : array_like, shape (m_q,)
+        Diagonal of R on the control rates Υ̇.
+
+    Returns
+    -------
+    LqrPiGains
+
+    Raises
+    ------
+    ControlDesignError
+        Refused before solving if :func:`check_design` fails, or if the ARE
+        has no stabilising solution.
+    """
+    report, q, r = check_design(plant, reference_model, q_integral, q_plant, q_reference, r_control)
+    a_q, b_q, c_q, d_q = check_plant_matrices(plant)
+    a_tilde, b_tilde = augmented_system(plant, reference_model)
+    try:
+        k, p_matrix, eigenvalues = control.lqr(a_tilde, b_tilde, q, r)
+    except Exception as error:  # python-control raises ValueError/ControlArgument/LinAlgError
+        raise ControlDesignError(f'the Riccati equation (eq. 15) has no stabilising solution: {error}') from error
+    k = np.asarray(k, dtype=float)
+    eigenvalues = np.asarray(eigenvalues, dtype=complex)
+    if not np.all(eigenvalues.real < 0.0):
+        raise ControlDesignError(
+            f'the LQR closed loop is not stable: eigenvalues {np.array2string(eigenvalues, precision=4)}')
+    p_out, n_q = c_q.shape[0], a_q.shape[0]
+    return LqrPiGains(
+        K=k, K_I=k[:, :p_out], K_xq=k[:, p_out:p_out + n_q], K_xr=k[:, p_out + n_q:],
+        P=np.asarray(p_matrix, dtype=float), closed_loop_eigenvalues=eigenvalues,
+        A_tilde=a_tilde, B_tilde=b_tilde, Q=q, R=r, plant=(a_q, b_q, c_q, d_q),
+        reference_model=reference_model, report=report)
+
+
+# -- controller -------------------------------------------------------------------
+
+class LqrPiController:
+    """LQR PI control law of eq. (19), for both schemes.
+
+    State: the integrated tracking error e_y (eq. 10, ``ė_y = y_q − y_r``)
+    and the reference-model state x_r (eq. 4).  Each :meth:`update` returns::
+
+        Υ = −K_I e_y − K_xq x_q − K_xr x_r
+
+    from the values at the start of the step, then advances over ``dt`` with
+    Υ and r held: x_r exactly (:meth:`ReferenceModel.advance`) and
+    ``e_y ← e_y + y_q dt − ∫ y_r dt`` (y_q held, ∫ y_r exact).  The
+    servomechanism is this same class with ``ReferenceModel.passthrough``
+    (no x_r, ``y_r = r``).  Υ is not saturated here; the plant's actuator
+    limits apply.
+
+    Parameters
+    ----------
+    gains : LqrPiGains
+        From :func:`design_lqr_pi`.
+    """
+
+    def __init__(self, gains: LqrPiGains) -> None:
+        self._gains = gains
+        a_q, _, c_q, d_q = gains.plant
+        self._c_q = c_q
+        self._d_q = d_q
+        self._n_q = a_q.shape[0]
+        self._model = gains.reference_model
+        self._p = c_q.shape[0]
+        self._e_y = np.zeros(self._p)
+        self._x_r = np.zeros(self._model.n_states)
+        self._y_r = np.zeros(self._p)
+        self._y_q = np.zeros(self._p)
+        self._initialised = False
+
+    @property
+    def gains(self) -> LqrPiGains:
+        """The design this controller runs."""
+        return self._gains
+
+    @property
+    def scheme(self) -> str:
+        """'servo' or 'model_following'."""
+        return self._gains.scheme
+
+    @property
+    def initialised(self) -> bool:
+        """Whether :meth:`reset` (explicitly or through the first update) has run."""
+        return self._initialised
+
+    @property
+    def integrated_error(self) -> FloatArray:
+        """e_y = ∫ (y_q − y_r) dt [m·s, m·s, m·s, rad·s]."""
+        return self._e_y.copy()
+
+    @property
+    def reference_state(self) -> FloatArray:
+        """x_r, the reference-model state (empty for the servomechanism)."""
+        return self._x_r.copy()
+
+    @property
+    def reference_output(self) -> FloatArray:
+        """y_r [m, m, m, rad] at the time of the last state given (reset or update)."""
+        return self._y_r.copy()
+
+    @property
+    def tracking_error(self) -> FloatArray:
+        """Δy = y_q − y_r [m, m, m, rad] at the time of the last state given."""
+        return self._y_q - self._y_r
+
+    def reset(self, x_q: ArrayLike, r: ArrayLike | None = None) -> None:
+        """Bumpless start from the plant state x_q.
+
+        x_r is set to the steady state whose output is the current output
+        (``r₀`` with ``y_r = y_q = C_q x_q``), so the reference model starts
+        where the vehicle is and moves smoothly towards the commands that
+        follow; then e_y solves ``K_I e_y = −K_xq x_q − K_xr x_r`` so that
+        ``Υ = 0`` at this state (least squares if K_I is not square).
+
+        Parameters
+        ----------
+        x_q : array_like, shape (n_q,)
+            Plant state [m, m/s, rad, rad/s; world ENU].
+        r : array_like, shape (p_q,), optional
+            Command at the start [m, m, m, rad]; only used for y_r in the
+            servomechanism (y_r = r).  Default: the current output.
+
+        Raises
+        ------
+        ControllerInputError
+            If x_q or r is malformed or not finite.
+        ControlDesignError
+            If K_I is singular.
+        """
+        x = as_finite_vector(x_q, self._n_q, 'x_q')
+        y_q = self._c_q @ x
+        command = y_q if r is None else as_finite_vector(r, self._p, 'r')
+        r0 = np.linalg.solve(self._model.dc_gain(), y_q)
+        self._x_r = self._model.steady_state(r0)
+        rhs = -(self._gains.K_xq @ x + self._gains.K_xr @ self._x_r)
+        k_i = self._gains.K_I
+        if k_i.shape[0] == k_i.shape[1]:
+            try:
+                self._e_y = np.asarray(np.linalg.solve(k_i, rhs), dtype=float)
+            except np.linalg.LinAlgError as error:
+                raise ControlDesignError(f'K_I is singular, no bumpless start: {error}') from error
+        else:
+            self._e_y = np.asarray(np.linalg.lstsq(k_i, rhs, rcond=None)[0], dtype=float)
+        self._y_q = y_q
+        self._y_r = self._model.output(self._x_r, command if self._model.is_passthrough else r0)
+        self._initialised = True
+
+    def control(self, x_q: ArrayLike) -> FloatArray:
+        """Υ = −K_I e_y − K_xq x_q − K_xr x_r for the present e_y, x_r (no advance)."""
+        x = as_finite_vector(x_q, self._n_q, 'x_q')
+        return self._control(x)
+
+    def _control(self, x: FloatArray) -> FloatArray:
+        gains = self._gains
+        return np.asarray(-(gains.K_I @ self._e_y + gains.K_xq @ x + gains.K_xr @ self._x_r),
+                          dtype=float)
+
+    def update(self, x_q: ArrayLike, r: ArrayLike, dt: float) -> FloatArray:
+        """Control for this step (eq. 19), then advance e_y and x_r by ``dt``.
+
+        The first call on an uninitialised controller resets it bumplessly
+        from ``x_q`` (:meth:`reset`).
+
+        Parameters
+        ----------
+        x_q : array_like, shape (n_q,)
+            Plant state now [m, m/s, rad, rad/s; world ENU].
+        r : array_like, shape (p_q,)
+            Command [m, m, m, rad], held over the step.
+        dt : float
+            Time to the next update [s], > 0 (0.01 s at 100 Hz).
+
+        Returns
+        -------
+        ndarray, shape (m_q,)
+            Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]] to hold over the step.
+
+        Raises
+        ------
+        ControllerInputError
+            If x_q or r is malformed or not finite, or dt is not positive.
+        """
+        x = as_finite_vector(x_q, self._n_q, 'x_q')
+        command = as_finite_vector(r, self._p, 'r')
+        dt = float(dt)
+        if not np.isfinite(dt) or dt <= 0.0:
+            raise ControllerInputError(f'dt must be finite and > 0 but found {dt!r}')
+        if not self._initialised:
+            self.reset(x, command)
+        upsilon = self._control(x)
+        y_q = self._c_q @ x + self._d_q @ upsilon
+        self._y_q = y_q
+        self._y_r = self._model.output(self._x_r, command)
+        x_r_next, y_r_integral = self._model.advance(self._x_r, command, dt)
+        self._e_y = self._e_y + y_q * dt - y_r_integral
+        self._x_r = x_r_next
+        return upsilon
+
+
+# -- schemes ----------------------------------------------------------------------
+
+#: Known schemes: name → paper formation and description.
+SCHEMES: Final[dict[str, str]] = {
+    'servo': 'LQR PI servomechanism (formation 1): y_r = r',
+    'model_following': 'LQR PI explicit model following (formation 2): y_r from a reference model',
+}
+
+
+def reference_model_for(scheme: str, n_outputs: int,
+                        reference_poles: ArrayLike | None = None) -> ReferenceModel:
+    """Reference model of a scheme: pass-through for 'servo', poles for 'model_following'.
+
+    Raises
+    ------
+    ControlDesignError
+        On an unknown scheme (the message lists the known ones), or poles given
+        for 'servo'.
+    """
+    if scheme == 'servo':
+        if reference_poles is not None:
+            raise ControlDesignError("reference_poles apply to 'model_following' only, not 'servo'")
+        return ReferenceModel.passthrough(n_outputs)
+    if scheme == 'model_following':
+        poles = DEFAULT_REFERENCE_POLES if reference_poles is None else reference_poles
+        return ReferenceModel.from_poles(poles, n_outputs)
+    raise ControlDesignError(f'unknown control scheme {scheme!r}; known schemes: {", ".join(SCHEMES)}')
+
+
+def make_controller(scheme: str, plant: PlantMatrices, *, q_integral: ArrayLike | None = None,
+                    q_plant: ArrayLike | None = None, q_reference: ArrayLike | None = None,
+                    r_control: ArrayLike | None = None,
+                    reference_poles: ArrayLike | None = None) -> LqrPiController:
+    """Design and build the controller of a scheme ('servo' or 'model_following').
+
+    Weights left as None take the module defaults (``DEFAULT_*``, defined for
+    the 12-state, 4-input, 4-output quadcopter plant); ``reference_poles``
+    (model following only) defaults to ``DEFAULT_REFERENCE_POLES``.
+
+    Raises
+    ------
+    ControlDesignError
+        On an unknown scheme (listing the known ones) or a refused design.
+    """
+    a_q, b_q, c_q, d_q = check_plant_matrices(plant)
+    model = reference_model_for(scheme, c_q.shape[0], reference_poles)
+    gains = design_lqr_pi(
+        (a_q, b_q, c_q, d_q), model,
+        DEFAULT_Q_INTEGRAL if q_integral is None else q_integral,
+        DEFAULT_Q_PLANT if q_plant is None else q_plant,
+        DEFAULT_Q_REFERENCE if q_reference is None else q_reference,
+        DEFAULT_R_CONTROL if r_control is None else r_control)
+    return LqrPiController(gains)

@@ -1,0 +1,300 @@
+"""Reference model of the LQR PI model-following scheme (paper eq. 4).
+
+Pure numerics: no rclpy here.
+
+The reference model is the LTI system::
+
+    ẋ_r = A_r x_r + B_r r(t)
+    y_r = C_r x_r + D_r r(t)
+
+driven by the command ``r`` [m, m, m, rad; world ENU, one entry per tracked
+output] from the ground station (the virtual leader).  Its output ``y_r`` is
+what the quadcopter's tracked outputs ``y_q`` are made to follow.  The
+servomechanism scheme is the special case with A_r, B_r, C_r null and
+D_r = I, so ``y_r = r`` (:meth:`ReferenceModel.passthrough`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control  # type: ignore[import-untyped]
+import numpy as np
+import scipy.linalg  # type: ignore[import-untyped]
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+class ControlDesignError(ValueError):
+    """A controller or reference-model design input is invalid or refused.
+
+    Re-exported by :mod:`qf_agent.control.lqr_pi`, where the LQR PI checks raise it.
+    """
+
+
+class ReferenceModelError(ControlDesignError):
+    """The reference model (A_r, B_r, C_r, D_r) is malformed or not Hurwitz."""
+
+
+class ControllerInputError(ValueError):
+    """A state or command given at run time is malformed or not finite."""
+
+
+def as_finite_vector(value: ArrayLike, length: int, name: str) -> FloatArray:
+    """Return ``value`` as a finite float vector of ``length``.
+
+    Raises
+    ------
+    ControllerInputError
+        If the shape is not ``(length,)`` or an entry is NaN or infinite; the
+        message says what was expected and what was found.
+    """
+    try:
+        vector = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ControllerInputError(f'{name} must be numeric: {error}') from None
+    if vector.shape != (length,):
+        raise ControllerInputError(f'{name}: expected shape ({length},) but found {vector.shape}')
+    if not np.all(np.isfinite(vector)):
+        raise ControllerInputError(f'{name} must be finite but found {vector.tolist()}')
+    return vector
+
+
+def _as_matrix(value: ArrayLike, shape: tuple[int, int], name: str) -> FloatArray:
+    matrix = np.array(value, dtype=float, ndmin=2) if np.size(value) else np.zeros(shape)
+    if matrix.shape != shape:
+        raise ReferenceModelError(f'{name}: expected {shape} but found {matrix.shape}')
+    if not np.all(np.isfinite(matrix)):
+        raise ReferenceModelError(f'{name} must be finite')
+    matrix.flags.writeable = False
+    return matrix
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceModel:
+    """LTI reference model (A_r, B_r, C_r, D_r) of eq. (4).
+
+    Parameters
+    ----------
+    A_r : array_like, shape (n_r, n_r)
+        State matrix; must be Hurwitz (all eigenvalues with strictly negative
+        real part).  ``n_r = 0`` is allowed (servomechanism).
+    B_r : array_like, shape (n_r, p)
+        Command input matrix.
+    C_r : array_like, shape (p, n_r)
+        Output matrix.
+    D_r : array_like, shape (p, p)
+        Feedthrough from the command r to y_r.
+
+    Raises
+    ------
+    ReferenceModelError
+        On inconsistent shapes, non-finite entries, or a non-Hurwitz A_r (the
+        message lists the eigenvalues).
+    """
+
+    A_r: FloatArray
+    B_r: FloatArray
+    C_r: FloatArray
+    D_r: FloatArray
+    _discretisations: dict[float, tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = field(
+        default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        d_r = np.array(self.D_r, dtype=float, ndmin=2)
+        if d_r.ndim != 2 or d_r.shape[0] != d_r.shape[1] or d_r.shape[0] == 0:
+            raise ReferenceModelError(f'D_r: expected a non-empty square (p, p) matrix but found {d_r.shape}')
+        p = d_r.shape[0]
+        n = int(np.shape(self.A_r)[0]) if np.size(self.A_r) else 0
+        object.__setattr__(self, 'A_r', _as_matrix(self.A_r, (n, n), 'A_r'))
+        object.__setattr__(self, 'B_r', _as_matrix(self.B_r, (n, p), 'B_r'))
+        object.__setattr__(self, 'C_r', _as_matrix(self.C_r, (p, n), 'C_r'))
+        object.__setattr__(self, 'D_r', _as_matrix(d_r, (p, p), 'D_r'))
+        eigenvalues = self.eigenvalues
+        if n and not np.all(eigenvalues.real < 0.0):
+            raise ReferenceModelError(
+                'reference model A_r must be Hurwitz (all eigenvalues with strictly negative real part) '
+                f'but its eigenvalues are {np.array2string(eigenvalues, precision=4)}')
+
+    # -- construction --------------------------------------------------------
+
+    @classmethod
+    def passthrough(cls, n_outputs: int) -> ReferenceModel:
+        """Servomechanism case: A_r, B_r, C_r null (0 states), D_r = I, so y_r = r.
+
+        Parameters
+        ----------
+        n_outputs : int
+            Number p of tracked outputs (and commands).
+        """
+        if n_outputs < 1:
+            raise ReferenceModelError(f'n_outputs must be >= 1 but found {n_outputs}')
+        return cls(np.zeros((0, 0)), np.zeros((0, n_outputs)), np.zeros((n_outputs, 0)),
+                   np.eye(n_outputs))
+
+    @classmethod
+    def from_poles(cls, poles: ArrayLike, n_outputs: int) -> ReferenceModel:
+        """Second-order model per output, by pole placement on a double integrator.
+
+        For each output i, with state ``x_r,i = [y_r,i, ẏ_r,i]``, the gain
+        ``k_i = [a₀, a₁]`` placing the poles of ``[[0, 1], [0, 0]] − [0; 1] k_i``
+        gives::
+
+            ÿ_r,i = −a₀ y_r,i − a₁ ẏ_r,i + a₀ r_i
+
+        i.e. ``A_r,i = [[0, 1], [−a₀, −a₁]]``, ``B_r,i = [0; a₀]`` (input scaled
+        by a₀ for unit DC gain), ``C_r,i = [1, 0]``, ``D_r,i = 0``; the blocks
+        are stacked block-diagonally.  The placement uses :func:`control.acker`,
+        which, unlike ``place_poles``, accepts the double real pole of a
+        critically damped model.
+
+        Parameters
+        ----------
+        poles : array_like, shape (2,) or (n_outputs, 2)
+            Pole pair [1/s] for every output, or one pair per output; complex
+            poles must come in conjugate pairs.
+        n_outputs : int
+            Number p of tracked outputs.
+
+        Raises
+        ------
+        ReferenceModelError
+            On a wrong shape, a pair that is not conjugate, or poles that do
+            not give a Hurwitz A_r.
+        """
+        if n_outputs < 1:
+            raise ReferenceModelError(f'n_outputs must be >= 1 but found {n_outputs}')
+        pole_array = np.asarray(poles, dtype=complex)
+        if pole_array.shape == (2,):
+            pole_array = np.tile(pole_array, (n_outputs, 1))
+        if pole_array.shape != (n_outputs, 2):
+            raise ReferenceModelError(
+                f'poles: expected (2,) or ({n_outputs}, 2) but found {np.shape(poles)}')
+        if not np.all(np.isfinite(pole_array)):
+            raise ReferenceModelError(f'poles must be finite but found {pole_array.tolist()}')
+        double_integrator_a = np.array([[0.0, 1.0], [0.0, 0.0]])
+        double_integrator_b = np.array([[0.0], [1.0]])
+        blocks_a, blocks_b, blocks_c = [], [], []
+        for pair in pole_array:
+            both_real = bool(np.all(np.abs(pair.imag) <= 1e-12 * np.maximum(np.abs(pair), 1.0)))
+            if not (both_real or np.isclose(pair[0], np.conj(pair[1]))):
+                raise ReferenceModelError(
+                    f'poles {pair.tolist()} must be real or a complex-conjugate pair')
+            gain = np.real(np.asarray(control.acker(double_integrator_a, double_integrator_b, pair)))
+            gain = gain.reshape(1, 2)
+            blocks_a.append(double_integrator_a - double_integrator_b @ gain)
+            blocks_b.append(double_integrator_b * gain[0, 0])
+            blocks_c.append(np.array([[1.0, 0.0]]))
+        return cls(scipy.linalg.block_diag(*blocks_a), scipy.linalg.block_diag(*blocks_b),
+                   scipy.linalg.block_diag(*blocks_c), np.zeros((n_outputs, n_outputs)))
+
+    # -- properties ------------------------------------------------------------
+
+    @property
+    def n_states(self) -> int:
+        """Number n_r of reference-model states (0 for the servomechanism)."""
+        return int(self.A_r.shape[0])
+
+    @property
+    def n_outputs(self) -> int:
+        """Number p of outputs y_r, equal to the number of commands r."""
+        return int(self.D_r.shape[0])
+
+    @property
+    def eigenvalues(self) -> NDArray[np.complex128]:
+        """Eigenvalues of A_r [1/s] (empty for the servomechanism)."""
+        if self.n_states == 0:
+            return np.zeros(0, dtype=complex)
+        return np.asarray(np.linalg.eigvals(self.A_r), dtype=complex)
+
+    @property
+    def is_passthrough(self) -> bool:
+        """True for the servomechanism case (no states, y_r = D_r r)."""
+        return self.n_states == 0
+
+    # -- evaluation ------------------------------------------------------------
+
+    def output(self, x_r: ArrayLike, r: ArrayLike) -> FloatArray:
+        """y_r = C_r x_r + D_r r [units of r]."""
+        x, command = self._check(x_r, r)
+        return self.C_r @ x + self.D_r @ command
+
+    def derivative(self, x_r: ArrayLike, r: ArrayLike) -> FloatArray:
+        """ẋ_r = A_r x_r + B_r r [units of x_r per s]."""
+        x, command = self._check(x_r, r)
+        return self.A_r @ x + self.B_r @ command
+
+    def step(self, x_r: ArrayLike, r: ArrayLike, dt: float) -> FloatArray:
+        """Exact x_r(t + dt) with r held constant over the step (zero-order hold).
+
+        ``x_r(t + dt) = Φ x_r + Γ r`` with ``[[Φ, Γ], [0, I]] = expm([[A_r, B_r], [0, 0]] dt)``,
+        cached per ``dt``.
+        """
+        return self.advance(x_r, r, dt)[0]
+
+    def advance(self, x_r: ArrayLike, r: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray]:
+        """Exact x_r(t + dt) and ∫ₜ^{t+dt} y_r dτ with r held over the step.
+
+        From the exponential of the augmented matrix (cached per ``dt``)::
+
+            expm([[A_r, B_r, 0], [0, 0, 0], [C_r, D_r, 0]] dt)
+
+        applied to ``[x_r; r; 0]``.
+
+        Parameters
+        ----------
+        x_r : array_like, shape (n_r,)
+            Reference-model state at t.
+        r : array_like, shape (p,)
+            Command held over the step [m, m, m, rad].
+        dt : float
+            Step [s], > 0.
+
+        Returns
+        -------
+        tuple of ndarray
+            x_r(t + dt), shape (n_r,), and ∫ y_r dτ over the step, shape (p,)
+            [units of r · s].
+        """
+        x, command = self._check(x_r, r)
+        phi, gamma, output_x, output_r = self._discretisation(dt)
+        return phi @ x + gamma @ command, output_x @ x + output_r @ command
+
+    def steady_state(self, r: ArrayLike) -> FloatArray:
+        """x_r with ẋ_r = 0 for a constant command: ``x_r = −A_r⁻¹ B_r r``."""
+        command = as_finite_vector(r, self.n_outputs, 'r')
+        if self.n_states == 0:
+            return np.zeros(0)
+        return np.asarray(-np.linalg.solve(self.A_r, self.B_r @ command), dtype=float)
+
+    def dc_gain(self) -> FloatArray:
+        """Steady-state gain ``D_r − C_r A_r⁻¹ B_r`` from r to y_r (p×p)."""
+        if self.n_states == 0:
+            return self.D_r.copy()
+        return np.asarray(self.D_r - self.C_r @ np.linalg.solve(self.A_r, self.B_r), dtype=float)
+
+    def _check(self, x_r: ArrayLike, r: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        return (as_finite_vector(x_r, self.n_states, 'x_r'),
+                as_finite_vector(r, self.n_outputs, 'r'))
+
+    def _discretisation(self, dt: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        dt = float(dt)
+        if not np.isfinite(dt) or dt <= 0.0:
+            raise ControllerInputError(f'dt must be finite and > 0 but found {dt!r}')
+        cached = self._discretisations.get(dt)
+        if cached is not None:
+            return cached
+        n, p = self.n_states, self.n_outputs
+        augmented = np.zeros((n + 2 * p, n + 2 * p))
+        augmented[:n, :n] = self.A_r
+        augmented[:n, n:n + p] = self.B_r
+        augmented[n + p:, :n] = self.C_r
+        augmented[n + p:, n:n + p] = self.D_r
+        exponential = scipy.linalg.expm(augmented * dt)
+        result = (exponential[:n, :n].copy(), exponential[:n, n:n + p].copy(),
+                  exponential[n + p:, :n].copy(), exponential[n + p:, n:n + p].copy())
+        if len(self._discretisations) > 16:
+            self._discretisations.clear()
+        self._discretisations[dt] = result
+        return result

@@ -1,0 +1,545 @@
+"""Command-source selection for one agent (paper, Sections 2-3).
+
+Every agent receives the virtual-leader (VL) command from its formation's ground
+station on its own uplink. When that link is lost, a neighbouring quadcopter
+provides the command data *it* received directly from the ground station (a
+``CommandRelay``). At one instant only one source is used. Neighbours are metric
+(paper, eq. 1): agent ``j`` is a neighbour of agent ``i`` when
+
+.. math:: \\|d\\|_2 = \\|p_i - p_j\\|_2 < \\delta,
+
+with :math:`\\delta` the range of the communication medium.
+
+:class:`SourceSelector` is the pure state machine behind the agent node. It never
+reads a clock: every method takes ``now``, seconds on the node clock. The node
+converts messages to :class:`Command`, feeds :meth:`SourceSelector.on_direct` and
+:meth:`SourceSelector.on_relay` from its subscriptions and calls
+:meth:`SourceSelector.select` once per control period.
+
+Rules, in the order :meth:`SourceSelector.select` applies them
+----------------------------------------------------------------
+Freshness
+    The *direct link* is fresh while the last accepted direct command arrived at
+    most ``uplink_timeout`` ago. A *relayer* is fresh while its last relay arrived
+    at most ``relay_timeout`` ago.
+Ordering
+    Commands of one station are ordered by ``seq``; commands of different stations
+    (a standby station took over) by ``stamp``. On each channel (the uplink, each
+    relayer) a command that is not newer than the channel's latest is ignored
+    (duplicate or out of order); a command from a new station is accepted when it
+    is stamped later, and that station's ``seq`` counts afresh.
+Relay acceptance
+    A relay from agent ``j`` is acceptable only when ``j`` is a configured
+    neighbour (directed relay graph), the relay is fresh, ``||p_own - p_j||_2 <
+    delta``, the relayed command names a station, its age ``now - stamp`` is at
+    most ``relay_command_max_age``, and it is not older than the command in use.
+Priority
+    1. The uplink, while it is the source in use and fresh.
+    2. The uplink, when it is fresh and *established*: direct commands have kept
+       arriving without a gap longer than ``uplink_timeout`` for at least
+       ``recover_hold`` (hysteresis, so a flapping link does not chatter). The very
+       first source ever taken is exempt: the first direct command is used at once.
+    3. The relayer in use, while it stays acceptable (no chattering between relayers).
+    4. Another acceptable relayer: the one with the newest command, then the lowest
+       agent number.
+    5. ``none``: the agent holds (hovers at the last commanded point); after
+       ``land_timeout`` in ``none`` it lands. A source that becomes usable again
+       (by the rules above) ends holding or landing.
+Relaying
+    An agent relays only the command it received on its own uplink, and only while
+    that link is fresh (:meth:`SourceSelector.should_relay`), so relays never chain
+    and cannot loop.
+
+The selected command is passed through unchanged; the node adds the agent's
+formation offset, so a switch between sources carrying the same VL command does not
+move the tracked reference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "MODE_HOLDING",
+    "MODE_LANDED",
+    "MODE_LANDING",
+    "MODE_TRACKING",
+    "MODE_WAITING",
+    "SOURCE_GROUND_STATION",
+    "SOURCE_NONE",
+    "Command",
+    "Selection",
+    "SourceSelectionConfig",
+    "SourceSelector",
+    "Transition",
+    "relay_source",
+    "relayer_of",
+]
+
+SOURCE_GROUND_STATION: Final = "ground_station"
+"""Source name: the agent's own uplink from its ground station."""
+SOURCE_NONE: Final = "none"
+"""Source name: no usable source."""
+_RELAY_PREFIX: Final = "relay:quad"
+
+MODE_WAITING: Final = "waiting"
+"""No command has ever been in use."""
+MODE_TRACKING: Final = "tracking"
+"""A source is in use; the agent tracks its command."""
+MODE_HOLDING: Final = "holding"
+"""No usable source; hover at the last commanded point."""
+MODE_LANDING: Final = "landing"
+"""No usable source for ``land_timeout``; land."""
+MODE_LANDED: Final = "landed"
+"""Set by the node from the plant state; never returned by :meth:`SourceSelector.select`."""
+
+
+def relay_source(agent: int) -> str:
+    """Source name for a relay from quadcopter ``agent``, e.g. ``relay:quad3``.
+
+    :param agent: number of the relaying quadcopter (global numbering).
+    :return: the source name used in :class:`Selection` and ``AgentStatus``.
+    """
+    return f"{_RELAY_PREFIX}{agent}"
+
+
+def relayer_of(source: str) -> int | None:
+    """Number of the relaying quadcopter named by ``source``, None for other sources.
+
+    :param source: a source name as returned in :attr:`Selection.source`.
+    :return: the agent number of ``relay:quadN``, otherwise None.
+    """
+    if source.startswith(_RELAY_PREFIX):
+        suffix = source[len(_RELAY_PREFIX):]
+        if suffix.isdigit():
+            return int(suffix)
+    return None
+
+
+def _finite(value: float) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _as_point(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Return ``value`` as a float array of shape (3,), or raise ValueError."""
+    point = np.asarray(value, dtype=float)
+    if point.shape != (3,):
+        raise ValueError(f"{name}: expected shape (3,) but found {point.shape}")
+    return point
+
+
+@dataclass(frozen=True)
+class Command:
+    """The fields of a ``VirtualLeaderCommand`` that source selection needs.
+
+    :param station: node name of the issuing station, e.g. ``formation1/ground_station``;
+        it changes when the standby station takes over the formation.
+    :param seq: sequence number of the issuing station, one per command period.
+    :param phase: mission phase (join, track, sweep, hover, land, done).
+    :param mission_time: mission time of the command [s].
+    :param position: virtual-leader position [m; world frame, ENU].
+    :param yaw: virtual-leader yaw [rad; about world z].
+    :param stamp: when the station issued the command [s; station clock, which in the
+        simulation is the shared ROS clock].
+    :raises ValueError: when ``position`` does not have three finite entries, or
+        ``seq`` is negative, or ``mission_time``, ``yaw`` or ``stamp`` is not finite.
+    """
+
+    station: str
+    seq: int
+    phase: str
+    mission_time: float
+    position: tuple[float, float, float]
+    yaw: float
+    stamp: float
+
+    def __post_init__(self) -> None:
+        position = tuple(float(v) for v in self.position)
+        if len(position) != 3 or not all(math.isfinite(v) for v in position):
+            raise ValueError(
+                f"Command.position: expected 3 finite numbers [m] but found {self.position!r}"
+            )
+        object.__setattr__(self, "position", position)
+        if self.seq < 0:
+            raise ValueError(f"Command.seq: expected an integer >= 0 but found {self.seq!r}")
+        for name in ("mission_time", "yaw", "stamp"):
+            if not _finite(getattr(self, name)):
+                raise ValueError(
+                    f"Command.{name}: expected a finite number but found {getattr(self, name)!r}"
+                )
+
+
+def _is_newer(candidate: Command, reference: Command) -> bool:
+    """True when ``candidate`` comes strictly after ``reference``.
+
+    Same station: higher ``seq``. Different stations: later ``stamp``.
+    """
+    if candidate.station == reference.station:
+        return candidate.seq > reference.seq
+    return candidate.stamp > reference.stamp
+
+
+def _is_not_older(candidate: Command, reference: Command) -> bool:
+    """True when ``candidate`` is ``reference`` or comes after it (see :func:`_is_newer`)."""
+    if candidate.station == reference.station:
+        return candidate.seq >= reference.seq
+    return candidate.stamp >= reference.stamp
+
+
+@dataclass(frozen=True)
+class SourceSelectionConfig:
+    """Parameters of :class:`SourceSelector`.
+
+    :param uplink_timeout: the direct link is stale when no direct command was
+        accepted for longer than this [s]; default 0.25 s, five 20 Hz command periods.
+    :param relay_timeout: a relayer is stale when no relay from it arrived for longer
+        than this [s].
+    :param relay_command_max_age: a relayed command older than this (``now - stamp``)
+        is refused [s]; default ``uplink_timeout + relay_timeout``.
+    :param neighbours: agent numbers this agent accepts relays from (the in-edges of
+        the directed relay graph, Figures 3 and 4 of the paper).
+    :param delta: metric neighbour range delta of eq. 1 [m]; a relayer at distance
+        ``>= delta`` is refused.
+    :param recover_hold: after the direct link was lost, direct commands must keep
+        arriving (no gap longer than ``uplink_timeout``) for this long before the
+        uplink is used again [s].
+    :param land_timeout: after this long with no source at all, the mode becomes
+        ``landing`` [s].
+    :raises ValueError: naming the field, when a value is out of range.
+    """
+
+    uplink_timeout: float = 0.25
+    relay_timeout: float = 0.25
+    relay_command_max_age: float = 0.5
+    neighbours: frozenset[int] = field(default_factory=frozenset)
+    delta: float = 60.0
+    recover_hold: float = 0.5
+    land_timeout: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in ("uplink_timeout", "relay_timeout", "relay_command_max_age", "delta",
+                     "land_timeout"):
+            value = getattr(self, name)
+            if not _finite(value) or value <= 0.0:
+                raise ValueError(
+                    f"SourceSelectionConfig.{name}: expected a finite number > 0 "
+                    f"but found {value!r}"
+                )
+        if not _finite(self.recover_hold) or self.recover_hold < 0.0:
+            raise ValueError(
+                "SourceSelectionConfig.recover_hold: expected a finite number >= 0 "
+                f"but found {self.recover_hold!r}"
+            )
+        try:
+            neighbours = frozenset(self.neighbours)
+        except TypeError:
+            raise ValueError(
+                "SourceSelectionConfig.neighbours: expected a set of agent numbers "
+                f"but found {self.neighbours!r}"
+            ) from None
+        bad = sorted(
+            (repr(n) for n in neighbours
+             if not isinstance(n, int) or isinstance(n, bool) or n < 1),
+        )
+        if bad:
+            raise ValueError(
+                "SourceSelectionConfig.neighbours: expected agent numbers >= 1 "
+                f"but found {', '.join(bad)}"
+            )
+        object.__setattr__(self, "neighbours", neighbours)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """A change of the command source.
+
+    :param from_source: source in use before the change.
+    :param to_source: source in use after the change.
+    :param at: time of the change [s; node clock].
+    :param reason: why, in a few words (for the log and the status).
+    """
+
+    from_source: str
+    to_source: str
+    at: float
+    reason: str
+
+
+@dataclass(frozen=True)
+class Selection:
+    """What :meth:`SourceSelector.select` decided for this control period.
+
+    :param source: ``ground_station``, ``relay:quadN`` or ``none``.
+    :param command: the command in use: the source's latest command; while holding or
+        landing the last command that was in use; None while waiting.
+    :param mode: ``waiting``, ``tracking``, ``holding`` or ``landing``.
+    :param command_age: ``now - command.stamp`` [s]; NaN when ``command`` is None.
+    :param switched: the change of source made by this call, None when the source
+        did not change.
+    """
+
+    source: str
+    command: Command | None
+    mode: str
+    command_age: float
+    switched: Transition | None = None
+
+    @property
+    def relayer(self) -> int | None:
+        """Number of the relaying quadcopter in use, None when not on a relay."""
+        return relayer_of(self.source)
+
+
+@dataclass
+class _Uplink:
+    latest: Command | None = None
+    received_at: float | None = None  # arrival of `latest` [s; node clock]
+    run_start: float | None = None  # first arrival of the current gap-free run [s]
+
+
+@dataclass
+class _Relay:
+    latest: Command
+    received_at: float  # arrival of the newest relay message [s; node clock]
+    position: NDArray[np.float64]  # relayer position [m; world frame]
+
+
+class SourceSelector:
+    """The command-source state machine of one agent (see the module docstring).
+
+    :param config: timeouts, neighbour set and range; defaults when omitted.
+    """
+
+    def __init__(self, config: SourceSelectionConfig | None = None) -> None:
+        self._config = config if config is not None else SourceSelectionConfig()
+        self._uplink = _Uplink()
+        self._relays: dict[int, _Relay] = {}
+        self._source: str = SOURCE_NONE
+        self._in_use: Command | None = None
+        self._no_source_since: float | None = None
+
+    @property
+    def config(self) -> SourceSelectionConfig:
+        """The configuration in use."""
+        return self._config
+
+    @property
+    def source(self) -> str:
+        """The source chosen by the latest :meth:`select`."""
+        return self._source
+
+    @property
+    def command_in_use(self) -> Command | None:
+        """The command chosen by the latest :meth:`select` (None while waiting)."""
+        return self._in_use
+
+    @property
+    def direct_command(self) -> Command | None:
+        """The latest command accepted on the agent's own uplink, fresh or not."""
+        return self._uplink.latest
+
+    # -- inputs ---------------------------------------------------------------------
+
+    def on_direct(self, command: Command, now: float) -> bool:
+        """Take a command that arrived on the agent's own uplink.
+
+        :param command: the converted ``VirtualLeaderCommand``.
+        :param now: arrival time [s; node clock].
+        :return: True when accepted; False for a duplicate or out-of-order command
+            (not newer than the latest accepted one), which also does not count as a
+            sign of life of the link.
+        """
+        up = self._uplink
+        if up.latest is not None and not _is_newer(command, up.latest):
+            return False
+        if up.received_at is None or now - up.received_at > self._config.uplink_timeout:
+            up.run_start = now
+        up.latest = command
+        up.received_at = now
+        return True
+
+    def on_relay(self, relayed_by: int, relayer_position: ArrayLike, command: Command,
+                 now: float) -> bool:
+        """Take a ``CommandRelay`` that arrived from quadcopter ``relayed_by``.
+
+        A relay repeating the relayer's latest command (same station and ``seq``)
+        refreshes the relayer; the relayed command's own age bounds how long such
+        repeats stay acceptable.
+
+        :param relayed_by: number of the relaying quadcopter.
+        :param relayer_position: its position when it sent the relay [m; world frame],
+            shape (3,).
+        :param command: the relayed command, as the relayer received it on its uplink.
+        :param now: arrival time [s; node clock].
+        :return: True when stored; False when ``relayed_by`` is not a configured
+            neighbour, the command names no station, or it is older than the
+            relayer's latest command (out of order).
+        :raises ValueError: when ``relayer_position`` is not of shape (3,).
+        """
+        position = _as_point(relayer_position, "relayer_position")
+        if relayed_by not in self._config.neighbours or not command.station:
+            return False
+        relay = self._relays.get(relayed_by)
+        if relay is None:
+            self._relays[relayed_by] = _Relay(command, now, position)
+            return True
+        if _is_newer(command, relay.latest):
+            relay.latest = command
+        elif not (command.station == relay.latest.station and command.seq == relay.latest.seq):
+            return False
+        relay.received_at = now
+        relay.position = position
+        return True
+
+    # -- queries --------------------------------------------------------------------
+
+    def direct_fresh(self, now: float) -> bool:
+        """True when a direct command was accepted at most ``uplink_timeout`` ago.
+
+        :param now: current time [s; node clock].
+        """
+        received = self._uplink.received_at
+        return received is not None and now - received <= self._config.uplink_timeout
+
+    def should_relay(self, now: float) -> bool:
+        """Whether the agent may relay its own direct command now: only while its
+        direct link is fresh (it never relays a relayed command).
+
+        :param now: current time [s; node clock].
+        """
+        return self._uplink.latest is not None and self.direct_fresh(now)
+
+    def relay_command(self, now: float) -> Command | None:
+        """The command to put in this agent's ``CommandRelay`` now, None when it must
+        not relay (see :meth:`should_relay`).
+
+        :param now: current time [s; node clock].
+        """
+        return self._uplink.latest if self.should_relay(now) else None
+
+    def relay_refusal(self, relayed_by: int, now: float, own_position: ArrayLike) -> str | None:
+        """Why a relay from ``relayed_by`` is not acceptable now, None when it is.
+
+        :param relayed_by: number of the relaying quadcopter.
+        :param now: current time [s; node clock].
+        :param own_position: this agent's position [m; world frame], shape (3,).
+        :raises ValueError: when ``own_position`` is not of shape (3,).
+        """
+        return self._relay_refusal(relayed_by, now, _as_point(own_position, "own_position"))
+
+    def _relay_refusal(self, relayed_by: int, now: float,
+                       own: NDArray[np.float64]) -> str | None:
+        cfg = self._config
+        if relayed_by not in cfg.neighbours:
+            return f"quad{relayed_by} is not a configured neighbour"
+        relay = self._relays.get(relayed_by)
+        if relay is None:
+            return f"no relay heard from quad{relayed_by}"
+        relay_age = now - relay.received_at
+        if relay_age > cfg.relay_timeout:
+            return f"relay stale ({relay_age:.3f} s > relay_timeout {cfg.relay_timeout} s)"
+        distance = float(np.linalg.norm(own - relay.position))
+        if not distance < cfg.delta:  # also refuses NaN
+            return f"out of range (||d||_2 = {distance:.2f} m, delta {cfg.delta} m)"
+        command_age = now - relay.latest.stamp
+        if command_age > cfg.relay_command_max_age:
+            return (f"relayed command stale ({command_age:.3f} s > "
+                    f"relay_command_max_age {cfg.relay_command_max_age} s)")
+        if self._in_use is not None and not _is_not_older(relay.latest, self._in_use):
+            return "relayed command older than the command in use"
+        return None
+
+    def _uplink_established(self, now: float) -> bool:
+        up = self._uplink
+        if not self.direct_fresh(now) or up.latest is None or up.run_start is None:
+            return False
+        if self._in_use is not None and not _is_not_older(up.latest, self._in_use):
+            return False
+        if self._in_use is None:  # very first source: no hysteresis
+            return True
+        return now - up.run_start >= self._config.recover_hold
+
+    # -- the decision ---------------------------------------------------------------
+
+    def select(self, now: float, own_position: ArrayLike) -> Selection:
+        """Choose the source and command for this control period.
+
+        :param now: current time [s; node clock].
+        :param own_position: this agent's position [m; world frame], shape (3,), for
+            the metric neighbour test.
+        :return: the selection; ``switched`` is set when the source changed.
+        :raises ValueError: when ``own_position`` is not of shape (3,).
+        """
+        own = _as_point(own_position, "own_position")
+        previous = self._source
+        source, reason = self._choose(now, own, previous)
+
+        if source == SOURCE_GROUND_STATION:
+            self._in_use = self._uplink.latest
+        elif source != SOURCE_NONE:
+            relayer = relayer_of(source)
+            assert relayer is not None
+            self._in_use = self._relays[relayer].latest
+        # SOURCE_NONE keeps the last command in use: hover at the last commanded point.
+
+        switched: Transition | None = None
+        if source != previous:
+            switched = Transition(previous, source, now, reason)
+            self._source = source
+        if source == SOURCE_NONE:
+            if self._in_use is None:
+                mode = MODE_WAITING
+            else:
+                if self._no_source_since is None or switched is not None:
+                    self._no_source_since = now
+                held = now - self._no_source_since
+                mode = MODE_LANDING if held >= self._config.land_timeout else MODE_HOLDING
+        else:
+            self._no_source_since = None
+            mode = MODE_TRACKING
+        command = self._in_use
+        age = now - command.stamp if command is not None else math.nan
+        return Selection(source, command, mode, age, switched)
+
+    def _choose(self, now: float, own: NDArray[np.float64], previous: str) -> tuple[str, str]:
+        """Return (source, reason for a change) by the priority rules."""
+        if previous == SOURCE_GROUND_STATION and self.direct_fresh(now):
+            return SOURCE_GROUND_STATION, ""
+        if self._uplink_established(now):
+            if self._in_use is None:
+                return SOURCE_GROUND_STATION, "first command on the uplink"
+            return SOURCE_GROUND_STATION, (
+                f"uplink recovered (fresh for >= recover_hold {self._config.recover_hold} s)"
+            )
+        if previous == SOURCE_GROUND_STATION:
+            why = f"uplink stale (> uplink_timeout {self._config.uplink_timeout} s)"
+        else:
+            why = ""
+
+        current_relayer = relayer_of(previous)
+        refusals: dict[int, str] = {}
+        acceptable: list[int] = []
+        for agent in sorted(self._relays):
+            refusal = self._relay_refusal(agent, now, own)
+            if refusal is None:
+                acceptable.append(agent)
+            else:
+                refusals[agent] = refusal
+        if current_relayer is not None and current_relayer in acceptable:
+            return previous, ""
+        if current_relayer is not None:
+            why = f"quad{current_relayer} refused: " + refusals.get(
+                current_relayer, f"no relay heard from quad{current_relayer}")
+        if acceptable:
+            best = max(acceptable, key=lambda a: (self._relays[a].latest.stamp, -a))
+            return relay_source(best), _join(why, f"relay from quad{best} accepted")
+        return SOURCE_NONE, _join(why, "no acceptable relay")
+
+
+def _join(*parts: str) -> str:
+    return "; ".join(p for p in parts if p)

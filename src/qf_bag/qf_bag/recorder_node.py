@@ -1,0 +1,100 @@
+"""The ``/recorder`` node: every topic of the run into one rosbag2/MCAP bag.
+
+It discovers topics as they appear (like ``ros2 bag record --all``), subscribes
+with a QoS compatible with their publishers and writes the serialized messages
+as they arrive, stamped with the recorder's clock (sim time when
+``use_sim_time`` is set). The bag is closed, and so complete and readable, when
+the node is destroyed: normal end, Ctrl-C or SIGTERM.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+
+from qf_common.lifecycle import run_node
+
+from .conversions import bag_qos, message_class, subscription_qos
+from .errors import BagTypeError
+from .typestore import qf_typestore
+from .writer import BagWriter
+
+
+class Recorder(Node):
+    """Record the graph's topics to ``bag_path``."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        bag_path = self.declare_parameter(
+            "bag_path",
+            "",
+            ParameterDescriptor(description="bag folder to create (must not exist)", read_only=True),
+        ).value
+        self._exclude = set(
+            self.declare_parameter(
+                "exclude_topics",
+                ["/rosout", "/parameter_events"],
+                ParameterDescriptor(description="topics never recorded"),
+            ).value
+        )
+        period = self.declare_parameter(
+            "discovery_period",
+            0.25,
+            ParameterDescriptor(description="how often the graph is scanned for new topics [s]"),
+        ).value
+        if not bag_path:
+            raise ValueError("recorder: parameter bag_path is required (the bag folder to create)")
+        self._bag = BagWriter(Path(bag_path), qf_typestore())
+        self._recorded: dict[str, Subscription] = {}
+        self._refused: set[str] = set()
+        self._discover()
+        self.create_timer(float(period), self._discover)
+        self.get_logger().info(f"recording to {bag_path}")
+
+    @property
+    def bag(self) -> BagWriter:
+        return self._bag
+
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._recorded or topic in self._exclude or topic in self._refused:
+                continue
+            publishers = self.get_publishers_info_by_topic(topic)
+            if not publishers:
+                continue  # seen only through a subscriber: no data to record yet
+            msgtype = types[0]
+            try:
+                cls = message_class(msgtype)
+                qos = subscription_qos(publishers)
+                self._bag.add_topic(topic, msgtype, tuple(bag_qos(p.qos_profile) for p in publishers))
+            except BagTypeError as error:
+                self._refused.add(topic)
+                self.get_logger().warning(f"not recording {topic}: {error}")
+                continue
+            self._recorded[topic] = self.create_subscription(
+                cls, topic, partial(self._on_message, topic), qos, raw=True
+            )
+
+    def _on_message(self, topic: str, data: bytes) -> None:
+        self._bag.write(topic, self.get_clock().now().nanoseconds, data)
+
+    def destroy_node(self) -> None:
+        self._bag.close()
+        self.get_logger().info(
+            f"bag closed: {self._bag.path} ({self._bag.message_count} messages, "
+            f"{len(self._recorded)} topics)"
+        )
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(Recorder, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

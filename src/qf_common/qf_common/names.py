@@ -1,0 +1,66 @@
+"""Names of qf's nodes and topics, in one place (see docs/interfaces.md).
+
+Quadcopters are numbered globally as in the paper (formation 1: quad1-quad3,
+formation 2: quad4-quad7), so ``quad5`` is unambiguous. Every name here is
+absolute, so a node can be started in any namespace and still meet the others.
+"""
+
+from __future__ import annotations
+
+WORLD_FRAME = "world"
+
+
+def formation_namespace(formation: int) -> str:
+    """``/formation{F}``."""
+    return f"/formation{formation}"
+
+
+def quad_namespace(formation: int, agent: int) -> str:
+    """``/formation{F}/quad{i}``: the namespace of one quadcopter's nodes and topics."""
+    return f"{formation_namespace(formation)}/quad{agent}"
+
+
+def quad_topic(formation: int, agent: int, leaf: str) -> str:
+    """A quadcopter's topic: ``odom``, ``control``, ``uplink``, ``relay``, ``status``."""
+    return f"{quad_namespace(formation, agent)}/{leaf}"
+
+
+def station_name(formation: int) -> str:
+    """Name a ground station uses for itself in commands: ``formation{F}/ground_station``."""
+    return f"formation{formation}/ground_station"
+
+
+def station_status_topic(formation: int) -> str:
+    """``/formation{F}/ground_station/status``: the station's heartbeat."""
+    return f"/{station_name(formation)}/status"
+
+
+def virtual_leader_topic(formation: int) -> str:
+    """``/formation{F}/virtual_leader``."""
+    return f"{formation_namespace(formation)}/virtual_leader"
+
+
+def formation_markers_topic(formation: int) -> str:
+    """``/formation{F}/markers``: slots, virtual leader and links for RViz/Foxglove."""
+    return f"{formation_namespace(formation)}/markers"
+
+
+def relay_source(agent: int) -> str:
+    """Value of ``AgentStatus.command_source`` for a relayed command."""
+    return f"relay:quad{agent}"
+
+
+def body_frame(agent: int) -> str:
+    """Body frame of a quadcopter, the ``child_frame_id`` of its odometry."""
+    return f"quad{agent}/base_link"
+
+
+def parse_quad(name: str) -> int:
+    """Quadcopter number from ``quadN`` or ``relay:quadN``.
+
+    :raises ValueError: when the name is not of that form.
+    """
+    leaf = name.split(":")[-1]
+    if not leaf.startswith("quad") or not leaf[4:].isdigit():
+        raise ValueError(f"expected a quadcopter name like 'quad5', found {name!r}")
+    return int(leaf[4:])

@@ -1,0 +1,29 @@
+"""QoS profiles of qf's topics, chosen once so every node and tool agrees.
+
+Commands and control are reliable depth 10 (ros2/examples habit); odometry is
+best effort (sensor data: the newest sample matters, a late one is useless);
+status and heartbeats are reliable depth 10 so the recorder keeps every switch.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+
+COMMAND_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+CONTROL_QOS = COMMAND_QOS
+STATUS_QOS = COMMAND_QOS
+ODOMETRY_QOS: QoSProfile = qos_profile_sensor_data
+LATCHED_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)

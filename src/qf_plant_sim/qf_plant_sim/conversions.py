@@ -1,0 +1,53 @@
+"""The only place of qf_plant_sim that knows message fields."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from nav_msgs.msg import Odometry
+
+from qf_common.frames import body_rates_from_euler_rates, quaternion_from_euler, rotation_matrix
+from qf_common.names import WORLD_FRAME, body_frame
+from qf_interfaces.msg import ControlInput
+
+from . import dynamics as dyn
+
+
+def control_from_message(msg: ControlInput) -> dyn.FloatArray:
+    """Υ = [u − m g, τ_ψ, τ_θ, τ_φ] (eq. 3) from a ControlInput; NaN passes through."""
+    return np.array([msg.thrust, msg.tau_yaw, msg.tau_pitch, msg.tau_roll], dtype=float)
+
+
+def odometry_from_state(state: dyn.FloatArray, stamp: Time, agent: int) -> Odometry:
+    """Odometry of x_q: pose in ``world`` (ENU), twist in the body frame (REP 105).
+
+    Orientation is R = Rz(ψ) Ry(θ) Rx(φ); body rates come from the Euler rates.
+    """
+    yaw, pitch, roll = float(state[dyn.PSI]), float(state[dyn.THETA]), float(state[dyn.PHI])
+    msg = Odometry()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = body_frame(agent)
+    pose = msg.pose.pose
+    pose.position.x, pose.position.y, pose.position.z = (
+        float(state[dyn.X]),
+        float(state[dyn.Y]),
+        float(state[dyn.Z]),
+    )
+    q = quaternion_from_euler(yaw, pitch, roll)
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = q
+    world_velocity = np.array([state[dyn.X_DOT], state[dyn.Y_DOT], state[dyn.Z_DOT]])
+    body_velocity = rotation_matrix(yaw, pitch, roll).T @ world_velocity
+    twist = msg.twist.twist
+    twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in body_velocity)
+    rates = body_rates_from_euler_rates(
+        float(state[dyn.PSI_DOT]), float(state[dyn.THETA_DOT]), float(state[dyn.PHI_DOT]), pitch, roll
+    )
+    twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in rates)
+    return msg
+
+
+def is_finite(values: dyn.FloatArray) -> bool:
+    return all(math.isfinite(v) for v in values)

@@ -1,0 +1,267 @@
+#!/usr/bin/env python3
+"""Fly a qf mission: every node as its own process, recorded to an MCAP bag.
+
+    python tools/run_mission.py --mission missions/paper_scenario.yaml [--duration S] [--bag-dir DIR]
+
+The mission file is validated before anything starts (exit code 2 on a bad
+file, with the field named). The script starts the recorder, the ground
+stations, and a plant and an agent per quadcopter, waits until the graph is
+up, shows progress, applies the mission's scripted faults, and at the end (or
+on Ctrl-C) stops every node cleanly, recorder last, so the bag is complete.
+It prints a summary computed from the bag and exits 0 when every quadcopter
+finished within --tolerance of its slot, 1 otherwise, 130 on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import shutil
+import sys
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import rclpy
+
+from qf_ground_station.planner.mission import Mission, MissionError, load_mission
+from qf_tools import processes as proc
+from qf_tools.monitor import MissionMonitor, fmt
+from qf_tools.summary import render, summarize
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"expected a number, found {text!r}") from error
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, found {text!r}")
+    return value
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--mission", required=True, type=Path, help="mission YAML file")
+    parser.add_argument("--duration", type=positive_float,
+                        help="stop after this many seconds of mission time (default: the plan, plus settle)")
+    parser.add_argument("--bag-dir", type=Path, default=ROOT / "bags", help="where run folders go")
+    parser.add_argument("--domain-id", type=int,
+                        help="ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else a free-looking one)")
+    parser.add_argument("--tolerance", type=positive_float, default=1.0,
+                        help="final formation error that counts as arrived [m] (default 1.0)")
+    parser.add_argument("--settle", type=float, default=3.0,
+                        help="seconds to keep flying after the plan is done (default 3)")
+    parser.add_argument("--startup-timeout", type=positive_float, default=90.0,
+                        help="give up when the graph is not up after this long [s]")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    return parser.parse_args(argv)
+
+
+def choose_domain(args: argparse.Namespace) -> int:
+    if args.domain_id is not None:
+        domain = args.domain_id
+    elif os.environ.get("ROS_DOMAIN_ID"):
+        domain = int(os.environ["ROS_DOMAIN_ID"])
+    else:
+        domain = random.Random(os.getpid()).randint(1, 100)
+    if not 0 <= domain <= 101:
+        raise SystemExit(f"run_mission: ROS_DOMAIN_ID must be 0..101, found {domain}")
+    return domain
+
+
+class Run:
+    def __init__(self, mission: Mission, mission_file: Path, bag: Path, args: argparse.Namespace,
+                 domain: int) -> None:
+        self.mission, self.args, self.bag = mission, args, bag
+        self.log_dir = bag.parent / f".{bag.name}.logs"
+        self.env = proc.run_environment(domain)
+        self.processes = proc.mission_processes(mission, mission_file, bag)
+        self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
+        self.faults = sorted(mission.faults, key=lambda f: f.at)
+        self.pending: list[tuple[float, str, object]] = []
+        for fault in self.faults:
+            self.pending.append((fault.at, "begin", fault))
+            if fault.duration is not None and fault.kind in ("cut_uplink", "cut_relay"):
+                self.pending.append((fault.until, "end", fault))
+        self.pending.sort(key=lambda item: item[0])
+        self.cut_uplinks: set[int] = set()
+        self.cut_relays: dict[int, set[int]] = {}
+
+    def process(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeProcess:
+        return next(p for p in self.processes
+                    if p.kind == kind and p.formation == formation and p.agent == agent)
+
+    def start_all(self) -> None:
+        recorder = self.processes[0]
+        proc.start(recorder, self.log_dir, self.env)
+        for p in self.processes[1:]:
+            proc.start(p, self.log_dir, self.env)
+
+    def stop_all(self) -> None:
+        nodes = [p for p in self.processes if p.kind != "recorder"]
+        proc.stop(nodes, timeout=10.0)
+        proc.stop([self.processes[0]], timeout=30.0)
+
+    # -- faults ---------------------------------------------------------------
+    def mission_clock(self, monitor: MissionMonitor) -> float | None:
+        times = [t for f in self.mission.formation_ids if (t := monitor.mission_time(f)) is not None]
+        return max(times) if times else None
+
+    def apply_due_faults(self, monitor: MissionMonitor, now: float) -> None:
+        while self.pending and self.pending[0][0] <= now:
+            _, edge, fault = self.pending.pop(0)
+            self.apply(monitor, edge, fault, now)
+
+    def apply(self, monitor: MissionMonitor, edge: str, fault: object, now: float) -> None:
+        kind = fault.kind  # type: ignore[attr-defined]
+        say = f"[fault t={now:6.1f} s] {kind} {edge}"
+        if edge == "reapply":
+            self.push_uplink_cuts(monitor, say)
+            return
+        if kind == "cut_uplink":
+            agent = fault.agent  # type: ignore[attr-defined]
+            (self.cut_uplinks.add if edge == "begin" else self.cut_uplinks.discard)(agent)
+            print(f"{say}: uplink ground station -> quad{agent}", flush=True)
+            self.push_uplink_cuts(monitor, say)
+        elif kind == "cut_relay":
+            src, dst = fault.from_agent, fault.to_agent  # type: ignore[attr-defined]
+            cut = self.cut_relays.setdefault(dst, set())
+            (cut.add if edge == "begin" else cut.discard)(src)
+            target = self.process("agent", self.mission.formation_of(dst).id, dst)
+            error = monitor.set_parameter(target.name, "cut_relays_from", sorted(cut) or [0])
+            print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""), flush=True)
+        elif kind == "stop_station":
+            station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
+            proc.kill(station)
+            print(f"{say}: killed {station.name} (kill -9)", flush=True)
+        elif kind == "restart_station":
+            station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
+            if not station.running:
+                proc.start(station, self.log_dir, self.env)
+            print(f"{say}: restarted {station.name}", flush=True)
+            if self.cut_uplinks:  # a restarted station must honour the cuts still in force
+                self.pending.append((now + 2.0, "reapply", fault))
+                self.pending.sort(key=lambda item: item[0])
+
+    def push_uplink_cuts(self, monitor: MissionMonitor, say: str) -> None:
+        """Every running station stops sending on the cut links (either may cover a formation)."""
+        for p in self.processes:
+            if p.kind == "ground_station" and p.running:
+                error = monitor.set_parameter(p.name, "cut_uplinks", sorted(self.cut_uplinks) or [0])
+                if error:
+                    print(f"{say}: {error}", flush=True)
+
+    # -- progress ---------------------------------------------------------------
+    def progress_line(self, monitor: MissionMonitor, clock: float | None) -> str:
+        parts = [f"t={fmt(clock, '6.1f')} s"]
+        for formation in self.mission.formation_ids:
+            seen = monitor.stations.get(formation)
+            if seen is not None:
+                msg = seen.message
+                parts.append(f"GS{formation}:{msg.phase}/{','.join(map(str, msg.covering)) or '-'}")  # type: ignore[attr-defined]
+        for _, agent in self.quads:
+            seen = monitor.agents.get(agent)
+            if seen is None:
+                parts.append(f"q{agent}:?")
+                continue
+            msg = seen.message
+            e = msg.formation_error  # type: ignore[attr-defined]
+            err = (e.x**2 + e.y**2 + e.z**2) ** 0.5
+            src = {"ground_station": "GS", "none": "--"}.get(msg.command_source,  # type: ignore[attr-defined]
+                                                             msg.command_source.replace("relay:quad", "R"))  # type: ignore[attr-defined]
+            parts.append(f"q{agent}:{src}/{err:.1f}m")
+        return " ".join(parts)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        mission = load_mission(args.mission)
+    except (MissionError, OSError) as error:
+        print(f"run_mission: {error}", file=sys.stderr)
+        return 2
+    domain = choose_domain(args)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    bag = (args.bag_dir / f"{stamp}_{mission.name}").resolve()
+    if bag.exists():
+        print(f"run_mission: {bag} exists already", file=sys.stderr)
+        return 2
+    run = Run(mission, args.mission, bag, args, domain)
+    print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, {mission.duration:.0f} s plan), "
+          f"ROS_DOMAIN_ID={domain}; inspect with: ROS_DOMAIN_ID={domain} python tools/qf_topic.py echo "
+          f"/formation1/quad1/status", flush=True)
+    print(f"qf: recording to {bag}", flush=True)
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init()
+    monitor = MissionMonitor(run.quads, list(mission.formation_ids))
+    end_time = args.duration if args.duration else mission.duration + args.settle
+    interrupted = False
+    result = 1
+    try:
+        run.start_all()
+        started = time.monotonic()
+        # the graph is up when every agent and station has reported
+        while len(monitor.agents) < len(run.quads) or len(monitor.stations) < len(mission.formation_ids):
+            rclpy.spin_once(monitor, timeout_sec=0.1)
+            dead = [p.name for p in run.processes if p.popen is not None and p.popen.poll() is not None]
+            if dead:
+                print(f"run_mission: nodes exited during start-up: {', '.join(dead)} "
+                      f"(logs in {run.log_dir})", file=sys.stderr)
+                return 1
+            if time.monotonic() - started > args.startup_timeout:
+                missing = [a for _, a in run.quads if a not in monitor.agents]
+                print(f"run_mission: graph not up after {args.startup_timeout:g} s "
+                      f"(no status from quads {missing})", file=sys.stderr)
+                return 1
+        print(f"qf: graph up after {time.monotonic() - started:.1f} s, flying", flush=True)
+        last_line = 0.0
+        while True:
+            rclpy.spin_once(monitor, timeout_sec=0.05)
+            clock = run.mission_clock(monitor)
+            if clock is not None:
+                run.apply_due_faults(monitor, clock)
+                if clock >= end_time:
+                    break
+            if not args.quiet and time.monotonic() - last_line >= 5.0:
+                last_line = time.monotonic()
+                print(run.progress_line(monitor, clock), flush=True)
+            if time.monotonic() - started > args.startup_timeout + 3 * end_time + 60:
+                print("run_mission: the mission clock did not advance as planned; stopping",
+                      file=sys.stderr)
+                break
+        result = 0
+    except KeyboardInterrupt:
+        interrupted = True
+        print("\nrun_mission: interrupted, stopping every node (recorder last)", file=sys.stderr)
+    finally:
+        run.stop_all()
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+    if not (bag / "metadata.yaml").is_file():
+        print(f"run_mission: the recorder did not close {bag}; see {run.log_dir}", file=sys.stderr)
+        return 1
+    shutil.copyfile(args.mission, bag / "mission.yaml")
+    summary = summarize(bag)
+    (bag / "summary.json").write_text(json.dumps(summary.to_dict(), indent=2, default=float))
+    print(render(summary))
+    print(f"qf: bag {bag}")
+    if interrupted:
+        return 130
+    arrived = all(q.final_formation_error <= args.tolerance for q in summary.quads)
+    if len(summary.quads) < len(run.quads):
+        arrived = False
+    if result == 0 and not arrived:
+        late = [f"quad{q.agent}" for q in summary.quads if q.final_formation_error > args.tolerance]
+        print(f"run_mission: not within {args.tolerance:g} m of the slot at the end: {', '.join(late)}",
+              file=sys.stderr)
+    return 0 if result == 0 and arrived else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
