@@ -347,8 +347,14 @@ class StandbyArbiter:
         return self._cover_start_mission + (now - self._cover_start_time)
 
     def update(self, now: float) -> Decision:
-        """Decide what to command now; call once per heartbeat period, then publish the
-        heartbeat with ``covering = decision.commands``.
+        """Decide what to command now.
+
+        Call it every heartbeat period, then publish the heartbeat with ``covering =
+        decision.commands``; publish commands only for formations in the newest
+        decision, and only while that decision is recent (call ``update`` before
+        publishing commands, or at least every ``heartbeat_timeout``): after a longer
+        gap the next call answers ``suspend`` and listens again, because the peer may
+        have taken over meanwhile.
 
         :param now: current time [s; node clock].
         :return: the decision, with the transitions made by this call.

@@ -1,0 +1,47 @@
+"""Graph tests: fly real missions through run_mission.py and read the bags back.
+
+Each run gets its own ROS_DOMAIN_ID and localhost-only discovery, so runs and
+tests on one host do not hear each other.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+_rng = random.Random(os.getpid() ^ int.from_bytes(os.urandom(4), "little"))
+
+
+def free_domain_id() -> int:
+    return _rng.randint(1, 100)
+
+
+@dataclass
+class FlownMission:
+    returncode: int
+    stdout: str
+    stderr: str
+    bag: Path
+
+
+def fly(mission: str, tmp: Path, *extra: str, timeout: float = 600.0) -> FlownMission:
+    """Run ``tools/run_mission.py`` on ``missions/<mission>`` into ``tmp``."""
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(free_domain_id())
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "run_mission.py"), "--mission",
+         str(ROOT / "missions" / mission), "--bag-dir", str(tmp), "--quiet", *extra],
+        capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT,
+    )
+    bags = sorted(p for p in tmp.iterdir() if (p / "metadata.yaml").is_file())
+    if not bags:
+        pytest.fail(f"no bag written\nstdout:\n{result.stdout}\nstderr:\n{result.stderr}")
+    return FlownMission(result.returncode, result.stdout, result.stderr, bags[-1])
