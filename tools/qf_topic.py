@@ -91,23 +91,29 @@ def cmd_status(node: Node, args: argparse.Namespace) -> int:
     stations: dict[int, GroundStationStatus] = {}
     subscribed: set[str] = set()
     last = 0.0
+
+    def on_agent(msg: AgentStatus) -> None:
+        agents[int(msg.agent)] = msg
+
+    def on_station(msg: GroundStationStatus) -> None:
+        stations[int(msg.formation)] = msg
+
     while True:
         for topic, types in node.get_topic_names_and_types():
             if topic in subscribed:
                 continue
             if types[0] == "qf_interfaces/msg/AgentStatus":
-                node.create_subscription(AgentStatus, topic, lambda m: agents.__setitem__(m.agent, m), 10)
+                node.create_subscription(AgentStatus, topic, on_agent, 10)
                 subscribed.add(topic)
             elif types[0] == "qf_interfaces/msg/GroundStationStatus":
-                node.create_subscription(GroundStationStatus, topic,
-                                         lambda m: stations.__setitem__(m.formation, m), 10)
+                node.create_subscription(GroundStationStatus, topic, on_station, 10)
                 subscribed.add(topic)
         rclpy.spin_once(node, timeout_sec=0.1)
         if time.monotonic() - last < args.period:
             continue
         last = time.monotonic()
         lines = [time.strftime("%H:%M:%S")]
-        for f, s in sorted(stations.items()):
+        for _f, s in sorted(stations.items()):
             lines.append(f"  {s.station:<28s} phase {s.phase:<8s} t={s.mission_time:7.1f} s "
                          f"covering {list(s.covering)} alt {s.commanded_altitude:6.1f} m"
                          f"{' HOLD' if s.altitude_hold else ''}  {s.note}")

@@ -21,7 +21,7 @@ import random
 import shutil
 import sys
 import time
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import rclpy
@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"run_mission: {error}", file=sys.stderr)
         return 2
     domain = choose_domain(args)
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     bag = (args.bag_dir / f"{stamp}_{mission.name}").resolve()
     if bag.exists():
         print(f"run_mission: {bag} exists already", file=sys.stderr)

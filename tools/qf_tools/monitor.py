@@ -77,5 +77,5 @@ class MissionMonitor(Node):
             self.destroy_client(client)
 
 
-def fmt(value: float, spec: str = ".2f") -> str:
+def fmt(value: float | None, spec: str = ".2f") -> str:
     return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)

@@ -7,6 +7,7 @@ with the entry script (PR_SET_PDEATHSIG), so no run leaves orphans.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import json
 import os
@@ -51,10 +52,8 @@ class NodeProcess:
 
 
 def _die_with_parent() -> None:  # runs in the child before exec
-    try:
+    with contextlib.suppress(OSError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except OSError:
-        pass
 
 
 def start(process: NodeProcess, log_dir: Path, env: dict[str, str]) -> None:

@@ -11,7 +11,6 @@ publishes its status. Time comes from the node clock (sim time works).
 from __future__ import annotations
 
 import math
-from functools import partial
 from typing import Any
 
 import numpy as np
@@ -33,7 +32,7 @@ from qf_plant_sim.dynamics import QuadcopterParameters, linear_model
 
 from . import conversions as cv
 from .control import lqr_pi
-from .failover.source_selection import SourceSelectionConfig, SourceSelector
+from .failover.source_selection import Command, SourceSelectionConfig, SourceSelector
 from .guidance import SlotGuidance
 
 
@@ -139,7 +138,7 @@ class AgentNode(Node):
         self._mode = "waiting"
         self._source = "none"
         self._selection_age = math.nan
-        self._command = None
+        self._command: Command | None = None
         self._slot: np.ndarray | None = None
         self._neighbours: dict[int, tuple[float, np.ndarray]] = {}
 

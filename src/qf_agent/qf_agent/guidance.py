@@ -53,7 +53,7 @@ class SlotGuidance:
     ) -> None:
         offset = np.asarray(formation_offset, dtype=float)
         if offset.shape != (3,) or not np.all(np.isfinite(offset)):
-            raise ValueError(f"formation_offset: expected 3 finite numbers [m], found {formation_offset}")
+            raise ValueError(f"formation_offset: expected 3 finite numbers [m], found {formation_offset!r}")
         if landing_rate <= 0:
             raise ValueError(f"landing_rate: expected > 0 m/s, found {landing_rate}")
         self.formation_offset = offset

@@ -141,7 +141,7 @@ class GroundStationNode(Node):
             f"{self.name}: mission {self.mission.name!r}, "
             f"{len(self.mission.formation(self.formation).agents)} agents, "
             f"{self.mission.formation(self.formation).duration:.0f} s plan, "
-            f"peer {'formation%d' % self.peer if self.peer else 'none'}"
+            f"peer {f'formation{self.peer}' if self.peer else 'none'}"
         )
 
     # -- parameters and inputs ------------------------------------------------

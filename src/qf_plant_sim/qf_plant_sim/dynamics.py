@@ -159,7 +159,8 @@ def _as_vector(value: ArrayLike, length: int, name: str) -> FloatArray:
         raise PlantInputError(f'{name}: expected shape ({length},) but found {vector.shape}')
     if not np.all(np.isfinite(vector)):
         bad = [i for i in range(length) if not math.isfinite(vector[i])]
-        raise PlantInputError(f'{name} must be finite but found {vector.tolist()} (non-finite at {bad})')
+        raise PlantInputError(
+            f'{name} must be finite but found {vector.tolist()} (non-finite at {bad})')
     return vector
 
 
@@ -260,7 +261,8 @@ def measured_output_matrix() -> FloatArray:
     """Output matrix of the paper's six outputs [x, y, z, ψ, θ, φ] (6×12).
 
     Not usable as C_q of the LQR PI design: six tracked outputs exceed the four
-    inputs (``p_q ≤ m_q`` in Section 3.2).
+    inputs (``p_q ≤ m_q`` in Section 3.2), although the 18×16 matrix of the
+    rank test eq. (20) also has rank 16 with it.
     """
     return _selection_matrix(MEASURED_OUTPUT_INDICES)
 
@@ -403,7 +405,8 @@ def _rk4(f: Derivative, x: FloatArray, u: FloatArray, dt: float,
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def apply_ground_contact(state: FloatArray, params: QuadcopterParameters) -> tuple[FloatArray, bool]:
+def apply_ground_contact(state: FloatArray,
+                         params: QuadcopterParameters) -> tuple[FloatArray, bool]:
     """Keep the vehicle on or above the ground plane.
 
     If ``z ≤ ground_height`` and ``ż ≤ 0`` the vehicle is on the ground: z is

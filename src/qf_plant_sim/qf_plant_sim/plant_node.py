@@ -19,6 +19,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 
@@ -26,7 +27,6 @@ from qf_common.lifecycle import run_node
 from qf_common.names import quad_topic
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS
 from qf_interfaces.msg import ControlInput
-from nav_msgs.msg import Odometry
 
 from . import dynamics as dyn
 from .conversions import control_from_message, is_finite, odometry_from_state

@@ -51,6 +51,7 @@ from .reference_model import (
     ReferenceModel,
     ReferenceModelError,
     as_finite_vector,
+    check_hurwitz,
 )
 
 __all__ = [
@@ -122,7 +123,8 @@ DEFAULT_REFERENCE_POLES: Final[tuple[float, float]] = (-0.8, -0.8)
 def _matrix(value: ArrayLike, name: str) -> FloatArray:
     matrix = np.array(value, dtype=float)
     if matrix.ndim != 2:
-        raise ControlDesignError(f'{name}: expected a 2-D matrix but found {matrix.ndim} dimensions')
+        raise ControlDesignError(
+            f'{name}: expected a 2-D matrix but found {matrix.ndim} dimensions')
     if not np.all(np.isfinite(matrix)):
         raise ControlDesignError(f'{name} must be finite')
     return matrix
@@ -133,7 +135,8 @@ def _check_shape(matrix: FloatArray, shape: tuple[int, int], name: str) -> None:
         raise ControlDesignError(f'{name}: expected {shape} but found {matrix.shape}')
 
 
-def check_plant_matrices(plant: PlantMatrices) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+def check_plant_matrices(
+        plant: PlantMatrices) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Normalise (A_q, B_q, C_q, D_q) to float matrices and check their shapes.
 
     Returns
@@ -148,7 +151,8 @@ def check_plant_matrices(plant: PlantMatrices) -> tuple[FloatArray, FloatArray, 
         but found ..."), an entry is not finite, or ``p_q > m_q``.
     """
     if len(plant) != 4:
-        raise ControlDesignError(f'plant: expected (A_q, B_q, C_q, D_q) but found {len(plant)} matrices')
+        raise ControlDesignError(
+            f'plant: expected (A_q, B_q, C_q, D_q) but found {len(plant)} matrices')
     a, b, c, d = (_matrix(value, name) for value, name in zip(plant, ('A_q', 'B_q', 'C_q', 'D_q')))
     n = a.shape[0]
     _check_shape(a, (n, n), 'A_q')
@@ -233,11 +237,13 @@ def check_controllability(a_q: ArrayLike, b_q: ArrayLike) -> int:
     rank = int(np.linalg.matrix_rank(control.ctrb(a, b)))
     if rank < n:
         raise ControlDesignError(
-            f'(A_q, B_q) is not controllable: the controllability matrix has rank {rank} but n_q = {n}')
+            f'(A_q, B_q) is not controllable: the controllability matrix has rank {rank} '
+            f'but n_q = {n}')
     return rank
 
 
-def check_servo_rank_condition(a_q: ArrayLike, b_q: ArrayLike, c_q: ArrayLike, d_q: ArrayLike) -> int:
+def check_servo_rank_condition(a_q: ArrayLike, b_q: ArrayLike, c_q: ArrayLike,
+                               d_q: ArrayLike) -> int:
     """Check the servomechanism rank condition, eq. (20).
 
     ``rank [[A_q, B_q], [C_q, D_q]] = n_q + m_q``: no transmission zero at
@@ -260,12 +266,13 @@ def check_servo_rank_condition(a_q: ArrayLike, b_q: ArrayLike, c_q: ArrayLike, d
     rank = int(np.linalg.matrix_rank(np.block([[a, b], [c, d]])))
     if rank != required:
         raise ControlDesignError(
-            f'servomechanism rank condition (eq. 20) fails: rank [[A_q, B_q], [C_q, D_q]] = {rank} '
-            f'but n_q + m_q = {required}')
+            f'servomechanism rank condition (eq. 20) fails: '
+            f'rank [[A_q, B_q], [C_q, D_q]] = {rank} but n_q + m_q = {required}')
     return rank
 
 
-def check_reference_model(reference_model: ReferenceModel, n_outputs: int) -> NDArray[np.complex128]:
+def check_reference_model(reference_model: ReferenceModel,
+                          n_outputs: int) -> NDArray[np.complex128]:
     """Check that the reference model is Hurwitz and has one output per tracked output.
 
     Returns
@@ -283,10 +290,7 @@ def check_reference_model(reference_model: ReferenceModel, n_outputs: int) -> ND
         raise ReferenceModelError(
             f'reference model: expected {n_outputs} outputs but found {reference_model.n_outputs}')
     eigenvalues = reference_model.eigenvalues
-    if eigenvalues.size and not np.all(eigenvalues.real < 0.0):
-        raise ReferenceModelError(
-            'reference model A_r must be Hurwitz (all eigenvalues with strictly negative real part) '
-            f'but its eigenvalues are {np.array2string(eigenvalues, precision=4)}')
+    check_hurwitz(eigenvalues)
     return eigenvalues
 
 
@@ -307,7 +311,8 @@ class DesignReport:
         eigenvalues = ('none (servomechanism, y_r = r)' if self.reference_eigenvalues.size == 0
                        else np.array2string(self.reference_eigenvalues, precision=3))
         return (f'controllable: rank {self.controllability_rank} = n_q {self.n_plant_states}; '
-                f'eq. 20 rank {self.servo_rank} = n_q + m_q {self.n_plant_states + self.n_inputs}; '
+                f'eq. 20 rank {self.servo_rank} = n_q + m_q '
+                f'{self.n_plant_states + self.n_inputs}; '
                 f'p_q {self.n_outputs} <= m_q {self.n_inputs}; reference model Hurwitz, '
                 f'n_r {self.n_reference_states}, eigenvalues {eigenvalues}; Q >= 0, R > 0')
 
@@ -437,18 +442,21 @@ def design_lqr_pi(plant: PlantMatrices, reference_model: ReferenceModel, q_integ
         Refused before solving if :func:`check_design` fails, or if the ARE
         has no stabilising solution.
     """
-    report, q, r = check_design(plant, reference_model, q_integral, q_plant, q_reference, r_control)
+    report, q, r = check_design(plant, reference_model, q_integral, q_plant, q_reference,
+                                r_control)
     a_q, b_q, c_q, d_q = check_plant_matrices(plant)
     a_tilde, b_tilde = augmented_system(plant, reference_model)
     try:
         k, p_matrix, eigenvalues = control.lqr(a_tilde, b_tilde, q, r)
     except Exception as error:  # python-control raises ValueError/ControlArgument/LinAlgError
-        raise ControlDesignError(f'the Riccati equation (eq. 15) has no stabilising solution: {error}') from error
+        raise ControlDesignError(
+            f'the Riccati equation (eq. 15) has no stabilising solution: {error}') from error
     k = np.asarray(k, dtype=float)
     eigenvalues = np.asarray(eigenvalues, dtype=complex)
     if not np.all(eigenvalues.real < 0.0):
         raise ControlDesignError(
-            f'the LQR closed loop is not stable: eigenvalues {np.array2string(eigenvalues, precision=4)}')
+            'the LQR closed loop is not stable: eigenvalues '
+            f'{np.array2string(eigenvalues, precision=4)}')
     p_out, n_q = c_q.shape[0], a_q.shape[0]
     return LqrPiGains(
         K=k, K_I=k[:, :p_out], K_xq=k[:, p_out:p_out + n_q], K_xr=k[:, p_out + n_q:],
@@ -644,12 +652,14 @@ def reference_model_for(scheme: str, n_outputs: int,
     """
     if scheme == 'servo':
         if reference_poles is not None:
-            raise ControlDesignError("reference_poles apply to 'model_following' only, not 'servo'")
+            raise ControlDesignError(
+                "reference_poles apply to 'model_following' only, not 'servo'")
         return ReferenceModel.passthrough(n_outputs)
     if scheme == 'model_following':
         poles = DEFAULT_REFERENCE_POLES if reference_poles is None else reference_poles
         return ReferenceModel.from_poles(poles, n_outputs)
-    raise ControlDesignError(f'unknown control scheme {scheme!r}; known schemes: {", ".join(SCHEMES)}')
+    raise ControlDesignError(
+        f'unknown control scheme {scheme!r}; known schemes: {", ".join(SCHEMES)}')
 
 
 def make_controller(scheme: str, plant: PlantMatrices, *, q_integral: ArrayLike | None = None,

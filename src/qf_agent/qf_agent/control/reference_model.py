@@ -61,6 +61,22 @@ def as_finite_vector(value: ArrayLike, length: int, name: str) -> FloatArray:
     return vector
 
 
+def check_hurwitz(eigenvalues: NDArray[np.complex128]) -> None:
+    """Refuse a state matrix whose eigenvalues do not all have strictly negative real part.
+
+    An empty set (the servomechanism's 0-state model) passes.
+
+    Raises
+    ------
+    ReferenceModelError
+        Listing the eigenvalues [1/s].
+    """
+    if eigenvalues.size and not np.all(eigenvalues.real < 0.0):
+        raise ReferenceModelError(
+            'reference model A_r must be Hurwitz (all eigenvalues with strictly negative '
+            f'real part) but its eigenvalues are {np.array2string(eigenvalues, precision=4)}')
+
+
 def _as_matrix(value: ArrayLike, shape: tuple[int, int], name: str) -> FloatArray:
     matrix = np.array(value, dtype=float, ndmin=2) if np.size(value) else np.zeros(shape)
     if matrix.shape != shape:
@@ -104,18 +120,15 @@ class ReferenceModel:
     def __post_init__(self) -> None:
         d_r = np.array(self.D_r, dtype=float, ndmin=2)
         if d_r.ndim != 2 or d_r.shape[0] != d_r.shape[1] or d_r.shape[0] == 0:
-            raise ReferenceModelError(f'D_r: expected a non-empty square (p, p) matrix but found {d_r.shape}')
+            raise ReferenceModelError(
+                f'D_r: expected a non-empty square (p, p) matrix but found {d_r.shape}')
         p = d_r.shape[0]
         n = int(np.shape(self.A_r)[0]) if np.size(self.A_r) else 0
         object.__setattr__(self, 'A_r', _as_matrix(self.A_r, (n, n), 'A_r'))
         object.__setattr__(self, 'B_r', _as_matrix(self.B_r, (n, p), 'B_r'))
         object.__setattr__(self, 'C_r', _as_matrix(self.C_r, (p, n), 'C_r'))
         object.__setattr__(self, 'D_r', _as_matrix(d_r, (p, p), 'D_r'))
-        eigenvalues = self.eigenvalues
-        if n and not np.all(eigenvalues.real < 0.0):
-            raise ReferenceModelError(
-                'reference model A_r must be Hurwitz (all eigenvalues with strictly negative real part) '
-                f'but its eigenvalues are {np.array2string(eigenvalues, precision=4)}')
+        check_hurwitz(self.eigenvalues)
 
     # -- construction --------------------------------------------------------
 
@@ -181,8 +194,8 @@ class ReferenceModel:
             if not (both_real or np.isclose(pair[0], np.conj(pair[1]))):
                 raise ReferenceModelError(
                     f'poles {pair.tolist()} must be real or a complex-conjugate pair')
-            gain = np.real(np.asarray(control.acker(double_integrator_a, double_integrator_b, pair)))
-            gain = gain.reshape(1, 2)
+            gain = control.acker(double_integrator_a, double_integrator_b, pair)
+            gain = np.real(np.asarray(gain)).reshape(1, 2)
             blocks_a.append(double_integrator_a - double_integrator_b @ gain)
             blocks_b.append(double_integrator_b * gain[0, 0])
             blocks_c.append(np.array([[1.0, 0.0]]))
