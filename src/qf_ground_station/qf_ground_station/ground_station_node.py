@@ -39,6 +39,7 @@ from .planner.mission import load_mission
 from .standby import (
     KIND_HANDBACK,
     KIND_RESUME,
+    KIND_SUSPEND,
     KIND_TAKEOVER,
     KIND_YIELD,
     OWN_STANDBY,
@@ -222,7 +223,7 @@ class GroundStationNode(Node):
             commander = self.commanders[t.formation]
             if t.kind in (KIND_TAKEOVER, KIND_RESUME) and t.mission_time is not None:
                 commander.start(now, t.mission_time)
-            elif t.kind in (KIND_HANDBACK, KIND_YIELD) and t.formation != self.formation:
+            elif t.kind in (KIND_HANDBACK, KIND_YIELD, KIND_SUSPEND) and t.formation != self.formation:
                 commander.stop()
             self._note = f"{t.kind} formation{t.formation}"
         self._commands = decision.commands
@@ -250,6 +251,9 @@ class GroundStationNode(Node):
 
     def _send_commands(self) -> None:
         now = self._now()
+        # decide on fresh information every period: a station out of a freeze
+        # must not send commands from a decision made before it
+        self._arbitrate(now)
         own = self.commanders[self.formation]
         if self.formation in self._commands and not own.started:
             start_at = self._own_start_gate(now)
@@ -280,7 +284,6 @@ class GroundStationNode(Node):
 
     def _heartbeat(self) -> None:
         now = self._now()
-        self._arbitrate(now)
         own = self.commanders[self.formation]
         msg = GroundStationStatus()
         msg.header.stamp = self.get_clock().now().to_msg()
