@@ -20,6 +20,7 @@ import sys
 import time
 
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -151,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     node = rclpy.create_node("qf_topic", start_parameter_services=False)
     try:
         return {"list": cmd_list, "echo": cmd_echo, "status": cmd_status}[args.verb](node, args)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException, BrokenPipeError):
         return 0
     finally:
         node.destroy_node()

@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 import yaml
+
 from qf_ground_station.planner.mission import (
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from qf_ground_station.planner.mission import Mission, load_mission, parse_mission
 from qf_ground_station.planner.separation import (
     Footprint,

@@ -12,6 +12,7 @@ import random
 
 import numpy as np
 import pytest
+
 from qf_agent.failover.source_selection import (
     MODE_HOLDING,
     MODE_LANDING,

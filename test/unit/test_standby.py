@@ -17,6 +17,7 @@ import random
 from dataclasses import dataclass, field
 
 import pytest
+
 from qf_ground_station.standby import (
     KIND_HANDBACK,
     KIND_RESUME,

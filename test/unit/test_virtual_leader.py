@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from qf_ground_station.planner.mission import FormationPlan, parse_mission
 from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
 

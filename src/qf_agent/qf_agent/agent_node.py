@@ -69,7 +69,7 @@ class AgentNode(Node):
             description="status rate [Hz]", read_only=True,
             floating_point_range=_range(0.5, 200.0))).value)
         q_integral = list(p("q_integral", list(lqr_pi.DEFAULT_Q_INTEGRAL), d(
-            description="LQR weights on the integrated tracking error [x y z yaw]",
+            description="LQR weights on the tracking-error rate, eq. 14 (Q on w = [e_y dot, X dot]) [x y z yaw]",
             read_only=True)).value)
         q_plant = list(p("q_plant", list(lqr_pi.DEFAULT_Q_PLANT), d(
             description="LQR weights on the plant state (12, paper order)", read_only=True)).value)
@@ -77,7 +77,7 @@ class AgentNode(Node):
             description="LQR weights on the reference-model state; one value is broadcast",
             read_only=True)).value)
         r_control = list(p("r_control", list(lqr_pi.DEFAULT_R_CONTROL), d(
-            description="LQR weights on the control [thrust tau_yaw tau_pitch tau_roll]",
+            description="LQR weights on the control rate, eq. 14 (R on v = U dot) [thrust tau_yaw tau_pitch tau_roll]",
             read_only=True)).value)
         poles = list(p("reference_poles", list(lqr_pi.DEFAULT_REFERENCE_POLES), d(
             description="reference-model poles per tracked output [rad/s] (model_following)",
@@ -224,8 +224,11 @@ class AgentNode(Node):
         selection = self.selector.select(now, position)
         if selection.switched is not None:
             t = selection.switched
-            log = self.get_logger().warning if t.to_source == "none" else self.get_logger().info
-            log(f"quad{self.agent}: command source {t.from_source} -> {t.to_source} ({t.reason})")
+            text = f"quad{self.agent}: command source {t.from_source} -> {t.to_source} ({t.reason})"
+            if t.to_source == "none":
+                self.get_logger().warning(text)
+            else:
+                self.get_logger().info(text)
         guidance = self.guidance.update(selection.mode, selection.command, position, dt)
         if guidance.mode != self._mode:
             self.get_logger().info(f"quad{self.agent}: mode {self._mode} -> {guidance.mode}")
@@ -241,7 +244,10 @@ class AgentNode(Node):
             if not self._controller_running:
                 self.controller.reset(self._state, guidance.reference)
                 self._controller_running = True
-            control = self.controller.update(self._state, guidance.reference, dt)
+            if dt > 0.0:
+                control = self.controller.update(self._state, guidance.reference, dt)
+            else:  # first period after a (re)start: the bumpless control, nothing to integrate
+                control = self.controller.control(self._state)
         except ValueError as error:
             self.get_logger().error(f"quad{self.agent}: control step refused: {error}",
                                     throttle_duration_sec=1.0)

@@ -10,7 +10,7 @@ from geometry_msgs.msg import Point, Vector3
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 
-from qf_common.frames import euler_from_quaternion, euler_rates_from_body_rates, rotation_matrix
+from qf_common.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
 from qf_interfaces.msg import CommandRelay, ControlInput, VirtualLeaderCommand
 
 from .failover.source_selection import Command
@@ -33,16 +33,10 @@ def state_from_odometry(msg: Odometry) -> FloatArray:
     yaw, pitch, roll = euler_from_quaternion(q.x, q.y, q.z, q.w)
     v = msg.twist.twist.linear
     w = msg.twist.twist.angular
-    world_velocity = rotation_matrix(yaw, pitch, roll) @ np.array([v.x, v.y, v.z])
-    yaw_rate, pitch_rate, roll_rate = euler_rates_from_body_rates(
-        np.array([w.x, w.y, w.z]), pitch, roll
-    )
+    vx, vy, vz = body_to_world(yaw, pitch, roll, (v.x, v.y, v.z))
+    yaw_rate, pitch_rate, roll_rate = euler_rates_from_body_rates((w.x, w.y, w.z), pitch, roll)
     return np.array(
-        [
-            p.x, world_velocity[0], p.y, world_velocity[1], p.z, world_velocity[2],
-            yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate,
-        ],
-        dtype=float,
+        [p.x, vx, p.y, vy, p.z, vz, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate], dtype=float
     )
 
 

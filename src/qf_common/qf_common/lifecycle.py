@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 
@@ -17,17 +17,20 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     before anything flies.
     """
     rclpy.init(args=list(args) if args is not None else None)
-    node: Node | None = None
     try:
         node = factory()
-        rclpy.spin(node)
+    except ValueError as error:  # refused parameters or mission: nothing flies
+        rclpy.logging.get_logger("qf").fatal(str(error))
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as error:
-        rclpy.logging.get_logger("qf").fatal(str(error))
-        return 2
     finally:
-        if node is not None:
-            node.destroy_node()
+        executor.shutdown()
+        node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -8,7 +8,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 
-from qf_common.frames import body_rates_from_euler_rates, quaternion_from_euler, rotation_matrix
+from qf_common.frames import body_rates_from_euler_rates, quaternion_from_euler, world_to_body
 from qf_common.names import WORLD_FRAME, body_frame
 from qf_interfaces.msg import ControlInput
 
@@ -25,27 +25,19 @@ def odometry_from_state(state: dyn.FloatArray, stamp: Time, agent: int) -> Odome
 
     Orientation is R = Rz(ψ) Ry(θ) Rx(φ); body rates come from the Euler rates.
     """
-    yaw, pitch, roll = float(state[dyn.PSI]), float(state[dyn.THETA]), float(state[dyn.PHI])
+    (x, vx, y, vy, z, vz, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate) = state.tolist()
     msg = Odometry()
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
     msg.child_frame_id = body_frame(agent)
     pose = msg.pose.pose
-    pose.position.x, pose.position.y, pose.position.z = (
-        float(state[dyn.X]),
-        float(state[dyn.Y]),
-        float(state[dyn.Z]),
-    )
-    q = quaternion_from_euler(yaw, pitch, roll)
-    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = q
-    world_velocity = np.array([state[dyn.X_DOT], state[dyn.Y_DOT], state[dyn.Z_DOT]])
-    body_velocity = rotation_matrix(yaw, pitch, roll).T @ world_velocity
+    pose.position.x, pose.position.y, pose.position.z = x, y, z
+    o = pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_euler(yaw, pitch, roll)
     twist = msg.twist.twist
-    twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in body_velocity)
-    rates = body_rates_from_euler_rates(
-        float(state[dyn.PSI_DOT]), float(state[dyn.THETA_DOT]), float(state[dyn.PHI_DOT]), pitch, roll
-    )
-    twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in rates)
+    twist.linear.x, twist.linear.y, twist.linear.z = world_to_body(yaw, pitch, roll, (vx, vy, vz))
+    twist.angular.x, twist.angular.y, twist.angular.z = body_rates_from_euler_rates(
+        yaw_rate, pitch_rate, roll_rate, pitch, roll)
     return msg
 
 

@@ -17,6 +17,7 @@ D_r = I, so ``y_r = r`` (:meth:`ReferenceModel.passthrough`).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Final
 
 import control  # type: ignore[import-untyped]
 import numpy as np
@@ -85,6 +86,28 @@ def _as_matrix(value: ArrayLike, shape: tuple[int, int], name: str) -> FloatArra
         raise ReferenceModelError(f'{name} must be finite')
     matrix.flags.writeable = False
     return matrix
+
+
+#: Below this 1-norm of M dt the Taylor series of exp(M dt) to order
+#: ``_TAYLOR_ORDER`` is exact to machine precision (remainder < 0.1^9 / 9!).
+_TAYLOR_NORM: Final = 0.1
+_TAYLOR_ORDER: Final = 8
+
+
+def _expm(m: FloatArray) -> FloatArray:
+    """exp(m): Horner-evaluated Taylor series for small ``m``, else ``scipy.linalg.expm``.
+
+    The control loop's step varies with timer jitter, so the discretisation is
+    recomputed almost every step; the series costs a few small products where
+    ``expm`` costs milliseconds.
+    """
+    if np.abs(m).sum(axis=0).max(initial=0.0) > _TAYLOR_NORM:
+        return np.asarray(scipy.linalg.expm(m), dtype=float)
+    identity = np.eye(m.shape[0])
+    result = identity.copy()
+    for k in range(_TAYLOR_ORDER, 0, -1):
+        result = identity + (m @ result) / k
+    return result
 
 
 @dataclass(frozen=True, eq=False)
@@ -304,7 +327,7 @@ class ReferenceModel:
         augmented[:n, n:n + p] = self.B_r
         augmented[n + p:, :n] = self.C_r
         augmented[n + p:, n:n + p] = self.D_r
-        exponential = scipy.linalg.expm(augmented * dt)
+        exponential = _expm(augmented * dt)
         result = (exponential[:n, :n].copy(), exponential[:n, n:n + p].copy(),
                   exponential[n + p:, :n].copy(), exponential[n + p:, n:n + p].copy())
         if len(self._discretisations) > 16:
