@@ -32,6 +32,8 @@ from qf_tools.monitor import MissionMonitor, fmt
 from qf_tools.summary import render, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
+REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
+REAPPLY_TRIES = 10
 
 
 def positive_float(text: str) -> float:
@@ -120,8 +122,11 @@ class Run:
     def apply(self, monitor: MissionMonitor, edge: str, fault: object, now: float) -> None:
         kind = fault.kind  # type: ignore[attr-defined]
         say = f"[fault t={now:6.1f} s] {kind} {edge}"
-        if edge == "reapply":
-            self.push_uplink_cuts(monitor, say)
+        if edge.startswith("reapply"):
+            tries = int(edge.split(":")[1]) if ":" in edge else 0
+            if not self.push_uplink_cuts(monitor, say) and tries < REAPPLY_TRIES:
+                self.pending.append((now + REAPPLY_PERIOD, f"reapply:{tries + 1}", fault))
+                self.pending.sort(key=lambda item: item[0])
             return
         if kind == "cut_uplink":
             agent = fault.agent  # type: ignore[attr-defined]
@@ -148,13 +153,19 @@ class Run:
                 self.pending.append((now + 2.0, "reapply", fault))
                 self.pending.sort(key=lambda item: item[0])
 
-    def push_uplink_cuts(self, monitor: MissionMonitor, say: str) -> None:
-        """Every running station stops sending on the cut links (either may cover a formation)."""
+    def push_uplink_cuts(self, monitor: MissionMonitor, say: str) -> bool:
+        """Every running station stops sending on the cut links (either may cover a formation).
+
+        :return: False when a station did not take them (e.g. still starting).
+        """
+        ok = True
         for p in self.processes:
             if p.kind == "ground_station" and p.running:
                 error = monitor.set_parameter(p.name, "cut_uplinks", sorted(self.cut_uplinks) or [0])
                 if error:
+                    ok = False
                     print(f"{say}: {error}", flush=True)
+        return ok
 
     # -- progress ---------------------------------------------------------------
     def progress_line(self, monitor: MissionMonitor, clock: float | None) -> str:

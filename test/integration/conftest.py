@@ -45,3 +45,15 @@ def fly(mission: str, tmp: Path, *extra: str, timeout: float = 600.0) -> FlownMi
     if not bags:
         pytest.fail(f"no bag written\nstdout:\n{result.stdout}\nstderr:\n{result.stderr}")
     return FlownMission(result.returncode, result.stdout, result.stderr, bags[-1])
+
+
+@pytest.fixture(scope="session")
+def two_formations(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
+    """Both formations, no faults: the reference run for the failover tests too."""
+    return fly("test_two_formations.yaml", tmp_path_factory.mktemp("two_formations"))
+
+
+@pytest.fixture(scope="session")
+def failover(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
+    """The same plan with link cuts, a relay cut and a killed ground station."""
+    return fly("test_failover_short.yaml", tmp_path_factory.mktemp("failover"))

@@ -129,4 +129,9 @@ def run_environment(domain_id: int) -> dict[str, str]:
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["PYTHONUNBUFFERED"] = "1"
+    # Fast DDS publishes synchronously by default: a reliable publish then waits
+    # on every reader in other processes, which stalled 100 Hz control loops for
+    # hundreds of milliseconds with 17 processes on 2 cores. Asynchronous
+    # publishing hands the sample to the middleware's sender thread.
+    env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS")
     return env

@@ -69,7 +69,7 @@ class PlantNode(Node):
         rate = p("publish_rate", 100.0, ParameterDescriptor(
             description="odometry rate, also the integration tick [Hz]", read_only=True,
             floating_point_range=_float_range(1.0, 1000.0))).value
-        self.control_timeout = p("control_timeout", 0.2, ParameterDescriptor(
+        self.control_timeout = p("control_timeout", 0.5, ParameterDescriptor(
             description="no valid control for this long engages the failsafe [s]",
             floating_point_range=_float_range(0.01, 10.0))).value
         self.descent_rate = p("failsafe_descent_rate", 0.5, ParameterDescriptor(
