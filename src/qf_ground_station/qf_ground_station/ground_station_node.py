@@ -27,9 +27,16 @@ from rcl_interfaces.msg import (
 )
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from visualization_msgs.msg import MarkerArray
 
 from qf_common.lifecycle import run_node
-from qf_common.names import quad_topic, station_name, station_status_topic, virtual_leader_topic
+from qf_common.names import (
+    formation_markers_topic,
+    quad_topic,
+    station_name,
+    station_status_topic,
+    virtual_leader_topic,
+)
 from qf_common.qos import COMMAND_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, GroundStationStatus, VirtualLeaderCommand
 
@@ -46,6 +53,7 @@ from .standby import (
     StandbyArbiter,
 )
 
+MARKER_PERIOD = 0.5  # [s] visualisation markers: slow, they are for people
 PHASE_READY = "ready"
 PHASE_STANDBY = "standby"
 
@@ -118,6 +126,7 @@ class GroundStationNode(Node):
         self._note = "waiting for agents"
         self._peer_msg: GroundStationStatus | None = None
         self._peer_received: float | None = None
+        self._positions: dict[int, tuple[float, float, float]] = {}
 
         self._uplinks = {
             (f, a.id): self.create_publisher(VirtualLeaderCommand, quad_topic(f, a.id, "uplink"),
@@ -126,6 +135,10 @@ class GroundStationNode(Node):
         }
         self._vl_pubs = {
             f: self.create_publisher(PoseStamped, virtual_leader_topic(f), STATUS_QOS)
+            for f in self.commanders
+        }
+        self._marker_pubs = {
+            f: self.create_publisher(MarkerArray, formation_markers_topic(f), STATUS_QOS)
             for f in self.commanders
         }
         self._status_pub = self.create_publisher(
@@ -138,6 +151,7 @@ class GroundStationNode(Node):
                                      self._on_peer_status, STATUS_QOS)
         self.create_timer(1.0 / command_rate, self._send_commands)
         self.create_timer(1.0 / status_rate, self._heartbeat)
+        self.create_timer(MARKER_PERIOD, self._publish_markers)
         self.get_logger().info(
             f"{self.name}: mission {self.mission.name!r}, "
             f"{len(self.mission.formation(self.formation).agents)} agents, "
@@ -169,6 +183,7 @@ class GroundStationNode(Node):
 
     def _on_agent_status(self, msg: AgentStatus) -> None:
         self._agents_seen.add(int(msg.agent))
+        self._positions[int(msg.agent)] = (msg.position.x, msg.position.y, msg.position.z)
 
     def _on_peer_status(self, msg: GroundStationStatus) -> None:
         assert self.arbiter is not None
@@ -281,6 +296,19 @@ class GroundStationNode(Node):
                 self._uplinks[(formation, agent)].publish(
                     cv.command_message(plan, formation, self.name, self._seq, stamp))
             self._vl_pubs[formation].publish(cv.virtual_leader_pose(plan, stamp))
+
+    def _publish_markers(self) -> None:
+        stamp = self.get_clock().now().to_msg()
+        for formation in self._commands:
+            commander = self.commanders[formation]
+            if commander.last is None:
+                continue
+            plan = self.mission.formation(formation)
+            positions = self._positions if formation == self.formation else {}
+            links = [(src, dst) for dst, sources in plan.relay_graph for src in sources]
+            self._marker_pubs[formation].publish(cv.formation_markers(
+                formation, commander.last, {a.id: a.offset for a in plan.agents},
+                {a: p for a, p in positions.items() if a in plan.agent_ids}, links, stamp))
 
     def _heartbeat(self) -> None:
         now = self._now()

@@ -1,0 +1,103 @@
+"""A running mission seen from outside: topic echo, live fault injection, Ctrl-C.
+
+While formation 1 flies, ``qf_topic.py echo`` prints a status in the YAML form
+of ``ros2 topic echo``, ``qf_fault.py`` cuts and restores quad 2's uplink (the
+agent flies on a relay meanwhile), and then the run is interrupted with SIGINT:
+every node stops, and the bag is complete and readable.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from qf_bag.reader import read_messages, topics
+
+from .conftest import ROOT, free_domain_id
+
+TOOLS = ROOT / "tools"
+STARTUP_TIMEOUT = 120.0  # [s] until the run says it flies
+CONDITION_TIMEOUT = 30.0  # [s] for each awaited condition
+
+
+def _tool(env: dict[str, str], *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
+                          timeout=timeout, cwd=ROOT)
+
+
+def _status_of(env: dict[str, str], agent: int) -> dict[str, object]:
+    result = _tool(env, str(TOOLS / "qf_topic.py"), "echo", f"/formation1/quad{agent}/status", "--once")
+    assert result.returncode == 0, result.stderr
+    document = result.stdout.split("---")[0]
+    return yaml.safe_load(document)
+
+
+def _processes_in_domain(domain: str) -> list[str]:
+    """Command lines of qf node processes still running in ``domain``."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            environ = (proc / "environ").read_bytes().split(b"\0")
+            cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if f"ROS_DOMAIN_ID={domain}".encode() in environ and "qf_" in cmdline and "pytest" not in cmdline:
+            found.append(cmdline)
+    return found
+
+
+def _wait_for(predicate, what: str) -> None:  # type: ignore[no-untyped-def]
+    deadline = time.monotonic() + CONDITION_TIMEOUT
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_echo_live_faults_and_interrupt(tmp_path: Path) -> None:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(free_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    run = subprocess.Popen(
+        [sys.executable, str(TOOLS / "run_mission.py"), "--mission",
+         str(ROOT / "missions" / "test_formation1_short.yaml"), "--bag-dir", str(tmp_path), "--quiet",
+         "--duration", "600"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    try:
+        assert run.stdout is not None
+        deadline = time.monotonic() + STARTUP_TIMEOUT
+        for line in run.stdout:
+            if "flying" in line or time.monotonic() > deadline:
+                break
+        assert run.poll() is None, "run_mission ended before flying"
+
+        # ros2-echo YAML: header first, every AgentStatus field, units as floats
+        status = _status_of(env, 1)
+        assert list(status)[:3] == ["header", "agent", "formation"]
+        assert status["agent"] == 1 and status["scheme"] == "servo"
+        assert set(status["position"]) == {"x", "y", "z"}  # type: ignore[arg-type]
+        assert isinstance(status["header"]["stamp"]["sec"], int)  # type: ignore[index]
+
+        # live fault on the real message path: quad2 falls back on a relay
+        cut = _tool(env, str(TOOLS / "qf_fault.py"), "cut-uplink", "2")
+        assert cut.returncode == 0 and "cut_uplinks [2]" in cut.stdout, cut.stdout + cut.stderr
+        _wait_for(lambda: str(_status_of(env, 2)["command_source"]).startswith("relay:quad"),
+                  "quad2 to fly on a relay")
+        restore = _tool(env, str(TOOLS / "qf_fault.py"), "restore-uplink", "2")
+        assert restore.returncode == 0, restore.stderr
+        _wait_for(lambda: _status_of(env, 2)["command_source"] == "ground_station",
+                  "quad2 back on its uplink")
+    finally:
+        run.send_signal(signal.SIGINT)
+        _, stderr = run.communicate(timeout=120)
+    assert run.returncode == 130, stderr
+    assert not _processes_in_domain(env["ROS_DOMAIN_ID"]), "orphan node processes"
+    (bag,) = [p for p in tmp_path.iterdir() if (p / "metadata.yaml").is_file()]
+    recorded = topics(bag)
+    assert recorded["/formation1/quad2/status"][1] > 0
+    sources = {m.message.command_source for m in read_messages(bag, ["/formation1/quad2/status"])}
+    assert {"ground_station", "relay:quad1"} <= sources or {"ground_station", "relay:quad3"} <= sources

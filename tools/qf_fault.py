@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""Inject faults into a running qf mission, on the real message path.
+
+    python tools/qf_fault.py cut-uplink AGENT        # every station stops sending to quadAGENT
+    python tools/qf_fault.py restore-uplink AGENT
+    python tools/qf_fault.py cut-relay FROM TO        # quadTO's link drops quadFROM's relays
+    python tools/qf_fault.py restore-relay FROM TO
+    python tools/qf_fault.py show                     # the cuts in force
+
+It sets the ``cut_uplinks`` parameter of every ground station and the
+``cut_relays_from`` parameter of the receiving agent through their parameter
+services (``ros2 param set`` does the same on a ROS install). Killing a
+ground station is ``kill -9`` of its process. Use the run's ROS_DOMAIN_ID.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.srv import GetParameters
+from rclpy.node import Node
+
+from qf_tools.monitor import MissionMonitor
+
+DISCOVERY = 2.0  # [s] to find the nodes of the graph
+
+
+def node_names(node: Node) -> list[str]:
+    end = time.monotonic() + DISCOVERY
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces())
+
+
+def get_int_array(node: Node, target: str, name: str) -> list[int]:
+    client = node.create_client(GetParameters, f"{target}/get_parameters")
+    try:
+        if not client.wait_for_service(timeout_sec=2.0):
+            raise SystemExit(f"qf_fault: {target} has no parameter service")
+        future = client.call_async(GetParameters.Request(names=[name]))
+        rclpy.spin_until_future_complete(node, future, timeout_sec=2.0)
+        if not future.done():
+            raise SystemExit(f"qf_fault: {target} did not answer")
+        return [v for v in future.result().values[0].integer_array_value if v > 0]
+    finally:
+        node.destroy_client(client)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="verb", required=True)
+    for verb in ("cut-uplink", "restore-uplink"):
+        sub.add_parser(verb).add_argument("agent", type=int)
+    for verb in ("cut-relay", "restore-relay"):
+        p = sub.add_parser(verb)
+        p.add_argument("source", type=int, metavar="FROM")
+        p.add_argument("target", type=int, metavar="TO")
+    sub.add_parser("show")
+    args = parser.parse_args(argv)
+    rclpy.init()
+    node = MissionMonitor([], [])
+    try:
+        names = node_names(node)
+        stations = [n for n in names if n.endswith("/ground_station")]
+        if not stations:
+            print("qf_fault: no ground station in this domain (ROS_DOMAIN_ID right?)", file=sys.stderr)
+            return 2
+        if args.verb == "show":
+            for station in stations:
+                print(f"{station}: cut_uplinks {get_int_array(node, station, 'cut_uplinks')}")
+            for agent in (n for n in names if n.endswith("/agent")):
+                print(f"{agent}: cut_relays_from {get_int_array(node, agent, 'cut_relays_from')}")
+            return 0
+        if args.verb.endswith("uplink"):
+            for station in stations:
+                cut = set(get_int_array(node, station, "cut_uplinks"))
+                (cut.add if args.verb == "cut-uplink" else cut.discard)(args.agent)
+                error = node.set_parameter(station, "cut_uplinks", sorted(cut) or [0])
+                print(f"{station}: {error or f'cut_uplinks {sorted(cut)}'}")
+            return 0
+        target = next((n for n in names if n.endswith(f"/quad{args.target}/agent")), None)
+        if target is None:
+            print(f"qf_fault: no agent of quad{args.target} in this domain", file=sys.stderr)
+            return 2
+        cut = set(get_int_array(node, target, "cut_relays_from"))
+        (cut.add if args.verb == "cut-relay" else cut.discard)(args.source)
+        error = node.set_parameter(target, "cut_relays_from", sorted(cut) or [0])
+        print(f"{target}: {error or f'cut_relays_from {sorted(cut)}'}")
+        return 1 if error else 0
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
