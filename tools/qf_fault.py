@@ -25,14 +25,23 @@ from rclpy.node import Node
 
 from qf_tools.monitor import MissionMonitor
 
-DISCOVERY = 2.0  # [s] to find the nodes of the graph
+DISCOVERY_TIMEOUT = 15.0  # [s] to find the nodes of the graph (discovery is slow on a loaded host)
+SETTLE_ROUNDS = 5  # spins after the first station is seen, for the rest of the graph
 
 
-def node_names(node: Node) -> list[str]:
-    end = time.monotonic() + DISCOVERY
+def node_names(node: Node, timeout: float) -> list[str]:
+    """Node names of the graph, once a ground station shows up (or ``timeout`` passed)."""
+    end = time.monotonic() + timeout
+    names: list[str] = []
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
-    return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces())
+        names = sorted(f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces())
+        if any(n.endswith("/ground_station") for n in names):
+            # one more round so the agents are listed too
+            for _ in range(SETTLE_ROUNDS):
+                rclpy.spin_once(node, timeout_sec=0.1)
+            return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces())
+    return names
 
 
 def get_int_array(node: Node, target: str, name: str) -> list[int]:
@@ -63,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init()
     node = MissionMonitor([], [])
     try:
-        names = node_names(node)
+        names = node_names(node, DISCOVERY_TIMEOUT)
         stations = [n for n in names if n.endswith("/ground_station")]
         if not stations:
             print("qf_fault: no ground station in this domain (ROS_DOMAIN_ID right?)", file=sys.stderr)

@@ -19,6 +19,7 @@ import json
 import os
 import random
 import shutil
+import signal
 import sys
 import time
 from datetime import UTC, datetime
@@ -104,10 +105,20 @@ class Run:
         for p in self.processes[1:]:
             proc.start(p, self.log_dir, self.env)
 
-    def stop_all(self) -> None:
+    def stop_all(self) -> list[str]:
+        """Stop every node, the recorder last; return the nodes that did not end cleanly."""
         nodes = [p for p in self.processes if p.kind != "recorder"]
         proc.stop(nodes, timeout=10.0)
         proc.stop([self.processes[0]], timeout=30.0)
+        unclean = []
+        for p in self.processes:
+            if p.popen is None:
+                continue
+            code = p.popen.returncode
+            killed_by_fault = p.kind == "ground_station" and code == -signal.SIGKILL
+            if code != 0 and not killed_by_fault:
+                unclean.append(f"{p.name} (exit code {code})")
+        return unclean
 
     # -- faults ---------------------------------------------------------------
     def mission_clock(self, monitor: MissionMonitor) -> float | None:
@@ -251,9 +262,12 @@ def main(argv: list[str] | None = None) -> int:
         interrupted = True
         print("\nrun_mission: interrupted, stopping every node (recorder last)", file=sys.stderr)
     finally:
-        run.stop_all()
+        unclean = run.stop_all()
         monitor.destroy_node()
         rclpy.try_shutdown()
+    if unclean:
+        print(f"run_mission: nodes that did not end cleanly: {', '.join(unclean)} (logs in {run.log_dir})",
+              file=sys.stderr)
     if not (bag / "metadata.yaml").is_file():
         print(f"run_mission: the recorder did not close {bag}; see {run.log_dir}", file=sys.stderr)
         return 1

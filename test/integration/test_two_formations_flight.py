@@ -80,3 +80,29 @@ def test_servo_tracks_the_command_and_model_following_its_reference_model(
     assert lag.max() > 0.5, "the reference model should trail a moving command"
     assert all(data.quads[a].scheme == "servo" for a in (1, 2, 3))
     assert all(data.quads[a].scheme == "model_following" for a in (4, 5, 6, 7))
+
+
+def test_analysis_of_the_run_writes_every_figure_and_agrees_with_the_summary(
+    two_formations: FlownMission,
+) -> None:
+    import json
+    import subprocess
+    import sys
+
+    result = subprocess.run([sys.executable, str(ROOT / "tools" / "analyze_bag.py"), str(two_formations.bag)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    out = two_formations.bag / "analysis"
+    for figure in ("fig08_control_effort", "fig09_tracking", "fig10_joining", "fig11_trajectories_3d",
+                   "fig13_hover", "fig14_same_trajectory"):
+        assert (out / f"{figure}.png").stat().st_size > 10_000, figure
+    assert not (out / "fig12_sweep.png").exists()  # this mission has no sweep
+    assert "fig12" in (out / "report.md").read_text()  # ... and the report says so
+    metrics = json.loads((out / "metrics.json").read_text())
+    summary = json.loads((two_formations.bag / "summary.json").read_text())
+    # both read the same statuses: the minimum distance agrees to within one status period of motion
+    assert abs(metrics["min_distance"]["distance_m"] - summary["min_distance"]) < 0.5
+    assert sorted(metrics["control_effort"]["per_scheme"]) == ["model_following", "servo"]
+    # the paper's comparison holds in the graph too: model following spends less
+    effort = metrics["control_effort"]["per_scheme"]
+    assert effort["model_following"]["integral_u2_mean"] < effort["servo"]["integral_u2_mean"]

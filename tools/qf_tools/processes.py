@@ -118,8 +118,10 @@ def mission_processes(mission: Mission, mission_file: Path, bag_path: Path,
                 {**common, "formation": plan.id, "agent": agent.id, "scheme": plan.scheme,
                  "mass": plan.mass, "formation_offset": [float(v) for v in agent.offset],
                  "relay_neighbours": list(plan.relay_sources(agent.id)) or [0],
+                 # the nearest neighbour among its own formation: the other
+                 # formation is kept apart in height by the stations
                  "watch_namespaces": [quad_namespace(f, a) for f, a in all_quads
-                                      if a != agent.id]},
+                                      if f == plan.id and a != agent.id]},
                 "agent", plan.id, agent.id))
     return processes
 

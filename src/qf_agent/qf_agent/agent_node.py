@@ -35,6 +35,9 @@ from .control import lqr_pi
 from .failover.source_selection import Command, SourceSelectionConfig, SourceSelector
 from .guidance import SlotGuidance
 
+CONTROL_PERIOD_SLACK = 0.5  # odometry arrives in bursts: only drop near-duplicates
+RELAY_PERIOD_SLACK = 0.9  # a command up to 10 % early is still relayed
+
 
 def _range(low: float, high: float) -> list[FloatingPointRange]:
     return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
@@ -63,8 +66,11 @@ class AgentNode(Node):
         offset = list(p("formation_offset", [0.0, 0.0, 0.0], d(
             description="separation from the virtual leader [m; world]", read_only=True)).value)
         control_rate = float(p("control_rate", 100.0, d(
-            description="control rate [Hz]", read_only=True,
-            floating_point_range=_range(10.0, 1000.0))).value)
+            description="highest control rate [Hz]; the control runs on each odometry message",
+            read_only=True, floating_point_range=_range(10.0, 1000.0))).value)
+        relay_rate = float(p("relay_rate", 10.0, d(
+            description="rate at which direct commands are relayed to the neighbours [Hz]",
+            read_only=True, floating_point_range=_range(0.5, 200.0))).value)
         status_rate = float(p("status_rate", 10.0, d(
             description="status rate [Hz]", read_only=True,
             floating_point_range=_range(0.5, 200.0))).value)
@@ -154,7 +160,12 @@ class AgentNode(Node):
         for namespace in watched:
             self.create_subscription(AgentStatus, f"{namespace}/status", self._on_neighbour_status,
                                      STATUS_QOS)
-        self.create_timer(1.0 / control_rate, self._control_step)
+        # Control runs when a new measurement arrives (no timer sampling the
+        # latest odometry: one period less delay, a third fewer callbacks),
+        # at most at control_rate.
+        self._min_control_period = CONTROL_PERIOD_SLACK / control_rate
+        self._min_relay_period = RELAY_PERIOD_SLACK / relay_rate
+        self._last_relay: float | None = None
         self.create_timer(1.0 / status_rate, self._publish_status)
         self.get_logger().info(
             f"quad{i}: {self.scheme}, offset {offset} m, {control_rate:g} Hz, "
@@ -183,6 +194,9 @@ class AgentNode(Node):
                                     throttle_duration_sec=1.0)
             return
         self._state = state
+        now = self._now()
+        if self._last_control_time is None or now - self._last_control_time >= self._min_control_period:
+            self._control_step(now)
 
     def _on_uplink(self, msg: VirtualLeaderCommand) -> None:
         now = self._now()
@@ -193,7 +207,9 @@ class AgentNode(Node):
                                     throttle_duration_sec=1.0)
             return
         self.selector.on_direct(command, now)
-        if self._state is not None and self.selector.should_relay(now):
+        relay_due = self._last_relay is None or now - self._last_relay >= self._min_relay_period
+        if relay_due and self._state is not None and self.selector.should_relay(now):
+            self._last_relay = now
             self._relay_pub.publish(cv.relay_message(msg, self.agent, self._state[[0, 2, 4]],
                                                      self.get_clock().now().to_msg()))
 
@@ -214,10 +230,9 @@ class AgentNode(Node):
             self._neighbours[int(msg.agent)] = (self._now(), cv.position_of(msg.position))
 
     # -- control --------------------------------------------------------------
-    def _control_step(self) -> None:
+    def _control_step(self, now: float) -> None:
         if self._state is None:
             return
-        now = self._now()
         dt = 0.0 if self._last_control_time is None else min(now - self._last_control_time, 0.1)
         self._last_control_time = now
         position = self._state[[0, 2, 4]]

@@ -45,22 +45,6 @@ def formation_markers_topic(formation: int) -> str:
     return f"{formation_namespace(formation)}/markers"
 
 
-def relay_source(agent: int) -> str:
-    """Value of ``AgentStatus.command_source`` for a relayed command."""
-    return f"relay:quad{agent}"
-
-
 def body_frame(agent: int) -> str:
     """Body frame of a quadcopter, the ``child_frame_id`` of its odometry."""
     return f"quad{agent}/base_link"
-
-
-def parse_quad(name: str) -> int:
-    """Quadcopter number from ``quadN`` or ``relay:quadN``.
-
-    :raises ValueError: when the name is not of that form.
-    """
-    leaf = name.split(":")[-1]
-    if not leaf.startswith("quad") or not leaf[4:].isdigit():
-        raise ValueError(f"expected a quadcopter name like 'quad5', found {name!r}")
-    return int(leaf[4:])

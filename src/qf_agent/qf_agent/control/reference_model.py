@@ -16,6 +16,7 @@ D_r = I, so ``y_r = r`` (:meth:`ReferenceModel.passthrough`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Final
 
@@ -95,18 +96,24 @@ _TAYLOR_ORDER: Final = 8
 
 
 def _expm(m: FloatArray) -> FloatArray:
-    """exp(m): Horner-evaluated Taylor series for small ``m``, else ``scipy.linalg.expm``.
+    """exp(m) by scaling and squaring with a Taylor series (Horner).
 
-    The control loop's step varies with timer jitter, so the discretisation is
-    recomputed almost every step; the series costs a few small products where
-    ``expm`` costs milliseconds.
+    exp(m) = exp(m / 2^s)^(2^s) with s chosen so that ||m / 2^s||_1 <= 0.1,
+    where the series to order ``_TAYLOR_ORDER`` is exact to machine precision.
+    The control loop's step varies with scheduling jitter, so the
+    discretisation is recomputed almost every step; this costs a few small
+    products where ``scipy.linalg.expm`` costs milliseconds, which a starved
+    control loop cannot afford.
     """
-    if np.abs(m).sum(axis=0).max(initial=0.0) > _TAYLOR_NORM:
-        return np.asarray(scipy.linalg.expm(m), dtype=float)
+    norm = float(np.abs(m).sum(axis=0).max(initial=0.0))
+    squarings = max(0, math.ceil(math.log2(norm / _TAYLOR_NORM))) if norm > _TAYLOR_NORM else 0
+    scaled = m / (2.0 ** squarings)
     identity = np.eye(m.shape[0])
     result = identity.copy()
     for k in range(_TAYLOR_ORDER, 0, -1):
-        result = identity + (m @ result) / k
+        result = identity + (scaled @ result) / k
+    for _ in range(squarings):
+        result = result @ result
     return result
 
 
