@@ -426,3 +426,32 @@ def test_no_formation_is_ever_commanded_twice_under_random_deaths_restarts_and_f
             sim.start(own)
     sim.run_until(t + 4.0)  # both alive: every formation back with its owner
     assert sim.commands(1) == (1,) and sim.commands(2) == (2,)
+
+
+def test_restarted_station_listens_for_the_discovery_grace_before_going_active() -> None:
+    """A peer first heard after the startup grace but within the discovery grace still wins."""
+    import dataclasses
+
+    from qf_ground_station.standby import OWN_STANDBY, PeerStatus, StandbyArbiter
+
+    arbiter = StandbyArbiter(1, 2, 0.5, discovery_grace=3.0)
+    for k in range(20):  # 2 s of silence: DDS has not matched the peer yet
+        decision = arbiter.update(k * 0.1)
+        assert 1 not in decision.commands
+    covering = PeerStatus(station="formation2/ground_station", formation=2, covering=(1, 2),
+                          mission_time=40.0, covering_mission_time=(40.0, 40.0),
+                          commanded_altitude=10.0, covering_altitude=(16.0, 10.0), stamp=2.0)
+    arbiter.on_peer_status(covering, 2.0)
+    decision = arbiter.update(2.05)
+    for k in range(1, 15):
+        arbiter.on_peer_status(dataclasses.replace(covering, stamp=2.0 + k * 0.1), 2.0 + k * 0.1)
+        decision = arbiter.update(2.05 + k * 0.1)
+        assert 1 not in decision.commands, "went active while the peer covers its formation"
+    assert decision.own_state == OWN_STANDBY
+
+
+def test_discovery_grace_shorter_than_the_startup_grace_is_refused() -> None:
+    from qf_ground_station.standby import StandbyArbiter
+
+    with pytest.raises(ValueError, match="discovery_grace"):
+        StandbyArbiter(1, 2, 0.5, startup_grace=1.0, discovery_grace=0.5)

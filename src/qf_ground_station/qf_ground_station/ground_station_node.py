@@ -86,8 +86,13 @@ class GroundStationNode(Node):
         heartbeat_timeout = float(p("heartbeat_timeout", 0.5, d(
             description="the peer is presumed dead after this long without a heartbeat [s]",
             read_only=True, floating_point_range=_range(0.05, 30.0))).value)
-        handback_hold = float(p("handback_hold", 1.0, d(
-            description="a returning owner must be heard this long before hand-back [s]",
+        handback_hold = float(p("handback_hold", 3.5, d(
+            description="a returning owner must be heard this long before hand-back [s]; "
+                        "longer than its discovery_grace, so it has finished listening",
+            read_only=True, floating_point_range=_range(0.0, 60.0))).value)
+        discovery_grace = float(p("discovery_grace", 3.0, d(
+            description="after start, listen this long for a peer covering this formation "
+                        "before commanding it (DDS discovery of a new process) [s]",
             read_only=True, floating_point_range=_range(0.0, 60.0))).value)
         self.agent_wait_timeout = float(p("agent_wait_timeout", 60.0, d(
             description="start without the agents that did not report after this long [s]",
@@ -115,7 +120,8 @@ class GroundStationNode(Node):
             for f in ((self.formation, self.peer) if self.peer else (self.formation,))
         }
         self.arbiter = (
-            StandbyArbiter(self.formation, self.peer, heartbeat_timeout, handback_hold=handback_hold)
+            StandbyArbiter(self.formation, self.peer, heartbeat_timeout, handback_hold=handback_hold,
+                           discovery_grace=max(discovery_grace, heartbeat_timeout))
             if self.peer else None
         )
         self._commands: tuple[int, ...] = (self.formation,) if not self.peer else ()

@@ -225,13 +225,19 @@ class StandbyArbiter:
     :param startup_grace: listening time after start before the own formation is
         commanded [s]; default ``heartbeat_timeout``. Must exceed twice the largest
         message delay between the stations.
+    :param discovery_grace: listening time after the process starts, before the
+        first decision [s]; default ``startup_grace``. A restarted station must
+        hear a covering peer before it could go active, and DDS discovery of a
+        new process takes far longer than one message delay (seconds on a
+        loaded host), so this is longer than the grace after a freeze.
     :raises ValueError: naming the parameter, when a value is out of range.
     """
 
     def __init__(self, own_formation: int, peer_formation: int,
                  heartbeat_timeout: float = HEARTBEAT_TIMEOUT_DEFAULT, *,
                  handback_hold: float = HANDBACK_HOLD_DEFAULT,
-                 startup_grace: float | None = None) -> None:
+                 startup_grace: float | None = None,
+                 discovery_grace: float | None = None) -> None:
         for name, formation in (("own_formation", own_formation),
                                 ("peer_formation", peer_formation)):
             if not isinstance(formation, int) or isinstance(formation, bool) or formation < 1:
@@ -261,6 +267,13 @@ class StandbyArbiter:
         self._timeout = float(heartbeat_timeout)
         self._hold = float(handback_hold)
         self._grace = float(grace)
+        first = self._grace if discovery_grace is None else discovery_grace
+        if not _finite(first) or first < self._grace:
+            raise ValueError(
+                f"discovery_grace: expected a finite number >= startup_grace {self._grace} [s] "
+                f"but found {first!r}")
+        self._discovery_grace = float(first)
+        self._discovered = False  # True once the first listening period is over
 
         self._own_state: str = OWN_LISTENING
         self._listen_start: float | None = None
@@ -397,7 +410,9 @@ class StandbyArbiter:
                 self._stop_covering(now, pending=True)
 
         # Own formation.
-        if self._own_state == OWN_LISTENING and now - self._listen_start >= self._grace:
+        grace = self._grace if self._discovered else self._discovery_grace
+        if self._own_state == OWN_LISTENING and now - self._listen_start >= grace:
+            self._discovered = True
             if peer_lists_own:
                 self._own_state = OWN_STANDBY
             else:
