@@ -6,6 +6,7 @@ import math
 import time
 from dataclasses import dataclass
 
+import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -65,8 +66,6 @@ class MissionMonitor(Node):
                 type=ParameterType.PARAMETER_INTEGER_ARRAY, integer_array_value=int_array))]
             future = client.call_async(request)
             deadline = time.monotonic() + timeout
-            import rclpy
-
             while not future.done() and time.monotonic() < deadline:
                 rclpy.spin_once(self, timeout_sec=0.05)
             if not future.done():
