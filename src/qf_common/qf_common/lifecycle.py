@@ -30,6 +30,12 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A message taken while Ctrl-C shuts the context down fails inside
+        # rclpy ("Unable to convert call argument"); that is the shutdown, not
+        # a fault. While the context is still up it is a real error.
+        if rclpy.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
