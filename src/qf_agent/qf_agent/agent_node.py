@@ -1,11 +1,11 @@
 """Agent node ``/formation{F}/quad{i}/agent``: one quadcopter's on-board controller.
 
-Each control period it reads the latest odometry, lets the failover core pick
+On each odometry message (at most at ``control_rate``) it lets the failover core pick
 the command source (own uplink, a neighbour's relay, or none), turns the
 command into the tracked reference (virtual leader + formation offset) and
 runs the LQR PI law of its scheme (servomechanism or explicit model following,
-one implementation). It relays every direct command to its neighbours, and
-publishes its status. Time comes from the node clock (sim time works).
+one implementation). It relays direct commands to its neighbours at
+``relay_rate``, and publishes its status. Time comes from the node clock (sim time works).
 """
 
 from __future__ import annotations
@@ -16,8 +16,6 @@ from typing import Any
 import numpy as np
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
 )
@@ -26,6 +24,7 @@ from rclpy.parameter import Parameter
 
 from qf_common.lifecycle import run_node
 from qf_common.names import quad_topic
+from qf_common.parameters import float_range, int_range
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, CommandRelay, VirtualLeaderCommand
 from qf_plant_sim.dynamics import QuadcopterParameters, linear_model
@@ -39,14 +38,6 @@ CONTROL_PERIOD_SLACK = 0.5  # odometry arrives in bursts: only drop near-duplica
 RELAY_PERIOD_SLACK = 0.9  # a command up to 10 % early is still relayed
 
 
-def _range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
-
-
-def _int_range(low: int, high: int) -> list[IntegerRange]:
-    return [IntegerRange(from_value=low, to_value=high, step=1)]
-
-
 class AgentNode(Node):
     """On-board controller of one quadcopter."""
 
@@ -55,25 +46,25 @@ class AgentNode(Node):
         d = ParameterDescriptor
         p = self.declare_parameter
         self.formation = int(p("formation", 1, d(description="formation number", read_only=True,
-                                                 integer_range=_int_range(1, 1000))).value)
+                                                 integer_range=int_range(1, 1000))).value)
         self.agent = int(p("agent", 1, d(description="quadcopter number (global)", read_only=True,
-                                         integer_range=_int_range(1, 100000))).value)
+                                         integer_range=int_range(1, 100000))).value)
         self.scheme = str(p("scheme", "servo", d(
             description="control scheme: servo (LQR PI servomechanism) or model_following",
             read_only=True)).value)
         mass = float(p("mass", 2.0, d(description="mass [kg]", read_only=True,
-                                      floating_point_range=_range(0.05, 100.0))).value)
+                                      floating_point_range=float_range(0.05, 100.0))).value)
         offset = list(p("formation_offset", [0.0, 0.0, 0.0], d(
             description="separation from the virtual leader [m; world]", read_only=True)).value)
         control_rate = float(p("control_rate", 100.0, d(
             description="highest control rate [Hz]; the control runs on each odometry message",
-            read_only=True, floating_point_range=_range(10.0, 1000.0))).value)
+            read_only=True, floating_point_range=float_range(10.0, 1000.0))).value)
         relay_rate = float(p("relay_rate", 10.0, d(
             description="rate at which direct commands are relayed to the neighbours [Hz]",
-            read_only=True, floating_point_range=_range(0.5, 200.0))).value)
+            read_only=True, floating_point_range=float_range(0.5, 200.0))).value)
         status_rate = float(p("status_rate", 10.0, d(
             description="status rate [Hz]", read_only=True,
-            floating_point_range=_range(0.5, 200.0))).value)
+            floating_point_range=float_range(0.5, 200.0))).value)
         q_integral = list(p("q_integral", list(lqr_pi.DEFAULT_Q_INTEGRAL), d(
             description="LQR weights on the tracking-error rate, eq. 14 (Q on w = [e_y dot, X dot]) [x y z yaw]",
             read_only=True)).value)
@@ -97,23 +88,23 @@ class AgentNode(Node):
         selection = SourceSelectionConfig(
             uplink_timeout=float(p("uplink_timeout", 0.5, d(
                 description="direct link stale after this long without a command [s]",
-                floating_point_range=_range(0.01, 60.0))).value),
+                floating_point_range=float_range(0.01, 60.0))).value),
             relay_timeout=float(p("relay_timeout", 0.5, d(
                 description="relay stale after this long without a message [s]",
-                floating_point_range=_range(0.01, 60.0))).value),
+                floating_point_range=float_range(0.01, 60.0))).value),
             relay_command_max_age=float(p("relay_command_max_age", 1.0, d(
                 description="a relayed command older than this is refused [s]",
-                floating_point_range=_range(0.01, 60.0))).value),
+                floating_point_range=float_range(0.01, 60.0))).value),
             neighbours=frozenset(self.relay_neighbours),
             delta=float(p("neighbour_range", 150.0, d(
                 description="metric neighbour range delta, eq. 1 [m]",
-                floating_point_range=_range(0.1, 1e6))).value),
+                floating_point_range=float_range(0.1, 1e6))).value),
             recover_hold=float(p("recover_hold", 1.0, d(
                 description="direct link must stay fresh this long before switching back [s]",
-                floating_point_range=_range(0.0, 60.0))).value),
+                floating_point_range=float_range(0.0, 60.0))).value),
             land_timeout=float(p("land_timeout", 5.0, d(
                 description="with no source for this long the agent lands [s]",
-                floating_point_range=_range(0.1, 600.0))).value),
+                floating_point_range=float_range(0.1, 600.0))).value),
         )
         p("cut_relays_from", [0], d(
             description="relay links cut (fault injection): relays from these agents are dropped"))
@@ -121,7 +112,7 @@ class AgentNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         landing_rate = float(p("landing_rate", 0.5, d(
             description="descent speed when landing [m/s]",
-            floating_point_range=_range(0.05, 5.0))).value)
+            floating_point_range=float_range(0.05, 5.0))).value)
 
         # refuse to start on a bad design, with the reason (rank tests, Q/R, Hurwitz)
         self.quad = QuadcopterParameters(mass=mass)

@@ -11,15 +11,12 @@ from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 
 from qf_common.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
+from qf_common.stamps import seconds
 from qf_interfaces.msg import CommandRelay, ControlInput, VirtualLeaderCommand
 
 from .failover.source_selection import Command
 
 FloatArray = NDArray[np.float64]
-
-
-def seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def state_from_odometry(msg: Odometry) -> FloatArray:

@@ -8,7 +8,6 @@ status and heartbeats are reliable depth 10 so the recorder keeps every switch.
 from __future__ import annotations
 
 from rclpy.qos import (
-    DurabilityPolicy,
     HistoryPolicy,
     QoSProfile,
     ReliabilityPolicy,
@@ -21,9 +20,3 @@ COMMAND_QOS = QoSProfile(
 CONTROL_QOS = COMMAND_QOS
 STATUS_QOS = COMMAND_QOS
 ODOMETRY_QOS: QoSProfile = qos_profile_sensor_data
-LATCHED_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=1,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.TRANSIENT_LOCAL,
-)

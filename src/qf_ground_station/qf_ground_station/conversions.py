@@ -11,14 +11,11 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from qf_common.frames import quaternion_from_euler
 from qf_common.names import WORLD_FRAME
+from qf_common.stamps import seconds
 from qf_interfaces.msg import GroundStationStatus, VirtualLeaderCommand
 
 from .commander import VirtualLeaderCommandPlan
 from .standby import PeerStatus
-
-
-def seconds(stamp: Time) -> float:
-    return stamp.sec + stamp.nanosec * 1e-9
 
 
 def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str, seq: int,

@@ -20,8 +20,6 @@ from typing import Any
 
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
     ParameterDescriptor,
     SetParametersResult,
 )
@@ -37,6 +35,7 @@ from qf_common.names import (
     station_status_topic,
     virtual_leader_topic,
 )
+from qf_common.parameters import float_range, int_range
 from qf_common.qos import COMMAND_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, GroundStationStatus, VirtualLeaderCommand
 
@@ -58,10 +57,6 @@ PHASE_READY = "ready"
 PHASE_STANDBY = "standby"
 
 
-def _range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
-
-
 class GroundStationNode(Node):
     """Ground station of one formation, standby for its peer."""
 
@@ -73,33 +68,33 @@ class GroundStationNode(Node):
                                                    read_only=True)).value)
         self.formation = int(p("formation", 1, d(
             description="formation this station owns", read_only=True,
-            integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)])).value)
+            integer_range=int_range(1, 1000))).value)
         peer = int(p("peer_formation", 0, d(
             description="formation of the peer station (0: no peer)", read_only=True,
-            integer_range=[IntegerRange(from_value=0, to_value=1000, step=1)])).value)
+            integer_range=int_range(0, 1000))).value)
         command_rate = float(p("command_rate", 20.0, d(
             description="uplink command rate [Hz]", read_only=True,
-            floating_point_range=_range(1.0, 200.0))).value)
+            floating_point_range=float_range(1.0, 200.0))).value)
         status_rate = float(p("status_rate", 10.0, d(
             description="heartbeat rate [Hz]", read_only=True,
-            floating_point_range=_range(1.0, 100.0))).value)
+            floating_point_range=float_range(1.0, 100.0))).value)
         heartbeat_timeout = float(p("heartbeat_timeout", 0.5, d(
             description="the peer is presumed dead after this long without a heartbeat [s]",
-            read_only=True, floating_point_range=_range(0.05, 30.0))).value)
+            read_only=True, floating_point_range=float_range(0.05, 30.0))).value)
         handback_hold = float(p("handback_hold", 3.5, d(
             description="a returning owner must be heard this long before hand-back [s]; "
                         "longer than its discovery_grace, so it has finished listening",
-            read_only=True, floating_point_range=_range(0.0, 60.0))).value)
+            read_only=True, floating_point_range=float_range(0.0, 60.0))).value)
         discovery_grace = float(p("discovery_grace", 3.0, d(
             description="after start, listen this long for a peer covering this formation "
                         "before commanding it (DDS discovery of a new process) [s]",
-            read_only=True, floating_point_range=_range(0.0, 60.0))).value)
+            read_only=True, floating_point_range=float_range(0.0, 60.0))).value)
         self.agent_wait_timeout = float(p("agent_wait_timeout", 60.0, d(
             description="start without the agents that did not report after this long [s]",
-            read_only=True, floating_point_range=_range(0.0, 3600.0))).value)
+            read_only=True, floating_point_range=float_range(0.0, 3600.0))).value)
         self.peer_start_wait = float(p("peer_start_wait", 5.0, d(
             description="start without the peer when it is not ready after this long [s]",
-            read_only=True, floating_point_range=_range(0.0, 3600.0))).value)
+            read_only=True, floating_point_range=float_range(0.0, 3600.0))).value)
         p("cut_uplinks", [0], d(description="agents whose uplink is cut (fault injection; 0: none)"))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._cut: set[int] = set()

@@ -20,20 +20,17 @@ from typing import Any
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from qf_common.lifecycle import run_node
 from qf_common.names import quad_topic
+from qf_common.parameters import float_range, int_range
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS
 from qf_interfaces.msg import ControlInput
 
 from . import dynamics as dyn
 from .conversions import control_from_message, is_finite, odometry_from_state
-
-
-def _float_range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
 
 
 class PlantNode(Node):
@@ -45,36 +42,36 @@ class PlantNode(Node):
         self.formation = int(
             p("formation", 1, ParameterDescriptor(
                 description="formation number", read_only=True,
-                integer_range=[IntegerRange(from_value=1, to_value=1000, step=1)])).value
+                integer_range=int_range(1, 1000))).value
         )
         self.agent = int(
             p("agent", 1, ParameterDescriptor(
                 description="quadcopter number (global)", read_only=True,
-                integer_range=[IntegerRange(from_value=1, to_value=100000, step=1)])).value
+                integer_range=int_range(1, 100000))).value
         )
         mass = p("mass", 2.0, ParameterDescriptor(
             description="mass [kg] (paper: 2 kg formation 1, 3 kg formation 2)",
-            read_only=True, floating_point_range=_float_range(0.05, 100.0))).value
+            read_only=True, floating_point_range=float_range(0.05, 100.0))).value
         initial_position = list(p("initial_position", [0.0, 0.0, 0.0], ParameterDescriptor(
             description="initial position [m; world ENU]", read_only=True)).value)
         initial_yaw = p("initial_yaw", 0.0, ParameterDescriptor(
             description="initial yaw [rad]", read_only=True,
-            floating_point_range=_float_range(-3.2, 3.2))).value
+            floating_point_range=float_range(-3.2, 3.2))).value
         model = p("model", "nonlinear", ParameterDescriptor(
             description="plant model: nonlinear (eq. 2) or linear (hover linearisation)",
             read_only=True)).value
         step = p("integration_step", dyn.DEFAULT_INTEGRATION_STEP, ParameterDescriptor(
             description="fixed RK4 step [s]", read_only=True,
-            floating_point_range=_float_range(1e-4, 0.01))).value
+            floating_point_range=float_range(1e-4, 0.01))).value
         rate = p("publish_rate", 100.0, ParameterDescriptor(
             description="odometry rate, also the integration tick [Hz]", read_only=True,
-            floating_point_range=_float_range(1.0, 1000.0))).value
+            floating_point_range=float_range(1.0, 1000.0))).value
         self.control_timeout = p("control_timeout", 0.5, ParameterDescriptor(
             description="no valid control for this long engages the failsafe [s]",
-            floating_point_range=_float_range(0.01, 10.0))).value
+            floating_point_range=float_range(0.01, 10.0))).value
         self.descent_rate = p("failsafe_descent_rate", 0.5, ParameterDescriptor(
             description="failsafe descent speed [m/s]",
-            floating_point_range=_float_range(0.05, 5.0))).value
+            floating_point_range=float_range(0.05, 5.0))).value
 
         if len(initial_position) != 3 or not is_finite(np.array(initial_position, dtype=float)):
             raise ValueError(
