@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qf_bag.reader import read_messages
+from qf_bag.reader import read_messages, topics
 
 # phases during which the formation is expected to hold its geometry
 FORMATION_PHASES = ("track", "sweep", "hover", "done")
@@ -44,7 +44,10 @@ def summarize(bag: Path) -> RunSummary:
     positions: dict[int, np.ndarray] = {}
     min_distance, pair = math.inf, None
     notes: dict[int, list[str]] = {}
-    for item in read_messages(bag):
+    # only the statuses: the odometry and control streams are most of a bag
+    status_types = ("qf_interfaces/msg/AgentStatus", "qf_interfaces/msg/GroundStationStatus")
+    wanted = [topic for topic, (msgtype, _) in topics(bag).items() if msgtype in status_types]
+    for item in read_messages(bag, wanted):
         msg = item.message
         if item.msgtype == "qf_interfaces/msg/AgentStatus":
             agent = int(msg.agent)
