@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Callable, Sequence
+from types import FrameType
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+
+
+def _leave_sigint_to_rclpy(signum: int, frame: FrameType | None) -> None:
+    """Python-level SIGINT handler that does nothing: rclpy's handler does the shutdown."""
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
@@ -16,6 +22,11 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     constructor; the message is logged and the process exits with code 2
     before anything flies.
     """
+    # rclpy's own SIGINT handler shuts the context down and spin ends with
+    # ExternalShutdownException. Python's default handler would also raise
+    # KeyboardInterrupt at an arbitrary point, e.g. inside take_message, where
+    # pybind turns it into "RuntimeError: Unable to convert call argument".
+    signal.signal(signal.SIGINT, _leave_sigint_to_rclpy)
     rclpy.init(args=list(args) if args is not None else None)
     try:
         node = factory()
@@ -30,10 +41,9 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RuntimeError:
-        # A message taken while Ctrl-C shuts the context down fails inside
-        # rclpy ("Unable to convert call argument"); that is the shutdown, not
-        # a fault. While the context is still up it is a real error.
+    except Exception:
+        # A callback caught by the shutdown (publishing on a context that is
+        # gone) ends with it; while the context is up it is a real fault.
         if rclpy.ok():
             raise
     finally:
