@@ -1,0 +1,99 @@
+"""The words qf's messages and logs use for schemes, phases, modes and sources.
+
+One place for them, so that the planner, the nodes, the monitor and the analysis
+agree. Every member is a :class:`enum.StrEnum`: it compares equal to, and is
+written into messages as, the plain string the interfaces document
+(``docs/interfaces.md``), so recorded bags and ``ros2 topic echo`` keep showing
+``servo``, ``track``, ``relay:quad4``.
+
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Final
+
+
+class Scheme(StrEnum):
+    """Control scheme of a formation (paper, Section 3)."""
+
+    SERVO = "servo"
+    """LQR PI servomechanism: the reference model is a pass-through, y_r = r."""
+    MODEL_FOLLOWING = "model_following"
+    """LQR PI explicit model following with an on-board reference model."""
+
+
+class Phase(StrEnum):
+    """Phase of a mission, as a ground station commands it (``VirtualLeaderCommand.phase``)."""
+
+    JOIN = "join"
+    """The virtual leader holds its start; the quadcopters fly to their slots."""
+    TRACK = "track"
+    """The virtual leader moves on a straight line at constant speed."""
+    SWEEP = "sweep"
+    """A straight line with a sinusoidal lateral excursion."""
+    HOVER = "hover"
+    """The virtual leader holds its position."""
+    DONE = "done"
+    """The plan is over; the virtual leader holds its last position."""
+
+
+FLIGHT_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.TRACK, Phase.SWEEP, Phase.HOVER)
+"""The phases a mission file may name as legs."""
+
+
+class StationPhase(StrEnum):
+    """Phases a ground station reports before or instead of commanding."""
+
+    WAITING = "waiting"
+    """Waiting for its agents (and the peer station) before the mission starts."""
+    READY = "ready"
+    """Everything heard; the mission starts on the next command period."""
+    STANDBY = "standby"
+    """Alive but not commanding its own formation (the peer covers it)."""
+
+
+class AgentMode(StrEnum):
+    """What an agent does with its command source (``AgentStatus.mode``)."""
+
+    WAITING = "waiting"
+    """No command heard yet: on the ground, motors idle."""
+    TRACKING = "tracking"
+    """Tracking its slot: virtual leader + formation offset."""
+    HOLDING = "holding"
+    """No fresh source: holding the last commanded slot."""
+    LANDING = "landing"
+    """No source for ``land_timeout``: descending."""
+    LANDED = "landed"
+    """On the ground after a landing."""
+
+
+class CommandSource(StrEnum):
+    """Where an agent's command comes from (``AgentStatus.command_source``).
+
+    A relay is named ``relay:quadN``; :func:`relay_source` and :func:`relayer_of`
+    convert between the name and N.
+    """
+
+    GROUND_STATION = "ground_station"
+    """The agent's own uplink from a ground station."""
+    NONE = "none"
+    """No fresh source."""
+
+
+RELAY_PREFIX: Final = "relay:quad"
+
+
+def relay_source(agent: int) -> str:
+    """Source name of the relay of quadcopter ``agent`` (global number): ``relay:quadN``."""
+    return f"{RELAY_PREFIX}{int(agent)}"
+
+
+def relayer_of(source: str) -> int | None:
+    """Number of the relaying quadcopter of a ``relay:quadN`` source, else None."""
+    if source.startswith(RELAY_PREFIX):
+        suffix = source[len(RELAY_PREFIX):]
+        if suffix.isdigit():
+            return int(suffix)
+    return None
