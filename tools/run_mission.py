@@ -26,6 +26,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 
 from qf_ground_station.planner.mission import Mission, MissionError, load_mission
 from qf_tools import processes as proc
@@ -63,6 +64,37 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="give up when the graph is not up after this long [s]")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser.parse_args(argv)
+
+
+class StopRequest:
+    """SIGINT and SIGTERM only set a flag that the run's loops check.
+
+    Nothing is raised in the middle of a call: a KeyboardInterrupt inside
+    ``take_message``, or rclpy's own handler shutting the context under
+    ``spin_once`` (ExternalShutdownException), made a Ctrl-C end the script
+    with a traceback and exit code 1 at unlucky moments. A second signal while
+    the nodes stop changes nothing: the recorder is still closed last.
+    """
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def install(self) -> None:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        if self.signum is None:
+            self.signum = signum
+
+    @property
+    def requested(self) -> bool:
+        return self.signum is not None
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number, as a shell reports it: 130 for SIGINT, 143 for SIGTERM."""
+        return 128 + (self.signum or signal.SIGINT)
 
 
 def choose_domain(args: argparse.Namespace) -> int:
@@ -220,16 +252,19 @@ def main(argv: list[str] | None = None) -> int:
     print(f"qf: recording to {bag}", flush=True)
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init()
+    stop = StopRequest()
+    stop.install()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     monitor = MissionMonitor(run.quads, list(mission.formation_ids))
     end_time = args.duration if args.duration else mission.duration + args.settle
-    interrupted = False
     result = 1
     try:
         run.start_all()
         started = time.monotonic()
         # the graph is up when every agent and station has reported
         while len(monitor.agents) < len(run.quads) or len(monitor.stations) < len(mission.formation_ids):
+            if stop.requested:
+                break
             rclpy.spin_once(monitor, timeout_sec=0.1)
             dead = [p.name for p in run.processes if p.popen is not None and p.popen.poll() is not None]
             if dead:
@@ -241,14 +276,16 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"run_mission: graph not up after {args.startup_timeout:g} s "
                       f"(no status from quads {missing})", file=sys.stderr)
                 return 1
-        print(f"qf: graph up after {time.monotonic() - started:.1f} s, flying", flush=True)
+        if not stop.requested:
+            print(f"qf: graph up after {time.monotonic() - started:.1f} s, flying", flush=True)
         last_line = 0.0
-        while True:
+        while not stop.requested:
             rclpy.spin_once(monitor, timeout_sec=0.05)
             clock = run.mission_clock(monitor)
             if clock is not None:
                 run.apply_due_faults(monitor, clock)
                 if clock >= end_time:
+                    result = 0
                     break
             if not args.quiet and time.monotonic() - last_line >= 5.0:
                 last_line = time.monotonic()
@@ -256,12 +293,11 @@ def main(argv: list[str] | None = None) -> int:
             if time.monotonic() - started > args.startup_timeout + 3 * end_time + 60:
                 print("run_mission: the mission clock did not advance as planned; stopping",
                       file=sys.stderr)
+                result = 0
                 break
-        result = 0
-    except KeyboardInterrupt:
-        interrupted = True
-        print("\nrun_mission: interrupted, stopping every node (recorder last)", file=sys.stderr)
     finally:
+        if stop.requested:
+            print("\nrun_mission: interrupted, stopping every node (recorder last)", file=sys.stderr)
         unclean = run.stop_all()
         monitor.destroy_node()
         rclpy.try_shutdown()
@@ -270,14 +306,14 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
     if not (bag / "metadata.yaml").is_file():
         print(f"run_mission: the recorder did not close {bag}; see {run.log_dir}", file=sys.stderr)
-        return 1
+        return stop.exit_code if stop.requested else 1
     shutil.copyfile(args.mission, bag / "mission.yaml")
     summary = summarize(bag)
     (bag / "summary.json").write_text(json.dumps(summary.to_dict(), indent=2, default=float))
     print(render(summary))
     print(f"qf: bag {bag}")
-    if interrupted:
-        return 130
+    if stop.requested:
+        return stop.exit_code
     arrived = all(q.final_formation_error <= args.tolerance for q in summary.quads)
     if len(summary.quads) < len(run.quads):
         arrived = False
