@@ -62,6 +62,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="seconds to keep flying after the plan is done (default 3)")
     parser.add_argument("--startup-timeout", type=positive_float, default=90.0,
                         help="give up when the graph is not up after this long [s]")
+    parser.add_argument("--layout", choices=proc.LAYOUTS, default="per-node",
+                        help="how nodes are grouped into processes; node names and topics "
+                             "never change (default per-node)")
+    parser.add_argument("--executor", choices=("single", "events"), default="single",
+                        help="executor of composed processes: rclpy's SingleThreadedExecutor "
+                             "or the experimental EventsExecutor (default single)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser.parse_args(argv)
 
@@ -115,7 +121,9 @@ class Run:
         self.mission, self.args, self.bag = mission, args, bag
         self.log_dir = bag.parent / f".{bag.name}.logs"
         self.env = proc.run_environment(domain)
-        self.processes = proc.mission_processes(mission, mission_file, bag)
+        self.nodes = proc.mission_nodes(mission, mission_file, bag)
+        self.processes = proc.group_processes(self.nodes, args.layout, os.cpu_count() or 1,
+                                              args.executor)
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
         self.faults = sorted(mission.faults, key=lambda f: f.at)
         self.pending: list[tuple[float, str, object]] = []
@@ -127,9 +135,14 @@ class Run:
         self.cut_uplinks: set[int] = set()
         self.cut_relays: dict[int, set[int]] = {}
 
+    def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
+        return next(n for n in self.nodes
+                    if n.kind == kind and n.formation == formation and n.agent == agent)
+
     def process(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeProcess:
-        return next(p for p in self.processes
-                    if p.kind == kind and p.formation == formation and p.agent == agent)
+        """The process that hosts the node: a fault on it acts on every node it hosts."""
+        node = self.node(kind, formation, agent)
+        return next(p for p in self.processes if node in p.nodes)
 
     def start_all(self) -> None:
         recorder = self.processes[0]
@@ -180,7 +193,7 @@ class Run:
             src, dst = fault.from_agent, fault.to_agent  # type: ignore[attr-defined]
             cut = self.cut_relays.setdefault(dst, set())
             (cut.add if edge == "begin" else cut.discard)(src)
-            target = self.process("agent", self.mission.formation_of(dst).id, dst)
+            target = self.node("agent", self.mission.formation_of(dst).id, dst)
             error = monitor.set_parameter(target.name, "cut_relays_from", sorted(cut) or [0])
             print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""), flush=True)
         elif kind == "stop_station":

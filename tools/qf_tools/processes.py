@@ -1,8 +1,10 @@
-"""Which processes a mission needs, and starting and stopping them.
+"""Which nodes a mission needs, how they are grouped into processes, starting and stopping them.
 
-Every node runs as its own process (``python -m PACKAGE.MODULE --ros-args
-...``), the same executables ``ros2 run`` starts on a ROS install. Children die
-with the entry script (PR_SET_PDEATHSIG), so no run leaves orphans.
+A node alone in a process runs as ``python -m PACKAGE.MODULE --ros-args ...``,
+the executable ``ros2 run`` starts on a ROS install; several nodes share a
+process through ``qf_bringup.container`` (one executor, the same node names,
+topics and parameters). Children die with the entry script
+(PR_SET_PDEATHSIG), so no run leaves orphans.
 """
 
 from __future__ import annotations
@@ -24,9 +26,22 @@ from qf_ground_station.planner.mission import Mission
 _PR_SET_PDEATHSIG = 1
 
 
+LAYOUTS: tuple[str, ...] = ("per-node", "per-quadcopter", "per-formation", "pool")
+"""How nodes are grouped into processes (``run_mission.py --layout``).
+
+``per-node``: every node its own process (what ``ros2 run`` starts);
+``per-quadcopter``: a quadcopter's plant and agent share a process;
+``per-formation``: all plants and agents of a formation share a process;
+``pool``: the plants and agents are spread over one process per core.
+Ground stations and the recorder always run alone: a station is its own
+computer in the paper (killing it must not take quadcopters with it), and
+the recorder must outlive everything it records.
+"""
+
+
 @dataclass
-class NodeProcess:
-    """One node process: what to run and, once started, the process."""
+class NodeSpec:
+    """One node: what class it is, its name and parameters."""
 
     name: str  # full node name, e.g. /formation1/quad2/agent
     module: str
@@ -36,15 +51,43 @@ class NodeProcess:
     kind: str  # recorder, ground_station, plant, agent
     formation: int = 0
     agent: int = 0
-    popen: subprocess.Popen[bytes] | None = field(default=None, repr=False)
 
     def command(self) -> list[str]:
+        """The node alone in a process: ``python -m MODULE --ros-args ...``."""
         args = [sys.executable, "-m", self.module, "--ros-args", "-r", f"__node:={self.node}"]
         if self.namespace != "/":
             args += ["-r", f"__ns:={self.namespace}"]
         for key, value in self.parameters.items():
             args += ["-p", f"{key}:={json.dumps(value)}"]
         return args
+
+
+@dataclass
+class NodeProcess:
+    """One process of a run, hosting one node or several (a container)."""
+
+    label: str  # the node name, or container_<what it hosts>
+    nodes: list[NodeSpec]
+    executor: str = "single"
+    popen: subprocess.Popen[bytes] | None = field(default=None, repr=False)
+
+    @property
+    def name(self) -> str:
+        return self.label
+
+    @property
+    def kind(self) -> str:
+        return self.nodes[0].kind if len(self.nodes) == 1 else "container"
+
+    def command(self, spec_dir: Path) -> list[str]:
+        if len(self.nodes) == 1:
+            return self.nodes[0].command()
+        spec = {"executor": self.executor, "nodes": [
+            {"kind": n.kind, "namespace": n.namespace, "parameters": n.parameters}
+            for n in self.nodes]}
+        path = spec_dir / f"{self.label.strip('/').replace('/', '_')}.json"
+        path.write_text(json.dumps(spec, indent=1))
+        return [sys.executable, "-m", "qf_bringup.container", str(path)]
 
     @property
     def running(self) -> bool:
@@ -58,9 +101,9 @@ def _die_with_parent() -> None:  # runs in the child before exec
 
 def start(process: NodeProcess, log_dir: Path, env: dict[str, str]) -> None:
     log_dir.mkdir(parents=True, exist_ok=True)
-    log = open(log_dir / (process.name.strip("/").replace("/", "_") + ".log"), "ab")  # noqa: SIM115
+    log = open(log_dir / (process.label.strip("/").replace("/", "_") + ".log"), "ab")  # noqa: SIM115
     process.popen = subprocess.Popen(
-        process.command(), stdout=log, stderr=subprocess.STDOUT, env=env,
+        process.command(log_dir), stdout=log, stderr=subprocess.STDOUT, env=env,
         preexec_fn=_die_with_parent, stdin=subprocess.DEVNULL,
     )
     log.close()
@@ -84,36 +127,36 @@ def stop(processes: list[NodeProcess], timeout: float) -> None:
 
 
 def kill(process: NodeProcess) -> None:
-    """kill -9: the fault a crashed or powered-off station is."""
+    """kill -9: the fault a crashed or powered-off computer is."""
     if process.running:
         assert process.popen is not None
         process.popen.kill()
         process.popen.wait()
 
 
-def mission_processes(mission: Mission, mission_file: Path, bag_path: Path,
-                      use_sim_time: bool = False) -> list[NodeProcess]:
+def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
+                  use_sim_time: bool = False) -> list[NodeSpec]:
     """Recorder, then per formation its ground station, plants and agents."""
     common: dict[str, object] = {"use_sim_time": use_sim_time}
-    processes = [NodeProcess("/recorder", "qf_bag.recorder_node", "/", "recorder",
-                             {**common, "bag_path": str(bag_path)}, "recorder")]
+    nodes = [NodeSpec("/recorder", "qf_bag.recorder_node", "/", "recorder",
+                      {**common, "bag_path": str(bag_path)}, "recorder")]
     formations = mission.formation_ids
     all_quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
     for plan in mission.formations:
         peer = next((f for f in formations if f != plan.id), 0)
         ns = formation_namespace(plan.id)
-        processes.append(NodeProcess(
+        nodes.append(NodeSpec(
             f"{ns}/ground_station", "qf_ground_station.ground_station_node", ns, "ground_station",
             {**common, "mission_file": str(mission_file.resolve()), "formation": plan.id,
              "peer_formation": peer}, "ground_station", plan.id))
         for agent in plan.agents:
             qns = quad_namespace(plan.id, agent.id)
-            processes.append(NodeProcess(
+            nodes.append(NodeSpec(
                 f"{qns}/plant", "qf_plant_sim.plant_node", qns, "plant",
                 {**common, "formation": plan.id, "agent": agent.id, "mass": plan.mass,
                  "initial_position": [float(v) for v in agent.initial_position]},
                 "plant", plan.id, agent.id))
-            processes.append(NodeProcess(
+            nodes.append(NodeSpec(
                 f"{qns}/agent", "qf_agent.agent_node", qns, "agent",
                 {**common, "formation": plan.id, "agent": agent.id, "scheme": plan.scheme,
                  "mass": plan.mass, "formation_offset": [float(v) for v in agent.offset],
@@ -123,7 +166,38 @@ def mission_processes(mission: Mission, mission_file: Path, bag_path: Path,
                  "watch_namespaces": [quad_namespace(f, a) for f, a in all_quads
                                       if f == plan.id and a != agent.id]},
                 "agent", plan.id, agent.id))
-    return processes
+    return nodes
+
+
+def group_processes(nodes: list[NodeSpec], layout: str, cores: int,
+                    executor: str = "single") -> list[NodeProcess]:
+    """Group ``nodes`` into processes by ``layout`` (see :data:`LAYOUTS`).
+
+    The recorder comes first, so it is started first and stopped last.
+
+    :raises ValueError: for an unknown layout or ``cores`` < 1.
+    """
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout: expected one of {', '.join(LAYOUTS)}, found {layout!r}")
+    if cores < 1:
+        raise ValueError(f"cores: expected at least 1, found {cores}")
+    alone = [n for n in nodes if n.kind in ("recorder", "ground_station")]
+    quads = [n for n in nodes if n.kind in ("plant", "agent")]
+    processes = [NodeProcess(n.name, [n]) for n in alone]
+    if layout == "per-node":
+        return processes + [NodeProcess(n.name, [n]) for n in quads]
+    groups: dict[str, list[NodeSpec]] = {}
+    quad_ids = sorted({(n.formation, n.agent) for n in quads})
+    for n in quads:
+        if layout == "per-quadcopter":
+            key = quad_namespace(n.formation, n.agent)
+        elif layout == "per-formation":
+            key = formation_namespace(n.formation)
+        else:  # pool: whole quadcopters, dealt round-robin over the cores
+            key = f"/pool{quad_ids.index((n.formation, n.agent)) % cores + 1}"
+        groups.setdefault(key, []).append(n)
+    return processes + [NodeProcess(f"container{key.replace('/', '_')}", members, executor)
+                        for key, members in groups.items()]
 
 
 def run_environment(domain_id: int) -> dict[str, str]:

@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>qf_bringup</name>
+  <version>0.1.0</version>
+  <description>Bringing a qf mission up: process layouts, the composed-node container, the run's monitor.</description>
+  <maintainer email="dev@qf.invalid">qf developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>qf_common</exec_depend>
+  <exec_depend>qf_agent</exec_depend>
+  <exec_depend>qf_plant_sim</exec_depend>
+  <exec_depend>qf_ground_station</exec_depend>
+  <exec_depend>qf_bag</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

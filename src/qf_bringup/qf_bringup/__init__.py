@@ -1,0 +1,1 @@
+"""Bringing a qf mission up: which nodes, grouped into which processes."""

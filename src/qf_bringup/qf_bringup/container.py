@@ -1,0 +1,179 @@
+"""A process that hosts several qf nodes on one executor (composition).
+
+    python -m qf_bringup.container SPEC.json
+
+``SPEC.json`` is written by ``run_mission.py`` for composed layouts::
+
+    {"executor": "single",
+     "nodes": [{"kind": "plant", "namespace": "/formation1/quad1",
+                "parameters": {"formation": 1, "agent": 1, ...}}, ...]}
+
+Every node keeps its own name, namespace and parameters, so the graph seen by
+``ros2 node list`` is the same as with one process per node; only the
+process boundaries change. The node classes hold no global state, so they
+share one rclpy context and one executor (ros2/examples'
+``composed.py``). A node whose parameters are refused stops the container with
+exit code 2 before anything flies, naming the node.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import signal
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import rclpy
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+NODE_CLASSES: dict[str, str] = {
+    "agent": "qf_agent.agent_node:AgentNode",
+    "plant": "qf_plant_sim.plant_node:PlantNode",
+    "ground_station": "qf_ground_station.ground_station_node:GroundStationNode",
+    "recorder": "qf_bag.recorder_node:Recorder",
+}
+"""Node kind -> ``module:Class``; each class takes rclpy ``Node`` keyword arguments."""
+
+EXECUTORS = ("single", "events")
+"""``single``: rclpy's SingleThreadedExecutor; ``events``: rclpy.experimental.EventsExecutor."""
+
+
+class SpecError(ValueError):
+    """The container spec is malformed; the message names the field."""
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a container.
+
+    :param kind: a key of :data:`NODE_CLASSES`.
+    :param namespace: the node's namespace, e.g. ``/formation1/quad2``; ``/`` for none.
+    :param parameters: ROS parameters (name -> bool, int, float, str or a list of one of them).
+    """
+
+    kind: str
+    namespace: str
+    parameters: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class ContainerSpec:
+    executor: str
+    nodes: tuple[NodeSpec, ...]
+
+
+def parse_spec(raw: object) -> ContainerSpec:
+    """Check a decoded ``SPEC.json`` and return it typed.
+
+    :raises SpecError: naming the field path of the first bad value.
+    """
+    if not isinstance(raw, dict):
+        raise SpecError(f"spec: expected a mapping, found {type(raw).__name__}")
+    executor = raw.get("executor", "single")
+    if executor not in EXECUTORS:
+        raise SpecError(f"spec.executor: expected one of {', '.join(EXECUTORS)}, found {executor!r}")
+    entries = raw.get("nodes")
+    if not isinstance(entries, list) or not entries:
+        raise SpecError("spec.nodes: expected a non-empty list of nodes")
+    nodes = []
+    for index, entry in enumerate(entries):
+        path = f"spec.nodes[{index}]"
+        if not isinstance(entry, dict):
+            raise SpecError(f"{path}: expected a mapping, found {type(entry).__name__}")
+        kind = entry.get("kind")
+        if kind not in NODE_CLASSES:
+            raise SpecError(f"{path}.kind: expected one of {', '.join(NODE_CLASSES)}, found {kind!r}")
+        namespace = entry.get("namespace", "/")
+        if not isinstance(namespace, str) or not namespace.startswith("/"):
+            raise SpecError(f"{path}.namespace: expected an absolute namespace, found {namespace!r}")
+        parameters = entry.get("parameters", {})
+        if not isinstance(parameters, dict):
+            raise SpecError(f"{path}.parameters: expected a mapping, found {parameters!r}")
+        nodes.append(NodeSpec(kind, namespace, dict(parameters)))
+    return ContainerSpec(executor, tuple(nodes))
+
+
+NodeFactory = Callable[..., Node]
+"""A node class: it names itself and takes rclpy ``Node`` keyword arguments."""
+
+
+def node_class(kind: str) -> NodeFactory:
+    module, name = NODE_CLASSES[kind].split(":")
+    cls: NodeFactory = getattr(importlib.import_module(module), name)
+    return cls
+
+
+def make_executor(kind: str) -> Executor:
+    if kind == "events":
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def _leave_sigint_to_rclpy(signum: int, frame: FrameType | None) -> None:
+    """Python-level SIGINT handler that does nothing: rclpy's handler does the shutdown."""
+
+
+def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int:
+    """Build every node of ``spec`` on one executor and spin until shutdown.
+
+    :return: 0 after a normal shutdown (Ctrl-C, SIGTERM via rclpy), 2 when a node
+        refused its parameters (nothing was spun).
+    """
+    signal.signal(signal.SIGINT, _leave_sigint_to_rclpy)
+    classes = [node_class(n.kind) for n in spec.nodes]  # import before init: no half-built graph
+    rclpy.init(args=list(args) if args is not None else None)
+    nodes: list[Node] = []
+    executor = make_executor(spec.executor)
+    try:
+        for cls, entry in zip(classes, spec.nodes):
+            overrides = [Parameter(k, value=v) for k, v in entry.parameters.items()]
+            try:
+                node = cls(namespace=entry.namespace, parameter_overrides=overrides)
+            except ValueError as error:
+                rclpy.logging.get_logger("qf_container").fatal(
+                    f"{entry.namespace.rstrip('/')}/{entry.kind}: {error}")
+                return 2
+            nodes.append(node)
+            executor.add_node(node)
+        try:
+            executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except Exception:
+            if rclpy.ok():  # a callback cut off by the shutdown ends with it
+                raise
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        at = argv.index("--ros-args")
+        argv, ros_args = argv[:at], argv[at:]
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("spec", type=Path, help="container spec (JSON)")
+    options = parser.parse_args(argv)
+    try:
+        spec = parse_spec(json.loads(options.spec.read_text()))
+    except (OSError, json.JSONDecodeError, SpecError) as error:
+        print(f"qf_container: {options.spec}: {error}", file=sys.stderr)
+        return 2
+    return run_container(spec, ["qf_container", *ros_args])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

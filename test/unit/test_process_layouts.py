@@ -1,0 +1,68 @@
+"""Process layouts: the same nodes, grouped into processes by the layout."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from qf_bringup.container import SpecError, parse_spec
+from qf_ground_station.planner.mission import load_mission
+from qf_tools.processes import LAYOUTS, group_processes, mission_nodes
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSION = load_mission(ROOT / "missions" / "paper_scenario.yaml")
+
+
+def _nodes() -> list:  # type: ignore[type-arg]
+    return mission_nodes(MISSION, ROOT / "missions" / "paper_scenario.yaml", Path("/tmp/bag"))
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_every_layout_hosts_every_node_exactly_once(layout: str) -> None:
+    nodes = _nodes()
+    processes = group_processes(nodes, layout, cores=2)
+    hosted = [n.name for p in processes for n in p.nodes]
+    assert sorted(hosted) == sorted(n.name for n in nodes)
+    assert processes[0].nodes[0].kind == "recorder", "the recorder starts first and stops last"
+
+
+@pytest.mark.parametrize("layout", LAYOUTS)
+def test_stations_and_recorder_always_run_alone(layout: str) -> None:
+    for process in group_processes(_nodes(), layout, cores=2):
+        kinds = {n.kind for n in process.nodes}
+        if kinds & {"recorder", "ground_station"}:
+            assert len(process.nodes) == 1, process.label
+
+
+def test_layouts_group_plants_and_agents_as_named() -> None:
+    nodes = _nodes()
+    per_node = group_processes(nodes, "per-node", cores=2)
+    assert len(per_node) == len(nodes) == 1 + 2 + 2 * 7
+    per_quad = group_processes(nodes, "per-quadcopter", cores=2)
+    assert len(per_quad) == 3 + 7
+    assert all({n.agent for n in p.nodes} == {p.nodes[0].agent} for p in per_quad[3:])
+    per_formation = group_processes(nodes, "per-formation", cores=2)
+    assert [len(p.nodes) for p in per_formation[3:]] == [6, 8]
+    pool = group_processes(nodes, "pool", cores=2)
+    assert [len(p.nodes) for p in pool[3:]] == [8, 6]  # quads 1,3,5,7 and 2,4,6
+    # a quadcopter's plant and agent are never split by the pool
+    for p in pool[3:]:
+        agents = [n.agent for n in p.nodes]
+        assert all(agents.count(a) == 2 for a in agents)
+
+
+def test_unknown_layout_is_refused_with_the_choices() -> None:
+    with pytest.raises(ValueError, match="layout: expected one of per-node.*found 'flat'"):
+        group_processes(_nodes(), "flat", cores=2)
+
+
+def test_container_spec_names_the_bad_field() -> None:
+    good = {"nodes": [{"kind": "plant", "namespace": "/formation1/quad1", "parameters": {}}]}
+    assert parse_spec(good).nodes[0].kind == "plant"
+    with pytest.raises(SpecError, match=r"spec.nodes\[0\].kind: expected one of .*found 'rotor'"):
+        parse_spec({"nodes": [{"kind": "rotor"}]})
+    with pytest.raises(SpecError, match=r"spec.nodes\[0\].namespace: expected an absolute"):
+        parse_spec({"nodes": [{"kind": "agent", "namespace": "formation1"}]})
+    with pytest.raises(SpecError, match="spec.executor"):
+        parse_spec({**good, "executor": "threads"})
