@@ -8,7 +8,7 @@ import pytest
 
 from qf_bringup.container import SpecError, parse_spec
 from qf_ground_station.planner.mission import load_mission
-from qf_tools.processes import LAYOUTS, group_processes, mission_nodes
+from qf_tools.processes import LAYOUTS, group_processes, mission_nodes, standby_peers
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = load_mission(ROOT / "missions" / "paper_scenario.yaml")
@@ -66,3 +66,9 @@ def test_container_spec_names_the_bad_field() -> None:
         parse_spec({"nodes": [{"kind": "agent", "namespace": "formation1"}]})
     with pytest.raises(SpecError, match="spec.executor"):
         parse_spec({**good, "executor": "threads"})
+
+
+def test_stations_back_each_other_up_in_pairs() -> None:
+    assert standby_peers((1, 2)) == {1: 2, 2: 1}
+    assert standby_peers((1,)) == {1: 0}
+    assert standby_peers((1, 2, 3, 4, 5)) == {1: 2, 2: 1, 3: 4, 4: 3, 5: 0}

@@ -134,16 +134,28 @@ def kill(process: NodeProcess) -> None:
         process.popen.wait()
 
 
+def standby_peers(formations: tuple[int, ...]) -> dict[int, int]:
+    """Hot-standby pairs of ground stations: the 1st and 2nd formation, the 3rd and 4th, ...
+
+    A station backs up exactly one peer and is backed up by it (``standby.py``).
+    With an odd number of formations the last one has no peer (0).
+    """
+    peers = {f: 0 for f in formations}
+    for a, b in zip(formations[0::2], formations[1::2]):
+        peers[a], peers[b] = b, a
+    return peers
+
+
 def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
                   use_sim_time: bool = False) -> list[NodeSpec]:
     """Recorder, then per formation its ground station, plants and agents."""
     common: dict[str, object] = {"use_sim_time": use_sim_time}
     nodes = [NodeSpec("/recorder", "qf_bag.recorder_node", "/", "recorder",
                       {**common, "bag_path": str(bag_path)}, "recorder")]
-    formations = mission.formation_ids
+    peers = standby_peers(mission.formation_ids)
     all_quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
     for plan in mission.formations:
-        peer = next((f for f in formations if f != plan.id), 0)
+        peer = peers[plan.id]
         ns = formation_namespace(plan.id)
         nodes.append(NodeSpec(
             f"{ns}/ground_station", "qf_ground_station.ground_station_node", ns, "ground_station",
