@@ -23,11 +23,14 @@ def hover_state(x: float = 1.0, y: float = -2.0, z: float = 10.0, psi: float = 0
     return state
 
 
-def test_state_names_follow_the_papers_order() -> None:
-    assert dyn.STATE_NAMES == ('x', 'x_dot', 'y', 'y_dot', 'z', 'z_dot',
-                               'psi', 'psi_dot', 'theta', 'theta_dot', 'phi', 'phi_dot')
-    assert [dyn.STATE_NAMES[i] for i in (dyn.X, dyn.Z_DOT, dyn.PSI, dyn.THETA_DOT, dyn.PHI)] == [
-        'x', 'z_dot', 'psi', 'theta_dot', 'phi']
+def test_state_and_control_indices_follow_the_papers_order() -> None:
+    states = (dyn.X, dyn.X_DOT, dyn.Y, dyn.Y_DOT, dyn.Z, dyn.Z_DOT,
+              dyn.PSI, dyn.PSI_DOT, dyn.THETA, dyn.THETA_DOT, dyn.PHI, dyn.PHI_DOT)
+    assert states == tuple(range(dyn.N_STATES))
+    controls = (dyn.THRUST, dyn.TAU_PSI, dyn.TAU_THETA, dyn.TAU_PHI)
+    assert controls == tuple(range(dyn.N_CONTROLS))
+    assert dyn.TRACKED_OUTPUT_INDICES == (dyn.X, dyn.Y, dyn.Z, dyn.PSI)
+    assert dyn.MEASURED_OUTPUT_INDICES == (dyn.X, dyn.Y, dyn.Z, dyn.PSI, dyn.THETA, dyn.PHI)
 
 
 @pytest.mark.parametrize('mass', MASSES)

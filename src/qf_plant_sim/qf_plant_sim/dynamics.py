@@ -33,18 +33,6 @@ from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
 
-#: Names of the state components, in the paper's order.
-STATE_NAMES: Final[tuple[str, ...]] = (
-    'x', 'x_dot', 'y', 'y_dot', 'z', 'z_dot',
-    'psi', 'psi_dot', 'theta', 'theta_dot', 'phi', 'phi_dot',
-)
-#: Names of the control components, eq. (3).
-CONTROL_NAMES: Final[tuple[str, ...]] = ('thrust_deviation', 'tau_psi', 'tau_theta', 'tau_phi')
-#: Names of the tracked performance outputs selected by ``linear_model(...).C``.
-TRACKED_OUTPUT_NAMES: Final[tuple[str, ...]] = ('x', 'y', 'z', 'psi')
-#: Names of the paper's six-component output vector [x y z ψ θ φ].
-MEASURED_OUTPUT_NAMES: Final[tuple[str, ...]] = ('x', 'y', 'z', 'psi', 'theta', 'phi')
-
 # State indices.
 X: Final = 0            #: x [m; world]
 X_DOT: Final = 1        #: ẋ [m/s; world]
@@ -354,9 +342,9 @@ def _model_derivative(model: str) -> Derivative:
             f'unknown plant model {model!r}; known models: {", ".join(sorted(MODELS))}') from None
 
 
-def rk4_step(state: ArrayLike, control: ArrayLike, dt: float, params: QuadcopterParameters,
-             model: str = 'nonlinear') -> FloatArray:
-    """One classical fourth-order Runge-Kutta step with Υ held constant.
+def _rk4(f: Derivative, x: FloatArray, u: FloatArray, dt: float,
+         params: QuadcopterParameters) -> FloatArray:
+    """One classical fourth-order Runge-Kutta step of ``ẋ = f(x, Υ)`` with Υ held constant.
 
     ::
 
@@ -364,40 +352,8 @@ def rk4_step(state: ArrayLike, control: ArrayLike, dt: float, params: Quadcopter
         x(t + dt) ≈ x + dt (k₁ + 2 k₂ + 2 k₃ + k₄) / 6
 
     No ground contact here; :class:`PlantSimulator` applies it after each step.
-
-    Parameters
-    ----------
-    state : array_like, shape (12,)
-        x_q [m, m/s, rad, rad/s; world ENU].
-    control : array_like, shape (4,)
-        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
-    dt : float
-        Step [s], > 0.
-    params : QuadcopterParameters
-    model : {'nonlinear', 'linear'}
-        Eq. (2) or its hover linearisation.
-
-    Returns
-    -------
-    ndarray, shape (12,)
-        State after ``dt``.
-
-    Raises
-    ------
-    PlantInputError
-        If state or control has the wrong shape or is not finite.
-    PlantParameterError
-        If ``dt`` is not positive and finite or ``model`` is unknown.
+    ``x`` is x_q [m, m/s, rad, rad/s; world ENU], ``u`` is Υ, ``dt`` the step [s].
     """
-    f = _model_derivative(model)
-    _check_positive('dt', float(dt))
-    x = _as_vector(state, N_STATES, 'state')
-    u = _as_vector(control, N_CONTROLS, 'control')
-    return _rk4(f, x, u, float(dt), params)
-
-
-def _rk4(f: Derivative, x: FloatArray, u: FloatArray, dt: float,
-         params: QuadcopterParameters) -> FloatArray:
     k1 = f(x, u, params)
     k2 = f(x + (0.5 * dt) * k1, u, params)
     k3 = f(x + (0.5 * dt) * k2, u, params)
@@ -441,8 +397,8 @@ class PlantSimulator:
     """Fixed-step simulation of one quadcopter with ground contact.
 
     The control is held constant (zero-order hold) over each call to
-    :meth:`advance`; the plant integrates :func:`rk4_step` with a fixed step and
-    then applies :func:`apply_ground_contact`.
+    :meth:`advance`; the plant integrates the model with classical RK4 at a
+    fixed step and then applies :func:`apply_ground_contact`.
 
     Parameters
     ----------
