@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
+import qf_model as dyn
 from qf_agent.control.lqr_pi import (
     DEFAULT_Q_INTEGRAL,
     DEFAULT_Q_PLANT,
@@ -30,7 +31,7 @@ from qf_agent.control.lqr_pi import (
     make_controller,
 )
 from qf_agent.control.reference_model import ReferenceModel
-from qf_plant_sim import dynamics as dyn
+from qf_plant_sim.simulator import PlantSimulator
 
 MASSES = (2.0, 3.0)  # kg, formations 1 and 2
 SCHEMES = ('servo', 'model_following')
@@ -70,7 +71,7 @@ def closed_loop(scheme: str, mass: float, step: tuple[float, float, float, float
     """Hover at (0, 0, 20 m), bumpless start, then command ``step`` relative to it."""
     params = dyn.QuadcopterParameters(mass=mass)
     start = hover_at((0.0, 0.0, 20.0))
-    simulator = dyn.PlantSimulator(params, start, model='nonlinear')
+    simulator = PlantSimulator(params, start, model='nonlinear')
     controller = make_controller(scheme, dyn.linear_model(params))
     controller.reset(simulator.state)
     command = dyn.linear_model(params).C @ start + np.array(step)

@@ -27,7 +27,7 @@ from qf_common.names import quad_topic
 from qf_common.parameters import float_range, int_range
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, CommandRelay, VirtualLeaderCommand
-from qf_plant_sim.dynamics import QuadcopterParameters, linear_model
+from qf_model import QuadcopterParameters, linear_model
 
 from . import conversions as cv
 from .control import lqr_pi

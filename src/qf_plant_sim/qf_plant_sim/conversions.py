@@ -2,25 +2,22 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 
+from qf_common.checks import FloatArray
 from qf_common.frames import body_rates_from_euler_rates, quaternion_from_euler, world_to_body
 from qf_common.names import WORLD_FRAME, body_frame
 from qf_interfaces.msg import ControlInput
 
-from . import dynamics as dyn
 
-
-def control_from_message(msg: ControlInput) -> dyn.FloatArray:
+def control_from_message(msg: ControlInput) -> FloatArray:
     """Υ = [u − m g, τ_ψ, τ_θ, τ_φ] (eq. 3) from a ControlInput; NaN passes through."""
     return np.array([msg.thrust, msg.tau_yaw, msg.tau_pitch, msg.tau_roll], dtype=float)
 
 
-def odometry_from_state(state: dyn.FloatArray, stamp: Time, agent: int) -> Odometry:
+def odometry_from_state(state: FloatArray, stamp: Time, agent: int) -> Odometry:
     """Odometry of x_q: pose in ``world`` (ENU), twist in the body frame (REP 105).
 
     Orientation is R = Rz(ψ) Ry(θ) Rx(φ); body rates come from the Euler rates.
@@ -39,7 +36,3 @@ def odometry_from_state(state: dyn.FloatArray, stamp: Time, agent: int) -> Odome
     twist.angular.x, twist.angular.y, twist.angular.z = body_rates_from_euler_rates(
         yaw_rate, pitch_rate, roll_rate, pitch, roll)
     return msg
-
-
-def is_finite(values: dyn.FloatArray) -> bool:
-    return all(math.isfinite(v) for v in values)

@@ -23,14 +23,16 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from qf_common.checks import all_finite
 from qf_common.lifecycle import run_node
 from qf_common.names import quad_topic
 from qf_common.parameters import float_range, int_range
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS
 from qf_interfaces.msg import ControlInput
+from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
-from . import dynamics as dyn
-from .conversions import control_from_message, is_finite, odometry_from_state
+from .conversions import control_from_message, odometry_from_state
+from .simulator import DEFAULT_INTEGRATION_STEP, PlantSimulator, failsafe_control
 
 
 class PlantNode(Node):
@@ -60,7 +62,7 @@ class PlantNode(Node):
         model = p("model", "nonlinear", ParameterDescriptor(
             description="plant model: nonlinear (eq. 2) or linear (hover linearisation)",
             read_only=True)).value
-        step = p("integration_step", dyn.DEFAULT_INTEGRATION_STEP, ParameterDescriptor(
+        step = p("integration_step", DEFAULT_INTEGRATION_STEP, ParameterDescriptor(
             description="fixed RK4 step [s]", read_only=True,
             floating_point_range=float_range(1e-4, 0.01))).value
         rate = p("publish_rate", 100.0, ParameterDescriptor(
@@ -73,18 +75,18 @@ class PlantNode(Node):
             description="failsafe descent speed [m/s]",
             floating_point_range=float_range(0.05, 5.0))).value
 
-        if len(initial_position) != 3 or not is_finite(np.array(initial_position, dtype=float)):
+        if len(initial_position) != 3 or not all_finite(np.array(initial_position, dtype=float)):
             raise ValueError(
                 f"plant quad{self.agent}: initial_position: expected 3 finite numbers [m], "
                 f"found {initial_position}"
             )
-        self.params = dyn.QuadcopterParameters(mass=float(mass))
-        state = np.zeros(dyn.N_STATES)
-        state[[dyn.X, dyn.Y, dyn.Z]] = initial_position
-        state[dyn.PSI] = initial_yaw
-        self.sim = dyn.PlantSimulator(self.params, state, model=str(model), step=float(step))
+        self.params = QuadcopterParameters(mass=float(mass))
+        state = np.zeros(N_STATES)
+        state[[X, Y, Z]] = initial_position
+        state[PSI] = initial_yaw
+        self.sim = PlantSimulator(self.params, state, model=str(model), step=float(step))
 
-        self._control = np.zeros(dyn.N_CONTROLS)
+        self._control = np.zeros(N_CONTROLS)
         self._control_time: float | None = None
         self._failsafe = True  # until the agent sends its first control
         self._last_tick = self._now()
@@ -107,7 +109,7 @@ class PlantNode(Node):
 
     def _on_control(self, msg: ControlInput) -> None:
         control = control_from_message(msg)
-        if not is_finite(control):
+        if not all_finite(control):
             self.get_logger().error(
                 f"quad{self.agent}: refused non-finite control {control.tolist()}",
                 throttle_duration_sec=1.0,
@@ -133,7 +135,7 @@ class PlantNode(Node):
             else:
                 self.get_logger().info(f"quad{self.agent}: control received, agent in command")
         if stale:
-            control = dyn.failsafe_control(self.sim.state, self.params, self.descent_rate)
+            control = failsafe_control(self.sim.state, self.params, self.descent_rate)
         else:
             control = self._control
         # long gaps (a stalled process) are integrated with the held control

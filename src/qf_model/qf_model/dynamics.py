@@ -1,0 +1,192 @@
+"""The paper's quadcopter model: nonlinear eq. (2), actuator limits, hover linearisation.
+
+State x_q, control Υ, units and frames as in :mod:`qf_model.state`:
+x_q = [x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇, φ, φ̇] [m, m/s, rad, rad/s; world ENU] and
+Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]] (eq. 3).
+
+Pure numerics: no rclpy here.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+
+from qf_common.checks import FloatArray
+
+from .parameters import QuadcopterParameters
+from .state import (
+    N_CONTROLS,
+    N_STATES,
+    PHI,
+    PHI_DOT,
+    PSI,
+    PSI_DOT,
+    TAU_PHI,
+    TAU_PSI,
+    TAU_THETA,
+    THETA,
+    THETA_DOT,
+    THRUST,
+    X_DOT,
+    Y_DOT,
+    Z_DOT,
+    X,
+    Y,
+    Z,
+    tracked_output_matrix,
+)
+
+
+class StateSpaceMatrices(NamedTuple):
+    """Continuous-time LTI model ``ẋ = A x + B Υ``, ``y = C x + D Υ`` (eq. 5)."""
+
+    A: FloatArray  #: (n, n) state matrix
+    B: FloatArray  #: (n, m) input matrix
+    C: FloatArray  #: (p, n) output matrix
+    D: FloatArray  #: (p, m) feedthrough matrix
+
+
+def saturate_control(control: FloatArray, params: QuadcopterParameters) -> FloatArray:
+    """Apply the actuator limits to Υ.
+
+    The total thrust ``u = m g + Υ₁`` is clipped to ``[0, max_thrust]`` and each
+    torque τ to ``[−max_angular_acceleration, +max_angular_acceleration]``.
+
+    Parameters
+    ----------
+    control : ndarray, shape (4,)
+        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
+    params : QuadcopterParameters
+
+    Returns
+    -------
+    ndarray, shape (4,)
+        The control actually applied, in the same units.
+    """
+    hover = params.hover_thrust
+    limit = params.max_angular_acceleration
+    thrust = min(max(hover + float(control[THRUST]), 0.0), params.thrust_limit)
+    return np.array([
+        thrust - hover,
+        min(max(float(control[TAU_PSI]), -limit), limit),
+        min(max(float(control[TAU_THETA]), -limit), limit),
+        min(max(float(control[TAU_PHI]), -limit), limit),
+    ])
+
+
+def nonlinear_derivative(state: FloatArray, control: FloatArray,
+                         params: QuadcopterParameters) -> FloatArray:
+    """State derivative of the nonlinear model, eq. (2), with actuator limits.
+
+    With ``u = m g + Υ₁`` clipped to ``[0, max_thrust]`` [N] and each torque
+    clipped to ``±max_angular_acceleration`` [rad/s²] (actuator limits, not in
+    the paper)::
+
+        m ẍ = −u sin θ
+        m ÿ =  u cos θ sin φ
+        m z̈ =  u cos θ cos φ − m g
+        ψ̈ = τ_ψ,   θ̈ = τ_θ,   φ̈ = τ_φ
+
+    (the paper prints ``m ẋ`` in the first line; it is an acceleration like the
+    other two).  Yaw does not enter the translational equations in this model.
+
+    Parameters
+    ----------
+    state : ndarray, shape (12,)
+        x_q = [x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇, φ, φ̇] [m, m/s, rad, rad/s; world ENU].
+    control : ndarray, shape (4,)
+        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
+    params : QuadcopterParameters
+
+    Returns
+    -------
+    ndarray, shape (12,)
+        ẋ_q in the same order [m/s, m/s², rad/s, rad/s²].
+    """
+    m = params.mass
+    limit = params.max_angular_acceleration
+    u = min(max(m * params.gravity + float(control[THRUST]), 0.0), params.thrust_limit)
+    theta = float(state[THETA])
+    phi = float(state[PHI])
+    cos_theta = math.cos(theta)
+    return np.array([
+        state[X_DOT],
+        -u * math.sin(theta) / m,
+        state[Y_DOT],
+        u * cos_theta * math.sin(phi) / m,
+        state[Z_DOT],
+        u * cos_theta * math.cos(phi) / m - params.gravity,
+        state[PSI_DOT],
+        min(max(float(control[TAU_PSI]), -limit), limit),
+        state[THETA_DOT],
+        min(max(float(control[TAU_THETA]), -limit), limit),
+        state[PHI_DOT],
+        min(max(float(control[TAU_PHI]), -limit), limit),
+    ], dtype=float)
+
+
+@lru_cache(maxsize=32)
+def _linear_model_cached(params: QuadcopterParameters) -> StateSpaceMatrices:
+    g = params.gravity
+    a = np.zeros((N_STATES, N_STATES))
+    for position, rate in ((X, X_DOT), (Y, Y_DOT), (Z, Z_DOT),
+                           (PSI, PSI_DOT), (THETA, THETA_DOT), (PHI, PHI_DOT)):
+        a[position, rate] = 1.0
+    a[X_DOT, THETA] = -g       # ẍ = −g θ
+    a[Y_DOT, PHI] = g          # ÿ =  g φ
+    b = np.zeros((N_STATES, N_CONTROLS))
+    b[Z_DOT, THRUST] = 1.0 / params.mass   # z̈ = Υ₁ / m
+    b[PSI_DOT, TAU_PSI] = 1.0              # ψ̈ = τ_ψ
+    b[THETA_DOT, TAU_THETA] = 1.0          # θ̈ = τ_θ
+    b[PHI_DOT, TAU_PHI] = 1.0              # φ̈ = τ_φ
+    c = tracked_output_matrix()
+    d = np.zeros((c.shape[0], N_CONTROLS))
+    for matrix in (a, b, c, d):
+        matrix.flags.writeable = False
+    return StateSpaceMatrices(a, b, c, d)
+
+
+def linear_model(params: QuadcopterParameters) -> StateSpaceMatrices:
+    """Hover linearisation (A_q, B_q, C_q, D_q) of eq. (2), the plant of eq. (5).
+
+    Linearised about hover (θ = φ = 0, u = m g, any position and yaw)::
+
+        ẍ = −g θ,   ÿ = g φ,   z̈ = Υ₁ / m,   ψ̈ = τ_ψ,   θ̈ = τ_θ,   φ̈ = τ_φ
+
+    so A_q (12×12) is three translational and three angular double integrators
+    coupled by ``∓g``, and B_q (12×4) feeds Υ into ż, ψ̇, θ̇, φ̇.
+
+    C_q (4×12) selects the tracked performance outputs ``y_q = [x, y, z, ψ]``
+    [m, m, m, rad] and D_q = 0 (4×4).  The paper's performance output is
+    [x y z], but it reports the servomechanism rank test of eq. (20),
+    ``rank [[A_q, B_q], [C_q, D_q]] = n_q + m_q = 16``; with three outputs that
+    matrix is 15×16 and its rank cannot exceed 15.  Four tracked outputs are
+    needed, and yaw, which is decoupled from translation, is the fourth.  The
+    paper's six-output vector is :func:`measured_output_matrix`.
+
+    Parameters
+    ----------
+    params : QuadcopterParameters
+
+    Returns
+    -------
+    StateSpaceMatrices
+        Read-only matrices (A_q, B_q, C_q, D_q).
+    """
+    return _linear_model_cached(params)
+
+
+def linear_derivative(state: FloatArray, control: FloatArray,
+                      params: QuadcopterParameters) -> FloatArray:
+    """State derivative ``A_q x_q + B_q sat(Υ)`` of the hover linearisation.
+
+    The same actuator limits as :func:`nonlinear_derivative` apply (see
+    :func:`saturate_control`), so the two models differ only in the rigid-body
+    equations.  Units and order as in :func:`nonlinear_derivative`.
+    """
+    a, b, _, _ = _linear_model_cached(params)
+    return a @ state + b @ saturate_control(control, params)

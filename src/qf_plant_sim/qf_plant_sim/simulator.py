@@ -1,0 +1,313 @@
+"""Simulated quadcopter plant: the paper's model integrated with fixed-step RK4.
+
+The model itself, eq. (2), its hover linearisation and the actuator limits, is
+:mod:`qf_model`; this module integrates it with classical RK4 at a fixed step,
+keeps the vehicle above the ground, and computes the failsafe control the plant
+applies when commands stop arriving.
+
+Pure numerics: no rclpy here.  The plant node only converts messages and calls
+:class:`PlantSimulator`.  State x_q, control Υ, units and frames as in
+:mod:`qf_model.state`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from qf_common.checks import FloatArray, finite_number, finite_vector, positive_number
+from qf_model import (
+    N_CONTROLS,
+    N_STATES,
+    PHI,
+    PHI_DOT,
+    PSI_DOT,
+    THETA,
+    THETA_DOT,
+    X_DOT,
+    Y_DOT,
+    Z_DOT,
+    PlantParameterError,
+    QuadcopterParameters,
+    Z,
+    linear_derivative,
+    nonlinear_derivative,
+    saturate_control,
+)
+
+#: Default fixed integration step of :class:`PlantSimulator` [s].
+DEFAULT_INTEGRATION_STEP: Final = 0.002
+
+
+class PlantInputError(ValueError):
+    """A state or control vector given to the plant is malformed or not finite."""
+
+
+Derivative = Callable[[FloatArray, FloatArray, QuadcopterParameters], FloatArray]
+
+#: Registry of plant models by name.
+MODELS: Final[dict[str, Derivative]] = {
+    'nonlinear': nonlinear_derivative,
+    'linear': linear_derivative,
+}
+
+
+def _model_derivative(model: str) -> Derivative:
+    try:
+        return MODELS[model]
+    except KeyError:
+        raise PlantParameterError(
+            f'unknown plant model {model!r}; known models: {", ".join(sorted(MODELS))}') from None
+
+
+def _rk4(f: Derivative, x: FloatArray, u: FloatArray, dt: float,
+         params: QuadcopterParameters) -> FloatArray:
+    """One classical fourth-order Runge-Kutta step of ``ẋ = f(x, Υ)`` with Υ held constant.
+
+    ::
+
+        k₁ = f(x, Υ),  k₂ = f(x + dt k₁/2, Υ),  k₃ = f(x + dt k₂/2, Υ),  k₄ = f(x + dt k₃, Υ)
+        x(t + dt) ≈ x + dt (k₁ + 2 k₂ + 2 k₃ + k₄) / 6
+
+    No ground contact here; :class:`PlantSimulator` applies it after each step.
+    ``x`` is x_q [m, m/s, rad, rad/s; world ENU], ``u`` is Υ, ``dt`` the step [s].
+    """
+    k1 = f(x, u, params)
+    k2 = f(x + (0.5 * dt) * k1, u, params)
+    k3 = f(x + (0.5 * dt) * k2, u, params)
+    k4 = f(x + dt * k3, u, params)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def apply_ground_contact(state: FloatArray,
+                         params: QuadcopterParameters) -> tuple[FloatArray, bool]:
+    """Keep the vehicle on or above the ground plane.
+
+    If ``z ≤ ground_height`` and ``ż ≤ 0`` the vehicle is on the ground: z is
+    set to ``ground_height``, and ż, ẋ and ẏ are set to 0 (no penetration, no
+    bounce, no sliding).  Attitude and its rates are left alone.  A vehicle on
+    the ground lifts off as soon as its thrust gives ``z̈ > 0``.
+
+    Parameters
+    ----------
+    state : ndarray, shape (12,)
+        x_q [m, m/s, rad, rad/s; world ENU].
+    params : QuadcopterParameters
+
+    Returns
+    -------
+    tuple of (ndarray, bool)
+        The corrected state (a new array when corrected) and whether the
+        vehicle is on the ground.
+    """
+    ground = params.ground_height
+    if state[Z] < ground or (state[Z] == ground and state[Z_DOT] <= 0.0):
+        corrected = state.copy()
+        corrected[Z] = ground
+        corrected[Z_DOT] = 0.0
+        corrected[X_DOT] = 0.0
+        corrected[Y_DOT] = 0.0
+        return corrected, True
+    return state, False
+
+
+class PlantSimulator:
+    """Fixed-step simulation of one quadcopter with ground contact.
+
+    The control is held constant (zero-order hold) over each call to
+    :meth:`advance`; the plant integrates the model with classical RK4 at a
+    fixed step and then applies :func:`apply_ground_contact`.
+
+    Parameters
+    ----------
+    params : QuadcopterParameters
+    initial_state : array_like, shape (12,), optional
+        x_q at time 0 [m, m/s, rad, rad/s; world ENU]; default: at rest on the
+        ground at the origin.
+    model : {'nonlinear', 'linear'}
+        Eq. (2) (default) or its hover linearisation.
+    step : float
+        Fixed integration step [s], default 0.002 s.
+
+    Raises
+    ------
+    PlantParameterError
+        On an unknown model or a non-positive step.
+    PlantInputError
+        On a malformed initial state.
+    """
+
+    def __init__(self, params: QuadcopterParameters, initial_state: ArrayLike | None = None,
+                 model: str = 'nonlinear', step: float = DEFAULT_INTEGRATION_STEP) -> None:
+        self._derivative = _model_derivative(model)
+        self._step = positive_number(step, 'step', PlantParameterError)
+        self._params = params
+        self._model = model
+        self._steps_done = 0
+        self._pending = 0.0
+        self._state = np.zeros(N_STATES)
+        self._on_ground = False
+        if initial_state is None:
+            at_rest = np.zeros(N_STATES)
+            at_rest[Z] = params.ground_height
+            initial_state = at_rest
+        self.reset(initial_state)
+
+    @property
+    def params(self) -> QuadcopterParameters:
+        """Parameters of the simulated vehicle."""
+        return self._params
+
+    @property
+    def model(self) -> str:
+        """Name of the plant model in use ('nonlinear' or 'linear')."""
+        return self._model
+
+    @property
+    def step(self) -> float:
+        """Fixed integration step [s]."""
+        return self._step
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the last reset [s], an exact multiple of ``step``."""
+        return self._steps_done * self._step
+
+    @property
+    def state(self) -> FloatArray:
+        """Copy of x_q [m, m/s, rad, rad/s; world ENU]."""
+        return self._state.copy()
+
+    @property
+    def on_ground(self) -> bool:
+        """Whether ground contact held the vehicle at the last step."""
+        return self._on_ground
+
+    def reset(self, state: ArrayLike, time: float = 0.0) -> None:
+        """Set x_q and restart the clock at ``time`` [s] (rounded to whole steps).
+
+        Ground contact (:func:`apply_ground_contact`) is applied to the new state.
+
+        Raises
+        ------
+        PlantInputError
+            If ``state`` is malformed or not finite.
+        """
+        vector = finite_vector(state, N_STATES, 'state', PlantInputError)
+        finite_number(float(time), 'time', PlantParameterError)
+        self._state, self._on_ground = apply_ground_contact(vector.copy(), self._params)
+        self._steps_done = round(time / self._step)
+        self._pending = 0.0
+
+    def advance(self, control: ArrayLike, duration: float) -> FloatArray:
+        """Integrate over ``duration`` with Υ held, in whole fixed steps.
+
+        The number of steps is ``floor((duration + carried) / step)``; the part
+        of ``duration`` not covered is carried to the next call, so the
+        simulated time stays exact over many calls (e.g. 0.01 s calls with a
+        0.002 s step are 5 steps each; 0.003 s calls alternate 1 and 2 steps).
+
+        Parameters
+        ----------
+        control : array_like, shape (4,)
+            Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]], clipped to the actuator
+            limits by the model.
+        duration : float
+            Time to advance [s], ≥ 0.
+
+        Returns
+        -------
+        ndarray, shape (12,)
+            Copy of the state at the new time.
+
+        Raises
+        ------
+        PlantInputError
+            If ``control`` is malformed, NaN or infinite, or ``duration`` is
+            negative or not finite.
+        """
+        u = finite_vector(control, N_CONTROLS, 'control', PlantInputError)
+        duration = float(duration)
+        if not math.isfinite(duration) or duration < 0.0:
+            raise PlantInputError(f'duration must be finite and >= 0 but found {duration!r}')
+        pending = self._pending + duration
+        n_steps = math.floor(pending / self._step + 1e-9)
+        self._pending = max(pending - n_steps * self._step, 0.0)
+        state = self._state
+        on_ground = self._on_ground
+        for _ in range(n_steps):
+            state = _rk4(self._derivative, state, u, self._step, self._params)
+            state, on_ground = apply_ground_contact(state, self._params)
+        self._state = state
+        self._on_ground = on_ground
+        self._steps_done += n_steps
+        return state.copy()
+
+
+#: Default gains of :func:`failsafe_control`.
+FAILSAFE_ATTITUDE_KP: Final = 16.0     # [1/s²]  τ per rad of tilt
+FAILSAFE_ATTITUDE_KD: Final = 8.0      # [1/s]   τ per rad/s of tilt rate
+FAILSAFE_YAW_RATE_KD: Final = 4.0      # [1/s]   τ_ψ per rad/s of yaw rate
+FAILSAFE_CLIMB_RATE_KP: Final = 2.0    # [1/s]   commanded z̈ per m/s of climb-rate error
+FAILSAFE_LANDED_TOLERANCE: Final = 0.02  # [m]   height above ground counted as landed
+
+
+def failsafe_control(state: ArrayLike, params: QuadcopterParameters, descent_rate: float = 0.5, *,
+                     attitude_kp: float = FAILSAFE_ATTITUDE_KP,
+                     attitude_kd: float = FAILSAFE_ATTITUDE_KD,
+                     yaw_rate_kd: float = FAILSAFE_YAW_RATE_KD,
+                     climb_rate_kp: float = FAILSAFE_CLIMB_RATE_KP,
+                     landed_tolerance: float = FAILSAFE_LANDED_TOLERANCE) -> FloatArray:
+    """Control the plant applies when commands stop arriving: level, descend, land.
+
+    ::
+
+        τ_θ = −k_p θ − k_d θ̇,    τ_φ = −k_p φ − k_d φ̇,    τ_ψ = −k_ψ ψ̇
+        a_z = k_ż (−descent_rate − ż)                         [m/s²]
+        Υ₁  = m (g + a_z) / max(cos θ cos φ, 0.5) − m g       [N]
+
+    The thrust is tilt-compensated so the vertical acceleration is ``a_z``
+    while the attitude levels.  Once on the ground
+    (``z − ground_height ≤ landed_tolerance``) the thrust is cut,
+    ``Υ₁ = −m g`` (u = 0), and the tilt torques keep levelling.  Horizontal
+    velocity is not controlled.  The result is clipped to the actuator limits.
+
+    Parameters
+    ----------
+    state : array_like, shape (12,)
+        x_q [m, m/s, rad, rad/s; world ENU].
+    params : QuadcopterParameters
+    descent_rate : float
+        Commanded sink rate [m/s], > 0.
+    attitude_kp, attitude_kd : float
+        PD gains on pitch and roll [1/s², 1/s].
+    yaw_rate_kd : float
+        Damping gain on yaw rate [1/s].
+    climb_rate_kp : float
+        Proportional gain on the climb-rate error [1/s].
+    landed_tolerance : float
+        Height above ground below which the vehicle counts as landed [m].
+
+    Returns
+    -------
+    ndarray, shape (4,)
+        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
+    """
+    x = finite_vector(state, N_STATES, 'state', PlantInputError)
+    positive_number(float(descent_rate), 'descent_rate', PlantParameterError)
+    m = params.mass
+    g = params.gravity
+    tau_theta = -attitude_kp * x[THETA] - attitude_kd * x[THETA_DOT]
+    tau_phi = -attitude_kp * x[PHI] - attitude_kd * x[PHI_DOT]
+    tau_psi = -yaw_rate_kd * x[PSI_DOT]
+    if x[Z] - params.ground_height <= landed_tolerance:
+        thrust_deviation = -m * g
+    else:
+        a_z = climb_rate_kp * (-descent_rate - x[Z_DOT])
+        tilt = max(math.cos(x[THETA]) * math.cos(x[PHI]), 0.5)
+        thrust_deviation = m * (g + a_z) / tilt - m * g
+    return saturate_control(np.array([thrust_deviation, tau_psi, tau_theta, tau_phi]), params)
