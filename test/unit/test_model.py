@@ -35,6 +35,7 @@ from qf_model import (
     X,
     Y,
     Z,
+    hover_state,
     linear_model,
     measured_output_matrix,
     nonlinear_derivative,
@@ -43,10 +44,9 @@ from qf_model import (
 MASSES = (2.0, 3.0)  # kg, formations 1 and 2
 
 
-def hover_state(x: float = 1.0, y: float = -2.0, z: float = 10.0, psi: float = 0.7) -> np.ndarray:
-    state = np.zeros(N_STATES)
-    state[[X, Y, Z, PSI]] = (x, y, z, psi)
-    return state
+def hover() -> np.ndarray:
+    """Level and at rest at (1, −2, 10) m with ψ = 0.7 rad."""
+    return hover_state((1.0, -2.0, 10.0), 0.7)
 
 
 def test_state_and_control_indices_follow_the_papers_order() -> None:
@@ -59,10 +59,20 @@ def test_state_and_control_indices_follow_the_papers_order() -> None:
     assert MEASURED_OUTPUT_INDICES == (X, Y, Z, PSI, THETA, PHI)
 
 
+def test_hover_state_is_level_at_rest_at_the_position_and_yaw() -> None:
+    state = hover_state((1.0, -2.0, 10.0), 0.7)
+    expected = np.zeros(N_STATES)
+    expected[[X, Y, Z, PSI]] = (1.0, -2.0, 10.0, 0.7)
+    assert_array_equal(state, expected)
+    at_hover_thrust = nonlinear_derivative(state, np.zeros(N_CONTROLS),
+                                           QuadcopterParameters(mass=3.0))
+    assert_allclose(at_hover_thrust, np.zeros(N_STATES), atol=1e-12)
+
+
 @pytest.mark.parametrize('mass', MASSES)
 def test_linear_model_is_the_jacobian_of_the_nonlinear_model_at_hover(mass: float) -> None:
     params = QuadcopterParameters(mass=mass)
-    x0, u0, h = hover_state(), np.zeros(4), 1e-6
+    x0, u0, h = hover(), np.zeros(4), 1e-6
     jac_x = np.column_stack([
         (nonlinear_derivative(x0 + h * e, u0, params)
          - nonlinear_derivative(x0 - h * e, u0, params)) / (2 * h) for e in np.eye(12)])
@@ -88,7 +98,7 @@ def test_output_matrix_selects_x_y_z_psi_with_zero_feedthrough() -> None:
 
 def test_actuator_limits_clip_thrust_to_zero_to_max_and_torques_to_limit() -> None:
     params = QuadcopterParameters(mass=2.0, max_thrust=40.0, max_angular_acceleration=5.0)
-    state = hover_state()
+    state = hover()
     huge = nonlinear_derivative(state, np.array([1e6, 1e3, -1e3, 1e3]), params)
     at_limit = nonlinear_derivative(state, np.array([40.0 - 19.62, 5.0, -5.0, 5.0]), params)
     assert_allclose(huge, at_limit, atol=1e-12)

@@ -23,6 +23,7 @@ from qf_model import (
     X,
     Y,
     Z,
+    hover_state,
 )
 from qf_plant_sim.simulator import (
     FAILSAFE_CLIMB_RATE_KP,
@@ -34,16 +35,15 @@ from qf_plant_sim.simulator import (
 MASSES = (2.0, 3.0)  # kg, formations 1 and 2
 
 
-def hover_state(x: float = 1.0, y: float = -2.0, z: float = 10.0, psi: float = 0.7) -> np.ndarray:
-    state = np.zeros(N_STATES)
-    state[[X, Y, Z, PSI]] = (x, y, z, psi)
-    return state
+def hover_at(z: float = 10.0) -> np.ndarray:
+    """Level and at rest at (1, −2, z) m with ψ = 0.7 rad."""
+    return hover_state((1.0, -2.0, z), 0.7)
 
 
 @pytest.mark.parametrize('mass', MASSES)
 def test_zero_control_keeps_hover_state_fixed_for_ten_seconds(mass: float) -> None:
     params = QuadcopterParameters(mass=mass)
-    start = hover_state()
+    start = hover_at()
     sim = PlantSimulator(params, start)
     final = sim.advance(np.zeros(4), 10.0)
     assert sim.time == pytest.approx(10.0, abs=1e-12)
@@ -54,7 +54,7 @@ def test_zero_control_keeps_hover_state_fixed_for_ten_seconds(mass: float) -> No
 def test_zero_thrust_falls_freely_as_z0_minus_half_g_t_squared(mass: float) -> None:
     params = QuadcopterParameters(mass=mass)
     z0 = 100.0
-    sim = PlantSimulator(params, hover_state(z=z0))
+    sim = PlantSimulator(params, hover_at(z=z0))
     cut = np.array([-mass * params.gravity, 0.0, 0.0, 0.0])  # u = 0
     for _ in range(20):
         state = sim.advance(cut, 0.1)
@@ -66,7 +66,7 @@ def test_zero_thrust_falls_freely_as_z0_minus_half_g_t_squared(mass: float) -> N
 
 def test_linear_and_nonlinear_models_agree_for_small_tilt() -> None:
     params = QuadcopterParameters(mass=2.0)
-    start = hover_state()
+    start = hover_at()
     start[THETA], start[PHI] = 1e-3, -1e-3
     nonlinear = PlantSimulator(params, start, model='nonlinear').advance(np.zeros(4), 1.0)
     linear = PlantSimulator(params, start, model='linear').advance(np.zeros(4), 1.0)
@@ -84,14 +84,14 @@ def test_linear_and_nonlinear_models_agree_for_small_tilt() -> None:
 
 @pytest.mark.parametrize('bad', [float('nan'), float('inf'), -float('inf')])
 def test_advance_rejects_non_finite_control(bad: float) -> None:
-    sim = PlantSimulator(QuadcopterParameters(mass=2.0), hover_state())
+    sim = PlantSimulator(QuadcopterParameters(mass=2.0), hover_at())
     with pytest.raises(PlantInputError, match='finite'):
         sim.advance(np.array([0.0, bad, 0.0, 0.0]), 0.01)
     assert sim.time == 0.0
 
 
 def test_advance_rejects_control_of_wrong_shape() -> None:
-    sim = PlantSimulator(QuadcopterParameters(mass=2.0), hover_state())
+    sim = PlantSimulator(QuadcopterParameters(mass=2.0), hover_at())
     with pytest.raises(PlantInputError, match=r'expected shape \(4,\) but found \(3,\)'):
         sim.advance(np.zeros(3), 0.01)
 
@@ -104,14 +104,14 @@ def test_unknown_model_is_refused_listing_known_models() -> None:
 def test_advance_carries_the_remainder_so_time_stays_exact() -> None:
     params = QuadcopterParameters(mass=2.0)
     control = np.array([0.5, 0.1, -0.2, 0.3])
-    chunked = PlantSimulator(params, hover_state(), step=0.002)
+    chunked = PlantSimulator(params, hover_at(), step=0.002)
     for _ in range(1000):
         chunked.advance(control, 0.003)  # alternately 1 and 2 steps
-    whole = PlantSimulator(params, hover_state(), step=0.002)
+    whole = PlantSimulator(params, hover_at(), step=0.002)
     whole.advance(control, 3.0)
     assert chunked.time == pytest.approx(3.0, abs=1e-12)
     assert_allclose(chunked.state, whole.state, rtol=0.0, atol=1e-12)
-    at_100_hz = PlantSimulator(params, hover_state())
+    at_100_hz = PlantSimulator(params, hover_at())
     for _ in range(1000):
         at_100_hz.advance(control, 0.01)
     assert at_100_hz.time == pytest.approx(10.0, abs=1e-12)
@@ -119,7 +119,7 @@ def test_advance_carries_the_remainder_so_time_stays_exact() -> None:
 
 def test_ground_stops_a_falling_vehicle_and_holds_it() -> None:
     params = QuadcopterParameters(mass=2.0, ground_height=1.5)
-    start = hover_state(z=3.0)
+    start = hover_at(z=3.0)
     start[X_DOT], start[Y_DOT] = 2.0, -1.0
     sim = PlantSimulator(params, start)
     state = sim.advance(np.array([-params.hover_thrust, 0.0, 0.0, 0.0]), 2.0)
@@ -143,7 +143,7 @@ def test_vehicle_lifts_off_the_ground_with_more_than_hover_thrust() -> None:
 
 def test_failsafe_levels_descends_at_the_commanded_rate_and_lands() -> None:
     params = QuadcopterParameters(mass=3.0, ground_height=0.5)
-    start = hover_state(z=6.0)
+    start = hover_at(z=6.0)
     tilted = [THETA, PHI, PSI_DOT, Z_DOT, THETA_DOT]
     start[tilted] = (0.3, -0.2, 0.5, 1.0, -1.0)
     sim = PlantSimulator(params, start)
@@ -163,11 +163,11 @@ def test_failsafe_levels_descends_at_the_commanded_rate_and_lands() -> None:
 
 def test_failsafe_cuts_thrust_on_the_ground_and_is_pure() -> None:
     params = QuadcopterParameters(mass=2.0)
-    on_ground = hover_state(z=0.0)
+    on_ground = hover_at(z=0.0)
     before = on_ground.copy()
     control = failsafe_control(on_ground, params)
     assert_array_equal(on_ground, before)
     assert_allclose(control, [-params.hover_thrust, 0.0, 0.0, 0.0], atol=1e-12)
-    airborne = failsafe_control(hover_state(z=10.0), params, descent_rate=0.5)
+    airborne = failsafe_control(hover_at(z=10.0), params, descent_rate=0.5)
     # level and sinking at 0 m/s: decelerate upward to reach −0.5 m/s, a_z = −k (0.5)
     assert airborne[THRUST] == pytest.approx(params.mass * -FAILSAFE_CLIMB_RATE_KP * 0.5)

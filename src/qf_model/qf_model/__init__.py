@@ -35,6 +35,7 @@ from .state import (
     X,
     Y,
     Z,
+    hover_state,
     measured_output_matrix,
     tracked_output_matrix,
 )
@@ -64,10 +65,11 @@ __all__ = [
     'PlantParameterError',
     'QuadcopterParameters',
     'StateSpaceMatrices',
+    'hover_state',
     'linear_derivative',
     'linear_model',
-    'nonlinear_derivative',
     'measured_output_matrix',
+    'nonlinear_derivative',
     'saturate_control',
     'tracked_output_matrix',
 ]

@@ -23,6 +23,7 @@ Pure numerics: no rclpy here.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Final
 
 import numpy as np
@@ -58,6 +59,30 @@ POSITION_INDICES: Final[tuple[int, ...]] = (X, Y, Z)
 TRACKED_OUTPUT_INDICES: Final[tuple[int, ...]] = (X, Y, Z, PSI)
 #: Indices of the paper's outputs [x, y, z, ψ, θ, φ] in the state vector.
 MEASURED_OUTPUT_INDICES: Final[tuple[int, ...]] = (X, Y, Z, PSI, THETA, PHI)
+
+
+def hover_state(position: Sequence[float] = (0.0, 0.0, 0.0), yaw: float = 0.0) -> FloatArray:
+    """x_q of a vehicle at rest and level at ``position`` with yaw ``yaw``.
+
+    ``[x, 0, y, 0, z, 0, ψ, 0, 0, 0, 0, 0]``: an equilibrium of eq. (2) under
+    hover thrust (Υ = 0), one of the points the hover linearisation holds at.
+
+    Parameters
+    ----------
+    position : sequence of 3 floats
+        [x, y, z] [m; world ENU].
+    yaw : float
+        ψ [rad].
+
+    Returns
+    -------
+    ndarray, shape (12,)
+        x_q [m, m/s, rad, rad/s; world ENU].
+    """
+    state = np.zeros(N_STATES)
+    state[list(POSITION_INDICES)] = position
+    state[PSI] = yaw
+    return state
 
 
 def tracked_output_matrix() -> FloatArray:

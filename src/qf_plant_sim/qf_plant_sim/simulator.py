@@ -34,6 +34,7 @@ from qf_model import (
     PlantParameterError,
     QuadcopterParameters,
     Z,
+    hover_state,
     linear_derivative,
     nonlinear_derivative,
     saturate_control,
@@ -152,9 +153,7 @@ class PlantSimulator:
         self._state = np.zeros(N_STATES)
         self._on_ground = False
         if initial_state is None:
-            at_rest = np.zeros(N_STATES)
-            at_rest[Z] = params.ground_height
-            initial_state = at_rest
+            initial_state = hover_state((0.0, 0.0, params.ground_height))
         self.reset(initial_state)
 
     @property
