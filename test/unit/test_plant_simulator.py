@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
@@ -24,6 +27,9 @@ from qf_model import (
     Y,
     Z,
     hover_state,
+    linear_model,
+    nonlinear_derivative,
+    saturate_control,
 )
 from qf_plant_sim.simulator import (
     FAILSAFE_CLIMB_RATE_KP,
@@ -99,6 +105,46 @@ def test_advance_rejects_control_of_wrong_shape() -> None:
 def test_unknown_model_is_refused_listing_known_models() -> None:
     with pytest.raises(PlantParameterError, match='known models: linear, nonlinear'):
         PlantSimulator(QuadcopterParameters(mass=2.0), model='euler')
+
+
+NumpyDerivative = Callable[[np.ndarray, np.ndarray, QuadcopterParameters], np.ndarray]
+
+
+def numpy_rk4(f: NumpyDerivative, x: np.ndarray, u: np.ndarray, dt: float,
+              params: QuadcopterParameters) -> np.ndarray:
+    """Classical RK4 on numpy vectors: the simulator's step before it went to plain floats."""
+    k1 = f(x, u, params)
+    k2 = f(x + (0.5 * dt) * k1, u, params)
+    k3 = f(x + (0.5 * dt) * k2, u, params)
+    k4 = f(x + dt * k3, u, params)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def matrix_linear_derivative(x: np.ndarray, u: np.ndarray,
+                             params: QuadcopterParameters) -> np.ndarray:
+    """A_q x_q + B_q sat(Υ) with the matrices of eq. (5)."""
+    a, b, _, _ = linear_model(params)
+    return a @ x + b @ saturate_control(u, params)
+
+
+@pytest.mark.parametrize(('model', 'derivative'), [
+    ('nonlinear', nonlinear_derivative), ('linear', matrix_linear_derivative)])
+def test_plain_float_rk4_flies_the_numpy_rk4_trajectory(model: str,
+                                                        derivative: NumpyDerivative) -> None:
+    params = QuadcopterParameters(mass=3.0, max_thrust=60.0, max_angular_acceleration=5.0)
+    start = hover_state((1.0, -2.0, 500.0), 0.7)  # high enough never to touch the ground
+    start[[THETA, PHI, X_DOT, Z_DOT, PSI_DOT]] = (0.2, -0.1, 1.0, -0.5, 0.3)
+    sim = PlantSimulator(params, start, model=model, step=0.002)
+    reference = start.copy()
+    for tick in range(300):  # 3 s at 100 Hz, 5 steps a tick; thrust and torques saturate at times
+        t = 0.01 * tick
+        control = np.array([40.0 * math.sin(1.3 * t), 8.0 * math.sin(2.1 * t),
+                            6.0 * math.cos(1.7 * t), -7.0 * math.sin(0.9 * t)])
+        for _ in range(5):
+            reference = numpy_rk4(derivative, reference, control, 0.002, params)
+        assert_allclose(sim.advance(control, 0.01), reference, rtol=0.0, atol=1e-12)
+    assert not sim.on_ground
+    assert abs(reference[THETA] - start[THETA]) > 0.1  # the attitude really moved
 
 
 def test_advance_carries_the_remainder_so_time_stays_exact() -> None:

@@ -6,10 +6,13 @@ output vectors.  Pure numerics: no rclpy in this package.
 """
 
 from .dynamics import (
+    Actuation,
     StateSpaceMatrices,
-    linear_derivative,
+    limited_actuation,
     linear_model,
+    linear_rates,
     nonlinear_derivative,
+    nonlinear_rates,
     saturate_control,
 )
 from .parameters import PlantParameterError, QuadcopterParameters
@@ -62,14 +65,17 @@ __all__ = [
     'Y_DOT',
     'Z',
     'Z_DOT',
+    'Actuation',
     'PlantParameterError',
     'QuadcopterParameters',
     'StateSpaceMatrices',
     'hover_state',
-    'linear_derivative',
+    'limited_actuation',
     'linear_model',
+    'linear_rates',
     'measured_output_matrix',
     'nonlinear_derivative',
+    'nonlinear_rates',
     'saturate_control',
     'tracked_output_matrix',
 ]

@@ -10,6 +10,7 @@ Pure numerics: no rclpy here.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -50,11 +51,45 @@ class StateSpaceMatrices(NamedTuple):
     D: FloatArray  #: (p, m) feedthrough matrix
 
 
+#: Limited actuation (u [N], τ_ψ, τ_θ, τ_φ [rad/s²]): total thrust, not its deviation.
+Actuation = tuple[float, float, float, float]
+
+
+def limited_actuation(control: Sequence[float] | FloatArray,
+                      params: QuadcopterParameters) -> Actuation:
+    """Total thrust and torques that the actuators deliver for the command Υ.
+
+    ::
+
+        u   = min(max(m g + Υ₁, 0), max_thrust)                      [N]
+        τ_i = min(max(Υ_i, −max_angular_acceleration), +max_angular_acceleration)
+
+    Parameters
+    ----------
+    control : sequence of 4 floats
+        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
+    params : QuadcopterParameters
+
+    Returns
+    -------
+    tuple of 4 floats
+        (u [N], τ_ψ, τ_θ, τ_φ [rad/s²]), plain floats.
+    """
+    limit = params.max_angular_acceleration
+    return (
+        min(max(params.hover_thrust + float(control[THRUST]), 0.0), params.thrust_limit),
+        min(max(float(control[TAU_PSI]), -limit), limit),
+        min(max(float(control[TAU_THETA]), -limit), limit),
+        min(max(float(control[TAU_PHI]), -limit), limit),
+    )
+
+
 def saturate_control(control: FloatArray, params: QuadcopterParameters) -> FloatArray:
     """Apply the actuator limits to Υ.
 
     The total thrust ``u = m g + Υ₁`` is clipped to ``[0, max_thrust]`` and each
-    torque τ to ``[−max_angular_acceleration, +max_angular_acceleration]``.
+    torque τ to ``[−max_angular_acceleration, +max_angular_acceleration]``
+    (:func:`limited_actuation`).
 
     Parameters
     ----------
@@ -67,15 +102,38 @@ def saturate_control(control: FloatArray, params: QuadcopterParameters) -> Float
     ndarray, shape (4,)
         The control actually applied, in the same units.
     """
-    hover = params.hover_thrust
-    limit = params.max_angular_acceleration
-    thrust = min(max(hover + float(control[THRUST]), 0.0), params.thrust_limit)
-    return np.array([
-        thrust - hover,
-        min(max(float(control[TAU_PSI]), -limit), limit),
-        min(max(float(control[TAU_THETA]), -limit), limit),
-        min(max(float(control[TAU_PHI]), -limit), limit),
-    ])
+    thrust, tau_psi, tau_theta, tau_phi = limited_actuation(control, params)
+    return np.array([thrust - params.hover_thrust, tau_psi, tau_theta, tau_phi])
+
+
+def nonlinear_rates(state: Sequence[float], actuation: Actuation,
+                    params: QuadcopterParameters) -> list[float]:
+    """Eq. (2) in plain floats: ẋ_q for the limited actuation.
+
+    The form the simulator integrates: Python floats are cheaper than numpy
+    arrays of twelve entries, and give the same numbers.  Equations and units
+    as in :func:`nonlinear_derivative`; ``actuation`` comes from
+    :func:`limited_actuation`.
+    """
+    thrust, tau_psi, tau_theta, tau_phi = actuation
+    m = params.mass
+    theta = state[THETA]
+    phi = state[PHI]
+    cos_theta = math.cos(theta)
+    return [
+        state[X_DOT],
+        -thrust * math.sin(theta) / m,
+        state[Y_DOT],
+        thrust * cos_theta * math.sin(phi) / m,
+        state[Z_DOT],
+        thrust * cos_theta * math.cos(phi) / m - params.gravity,
+        state[PSI_DOT],
+        tau_psi,
+        state[THETA_DOT],
+        tau_theta,
+        state[PHI_DOT],
+        tau_phi,
+    ]
 
 
 def nonlinear_derivative(state: FloatArray, control: FloatArray,
@@ -93,6 +151,8 @@ def nonlinear_derivative(state: FloatArray, control: FloatArray,
 
     (the paper prints ``m ẋ`` in the first line; it is an acceleration like the
     other two).  Yaw does not enter the translational equations in this model.
+    The simulator integrates the same equations in plain floats,
+    :func:`nonlinear_rates`.
 
     Parameters
     ----------
@@ -107,26 +167,9 @@ def nonlinear_derivative(state: FloatArray, control: FloatArray,
     ndarray, shape (12,)
         ẋ_q in the same order [m/s, m/s², rad/s, rad/s²].
     """
-    m = params.mass
-    limit = params.max_angular_acceleration
-    u = min(max(m * params.gravity + float(control[THRUST]), 0.0), params.thrust_limit)
-    theta = float(state[THETA])
-    phi = float(state[PHI])
-    cos_theta = math.cos(theta)
-    return np.array([
-        state[X_DOT],
-        -u * math.sin(theta) / m,
-        state[Y_DOT],
-        u * cos_theta * math.sin(phi) / m,
-        state[Z_DOT],
-        u * cos_theta * math.cos(phi) / m - params.gravity,
-        state[PSI_DOT],
-        min(max(float(control[TAU_PSI]), -limit), limit),
-        state[THETA_DOT],
-        min(max(float(control[TAU_THETA]), -limit), limit),
-        state[PHI_DOT],
-        min(max(float(control[TAU_PHI]), -limit), limit),
-    ], dtype=float)
+    rates = nonlinear_rates(np.asarray(state, dtype=float).tolist(),
+                            limited_actuation(control, params), params)
+    return np.array(rates, dtype=float)
 
 
 @lru_cache(maxsize=32)
@@ -180,13 +223,33 @@ def linear_model(params: QuadcopterParameters) -> StateSpaceMatrices:
     return _linear_model_cached(params)
 
 
-def linear_derivative(state: FloatArray, control: FloatArray,
-                      params: QuadcopterParameters) -> FloatArray:
-    """State derivative ``A_q x_q + B_q sat(Υ)`` of the hover linearisation.
+def linear_rates(state: Sequence[float], actuation: Actuation,
+                 params: QuadcopterParameters) -> list[float]:
+    """``A_q x_q + B_q sat(Υ)`` of :func:`linear_model` in plain floats.
 
-    The same actuator limits as :func:`nonlinear_derivative` apply (see
-    :func:`saturate_control`), so the two models differ only in the rigid-body
-    equations.  Units and order as in :func:`nonlinear_derivative`.
+    Row by row, with ``sat(Υ)₁ = u − m g``::
+
+        ẍ = −g θ,   ÿ = g φ,   z̈ = (1/m) (u − m g),   ψ̈ = τ_ψ,   θ̈ = τ_θ,   φ̈ = τ_φ
+
+    the same floating-point operations as the matrix products, without their
+    zero terms, so the same numbers.  The same actuator limits as eq. (2) apply,
+    so the two models differ only in the rigid-body equations.  The form the
+    simulator integrates; units and order as in :func:`nonlinear_derivative`,
+    ``actuation`` from :func:`limited_actuation`.
     """
-    a, b, _, _ = _linear_model_cached(params)
-    return a @ state + b @ saturate_control(control, params)
+    thrust, tau_psi, tau_theta, tau_phi = actuation
+    g = params.gravity
+    return [
+        state[X_DOT],
+        -g * state[THETA],
+        state[Y_DOT],
+        g * state[PHI],
+        state[Z_DOT],
+        (1.0 / params.mass) * (thrust - params.hover_thrust),
+        state[PSI_DOT],
+        tau_psi,
+        state[THETA_DOT],
+        tau_theta,
+        state[PHI_DOT],
+        tau_phi,
+    ]

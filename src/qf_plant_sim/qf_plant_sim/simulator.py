@@ -13,7 +13,7 @@ Pure numerics: no rclpy here.  The plant node only converts messages and calls
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Final
 
 import numpy as np
@@ -31,12 +31,14 @@ from qf_model import (
     X_DOT,
     Y_DOT,
     Z_DOT,
+    Actuation,
     PlantParameterError,
     QuadcopterParameters,
     Z,
     hover_state,
-    linear_derivative,
-    nonlinear_derivative,
+    limited_actuation,
+    linear_rates,
+    nonlinear_rates,
     saturate_control,
 )
 
@@ -48,16 +50,17 @@ class PlantInputError(ValueError):
     """A state or control vector given to the plant is malformed or not finite."""
 
 
-Derivative = Callable[[FloatArray, FloatArray, QuadcopterParameters], FloatArray]
+#: ẋ_q = f(x_q, actuation) in plain floats, as :func:`qf_model.nonlinear_rates`.
+Rates = Callable[[Sequence[float], Actuation, QuadcopterParameters], list[float]]
 
 #: Registry of plant models by name.
-MODELS: Final[dict[str, Derivative]] = {
-    'nonlinear': nonlinear_derivative,
-    'linear': linear_derivative,
+MODELS: Final[dict[str, Rates]] = {
+    'nonlinear': nonlinear_rates,
+    'linear': linear_rates,
 }
 
 
-def _model_derivative(model: str) -> Derivative:
+def _model_rates(model: str) -> Rates:
     try:
         return MODELS[model]
     except KeyError:
@@ -65,8 +68,8 @@ def _model_derivative(model: str) -> Derivative:
             f'unknown plant model {model!r}; known models: {", ".join(sorted(MODELS))}') from None
 
 
-def _rk4(f: Derivative, x: FloatArray, u: FloatArray, dt: float,
-         params: QuadcopterParameters) -> FloatArray:
+def _rk4(f: Rates, x: list[float], actuation: Actuation, dt: float,
+         params: QuadcopterParameters) -> list[float]:
     """One classical fourth-order Runge-Kutta step of ``ẋ = f(x, Υ)`` with Υ held constant.
 
     ::
@@ -74,18 +77,24 @@ def _rk4(f: Derivative, x: FloatArray, u: FloatArray, dt: float,
         k₁ = f(x, Υ),  k₂ = f(x + dt k₁/2, Υ),  k₃ = f(x + dt k₂/2, Υ),  k₄ = f(x + dt k₃, Υ)
         x(t + dt) ≈ x + dt (k₁ + 2 k₂ + 2 k₃ + k₄) / 6
 
-    No ground contact here; :class:`PlantSimulator` applies it after each step.
-    ``x`` is x_q [m, m/s, rad, rad/s; world ENU], ``u`` is Υ, ``dt`` the step [s].
+    Entry by entry in plain floats, in the order of operations numpy would use
+    on the vectors, so the result is the same to the last bit and costs less
+    than arrays of twelve entries.  No ground contact here;
+    :class:`PlantSimulator` applies it after each step.  ``x`` is x_q [m, m/s,
+    rad, rad/s; world ENU], ``actuation`` the limited Υ, ``dt`` the step [s].
     """
-    k1 = f(x, u, params)
-    k2 = f(x + (0.5 * dt) * k1, u, params)
-    k3 = f(x + (0.5 * dt) * k2, u, params)
-    k4 = f(x + dt * k3, u, params)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    half = 0.5 * dt
+    k1 = f(x, actuation, params)
+    k2 = f([xi + half * ki for xi, ki in zip(x, k1)], actuation, params)
+    k3 = f([xi + half * ki for xi, ki in zip(x, k2)], actuation, params)
+    k4 = f([xi + dt * ki for xi, ki in zip(x, k3)], actuation, params)
+    sixth = dt / 6.0
+    return [xi + sixth * (a + 2.0 * b + 2.0 * c + d)
+            for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
 
 
-def apply_ground_contact(state: FloatArray,
-                         params: QuadcopterParameters) -> tuple[FloatArray, bool]:
+def apply_ground_contact(state: list[float],
+                         params: QuadcopterParameters) -> tuple[list[float], bool]:
     """Keep the vehicle on or above the ground plane.
 
     If ``z ≤ ground_height`` and ``ż ≤ 0`` the vehicle is on the ground: z is
@@ -95,19 +104,19 @@ def apply_ground_contact(state: FloatArray,
 
     Parameters
     ----------
-    state : ndarray, shape (12,)
+    state : list of 12 floats
         x_q [m, m/s, rad, rad/s; world ENU].
     params : QuadcopterParameters
 
     Returns
     -------
-    tuple of (ndarray, bool)
-        The corrected state (a new array when corrected) and whether the
+    tuple of (list of float, bool)
+        The corrected state (a new list when corrected) and whether the
         vehicle is on the ground.
     """
     ground = params.ground_height
     if state[Z] < ground or (state[Z] == ground and state[Z_DOT] <= 0.0):
-        corrected = state.copy()
+        corrected = list(state)
         corrected[Z] = ground
         corrected[Z_DOT] = 0.0
         corrected[X_DOT] = 0.0
@@ -144,13 +153,13 @@ class PlantSimulator:
 
     def __init__(self, params: QuadcopterParameters, initial_state: ArrayLike | None = None,
                  model: str = 'nonlinear', step: float = DEFAULT_INTEGRATION_STEP) -> None:
-        self._derivative = _model_derivative(model)
+        self._rates = _model_rates(model)
         self._step = positive_number(step, 'step', PlantParameterError)
         self._params = params
         self._model = model
         self._steps_done = 0
         self._pending = 0.0
-        self._state = np.zeros(N_STATES)
+        self._state = [0.0] * N_STATES  # x_q as plain floats, see _rk4
         self._on_ground = False
         if initial_state is None:
             initial_state = hover_state((0.0, 0.0, params.ground_height))
@@ -179,7 +188,7 @@ class PlantSimulator:
     @property
     def state(self) -> FloatArray:
         """Copy of x_q [m, m/s, rad, rad/s; world ENU]."""
-        return self._state.copy()
+        return np.array(self._state)
 
     @property
     def on_ground(self) -> bool:
@@ -198,7 +207,7 @@ class PlantSimulator:
         """
         vector = finite_vector(state, N_STATES, 'state', PlantInputError)
         finite_number(float(time), 'time', PlantParameterError)
-        self._state, self._on_ground = apply_ground_contact(vector.copy(), self._params)
+        self._state, self._on_ground = apply_ground_contact(vector.tolist(), self._params)
         self._steps_done = round(time / self._step)
         self._pending = 0.0
 
@@ -236,15 +245,16 @@ class PlantSimulator:
         pending = self._pending + duration
         n_steps = math.floor(pending / self._step + 1e-9)
         self._pending = max(pending - n_steps * self._step, 0.0)
+        actuation = limited_actuation(u, self._params)  # Υ is held over the call
         state = self._state
         on_ground = self._on_ground
         for _ in range(n_steps):
-            state = _rk4(self._derivative, state, u, self._step, self._params)
+            state = _rk4(self._rates, state, actuation, self._step, self._params)
             state, on_ground = apply_ground_contact(state, self._params)
         self._state = state
         self._on_ground = on_ground
         self._steps_done += n_steps
-        return state.copy()
+        return np.array(state)
 
 
 #: Default gains of :func:`failsafe_control`.
