@@ -38,25 +38,30 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TypeVar
 
 import numpy as np
 import yaml
 
-Vector3 = tuple[float, float, float]
-"""A 3-vector [m; world frame, ENU, z up]."""
+from qf_common.vocabulary import FLIGHT_PHASES, Phase, Scheme
+from qf_ground_station.planner import separation
+from qf_ground_station.planner.model import (
+    AgentSpec,
+    Fault,
+    FaultKind,
+    FormationPlan,
+    Leg,
+    Mission,
+    MissionError,
+    Vector3,
+)
+from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
 
-PHASES: tuple[str, ...] = ('join', 'track', 'sweep', 'hover')
-"""Phases a leg may have, in the order the paper introduces them."""
-
-DONE_PHASE = 'done'
-"""Phase reported by the virtual leader after the last leg (holds the end point)."""
-
-SCHEMES: tuple[str, ...] = ('servo', 'model_following')
-"""Control schemes: LQR PI servomechanism and LQR PI explicit model following."""
-
-FAULT_KINDS: tuple[str, ...] = ('cut_uplink', 'cut_relay', 'stop_station', 'restart_station')
-"""Kinds of injected faults (used by failover)."""
+__all__ = [
+    'DEFAULT_MAX_SPEED', 'DEFAULT_MIN_SWEEP_PERIOD', 'DEFAULT_SAMPLE_DT', 'AgentSpec', 'Fault',
+    'FaultKind', 'FormationPlan', 'Leg', 'Mission', 'MissionError', 'Vector3', 'load_mission',
+    'parse_mission',
+]
 
 DEFAULT_MAX_SPEED = 4.0
 """Default bound on the peak virtual-leader speed of any leg [m/s]."""
@@ -71,248 +76,6 @@ _HALF_PERIOD_TOLERANCE = 1e-6
 """How far from a whole number of half periods a sweep may end [half periods]."""
 
 _NAME_PATTERN = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9_.-]*$')
-
-
-class MissionError(ValueError):
-    """A mission file or mapping that must not be flown.
-
-    ``str(error)`` reads ``<source>: <path>: <detail>``.
-
-    :ivar source: file name or label of the mission that was refused.
-    :ivar path: field path of the offending value, e.g. ``formations[0].agents[2].offset``.
-    :ivar detail: what was expected and what was found.
-    """
-
-    def __init__(self, source: str, path: str, detail: str) -> None:
-        super().__init__(f'{source}: {path}: {detail}')
-        self.source = source
-        self.path = path
-        self.detail = detail
-
-
-# --------------------------------------------------------------------------
-# The mission model
-# --------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class AgentSpec:
-    """One quadcopter of a formation.
-
-    :ivar id: global quadcopter number (1-3 formation 1, 4-7 formation 2 in the paper).
-    :ivar offset: commanded slot relative to the virtual leader [m; world frame].
-        The slot is ``VL position + offset``; the offset does not rotate with yaw.
-    :ivar initial_position: where the quadcopter starts (on the ground, z = 0, in the
-        shipped missions) [m; world frame].
-    """
-
-    id: int
-    offset: Vector3
-    initial_position: Vector3
-
-
-@dataclass(frozen=True)
-class Leg:
-    """One resolved leg of a mission plan, chained from the previous leg's end.
-
-    Times are mission time; the leg covers ``[start_time, end_time)``.
-
-    :ivar phase: ``join`` or ``hover`` (hold ``start``), ``track`` (straight line at
-        constant speed) or ``sweep`` (straight line plus a sinusoid across it in X-Y).
-    :ivar start_time: mission time the leg begins [s].
-    :ivar duration: length of the leg in time [s], > 0. For track and sweep it is
-        ``|end - start| / speed``.
-    :ivar start: VL position at the start of the leg [m; world frame].
-    :ivar end: VL position at the end of the leg [m; world frame]; equal to ``start``
-        for join and hover.
-    :ivar speed: progress speed along ``start -> end`` [m/s]; 0 for join and hover.
-    :ivar amplitude: sweep amplitude across the leg direction [m]; 0 unless sweep.
-    :ivar period: sweep period [s]; ``None`` unless sweep.
-    """
-
-    phase: str
-    start_time: float
-    duration: float
-    start: Vector3
-    end: Vector3
-    speed: float = 0.0
-    amplitude: float = 0.0
-    period: float | None = None
-
-    @property
-    def end_time(self) -> float:
-        """Mission time the leg ends [s]."""
-        return self.start_time + self.duration
-
-    @property
-    def peak_speed(self) -> float:
-        """Largest VL speed during the leg [m/s].
-
-        For a sweep the along-leg and across-leg velocities are orthogonal, so the
-        peak is ``sqrt(speed**2 + (2*pi*amplitude/period)**2)``.
-        """
-        if self.period is None:
-            return self.speed
-        return math.hypot(self.speed, 2.0 * math.pi * self.amplitude / self.period)
-
-
-@dataclass(frozen=True)
-class FormationPlan:
-    """One formation: its agents, scheme, and the plan its ground station flies.
-
-    :ivar id: formation number (1: triangle, 2: parallelogram in the paper).
-    :ivar scheme: ``servo`` (LQR PI servomechanism) or ``model_following``.
-    :ivar mass: mass of each quadcopter of the formation [kg] (homogeneous formation).
-    :ivar agents: the quadcopters, in file order.
-    :ivar relay_graph: ``(agent, neighbours)`` pairs, sorted by agent: the neighbours
-        (in file order) whose relays the agent accepts when its uplink is lost.
-        Agents not listed accept no relays. See :meth:`relay_sources`.
-    :ivar start: VL position of the join [m; world frame].
-    :ivar yaw: commanded VL yaw for the whole plan [rad; about world z].
-    :ivar legs: the resolved legs; the first is always ``join``.
-    """
-
-    id: int
-    scheme: str
-    mass: float
-    agents: tuple[AgentSpec, ...]
-    relay_graph: tuple[tuple[int, tuple[int, ...]], ...]
-    start: Vector3
-    yaw: float
-    legs: tuple[Leg, ...]
-
-    @property
-    def duration(self) -> float:
-        """Mission time at which the last leg ends [s]."""
-        return self.legs[-1].end_time
-
-    @property
-    def end(self) -> Vector3:
-        """VL position held after the last leg [m; world frame]."""
-        return self.legs[-1].end
-
-    @property
-    def agent_ids(self) -> tuple[int, ...]:
-        """Quadcopter numbers of the formation, in file order."""
-        return tuple(agent.id for agent in self.agents)
-
-    @property
-    def offsets(self) -> np.ndarray:
-        """Offsets of the agents from the VL, shape (n_agents, 3) [m; world frame]."""
-        return np.array([agent.offset for agent in self.agents], dtype=float)
-
-    def agent(self, agent_id: int) -> AgentSpec:
-        """The agent with global number ``agent_id``.
-
-        :raises KeyError: the agent is not in this formation.
-        """
-        for agent in self.agents:
-            if agent.id == agent_id:
-                return agent
-        raise KeyError(f'agent {agent_id} is not in formation {self.id} '
-                       f'(agents {list(self.agent_ids)})')
-
-    def relay_sources(self, agent_id: int) -> tuple[int, ...]:
-        """Neighbours whose relays ``agent_id`` accepts, in file order (may be empty)."""
-        for agent, neighbours in self.relay_graph:
-            if agent == agent_id:
-                return neighbours
-        return ()
-
-    @property
-    def relay_map(self) -> dict[int, tuple[int, ...]]:
-        """The relay graph as a fresh dict ``agent -> neighbours`` (every agent present)."""
-        return {agent_id: self.relay_sources(agent_id) for agent_id in self.agent_ids}
-
-
-@dataclass(frozen=True)
-class Fault:
-    """One injected fault (consumed by failover and the test harness).
-
-    :ivar at: mission time the fault starts [s], >= 0.
-    :ivar kind: one of :data:`FAULT_KINDS`.
-    :ivar agent: quadcopter whose uplink is cut (``cut_uplink``), else ``None``.
-    :ivar formation: formation whose station stops or restarts (``stop_station``,
-        ``restart_station``), else ``None``.
-    :ivar from_agent: relaying quadcopter of a cut relay (``cut_relay``), else ``None``.
-    :ivar to_agent: receiving quadcopter of a cut relay (``cut_relay``), else ``None``.
-    :ivar duration: how long a cut lasts [s]; ``None`` for "until the end of the
-        run" and always ``None`` for station faults.
-    """
-
-    at: float
-    kind: str
-    agent: int | None = None
-    formation: int | None = None
-    from_agent: int | None = None
-    to_agent: int | None = None
-    duration: float | None = None
-
-    @property
-    def until(self) -> float:
-        """Mission time the fault ends [s]; ``inf`` when it lasts to the end."""
-        return math.inf if self.duration is None else self.at + self.duration
-
-
-@dataclass(frozen=True)
-class Mission:
-    """A validated mission.
-
-    :ivar name: mission name (letters, digits, ``_ . -``; used in bag folder names).
-    :ivar min_separation: least distance between any two commanded slots, of any
-        formations, at any commanded point [m].
-    :ivar min_altitude_separation: least vertical gap between the slot altitude bands
-        of two formations whose footprints overlap horizontally [m].
-    :ivar footprint_margin: margin added around each formation's slot hull when
-        testing horizontal overlap [m].
-    :ivar max_speed: bound on the peak VL speed of every leg [m/s].
-    :ivar min_sweep_period: least sweep period [s] (closed-loop bandwidth bound).
-    :ivar sample_dt: step of the common mission-time grid of the plan checks [s].
-    :ivar formations: the formations, in file order.
-    :ivar faults: injected faults, sorted by ``at`` (stable).
-    :ivar source: file name or label the mission came from.
-    """
-
-    name: str
-    min_separation: float
-    min_altitude_separation: float
-    footprint_margin: float
-    max_speed: float
-    min_sweep_period: float
-    sample_dt: float
-    formations: tuple[FormationPlan, ...]
-    faults: tuple[Fault, ...] = ()
-    source: str = '<mission>'
-
-    @property
-    def duration(self) -> float:
-        """Mission time at which the last formation's last leg ends [s]."""
-        return max(formation.duration for formation in self.formations)
-
-    @property
-    def formation_ids(self) -> tuple[int, ...]:
-        """Formation numbers, in file order."""
-        return tuple(formation.id for formation in self.formations)
-
-    def formation(self, formation_id: int) -> FormationPlan:
-        """The formation numbered ``formation_id``.
-
-        :raises KeyError: no such formation in the mission.
-        """
-        for formation in self.formations:
-            if formation.id == formation_id:
-                return formation
-        raise KeyError(f'formation {formation_id} is not in mission {self.name!r} '
-                       f'(formations {list(self.formation_ids)})')
-
-    def formation_of(self, agent_id: int) -> FormationPlan:
-        """The formation that quadcopter ``agent_id`` belongs to.
-
-        :raises KeyError: no formation has that agent.
-        """
-        for formation in self.formations:
-            if agent_id in formation.agent_ids:
-                return formation
-        raise KeyError(f'agent {agent_id} is not in mission {self.name!r}')
 
 
 # --------------------------------------------------------------------------
@@ -480,10 +243,16 @@ def _identifier(value: Any, path: str, what: str) -> int:
     return int(value)
 
 
-def _choice(value: Any, path: str, choices: Sequence[str], what: str) -> str:
-    if not isinstance(value, str) or value not in choices:
-        _fail(path, f'expected {what}: one of {", ".join(choices)}; found {_show(value)}')
-    return value
+_Word = TypeVar('_Word', Phase, Scheme, FaultKind)
+
+
+def _choice(value: Any, path: str, choices: Sequence[_Word], what: str) -> _Word:
+    """The member of ``choices`` (StrEnum words) that ``value`` spells."""
+    if isinstance(value, str):
+        for choice in choices:
+            if value == choice:
+                return choice
+    _fail(path, f'expected {what}: one of {", ".join(choices)}; found {_show(value)}')
 
 
 def _list(value: Any, path: str, what: str, *, nonempty: bool = True) -> list[Any]:
@@ -511,18 +280,18 @@ _FORMATION_KEYS = ('id', 'scheme', 'mass', 'agents', 'plan')
 _FORMATION_OPTIONAL = ('relay_graph',)
 _AGENT_KEYS = ('id', 'offset', 'initial_position')
 _PLAN_KEYS = ('start', 'yaw', 'legs')
-_LEG_KEYS: dict[str, tuple[str, ...]] = {
-    'join': ('phase', 'duration'),
-    'hover': ('phase', 'duration'),
-    'track': ('phase', 'to', 'speed'),
-    'sweep': ('phase', 'to', 'speed', 'amplitude', 'period'),
+_LEG_KEYS: dict[Phase, tuple[str, ...]] = {
+    Phase.JOIN: ('phase', 'duration'),
+    Phase.HOVER: ('phase', 'duration'),
+    Phase.TRACK: ('phase', 'to', 'speed'),
+    Phase.SWEEP: ('phase', 'to', 'speed', 'amplitude', 'period'),
 }
-_FAULT_KEYS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+_FAULT_KEYS: dict[FaultKind, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # kind: (required, optional)
-    'cut_uplink': (('at', 'kind', 'agent'), ('duration',)),
-    'cut_relay': (('at', 'kind', 'from', 'to'), ('duration',)),
-    'stop_station': (('at', 'kind', 'formation'), ()),
-    'restart_station': (('at', 'kind', 'formation'), ()),
+    FaultKind.CUT_UPLINK: (('at', 'kind', 'agent'), ('duration',)),
+    FaultKind.CUT_RELAY: (('at', 'kind', 'from', 'to'), ('duration',)),
+    FaultKind.STOP_STATION: (('at', 'kind', 'formation'), ()),
+    FaultKind.RESTART_STATION: (('at', 'kind', 'formation'), ()),
 }
 
 
@@ -594,7 +363,7 @@ def _parse_formation(raw: Any, path: str, limits: _Limits,
                      agent_paths: dict[int, str]) -> FormationPlan:
     entry = _mapping(raw, path, 'a formation', _FORMATION_KEYS, _FORMATION_OPTIONAL)
     formation_id = _identifier(entry['id'], f'{path}.id', 'a formation number')
-    scheme = _choice(entry['scheme'], f'{path}.scheme', SCHEMES, 'a control scheme')
+    scheme = _choice(entry['scheme'], f'{path}.scheme', tuple(Scheme), 'a control scheme')
     mass = _number(entry['mass'], f'{path}.mass', positive=True)
 
     agents: list[AgentSpec] = []
@@ -678,22 +447,22 @@ def _parse_plan(raw: Any, path: str, limits: _Limits) -> tuple[Vector3, float, t
 def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
                limits: _Limits) -> Leg:
     if not isinstance(raw, dict):
-        _fail(path, f'expected a leg (a mapping with a phase: {", ".join(PHASES)}), found '
+        _fail(path, f'expected a leg (a mapping with a phase: {", ".join(FLIGHT_PHASES)}), found '
                     f'{_type_name(raw)} {_show(raw)}')
     if 'phase' not in raw:
-        _fail(f'{path}.phase', f'missing; every leg needs a phase: {", ".join(PHASES)}')
-    phase = _choice(raw['phase'], f'{path}.phase', PHASES, 'a leg phase')
+        _fail(f'{path}.phase', f'missing; every leg needs a phase: {", ".join(FLIGHT_PHASES)}')
+    phase = _choice(raw['phase'], f'{path}.phase', FLIGHT_PHASES, 'a leg phase')
     entry = _mapping(raw, path, f'a {phase} leg', _LEG_KEYS[phase])
 
-    if index == 0 and phase != 'join':
+    if index == 0 and phase != Phase.JOIN:
         _fail(f'{path}.phase', f'expected the first leg to be join (the VL holds at '
                                f'plan.start while the agents take off and form up), '
                                f'found {phase}')
-    if index > 0 and phase == 'join':
+    if index > 0 and phase == Phase.JOIN:
         _fail(f'{path}.phase', 'expected join only as the first leg; use hover to hold '
                                'later in the plan')
 
-    if phase in ('join', 'hover'):
+    if phase in (Phase.JOIN, Phase.HOVER):
         duration = _number(entry['duration'], f'{path}.duration', positive=True)
         return Leg(phase, time, duration, position, position)
 
@@ -705,7 +474,7 @@ def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
                             f'(the end of the previous leg); use hover to hold a point')
     duration = length / speed
 
-    if phase == 'track':
+    if phase == Phase.TRACK:
         if speed > limits.max_speed:
             _fail(f'{path}.speed', f'expected at most mission.max_speed = '
                                    f'{limits.max_speed:g} m/s, found {speed:g} m/s')
@@ -756,10 +525,6 @@ def _check_initial_positions(mission: Mission) -> None:
 
 def _check_plan_geometry(mission: Mission) -> None:
     """Sampled checks: slots above ground, slot separation, altitude separation."""
-    # Imported here: separation and virtual_leader use this module's types.
-    from qf_ground_station.planner import separation
-    from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
-
     index_of = {formation.id: i for i, formation in enumerate(mission.formations)}
     times = separation.plan_times(mission, mission.sample_dt)
     for formation in mission.formations:
@@ -812,8 +577,8 @@ def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
             _fail(path, f'expected a fault (a mapping with at and kind), found '
                         f'{_type_name(raw_fault)} {_show(raw_fault)}')
         if 'kind' not in raw_fault:
-            _fail(f'{path}.kind', f'missing; every fault needs a kind: {", ".join(FAULT_KINDS)}')
-        kind = _choice(raw_fault['kind'], f'{path}.kind', FAULT_KINDS, 'a fault kind')
+            _fail(f'{path}.kind', f'missing; every fault needs a kind: {", ".join(FaultKind)}')
+        kind = _choice(raw_fault['kind'], f'{path}.kind', tuple(FaultKind), 'a fault kind')
         required, optional = _FAULT_KEYS[kind]
         entry = _mapping(raw_fault, path, f'a {kind} fault', required, optional)
         at = _number(entry['at'], f'{path}.at', nonnegative=True)
@@ -823,10 +588,10 @@ def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
         duration = (_number(entry['duration'], f'{path}.duration', positive=True)
                     if 'duration' in entry else None)
 
-        if kind == 'cut_uplink':
+        if kind == FaultKind.CUT_UPLINK:
             fault = Fault(at, kind, agent=_fault_agent(entry, path, 'agent', agents),
                           duration=duration)
-        elif kind == 'cut_relay':
+        elif kind == FaultKind.CUT_RELAY:
             source = _fault_agent(entry, path, 'from', agents)
             target = _fault_agent(entry, path, 'to', agents)
             if source == target:
@@ -844,13 +609,13 @@ def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
     faults.sort(key=lambda item: item[1].at)
     stopped: set[int] = set()
     for path, fault in faults:
-        if fault.kind == 'stop_station':
+        if fault.kind == FaultKind.STOP_STATION:
             assert fault.formation is not None
             if fault.formation in stopped:
                 _fail(path, f'station of formation {fault.formation} is already stopped at '
                             f't = {fault.at:g} s; restart it first')
             stopped.add(fault.formation)
-        elif fault.kind == 'restart_station':
+        elif fault.kind == FaultKind.RESTART_STATION:
             assert fault.formation is not None
             if fault.formation not in stopped:
                 _fail(path, f'expected an earlier stop_station of formation {fault.formation} '

@@ -38,7 +38,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qf_ground_station.planner.mission import FormationPlan, Mission
+from qf_ground_station.planner.model import FormationPlan, Mission
 from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
 
 Point2 = tuple[float, float]

@@ -35,7 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qf_ground_station.planner.mission import DONE_PHASE, FormationPlan, Leg
+from qf_common.vocabulary import Phase
+from qf_ground_station.planner.model import FormationPlan, Leg
 
 _CHAIN_TOLERANCE = 1e-9
 """How far a leg may start from the previous leg's end [s and m]."""
@@ -59,17 +60,17 @@ class VirtualLeaderSample:
     position: np.ndarray
     velocity: np.ndarray
     yaw: float
-    phase: str
+    phase: Phase
     leg_index: int
 
 
 class VirtualLeaderTrajectory:
     """The VL trajectory of one formation's plan.
 
-    :param plan: a validated formation (from :func:`~.mission.parse_mission`).
+    :param plan: a validated formation (from :func:`~.mission_file.parse_mission`).
     :raises ValueError: the legs do not chain (a leg starting elsewhere or at
         another time than where and when the previous one ended), which can only
-        happen with hand-built :class:`~.mission.Leg` objects.
+        happen with hand-built :class:`~.model.Leg` objects.
     """
 
     def __init__(self, plan: FormationPlan) -> None:
@@ -125,7 +126,7 @@ class VirtualLeaderTrajectory:
         if index == len(self._legs):
             position = self.end_position
             velocity = np.zeros(3)
-            phase = DONE_PHASE
+            phase = Phase.DONE
         else:
             leg = self._legs[index]
             position, velocity = _leg_state(leg, t - leg.start_time)
@@ -177,11 +178,11 @@ def _lateral(leg: Leg) -> np.ndarray:
 def _leg_positions(leg: Leg, tau: np.ndarray) -> np.ndarray:
     """Positions at times ``tau`` since the leg start, shape (n, 3) [m]."""
     start = np.asarray(leg.start, dtype=float)
-    if leg.phase in ('join', 'hover'):
+    if leg.phase in (Phase.JOIN, Phase.HOVER):
         return np.broadcast_to(start, (tau.size, 3)).copy()
     delta = np.asarray(leg.end, dtype=float) - start
     positions = start + np.outer(tau / leg.duration, delta)
-    if leg.phase == 'sweep':
+    if leg.phase == Phase.SWEEP:
         assert leg.period is not None
         positions += np.outer(leg.amplitude * np.sin(2.0 * math.pi * tau / leg.period),
                               _lateral(leg))
@@ -191,11 +192,11 @@ def _leg_positions(leg: Leg, tau: np.ndarray) -> np.ndarray:
 def _leg_state(leg: Leg, tau: float) -> tuple[np.ndarray, np.ndarray]:
     """Position [m] and velocity [m/s] at ``tau`` seconds into the leg."""
     position = _leg_positions(leg, np.array([tau]))[0]
-    if leg.phase in ('join', 'hover'):
+    if leg.phase in (Phase.JOIN, Phase.HOVER):
         return position, np.zeros(3)
     velocity = (np.asarray(leg.end, dtype=float) - np.asarray(leg.start, dtype=float)) \
         / leg.duration
-    if leg.phase == 'sweep':
+    if leg.phase == Phase.SWEEP:
         assert leg.period is not None
         omega = 2.0 * math.pi / leg.period
         velocity = velocity + leg.amplitude * omega * math.cos(omega * tau) * _lateral(leg)

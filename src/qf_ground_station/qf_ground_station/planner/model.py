@@ -1,0 +1,281 @@
+"""The mission model: frozen dataclasses of a validated mission, and its error.
+
+A mission describes one or more formations (paper, Sections 2 and 4): for each
+formation its control scheme, agent mass, the agents with their offsets from
+the formation's virtual leader (VL), an optional relay graph, and the mission
+planner's legs (join, track, sweep, hover) that drive the VL.  Missions are
+built by :func:`~qf_ground_station.planner.mission_file.parse_mission`, which
+checks them; this module only holds the data and the small properties derived
+from it, and imports no other planner module.
+
+Frames and units: positions are in the ``world`` frame (ENU, z up) in metres,
+times in seconds of mission time (t = 0 when the mission starts), yaw in
+radians about world z, speeds in m/s, masses in kg.
+
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from qf_common.vocabulary import Phase, Scheme
+
+Vector3 = tuple[float, float, float]
+"""A 3-vector [m; world frame, ENU, z up]."""
+
+
+class FaultKind(StrEnum):
+    """Kinds of injected faults (used by failover and the test harness)."""
+
+    CUT_UPLINK = 'cut_uplink'
+    """The ground-station uplink of one quadcopter is cut."""
+    CUT_RELAY = 'cut_relay'
+    """Relays from one quadcopter to another are cut."""
+    STOP_STATION = 'stop_station'
+    """The ground station of a formation stops; the peer station takes over."""
+    RESTART_STATION = 'restart_station'
+    """That station restarts and takes its formation back."""
+
+
+class MissionError(ValueError):
+    """A mission file or mapping that must not be flown.
+
+    ``str(error)`` reads ``<source>: <path>: <detail>``.
+
+    :ivar source: file name or label of the mission that was refused.
+    :ivar path: field path of the offending value, e.g. ``formations[0].agents[2].offset``.
+    :ivar detail: what was expected and what was found.
+    """
+
+    def __init__(self, source: str, path: str, detail: str) -> None:
+        super().__init__(f'{source}: {path}: {detail}')
+        self.source = source
+        self.path = path
+        self.detail = detail
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One quadcopter of a formation.
+
+    :ivar id: global quadcopter number (1-3 formation 1, 4-7 formation 2 in the paper).
+    :ivar offset: commanded slot relative to the virtual leader [m; world frame].
+        The slot is ``VL position + offset``; the offset does not rotate with yaw.
+    :ivar initial_position: where the quadcopter starts (on the ground, z = 0, in the
+        shipped missions) [m; world frame].
+    """
+
+    id: int
+    offset: Vector3
+    initial_position: Vector3
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One resolved leg of a mission plan, chained from the previous leg's end.
+
+    Times are mission time; the leg covers ``[start_time, end_time)``.
+
+    :ivar phase: ``join`` or ``hover`` (hold ``start``), ``track`` (straight line at
+        constant speed) or ``sweep`` (straight line plus a sinusoid across it in X-Y);
+        one of :data:`~qf_common.vocabulary.FLIGHT_PHASES`.
+    :ivar start_time: mission time the leg begins [s].
+    :ivar duration: length of the leg in time [s], > 0. For track and sweep it is
+        ``|end - start| / speed``.
+    :ivar start: VL position at the start of the leg [m; world frame].
+    :ivar end: VL position at the end of the leg [m; world frame]; equal to ``start``
+        for join and hover.
+    :ivar speed: progress speed along ``start -> end`` [m/s]; 0 for join and hover.
+    :ivar amplitude: sweep amplitude across the leg direction [m]; 0 unless sweep.
+    :ivar period: sweep period [s]; ``None`` unless sweep.
+    """
+
+    phase: Phase
+    start_time: float
+    duration: float
+    start: Vector3
+    end: Vector3
+    speed: float = 0.0
+    amplitude: float = 0.0
+    period: float | None = None
+
+    @property
+    def end_time(self) -> float:
+        """Mission time the leg ends [s]."""
+        return self.start_time + self.duration
+
+    @property
+    def peak_speed(self) -> float:
+        """Largest VL speed during the leg [m/s].
+
+        For a sweep the along-leg and across-leg velocities are orthogonal, so the
+        peak is ``sqrt(speed**2 + (2*pi*amplitude/period)**2)``.
+        """
+        if self.period is None:
+            return self.speed
+        return math.hypot(self.speed, 2.0 * math.pi * self.amplitude / self.period)
+
+
+@dataclass(frozen=True)
+class FormationPlan:
+    """One formation: its agents, scheme, and the plan its ground station flies.
+
+    :ivar id: formation number (1: triangle, 2: parallelogram in the paper).
+    :ivar scheme: ``servo`` (LQR PI servomechanism) or ``model_following``.
+    :ivar mass: mass of each quadcopter of the formation [kg] (homogeneous formation).
+    :ivar agents: the quadcopters, in file order.
+    :ivar relay_graph: ``(agent, neighbours)`` pairs, sorted by agent: the neighbours
+        (in file order) whose relays the agent accepts when its uplink is lost.
+        Agents not listed accept no relays. See :meth:`relay_sources`.
+    :ivar start: VL position of the join [m; world frame].
+    :ivar yaw: commanded VL yaw for the whole plan [rad; about world z].
+    :ivar legs: the resolved legs; the first is always ``join``.
+    """
+
+    id: int
+    scheme: Scheme
+    mass: float
+    agents: tuple[AgentSpec, ...]
+    relay_graph: tuple[tuple[int, tuple[int, ...]], ...]
+    start: Vector3
+    yaw: float
+    legs: tuple[Leg, ...]
+
+    @property
+    def duration(self) -> float:
+        """Mission time at which the last leg ends [s]."""
+        return self.legs[-1].end_time
+
+    @property
+    def end(self) -> Vector3:
+        """VL position held after the last leg [m; world frame]."""
+        return self.legs[-1].end
+
+    @property
+    def agent_ids(self) -> tuple[int, ...]:
+        """Quadcopter numbers of the formation, in file order."""
+        return tuple(agent.id for agent in self.agents)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """Offsets of the agents from the VL, shape (n_agents, 3) [m; world frame]."""
+        return np.array([agent.offset for agent in self.agents], dtype=float)
+
+    def agent(self, agent_id: int) -> AgentSpec:
+        """The agent with global number ``agent_id``.
+
+        :raises KeyError: the agent is not in this formation.
+        """
+        for agent in self.agents:
+            if agent.id == agent_id:
+                return agent
+        raise KeyError(f'agent {agent_id} is not in formation {self.id} '
+                       f'(agents {list(self.agent_ids)})')
+
+    def relay_sources(self, agent_id: int) -> tuple[int, ...]:
+        """Neighbours whose relays ``agent_id`` accepts, in file order (may be empty)."""
+        for agent, neighbours in self.relay_graph:
+            if agent == agent_id:
+                return neighbours
+        return ()
+
+    @property
+    def relay_map(self) -> dict[int, tuple[int, ...]]:
+        """The relay graph as a fresh dict ``agent -> neighbours`` (every agent present)."""
+        return {agent_id: self.relay_sources(agent_id) for agent_id in self.agent_ids}
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One injected fault (consumed by failover and the test harness).
+
+    :ivar at: mission time the fault starts [s], >= 0.
+    :ivar kind: what fails, a :class:`FaultKind`.
+    :ivar agent: quadcopter whose uplink is cut (``cut_uplink``), else ``None``.
+    :ivar formation: formation whose station stops or restarts (``stop_station``,
+        ``restart_station``), else ``None``.
+    :ivar from_agent: relaying quadcopter of a cut relay (``cut_relay``), else ``None``.
+    :ivar to_agent: receiving quadcopter of a cut relay (``cut_relay``), else ``None``.
+    :ivar duration: how long a cut lasts [s]; ``None`` for "until the end of the
+        run" and always ``None`` for station faults.
+    """
+
+    at: float
+    kind: FaultKind
+    agent: int | None = None
+    formation: int | None = None
+    from_agent: int | None = None
+    to_agent: int | None = None
+    duration: float | None = None
+
+    @property
+    def until(self) -> float:
+        """Mission time the fault ends [s]; ``inf`` when it lasts to the end."""
+        return math.inf if self.duration is None else self.at + self.duration
+
+
+@dataclass(frozen=True)
+class Mission:
+    """A validated mission.
+
+    :ivar name: mission name (letters, digits, ``_ . -``; used in bag folder names).
+    :ivar min_separation: least distance between any two commanded slots, of any
+        formations, at any commanded point [m].
+    :ivar min_altitude_separation: least vertical gap between the slot altitude bands
+        of two formations whose footprints overlap horizontally [m].
+    :ivar footprint_margin: margin added around each formation's slot hull when
+        testing horizontal overlap [m].
+    :ivar max_speed: bound on the peak VL speed of every leg [m/s].
+    :ivar min_sweep_period: least sweep period [s] (closed-loop bandwidth bound).
+    :ivar sample_dt: step of the common mission-time grid of the plan checks [s].
+    :ivar formations: the formations, in file order; any number, ids unique.
+    :ivar faults: injected faults, sorted by ``at`` (stable).
+    :ivar source: file name or label the mission came from.
+    """
+
+    name: str
+    min_separation: float
+    min_altitude_separation: float
+    footprint_margin: float
+    max_speed: float
+    min_sweep_period: float
+    sample_dt: float
+    formations: tuple[FormationPlan, ...]
+    faults: tuple[Fault, ...] = ()
+    source: str = '<mission>'
+
+    @property
+    def duration(self) -> float:
+        """Mission time at which the last formation's last leg ends [s]."""
+        return max(formation.duration for formation in self.formations)
+
+    @property
+    def formation_ids(self) -> tuple[int, ...]:
+        """Formation numbers, in file order."""
+        return tuple(formation.id for formation in self.formations)
+
+    def formation(self, formation_id: int) -> FormationPlan:
+        """The formation numbered ``formation_id``.
+
+        :raises KeyError: no such formation in the mission.
+        """
+        for formation in self.formations:
+            if formation.id == formation_id:
+                return formation
+        raise KeyError(f'formation {formation_id} is not in mission {self.name!r} '
+                       f'(formations {list(self.formation_ids)})')
+
+    def formation_of(self, agent_id: int) -> FormationPlan:
+        """The formation that quadcopter ``agent_id`` belongs to.
+
+        :raises KeyError: no formation has that agent.
+        """
+        for formation in self.formations:
+            if agent_id in formation.agent_ids:
+                return formation
+        raise KeyError(f'agent {agent_id} is not in mission {self.name!r}')
