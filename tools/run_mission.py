@@ -27,7 +27,7 @@ from pathlib import Path
 
 import rclpy
 
-from qf_ground_station.planner.mission import Mission, MissionError, load_mission
+from qf_ground_station.planner import Mission, MissionError, load_mission
 from qf_tools import processes as proc
 from qf_tools.monitor import MissionMonitor, fmt
 from qf_tools.summary import render, summarize

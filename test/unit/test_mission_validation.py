@@ -11,14 +11,11 @@ from typing import Any
 import pytest
 import yaml
 
-from qf_ground_station.planner.mission import (
+from qf_ground_station.planner import Mission, MissionError, load_mission, parse_mission
+from qf_ground_station.planner.mission_file import (
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,
     DEFAULT_SAMPLE_DT,
-    Mission,
-    MissionError,
-    load_mission,
-    parse_mission,
 )
 
 MISSIONS = Path(__file__).resolve().parents[2] / 'missions'
@@ -196,8 +193,8 @@ def test_empty_file_is_refused_as_not_a_mapping(tmp_path: Path) -> None:
 
 def test_duplicate_yaml_key_is_refused(tmp_path: Path) -> None:
     path = tmp_path / 'dup.yaml'
-    path.write_text(yaml.safe_dump(valid()).replace('  min_separation: 5.0\n',
-                                                    '  min_separation: 5.0\n  min_separation: 1\n'))
+    twice = '  min_separation: 5.0\n  min_separation: 1\n'
+    path.write_text(yaml.safe_dump(valid()).replace('  min_separation: 5.0\n', twice))
     with pytest.raises(MissionError, match="duplicate key 'min_separation'"):
         load_mission(path)
 

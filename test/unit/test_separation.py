@@ -10,19 +10,19 @@ from typing import Any
 import numpy as np
 import pytest
 
-from qf_ground_station.planner.mission import Mission, load_mission, parse_mission
-from qf_ground_station.planner.separation import (
+from qf_ground_station.planner import (
     Footprint,
+    Mission,
     check_altitude_separation,
-    convex_hull,
     footprint,
-    footprint_distance,
     footprints_overlap,
+    load_mission,
     min_slot_distance,
+    parse_mission,
     plan_times,
     safe_altitude,
-    vertical_gap,
 )
+from qf_ground_station.planner.separation import convex_hull, footprint_distance, vertical_gap
 
 MISSIONS = Path(__file__).resolve().parents[2] / 'missions'
 

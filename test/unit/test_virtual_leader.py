@@ -9,8 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from qf_ground_station.planner.mission import FormationPlan, parse_mission
-from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
+from qf_ground_station.planner import FormationPlan, VirtualLeaderTrajectory, parse_mission
 
 TOL = 1e-9
 

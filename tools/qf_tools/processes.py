@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from qf_common.names import formation_namespace, quad_namespace
-from qf_ground_station.planner.mission import Mission
+from qf_ground_station.planner import Mission
 
 _PR_SET_PDEATHSIG = 1
 

@@ -15,9 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .planner.mission import FormationPlan
-from .planner.separation import Footprint, formation_footprint, safe_altitude
-from .planner.virtual_leader import VirtualLeaderTrajectory
+from .planner import (
+    Footprint,
+    FormationPlan,
+    VirtualLeaderTrajectory,
+    formation_footprint,
+    safe_altitude,
+)
 
 PHASE_WAITING = "waiting"
 

@@ -41,7 +41,7 @@ from qf_interfaces.msg import AgentStatus, GroundStationStatus, VirtualLeaderCom
 
 from . import conversions as cv
 from .commander import PHASE_WAITING, FormationCommander
-from .planner.mission import load_mission
+from .planner import load_mission
 from .standby import (
     KIND_HANDBACK,
     KIND_RESUME,

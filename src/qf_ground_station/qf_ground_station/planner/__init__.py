@@ -1,0 +1,82 @@
+"""The mission planner: mission files, the virtual-leader trajectory and separation.
+
+Import the public API from here::
+
+    from qf_ground_station.planner import load_mission, Mission, MissionError
+
+The modules are layered, each importing only the ones above it:
+
+``model``
+    frozen dataclasses of a validated mission (:class:`Mission`,
+    :class:`FormationPlan`, :class:`AgentSpec`, :class:`Leg`, :class:`Fault`)
+    and :class:`MissionError`;
+``virtual_leader``
+    the VL position of a formation as a function of mission time;
+``separation``
+    footprints, slot and altitude separation on the plan, and the run-time
+    altitude guard :func:`safe_altitude`;
+``checks``
+    the checks of a built mission as a whole (:func:`check_plan`);
+``mission_file``
+    YAML and decoded mappings to the model, field by field
+    (:func:`load_mission`, :func:`parse_mission`).
+
+No module of the package imports rclpy.
+"""
+
+from qf_ground_station.planner.checks import check_plan
+from qf_ground_station.planner.mission_file import load_mission, parse_mission
+from qf_ground_station.planner.model import (
+    AgentSpec,
+    Fault,
+    FaultKind,
+    FormationPlan,
+    Leg,
+    Mission,
+    MissionError,
+    Vector3,
+)
+from qf_ground_station.planner.separation import (
+    AltitudeConflict,
+    AltitudeDecision,
+    Footprint,
+    SlotDistance,
+    check_altitude_separation,
+    footprint,
+    footprints_overlap,
+    formation_footprint,
+    min_slot_distance,
+    plan_times,
+    safe_altitude,
+)
+from qf_ground_station.planner.virtual_leader import (
+    VirtualLeaderSample,
+    VirtualLeaderTrajectory,
+)
+
+__all__ = [
+    'AgentSpec',
+    'AltitudeConflict',
+    'AltitudeDecision',
+    'Fault',
+    'FaultKind',
+    'Footprint',
+    'FormationPlan',
+    'Leg',
+    'Mission',
+    'MissionError',
+    'SlotDistance',
+    'Vector3',
+    'VirtualLeaderSample',
+    'VirtualLeaderTrajectory',
+    'check_altitude_separation',
+    'check_plan',
+    'footprint',
+    'footprints_overlap',
+    'formation_footprint',
+    'load_mission',
+    'min_slot_distance',
+    'parse_mission',
+    'plan_times',
+    'safe_altitude',
+]

@@ -21,7 +21,7 @@ Terms used throughout (positions [m; world frame, ENU, z up]):
 
 Plan-time checks sample every formation's VL on one mission-time grid
 (:func:`plan_times`), all formations running concurrently from t = 0; they are
-called by :func:`~.mission.parse_mission` and can be called again by tools.
+called by :func:`~.checks.check_plan` and can be called again by tools.
 The run-time guard :func:`safe_altitude` is called by a ground station every
 command period with the peer station's last report.
 

@@ -145,7 +145,8 @@ class VirtualLeaderTrajectory:
         """
         t = np.asarray(times, dtype=float)
         if t.ndim != 1:
-            raise ValueError(f'times: expected a 1-D array of mission times, found shape {t.shape}')
+            raise ValueError(f'times: expected a 1-D array of mission times, '
+                             f'found shape {t.shape}')
         if t.size and (not np.all(np.isfinite(t)) or np.min(t) < 0.0):
             bad = t[~np.isfinite(t) | (t < 0.0)][0]
             raise ValueError(f'times: expected finite mission times >= 0 s, found {bad!r}')

@@ -1,0 +1,558 @@
+"""Mission files: YAML to the mission model, with strict field-by-field validation.
+
+A mission file (``docs/mission-format.md``) describes any number of formations
+(paper, Sections 2 and 4; formation ids unique): for each formation its control
+scheme, agent mass, the agents with their offsets from the formation's virtual
+leader (VL), an optional relay graph, and the mission planner's legs (join,
+track, sweep, hover) that drive the VL; and, optionally, the faults to inject.
+
+Everything is checked before anything flies.  :func:`parse_mission` refuses a
+mission with a :class:`~.model.MissionError` whose message starts with the
+field path
+(``formations[0].agents[2].offset: expected 3 finite numbers, found [1, 'a', 3]``)
+for:
+
+* structure: unknown keys (the message lists the allowed ones), missing keys,
+  wrong types, NaN/inf, non-positive durations, speeds, periods and masses,
+  unknown phases, schemes and fault kinds;
+* identity: duplicate agent ids, an agent id used in two formations, duplicate
+  formation ids, a relay graph naming agents outside the formation;
+* legs and offsets: two offsets of one formation closer than
+  ``min_separation``; a leg faster than ``max_speed``; a sweep faster than the
+  bandwidth bound ``min_sweep_period`` or ending off its line;
+* the plan as a whole, by :func:`~.checks.check_plan` once the formations are
+  built: start positions, slots above the ground, slot separation between
+  every pair of slots and altitude separation between every pair of formations
+  whose footprints overlap;
+* faults: unknown agents or formations, a restart without a stop.
+
+Frames and units: positions are in the ``world`` frame (ENU, z up) in metres,
+times in seconds of mission time (t = 0 when the mission starts), yaw in
+radians about world z, speeds in m/s, masses in kg.
+
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, NoReturn, TypeVar
+
+import yaml
+
+from qf_common.checks import is_finite_number
+from qf_common.vocabulary import FLIGHT_PHASES, Phase, Scheme
+from qf_ground_station.planner.checks import check_plan
+from qf_ground_station.planner.model import (
+    AgentSpec,
+    Fault,
+    FaultKind,
+    FormationPlan,
+    Leg,
+    Mission,
+    MissionError,
+    Vector3,
+)
+
+DEFAULT_MAX_SPEED = 4.0
+"""Default bound on the peak virtual-leader speed of any leg [m/s]."""
+
+DEFAULT_MIN_SWEEP_PERIOD = 15.0
+"""Default lower bound on a sweep's period [s] (closed-loop bandwidth, see docs)."""
+
+DEFAULT_SAMPLE_DT = 0.5
+"""Default step of the plan-time separation grid [s]."""
+
+_HALF_PERIOD_TOLERANCE = 1e-6
+"""How far from a whole number of half periods a sweep may end [half periods]."""
+
+_NAME_PATTERN = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9_.-]*$')
+
+
+# --------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------
+
+class _StrictLoader(yaml.SafeLoader):
+    """Safe YAML loader that refuses duplicate keys in a mapping."""
+
+
+def _construct_mapping_without_duplicates(loader: _StrictLoader, node: yaml.MappingNode,
+                                          deep: bool = False) -> dict[Any, Any]:
+    loader.flatten_mapping(node)
+    seen: dict[Any, Any] = {}
+    for key_node, value_node in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in seen
+        except TypeError:  # unhashable key; let SafeLoader report it
+            duplicate = False
+        if duplicate:
+            raise yaml.constructor.ConstructorError(
+                'while constructing a mapping', node.start_mark,
+                f'found duplicate key {key!r}', key_node.start_mark)
+        seen[key] = loader.construct_object(value_node, deep=deep)
+    return seen
+
+
+_StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
+                              _construct_mapping_without_duplicates)
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read and validate a mission file.
+
+    :param path: the YAML mission file.
+    :return: the validated mission, with ``source`` set to ``str(path)``.
+    :raises MissionError: the file cannot be read, is not YAML (or repeats a key in
+        a mapping), is not a mapping, or fails any check of :func:`parse_mission`.
+    """
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as error:
+        raise MissionError(source, '(file)', f'cannot read the mission file: {error}') from error
+    try:
+        data = yaml.load(text, Loader=_StrictLoader)
+    except yaml.YAMLError as error:
+        raise MissionError(source, '(file)', f'expected a YAML document, found a YAML error '
+                                             f'{_describe_yaml_error(error)}') from error
+    return parse_mission(data, source=source)
+
+
+def _describe_yaml_error(error: yaml.YAMLError) -> str:
+    """``at line L, column C: problem (context)`` for a PyYAML error."""
+    if isinstance(error, yaml.MarkedYAMLError):
+        mark = error.problem_mark or error.context_mark
+        where = f'at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+        problem = error.problem or 'invalid YAML'
+        context = f' ({error.context})' if error.context else ''
+        return f'{where}: {problem}{context}'
+    return ': ' + ' '.join(str(error).split())
+
+
+class _FieldError(Exception):
+    """Internal: a field failed validation (path and detail, no source yet)."""
+
+    def __init__(self, path: str, detail: str) -> None:
+        super().__init__(path, detail)
+        self.path = path
+        self.detail = detail
+
+
+def _fail(path: str, detail: str) -> NoReturn:
+    raise _FieldError(path, detail)
+
+
+def parse_mission(data: Any, source: str = '<mission>') -> Mission:
+    """Validate a mission given as the mapping a YAML file decodes to.
+
+    :param data: the decoded document (normally a dict with ``mission``,
+        ``formations`` and optionally ``faults``).
+    :param source: file name or label used in error messages and kept in
+        :attr:`Mission.source`.
+    :return: the validated, resolved mission.
+    :raises MissionError: on the first problem found; the message names the field
+        path, what was expected and what was found.
+    """
+    try:
+        return _parse(data, source)
+    except _FieldError as error:
+        raise MissionError(source, error.path, error.detail) from None
+
+
+# --------------------------------------------------------------------------
+# Field helpers
+# --------------------------------------------------------------------------
+
+def _show(value: Any) -> str:
+    """Short repr of a found value for error messages."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + '...'
+
+
+def _type_name(value: Any) -> str:
+    return 'null' if value is None else type(value).__name__
+
+
+def _mapping(value: Any, path: str, what: str, required: Sequence[str],
+             optional: Sequence[str] = ()) -> dict[str, Any]:
+    """Check ``value`` is a mapping with exactly the allowed string keys."""
+    allowed = list(required) + list(optional)
+    if not isinstance(value, dict):
+        _fail(path, f'expected {what} (a mapping with keys {", ".join(allowed)}), '
+                    f'found {_type_name(value)} {_show(value)}')
+    for key in value:
+        if key not in allowed:
+            _fail(_join(path, key), f'unknown key {key!r} in {what}; allowed keys: '
+                                    f'{", ".join(allowed)}')
+    for key in required:
+        if key not in value:
+            _fail(_join(path, key), f'missing; {what} requires keys {", ".join(required)}'
+                  + (f' (optional: {", ".join(optional)})' if optional else ''))
+    return value
+
+
+def _join(path: str, key: Any) -> str:
+    if path == _ROOT:
+        path = ''
+    if isinstance(key, str) and re.fullmatch(r'[A-Za-z_][A-Za-z0-9_]*', key):
+        return f'{path}.{key}' if path else key
+    return f'{path}[{key!r}]' if path else repr(key)
+
+
+def _number(value: Any, path: str, *, positive: bool = False,
+            nonnegative: bool = False) -> float:
+    """A finite real number (not bool), optionally > 0 or >= 0."""
+    bound = ' > 0' if positive else ' >= 0' if nonnegative else ''
+    if not is_finite_number(value):
+        _fail(path, f'expected a finite number{bound}, found {_type_name(value)} {_show(value)}')
+    number = float(value)
+    if positive and number <= 0.0:
+        _fail(path, f'expected a finite number > 0, found {_show(value)}')
+    if nonnegative and number < 0.0:
+        _fail(path, f'expected a finite number >= 0, found {_show(value)}')
+    return number
+
+
+def _vector3(value: Any, path: str) -> Vector3:
+    """Exactly three finite numbers."""
+    if (not isinstance(value, (list, tuple)) or len(value) != 3
+            or not all(is_finite_number(v) for v in value)):
+        _fail(path, f'expected 3 finite numbers, found {_show(value)}')
+    return (float(value[0]), float(value[1]), float(value[2]))
+
+
+def _identifier(value: Any, path: str, what: str) -> int:
+    """A positive integer id (not bool)."""
+    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        _fail(path, f'expected {what} (an integer >= 1), found {_type_name(value)} {_show(value)}')
+    return int(value)
+
+
+_Word = TypeVar('_Word', Phase, Scheme, FaultKind)
+
+
+def _choice(value: Any, path: str, choices: Sequence[_Word], what: str) -> _Word:
+    """The member of ``choices`` (StrEnum words) that ``value`` spells."""
+    if isinstance(value, str):
+        for choice in choices:
+            if value == choice:
+                return choice
+    _fail(path, f'expected {what}: one of {", ".join(choices)}; found {_show(value)}')
+
+
+def _list(value: Any, path: str, what: str, *, nonempty: bool = True) -> list[Any]:
+    if not isinstance(value, list):
+        _fail(path, f'expected a list of {what}, found {_type_name(value)} {_show(value)}')
+    if nonempty and not value:
+        _fail(path, f'expected a non-empty list of {what}, found []')
+    return value
+
+
+# --------------------------------------------------------------------------
+# Parsing proper
+# --------------------------------------------------------------------------
+
+_ROOT = '(top level)'
+_TOP_KEYS = ('mission', 'formations')
+_TOP_OPTIONAL = ('faults',)
+_MISSION_KEYS = ('name', 'min_separation', 'min_altitude_separation', 'footprint_margin')
+_MISSION_OPTIONAL = ('max_speed', 'min_sweep_period', 'sample_dt')
+_FORMATION_KEYS = ('id', 'scheme', 'mass', 'agents', 'plan')
+_FORMATION_OPTIONAL = ('relay_graph',)
+_AGENT_KEYS = ('id', 'offset', 'initial_position')
+_PLAN_KEYS = ('start', 'yaw', 'legs')
+_LEG_KEYS: dict[Phase, tuple[str, ...]] = {
+    Phase.JOIN: ('phase', 'duration'),
+    Phase.HOVER: ('phase', 'duration'),
+    Phase.TRACK: ('phase', 'to', 'speed'),
+    Phase.SWEEP: ('phase', 'to', 'speed', 'amplitude', 'period'),
+}
+_FAULT_KEYS: dict[FaultKind, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    # kind: (required, optional)
+    FaultKind.CUT_UPLINK: (('at', 'kind', 'agent'), ('duration',)),
+    FaultKind.CUT_RELAY: (('at', 'kind', 'from', 'to'), ('duration',)),
+    FaultKind.STOP_STATION: (('at', 'kind', 'formation'), ()),
+    FaultKind.RESTART_STATION: (('at', 'kind', 'formation'), ()),
+}
+
+
+@dataclass(frozen=True)
+class _Limits:
+    min_separation: float
+    max_speed: float
+    min_sweep_period: float
+
+
+def _parse(data: Any, source: str) -> Mission:
+    top = _mapping(data, _ROOT, 'a mission document', _TOP_KEYS, _TOP_OPTIONAL)
+    header = _mapping(top['mission'], 'mission', 'the mission header',
+                      _MISSION_KEYS, _MISSION_OPTIONAL)
+
+    name = header['name']
+    if not isinstance(name, str) or not _NAME_PATTERN.fullmatch(name):
+        _fail('mission.name', 'expected a name of letters, digits, _ . - (not starting '
+                              f'with . or -), found {_show(name)}')
+    min_separation = _number(header['min_separation'], 'mission.min_separation', positive=True)
+    min_altitude_separation = _number(header['min_altitude_separation'],
+                                      'mission.min_altitude_separation', positive=True)
+    footprint_margin = _number(header['footprint_margin'], 'mission.footprint_margin',
+                               nonnegative=True)
+    max_speed = _number(header.get('max_speed', DEFAULT_MAX_SPEED), 'mission.max_speed',
+                        positive=True)
+    min_sweep_period = _number(header.get('min_sweep_period', DEFAULT_MIN_SWEEP_PERIOD),
+                               'mission.min_sweep_period', positive=True)
+    sample_dt = _number(header.get('sample_dt', DEFAULT_SAMPLE_DT), 'mission.sample_dt',
+                        positive=True)
+    limits = _Limits(min_separation, max_speed, min_sweep_period)
+
+    raw_formations = _list(top['formations'], 'formations', 'formations')
+    formations: list[FormationPlan] = []
+    formation_paths: dict[int, str] = {}
+    agent_paths: dict[int, str] = {}
+    for index, raw in enumerate(raw_formations):
+        path = f'formations[{index}]'
+        formation = _parse_formation(raw, path, limits, agent_paths)
+        if formation.id in formation_paths:
+            _fail(f'{path}.id', f'formation {formation.id} is already defined by '
+                                f'{formation_paths[formation.id]}')
+        formation_paths[formation.id] = path
+        formations.append(formation)
+
+    mission = Mission(
+        name=name,
+        min_separation=min_separation,
+        min_altitude_separation=min_altitude_separation,
+        footprint_margin=footprint_margin,
+        max_speed=max_speed,
+        min_sweep_period=min_sweep_period,
+        sample_dt=sample_dt,
+        formations=tuple(formations),
+        faults=(),
+        source=source,
+    )
+    check_plan(mission)
+    faults = _parse_faults(top.get('faults', []), mission)
+    return replace(mission, faults=faults)
+
+
+def _parse_formation(raw: Any, path: str, limits: _Limits,
+                     agent_paths: dict[int, str]) -> FormationPlan:
+    entry = _mapping(raw, path, 'a formation', _FORMATION_KEYS, _FORMATION_OPTIONAL)
+    formation_id = _identifier(entry['id'], f'{path}.id', 'a formation number')
+    scheme = _choice(entry['scheme'], f'{path}.scheme', tuple(Scheme), 'a control scheme')
+    mass = _number(entry['mass'], f'{path}.mass', positive=True)
+
+    agents: list[AgentSpec] = []
+    for index, raw_agent in enumerate(_list(entry['agents'], f'{path}.agents', 'agents')):
+        agent_path = f'{path}.agents[{index}]'
+        agent_entry = _mapping(raw_agent, agent_path, 'an agent', _AGENT_KEYS)
+        agent_id = _identifier(agent_entry['id'], f'{agent_path}.id', 'a quadcopter number')
+        if agent_id in agent_paths:
+            _fail(f'{agent_path}.id', f'quadcopter {agent_id} is already used by '
+                                      f'{agent_paths[agent_id]}; numbers are global')
+        agent_paths[agent_id] = agent_path
+        offset = _vector3(agent_entry['offset'], f'{agent_path}.offset')
+        initial = _vector3(agent_entry['initial_position'], f'{agent_path}.initial_position')
+        for other_index, other in enumerate(agents):
+            gap = math.dist(offset, other.offset)
+            if gap < limits.min_separation:
+                _fail(f'{agent_path}.offset',
+                      f'expected at least mission.min_separation = {limits.min_separation:g} m '
+                      f'from every other offset of the formation, found {gap:.3g} m from '
+                      f'quadcopter {other.id} ({path}.agents[{other_index}].offset = '
+                      f'{list(other.offset)})')
+        agents.append(AgentSpec(agent_id, offset, initial))
+
+    relay_graph = _parse_relay_graph(entry.get('relay_graph', {}), f'{path}.relay_graph',
+                                     tuple(agent.id for agent in agents), formation_id)
+    start, yaw, legs = _parse_plan(entry['plan'], f'{path}.plan', limits)
+    return FormationPlan(formation_id, scheme, mass, tuple(agents), relay_graph,
+                         start, yaw, legs)
+
+
+def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],
+                       formation_id: int) -> tuple[tuple[int, tuple[int, ...]], ...]:
+    if raw is None:
+        raw = {}
+    if not isinstance(raw, dict):
+        _fail(path, f'expected a mapping quadcopter -> list of neighbours, found '
+                    f'{_type_name(raw)} {_show(raw)}')
+    members = f'the agents of formation {formation_id}: {", ".join(map(str, agent_ids))}'
+    graph: list[tuple[int, tuple[int, ...]]] = []
+    for key, value in raw.items():
+        key_path = f'{path}[{key!r}]'
+        if not isinstance(key, int) or isinstance(key, bool) or key not in agent_ids:
+            _fail(key_path, f'expected a key among {members}; found {_show(key)}')
+        if not isinstance(value, list):
+            _fail(key_path, f'expected a list of neighbours, found {_type_name(value)} '
+                            f'{_show(value)}')
+        neighbours: list[int] = []
+        for index, neighbour in enumerate(value):
+            neighbour_path = f'{key_path}[{index}]'
+            if (not isinstance(neighbour, int) or isinstance(neighbour, bool)
+                    or neighbour not in agent_ids):
+                _fail(neighbour_path, f'expected a neighbour among {members}; found '
+                                      f'{_show(neighbour)}')
+            if neighbour == key:
+                _fail(neighbour_path, f'quadcopter {key} cannot relay to itself')
+            if neighbour in neighbours:
+                _fail(neighbour_path, f'neighbour {neighbour} is listed twice')
+            neighbours.append(neighbour)
+        graph.append((key, tuple(neighbours)))
+    return tuple(sorted(graph))
+
+
+def _parse_plan(raw: Any, path: str, limits: _Limits) -> tuple[Vector3, float, tuple[Leg, ...]]:
+    plan = _mapping(raw, path, 'a plan', _PLAN_KEYS)
+    start = _vector3(plan['start'], f'{path}.start')
+    yaw = _number(plan['yaw'], f'{path}.yaw')
+    raw_legs = _list(plan['legs'], f'{path}.legs', 'legs')
+
+    legs: list[Leg] = []
+    position = start
+    time = 0.0
+    for index, raw_leg in enumerate(raw_legs):
+        leg_path = f'{path}.legs[{index}]'
+        leg = _parse_leg(raw_leg, leg_path, index, position, time, limits)
+        legs.append(leg)
+        position = leg.end
+        time = leg.end_time
+    return start, yaw, tuple(legs)
+
+
+def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
+               limits: _Limits) -> Leg:
+    if not isinstance(raw, dict):
+        _fail(path, f'expected a leg (a mapping with a phase: {", ".join(FLIGHT_PHASES)}), found '
+                    f'{_type_name(raw)} {_show(raw)}')
+    if 'phase' not in raw:
+        _fail(f'{path}.phase', f'missing; every leg needs a phase: {", ".join(FLIGHT_PHASES)}')
+    phase = _choice(raw['phase'], f'{path}.phase', FLIGHT_PHASES, 'a leg phase')
+    entry = _mapping(raw, path, f'a {phase} leg', _LEG_KEYS[phase])
+
+    if index == 0 and phase != Phase.JOIN:
+        _fail(f'{path}.phase', f'expected the first leg to be join (the VL holds at '
+                               f'plan.start while the agents take off and form up), '
+                               f'found {phase}')
+    if index > 0 and phase == Phase.JOIN:
+        _fail(f'{path}.phase', 'expected join only as the first leg; use hover to hold '
+                               'later in the plan')
+
+    if phase in (Phase.JOIN, Phase.HOVER):
+        duration = _number(entry['duration'], f'{path}.duration', positive=True)
+        return Leg(phase, time, duration, position, position)
+
+    end = _vector3(entry['to'], f'{path}.to')
+    speed = _number(entry['speed'], f'{path}.speed', positive=True)
+    length = math.dist(position, end)
+    if length == 0.0:
+        _fail(f'{path}.to', f'expected a point other than the leg start {list(position)} '
+                            f'(the end of the previous leg); use hover to hold a point')
+    duration = length / speed
+
+    if phase == Phase.TRACK:
+        if speed > limits.max_speed:
+            _fail(f'{path}.speed', f'expected at most mission.max_speed = '
+                                   f'{limits.max_speed:g} m/s, found {speed:g} m/s')
+        return Leg(phase, time, duration, position, end, speed)
+
+    amplitude = _number(entry['amplitude'], f'{path}.amplitude', positive=True)
+    period = _number(entry['period'], f'{path}.period', positive=True)
+    if math.hypot(end[0] - position[0], end[1] - position[1]) == 0.0:
+        _fail(f'{path}.to', f'expected a horizontal displacement from the leg start '
+                            f'{list(position)} (the sweep is across the leg direction in '
+                            f'the X-Y plane), found a vertical leg to {list(end)}')
+    if period < limits.min_sweep_period:
+        _fail(f'{path}.period', f'expected at least mission.min_sweep_period = '
+                                f'{limits.min_sweep_period:g} s (the sweep must stay within '
+                                f'the closed-loop bandwidth), found {period:g} s')
+    half_periods = duration / (period / 2.0)
+    whole = round(half_periods)
+    if whole < 1 or abs(half_periods - whole) > _HALF_PERIOD_TOLERANCE:
+        suggestions = sorted({max(1, math.floor(half_periods)), max(1, math.ceil(half_periods))})
+        options = ' or '.join(f'{2.0 * duration / n:.6g} s' for n in suggestions)
+        _fail(f'{path}.period', f'expected the sweep to last a whole number of half periods '
+                                f'so that it ends on its line at `to`; it lasts '
+                                f'{duration:.6g} s (|to - start| / speed) = {half_periods:.6g} '
+                                f'half periods of {period:g} s; try period {options}')
+    leg = Leg(phase, time, duration, position, end, speed, amplitude, period)
+    if leg.peak_speed > limits.max_speed:
+        _fail(f'{path}.speed', f'expected a peak VL speed sqrt(speed^2 + '
+                               f'(2 pi amplitude / period)^2) of at most mission.max_speed = '
+                               f'{limits.max_speed:g} m/s, found {leg.peak_speed:.3g} m/s')
+    return leg
+
+
+def _fault_agent(entry: dict[str, Any], path: str, key: str, agents: set[int]) -> int:
+    """The quadcopter named by ``entry[key]``; it must be in the mission."""
+    value = _identifier(entry[key], f'{path}.{key}', 'a quadcopter number')
+    if value not in agents:
+        _fail(f'{path}.{key}', f'expected a quadcopter of the mission '
+                               f'({", ".join(map(str, sorted(agents)))}), found {value}')
+    return value
+
+
+def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
+    if raw is None:
+        raw = []
+    entries = _list(raw, 'faults', 'faults', nonempty=False)
+    agents = {agent_id for formation in mission.formations for agent_id in formation.agent_ids}
+    formation_ids = set(mission.formation_ids)
+    faults: list[tuple[str, Fault]] = []
+    for index, raw_fault in enumerate(entries):
+        path = f'faults[{index}]'
+        if not isinstance(raw_fault, dict):
+            _fail(path, f'expected a fault (a mapping with at and kind), found '
+                        f'{_type_name(raw_fault)} {_show(raw_fault)}')
+        if 'kind' not in raw_fault:
+            _fail(f'{path}.kind', f'missing; every fault needs a kind: {", ".join(FaultKind)}')
+        kind = _choice(raw_fault['kind'], f'{path}.kind', tuple(FaultKind), 'a fault kind')
+        required, optional = _FAULT_KEYS[kind]
+        entry = _mapping(raw_fault, path, f'a {kind} fault', required, optional)
+        at = _number(entry['at'], f'{path}.at', nonnegative=True)
+        if at > mission.duration:
+            _fail(f'{path}.at', f'expected a mission time within the mission (0 to '
+                                f'{mission.duration:.6g} s), found {at:g} s')
+        duration = (_number(entry['duration'], f'{path}.duration', positive=True)
+                    if 'duration' in entry else None)
+
+        if kind == FaultKind.CUT_UPLINK:
+            fault = Fault(at, kind, agent=_fault_agent(entry, path, 'agent', agents),
+                          duration=duration)
+        elif kind == FaultKind.CUT_RELAY:
+            source = _fault_agent(entry, path, 'from', agents)
+            target = _fault_agent(entry, path, 'to', agents)
+            if source == target:
+                _fail(f'{path}.to', f'expected a quadcopter other than from = {source}')
+            fault = Fault(at, kind, from_agent=source, to_agent=target, duration=duration)
+        else:
+            formation = _identifier(entry['formation'], f'{path}.formation', 'a formation number')
+            if formation not in formation_ids:
+                _fail(f'{path}.formation', f'expected a formation of the mission '
+                                           f'({", ".join(map(str, sorted(formation_ids)))}), '
+                                           f'found {formation}')
+            fault = Fault(at, kind, formation=formation)
+        faults.append((path, fault))
+
+    faults.sort(key=lambda item: item[1].at)
+    stopped: set[int] = set()
+    for path, fault in faults:
+        if fault.kind == FaultKind.STOP_STATION:
+            assert fault.formation is not None
+            if fault.formation in stopped:
+                _fail(path, f'station of formation {fault.formation} is already stopped at '
+                            f't = {fault.at:g} s; restart it first')
+            stopped.add(fault.formation)
+        elif fault.kind == FaultKind.RESTART_STATION:
+            assert fault.formation is not None
+            if fault.formation not in stopped:
+                _fail(path, f'expected an earlier stop_station of formation {fault.formation} '
+                            f'before restarting it at t = {fault.at:g} s, found none')
+            stopped.discard(fault.formation)
+    return tuple(fault for _, fault in faults)
