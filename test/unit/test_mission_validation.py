@@ -504,6 +504,78 @@ def test_slot_at_ground_level_is_refused() -> None:
 
 
 # --------------------------------------------------------------------------
+# Many formations
+# --------------------------------------------------------------------------
+
+def stacked(formations: int = 20, agents: int = 10) -> dict[str, Any]:
+    """``formations`` formations of ``agents`` quadcopters, stacked 10 m apart in altitude.
+
+    Each formation's slots are a regular grid, 5 wide and 10 m apart, around its VL;
+    every VL joins above (0, 0) at 10 m + 10 m per formation, tracks 60 m east at
+    2 m/s and hovers, so every footprint overlaps every other all the time and only
+    the altitude keeps them apart. The quadcopters start on a 10 m ground grid.
+    """
+    return {
+        'mission': {'name': 'stacked', 'min_separation': 5.0, 'min_altitude_separation': 8.0,
+                    'footprint_margin': 5.0},
+        'formations': [{
+            'id': f + 1, 'scheme': ('servo', 'model_following')[f % 2], 'mass': 2.0,
+            'agents': [{'id': agents * f + a + 1,
+                        'offset': [10.0 * (a % 5) - 20.0, 10.0 * (a // 5), 0.0],
+                        'initial_position': [10.0 * a, 10.0 * f, 0.0]}
+                       for a in range(agents)],
+            'plan': {'start': [0.0, 0.0, 10.0 + 10.0 * f], 'yaw': 0.0, 'legs': [
+                {'phase': 'join', 'duration': 20},
+                {'phase': 'track', 'to': [60.0, 0.0, 10.0 + 10.0 * f], 'speed': 2.0},
+                {'phase': 'hover', 'duration': 10},
+            ]},
+        } for f in range(formations)],
+    }
+
+
+def move_formation(data: dict[str, Any], index: int, shift: list[float],
+                   altitude: float) -> None:
+    """Shift formation ``index``'s plan by ``shift`` in X-Y and fly it at ``altitude``."""
+    plan = data['formations'][index]['plan']
+    plan['start'] = [plan['start'][0] + shift[0], plan['start'][1] + shift[1], altitude]
+    for leg in plan['legs']:
+        if 'to' in leg:
+            leg['to'] = [leg['to'][0] + shift[0], leg['to'][1] + shift[1], altitude]
+
+
+def test_twenty_formations_of_ten_stacked_in_altitude_validate() -> None:
+    mission = parse_mission(stacked(), source='stacked.yaml')
+    assert mission.formation_ids == tuple(range(1, 21))
+    assert all(len(formation.agents) == 10 for formation in mission.formations)
+    assert mission.formation(20).start == (0.0, 0.0, 200.0)
+    assert mission.formation_of(200).id == 20
+
+
+def test_two_of_twenty_formations_at_one_altitude_over_each_other_are_refused() -> None:
+    data = stacked()
+    # Formation 13 flies at formation 7's 70 m, 5 m off in x and y: its slots stay
+    # 7.07 m from formation 7's, but the footprints overlap with no height between them.
+    move_formation(data, 12, [5.0, 5.0], 70.0)
+    error = refuses(data, 'formations[6].plan, formations[12].plan',
+                    'footprints of formations 7 and 13 overlapping at t = 0 s')
+    assert 'vertical gap of 0 m' in error.detail
+
+
+def test_slots_of_two_of_twenty_formations_flown_onto_each_other_are_refused() -> None:
+    data = stacked()
+    move_formation(data, 14, [0.0, 0.0], 30.0)   # formation 15 onto formation 3
+    refuses(data, 'formations[2].plan, formations[14].plan',
+            'quadcopters 21 and 141 0 m apart at t = 0 s')
+
+
+def test_initial_positions_of_the_last_formation_are_checked_against_the_first() -> None:
+    data = stacked()
+    data['formations'][19]['agents'][9]['initial_position'] = [31.0, 1.0, 0.0]
+    refuses(data, 'formations[19].agents[9].initial_position',
+            'found 1.41 m from quadcopter 4 \\(formations\\[0\\].agents\\[3\\]')
+
+
+# --------------------------------------------------------------------------
 # Faults
 # --------------------------------------------------------------------------
 

@@ -159,6 +159,51 @@ def test_no_altitude_conflict_when_footprints_are_apart() -> None:
     assert check_altitude_separation(replace(mission, min_altitude_separation=10.0)) is None
 
 
+def test_bars_whose_bounding_boxes_overlap_conflict_only_when_their_hulls_are_near() -> None:
+    # Two diagonal bars at one altitude: formation 2's runs 8 m east and 8 m north of
+    # formation 1's, so their X-Y bounding boxes overlap while the bars stay
+    # 16 / sqrt(2) = 11.3 m apart: apart with margins of 1 m, overlapping with 6 m.
+    bar = [[0, 0, 0], [5, -5, 0], [10, -10, 0]]
+    data = {
+        'mission': {'name': 'bars', 'min_separation': 2.0, 'min_altitude_separation': 5.0,
+                    'footprint_margin': 1.0},
+        'formations': [
+            {'id': f + 1, 'scheme': 'servo', 'mass': 2.0,
+             'agents': [{'id': 3 * f + a + 1, 'offset': bar[a],
+                         'initial_position': [10 * a, 10 * f, 0]} for a in range(3)],
+             'plan': {'start': [8 * f, 8 * f, 20], 'yaw': 0.0,
+                      'legs': [{'phase': 'join', 'duration': 5}]}}
+            for f in range(2)],
+    }
+    mission = parse_mission(data)
+    assert check_altitude_separation(mission) is None
+    conflict = check_altitude_separation(replace(mission, footprint_margin=6.0))
+    assert conflict is not None and (conflict.time, conflict.formations) == (0.0, (1, 2))
+
+
+def test_altitude_conflict_is_found_between_every_pair_of_formations() -> None:
+    # Four single agents 20 m apart in x, formation 4 2 m above the others: it flies
+    # west at 1 m/s after a 5 s join, and its footprint touches formation 3's
+    # (1 m + 1 m margins) at x = 42 m, t = 5 + 18 = 23 s; 1-2 and 2-3 never touch.
+    data = {
+        'mission': {'name': 'four', 'min_separation': 1.0, 'min_altitude_separation': 1.0,
+                    'footprint_margin': 1.0},
+        'formations': [
+            {'id': f + 1, 'scheme': 'servo', 'mass': 2.0,
+             'agents': [{'id': f + 1, 'offset': [0, 0, 0], 'initial_position': [20 * f, 0, 0]}],
+             'plan': {'start': [20 * f, 0, 20 + 2 * (f == 3)], 'yaw': 0.0,
+                      'legs': [{'phase': 'join', 'duration': 5}]}}
+            for f in range(4)],
+    }
+    data['formations'][3]['plan']['legs'].append({'phase': 'track', 'to': [41.5, 0, 22],
+                                                  'speed': 1.0})
+    mission = parse_mission(data)
+    conflict = check_altitude_separation(replace(mission, min_altitude_separation=5.0), 0.5)
+    assert conflict is not None and conflict.formations == (3, 4)
+    assert conflict.time == pytest.approx(23.0, abs=1e-9)
+    assert conflict.vertical_gap == pytest.approx(2.0, abs=1e-12)
+
+
 def test_paper_scenario_keeps_both_separations() -> None:
     mission = load_mission(MISSIONS / 'paper_scenario.yaml')
     assert min_slot_distance(mission).distance >= mission.min_separation

@@ -25,8 +25,6 @@ This module does not import rclpy.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from qf_ground_station.planner import separation
@@ -50,19 +48,21 @@ def _refuse(mission: Mission, path: str, detail: str) -> MissionError:
 
 
 def _check_initial_positions(mission: Mission) -> None:
-    """No two quadcopters start closer than min_separation."""
-    seen: list[tuple[str, AgentSpec]] = []
+    """No two quadcopters start closer than min_separation (every pair of the mission)."""
+    paths: list[str] = []
+    agents: list[AgentSpec] = []
     for f_index, formation in enumerate(mission.formations):
         for a_index, agent in enumerate(formation.agents):
-            path = f'formations[{f_index}].agents[{a_index}].initial_position'
-            for other_path, other in seen:
-                gap = math.dist(agent.initial_position, other.initial_position)
-                if gap < mission.min_separation:
-                    raise _refuse(mission, path, f'expected at least mission.min_separation = '
-                                  f'{mission.min_separation:g} m from every other initial '
-                                  f'position, found {gap:.3g} m from quadcopter {other.id} '
-                                  f'({other_path})')
-            seen.append((path, agent))
+            paths.append(f'formations[{f_index}].agents[{a_index}].initial_position')
+            agents.append(agent)
+    close = separation.first_close_pair([agent.initial_position for agent in agents],
+                                        mission.min_separation)
+    if close is not None:
+        i, j, gap = close
+        raise _refuse(mission, paths[i], f'expected at least mission.min_separation = '
+                      f'{mission.min_separation:g} m from every other initial '
+                      f'position, found {gap:.3g} m from quadcopter {agents[j].id} '
+                      f'({paths[j]})')
 
 
 def _check_plan_geometry(mission: Mission) -> None:

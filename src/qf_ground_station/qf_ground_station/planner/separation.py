@@ -227,28 +227,39 @@ def min_slot_distance(mission: Mission, dt: float | None = None) -> SlotDistance
     Slots are sampled on :func:`plan_times` (all formations concurrently from
     t = 0; a finished formation holds its end point).  Slots of one formation
     keep their distance (rigid offsets), so within a formation this is the least
-    offset distance.
+    offset distance.  Every pair of slots of the mission is compared, one slot
+    against all later ones at once: ``|s_i(t_k) - s_j(t_k)|`` for ``j > i`` and
+    every grid time ``t_k``.  Ties go to the first pair in mission order
+    (formations, then agents, in file order) and to its earliest time.
 
     :param mission: the mission.
     :param dt: grid step [s]; ``mission.sample_dt`` when ``None``.
     """
     times = plan_times(mission, mission.sample_dt if dt is None else dt)
-    slots: list[np.ndarray] = []
-    owners: list[tuple[int, int]] = []
-    for formation in mission.formations:
-        vl = VirtualLeaderTrajectory(formation).sample_many(times)
-        for agent in formation.agents:
-            slots.append(vl + np.asarray(agent.offset))
-            owners.append((agent.id, formation.id))
+    slots = _slot_paths(mission, times)
+    agents = [agent.id for formation in mission.formations for agent in formation.agents]
+    formations = [formation.id for formation in mission.formations for _ in formation.agents]
 
     best = SlotDistance(math.inf, 0.0, None, None)
-    for i, j in itertools.combinations(range(len(slots)), 2):
-        distances = np.linalg.norm(slots[i] - slots[j], axis=1)
-        k = int(np.argmin(distances))
-        if distances[k] < best.distance:
-            best = SlotDistance(float(distances[k]), float(times[k]),
-                                (owners[i][0], owners[j][0]), (owners[i][1], owners[j][1]))
+    for i in range(len(slots) - 1):
+        distances = np.linalg.norm(slots[i] - slots[i + 1:], axis=2)   # (later slots, times)
+        closest = distances.min(axis=1)
+        later = int(np.argmin(closest))
+        if closest[later] < best.distance:
+            j, k = i + 1 + later, int(np.argmin(distances[later]))
+            best = SlotDistance(float(distances[later, k]), float(times[k]),
+                                (agents[i], agents[j]), (formations[i], formations[j]))
     return best
+
+
+def _slot_paths(mission: Mission, times: np.ndarray) -> np.ndarray:
+    """Every slot of the mission at ``times``, shape (agents, times, 3) [m; world frame].
+
+    Agents in mission order: formations, then their agents, in file order.
+    """
+    paths = [VirtualLeaderTrajectory(formation).sample_many(times)[np.newaxis, :, :]
+             + formation.offsets[:, np.newaxis, :] for formation in mission.formations]
+    return np.concatenate(paths)
 
 
 @dataclass(frozen=True)
@@ -274,32 +285,94 @@ def check_altitude_separation(mission: Mission, dt: float | None = None
     A conflict is a grid time at which the footprints of two formations overlap
     (:func:`footprints_overlap` with ``mission.footprint_margin``) while their
     vertical gap (:func:`vertical_gap`) is below ``mission.min_altitude_separation``.
+    Every pair of formations is checked.  The vertical gaps are computed for all
+    grid times at once; the footprints are built only where the gap is too small
+    and the X-Y bounding boxes of the two formations' slots are not already more
+    than ``2 * footprint_margin`` apart (hulls are at least as far apart as
+    their bounding boxes, so those times cannot overlap).
 
     :param mission: the mission.
     :param dt: grid step [s]; ``mission.sample_dt`` when ``None``.
-    :return: the earliest conflict over all pairs of formations, or ``None``.
+    :return: the earliest conflict over all pairs of formations (the first pair
+        in mission order when two conflicts share that time), or ``None``.
     """
     times = plan_times(mission, mission.sample_dt if dt is None else dt)
     margin = mission.footprint_margin
     required = mission.min_altitude_separation
-    paths = {formation.id: VirtualLeaderTrajectory(formation).sample_many(times)
-             for formation in mission.formations}
+    bands = [_Band.of(formation, times) for formation in mission.formations]
     earliest: AltitudeConflict | None = None
-    for a, b in itertools.combinations(mission.formations, 2):
-        off_a, off_b = a.offsets, b.offsets
-        low_a, high_a = off_a[:, 2].min(), off_a[:, 2].max()
-        low_b, high_b = off_b[:, 2].min(), off_b[:, 2].max()
-        za, zb = paths[a.id][:, 2], paths[b.id][:, 2]
-        gaps = np.maximum((zb + low_b) - (za + high_a), (za + low_a) - (zb + high_b))
-        for k in np.flatnonzero(gaps < required):
+    for a, b in itertools.combinations(bands, 2):
+        za, zb = a.path[:, 2], b.path[:, 2]
+        gaps = np.maximum((zb + b.low) - (za + a.high), (za + a.low) - (zb + b.high))
+        box_gaps = np.maximum(b.box_low - a.box_high, a.box_low - b.box_high).max(axis=1)
+        near = box_gaps <= 2.0 * margin + _EXACT_TEST_SLACK
+        for k in np.flatnonzero((gaps < required) & near):
             if earliest is not None and times[k] >= earliest.time:
                 break
-            if footprints_overlap(footprint(paths[a.id][k], off_a, margin),
-                                  footprint(paths[b.id][k], off_b, margin)):
-                earliest = AltitudeConflict(float(times[k]), (a.id, b.id), float(gaps[k]),
-                                            required)
+            if footprints_overlap(footprint(a.path[k], a.offsets, margin),
+                                  footprint(b.path[k], b.offsets, margin)):
+                earliest = AltitudeConflict(float(times[k]), (a.formation, b.formation),
+                                            float(gaps[k]), required)
                 break
     return earliest
+
+
+_EXACT_TEST_SLACK = 1e-6
+"""[m] how much further apart than a limit a numpy pre-filter still hands a pair to
+the exact test, so that rounding in the pre-filter never changes a decision."""
+
+
+@dataclass(frozen=True, eq=False)
+class _Band:
+    """One formation sampled for the altitude check [m; world frame].
+
+    :ivar formation: formation number.
+    :ivar offsets: agent offsets, shape (n, 3).
+    :ivar path: VL positions at the grid times, shape (times, 3).
+    :ivar low: lowest offset z.
+    :ivar high: highest offset z.
+    :ivar box_low: lower X-Y corner of the slots' bounding box, shape (times, 2).
+    :ivar box_high: upper X-Y corner of the slots' bounding box, shape (times, 2).
+    """
+
+    formation: int
+    offsets: np.ndarray
+    path: np.ndarray
+    low: float
+    high: float
+    box_low: np.ndarray
+    box_high: np.ndarray
+
+    @classmethod
+    def of(cls, formation: FormationPlan, times: np.ndarray) -> _Band:
+        offsets = formation.offsets
+        path = VirtualLeaderTrajectory(formation).sample_many(times)
+        return cls(formation.id, offsets, path, offsets[:, 2].min(), offsets[:, 2].max(),
+                   path[:, :2] + offsets[:, :2].min(axis=0),
+                   path[:, :2] + offsets[:, :2].max(axis=0))
+
+
+def first_close_pair(points: np.ndarray | Sequence[Sequence[float]], limit: float
+                     ) -> tuple[int, int, float] | None:
+    """The first two points closer than ``limit``, in the order of a pairwise scan.
+
+    The scan takes each point ``i`` in turn against the earlier points
+    ``j < i`` in order, and stops at the first ``|p_i - p_j| < limit``; each point
+    is compared with all earlier ones at once.
+
+    :param points: shape (n, d) [m].
+    :param limit: the least allowed distance [m].
+    :return: ``(i, j, distance)`` with ``j < i``, the distance by :func:`math.dist`
+        [m]; ``None`` when no two points are closer than ``limit``.
+    """
+    p = np.asarray(points, dtype=float)
+    for i in range(1, len(p)):
+        distances = np.linalg.norm(p[:i] - p[i], axis=1)
+        for j in np.flatnonzero(distances < limit + _EXACT_TEST_SLACK):
+            distance = math.dist(p[i], p[j])
+            if distance < limit:
+                return i, int(j), distance
+    return None
 
 
 # --------------------------------------------------------------------------
