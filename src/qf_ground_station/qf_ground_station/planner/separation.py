@@ -38,6 +38,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from qf_common.checks import all_finite, is_finite_number
 from qf_ground_station.planner.model import FormationPlan, Mission
 from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
 
@@ -77,9 +78,9 @@ def footprint(vl_position: Sequence[float] | np.ndarray, offsets: Sequence[Seque
     """
     vl = np.asarray(vl_position, dtype=float)
     off = np.asarray(offsets, dtype=float)
-    if vl.shape not in ((2,), (3,)) or not np.all(np.isfinite(vl)):
+    if vl.shape not in ((2,), (3,)) or not all_finite(vl):
         raise ValueError(f'vl_position: expected 2 or 3 finite numbers, found {vl.tolist()}')
-    if off.ndim != 2 or off.shape[0] < 1 or off.shape[1] != 3 or not np.all(np.isfinite(off)):
+    if off.ndim != 2 or off.shape[0] < 1 or off.shape[1] != 3 or not all_finite(off):
         raise ValueError(f'offsets: expected finite values of shape (n, 3) with n >= 1, '
                          f'found shape {off.shape}')
     if not (math.isfinite(margin) and margin >= 0.0):
@@ -194,9 +195,12 @@ def plan_times(mission: Mission, dt: float) -> np.ndarray:
     ``0, dt, 2 dt, ...`` up to the mission duration, plus every leg boundary of
     every formation and the duration itself, sorted and without duplicates.
 
+    :param mission: the mission.
+    :param dt: grid step [s], a finite number (not a bool) > 0.
+    :return: the grid times, sorted, shape (n,) [s].
     :raises ValueError: ``dt`` is not finite and > 0.
     """
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0.0):
+    if not (is_finite_number(dt) and dt > 0.0):
         raise ValueError(f'dt: expected a finite time step > 0 s, found {dt!r}')
     duration = mission.duration
     grid = np.arange(0.0, duration, dt)
@@ -234,6 +238,7 @@ def min_slot_distance(mission: Mission, dt: float | None = None) -> SlotDistance
 
     :param mission: the mission.
     :param dt: grid step [s]; ``mission.sample_dt`` when ``None``.
+    :return: the closest approach, its time and the two quadcopters.
     """
     times = plan_times(mission, mission.sample_dt if dt is None else dt)
     slots = _slot_paths(mission, times)
