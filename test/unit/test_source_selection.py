@@ -14,19 +14,12 @@ import numpy as np
 import pytest
 
 from qf_agent.failover.source_selection import (
-    MODE_HOLDING,
-    MODE_LANDING,
-    MODE_TRACKING,
-    MODE_WAITING,
-    SOURCE_GROUND_STATION,
-    SOURCE_NONE,
     Command,
     Selection,
     SourceSelectionConfig,
     SourceSelector,
-    relay_source,
-    relayer_of,
 )
+from qf_common.vocabulary import AgentMode, CommandSource, relay_source, relayer_of
 
 STATION = "formation1/ground_station"
 STANDBY = "formation2/ground_station"
@@ -127,8 +120,8 @@ def test_wrong_shape_positions_raise_with_expected_and_found_shape():
 def test_relay_source_names_round_trip():
     assert relay_source(3) == "relay:quad3"
     assert relayer_of("relay:quad3") == 3
-    assert relayer_of(SOURCE_GROUND_STATION) is None
-    assert relayer_of(SOURCE_NONE) is None
+    assert relayer_of(CommandSource.GROUND_STATION) is None
+    assert relayer_of(CommandSource.NONE) is None
 
 
 # -- start-up and the uplink --------------------------------------------------------
@@ -136,7 +129,8 @@ def test_relay_source_names_round_trip():
 def test_mode_is_waiting_with_no_command_before_any_command_arrived():
     sel = selector()
     s = sel.select(1.0, OWN)
-    assert (s.source, s.mode, s.command, s.switched) == (SOURCE_NONE, MODE_WAITING, None, None)
+    assert (s.source, s.mode, s.command, s.switched) == (
+        CommandSource.NONE, AgentMode.WAITING, None, None)
     assert math.isnan(s.command_age)
 
 
@@ -144,10 +138,11 @@ def test_first_direct_command_is_used_at_once():
     sel = selector()
     sel.on_direct(command(0), 0.0)
     s = sel.select(0.0, OWN)
-    assert (s.source, s.mode, s.command) == (SOURCE_GROUND_STATION, MODE_TRACKING, command(0))
+    assert (s.source, s.mode, s.command) == (
+        CommandSource.GROUND_STATION, AgentMode.TRACKING, command(0))
     assert s.switched is not None
     assert (s.switched.from_source, s.switched.to_source, s.switched.at) == (
-        SOURCE_NONE, SOURCE_GROUND_STATION, 0.0)
+        CommandSource.NONE, CommandSource.GROUND_STATION, 0.0)
 
 
 def test_duplicate_and_out_of_order_direct_commands_are_ignored():
@@ -165,7 +160,7 @@ def test_duplicates_do_not_keep_a_dead_uplink_fresh():
     sel.select(0.0, OWN)
     for t in ticks(0.01, 0.4):
         sel.on_direct(command(0), t)  # the same command again and again
-    assert sel.select(0.26, OWN).source == SOURCE_NONE
+    assert sel.select(0.26, OWN).source == CommandSource.NONE
 
 
 def test_commands_of_a_standby_station_are_accepted_with_a_restarted_seq():
@@ -175,7 +170,7 @@ def test_commands_of_a_standby_station_are_accepted_with_a_restarted_seq():
     takeover = command(0, station=STANDBY, stamp=5.05)
     assert sel.on_direct(takeover, 5.05)
     s = sel.select(5.05, OWN)
-    assert (s.source, s.command, s.switched) == (SOURCE_GROUND_STATION, takeover, None)
+    assert (s.source, s.command, s.switched) == (CommandSource.GROUND_STATION, takeover, None)
     # A late command of the old station (stamped earlier) does not win it back.
     assert not sel.on_direct(command(99), 5.06)
     assert sel.on_direct(command(1, station=STANDBY, stamp=5.10), 5.10)
@@ -191,7 +186,7 @@ def test_uplink_is_left_for_a_relay_just_after_uplink_timeout():
     last_direct = max(t for t in ticks(0.0, lost_after)
                       if round(t / COMMAND_PERIOD, 9).is_integer())
     (at, frm, to), = switches(history)[1:]
-    assert (frm, to) == (SOURCE_GROUND_STATION, relay_source(2))
+    assert (frm, to) == (CommandSource.GROUND_STATION, relay_source(2))
     assert 0.25 < at - last_direct <= 0.25 + TIME_TOL
 
 
@@ -201,7 +196,7 @@ def test_back_to_direct_after_recover_hold_of_continuous_commands():
     history = run(sel, 0.0, 3.0, direct_up=lambda t: t < 1.0 or t >= back_at)
     (_, _, to1), (at2, frm2, to2) = switches(history)[1:]
     assert to1 == relay_source(2)
-    assert (frm2, to2) == (relay_source(2), SOURCE_GROUND_STATION)
+    assert (frm2, to2) == (relay_source(2), CommandSource.GROUND_STATION)
     assert 0.5 <= at2 - back_at <= 0.5 + TIME_TOL
 
 
@@ -211,22 +206,23 @@ def test_flapping_uplink_faster_than_recover_hold_does_not_chatter():
     sel = selector()
     history = run(sel, 0.0, 6.0, direct_up=lambda t: t < 1.0 or int((t - 1.0) / 0.3) % 2 == 1)
     assert [(f, t) for _, f, t in switches(history)] == [
-        (SOURCE_NONE, SOURCE_GROUND_STATION), (SOURCE_GROUND_STATION, relay_source(2))]
+        (CommandSource.NONE, CommandSource.GROUND_STATION),
+        (CommandSource.GROUND_STATION, relay_source(2))]
 
 
 def test_gaps_shorter_than_uplink_timeout_keep_the_uplink():
     sel = selector()
     # Drop two of every three commands: 0.15 s gaps < uplink_timeout.
     history = run(sel, 0.0, 3.0, direct_up=lambda t: round(t / COMMAND_PERIOD) % 3 == 0)
-    assert [to for _, _, to in switches(history)] == [SOURCE_GROUND_STATION]
+    assert [to for _, _, to in switches(history)] == [CommandSource.GROUND_STATION]
 
 
 def test_holding_without_relay_waits_recover_hold_before_using_the_uplink_again():
     sel = selector(neighbours=frozenset())
     history = run(sel, 0.0, 3.0, direct_up=lambda t: t < 1.0 or t >= 1.5, relays=lambda t: {})
     (_, _, _), (_, frm, to), (at, frm2, to2) = switches(history)
-    assert (frm, to) == (SOURCE_GROUND_STATION, SOURCE_NONE)
-    assert (frm2, to2) == (SOURCE_NONE, SOURCE_GROUND_STATION)
+    assert (frm, to) == (CommandSource.GROUND_STATION, CommandSource.NONE)
+    assert (frm2, to2) == (CommandSource.NONE, CommandSource.GROUND_STATION)
     assert 0.5 <= at - 1.5 <= 0.5 + TIME_TOL
 
 
@@ -238,7 +234,7 @@ def test_switch_carries_the_same_command_without_a_reference_jump():
     sel = selector()
     history = run(sel, 0.0, 4.0, direct_up=lambda t: t < 1.0 or t >= 1.6)
     assert [to for _, _, to in switches(history)] == [
-        SOURCE_GROUND_STATION, relay_source(2), SOURCE_GROUND_STATION]
+        CommandSource.GROUND_STATION, relay_source(2), CommandSource.GROUND_STATION]
     previous = None
     for _, s in history:
         assert s.command is not None
@@ -265,14 +261,14 @@ def _with_fresh_relay(relayed_by: int = 2, position=NEAR, cmd: Command | None = 
 
 def test_fresh_relay_from_a_neighbour_in_range_is_used_when_there_is_no_uplink():
     _, s = _with_fresh_relay()
-    assert (s.source, s.mode, s.command) == (relay_source(2), MODE_TRACKING, command(200))
+    assert (s.source, s.mode, s.command) == (relay_source(2), AgentMode.TRACKING, command(200))
     assert s.relayer == 2
 
 
 def test_relay_from_a_non_neighbour_is_refused():
     sel = selector(neighbours=frozenset({3}))
     assert not sel.on_relay(2, NEAR, command(200), 10.0)
-    assert sel.select(10.0, OWN).source == SOURCE_NONE
+    assert sel.select(10.0, OWN).source == CommandSource.NONE
     assert "not a configured neighbour" in sel.relay_refusal(2, 10.0, OWN)
 
 
@@ -288,7 +284,7 @@ def test_metric_neighbourhood_refuses_a_relayer_at_or_beyond_delta(distance, acc
 def test_relay_is_refused_when_own_position_is_unknown():
     sel = selector()
     sel.on_relay(2, NEAR, command(200), 10.0)
-    assert sel.select(10.0, (math.nan, 0.0, 10.0)).source == SOURCE_NONE
+    assert sel.select(10.0, (math.nan, 0.0, 10.0)).source == CommandSource.NONE
 
 
 def test_stale_relay_is_refused_after_relay_timeout():
@@ -297,14 +293,14 @@ def test_stale_relay_is_refused_after_relay_timeout():
     assert sel.select(10.0, OWN).source == relay_source(2)
     assert sel.select(10.25, OWN).source == relay_source(2)
     s = sel.select(10.26, OWN)
-    assert s.source == SOURCE_NONE
+    assert s.source == CommandSource.NONE
     assert "relay stale" in s.switched.reason
 
 
 def test_relay_of_a_stale_command_is_refused():
     # The relay message is brand new, but the command inside was issued 0.6 s ago.
     sel, s = _with_fresh_relay(cmd=command(200, stamp=9.4), now=10.0)
-    assert s.source == SOURCE_NONE
+    assert s.source == CommandSource.NONE
     assert "relayed command stale" in sel.relay_refusal(2, 10.0, OWN)
 
 
@@ -315,7 +311,7 @@ def test_repeated_relays_of_one_command_stop_being_accepted_when_it_is_too_old()
         assert sel.on_relay(2, NEAR, c, t)
         assert sel.select(t, OWN).source == relay_source(2)
     sel.on_relay(2, NEAR, c, 10.51)
-    assert sel.select(10.51, OWN).source == SOURCE_NONE
+    assert sel.select(10.51, OWN).source == CommandSource.NONE
 
 
 def test_relay_without_a_station_is_refused():
@@ -330,7 +326,7 @@ def test_relay_older_than_the_command_in_use_is_refused():
     sel.select(10.0, OWN)
     sel.on_relay(2, NEAR, command(199), 10.26)  # fresh message and command, but seq behind
     s = sel.select(10.26, OWN)
-    assert s.source == SOURCE_NONE
+    assert s.source == CommandSource.NONE
     assert "older than the command in use" in sel.relay_refusal(2, 10.26, OWN)
     assert s.command == command(200)
 
@@ -381,22 +377,24 @@ def test_holding_at_the_last_command_then_landing_after_land_timeout():
     sel.on_direct(command(20), 1.0)
     sel.select(1.0, OWN)
     lost = sel.select(1.26, OWN)
-    assert (lost.source, lost.mode, lost.command) == (SOURCE_NONE, MODE_HOLDING, command(20))
+    assert (lost.source, lost.mode, lost.command) == (
+        CommandSource.NONE, AgentMode.HOLDING, command(20))
     assert lost.command_age == pytest.approx(0.26, abs=1e-9)
-    assert sel.select(1.26 + 4.99, OWN).mode == MODE_HOLDING
+    assert sel.select(1.26 + 4.99, OWN).mode == AgentMode.HOLDING
     landing = sel.select(1.26 + 5.0, OWN)
-    assert (landing.mode, landing.command, landing.switched) == (MODE_LANDING, command(20), None)
+    assert (landing.mode, landing.command, landing.switched) == (
+        AgentMode.LANDING, command(20), None)
 
 
 def test_a_source_returning_during_landing_resumes_tracking():
     sel = selector(land_timeout=1.0)
     sel.on_direct(command(20), 1.0)
     sel.select(1.0, OWN)
-    assert sel.select(1.3, OWN).mode == MODE_HOLDING
-    assert sel.select(2.4, OWN).mode == MODE_LANDING
+    assert sel.select(1.3, OWN).mode == AgentMode.HOLDING
+    assert sel.select(2.4, OWN).mode == AgentMode.LANDING
     sel.on_relay(2, NEAR, command(48), 2.41)
     s = sel.select(2.41, OWN)
-    assert (s.source, s.mode) == (relay_source(2), MODE_TRACKING)
+    assert (s.source, s.mode) == (relay_source(2), AgentMode.TRACKING)
 
 
 # -- relaying -----------------------------------------------------------------------
@@ -417,7 +415,7 @@ def test_exactly_one_consistent_source_under_random_link_events():
     rng = random.Random(20240607)
     sel = selector(neighbours=frozenset({2, 3}))
     state = {"direct": True, 2: True, 3: True, "far3": False}
-    previous_source = SOURCE_NONE
+    previous_source = CommandSource.NONE
     last_direct: Command | None = None
     for t in ticks(0.0, 60.0):
         if rng.random() < 0.02:
@@ -434,13 +432,14 @@ def test_exactly_one_consistent_source_under_random_link_events():
             if state[3]:
                 sel.on_relay(3, (0.0, 70.0 if state["far3"] else 1.0, 10.0), c, t)
         s = sel.select(t, OWN)
-        assert s.source in {SOURCE_GROUND_STATION, SOURCE_NONE, relay_source(2), relay_source(3)}
+        assert s.source in {CommandSource.GROUND_STATION, CommandSource.NONE,
+                            relay_source(2), relay_source(3)}
         assert (s.switched is not None) == (s.source != previous_source)
-        if s.source == SOURCE_GROUND_STATION:
+        if s.source == CommandSource.GROUND_STATION:
             assert s.command == last_direct and sel.direct_fresh(t)
-        elif s.source == SOURCE_NONE:
-            assert s.mode in {MODE_WAITING, MODE_HOLDING, MODE_LANDING}
+        elif s.source == CommandSource.NONE:
+            assert s.mode in {AgentMode.WAITING, AgentMode.HOLDING, AgentMode.LANDING}
         else:
             assert sel.relay_refusal(s.relayer, t, OWN) is None
-            assert s.mode == MODE_TRACKING
+            assert s.mode == AgentMode.TRACKING
         previous_source = s.source

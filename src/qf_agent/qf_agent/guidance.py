@@ -14,14 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .failover.source_selection import (
-    MODE_HOLDING,
-    MODE_LANDED,
-    MODE_LANDING,
-    MODE_TRACKING,
-    MODE_WAITING,
-    Command,
-)
+from qf_common.vocabulary import AgentMode
+
+from .failover.source_selection import Command
 
 FloatArray = NDArray[np.float64]
 
@@ -75,21 +70,21 @@ class SlotGuidance:
         :param position: measured position [m; world].
         :param dt: time since the last call [s].
         """
-        if mode == MODE_WAITING or command is None:
-            return GuidanceOutput(None, MODE_WAITING, None)
+        if mode == AgentMode.WAITING or command is None:
+            return GuidanceOutput(None, AgentMode.WAITING, None)
         slot = self.slot(command)
-        if mode == MODE_TRACKING:
+        if mode == AgentMode.TRACKING:
             self._held = slot
             self._landing = None
-            return GuidanceOutput(slot, MODE_TRACKING, slot)
+            return GuidanceOutput(slot, AgentMode.TRACKING, slot)
         held = self._held if self._held is not None else slot
-        if mode == MODE_HOLDING:
-            return GuidanceOutput(held, MODE_HOLDING, slot)
-        if mode == MODE_LANDING:
+        if mode == AgentMode.HOLDING:
+            return GuidanceOutput(held, AgentMode.HOLDING, slot)
+        if mode == AgentMode.LANDING:
             if self._landing is None:
                 self._landing = np.array([position[0], position[1], position[2], held[3]])
             self._landing[2] = max(self.ground_height, self._landing[2] - self.landing_rate * dt)
             if position[2] - self.ground_height <= self.landed_height:
-                return GuidanceOutput(None, MODE_LANDED, slot)
-            return GuidanceOutput(self._landing.copy(), MODE_LANDING, slot)
+                return GuidanceOutput(None, AgentMode.LANDED, slot)
+            return GuidanceOutput(self._landing.copy(), AgentMode.LANDING, slot)
         raise ValueError(f"unknown mode {mode!r}")

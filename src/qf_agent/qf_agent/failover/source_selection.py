@@ -59,74 +59,29 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from qf_common.checks import finite_number, finite_vector, positive_number
+from qf_common.state_machine import Freshness, StateMachine
+from qf_common.vocabulary import AgentMode, CommandSource, relay_source, relayer_of
+
 __all__ = [
-    "MODE_HOLDING",
-    "MODE_LANDED",
-    "MODE_LANDING",
-    "MODE_TRACKING",
-    "MODE_WAITING",
-    "SOURCE_GROUND_STATION",
-    "SOURCE_NONE",
     "Command",
     "Selection",
     "SourceSelectionConfig",
     "SourceSelector",
     "Transition",
-    "relay_source",
-    "relayer_of",
 ]
 
-SOURCE_GROUND_STATION: Final = "ground_station"
-"""Source name: the agent's own uplink from its ground station."""
-SOURCE_NONE: Final = "none"
-"""Source name: no usable source."""
-_RELAY_PREFIX: Final = "relay:quad"
 
-MODE_WAITING: Final = "waiting"
-"""No command has ever been in use."""
-MODE_TRACKING: Final = "tracking"
-"""A source is in use; the agent tracks its command."""
-MODE_HOLDING: Final = "holding"
-"""No usable source; hover at the last commanded point."""
-MODE_LANDING: Final = "landing"
-"""No usable source for ``land_timeout``; land."""
-MODE_LANDED: Final = "landed"
-"""Set by the node from the plant state; never returned by :meth:`SourceSelector.select`."""
+def _point(value: ArrayLike, name: str) -> NDArray[np.float64]:
+    """Return ``value`` as a float array of shape (3,), or raise ValueError.
 
-
-def relay_source(agent: int) -> str:
-    """Source name for a relay from quadcopter ``agent``, e.g. ``relay:quad3``.
-
-    :param agent: number of the relaying quadcopter (global numbering).
-    :return: the source name used in :class:`Selection` and ``AgentStatus``.
+    Only the shape is checked: a NaN entry means "position unknown", and the metric
+    neighbour test (``||d||_2 < delta``) refuses it.
     """
-    return f"{_RELAY_PREFIX}{agent}"
-
-
-def relayer_of(source: str) -> int | None:
-    """Number of the relaying quadcopter named by ``source``, None for other sources.
-
-    :param source: a source name as returned in :attr:`Selection.source`.
-    :return: the agent number of ``relay:quadN``, otherwise None.
-    """
-    if source.startswith(_RELAY_PREFIX):
-        suffix = source[len(_RELAY_PREFIX):]
-        if suffix.isdigit():
-            return int(suffix)
-    return None
-
-
-def _finite(value: float) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
-def _as_point(value: ArrayLike, name: str) -> NDArray[np.float64]:
-    """Return ``value`` as a float array of shape (3,), or raise ValueError."""
     point = np.asarray(value, dtype=float)
     if point.shape != (3,):
         raise ValueError(f"{name}: expected shape (3,) but found {point.shape}")
@@ -159,19 +114,12 @@ class Command:
     stamp: float
 
     def __post_init__(self) -> None:
-        position = tuple(float(v) for v in self.position)
-        if len(position) != 3 or not all(math.isfinite(v) for v in position):
-            raise ValueError(
-                f"Command.position: expected 3 finite numbers [m] but found {self.position!r}"
-            )
-        object.__setattr__(self, "position", position)
+        x, y, z = finite_vector(self.position, 3, "Command.position").tolist()
+        object.__setattr__(self, "position", (x, y, z))
         if self.seq < 0:
             raise ValueError(f"Command.seq: expected an integer >= 0 but found {self.seq!r}")
         for name in ("mission_time", "yaw", "stamp"):
-            if not _finite(getattr(self, name)):
-                raise ValueError(
-                    f"Command.{name}: expected a finite number but found {getattr(self, name)!r}"
-                )
+            finite_number(getattr(self, name), f"Command.{name}")
 
 
 def _is_newer(candidate: Command, reference: Command) -> bool:
@@ -224,13 +172,8 @@ class SourceSelectionConfig:
     def __post_init__(self) -> None:
         for name in ("uplink_timeout", "relay_timeout", "relay_command_max_age", "delta",
                      "land_timeout"):
-            value = getattr(self, name)
-            if not _finite(value) or value <= 0.0:
-                raise ValueError(
-                    f"SourceSelectionConfig.{name}: expected a finite number > 0 "
-                    f"but found {value!r}"
-                )
-        if not _finite(self.recover_hold) or self.recover_hold < 0.0:
+            positive_number(getattr(self, name), f"SourceSelectionConfig.{name}")
+        if finite_number(self.recover_hold, "SourceSelectionConfig.recover_hold") < 0.0:
             raise ValueError(
                 "SourceSelectionConfig.recover_hold: expected a finite number >= 0 "
                 f"but found {self.recover_hold!r}"
@@ -285,7 +228,7 @@ class Selection:
 
     source: str
     command: Command | None
-    mode: str
+    mode: AgentMode
     command_age: float
     switched: Transition | None = None
 
@@ -297,15 +240,14 @@ class Selection:
 
 @dataclass
 class _Uplink:
+    link: Freshness  # arrivals of accepted direct commands [s; node clock]
     latest: Command | None = None
-    received_at: float | None = None  # arrival of `latest` [s; node clock]
-    run_start: float | None = None  # first arrival of the current gap-free run [s]
 
 
 @dataclass
 class _Relay:
     latest: Command
-    received_at: float  # arrival of the newest relay message [s; node clock]
+    link: Freshness  # arrivals of relay messages from this relayer [s; node clock]
     position: NDArray[np.float64]  # relayer position [m; world frame]
 
 
@@ -317,31 +259,11 @@ class SourceSelector:
 
     def __init__(self, config: SourceSelectionConfig | None = None) -> None:
         self._config = config if config is not None else SourceSelectionConfig()
-        self._uplink = _Uplink()
+        self._uplink = _Uplink(Freshness(self._config.uplink_timeout))
         self._relays: dict[int, _Relay] = {}
-        self._source: str = SOURCE_NONE
+        # The source in use; the time in `none` is the time spent holding.
+        self._source: StateMachine[str] = StateMachine(CommandSource.NONE)
         self._in_use: Command | None = None
-        self._no_source_since: float | None = None
-
-    @property
-    def config(self) -> SourceSelectionConfig:
-        """The configuration in use."""
-        return self._config
-
-    @property
-    def source(self) -> str:
-        """The source chosen by the latest :meth:`select`."""
-        return self._source
-
-    @property
-    def command_in_use(self) -> Command | None:
-        """The command chosen by the latest :meth:`select` (None while waiting)."""
-        return self._in_use
-
-    @property
-    def direct_command(self) -> Command | None:
-        """The latest command accepted on the agent's own uplink, fresh or not."""
-        return self._uplink.latest
 
     # -- inputs ---------------------------------------------------------------------
 
@@ -357,10 +279,8 @@ class SourceSelector:
         up = self._uplink
         if up.latest is not None and not _is_newer(command, up.latest):
             return False
-        if up.received_at is None or now - up.received_at > self._config.uplink_timeout:
-            up.run_start = now
         up.latest = command
-        up.received_at = now
+        up.link.hear(now)
         return True
 
     def on_relay(self, relayed_by: int, relayer_position: ArrayLike, command: Command,
@@ -381,18 +301,18 @@ class SourceSelector:
             relayer's latest command (out of order).
         :raises ValueError: when ``relayer_position`` is not of shape (3,).
         """
-        position = _as_point(relayer_position, "relayer_position")
+        position = _point(relayer_position, "relayer_position")
         if relayed_by not in self._config.neighbours or not command.station:
             return False
         relay = self._relays.get(relayed_by)
         if relay is None:
-            self._relays[relayed_by] = _Relay(command, now, position)
-            return True
-        if _is_newer(command, relay.latest):
+            relay = self._relays[relayed_by] = _Relay(
+                command, Freshness(self._config.relay_timeout), position)
+        elif _is_newer(command, relay.latest):
             relay.latest = command
         elif not (command.station == relay.latest.station and command.seq == relay.latest.seq):
             return False
-        relay.received_at = now
+        relay.link.hear(now)
         relay.position = position
         return True
 
@@ -403,8 +323,7 @@ class SourceSelector:
 
         :param now: current time [s; node clock].
         """
-        received = self._uplink.received_at
-        return received is not None and now - received <= self._config.uplink_timeout
+        return self._uplink.link.fresh(now)
 
     def should_relay(self, now: float) -> bool:
         """Whether the agent may relay its own direct command now: only while its
@@ -430,7 +349,7 @@ class SourceSelector:
         :param own_position: this agent's position [m; world frame], shape (3,).
         :raises ValueError: when ``own_position`` is not of shape (3,).
         """
-        return self._relay_refusal(relayed_by, now, _as_point(own_position, "own_position"))
+        return self._relay_refusal(relayed_by, now, _point(own_position, "own_position"))
 
     def _relay_refusal(self, relayed_by: int, now: float,
                        own: NDArray[np.float64]) -> str | None:
@@ -440,9 +359,9 @@ class SourceSelector:
         relay = self._relays.get(relayed_by)
         if relay is None:
             return f"no relay heard from quad{relayed_by}"
-        relay_age = now - relay.received_at
-        if relay_age > cfg.relay_timeout:
-            return f"relay stale ({relay_age:.3f} s > relay_timeout {cfg.relay_timeout} s)"
+        if not relay.link.fresh(now):
+            return (f"relay stale ({relay.link.age(now):.3f} s > "
+                    f"relay_timeout {cfg.relay_timeout} s)")
         distance = float(np.linalg.norm(own - relay.position))
         if not distance < cfg.delta:  # also refuses NaN
             return f"out of range (||d||_2 = {distance:.2f} m, delta {cfg.delta} m)"
@@ -456,13 +375,14 @@ class SourceSelector:
 
     def _uplink_established(self, now: float) -> bool:
         up = self._uplink
-        if not self.direct_fresh(now) or up.latest is None or up.run_start is None:
-            return False
-        if self._in_use is not None and not _is_not_older(up.latest, self._in_use):
+        if up.latest is None or not up.link.fresh(now):
             return False
         if self._in_use is None:  # very first source: no hysteresis
             return True
-        return now - up.run_start >= self._config.recover_hold
+        if not _is_not_older(up.latest, self._in_use):
+            return False
+        fresh_for = up.link.fresh_for(now)
+        return fresh_for is not None and fresh_for >= self._config.recover_hold
 
     # -- the decision ---------------------------------------------------------------
 
@@ -475,48 +395,43 @@ class SourceSelector:
         :return: the selection; ``switched`` is set when the source changed.
         :raises ValueError: when ``own_position`` is not of shape (3,).
         """
-        own = _as_point(own_position, "own_position")
-        previous = self._source
-        source, reason = self._choose(now, own, previous)
+        own = _point(own_position, "own_position")
+        source, reason = self._choose(now, own, self._source.state)
 
-        if source == SOURCE_GROUND_STATION:
+        if source == CommandSource.GROUND_STATION:
             self._in_use = self._uplink.latest
-        elif source != SOURCE_NONE:
+        elif source != CommandSource.NONE:
             relayer = relayer_of(source)
             assert relayer is not None
             self._in_use = self._relays[relayer].latest
-        # SOURCE_NONE keeps the last command in use: hover at the last commanded point.
+        # `none` keeps the last command in use: hover at the last commanded point.
 
-        switched: Transition | None = None
-        if source != previous:
-            switched = Transition(previous, source, now, reason)
-            self._source = source
-        if source == SOURCE_NONE:
-            if self._in_use is None:
-                mode = MODE_WAITING
-            else:
-                if self._no_source_since is None or switched is not None:
-                    self._no_source_since = now
-                held = now - self._no_source_since
-                mode = MODE_LANDING if held >= self._config.land_timeout else MODE_HOLDING
+        change = self._source.move(source, now, reason)
+        switched = (None if change is None
+                    else Transition(change.before, change.after, change.at, change.reason))
+        if source != CommandSource.NONE:
+            mode = AgentMode.TRACKING
+        elif self._in_use is None:
+            mode = AgentMode.WAITING
         else:
-            self._no_source_since = None
-            mode = MODE_TRACKING
+            held = self._source.time_in_state(now)
+            assert held is not None  # a command is in use only after a source was: `none` entered
+            mode = AgentMode.LANDING if held >= self._config.land_timeout else AgentMode.HOLDING
         command = self._in_use
         age = now - command.stamp if command is not None else math.nan
         return Selection(source, command, mode, age, switched)
 
     def _choose(self, now: float, own: NDArray[np.float64], previous: str) -> tuple[str, str]:
         """Return (source, reason for a change) by the priority rules."""
-        if previous == SOURCE_GROUND_STATION and self.direct_fresh(now):
-            return SOURCE_GROUND_STATION, ""
+        if previous == CommandSource.GROUND_STATION and self.direct_fresh(now):
+            return CommandSource.GROUND_STATION, ""
         if self._uplink_established(now):
             if self._in_use is None:
-                return SOURCE_GROUND_STATION, "first command on the uplink"
-            return SOURCE_GROUND_STATION, (
+                return CommandSource.GROUND_STATION, "first command on the uplink"
+            return CommandSource.GROUND_STATION, (
                 f"uplink recovered (fresh for >= recover_hold {self._config.recover_hold} s)"
             )
-        if previous == SOURCE_GROUND_STATION:
+        if previous == CommandSource.GROUND_STATION:
             why = f"uplink stale (> uplink_timeout {self._config.uplink_timeout} s)"
         else:
             why = ""
@@ -538,7 +453,7 @@ class SourceSelector:
         if acceptable:
             best = max(acceptable, key=lambda a: (self._relays[a].latest.stamp, -a))
             return relay_source(best), _join(why, f"relay from quad{best} accepted")
-        return SOURCE_NONE, _join(why, "no acceptable relay")
+        return CommandSource.NONE, _join(why, "no acceptable relay")
 
 
 def _join(*parts: str) -> str:
