@@ -19,17 +19,10 @@ from dataclasses import dataclass, field
 import pytest
 
 from qf_ground_station.standby import (
-    KIND_HANDBACK,
-    KIND_RESUME,
-    KIND_START,
-    KIND_SUSPEND,
-    KIND_TAKEOVER,
-    KIND_YIELD,
-    OWN_ACTIVE,
-    OWN_LISTENING,
-    OWN_STANDBY,
+    OwnState,
     PeerStatus,
     StandbyArbiter,
+    TransitionKind,
 )
 
 PERIOD_MS = 100  # heartbeat and update period [ms]
@@ -63,7 +56,7 @@ class Station:
     # formation -> (mission time at t0 [s], t0 [s])
     clocks: dict[int, tuple[float, float]] = field(default_factory=dict)
     commands: tuple[int, ...] = ()
-    own_state: str = OWN_LISTENING
+    own_state: str = OwnState.LISTENING
     last_update_ms: int | None = None
     transitions: list[tuple[float, str, int, float | None]] = field(default_factory=list)
 
@@ -143,9 +136,9 @@ class TwoStations:
         st.last_update_ms = round(t * 1000)
         for tr in decision.transitions:
             st.transitions.append((t, tr.kind, tr.formation, tr.mission_time))
-            if tr.kind == KIND_START:
+            if tr.kind == TransitionKind.START:
                 st.clocks[tr.formation] = (t - st.started_ms / 1000.0, t)  # own mission clock
-            elif tr.kind in (KIND_RESUME, KIND_TAKEOVER):
+            elif tr.kind in (TransitionKind.RESUME, TransitionKind.TAKEOVER):
                 assert tr.mission_time is not None
                 st.clocks[tr.formation] = (tr.mission_time, t)
             else:
@@ -227,11 +220,12 @@ def test_heartbeat_of_another_formation_or_out_of_order_is_ignored():
 def test_station_that_never_hears_a_peer_commands_its_own_formation_after_startup_grace():
     arb = StandbyArbiter(1, 2)
     decisions = {round(k * 0.1, 9): arb.update(round(k * 0.1, 9)) for k in range(20)}
-    assert decisions[0.0].commands == () and decisions[0.0].own_state == OWN_LISTENING
+    assert decisions[0.0].commands == () and decisions[0.0].own_state == OwnState.LISTENING
     assert decisions[0.2].commands == ()
     d = decisions[0.3]
-    assert d.commands == (1,) and d.own_state == OWN_ACTIVE
-    assert [(t.kind, t.formation, t.mission_time) for t in d.transitions] == [(KIND_START, 1, None)]
+    assert d.commands == (1,) and d.own_state == OwnState.ACTIVE
+    assert [(t.kind, t.formation, t.mission_time) for t in d.transitions] == [
+        (TransitionKind.START, 1, None)]
     # A peer never heard from is never taken over.
     assert all(2 not in decisions[t].commands for t in decisions)
 
@@ -243,7 +237,7 @@ def test_returning_owner_stays_in_standby_while_the_peer_covers_its_formation():
         arb.on_peer_status(status(2, (1, 2), stamp=t), t)
         d = arb.update(t)
         assert 1 not in d.commands
-    assert d.own_state == OWN_STANDBY and d.ready and "ready" in d.note
+    assert d.own_state == OwnState.STANDBY and d.ready and "ready" in d.note
 
 
 def test_owner_resumes_from_the_coverers_last_mission_time_when_it_stops_listing_it():
@@ -255,7 +249,7 @@ def test_owner_resumes_from_the_coverers_last_mission_time_when_it_stops_listing
     arb.on_peer_status(status(2, (2,), stamp=1.0), 1.05)  # hand-back heartbeat, 50 ms delay
     d = arb.update(1.1)
     (tr,) = d.transitions
-    assert (tr.kind, tr.formation, d.commands) == (KIND_RESUME, 1, (1,))
+    assert (tr.kind, tr.formation, d.commands) == (TransitionKind.RESUME, 1, (1,))
     assert tr.mission_time == pytest.approx(100.9 + 0.2, abs=MISSION_TOL)  # last report + elapsed
 
 
@@ -267,12 +261,12 @@ def test_covering_station_yields_at_once_when_the_owner_commands_its_formation()
         assert arb.update(round(k * 0.1, 9)).commands == ((1,) if k >= 3 else ())
     d = arb.update(0.4)
     assert d.commands == (1, 2)  # peer silent for 0.4 s > heartbeat_timeout: taken over
-    assert [t.kind for t in d.transitions] == [KIND_TAKEOVER]
+    assert [t.kind for t in d.transitions] == [TransitionKind.TAKEOVER]
     assert d.transitions[0].mission_time == pytest.approx(7.4, abs=MISSION_TOL)
     arb.on_peer_status(status(2, (2,), stamp=0.45), 0.45)  # it was alive after all
     d = arb.update(0.5)
     assert d.commands == (1,)
-    assert [t.kind for t in d.transitions] == [KIND_YIELD]
+    assert [t.kind for t in d.transitions] == [TransitionKind.YIELD]
 
 
 def test_frozen_station_stops_commanding_and_listens_again():
@@ -281,8 +275,8 @@ def test_frozen_station_stops_commanding_and_listens_again():
         arb.update(round(k * 0.1, 9))
     assert arb.update(0.5).commands == (1,)
     d = arb.update(1.5)  # no update for 1 s
-    assert d.commands == () and d.own_state == OWN_LISTENING
-    assert [(t.kind, t.formation) for t in d.transitions] == [(KIND_SUSPEND, 1)]
+    assert d.commands == () and d.own_state == OwnState.LISTENING
+    assert [(t.kind, t.formation) for t in d.transitions] == [(TransitionKind.SUSPEND, 1)]
     assert arb.update(1.6).commands == () and arb.update(1.7).commands == ()
     assert arb.update(1.8).commands == (1,)
 
@@ -295,8 +289,8 @@ def test_both_stations_starting_together_command_their_own_formations():
     sim.start(2)
     sim.run_until(2.0)
     assert sim.commands(1) == (1,) and sim.commands(2) == (2,)
-    assert sim.first(1, KIND_START, 1)[0] == pytest.approx(0.3)
-    assert sim.first(2, KIND_START, 2)[0] == pytest.approx(0.35)
+    assert sim.first(1, TransitionKind.START, 1)[0] == pytest.approx(0.3)
+    assert sim.first(2, TransitionKind.START, 2)[0] == pytest.approx(0.35)
 
 
 def test_standby_takes_over_within_heartbeat_timeout_plus_one_period():
@@ -307,7 +301,7 @@ def test_standby_takes_over_within_heartbeat_timeout_plus_one_period():
     last_received = 3.0  # station 1's heartbeat of 2.9 s, delivered one period later
     sim.kill(1)
     sim.run_until(4.0)
-    t, _, _, mission = sim.first(2, KIND_TAKEOVER, 1)
+    t, _, _, mission = sim.first(2, TransitionKind.TAKEOVER, 1)
     assert TIMEOUT < t - last_received <= TIMEOUT + PERIOD_MS / 1000.0
     # Continuity: last reported mission time (2.9 s at 2.9 s) plus the elapsed time.
     assert mission == pytest.approx(t, abs=MISSION_TOL)
@@ -324,12 +318,12 @@ def test_peer_death_and_return_hands_back_without_overlap():
     sim.run_until(6.0)
     sim.start(1)  # restarted station 1 listens, then waits in standby
     sim.run_until(6.6)
-    assert sim.stations[1].own_state == OWN_STANDBY
+    assert sim.stations[1].own_state == OwnState.STANDBY
     assert sim.commands(1) == () and sim.commands(2) == (1, 2)
     sim.run_until(9.0)
 
-    handback_t = sim.first(2, KIND_HANDBACK, 1)[0]
-    resume_t, _, _, resume_mission = sim.first(1, KIND_RESUME, 1)
+    handback_t = sim.first(2, TransitionKind.HANDBACK, 1)[0]
+    resume_t, _, _, resume_mission = sim.first(1, TransitionKind.RESUME, 1)
     # The owner's heartbeats reach station 2 from 6.1 s; hand-back after HOLD.
     assert handback_t == pytest.approx(6.1 + HOLD + 0.05, abs=1e-9)
     # Resume strictly after the hand-back, within one delay plus one period.
@@ -350,7 +344,7 @@ def test_coverer_dying_while_owner_waits_in_standby_gives_both_formations_to_the
     sim.run_until(4.0)
     sim.start(1)
     sim.run_until(4.5)  # station 1 in standby, station 2 still covering
-    assert sim.stations[1].own_state == OWN_STANDBY
+    assert sim.stations[1].own_state == OwnState.STANDBY
     sim.kill(2)
     sim.run_until(6.0)
     assert sim.commands(1) == (1, 2)
@@ -369,14 +363,14 @@ def test_owner_dying_right_after_a_hand_back_is_covered_again():
     sim.kill(1)
     sim.run_until(4.0)
     sim.start(1)
-    while not any(tr[1] == KIND_HANDBACK for tr in sim.stations[2].transitions):
+    while not any(tr[1] == TransitionKind.HANDBACK for tr in sim.stations[2].transitions):
         sim.step()
-    handback_t = sim.first(2, KIND_HANDBACK, 1)[0]
+    handback_t = sim.first(2, TransitionKind.HANDBACK, 1)[0]
     # Kill station 1 just after the hand-back, before it hears of it (one period later).
     sim.kill(1)
     assert sim.owner_of(1) is None
     sim.run_until(9.0)
-    retake = sim.first(2, KIND_TAKEOVER, 1, after=handback_t)
+    retake = sim.first(2, TransitionKind.TAKEOVER, 1, after=handback_t)
     assert sim.commands(2) == (1, 2)
     assert_mission_time_continuous(sim, 1)
     assert retake[0] - handback_t <= 0.2 + TIMEOUT + 0.1 + 1e-9
@@ -393,7 +387,7 @@ def test_frozen_station_is_covered_and_gets_its_formation_back_without_overlap()
     sim.run_until(6.0)
     assert sim.commands(1) == (1,) and sim.commands(2) == (2,)
     kinds = [tr[1] for tr in sim.stations[1].transitions]
-    assert kinds == [KIND_START, KIND_SUSPEND, KIND_RESUME]
+    assert kinds == [TransitionKind.START, TransitionKind.SUSPEND, TransitionKind.RESUME]
     assert_mission_time_continuous(sim, 1)
 
 
@@ -432,7 +426,7 @@ def test_restarted_station_listens_for_the_discovery_grace_before_going_active()
     """A peer first heard after the startup grace but within the discovery grace still wins."""
     import dataclasses
 
-    from qf_ground_station.standby import OWN_STANDBY, PeerStatus, StandbyArbiter
+    from qf_ground_station.standby import OwnState, PeerStatus, StandbyArbiter
 
     arbiter = StandbyArbiter(1, 2, 0.5, discovery_grace=3.0)
     for k in range(20):  # 2 s of silence: DDS has not matched the peer yet
@@ -447,7 +441,7 @@ def test_restarted_station_listens_for_the_discovery_grace_before_going_active()
         arbiter.on_peer_status(dataclasses.replace(covering, stamp=2.0 + k * 0.1), 2.0 + k * 0.1)
         decision = arbiter.update(2.05 + k * 0.1)
         assert 1 not in decision.commands, "went active while the peer covers its formation"
-    assert decision.own_state == OWN_STANDBY
+    assert decision.own_state == OwnState.STANDBY
 
 
 def test_discovery_grace_shorter_than_the_startup_grace_is_refused() -> None:

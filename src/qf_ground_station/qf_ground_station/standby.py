@@ -59,26 +59,28 @@ stamp that is not finite or lies in the future falls back to the receive time.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Final
+
+from qf_common.checks import finite_number, is_finite_number, positive_number
+from qf_common.state_machine import Freshness, StateMachine
 
 __all__ = [
     "HANDBACK_HOLD_DEFAULT",
     "HEARTBEAT_TIMEOUT_DEFAULT",
     "KIND_HANDBACK",
     "KIND_RESUME",
-    "KIND_START",
     "KIND_SUSPEND",
     "KIND_TAKEOVER",
     "KIND_YIELD",
-    "OWN_ACTIVE",
-    "OWN_LISTENING",
     "OWN_STANDBY",
     "Decision",
+    "OwnState",
     "PeerStatus",
     "StandbyArbiter",
     "Transition",
+    "TransitionKind",
 ]
 
 HEARTBEAT_TIMEOUT_DEFAULT: Final = 0.3
@@ -86,26 +88,63 @@ HEARTBEAT_TIMEOUT_DEFAULT: Final = 0.3
 HANDBACK_HOLD_DEFAULT: Final = 1.0
 """Default time the owner's heartbeat must be fresh before a hand-back [s]."""
 
-OWN_LISTENING: Final = "listening"
-OWN_ACTIVE: Final = "active"
-OWN_STANDBY: Final = "standby"
 
-KIND_START: Final = "start"
-"""This station starts commanding its own formation on its own mission clock."""
-KIND_RESUME: Final = "resume"
-"""This station resumes its own formation from the mission time in the transition."""
-KIND_TAKEOVER: Final = "takeover"
-"""This station starts covering the peer's formation from the given mission time."""
-KIND_HANDBACK: Final = "hand-back"
-"""This station stops covering the peer's formation: the peer is back and ready."""
-KIND_YIELD: Final = "yield"
-"""This station stops covering the peer's formation: the peer commands it already."""
-KIND_SUSPEND: Final = "suspend"
-"""This station stops commanding a formation after it was frozen; it listens again."""
+class OwnState(StrEnum):
+    """What a station does with its own formation (``Decision.own_state``)."""
+
+    LISTENING = "listening"
+    """Commanding nothing for the grace time: the peer may be covering the formation."""
+    ACTIVE = "active"
+    """Commanding the own formation."""
+    STANDBY = "standby"
+    """Not commanding it while the peer covers it, and asking for it back (``ready``)."""
 
 
-def _finite(value: float) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+class TransitionKind(StrEnum):
+    """What changed in what a station commands (``Transition.kind``)."""
+
+    START = "start"
+    """This station starts commanding its own formation on its own mission clock."""
+    RESUME = "resume"
+    """This station resumes its own formation from the mission time in the transition."""
+    TAKEOVER = "takeover"
+    """This station starts covering the peer's formation from the given mission time."""
+    HANDBACK = "hand-back"
+    """This station stops covering the peer's formation: the peer is back and ready."""
+    YIELD = "yield"
+    """This station stops covering the peer's formation: the peer commands it already."""
+    SUSPEND = "suspend"
+    """This station stops commanding a formation after it was frozen; it listens again."""
+
+
+class _Cover(StrEnum):
+    """What this station does with the peer's formation."""
+
+    IDLE = "idle"
+    """Not commanding it, and not the last station known to have commanded it."""
+    COVERING = "covering"
+    """Commanding it."""
+    HANDED_BACK = "handed-back"
+    """Not commanding it any more (handed back, or suspended while covering), and the
+    peer has not listed it since: if the peer falls silent, nobody commands it."""
+
+
+# The names ground_station_node imports; OwnState and TransitionKind replace them.
+OWN_STANDBY: Final = OwnState.STANDBY
+KIND_RESUME: Final = TransitionKind.RESUME
+KIND_TAKEOVER: Final = TransitionKind.TAKEOVER
+KIND_HANDBACK: Final = TransitionKind.HANDBACK
+KIND_YIELD: Final = TransitionKind.YIELD
+KIND_SUSPEND: Final = TransitionKind.SUSPEND
+
+
+def _not_below(value: object, bound: float, name: str, bound_name: str) -> float:
+    """Return ``value`` as a float >= ``bound``, or raise ValueError naming ``name``."""
+    number = finite_number(value, name)
+    if number < bound:
+        raise ValueError(
+            f"{name}: expected a finite number >= {bound_name} [s] but found {value!r}")
+    return number
 
 
 @dataclass(frozen=True)
@@ -153,10 +192,7 @@ class PeerStatus:
                 f"PeerStatus.covering_altitude: expected {len(self.covering)} values "
                 f"(one per covered formation) or none but found {len(self.covering_altitude)}"
             )
-        if not _finite(self.mission_time):
-            raise ValueError(
-                f"PeerStatus.mission_time: expected a finite number but found {self.mission_time!r}"
-            )
+        finite_number(self.mission_time, "PeerStatus.mission_time")
 
     def covered_mission_time(self, formation: int) -> float | None:
         """Mission time the peer reports for ``formation`` [s], None when not covered."""
@@ -179,7 +215,7 @@ class Transition:
     :param reason: why, in a few words.
     """
 
-    kind: str
+    kind: TransitionKind
     formation: int
     at: float
     mission_time: float | None
@@ -204,7 +240,7 @@ class Decision:
     """
 
     commands: tuple[int, ...]
-    own_state: str
+    own_state: OwnState
     covering_peer: bool
     peer_mission_time: float | None
     peer_fresh: bool
@@ -248,58 +284,28 @@ class StandbyArbiter:
                 f"peer_formation: expected a formation other than own_formation {own_formation} "
                 f"but found {peer_formation}"
             )
-        if not _finite(heartbeat_timeout) or heartbeat_timeout <= 0.0:
-            raise ValueError(
-                "heartbeat_timeout: expected a finite number > 0 [s] "
-                f"but found {heartbeat_timeout!r}"
-            )
-        if not _finite(handback_hold) or handback_hold < 0.0:
-            raise ValueError(
-                f"handback_hold: expected a finite number >= 0 [s] but found {handback_hold!r}"
-            )
-        grace = heartbeat_timeout if startup_grace is None else startup_grace
-        if not _finite(grace) or grace < 0.0:
-            raise ValueError(
-                f"startup_grace: expected a finite number >= 0 [s] but found {grace!r}")
-
         self._own = own_formation
         self._peer = peer_formation
-        self._timeout = float(heartbeat_timeout)
-        self._hold = float(handback_hold)
-        self._grace = float(grace)
-        first = self._grace if discovery_grace is None else discovery_grace
-        if not _finite(first) or first < self._grace:
-            raise ValueError(
-                f"discovery_grace: expected a finite number >= startup_grace {self._grace} [s] "
-                f"but found {first!r}")
-        self._discovery_grace = float(first)
+        self._timeout = positive_number(heartbeat_timeout, "heartbeat_timeout")
+        self._hold = _not_below(handback_hold, 0.0, "handback_hold", "0")
+        self._grace = _not_below(heartbeat_timeout if startup_grace is None else startup_grace,
+                                 0.0, "startup_grace", "0")
+        self._discovery_grace = _not_below(
+            self._grace if discovery_grace is None else discovery_grace, self._grace,
+            "discovery_grace", f"startup_grace {self._grace}")
         self._discovered = False  # True once the first listening period is over
 
-        self._own_state: str = OWN_LISTENING
-        self._listen_start: float | None = None
+        self._own_state: StateMachine[OwnState] = StateMachine(OwnState.LISTENING)
         self._last_update: float | None = None
 
-        self._covering = False
-        self._cover_start_time: float | None = None  # node clock at takeover [s]
+        self._cover: StateMachine[_Cover] = StateMachine(_Cover.IDLE)
         self._cover_start_mission: float | None = None  # mission time at takeover [s]
-        self._handed_back_pending = False
 
         self._peer_status: PeerStatus | None = None
-        self._peer_received_at: float | None = None
-        self._peer_fresh_since: float | None = None
+        self._peer_link = Freshness(self._timeout)
         # (mission time [s], at [s]) of the newest report for each formation
         self._peer_formation_report: tuple[float, float] | None = None
         self._own_formation_report: tuple[float, float] | None = None
-
-    @property
-    def own_formation(self) -> int:
-        """Formation this station owns."""
-        return self._own
-
-    @property
-    def peer_formation(self) -> int:
-        """Formation the peer station owns."""
-        return self._peer
 
     @property
     def latest_peer_status(self) -> PeerStatus | None:
@@ -311,8 +317,7 @@ class StandbyArbiter:
 
         :param now: current time [s; node clock].
         """
-        received = self._peer_received_at
-        return received is not None and now - received <= self._timeout
+        return self._peer_link.fresh(now)
 
     def on_peer_status(self, peer_status: PeerStatus, now: float) -> bool:
         """Take a heartbeat from the peer station.
@@ -329,15 +334,14 @@ class StandbyArbiter:
         if (latest is not None and peer_status.stamp <= latest.stamp
                 and self.peer_fresh(now)):
             return False
-        if not self.peer_fresh(now):
-            self._peer_fresh_since = now
+        self._peer_link.hear(now)
         self._peer_status = peer_status
-        self._peer_received_at = now
 
         at = self._report_time(peer_status, now)
         if self._peer in peer_status.covering:
             self._peer_formation_report = (peer_status.mission_time, at)
-            self._handed_back_pending = False
+            if self._cover.state is _Cover.HANDED_BACK:
+                self._cover.move(_Cover.IDLE, now)
         own_mission = peer_status.covered_mission_time(self._own)
         if own_mission is not None:
             self._own_formation_report = (own_mission, at)
@@ -346,18 +350,17 @@ class StandbyArbiter:
     @staticmethod
     def _report_time(status: PeerStatus, received_at: float) -> float:
         stamp = status.stamp
-        if _finite(stamp) and stamp <= received_at:
+        if is_finite_number(stamp) and stamp <= received_at:
             return float(stamp)
         return received_at
 
-    def peer_mission_time(self, now: float) -> float | None:
-        """Mission time of the peer's formation now while covering it [s], else None.
-
-        :param now: current time [s; node clock].
-        """
-        if self._cover_start_time is None or self._cover_start_mission is None:
+    def _cover_mission_time(self, now: float) -> float | None:
+        """Mission time of the peer's formation now while covering it [s], else None."""
+        since = self._cover.time_in_state(now)
+        if self._cover.state is not _Cover.COVERING or since is None:
             return None
-        return self._cover_start_mission + (now - self._cover_start_time)
+        assert self._cover_start_mission is not None
+        return self._cover_start_mission + since
 
     def update(self, now: float) -> Decision:
         """Decide what to command now.
@@ -373,21 +376,20 @@ class StandbyArbiter:
         :return: the decision, with the transitions made by this call.
         """
         transitions: list[Transition] = []
+        own = self._own_state
+        last = self._last_update
 
         # Frozen for longer than the timeout: the peer may have taken over; listen again.
-        if self._last_update is not None and now - self._last_update > self._timeout:
-            gap = now - self._last_update
-            if self._own_state == OWN_ACTIVE:
-                transitions.append(Transition(KIND_SUSPEND, self._own, now, None,
-                                              f"no update for {gap:.3f} s"))
-            if self._covering:
-                transitions.append(Transition(KIND_SUSPEND, self._peer, now, None,
-                                              f"no update for {gap:.3f} s"))
-                self._stop_covering(self._last_update, pending=True)
-            self._own_state = OWN_LISTENING
-            self._listen_start = now
-        if self._listen_start is None:
-            self._listen_start = now
+        if last is not None and now - last > self._timeout:
+            why = f"no update for {now - last:.3f} s"
+            if own.state is OwnState.ACTIVE:
+                transitions.append(Transition(TransitionKind.SUSPEND, self._own, now, None, why))
+            if self._cover.state is _Cover.COVERING:
+                transitions.append(Transition(TransitionKind.SUSPEND, self._peer, now, None, why))
+                self._stop_covering(last, handed_back=True)
+            own.enter(OwnState.LISTENING, now)
+        elif last is None:
+            own.enter(OwnState.LISTENING, now)
         self._last_update = now
 
         fresh = self.peer_fresh(now)
@@ -396,95 +398,98 @@ class StandbyArbiter:
         peer_lists_peer = fresh and status is not None and self._peer in status.covering
 
         # Peer's formation first: a hand-back or yield never depends on the own state.
-        if self._covering:
+        if self._cover.state is _Cover.COVERING:
+            fresh_for = self._peer_link.fresh_for(now)
             if peer_lists_peer:
-                transitions.append(Transition(KIND_YIELD, self._peer, now, None,
+                transitions.append(Transition(TransitionKind.YIELD, self._peer, now, None,
                                               f"{status.station if status else 'peer'} "
                                               f"commands formation {self._peer}"))
-                self._stop_covering(now, pending=False)
-            elif (fresh and self._peer_fresh_since is not None
-                  and now - self._peer_fresh_since >= self._hold):
-                transitions.append(Transition(
-                    KIND_HANDBACK, self._peer, now, None,
-                    f"peer fresh for {now - self._peer_fresh_since:.3f} s and ready"))
-                self._stop_covering(now, pending=True)
+                self._stop_covering(now, handed_back=False)
+            elif fresh_for is not None and fresh_for >= self._hold:
+                transitions.append(Transition(TransitionKind.HANDBACK, self._peer, now, None,
+                                              f"peer fresh for {fresh_for:.3f} s and ready"))
+                self._stop_covering(now, handed_back=True)
 
         # Own formation.
         grace = self._grace if self._discovered else self._discovery_grace
-        if self._own_state == OWN_LISTENING and now - self._listen_start >= grace:
+        listened = own.time_in_state(now)
+        if own.state is OwnState.LISTENING and listened is not None and listened >= grace:
             self._discovered = True
             if peer_lists_own:
-                self._own_state = OWN_STANDBY
+                own.move(OwnState.STANDBY, now)
             else:
                 transitions.append(self._resume_own(now, "startup grace over"))
-        elif self._own_state == OWN_STANDBY and not peer_lists_own:
+        elif own.state is OwnState.STANDBY and not peer_lists_own:
             why = ("peer no longer covers it" if fresh else "peer heartbeat stale")
             transitions.append(self._resume_own(now, why))
 
         # Takeover of the peer's formation.
-        if (not self._covering and self._own_state != OWN_LISTENING
+        if (self._cover.state is not _Cover.COVERING and own.state is not OwnState.LISTENING
                 and status is not None and not fresh
                 and self._peer_formation_report is not None
-                and (self._peer in status.covering or self._handed_back_pending)):
+                and (self._peer in status.covering or self._cover.state is _Cover.HANDED_BACK)):
             mission, at = self._peer_formation_report
             start_mission = mission + (now - at)
-            self._covering = True
-            self._cover_start_time = now
+            self._cover.move(_Cover.COVERING, now)
             self._cover_start_mission = start_mission
-            self._handed_back_pending = False
-            age = now - (self._peer_received_at if self._peer_received_at is not None else now)
-            transitions.append(Transition(KIND_TAKEOVER, self._peer, now, start_mission,
-                                          f"peer heartbeat stale ({age:.3f} s)"))
+            transitions.append(Transition(
+                TransitionKind.TAKEOVER, self._peer, now, start_mission,
+                f"peer heartbeat stale ({self._peer_link.age(now):.3f} s)"))
 
-        if self._own_state == OWN_ACTIVE:
+        if own.state is OwnState.ACTIVE:
             # The owner commands its formation: a peer's report for it is obsolete.
             self._own_formation_report = None
         return self._decision(now, fresh, tuple(transitions))
 
     def _resume_own(self, now: float, why: str) -> Transition:
-        self._own_state = OWN_ACTIVE
+        self._own_state.move(OwnState.ACTIVE, now, why)
         report = self._own_formation_report
         self._own_formation_report = None
         if report is None:
-            return Transition(KIND_START, self._own, now, None, why)
+            return Transition(TransitionKind.START, self._own, now, None, why)
         mission, at = report
-        return Transition(KIND_RESUME, self._own, now, mission + (now - at), why)
+        return Transition(TransitionKind.RESUME, self._own, now, mission + (now - at), why)
 
-    def _stop_covering(self, at: float, *, pending: bool) -> None:
-        """Stop covering the peer's formation; ``at`` is the last time it was commanded."""
-        mission = self.peer_mission_time(at)
-        if pending and mission is not None:
+    def _stop_covering(self, at: float, *, handed_back: bool) -> None:
+        """Stop covering the peer's formation; ``at`` is the last time it was commanded.
+
+        :param handed_back: True for a hand-back or a suspension (the formation stays
+            this station's to take over again until the peer lists it), False for a
+            yield (the peer commands it).
+        """
+        mission = self._cover_mission_time(at)
+        if handed_back and mission is not None:
             # Handed back, not yet taken: the newest knowledge of the peer formation's
             # mission clock is this station's own.
             self._peer_formation_report = (mission, at)
-        self._covering = False
-        self._cover_start_time = None
+        self._cover.move(_Cover.HANDED_BACK if handed_back else _Cover.IDLE, at)
         self._cover_start_mission = None
-        self._handed_back_pending = pending
 
     def _decision(self, now: float, fresh: bool, transitions: tuple[Transition, ...]) -> Decision:
+        own_state = self._own_state.state
+        covering = self._cover.state is _Cover.COVERING
         commands: list[int] = []
-        if self._own_state == OWN_ACTIVE:
+        if own_state is OwnState.ACTIVE:
             commands.append(self._own)
-        if self._covering:
+        if covering:
             commands.append(self._peer)
-        if self._own_state == OWN_LISTENING:
+        if own_state is OwnState.LISTENING:
             note = f"listening: formation {self._own} not commanded yet"
-        elif self._own_state == OWN_STANDBY:
+        elif own_state is OwnState.STANDBY:
             note = f"standby: ready to resume formation {self._own}"
         else:
             note = f"commanding formation {self._own}"
-        if self._covering:
+        if covering:
             note += f"; covering formation {self._peer}"
         if transitions:
             note += " (" + ", ".join(f"{t.kind} {t.formation}" for t in transitions) + ")"
         return Decision(
             commands=tuple(sorted(commands)),
-            own_state=self._own_state,
-            covering_peer=self._covering,
-            peer_mission_time=self.peer_mission_time(now),
+            own_state=own_state,
+            covering_peer=covering,
+            peer_mission_time=self._cover_mission_time(now),
             peer_fresh=fresh,
-            ready=self._own_state == OWN_STANDBY,
+            ready=own_state is OwnState.STANDBY,
             note=note,
             transitions=transitions,
         )
