@@ -1,10 +1,16 @@
 """What the controller is asked to track in each flight mode (pure, no rclpy).
 
 The commanded slot of agent i is the virtual leader plus its formation offset,
-r = p_VL + Δ_i (paper, Section 4.2), with the virtual leader's yaw. When no
-command source is fresh the agent holds the last commanded slot (hover); after
-the land timeout it descends from where it is at ``landing_rate`` and, once on
-the ground, switches the motors off.
+with the virtual leader's yaw (paper, Section 4.2):
+
+.. math:: r = [p_{VL} + \\Delta_i, \\psi_{VL}].
+
+The offset :math:`\\Delta_i` is in the world frame and does not rotate with the yaw.
+When no command source is fresh the agent holds the last commanded slot (hover);
+after the land timeout it descends from where it is at ``landing_rate``, down to
+the ground height, and once within ``landed_height`` of the ground it switches the
+motors off. The modes are those of :class:`qf_common.vocabulary.AgentMode`, as
+:class:`~qf_agent.failover.source_selection.SourceSelector` returns them.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from qf_common.checks import finite_vector, positive_number
 from qf_common.vocabulary import AgentMode
 
 from .failover.source_selection import Command
@@ -23,20 +30,30 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class GuidanceOutput:
-    """r = [x, y, z, ψ] to track [m; world, rad], or None with motors off."""
+    """What to track this control period.
+
+    :param reference: r = [x, y, z, psi] to track [m; world frame, rad about world z],
+        shape (4,); None with the motors off (waiting, landed).
+    :param mode: ``waiting``, ``tracking``, ``holding``, ``landing`` or ``landed``.
+    :param commanded_slot: the slot of the command in use, [p_VL + Delta_i, psi_VL]
+        [m; world frame, rad], shape (4,); None while waiting.
+    """
 
     reference: FloatArray | None
-    mode: str
+    mode: AgentMode
     commanded_slot: FloatArray | None
 
 
 class SlotGuidance:
     """Turns the selected command and mode into the tracked reference.
 
-    :param formation_offset: Δ_i, the agent's separation from the virtual leader [m; world].
+    :param formation_offset: Delta_i, the agent's separation from the virtual leader
+        [m; world frame], shape (3,).
     :param ground_height: height of the ground [m; world z].
-    :param landing_rate: descent speed of the reference while landing [m/s].
+    :param landing_rate: descent speed of the reference while landing [m/s], > 0.
     :param landed_height: height above ground under which a landing is complete [m].
+    :raises ValueError: when ``formation_offset`` is not three finite numbers or
+        ``landing_rate`` is not a finite number > 0.
     """
 
     def __init__(
@@ -46,29 +63,39 @@ class SlotGuidance:
         landing_rate: float = 0.5,
         landed_height: float = 0.05,
     ) -> None:
-        offset = np.asarray(formation_offset, dtype=float)
-        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
-            raise ValueError(f"formation_offset: expected 3 finite numbers [m], found {formation_offset!r}")
-        if landing_rate <= 0:
-            raise ValueError(f"landing_rate: expected > 0 m/s, found {landing_rate}")
-        self.formation_offset = offset
+        self.formation_offset = finite_vector(formation_offset, 3, "formation_offset")
         self.ground_height = ground_height
-        self.landing_rate = landing_rate
+        self.landing_rate = positive_number(landing_rate, "landing_rate")
         self.landed_height = landed_height
         self._held: FloatArray | None = None
         self._landing: FloatArray | None = None
 
     def slot(self, command: Command) -> FloatArray:
-        """r = [p_VL + Δ_i, ψ_VL]."""
+        """The commanded slot r = [p_VL + Delta_i, psi_VL].
+
+        :param command: the virtual-leader command.
+        :return: [x, y, z, psi] [m; world frame, rad], shape (4,).
+        """
         return np.array([*(np.asarray(command.position) + self.formation_offset), command.yaw])
 
-    def update(self, mode: str, command: Command | None, position: FloatArray, dt: float) -> GuidanceOutput:
+    def update(self, mode: str, command: Command | None, position: FloatArray,
+               dt: float) -> GuidanceOutput:
         """Reference for this control period.
+
+        * ``waiting`` (or no command yet): no reference, motors off.
+        * ``tracking``: the slot of ``command``; it becomes the slot to hold.
+        * ``holding``: the last slot tracked (the slot of ``command`` when none was).
+        * ``landing``: from the position where the landing began, at the held yaw,
+          the reference height descends ``z <- max(ground_height, z - landing_rate *
+          dt)`` each period; once ``position_z - ground_height <= landed_height`` the
+          mode is ``landed`` with no reference (motors off).
 
         :param mode: source-selection mode (waiting, tracking, holding, landing).
         :param command: the command in use (the last one while holding or landing).
-        :param position: measured position [m; world].
+        :param position: measured position [m; world frame], shape (3,).
         :param dt: time since the last call [s].
+        :return: the reference, the mode flown and the commanded slot.
+        :raises ValueError: for a mode other than the four above.
         """
         if mode == AgentMode.WAITING or command is None:
             return GuidanceOutput(None, AgentMode.WAITING, None)
@@ -83,8 +110,9 @@ class SlotGuidance:
         if mode == AgentMode.LANDING:
             if self._landing is None:
                 self._landing = np.array([position[0], position[1], position[2], held[3]])
-            self._landing[2] = max(self.ground_height, self._landing[2] - self.landing_rate * dt)
+            self._landing[2] = max(self.ground_height,
+                                   self._landing[2] - self.landing_rate * dt)
             if position[2] - self.ground_height <= self.landed_height:
                 return GuidanceOutput(None, AgentMode.LANDED, slot)
             return GuidanceOutput(self._landing.copy(), AgentMode.LANDING, slot)
-        raise ValueError(f"unknown mode {mode!r}")
+        raise ValueError(f"unknown mode {str(mode)!r}")
