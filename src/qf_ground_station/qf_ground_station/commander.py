@@ -12,14 +12,18 @@ says so); horizontal motion is never held.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
+
+from qf_common.vocabulary import StationPhase
 
 from .planner.mission import FormationPlan
 from .planner.separation import Footprint, formation_footprint, safe_altitude
 from .planner.virtual_leader import VirtualLeaderTrajectory
 
-PHASE_WAITING = "waiting"
+# The name ground_station_node imports; StationPhase.WAITING replaces it.
+PHASE_WAITING: Final = StationPhase.WAITING
 
 
 @dataclass(frozen=True)
@@ -29,7 +33,8 @@ class VirtualLeaderCommandPlan:
     :ivar mission_time: [s] of the formation's mission.
     :ivar position: virtual-leader position [m; world ENU] after the altitude guard.
     :ivar yaw: [rad].
-    :ivar phase: leg phase, ``done`` after the last leg.
+    :ivar phase: leg phase (a :class:`qf_common.vocabulary.Phase` value), ``done``
+        after the last leg.
     :ivar altitude_held: True when the guard held the altitude this period.
     :ivar reason: the guard's reason when held.
     """
@@ -48,6 +53,8 @@ class FormationCommander:
     :param plan: the formation's validated plan.
     :param min_altitude_separation: vertical gap to keep to the other formation [m].
     :param footprint_margin: margin around the slot hull when testing overlap [m].
+    :ivar epoch: node time at mission time 0 [s]; None while not started.
+    :ivar last: the latest command, None before the first.
     """
 
     def __init__(self, plan: FormationPlan, min_altitude_separation: float,
@@ -62,10 +69,18 @@ class FormationCommander:
 
     @property
     def started(self) -> bool:
+        """True while the mission clock runs (between :meth:`start` and :meth:`stop`)."""
         return self.epoch is not None
 
     def start(self, now: float, mission_time: float = 0.0) -> None:
-        """Run the mission clock from ``mission_time`` [s] at node time ``now`` [s]."""
+        """Run the mission clock from ``mission_time`` at node time ``now``.
+
+        Sets ``epoch = now - max(0, mission_time)``.
+
+        :param now: node time [s].
+        :param mission_time: mission time to continue from [s]; 0 for a fresh start,
+            the previous station's reported mission time for a takeover or resume.
+        """
         self.epoch = now - max(0.0, mission_time)
 
     def stop(self) -> None:
@@ -73,19 +88,35 @@ class FormationCommander:
         self.epoch = None
 
     def mission_time(self, now: float) -> float:
+        """Mission time ``max(0, now - epoch)`` [s]; 0 while not started.
+
+        :param now: node time [s].
+        """
         return 0.0 if self.epoch is None else max(0.0, now - self.epoch)
 
     def altitude(self, now: float) -> float:
-        """VL altitude commanded last, or planned now before the first command [m]."""
+        """VL altitude commanded last, or planned now before the first command.
+
+        :param now: node time [s].
+        :return: the altitude [m; world z].
+        """
         if self.last is not None:
             return float(self.last.position[2])
         return float(self.trajectory.sample(self.mission_time(now)).position[2])
 
     def footprint(self, vl_position: np.ndarray) -> Footprint:
+        """Footprint of the formation's slots with its VL at ``vl_position``.
+
+        :param vl_position: VL position [m; world frame], shape (3,).
+        :return: the slots' hull in X-Y with ``footprint_margin``, and their z extent.
+        """
         return formation_footprint(self.plan, vl_position, self.footprint_margin)
 
     def planned_footprint(self, mission_time: float) -> Footprint:
-        """Footprint where the plan puts the formation at ``mission_time`` [s]."""
+        """Footprint where the plan puts the formation at ``mission_time``.
+
+        :param mission_time: mission time [s]; negative values count as 0.
+        """
         return self.footprint(self.trajectory.sample(max(0.0, mission_time)).position)
 
     def command(self, now: float, other_altitude: float | None,
@@ -100,6 +131,7 @@ class FormationCommander:
         :param margin: extra vertical gap for the other's motion since its report [m].
         :param prefer_above: side to take when level with the other formation; the
             two stations must pass opposite values so they never pick the same side.
+        :return: the command, also kept as :attr:`last`.
         """
         t = self.mission_time(now)
         sample = self.trajectory.sample(t)
