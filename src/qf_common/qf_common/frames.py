@@ -15,10 +15,12 @@ import math
 
 Vector3 = tuple[float, float, float]
 Matrix3 = tuple[Vector3, Vector3, Vector3]
+Quaternion = tuple[float, float, float, float]
+"""(x, y, z, w), the order of ``geometry_msgs/Quaternion``."""
 
 
-def quaternion_from_euler(yaw: float, pitch: float, roll: float) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+def quaternion_from_euler(yaw: float, pitch: float, roll: float) -> Quaternion:
+    """Quaternion (x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll); angles in [rad]."""
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
     cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
