@@ -25,8 +25,7 @@ class Light(StrEnum):
 
 def test_initial_state_has_no_entry_time_until_a_change():
     machine = StateMachine(Light.RED)
-    assert (machine.state, machine.entered_at, machine.time_in_state(3.0)) == (
-        Light.RED, None, None)
+    assert (machine.state, machine.time_in_state(3.0)) == (Light.RED, None)
 
 
 def test_move_returns_the_change_with_time_and_reason_and_restarts_the_clock():
@@ -41,7 +40,7 @@ def test_move_to_the_current_state_changes_nothing_and_keeps_counting():
     machine = StateMachine(Light.RED)
     machine.move(Light.GREEN, 2.0)
     assert machine.move(Light.GREEN, 3.0, "again") is None
-    assert machine.entered_at == 2.0
+    assert machine.time_in_state(3.5) == pytest.approx(1.5, abs=TOL)
 
 
 def test_enter_the_current_state_restarts_its_time_without_a_change():
@@ -63,7 +62,7 @@ def test_channel_never_heard_is_stale_with_infinite_age():
     link = Freshness(0.25)
     assert not link.fresh(0.0)
     assert link.age(0.0) == math.inf
-    assert link.fresh_for(0.0) is None and link.heard_at is None
+    assert link.fresh_for(0.0) is None
 
 
 def test_channel_is_fresh_up_to_and_including_timeout():
@@ -82,4 +81,3 @@ def test_run_continues_across_gaps_up_to_timeout_and_restarts_after_a_longer_gap
     assert link.fresh_for(0.76) is None  # stale
     link.hear(1.0)  # gap 0.5 s > timeout: a new run
     assert link.fresh_for(1.125) == pytest.approx(0.125, abs=TOL)
-    assert link.timeout == 0.25

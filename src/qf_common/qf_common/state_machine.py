@@ -55,7 +55,7 @@ class StateMachine(Generic[S]):
     """A current state and the time it was entered.
 
     :param initial: the state before the first change; its entry time is unknown
-        (:attr:`entered_at` is None) until :meth:`move` or :meth:`enter` sets it.
+        (:meth:`time_in_state` is None) until :meth:`move` or :meth:`enter` sets it.
     """
 
     def __init__(self, initial: S) -> None:
@@ -66,11 +66,6 @@ class StateMachine(Generic[S]):
     def state(self) -> S:
         """The current state."""
         return self._state
-
-    @property
-    def entered_at(self) -> float | None:
-        """When the current state was entered [s; node clock], None when unknown."""
-        return self._entered_at
 
     def time_in_state(self, now: float) -> float | None:
         """``now - entered_at`` [s], None while the entry time is unknown.
@@ -123,16 +118,6 @@ class Freshness:
         self._timeout = float(timeout)
         self._heard_at: float | None = None
         self._run_start: float | None = None
-
-    @property
-    def timeout(self) -> float:
-        """The freshness timeout [s]."""
-        return self._timeout
-
-    @property
-    def heard_at(self) -> float | None:
-        """Time of the latest arrival [s; node clock], None before the first."""
-        return self._heard_at
 
     def hear(self, now: float) -> None:
         """Record an arrival; after a gap longer than ``timeout`` a new run starts.
