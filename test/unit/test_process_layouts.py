@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from qf_bringup.container import SpecError, parse_spec
-from qf_ground_station.planner.mission import load_mission
+from qf_ground_station.planner import load_mission
 from qf_tools.processes import LAYOUTS, group_processes, mission_nodes, standby_peers
 
 ROOT = Path(__file__).resolve().parents[2]
