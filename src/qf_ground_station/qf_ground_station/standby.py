@@ -228,12 +228,7 @@ class Decision:
 
     :param commands: formations to command now, ascending; publish it as ``covering``.
     :param own_state: ``listening``, ``active`` or ``standby``.
-    :param covering_peer: True while this station commands the peer's formation.
-    :param peer_mission_time: mission time of the peer's formation now while
-        covering it (takeover mission time plus time since the takeover) [s]; None
-        when not covering.
     :param peer_fresh: True when the peer's heartbeat is fresh.
-    :param ready: True in ``standby``: alive and asking for the own formation back.
     :param note: one line for the heartbeat's ``note``.
     :param transitions: changes made by this update, in the order they happened;
         empty when nothing changed.
@@ -241,10 +236,7 @@ class Decision:
 
     commands: tuple[int, ...]
     own_state: OwnState
-    covering_peer: bool
-    peer_mission_time: float | None
     peer_fresh: bool
-    ready: bool
     note: str
     transitions: tuple[Transition, ...] = ()
 
@@ -486,10 +478,7 @@ class StandbyArbiter:
         return Decision(
             commands=tuple(sorted(commands)),
             own_state=own_state,
-            covering_peer=covering,
-            peer_mission_time=self._cover_mission_time(now),
             peer_fresh=fresh,
-            ready=own_state is OwnState.STANDBY,
             note=note,
             transitions=transitions,
         )
