@@ -23,7 +23,7 @@ import rclpy
 from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
 
-from qf_tools.monitor import MissionMonitor
+from qf_bringup.monitor import MissionMonitor
 
 DISCOVERY_TIMEOUT = 15.0  # [s] to find the nodes of the graph (discovery is slow on a loaded host)
 SETTLE_ROUNDS = 5  # spins after the first station is seen, for the rest of the graph

@@ -28,9 +28,9 @@ from pathlib import Path
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from qf_bringup import processes as proc
+from qf_bringup.monitor import MissionMonitor, fmt
 from qf_ground_station.planner import Mission, MissionError, load_mission
-from qf_tools import processes as proc
-from qf_tools.monitor import MissionMonitor, fmt
 from qf_tools.summary import render, summarize
 
 ROOT = Path(__file__).resolve().parents[1]

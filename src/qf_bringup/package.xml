@@ -13,6 +13,8 @@
   <exec_depend>qf_plant_sim</exec_depend>
   <exec_depend>qf_ground_station</exec_depend>
   <exec_depend>qf_bag</exec_depend>
+  <exec_depend>qf_interfaces</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 from qf_bringup.container import SpecError, parse_spec
+from qf_bringup.processes import LAYOUTS, group_processes, mission_nodes, standby_peers
 from qf_ground_station.planner import load_mission
-from qf_tools.processes import LAYOUTS, group_processes, mission_nodes, standby_peers
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = load_mission(ROOT / "missions" / "paper_scenario.yaml")
