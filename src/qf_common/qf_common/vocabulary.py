@@ -24,6 +24,17 @@ class Scheme(StrEnum):
     """LQR PI explicit model following with an on-board reference model."""
 
 
+class FormationShape(StrEnum):
+    """Regular geometry of a generated formation (``tools/make_mission.py --shape``)."""
+
+    POLYGON = "polygon"
+    """The slots on a circle, neighbours one spacing apart (three slots: a triangle)."""
+    GRID = "grid"
+    """Rows and columns one spacing apart, as square as the number of slots allows."""
+    LINE = "line"
+    """One row one spacing apart, across the direction of flight (line abreast)."""
+
+
 class Phase(StrEnum):
     """Phase of a mission, as a ground station commands it (``VirtualLeaderCommand.phase``)."""
 

@@ -70,7 +70,8 @@ DEFAULT_SAMPLE_DT = 0.5
 _HALF_PERIOD_TOLERANCE = 1e-6
 """How far from a whole number of half periods a sweep may end [half periods]."""
 
-_NAME_PATTERN = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9_.-]*$')
+MISSION_NAME_PATTERN = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9_.-]*$')
+"""What ``mission.name`` may be: letters, digits, ``_ . -``, not starting with ``.`` or ``-``."""
 
 
 # --------------------------------------------------------------------------
@@ -295,7 +296,7 @@ def _parse(data: Any, source: str) -> Mission:
                       _MISSION_KEYS, _MISSION_OPTIONAL)
 
     name = header['name']
-    if not isinstance(name, str) or not _NAME_PATTERN.fullmatch(name):
+    if not isinstance(name, str) or not MISSION_NAME_PATTERN.fullmatch(name):
         _fail('mission.name', 'expected a name of letters, digits, _ . - (not starting '
                               f'with . or -), found {_show(name)}')
     min_separation = _number(header['min_separation'], 'mission.min_separation', positive=True)
