@@ -19,13 +19,28 @@ The modules are layered, each importing only the ones above it:
     the checks of a built mission as a whole (:func:`check_plan`);
 ``mission_file``
     YAML and decoded mappings to the model, field by field
-    (:func:`load_mission`, :func:`parse_mission`).
+    (:func:`load_mission`, :func:`parse_mission`);
+``fleet``
+    generated missions of F formations of N quadcopters, as the mapping
+    :func:`parse_mission` accepts (:func:`fleet_mission`).
 
 No module of the package imports rclpy.
 """
 
 from qf_ground_station.planner.checks import check_plan
-from qf_ground_station.planner.mission_file import load_mission, parse_mission
+from qf_ground_station.planner.fleet import (
+    FleetError,
+    default_name,
+    fleet_mission,
+    relay_neighbours,
+    relay_range,
+    slot_offsets,
+)
+from qf_ground_station.planner.mission_file import (
+    MISSION_NAME_PATTERN,
+    load_mission,
+    parse_mission,
+)
 from qf_ground_station.planner.model import (
     AgentSpec,
     Fault,
@@ -55,11 +70,13 @@ from qf_ground_station.planner.virtual_leader import (
 )
 
 __all__ = [
+    'MISSION_NAME_PATTERN',
     'AgentSpec',
     'AltitudeConflict',
     'AltitudeDecision',
     'Fault',
     'FaultKind',
+    'FleetError',
     'Footprint',
     'FormationPlan',
     'Leg',
@@ -71,6 +88,8 @@ __all__ = [
     'VirtualLeaderTrajectory',
     'check_altitude_separation',
     'check_plan',
+    'default_name',
+    'fleet_mission',
     'footprint',
     'footprints_overlap',
     'formation_footprint',
@@ -78,5 +97,8 @@ __all__ = [
     'min_slot_distance',
     'parse_mission',
     'plan_times',
+    'relay_neighbours',
+    'relay_range',
     'safe_altitude',
+    'slot_offsets',
 ]
