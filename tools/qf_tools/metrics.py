@@ -576,8 +576,11 @@ def _metadata_topics(bag: Path) -> dict[str, tuple[str, int]]:
     loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
         info = yaml.load(path.read_text(), Loader=loader)["rosbag2_bagfile_information"]
-        return {str(e["topic_metadata"]["name"]): (str(e["topic_metadata"]["type"]), int(e["message_count"]))
-                for e in info["topics_with_message_count"]}
+        found: dict[str, tuple[str, int]] = {}
+        for e in info["topics_with_message_count"]:  # once per QoS: splits may differ
+            name, count = str(e["topic_metadata"]["name"]), int(e["message_count"])
+            found[name] = (str(e["topic_metadata"]["type"]), found.get(name, ("", 0))[1] + count)
+        return found
     except (yaml.YAMLError, KeyError, TypeError, ValueError):
         return topics(bag)
 

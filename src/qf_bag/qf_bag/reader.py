@@ -1,6 +1,10 @@
 """Read a qf bag with an independent reader (rosbags' AnyReader).
 
 Types come from the definitions embedded in the bag, so no workspace is needed.
+A bag of several splits (a recorder restarted into its run) reads as one: the
+splits are listed in ``metadata.yaml`` in time order (:mod:`qf_bag.metadata`),
+and a topic whose publishers' QoS changed between splits, listed once per QoS,
+is counted once.
 """
 
 from __future__ import annotations
@@ -26,9 +30,12 @@ class BagMessage:
 
 
 def topics(path: Path) -> dict[str, tuple[str, int]]:
-    """Topic -> (type, message count) of the bag at ``path``."""
+    """Topic -> (type, message count) of the bag at ``path``, over all its splits."""
+    found: dict[str, tuple[str, int]] = {}
     with _open(path) as reader:
-        return {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+        for c in reader.connections:
+            found[c.topic] = (c.msgtype, found.get(c.topic, (c.msgtype, 0))[1] + c.msgcount)
+    return found
 
 
 def read_messages(path: Path, topic_filter: Iterable[str] | None = None) -> Iterator[BagMessage]:
