@@ -4,7 +4,10 @@ It discovers topics as they appear (like ``ros2 bag record --all``), subscribes
 with a QoS compatible with their publishers and writes the serialized messages
 as they arrive, stamped with the recorder's clock (sim time when
 ``use_sim_time`` is set). The bag is closed, and so complete and readable, when
-the node is destroyed: normal end, Ctrl-C or SIGTERM.
+the node is destroyed: normal end, Ctrl-C or SIGTERM. Killed instead, it loses
+at most the last chunk (:class:`qf_bag.writer.ChunkPolicy`) and
+``tools/recover_bag.py`` rebuilds the rest; restarted with ``append`` set, it
+records the next split of the same bag.
 """
 
 from __future__ import annotations
@@ -49,12 +52,23 @@ class Recorder(Node):
         ).value
         if not bag_path:
             raise ValueError("recorder: parameter bag_path is required (the bag folder to create)")
-        self._bag = BagWriter(Path(bag_path), qf_typestore())
+        # -- splits: a recorder restarted into its run's folder writes the next split --
+        append = self.declare_parameter(
+            "append",
+            False,
+            ParameterDescriptor(
+                description="record into the existing bag folder bag_path as its next split "
+                "(a recorder restarted during its run)",
+                read_only=True,
+            ),
+        ).value
+        # -- end of splits --
+        self._bag = BagWriter(Path(bag_path), qf_typestore(), append=bool(append))
         self._recorded: dict[str, Subscription] = {}
         self._refused: set[str] = set()
         self._discover()
         self.create_timer(float(period), self._discover)
-        self.get_logger().info(f"recording to {bag_path}")
+        self.get_logger().info(f"recording to {self._bag.split}")
 
     @property
     def bag(self) -> BagWriter:
@@ -71,7 +85,8 @@ class Recorder(Node):
             try:
                 cls = message_class(msgtype)
                 qos = subscription_qos(publishers)
-                self._bag.add_topic(topic, msgtype, tuple(bag_qos(p.qos_profile) for p in publishers))
+                offered = tuple(bag_qos(p.qos_profile) for p in publishers)
+                self._bag.add_topic(topic, msgtype, offered)
             except BagTypeError as error:
                 self._refused.add(topic)
                 self.get_logger().warning(f"not recording {topic}: {error}")
