@@ -123,14 +123,19 @@ class BagWriter:
             self._stream: io.BufferedWriter | None = self.split.open("xb")
         except FileExistsError as error:
             raise BagExistsError(f"{self.split} exists already") from error
-        lock_split(self._stream)
-        self._sync_folder()
-        self._mcap = McapWriter(
-            self._stream,
-            chunk_size=2**62,  # chunks are finished by the policy, in write()
-            compression=COMPRESSIONS[self.policy.compression],
-        )
-        self._mcap.start(profile=PROFILE, library=f"qf_bag (mcap {version('mcap')})")
+        try:
+            lock_split(self._stream)
+            self._mcap = McapWriter(
+                self._stream,
+                chunk_size=2**62,  # chunks are finished by the policy, in write()
+                compression=COMPRESSIONS[self.policy.compression],
+            )
+            self._mcap.start(profile=PROFILE, library=f"qf_bag (mcap {version('mcap')})")
+            self._sync_folder()
+        except BaseException:
+            self._stream.close()
+            self.split.unlink()  # nothing recorded in it yet
+            raise
 
     def add_topic(self, topic: str, msgtype: str, qos: tuple[Qos, ...] = ()) -> None:
         """Register ``topic`` of ROS type ``msgtype`` (``pkg/msg/Type``) once.
