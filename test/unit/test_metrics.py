@@ -1,7 +1,7 @@
-"""Metrics of a recorded run (tools/qf_tools/metrics.py) against answers worked out by hand.
+"""Metrics of a recorded run (``qf_tools.metrics``) against answers worked out by hand.
 
 A small bag of known content is written with ``BagWriter`` and ``qf_typestore``
-(:class:`SyntheticBag`, also used by ``test_analyze_bag.py``): two formations of
+(:class:`synthetic_runs.SyntheticBag`): two formations of
 one agent each, mission time 0 at bag time 1.0 s, phases join 0-20 s, track
 20-40 s, hover 40-50 s (mission time; no mission file, so legs come from the
 recorded phases). Closed forms and tolerances:
@@ -29,139 +29,17 @@ from __future__ import annotations
 
 import bisect
 import math
-import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from scipy.optimize import brentq
+from synthetic_runs import SyntheticBag
 
-from qf_bag.typestore import qf_typestore
-from qf_bag.writer import BagWriter
-
-TOOLS = Path(__file__).resolve().parents[2] / "tools"
-if str(TOOLS) not in sys.path:  # the tools' helpers live beside the scripts, not in src/
-    sys.path.insert(0, str(TOOLS))
-
-from qf_tools import metrics as M  # noqa: E402
-
-BAG_START_NS = 1_700_000_000 * 10**9
-"""Receive time of the first message of every synthetic bag [ns since epoch]."""
-NEVER = QosTime(9223372036, 854775807)
-
-
-def offered_qos(reliable: bool = True, transient_local: bool = False, depth: int = 10) -> Qos:
-    """An offered-QoS entry as the recorder writes it."""
-    return Qos(QosHistory.KEEP_LAST, depth,
-               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
-               NEVER, NEVER, QosLiveliness.AUTOMATIC, NEVER, False)
-
-
-class SyntheticBag:
-    """Messages of a made-up run, written sorted by receive time on :meth:`write`.
-
-    Times ``t`` are seconds since the bag start (the first message should be at 0).
-    """
-
-    def __init__(self) -> None:
-        self.store = qf_typestore()
-        self.types = self.store.types
-        self.items: list[tuple[int, str, str, Any]] = []
-        self.qos: dict[str, Qos] = {}
-
-    # -- message parts ------------------------------------------------------
-    def _ns(self, t: float) -> int:
-        return BAG_START_NS + int(round(t * 1e9))
-
-    def time(self, t: float) -> Any:
-        ns = self._ns(t)
-        return self.types["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
-
-    def header(self, t: float, frame: str = "world") -> Any:
-        return self.types["std_msgs/msg/Header"](stamp=self.time(t), frame_id=frame)
-
-    def point(self, p: Iterable[float]) -> Any:
-        x, y, z = (float(v) for v in p)
-        return self.types["geometry_msgs/msg/Point"](x=x, y=y, z=z)
-
-    def vector(self, p: Iterable[float]) -> Any:
-        x, y, z = (float(v) for v in p)
-        return self.types["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
-
-    def add(self, topic: str, msgtype: str, t_receive: float, msg: Any, qos: Qos | None = None) -> None:
-        self.items.append((self._ns(t_receive), topic, msgtype, msg))
-        self.qos.setdefault(topic, qos or offered_qos())
-
-    # -- messages -------------------------------------------------------------
-    def odom(self, formation: int, agent: int, t: float, position: Iterable[float], delay: float = 0.0) -> None:
-        T = self.types
-        pose = T["geometry_msgs/msg/Pose"](
-            position=self.point(position), orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
-        twist = T["geometry_msgs/msg/Twist"](linear=self.vector((0, 0, 0)), angular=self.vector((0, 0, 0)))
-        msg = T["nav_msgs/msg/Odometry"](
-            header=self.header(t), child_frame_id=f"quad{agent}/base_link",
-            pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
-            twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)))
-        self.add(f"/formation{formation}/quad{agent}/odom", "nav_msgs/msg/Odometry", t + delay, msg)
-
-    def control(self, formation: int, agent: int, t: float, u: Iterable[float]) -> None:
-        thrust, yaw, pitch, roll = (float(v) for v in u)
-        msg = self.types["qf_interfaces/msg/ControlInput"](
-            header=self.header(t, ""), thrust=thrust, tau_yaw=yaw, tau_pitch=pitch, tau_roll=roll)
-        self.add(f"/formation{formation}/quad{agent}/control", "qf_interfaces/msg/ControlInput", t, msg)
-
-    def status(self, formation: int, agent: int, t: float, *, scheme: str, source: str, mode: str, station: str,
-               phase: str, command_age: float, commanded: Iterable[float], position: Iterable[float],
-               formation_error: Iterable[float] | None = None, reference: Iterable[float] | None = None) -> None:
-        commanded, position = list(commanded), list(position)
-        error = list(formation_error) if formation_error is not None else [p - c for p, c in zip(position, commanded)]
-        msg = self.types["qf_interfaces/msg/AgentStatus"](
-            header=self.header(t), agent=agent, formation=formation, scheme=scheme, command_source=source,
-            mode=mode, station=station, phase=phase, command_age=float(command_age),
-            commanded_position=self.point(commanded), reference=self.point(commanded if reference is None else reference),
-            position=self.point(position), yaw=0.0, tracking_error=self.vector(error),
-            formation_error=self.vector(error), control_effort=0.0, nearest_neighbour=0,
-            nearest_neighbour_distance=math.nan)
-        self.add(f"/formation{formation}/quad{agent}/status", "qf_interfaces/msg/AgentStatus", t, msg)
-
-    def uplink(self, formation: int, agent: int, t: float, *, mission_time: float, phase: str,
-               position: Iterable[float], station: str, seq: int, delay: float = 0.0) -> None:
-        msg = self.types["qf_interfaces/msg/VirtualLeaderCommand"](
-            header=self.header(t), formation=formation, station=station, seq=seq, phase=phase,
-            mission_time=float(mission_time), position=self.point(position), yaw=0.0)
-        self.add(f"/formation{formation}/quad{agent}/uplink", "qf_interfaces/msg/VirtualLeaderCommand", t + delay, msg)
-
-    def heartbeat(self, formation: int, t: float, *, covering: Iterable[int], phase: str, mission_time: float,
-                  altitude: float, note: str = "") -> None:
-        cover = [int(c) for c in covering]
-        msg = self.types["qf_interfaces/msg/GroundStationStatus"](
-            header=self.header(t), station=f"formation{formation}/ground_station", formation=formation,
-            covering=np.array(cover, dtype=np.uint32), covering_mission_time=np.full(len(cover), float(mission_time)),
-            covering_altitude=np.full(len(cover), float(altitude)), phase=phase, mission_time=float(mission_time),
-            commanded_altitude=float(altitude), altitude_hold=False, note=note)
-        self.add(f"/formation{formation}/ground_station/status", "qf_interfaces/msg/GroundStationStatus", t, msg)
-
-    def leader(self, formation: int, t: float, position: Iterable[float]) -> None:
-        T = self.types
-        pose = T["geometry_msgs/msg/Pose"](
-            position=self.point(position), orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
-        msg = T["geometry_msgs/msg/PoseStamped"](header=self.header(t), pose=pose)
-        self.add(f"/formation{formation}/virtual_leader", "geometry_msgs/msg/PoseStamped", t, msg)
-
-    # -- output ---------------------------------------------------------------
-    def write(self, path: Path) -> Path:
-        """Write the bag folder ``path`` (must not exist); return it."""
-        with BagWriter(path, self.store) as bag:
-            for t_ns, topic, msgtype, msg in sorted(self.items, key=lambda item: item[0]):
-                if not bag.has_topic(topic):
-                    bag.add_topic(topic, msgtype, (self.qos[topic],))
-                bag.write(topic, t_ns, bytes(self.store.serialize_cdr(msg, msgtype)))
-        return path
-
+from qf_bag.errors import BagError
+from qf_tools import metrics as M
 
 # --------------------------------------------------------------------------
 # The known run
@@ -184,7 +62,8 @@ def second_order_step(d: np.ndarray | float) -> Any:
     """Unit step response of omega_n^2 / (s^2 + 2 zeta omega_n s + omega_n^2) at time d >= 0."""
     d = np.maximum(np.asarray(d, dtype=float), 0.0)
     wd = WN * math.sqrt(1 - ZETA**2)
-    return 1 - np.exp(-ZETA * WN * d) * (np.cos(wd * d) + ZETA / math.sqrt(1 - ZETA**2) * np.sin(wd * d))
+    return 1 - np.exp(-ZETA * WN * d) * (np.cos(wd * d)
+                                         + ZETA / math.sqrt(1 - ZETA**2) * np.sin(wd * d))
 
 
 def quad1_position(tau: float) -> tuple[float, float, float]:
@@ -192,7 +71,9 @@ def quad1_position(tau: float) -> tuple[float, float, float]:
     if tau < 0:
         return (X_BEFORE, 0.0, 0.0)
     z = Z_SLOT * (1 - math.exp(-tau / TAU))
-    x = X_BEFORE + (X_AFTER - X_BEFORE) * float(second_order_step(tau - JOIN_END)) if tau >= JOIN_END else X_BEFORE
+    x = X_BEFORE
+    if tau >= JOIN_END:
+        x += (X_AFTER - X_BEFORE) * float(second_order_step(tau - JOIN_END))
     return (x, 0.0, z)
 
 
@@ -243,13 +124,17 @@ def build_known_run(path: Path) -> Path:
         mt = max(tau, 0.0)
         phase = "waiting" if tau < 0 else phase_at(tau)
         if k <= 360:
-            b.heartbeat(1, tau + OFFSET, covering=[1], phase=phase, mission_time=mt, altitude=Z_SLOT)
+            b.heartbeat(1, tau + OFFSET, covering=[1], phase=phase, mission_time=mt,
+                        altitude=Z_SLOT)
         elif 430 <= k <= 451:
-            b.heartbeat(1, tau + OFFSET, covering=[], phase="standby", mission_time=mt, altitude=Z_SLOT, note="ready")
+            b.heartbeat(1, tau + OFFSET, covering=[], phase="standby", mission_time=mt,
+                        altitude=Z_SLOT, note="ready")
         elif k >= 452:
-            b.heartbeat(1, tau + OFFSET, covering=[1], phase=phase, mission_time=mt, altitude=Z_SLOT, note="resumed")
+            b.heartbeat(1, tau + OFFSET, covering=[1], phase=phase, mission_time=mt,
+                        altitude=Z_SLOT, note="resumed")
         covering = [1, 2] if 380 <= k < 450 else [2]
-        b.heartbeat(2, tau + OFFSET, covering=covering, phase=phase, mission_time=mt, altitude=vl2_z(mt))
+        b.heartbeat(2, tau + OFFSET, covering=covering, phase=phase, mission_time=mt,
+                    altitude=vl2_z(mt))
     # uplinks and virtual leaders, 20 Hz
     command_times: list[float] = []
     for j in range(0, 1001):
@@ -257,12 +142,13 @@ def build_known_run(path: Path) -> Path:
         vl1 = (0.0, 0.0, Z_SLOT) if tau < JOIN_END else (X_AFTER - X_BEFORE, 0.0, Z_SLOT)
         station = quad1_uplink_station(j)
         if station is not None:
-            b.uplink(1, 1, tau + OFFSET, mission_time=tau, phase=phase_at(tau), position=vl1, station=station, seq=j)
+            b.uplink(1, 1, tau + OFFSET, mission_time=tau, phase=phase_at(tau), position=vl1,
+                     station=station, seq=j)
             command_times.append(tau)
         if j in RELAY_J:
             command_times.append(tau)
-        b.uplink(2, 4, tau + OFFSET, mission_time=tau, phase=phase_at(tau), position=(0.0, 60.0, vl2_z(tau)),
-                 station=S2, seq=j, delay=0.002)
+        b.uplink(2, 4, tau + OFFSET, mission_time=tau, phase=phase_at(tau),
+                 position=(0.0, 60.0, vl2_z(tau)), station=S2, seq=j, delay=0.002)
         b.leader(1, tau + OFFSET, vl1)
         b.leader(2, tau + OFFSET, (0.0, 60.0, vl2_z(tau)))
     command_times.sort()
@@ -278,13 +164,13 @@ def build_known_run(path: Path) -> Path:
         error = ((ERR_AMPLITUDE * math.sin(2 * math.pi * (k - 400) / (10 * ERR_PERIOD)), 0.0, 0.0)
                  if tau >= TRACK_END else None)
         b.status(1, 1, tau + OFFSET, scheme="servo", source=source, mode=mode, station=station,
-                 phase=phase_at(tau) if source != "none" else "", command_age=age, commanded=commanded,
-                 position=position, formation_error=error)
+                 phase=phase_at(tau) if source != "none" else "", command_age=age,
+                 commanded=commanded, position=position, formation_error=error)
         source4 = "ground_station" if tau >= 0 else "none"
         b.status(2, 4, tau + OFFSET, scheme="model_following", source=source4,
                  mode="tracking" if tau >= 0 else "waiting", station=S2 if tau >= 0 else "",
-                 phase=phase_at(tau) if tau >= 0 else "", command_age=0.01 if tau >= 0 else math.nan,
-                 commanded=P4, position=P4)
+                 phase=phase_at(tau) if tau >= 0 else "",
+                 command_age=0.01 if tau >= 0 else math.nan, commanded=P4, position=P4)
     # odometry, 100 Hz, bag time 0.5-51 s
     for j in range(-50, 5001):
         tau = j / 100
@@ -295,7 +181,8 @@ def build_known_run(path: Path) -> Path:
     for t in np.concatenate([[OFFSET], inner, [OFFSET + END]]):
         b.control(1, 1, float(t), U1)
     for j in range(0, 5001):
-        b.control(2, 4, OFFSET + j / 100, (U4_AMPLITUDE * math.sin(2 * math.pi * j / (100 * U4_PERIOD)), 0, 0, 0))
+        thrust = U4_AMPLITUDE * math.sin(2 * math.pi * j / (100 * U4_PERIOD))
+        b.control(2, 4, OFFSET + j / 100, (thrust, 0, 0, 0))
     return b.write(path)
 
 
@@ -362,7 +249,8 @@ def test_error_stats_of_a_sinusoid_over_whole_periods() -> None:
     st = M.error_stats(e)
     assert st.rms == pytest.approx(math.sqrt(2), abs=1e-12)
     assert st.max == pytest.approx(2.0, abs=1e-12)
-    by_phase = M.error_stats_by_phase(["a"] * 50 + ["b"] * 50, e, ["tracking"] * 40 + ["waiting"] * 60)
+    by_phase = M.error_stats_by_phase(["a"] * 50 + ["b"] * 50, e,
+                                    ["tracking"] * 40 + ["waiting"] * 60)
     assert list(by_phase) == ["a"] and by_phase["a"].samples == 40
 
 
@@ -384,8 +272,9 @@ def test_empty_series_give_empty_answers() -> None:
 
 def test_switch_delay_comes_from_the_last_command_age() -> None:
     t = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
-    switches = M.source_switches(t, ["none", "ground_station", "ground_station", "relay:quad2", "relay:quad2"],
-                                 ["", "s1", "s1", "s1", "s1"], np.array([np.nan, 0.01, 0.12, 0.0, 0.02]),
+    switches = M.source_switches(t, ["none", "ground_station", "ground_station", "relay:quad2",
+                                   "relay:quad2"], ["", "s1", "s1", "s1", "s1"],
+                               np.array([np.nan, 0.01, 0.12, 0.0, 0.02]),
                                  agent=3, uplink_t=np.array([0.05, 0.08]))
     assert [(s.kind, s.from_source, s.to_source) for s in switches] == [
         ("first_command", "none", "ground_station"), ("failover", "ground_station", "relay:quad2")]
@@ -406,7 +295,8 @@ def test_load_run_reads_every_series(known: tuple[M.RunData, dict[str, Any]]) ->
     assert len(run.quads[1].status.t) == 505
     assert sorted(run.stations) == [1, 2] and sorted(run.leaders) == [1, 2]
     assert run.clocks[1].offset == pytest.approx(OFFSET, abs=1e-6)
-    assert run.clocks[2].offset == pytest.approx(OFFSET, abs=1e-6)  # uplink stamps, not receive times
+    # from the uplink stamps, not the receive times
+    assert run.clocks[2].offset == pytest.approx(OFFSET, abs=1e-6)
     assert run.mission is None and "mission.yaml" in run.mission_note
 
 
@@ -442,8 +332,10 @@ def test_formation_error_rms_per_phase(known: tuple[M.RunData, dict[str, Any]]) 
     assert hover["rms_m"] == pytest.approx(ERR_AMPLITUDE / math.sqrt(2), abs=1e-9)
     assert hover["max_m"] == pytest.approx(ERR_AMPLITUDE, abs=1e-9)
     assert rows[(4, "track")]["rms_m"] == pytest.approx(0.0, abs=1e-12)
-    per_formation = {(r["formation"], r["phase"]): r for r in m["formation_error"]["per_formation"]}
-    assert per_formation[(1, "hover")]["rms_m"] == pytest.approx(ERR_AMPLITUDE / math.sqrt(2), abs=1e-9)
+    per_formation = {(r["formation"], r["phase"]): r
+                     for r in m["formation_error"]["per_formation"]}
+    assert per_formation[(1, "hover")]["rms_m"] == pytest.approx(ERR_AMPLITUDE / math.sqrt(2),
+                                                                 abs=1e-9)
 
 
 def test_control_effort_per_agent_and_scheme(known: tuple[M.RunData, dict[str, Any]]) -> None:
@@ -463,16 +355,20 @@ def test_separation_in_space_and_altitude(known: tuple[M.RunData, dict[str, Any]
     assert m["min_distance"]["agents"] == [1, 4]
     assert m["min_distance"]["distance_m"] == pytest.approx(6.0, abs=1e-3)
     in_flight = m["min_distance"]["in_flight"]
-    assert in_flight["agents"] == [1, 4] and in_flight["distance_m"] == pytest.approx(6.0, abs=1e-3)
-    parked = M.min_pairwise_distance({1: (np.array([0.0, 1.0]), np.array([[0, 0, 0.0], [0, 0, 0.0]])),
-                                      2: (np.array([0.0, 1.0]), np.array([[3, 4, 0.0], [3, 4, 0.0]]))},
-                                     min_altitude=M.IN_FLIGHT_ALTITUDE)
-    assert parked.agents is None and math.isnan(parked.distance)  # both on the ground: not in flight
+    assert in_flight["agents"] == [1, 4]
+    assert in_flight["distance_m"] == pytest.approx(6.0, abs=1e-3)
+    times = np.array([0.0, 1.0])
+    parked = M.min_pairwise_distance({1: (times, np.array([[0, 0, 0.0], [0, 0, 0.0]])),
+                                    2: (times, np.array([[3, 4, 0.0], [3, 4, 0.0]]))},
+                                   min_altitude=M.IN_FLIGHT_ALTITUDE)
+    # both on the ground: not in flight
+    assert parked.agents is None and math.isnan(parked.distance)
     alt = m["altitude_separation"]
     assert alt["formations"] == [1, 2]
     assert alt["min_abs_m"] == pytest.approx(6.0, abs=1e-9)
     assert alt["mission_time"] >= 45.0 - M.ALIGN_DT
-    # quad1 and quad4 are 6 m apart horizontally at most 11.2 m: their 5 m footprints always overlap
+    # quad1 and quad4 are 6 m apart horizontally at most 11.2 m: their 5 m footprints always
+    # overlap
     assert alt["while_overlapping"]["min_abs_m"] == pytest.approx(6.0, abs=1e-9)
     assert alt["required_m"] is None  # no mission file
 
@@ -490,7 +386,8 @@ def test_failover_switches_and_takeovers(known: tuple[M.RunData, dict[str, Any]]
     fo = m["failover"]
     assert fo["any"] is True
     quad1 = [s for s in fo["source_switches"] if s["agent"] == 1]
-    got = [(round(s["mission_time"], 6), s["from_source"], s["to_source"], s["to_station"], s["kind"]) for s in quad1]
+    got = [(round(s["mission_time"], 6), s["from_source"], s["to_source"], s["to_station"],
+            s["kind"]) for s in quad1]
     assert got == [
         (0.0, "none", "ground_station", S1, "first_command"),
         (30.0, "ground_station", "relay:quad3", S1, "failover"),
@@ -504,21 +401,22 @@ def test_failover_switches_and_takeovers(known: tuple[M.RunData, dict[str, Any]]
     assert delays[1] == pytest.approx(0.7, abs=1e-6)  # uplink cut after 29.3 s
     assert delays[2] == pytest.approx(0.1, abs=1e-6)  # last relay at 34.9 s
     assert delays[3] == pytest.approx(0.55, abs=1e-6)  # station 1 silent after 35.95 s
-    assert delays[5] == pytest.approx(0.1, abs=1e-6)  # the last status with station 2 saw a command at 45.2 s
+    # the last status with station 2 saw a command at 45.2 s
+    assert delays[5] == pytest.approx(0.1, abs=1e-6)
     assert quad1[1]["uplink_silence_s"] == pytest.approx(0.7, abs=1e-6)
     assert quad1[3]["uplink_silence_s"] == pytest.approx(0.55, abs=1e-6)
-    assert quad1[5]["uplink_silence_s"] == pytest.approx(0.05, abs=1e-6)  # station 2 sent until 45.25 s
+    # station 2 sent until 45.25 s
+    assert quad1[5]["uplink_silence_s"] == pytest.approx(0.05, abs=1e-6)
     changes = [(c["formation"], c["kind"], c["formations"], round(c["mission_time"], 6))
                for c in fo["station_changes"]]
-    assert changes == [(1, "start", [1], -1.0), (2, "start", [2], -1.0), (2, "takeover", [1], 38.0),
-                       (1, "suspend", [1], 43.0), (2, "handback", [1], 45.0), (1, "resume", [1], 45.2)]
+    assert changes == [(1, "start", [1], -1.0), (2, "start", [2], -1.0),
+                       (2, "takeover", [1], 38.0), (1, "suspend", [1], 43.0),
+                       (2, "handback", [1], 45.0), (1, "resume", [1], 45.2)]
     takeover = fo["station_changes"][2]
     assert takeover["peer_silence_s"] == pytest.approx(2.0, abs=1e-6)
 
 
 def test_load_run_refuses_what_is_not_a_bag(tmp_path: Path) -> None:
-    from qf_bag.errors import BagError
-
     with pytest.raises(BagError, match="no such bag folder"):
         M.load_run(tmp_path / "missing")
     with pytest.raises(BagError, match="no metadata.yaml"):

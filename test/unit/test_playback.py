@@ -8,7 +8,6 @@ a subscriber node of the same context, and waits on conditions with timeouts
 
 from __future__ import annotations
 
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -17,15 +16,9 @@ from typing import Any
 
 import pytest
 from rosbags.interfaces import QosDurability, QosReliability
+from synthetic_runs import BAG_START_NS, SyntheticBag, offered_qos, tool
 
-TOOLS = Path(__file__).resolve().parents[2] / "tools"
-if str(TOOLS) not in sys.path:  # the tools' helpers live beside the scripts, not in src/
-    sys.path.insert(0, str(TOOLS))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from test_metrics import BAG_START_NS, SyntheticBag, offered_qos  # noqa: E402
-
-from qf_tools.playback import (  # noqa: E402
+from qf_tools.playback import (
     DEFAULT_DEPTH,
     NS,
     ClockTick,
@@ -63,14 +56,17 @@ def test_loops_repeat_the_bag_one_period_later() -> None:
     timing = PlaybackTiming(T0, T0 + 2 * NS, rate=1.0, loop=True)
     events = list(playback_events(_messages([0.0, 0.5, 2.0]), timing, loops=2))
     assert [(e.due, e.item, e.loop_index) for e in events] == [
-        (0.0, "m0", 0), (0.5, "m1", 0), (2.0, "m2", 0), (2.0, "m0", 1), (2.5, "m1", 1), (4.0, "m2", 1)]
+        (0.0, "m0", 0), (0.5, "m1", 0), (2.0, "m2", 0), (2.0, "m0", 1), (2.5, "m1", 1),
+        (4.0, "m2", 1)]
     assert timing.bag_time_ns(2.5) == T0 + NS // 2  # the clock jumps back at each loop
 
 
 def test_clock_ticks_come_first_and_show_the_played_time() -> None:
     timing = PlaybackTiming(T0, T0 + 1 * NS, rate=2.0)
-    events = list(playback_events(_messages([0.0, 1.0]), timing, clock_rate=4.0))  # a tick every 0.25 s wall
-    shown = [(e.due, e.item.bag_time_ns - T0 if isinstance(e.item, ClockTick) else e.item) for e in events]
+    # a tick every 0.25 s of wall time
+    events = list(playback_events(_messages([0.0, 1.0]), timing, clock_rate=4.0))
+    shown = [(e.due, e.item.bag_time_ns - T0 if isinstance(e.item, ClockTick) else e.item)
+             for e in events]
     assert shown == [(0.0, 0), (0.0, "m0"), (0.25, NS // 2), (0.5, NS), (0.5, "m1")]
 
 
@@ -82,7 +78,8 @@ def test_clock_holds_at_the_end_without_loop() -> None:
 
 
 @pytest.mark.parametrize(("rate", "offset", "match"), [
-    (0.0, 0.0, "rate"), (float("nan"), 0.0, "rate"), (1.0, -1.0, "start offset"), (1.0, 5.0, "start offset")])
+    (0.0, 0.0, "rate"), (float("nan"), 0.0, "rate"), (1.0, -1.0, "start offset"),
+    (1.0, 5.0, "start offset")])
 def test_bad_rate_or_offset_is_refused(rate: float, offset: float, match: str) -> None:
     with pytest.raises(PlaybackError, match=match):
         PlaybackTiming(T0, T0 + 4 * NS, rate=rate, start_offset=offset)
@@ -99,9 +96,11 @@ def test_qos_serves_every_recorded_subscriber() -> None:
     assert not choose_qos([best_effort]).reliable
     assert choose_qos([offered_qos(True, transient_local=True)]).transient_local
     assert choose_qos([]).reliable and choose_qos([]).depth == DEFAULT_DEPTH
-    assert choose_qos([offered_qos(False, depth=0)]).depth == DEFAULT_DEPTH  # rmw reports 0 for "unknown"
+    # rmw reports 0 for "unknown"
+    assert choose_qos([offered_qos(False, depth=0)]).depth == DEFAULT_DEPTH
     assert choose_qos([offered_qos(True, depth=50)]).depth == 50
-    assert QosReliability.RELIABLE.value == 1 and QosDurability.TRANSIENT_LOCAL.value == 1  # rmw's values
+    # rmw's values
+    assert QosReliability.RELIABLE.value == 1 and QosDurability.TRANSIENT_LOCAL.value == 1
 
 
 def test_unknown_topics_are_refused_with_the_bag_topics_listed() -> None:
@@ -141,7 +140,6 @@ def _spin_until(executor: Any, condition: Callable[[], bool], what: str) -> None
 
 def test_play_bag_republishes_every_message_in_order(tmp_path: Path) -> None:
     import rclpy
-    from play_bag import BagPlayer
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -149,6 +147,7 @@ def test_play_bag_republishes_every_message_in_order(tmp_path: Path) -> None:
 
     from qf_interfaces.msg import AgentStatus, ControlInput
 
+    BagPlayer = tool("play_bag").BagPlayer
     bag = _small_bag(tmp_path / "bag")
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)
@@ -161,25 +160,31 @@ def test_play_bag_republishes_every_message_in_order(tmp_path: Path) -> None:
     clocks: list[int] = []
     try:
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
         subs = [
-            listener.create_subscription(ControlInput, CONTROL, lambda m: (received[CONTROL].append(m.thrust),
-                                                                            order.append(CONTROL)), reliable),
-            listener.create_subscription(AgentStatus, STATUS, lambda m: (received[STATUS].append(m.command_age),
-                                                                          order.append(STATUS)), reliable),
-            listener.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * NS + m.clock.nanosec),
-                                         QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)),
+            listener.create_subscription(
+                ControlInput, CONTROL,
+                lambda m: (received[CONTROL].append(m.thrust), order.append(CONTROL)), reliable),
+            listener.create_subscription(
+                AgentStatus, STATUS,
+                lambda m: (received[STATUS].append(m.command_age), order.append(STATUS)),
+                reliable),
+            listener.create_subscription(
+                Clock, "/clock", lambda m: clocks.append(m.clock.sec * NS + m.clock.nanosec),
+                best_effort),
         ]
         executor.add_node(listener)
         player = BagPlayer(publisher_node, bag, rate=1.0, clock=True)
         assert sorted(player.publishers) == [CONTROL, STATUS]
-        _spin_until(executor, lambda: all(p.get_subscription_count() > 0 for p in player.publishers.values())
+        _spin_until(executor, lambda: all(p.get_subscription_count() > 0
+                                          for p in player.publishers.values())
                     and player.clock.get_subscription_count() > 0
                     and all(s.get_publisher_count() > 0 for s in subs), "discovery")
         result: dict[str, Any] = {}
         thread = threading.Thread(target=lambda: result.setdefault("stats", player.play()))
         thread.start()
-        _spin_until(executor, lambda: len(received[CONTROL]) == COUNT and len(received[STATUS]) == COUNT
-                    and not thread.is_alive(), "every message")
+        _spin_until(executor, lambda: len(received[CONTROL]) == COUNT
+                    and len(received[STATUS]) == COUNT and not thread.is_alive(), "every message")
         thread.join(TIMEOUT)
         for _ in range(5):  # take whatever clock ticks are still queued
             executor.spin_once(timeout_sec=0.01)
@@ -202,8 +207,7 @@ def test_play_bag_republishes_every_message_in_order(tmp_path: Path) -> None:
 
 def test_play_bag_cli_refuses_bad_input(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                         capsys: pytest.CaptureFixture[str]) -> None:
-    import play_bag
-
+    play_bag = tool("play_bag")
     monkeypatch.setenv("ROS_DOMAIN_ID", str(DOMAIN_ID))
     assert play_bag.main([str(tmp_path / "missing")]) == 2
     assert "not a bag folder" in capsys.readouterr().err
