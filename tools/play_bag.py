@@ -6,9 +6,9 @@
 
 Messages are republished as recorded (serialized CDR bytes, no re-encoding), each
 at its receive time in the bag scaled by ``--rate``, on a publisher whose QoS
-follows what the recorded publishers offered (``qf_tools.playback.choose_qos``).
+follows what the recorded publishers offered (``qf_bag.playback.choose_qos``).
 With ``--clock``, ``rosgraph_msgs/Clock`` is published on ``/clock`` so nodes with
-``use_sim_time`` follow the recorded time. The timing is in ``qf_tools.playback``
+``use_sim_time`` follow the recorded time. The timing is in ``qf_bag.playback``
 (pure, unit-tested); this script only opens the bag and publishes. The domain is
 ``ROS_DOMAIN_ID`` as usual. Exit codes: 0 done (or Ctrl-C), 2 bad input.
 """
@@ -35,7 +35,7 @@ from rosgraph_msgs.msg import Clock
 
 from qf_bag.conversions import message_class
 from qf_bag.errors import BagTypeError
-from qf_tools.playback import (
+from qf_bag.playback import (
     CLOCK_RATE,
     NS,
     ClockTick,
@@ -48,7 +48,8 @@ from qf_tools.playback import (
 )
 
 CLOCK_TOPIC = "/clock"
-CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.BEST_EFFORT)
 """Like rclcpp's ClockQoS; rclpy's time source subscribes best effort, depth 1."""
 DEFAULT_DELAY = 0.5
 """Wall time between creating the publishers and the first message [s], for discovery."""
@@ -78,8 +79,10 @@ def _profile(offered: Sequence[Any]) -> QoSProfile:
     choice = choose_qos(offered)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=choice.depth,
-        reliability=ReliabilityPolicy.RELIABLE if choice.reliable else ReliabilityPolicy.BEST_EFFORT,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local else DurabilityPolicy.VOLATILE)
+        reliability=(ReliabilityPolicy.RELIABLE if choice.reliable
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if choice.transient_local
+                    else DurabilityPolicy.VOLATILE))
 
 
 class BagPlayer:
@@ -91,26 +94,29 @@ class BagPlayer:
     :param rate: playback speed, > 0.
     :param start_offset: bag time skipped at the start [s].
     :param loop: replay until stopped.
-    :param clock: publish ``/clock`` at :data:`qf_tools.playback.CLOCK_RATE`.
+    :param clock: publish ``/clock`` at :data:`qf_bag.playback.CLOCK_RATE`.
     :raises PlaybackError: bad options or topics not in the bag.
     :raises OSError, rosbags errors: the bag cannot be opened.
     """
 
-    def __init__(self, node: Node, bag: Path, *, topics: Sequence[str] | None = None, rate: float = 1.0,
-                 start_offset: float = 0.0, loop: bool = False, clock: bool = False) -> None:
+    def __init__(self, node: Node, bag: Path, *, topics: Sequence[str] | None = None,
+                 rate: float = 1.0, start_offset: float = 0.0, loop: bool = False,
+                 clock: bool = False) -> None:
         self.node = node
         self.reader = AnyReader([bag])
         self.reader.open()
         try:
             available = {c.topic: c.msgtype for c in self.reader.connections}
             wanted = set(select_topics(available, topics))
-            self.timing = PlaybackTiming(self.reader.start_time, self._last_ns(), rate, start_offset, loop)
+            self.timing = PlaybackTiming(self.reader.start_time, self._last_ns(), rate,
+                                         start_offset, loop)
             self.stats = PlaybackStats()
             self.publishers: dict[str, Publisher] = {}
             offered: dict[str, list[Any]] = {}
             for c in self.reader.connections:
                 if c.topic in wanted:
-                    offered.setdefault(c.topic, []).extend(getattr(c.ext, "offered_qos_profiles", []) or [])
+                    recorded = getattr(c.ext, "offered_qos_profiles", []) or []
+                    offered.setdefault(c.topic, []).extend(recorded)
             self.connections = []
             for c in self.reader.connections:
                 if c.topic not in wanted:
@@ -122,7 +128,8 @@ class BagPlayer:
                         self.stats.skipped[c.topic] = str(error)
                         node.get_logger().warning(f"not playing {c.topic}: {error}")
                         continue
-                    self.publishers[c.topic] = node.create_publisher(cls, c.topic, _profile(offered[c.topic]))
+                    self.publishers[c.topic] = node.create_publisher(
+                        cls, c.topic, _profile(offered[c.topic]))
                     self.stats.published[c.topic] = 0
                 if c.topic in self.publishers:
                     self.connections.append(c)
@@ -140,10 +147,10 @@ class BagPlayer:
             yield t_ns, (connection.topic, bytes(raw))
 
     def play(self, stop: threading.Event | None = None, loops: int | None = None) -> PlaybackStats:
-        """Replay until the end (or ``loops`` loops, or forever with ``loop``) or until ``stop`` is set."""
+        """Replay until the end (or ``loops`` loops, or forever with ``loop``) or ``stop``."""
         stop = stop or threading.Event()
-        events = playback_events(self._messages, self.timing, clock_rate=CLOCK_RATE if self.clock else None,
-                                 loops=loops)
+        events = playback_events(self._messages, self.timing,
+                                 clock_rate=CLOCK_RATE if self.clock else None, loops=loops)
         started = time.monotonic()
         for event in events:
             pause = wait_time(event.due, time.monotonic() - started)
@@ -190,14 +197,17 @@ def positive_float(text: str) -> float:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("bag", type=Path, help="bag folder of a run")
-    parser.add_argument("--rate", type=positive_float, default=1.0, help="playback speed (default 1; 2 = twice as fast)")
+    parser.add_argument("--rate", type=positive_float, default=1.0,
+                        help="playback speed (default 1; 2 = twice as fast)")
     parser.add_argument("--loop", action="store_true", help="replay until Ctrl-C")
     parser.add_argument("--topics", nargs="+", metavar="T", help="play only these topics")
-    parser.add_argument("--clock", action="store_true", help="publish rosgraph_msgs/Clock on /clock (recorded time)")
+    parser.add_argument("--clock", action="store_true",
+                        help="publish rosgraph_msgs/Clock on /clock (recorded time)")
     parser.add_argument("--start-offset", type=nonnegative_float, default=0.0, metavar="S",
                         help="skip the first S seconds of the bag")
     parser.add_argument("--delay", type=nonnegative_float, default=DEFAULT_DELAY, metavar="S",
-                        help=f"wait S seconds after creating the publishers, for discovery (default {DEFAULT_DELAY:g})")
+                        help="wait S seconds after creating the publishers, for discovery "
+                             f"(default {DEFAULT_DELAY:g})")
     return parser.parse_args(argv)
 
 
@@ -205,7 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     bag: Path = args.bag
     if not bag.is_dir() or not (bag / "metadata.yaml").is_file():
-        print(f"play_bag: {bag}: not a bag folder (expected a folder with metadata.yaml)", file=sys.stderr)
+        print(f"play_bag: {bag}: not a bag folder (expected a folder with metadata.yaml)",
+              file=sys.stderr)
         return 2
     context = Context()
     rclpy.init(context=context)
@@ -213,8 +224,8 @@ def main(argv: list[str] | None = None) -> int:
     player: BagPlayer | None = None
     try:
         try:
-            player = BagPlayer(node, bag, topics=args.topics, rate=args.rate, start_offset=args.start_offset,
-                               loop=args.loop, clock=args.clock)
+            player = BagPlayer(node, bag, topics=args.topics, rate=args.rate,
+                               start_offset=args.start_offset, loop=args.loop, clock=args.clock)
         except PlaybackError as error:
             print(f"play_bag: {error}", file=sys.stderr)
             return 2
@@ -222,8 +233,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"play_bag: {bag}: cannot read the bag: {error}", file=sys.stderr)
             return 2
         timing = player.timing
-        print(f"play_bag: {len(player.publishers)} topics, {timing.span:.1f} s of bag time at rate {args.rate:g}"
-              f"{' (loop)' if args.loop else ''}{', publishing /clock' if args.clock else ''}", flush=True)
+        print(f"play_bag: {len(player.publishers)} topics, {timing.span:.1f} s of bag time at "
+              f"rate {args.rate:g}{' (loop)' if args.loop else ''}"
+              f"{', publishing /clock' if args.clock else ''}", flush=True)
         for topic, reason in player.stats.skipped.items():
             print(f"play_bag: skipped {topic}: {reason}", file=sys.stderr)
         time.sleep(args.delay)  # discovery; nothing to wait on from here

@@ -1,4 +1,4 @@
-"""Bag replay: the timing (qf_tools.playback, pure) and one replay into a real graph.
+"""Bag replay: the timing (qf_bag.playback, pure) and one replay into a real graph.
 
 The graph test runs in a private rclpy ``Context`` on a private domain
 (:data:`DOMAIN_ID`), plays a 0.2 s bag of two reliable topics plus ``/clock`` into
@@ -18,7 +18,7 @@ import pytest
 from rosbags.interfaces import QosDurability, QosReliability
 from synthetic_runs import BAG_START_NS, SyntheticBag, offered_qos, tool
 
-from qf_tools.playback import (
+from qf_bag.playback import (
     DEFAULT_DEPTH,
     NS,
     ClockTick,

@@ -22,6 +22,8 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
+from qf_common.checks import is_finite_number, positive_number
+
 CLOCK_RATE = 50.0
 """``/clock`` messages per wall second [Hz]."""
 MIN_LOOP_PERIOD = 0.1
@@ -61,14 +63,14 @@ class PlaybackTiming:
     loop: bool = False
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.rate) and self.rate > 0):
-            raise PlaybackError(f"rate: expected a finite number > 0, found {self.rate!r}")
+        positive_number(self.rate, "rate", PlaybackError)
         if self.bag_end_ns < self.bag_start_ns:
-            raise PlaybackError(f"bag ends ({self.bag_end_ns} ns) before it starts ({self.bag_start_ns} ns)")
+            raise PlaybackError(f"bag ends ({self.bag_end_ns} ns) before it starts "
+                                f"({self.bag_start_ns} ns)")
         duration = (self.bag_end_ns - self.bag_start_ns) / NS
-        if not (math.isfinite(self.start_offset) and 0 <= self.start_offset <= duration):
-            raise PlaybackError(f"start offset: expected 0 to {duration:.3f} s (the bag's duration), "
-                                f"found {self.start_offset!r} s")
+        if not (is_finite_number(self.start_offset) and 0 <= self.start_offset <= duration):
+            raise PlaybackError(f"start offset: expected 0 to {duration:.3f} s (the bag's "
+                                f"duration), found {self.start_offset!r} s")
 
     @property
     def first_ns(self) -> int:
@@ -110,7 +112,7 @@ class ClockTick:
 
 @dataclass(frozen=True)
 class Event(Generic[T]):
-    """Something to do at wall time ``due`` [s since playback start]: send ``item`` or a clock tick."""
+    """Something to do at wall time ``due`` [s since playback start]: ``item`` or a clock tick."""
 
     due: float
     item: T | ClockTick
@@ -118,7 +120,8 @@ class Event(Generic[T]):
 
 
 def playback_events(read: Callable[[], Iterable[tuple[int, T]]], timing: PlaybackTiming, *,
-                    clock_rate: float | None = None, loops: int | None = None) -> Iterator[Event[T]]:
+                    clock_rate: float | None = None,
+                    loops: int | None = None) -> Iterator[Event[T]]:
     """The replay as events in due order: messages and, with ``clock_rate``, clock ticks.
 
     :param read: returns the bag's ``(t_ns, item)`` in time order; called once per loop.
@@ -128,7 +131,8 @@ def playback_events(read: Callable[[], Iterable[tuple[int, T]]], timing: Playbac
     A tick due at the same time as a message comes first, so the clock never lags
     the data it stamps.
     """
-    count: Iterable[int] = range(loops) if loops is not None else (itertools.count() if timing.loop else range(1))
+    count: Iterable[int] = (range(loops) if loops is not None
+                            else itertools.count() if timing.loop else range(1))
     tick = 1.0 / clock_rate if clock_rate else math.inf
     last_tick = timing.span / timing.rate  # wall time of the last tick of a loop, from its start
     for k in count:
@@ -153,11 +157,12 @@ _TIE = 1e-9
 
 def _tick(timing: PlaybackTiming, base: float, j: int, tick: float, loop_index: int) -> Event[Any]:
     """Clock tick ``j`` of the loop starting at wall time ``base``."""
-    return Event(base + j * tick, ClockTick(timing.first_ns + int(round(j * tick * timing.rate * NS))), loop_index)
+    shown = timing.first_ns + int(round(j * tick * timing.rate * NS))
+    return Event(base + j * tick, ClockTick(shown), loop_index)
 
 
 def wait_time(due: float, now: float) -> float:
-    """How long to sleep before an event due at ``due`` when it is ``now`` (both wall s); 0 when late."""
+    """How long to sleep before an event due at ``due`` when it is ``now`` (wall s); 0 if late."""
     return max(0.0, due - now)
 
 
