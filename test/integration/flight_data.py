@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from qf_tools.metrics import RunData, load_run
+from qf_analysis.data import RunData
+from qf_analysis.loading import load_run
 
 GRID_STEP = 0.1  # [s] common time grid for comparing quadcopters
 

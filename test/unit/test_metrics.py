@@ -1,4 +1,4 @@
-"""Metrics of a recorded run (``qf_tools.metrics``) against answers worked out by hand.
+"""Metrics of a recorded run (``qf_analysis``) against answers worked out by hand.
 
 A small bag of known content is written with ``BagWriter`` and ``qf_typestore``
 (:class:`synthetic_runs.SyntheticBag`): two formations of
@@ -38,8 +38,16 @@ import pytest
 from scipy.optimize import brentq
 from synthetic_runs import SyntheticBag
 
+from qf_analysis.data import RunData
+from qf_analysis.effort import control_energy, peak_norm
+from qf_analysis.failover import source_switches
+from qf_analysis.formation_error import error_stats, error_stats_by_phase
+from qf_analysis.loading import load_run
+from qf_analysis.metrics import run_metrics
+from qf_analysis.sampling import ALIGN_DT, resample
+from qf_analysis.separation import IN_FLIGHT_ALTITUDE, formations_overlap, min_pairwise_distance
+from qf_analysis.step_response import step_metrics
 from qf_bag.errors import BagError
-from qf_tools import metrics as M
 
 # --------------------------------------------------------------------------
 # The known run
@@ -187,10 +195,10 @@ def build_known_run(path: Path) -> Path:
 
 
 @pytest.fixture(scope="module")
-def known(tmp_path_factory: pytest.TempPathFactory) -> tuple[M.RunData, dict[str, Any]]:
+def known(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunData, dict[str, Any]]:
     bag = build_known_run(tmp_path_factory.mktemp("known") / "run")
-    run = M.load_run(bag)
-    return run, M.run_metrics(run)
+    run = load_run(bag)
+    return run, run_metrics(run)
 
 
 # --------------------------------------------------------------------------
@@ -218,7 +226,7 @@ def _second_order_reference() -> tuple[float, float, float]:
 def test_first_order_step_has_closed_form_rise_and_settling() -> None:
     t = np.arange(0.0, 30.0, 0.01)
     y = 3.0 + 4.0 * (1 - np.exp(-t / TAU))
-    m = M.step_metrics(t, y, 0.0, 3.0, 7.0)
+    m = step_metrics(t, y, 0.0, 3.0, 7.0)
     assert m.rise_time == pytest.approx(TAU * math.log(9), abs=5e-3)
     assert m.settling_time == pytest.approx(TAU * math.log(50), abs=5e-3)
     assert m.overshoot == 0.0
@@ -228,7 +236,7 @@ def test_second_order_step_has_the_textbook_overshoot() -> None:
     t = np.arange(-1.0, 20.0, 0.01)
     y = 2.0 - 3.0 * second_order_step(t)  # a downward step 2 -> -1 m
     rise, overshoot, settling = _second_order_reference()
-    m = M.step_metrics(t, y, 0.0, 2.0, -1.0)
+    m = step_metrics(t, y, 0.0, 2.0, -1.0)
     assert m.overshoot == pytest.approx(overshoot, abs=1e-2)
     assert overshoot == pytest.approx(16.303, abs=1e-3)
     assert m.rise_time == pytest.approx(rise, abs=5e-3)
@@ -237,19 +245,19 @@ def test_second_order_step_has_the_textbook_overshoot() -> None:
 
 def test_step_not_reached_or_not_settled_is_nan() -> None:
     t = np.arange(0.0, 5.0, 0.01)
-    m = M.step_metrics(t, 0.5 * (1 - np.exp(-t)), 0.0, 0.0, 1.0)  # reaches only half
+    m = step_metrics(t, 0.5 * (1 - np.exp(-t)), 0.0, 0.0, 1.0)  # reaches only half
     assert math.isnan(m.rise_time) and math.isnan(m.settling_time)
     with pytest.raises(ValueError, match="non-zero command change"):
-        M.step_metrics(t, t, 0.0, 1.0, 1.0)
+        step_metrics(t, t, 0.0, 1.0, 1.0)
 
 
 def test_error_stats_of_a_sinusoid_over_whole_periods() -> None:
     k = np.arange(100)
     e = np.column_stack([2.0 * np.sin(2 * np.pi * k / 20), np.zeros(100), np.zeros(100)])
-    st = M.error_stats(e)
+    st = error_stats(e)
     assert st.rms == pytest.approx(math.sqrt(2), abs=1e-12)
     assert st.max == pytest.approx(2.0, abs=1e-12)
-    by_phase = M.error_stats_by_phase(["a"] * 50 + ["b"] * 50, e,
+    by_phase = error_stats_by_phase(["a"] * 50 + ["b"] * 50, e,
                                     ["tracking"] * 40 + ["waiting"] * 60)
     assert list(by_phase) == ["a"] and by_phase["a"].samples == 40
 
@@ -258,21 +266,21 @@ def test_control_energy_is_the_trapezoid_on_uneven_times() -> None:
     t = np.array([0.0, 0.1, 0.35, 1.0])
     u = np.array([[1.0, 0, 0, 0], [1.0, 0, 0, 0], [3.0, 0, 0, 4.0], [0.0, 0, 0, 0]])
     expected = 0.1 * 1 + 0.25 * (1 + 25) / 2 + 0.65 * 25 / 2
-    assert M.control_energy(t, u) == pytest.approx(expected, abs=1e-12)
-    assert M.peak_norm(u) == pytest.approx(5.0)
+    assert control_energy(t, u) == pytest.approx(expected, abs=1e-12)
+    assert peak_norm(u) == pytest.approx(5.0)
 
 
 def test_empty_series_give_empty_answers() -> None:
-    assert M.control_energy(np.zeros(0), np.zeros((0, 4))) == 0.0
-    assert math.isnan(M.peak_norm(np.zeros((0, 4))))
-    assert M.error_stats(np.zeros((0, 3))).samples == 0
-    assert M.resample(np.arange(3.0), np.zeros(0), np.zeros((0, 3))).shape == (3, 3)
-    assert math.isnan(M.min_pairwise_distance({1: (np.zeros(0), np.zeros((0, 3)))}).distance)
+    assert control_energy(np.zeros(0), np.zeros((0, 4))) == 0.0
+    assert math.isnan(peak_norm(np.zeros((0, 4))))
+    assert error_stats(np.zeros((0, 3))).samples == 0
+    assert resample(np.arange(3.0), np.zeros(0), np.zeros((0, 3))).shape == (3, 3)
+    assert math.isnan(min_pairwise_distance({1: (np.zeros(0), np.zeros((0, 3)))}).distance)
 
 
 def test_switch_delay_comes_from_the_last_command_age() -> None:
     t = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
-    switches = M.source_switches(t, ["none", "ground_station", "ground_station", "relay:quad2",
+    switches = source_switches(t, ["none", "ground_station", "ground_station", "relay:quad2",
                                    "relay:quad2"], ["", "s1", "s1", "s1", "s1"],
                                np.array([np.nan, 0.01, 0.12, 0.0, 0.02]),
                                  agent=3, uplink_t=np.array([0.05, 0.08]))
@@ -286,7 +294,7 @@ def test_switch_delay_comes_from_the_last_command_age() -> None:
 # The known bag
 # --------------------------------------------------------------------------
 
-def test_load_run_reads_every_series(known: tuple[M.RunData, dict[str, Any]]) -> None:
+def test_load_run_reads_every_series(known: tuple[RunData, dict[str, Any]]) -> None:
     run, _ = known
     assert sorted(run.quads) == [1, 4]
     assert run.quads[1].formation == 1 and run.quads[4].scheme == "model_following"
@@ -300,13 +308,13 @@ def test_load_run_reads_every_series(known: tuple[M.RunData, dict[str, Any]]) ->
     assert run.mission is None and "mission.yaml" in run.mission_note
 
 
-def test_phases_come_from_the_uplinks(known: tuple[M.RunData, dict[str, Any]]) -> None:
+def test_phases_come_from_the_uplinks(known: tuple[RunData, dict[str, Any]]) -> None:
     _, m = known
     phases = [(p["phase"], p["start"], p["end"]) for p in m["formations"]["1"]["phases"]]
     assert phases == [("join", 0.0, 20.0), ("track", 20.0, 40.0), ("hover", 40.0, 50.0)]
 
 
-def test_step_metrics_of_the_known_responses(known: tuple[M.RunData, dict[str, Any]]) -> None:
+def test_step_metrics_of_the_known_responses(known: tuple[RunData, dict[str, Any]]) -> None:
     _, m = known
     steps = {(s["agent"], s["phase"], s["axis"]): s for s in m["step_response"]}
     assert sorted(steps) == [(1, "join", "z"), (1, "track", "x")]
@@ -324,7 +332,7 @@ def test_step_metrics_of_the_known_responses(known: tuple[M.RunData, dict[str, A
     assert track["settling_time_s"] == pytest.approx(settling, abs=5e-3)
 
 
-def test_formation_error_rms_per_phase(known: tuple[M.RunData, dict[str, Any]]) -> None:
+def test_formation_error_rms_per_phase(known: tuple[RunData, dict[str, Any]]) -> None:
     _, m = known
     rows = {(r["agent"], r["phase"]): r for r in m["formation_error"]["per_agent"]}
     hover = rows[(1, "hover")]
@@ -338,7 +346,7 @@ def test_formation_error_rms_per_phase(known: tuple[M.RunData, dict[str, Any]]) 
                                                                  abs=1e-9)
 
 
-def test_control_effort_per_agent_and_scheme(known: tuple[M.RunData, dict[str, Any]]) -> None:
+def test_control_effort_per_agent_and_scheme(known: tuple[RunData, dict[str, Any]]) -> None:
     _, m = known
     rows = {r["agent"]: r for r in m["control_effort"]["per_agent"]}
     assert rows[1]["integral_u2"] == pytest.approx(25.0 * END, rel=1e-9)
@@ -350,7 +358,7 @@ def test_control_effort_per_agent_and_scheme(known: tuple[M.RunData, dict[str, A
     assert schemes["model_following"]["agents"] == [4]
 
 
-def test_separation_in_space_and_altitude(known: tuple[M.RunData, dict[str, Any]]) -> None:
+def test_separation_in_space_and_altitude(known: tuple[RunData, dict[str, Any]]) -> None:
     _, m = known
     assert m["min_distance"]["agents"] == [1, 4]
     assert m["min_distance"]["distance_m"] == pytest.approx(6.0, abs=1e-3)
@@ -358,15 +366,15 @@ def test_separation_in_space_and_altitude(known: tuple[M.RunData, dict[str, Any]
     assert in_flight["agents"] == [1, 4]
     assert in_flight["distance_m"] == pytest.approx(6.0, abs=1e-3)
     times = np.array([0.0, 1.0])
-    parked = M.min_pairwise_distance({1: (times, np.array([[0, 0, 0.0], [0, 0, 0.0]])),
+    parked = min_pairwise_distance({1: (times, np.array([[0, 0, 0.0], [0, 0, 0.0]])),
                                     2: (times, np.array([[3, 4, 0.0], [3, 4, 0.0]]))},
-                                   min_altitude=M.IN_FLIGHT_ALTITUDE)
+                                   min_altitude=IN_FLIGHT_ALTITUDE)
     # both on the ground: not in flight
     assert parked.agents is None and math.isnan(parked.distance)
     alt = m["altitude_separation"]
     assert alt["formations"] == [1, 2]
     assert alt["min_abs_m"] == pytest.approx(6.0, abs=1e-9)
-    assert alt["mission_time"] >= 45.0 - M.ALIGN_DT
+    assert alt["mission_time"] >= 45.0 - ALIGN_DT
     # quad1 and quad4 are 6 m apart horizontally at most 11.2 m: their 5 m footprints always
     # overlap
     assert alt["while_overlapping"]["min_abs_m"] == pytest.approx(6.0, abs=1e-9)
@@ -376,12 +384,12 @@ def test_separation_in_space_and_altitude(known: tuple[M.RunData, dict[str, Any]
 def test_footprints_overlap_within_twice_the_margin() -> None:
     near = [np.array([[0.0, 0.0, 10.0], [0.0, 0.0, 10.0]])]
     far = [np.array([[9.0, 0.0, 0.0], [11.0, 0.0, 0.0]])]
-    assert M.formations_overlap(near, far, margin=5.0).tolist() == [True, False]
+    assert formations_overlap(near, far, margin=5.0).tolist() == [True, False]
     unknown = [np.array([[math.nan] * 3, [math.nan] * 3])]
-    assert M.formations_overlap(near, unknown, margin=5.0).tolist() == [False, False]
+    assert formations_overlap(near, unknown, margin=5.0).tolist() == [False, False]
 
 
-def test_failover_switches_and_takeovers(known: tuple[M.RunData, dict[str, Any]]) -> None:
+def test_failover_switches_and_takeovers(known: tuple[RunData, dict[str, Any]]) -> None:
     _, m = known
     fo = m["failover"]
     assert fo["any"] is True
@@ -418,6 +426,6 @@ def test_failover_switches_and_takeovers(known: tuple[M.RunData, dict[str, Any]]
 
 def test_load_run_refuses_what_is_not_a_bag(tmp_path: Path) -> None:
     with pytest.raises(BagError, match="no such bag folder"):
-        M.load_run(tmp_path / "missing")
+        load_run(tmp_path / "missing")
     with pytest.raises(BagError, match="no metadata.yaml"):
-        M.load_run(tmp_path)
+        load_run(tmp_path)
