@@ -27,10 +27,10 @@ from pathlib import Path
 
 import rclpy
 
+from qf_analysis.summary import render, summarize
 from qf_ground_station.planner.mission import Mission, MissionError, load_mission
 from qf_tools import processes as proc
 from qf_tools.monitor import MissionMonitor, fmt
-from qf_tools.summary import render, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force

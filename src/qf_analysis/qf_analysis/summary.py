@@ -1,0 +1,163 @@
+"""The run summary printed by ``tools/run_mission.py``, from the recorded bag.
+
+Only the agents' status and the stations' heartbeats are read
+(:data:`qf_analysis.loading.STATUS_STREAMS`, a tenth of a bag's messages), so the
+summary is ready seconds after a run. :func:`summarize` gives a
+:class:`RunSummary` (written as ``summary.json`` with :meth:`RunSummary.to_dict`),
+:func:`render` the table.
+
+The numbers follow the messages in the order they were received: the final
+values are those of each agent's last status; the minimum distance is taken at
+every status, between the position it reports and the last position reported by
+every other agent [m; world frame].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+
+from qf_common.vocabulary import AgentMode, Phase
+
+from .data import FloatArray, RunData
+from .loading import STATUS_STREAMS, load_run
+
+FORMATION_PHASES: Final = (Phase.TRACK, Phase.SWEEP, Phase.HOVER, Phase.DONE)
+"""Phases during which the formation is expected to hold its geometry."""
+
+
+@dataclass
+class QuadSummary:
+    """How one quadcopter ended the run.
+
+    :ivar agent: global quadcopter number.
+    :ivar formation: its formation.
+    :ivar scheme: control scheme of its last status.
+    :ivar final_formation_error: ``||formation_error||`` of its last status [m].
+    :ivar max_formation_error_after_join: largest ``||formation_error||`` while tracking
+        in :data:`FORMATION_PHASES` [m]; NaN when it never was.
+    :ivar final_mode: mode of its last status.
+    :ivar final_source: command source of its last status.
+    :ivar sources_used: command sources in the order first used.
+    """
+
+    agent: int
+    formation: int
+    scheme: str
+    final_formation_error: float
+    max_formation_error_after_join: float
+    final_mode: str
+    final_source: str
+    sources_used: list[str] = field(default_factory=list)
+
+
+@dataclass
+class RunSummary:
+    """The summary of a run.
+
+    :ivar quads: one entry per quadcopter with a status, by number.
+    :ivar min_distance: least distance between two quadcopters' reported positions [m]
+        (NaN with fewer than two).
+    :ivar min_distance_pair: the two quadcopters, lower number first (None when NaN).
+    :ivar stations: formation -> the notes of its station's changes, in order.
+    """
+
+    quads: list[QuadSummary]
+    min_distance: float
+    min_distance_pair: tuple[int, int] | None
+    stations: dict[int, list[str]]
+
+    def to_dict(self) -> dict[str, object]:
+        """The summary as plain data (``summary.json``)."""
+        return asdict(self)
+
+
+def _norm(v: FloatArray) -> FloatArray:
+    """Euclidean norm of the rows of (N, 3) ``v``."""
+    norm: FloatArray = np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2 + v[:, 2] ** 2)
+    return norm
+
+
+def _quad_summary(run: RunData, agent: int) -> QuadSummary:
+    q = run.quads[agent]
+    s = q.status
+    r = np.argsort(s.receive_t, kind="stable")  # receive order
+    last = int(r[-1])
+    tracking = np.isin(s.phase[r], FORMATION_PHASES) & (s.mode[r] == AgentMode.TRACKING)
+    worst = math.nan  # never tracking in those phases
+    if np.any(tracking):
+        errors = _norm(s.formation_error[r][tracking])
+        errors = errors[~np.isnan(errors)]  # a NaN error does not count
+        worst = max(0.0, float(np.max(errors))) if len(errors) else 0.0
+    return QuadSummary(
+        agent=agent, formation=q.formation, scheme=str(s.scheme[last]),
+        final_formation_error=float(_norm(s.formation_error[last:last + 1])[0]),
+        max_formation_error_after_join=worst, final_mode=str(s.mode[last]),
+        final_source=str(s.source[last]),
+        sources_used=[str(x) for x in dict.fromkeys(s.source[r])])
+
+
+def _min_distance(run: RunData, agents: list[int]) -> tuple[float, tuple[int, int] | None]:
+    """Least distance at any status to the others' last reported positions, and the pair."""
+    if len(agents) < 2:
+        return math.nan, None
+    t = np.concatenate([run.quads[a].status.receive_t for a in agents])
+    who = np.concatenate([np.full(len(run.quads[a].status.t), a) for a in agents])
+    p = np.concatenate([run.quads[a].status.position for a in agents])
+    order = np.argsort(t, kind="stable")
+    who, p = who[order], p[order]
+    known = np.all(np.isfinite(p), axis=1)
+    who, p = who[known], p[known]
+    heard = list(dict.fromkeys(who.tolist()))  # in the order first heard, as ties resolve
+    if len(heard) < 2:
+        return math.nan, None
+    rows = np.arange(len(who))
+    latest = np.full((len(who), len(heard), 3), math.nan)  # others' last position, per status
+    for j, agent in enumerate(heard):
+        own = rows[who == agent]
+        previous = np.searchsorted(own, rows, side="right") - 1  # its last status so far
+        latest[previous >= 0, j] = p[own[previous[previous >= 0]]]
+    d = np.linalg.norm(latest - p[:, None, :], axis=2)
+    d[rows, [heard.index(a) for a in who.tolist()]] = math.nan  # not to itself
+    if np.all(np.isnan(d)):
+        return math.nan, None
+    k, j = (int(i) for i in np.unravel_index(int(np.nanargmin(d)), d.shape))
+    a, b = int(who[k]), heard[j]
+    return float(d[k, j]), (min(a, b), max(a, b))
+
+
+def summarize(bag: Path) -> RunSummary:
+    """The summary of the run recorded in the bag folder ``bag``.
+
+    :raises qf_bag.errors.BagError: when ``bag`` is not a readable bag.
+    """
+    run = load_run(bag, STATUS_STREAMS)
+    agents = [a for a, q in sorted(run.quads.items()) if len(q.status.t)]
+    distance, pair = _min_distance(run, agents)
+    heartbeats = sorted((s.t[0], f) for f, s in run.stations.items() if len(s.t))
+    stations: dict[int, list[str]] = {}
+    for _, formation in heartbeats:
+        notes = [str(n) for n in run.stations[formation].note if n]
+        stations[formation] = [n for k, n in enumerate(notes) if k == 0 or n != notes[k - 1]]
+    return RunSummary([_quad_summary(run, a) for a in agents], distance, pair, stations)
+
+
+def render(summary: RunSummary) -> str:
+    """The summary as a table, one line per quadcopter, and the minimum distance."""
+    lines = ["quad  formation  scheme           final error [m]  max error after join [m]  "
+             "mode      sources"]
+    for q in summary.quads:
+        lines.append(
+            f"quad{q.agent:<2d} {q.formation:^9d}  {q.scheme:<16s} "
+            f"{q.final_formation_error:15.3f}  "
+            f"{q.max_formation_error_after_join:24.3f}  {q.final_mode:<9s} "
+            f"{', '.join(q.sources_used)}")
+    if summary.min_distance_pair:
+        a, b = summary.min_distance_pair
+        lines.append(f"minimum distance between quadcopters: {summary.min_distance:.2f} m "
+                     f"(quad{a}, quad{b})")
+    return "\n".join(lines)

@@ -1,0 +1,139 @@
+"""The run summary (qf_analysis.summary) against a message-by-message reading and the metrics.
+
+* The summary of a run with a failover equals the one computed message by message
+  from rosbags' own decoding (an independent reader), in the order received.
+* The summary and the metrics agree on a run's formation errors: the final error
+  is that of the last status the metrics read, and the largest error after the
+  join is the largest per-phase maximum of the metrics.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from synthetic_runs import MISSION_TEXT, SyntheticBag, build_plan_run
+
+from qf_analysis.loading import load_run
+from qf_analysis.metrics import run_metrics
+from qf_analysis.summary import FORMATION_PHASES, QuadSummary, RunSummary, render, summarize
+from qf_bag.reader import read_messages, topics
+
+AGENT_STATUS = "qf_interfaces/msg/AgentStatus"
+STATION_STATUS = "qf_interfaces/msg/GroundStationStatus"
+
+
+def summary_by_message(bag: Path) -> dict[str, Any]:
+    """The summary, one decoded message at a time in receive order (the reference)."""
+    last: dict[int, Any] = {}
+    worst: dict[int, float] = {}
+    sources: dict[int, list[str]] = {}
+    positions: dict[int, np.ndarray] = {}
+    notes: dict[int, list[str]] = {}
+    best, pair = math.inf, None
+    wanted = [t for t, (kind, _) in topics(bag).items() if kind in (AGENT_STATUS, STATION_STATUS)]
+    for item in read_messages(bag, wanted):
+        msg = item.message
+        if item.msgtype == STATION_STATUS:
+            own = notes.setdefault(int(msg.formation), [])
+            if msg.note and (not own or own[-1] != msg.note):
+                own.append(msg.note)
+            continue
+        agent = int(msg.agent)
+        last[agent] = msg
+        if msg.command_source not in sources.setdefault(agent, []):
+            sources[agent].append(msg.command_source)
+        e = msg.formation_error
+        if msg.phase in FORMATION_PHASES and msg.mode == "tracking":
+            worst[agent] = max(worst.get(agent, 0.0), math.sqrt(e.x**2 + e.y**2 + e.z**2))
+        p = np.array([msg.position.x, msg.position.y, msg.position.z])
+        if np.all(np.isfinite(p)):
+            positions[agent] = p
+            for other, q in positions.items():
+                d = float(np.linalg.norm(p - q))
+                if other != agent and d < best:
+                    best, pair = d, (min(agent, other), max(agent, other))
+    quads = []
+    for agent in sorted(last):
+        msg = last[agent]
+        e = msg.formation_error
+        quads.append({"agent": agent, "formation": int(msg.formation), "scheme": msg.scheme,
+                      "final_formation_error": math.sqrt(e.x**2 + e.y**2 + e.z**2),
+                      "max_formation_error_after_join": worst.get(agent, math.nan),
+                      "final_mode": msg.mode, "final_source": msg.command_source,
+                      "sources_used": sources[agent]})
+    return {"quads": quads, "min_distance": best if pair else math.nan,
+            "min_distance_pair": pair, "stations": notes}
+
+
+@pytest.fixture(scope="module")
+def mission_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("summary") / "synthetic.yaml"
+    path.write_text(MISSION_TEXT)
+    return path
+
+
+def test_summary_equals_the_message_by_message_reading(mission_file: Path) -> None:
+    bag = build_plan_run(mission_file.parent / "failover", mission_file)
+    summary = summarize(bag)
+    assert summary.to_dict() == summary_by_message(bag)
+    assert [q.sources_used for q in summary.quads][1] == ["none", "ground_station", "relay:quad1"]
+    assert list(summary.stations) == [1, 2]
+
+
+def test_summary_and_metrics_agree_on_the_formation_errors(mission_file: Path) -> None:
+    bag = build_plan_run(mission_file.parent / "steady", mission_file, failover=False)
+    summary = summarize(bag)
+    run = load_run(bag)
+    metrics = run_metrics(run)
+    assert [q.agent for q in summary.quads] == sorted(run.quads) == list(range(1, 8))
+    for q in summary.quads:
+        status = run.quads[q.agent].status
+        final = float(np.linalg.norm(status.formation_error[np.argmax(status.receive_t)]))
+        assert q.final_formation_error == pytest.approx(final, abs=1e-12)
+        rows = [r for r in metrics["formation_error"]["per_agent"] if r["agent"] == q.agent]
+        after_join = max(r["max_m"] for r in rows if r["phase"] in FORMATION_PHASES)
+        assert q.max_formation_error_after_join == pytest.approx(after_join, abs=1e-12)
+        last_phase = next(r for r in rows if r["phase"] == status.phase[-1])
+        assert q.final_formation_error <= last_phase["max_m"] + 1e-12
+
+
+def test_summary_json_keys(mission_file: Path, tmp_path: Path) -> None:
+    bag = build_plan_run(tmp_path / "run", mission_file, failover=False, odom_hz=5.0,
+                         control_hz=5.0)
+    data = json.loads(json.dumps(summarize(bag).to_dict(), default=float))
+    assert list(data) == ["quads", "min_distance", "min_distance_pair", "stations"]
+    assert list(data["quads"][0]) == ["agent", "formation", "scheme", "final_formation_error",
+                                      "max_formation_error_after_join", "final_mode",
+                                      "final_source", "sources_used"]
+    a, b = data["min_distance_pair"]
+    assert a < b and data["min_distance"] > 0 and data["stations"] == {"1": [], "2": []}
+
+
+def test_the_rendered_table_has_one_line_per_quadcopter_and_the_distance() -> None:
+    summary = RunSummary(
+        [QuadSummary(1, 1, "servo", 0.0123, 5.0, "tracking", "ground_station",
+                     ["none", "ground_station"]),
+         QuadSummary(12, 2, "model_following", 1.5, math.nan, "landed", "none", ["none"])],
+        13.4567, (1, 12), {1: ["took over"]})
+    assert render(summary).splitlines() == [
+        "quad  formation  scheme           final error [m]  max error after join [m]  "
+        "mode      sources",
+        "quad1      1      servo                      0.012                     5.000  "
+        "tracking  none, ground_station",
+        "quad12     2      model_following            1.500                       nan  "
+        "landed    none",
+        "minimum distance between quadcopters: 13.46 m (quad1, quad12)"]
+
+
+def test_an_empty_run_has_an_empty_summary(tmp_path: Path) -> None:
+    b = SyntheticBag()
+    b.leader(1, 0.0, (0, 0, 0))
+    summary = summarize(b.write(tmp_path / "bag"))
+    assert summary.quads == [] and summary.stations == {} and summary.min_distance_pair is None
+    assert math.isnan(summary.min_distance)
+    assert render(summary).count("\n") == 0
