@@ -1,11 +1,21 @@
 """Step response of the agents per leg: rise time, overshoot and settling time.
 
-The response is normalised to the command change,
+The numbers are python-control's (``control.step_info``), the same the unit tests
+of the controllers use, on the response normalised to the command change,
 
     r(t) = (y(t) - y_initial) / (y_final - y_initial),
 
-so that r goes from 0 to 1 whatever the step's size and sign; crossings of the
-levels are interpolated linearly between samples.
+so that r goes from 0 to 1 whatever the step's size and sign:
+
+* rise time: from the first sample with r >= 0.1 to the first with r >= 0.9 [s];
+* overshoot: (max r - 1) * 100 [% of the change], 0 when r never passes 1;
+* settling time: time after the step of the first sample from which
+  |r - 1| < 0.02 for good [s]; NaN when the response has not settled by the end.
+
+The recorded odometry is sampled (about 100 Hz), so before ``step_info`` each
+sample interval is cut into :data:`SUBSAMPLES` by linear interpolation: the
+crossing times are then those of the piecewise-linear response, to a tenth of a
+sample period, instead of falling on the next sample.
 """
 
 from __future__ import annotations
@@ -14,6 +24,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import control  # type: ignore[import-untyped]
 import numpy as np
 
 from qf_common.checks import is_finite_number
@@ -29,6 +40,10 @@ RISE_HIGH = 0.90
 """End of the rise, as a fraction of the command change."""
 SETTLING_BAND = 0.02
 """Settling band around the final value, as a fraction of the command change."""
+SUBSAMPLES = 10
+"""Linear subdivisions of each sample interval before ``control.step_info`` (1: none)."""
+
+
 @dataclass(frozen=True)
 class StepMetrics:
     """Step-response numbers of one axis, relative to a command change y0 -> y_final.
@@ -47,24 +62,23 @@ class StepMetrics:
     final_error: float
 
 
-def _crossing(t: FloatArray, r: FloatArray, level: float) -> float:
-    """First time the normalised response ``r`` reaches ``level`` (linear interpolation)."""
-    above = np.nonzero(r >= level)[0]
-    if len(above) == 0:
-        return math.nan
-    k = int(above[0])
-    if k == 0 or r[k] == r[k - 1]:
-        return float(t[k])
-    return float(t[k - 1] + (level - r[k - 1]) * (t[k] - t[k - 1]) / (r[k] - r[k - 1]))
+def _subdivide(t: FloatArray, r: FloatArray, parts: int) -> tuple[FloatArray, FloatArray]:
+    """Samples (t, r) with each interval cut into ``parts`` by linear interpolation."""
+    if parts <= 1 or len(t) < 2:
+        return t, r
+    fraction = np.arange(parts) / parts
+    fine = (t[:-1, None] + fraction[None, :] * np.diff(t)[:, None]).ravel()
+    fine = np.append(fine, t[-1])
+    return fine, np.interp(fine, t, r)
 
 
 def step_metrics(t: FloatArray, y: FloatArray, t_step: float, y_initial: float, y_final: float,
-                 t_end: float = math.inf, *, band: float = SETTLING_BAND) -> StepMetrics:
+                 t_end: float = math.inf, *, band: float = SETTLING_BAND,
+                 subsamples: int = SUBSAMPLES) -> StepMetrics:
     """Rise time (10-90 %), overshoot [%] and settling time (``band``) of a response.
 
-    The response is normalised as r = (y - y_initial) / (y_final - y_initial) over
-    the samples with ``t_step <= t <= t_end``; crossings are interpolated linearly
-    between samples. Times are in the same unit as ``t`` (s).
+    The samples with ``t_step <= t <= t_end`` are normalised as in the module
+    docstring and measured by ``control.step_info`` with the final value 1.
 
     :param t: sample times [s], increasing, shape (N,).
     :param y: response (e.g. position on one axis) [m], shape (N,).
@@ -73,6 +87,7 @@ def step_metrics(t: FloatArray, y: FloatArray, t_step: float, y_initial: float, 
     :param y_final: commanded value after the change [m]; must differ from ``y_initial``.
     :param t_end: end of the window [s] (the next command change on that axis).
     :param band: settling band as a fraction of the change.
+    :param subsamples: linear subdivisions of each sample interval (1: the samples as they are).
     :raises ValueError: when the change is zero or the shapes differ.
     """
     t = np.asarray(t, dtype=float)
@@ -88,22 +103,14 @@ def step_metrics(t: FloatArray, y: FloatArray, t_step: float, y_initial: float, 
     if len(tw) == 0:
         return StepMetrics(math.nan, math.nan, math.nan, math.nan)
     r = (yw - y_initial) / change
-    t10 = _crossing(tw, r, RISE_LOW)
-    t90 = _crossing(tw, r, RISE_HIGH)
-    rise = t90 - t10 if math.isfinite(t90) and math.isfinite(t10) else math.nan
-    overshoot = max(0.0, float(np.max(r)) - 1.0) * 100.0
-    outside = np.nonzero(np.abs(r - 1.0) > band)[0]
-    if len(outside) == 0:
-        settling = 0.0
-    elif int(outside[-1]) == len(r) - 1:
-        settling = math.nan
-    else:
-        k = int(outside[-1])
-        # interpolate where |r - 1| enters the band between samples k (out) and k+1 (in)
-        level = 1.0 + band if r[k] > 1.0 else 1.0 - band
-        frac = (level - r[k]) / (r[k + 1] - r[k]) if r[k + 1] != r[k] else 1.0
-        settling = float(tw[k] + min(max(frac, 0.0), 1.0) * (tw[k + 1] - tw[k])) - t_step
-    return StepMetrics(rise, overshoot, settling, float(yw[-1] - y_final))
+    final_error = float(yw[-1] - y_final)
+    if not np.any(r >= RISE_HIGH):  # never reached: step_info has no rise to measure
+        return StepMetrics(math.nan, 0.0, math.nan, final_error)
+    fine_t, fine_r = _subdivide(tw - t_step, r, subsamples)
+    info = control.step_info(fine_r, timepts=fine_t, final_output=1.0,
+                             SettlingTimeThreshold=band, RiseTimeLimits=(RISE_LOW, RISE_HIGH))
+    return StepMetrics(float(info["RiseTime"]), float(info["Overshoot"]),
+                       float(info["SettlingTime"]), final_error)
 
 
 @dataclass(frozen=True)
