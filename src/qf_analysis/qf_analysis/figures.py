@@ -103,7 +103,42 @@ def _mask(t: np.ndarray, start: float, end: float) -> np.ndarray:
     return (t >= start) & (t <= end)
 
 
+def _track(run: RunData, formation: int, agent: int, start: float,
+           end: float) -> tuple[np.ndarray, np.ndarray]:
+    """Odometry of ``agent`` at mission times [start, end] of ``formation``.
+
+    :return: (mission time [s], (N,); position [m; world], (N, 3)).
+    """
+    odom = run.quads[agent].odom
+    t = run.mission_time(formation, odom.t)
+    m = _mask(t, start, end)
+    return t[m], odom.position[m]
+
+
+def _slots(run: RunData, formation: int, agent: int, start: float,
+           end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Commanded slots of ``agent`` at mission times [start, end] (statuses with a command).
+
+    :return: (mission time [s], (K,); slot [m; world], (K, 3); reference y_r [m; world], (K, 3)).
+    """
+    status = run.quads[agent].status
+    t = run.mission_time(formation, status.t)
+    m = _mask(t, start, end) & commanded(status.mode)
+    return t[m], status.commanded[m], status.reference[m]
+
+
+def _xy_axes(ax: Any, title: str, **legend: Any) -> None:
+    """Title, metre labels, equal scales and a legend of an X-Y plot."""
+    ax.set_title(title)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(**legend)
+
+
 def fig08_control_effort(run: RunData) -> Figure | str:
+    """Fig. 8: ``||U||`` over mission time (log scale), one agent per formation."""
     agents = [a for a in _representatives(run) if len(run.quads[a].control.t)]
     if not agents:
         return "no control messages recorded"
@@ -128,6 +163,7 @@ def fig08_control_effort(run: RunData) -> Figure | str:
 
 
 def fig09_tracking(run: RunData) -> Figure | str:
+    """Fig. 9: x, y, z of one agent per formation against its commanded slot (and y_r)."""
     agents = [a for a in _representatives(run) if len(run.quads[a].status.t)]
     if not agents:
         return "no odometry and status recorded"
@@ -137,18 +173,16 @@ def fig09_tracking(run: RunData) -> Figure | str:
         q = run.quads[agent]
         colour = f"C{n}"
         start, end = _mission_window(run, q.formation)
-        t_pos = run.mission_time(q.formation, q.odom.t)
-        t_cmd = run.mission_time(q.formation, q.status.t)
-        pos_mask = _mask(t_pos, start, end)
-        cmd_mask = _mask(t_cmd, start, end) & commanded(q.status.mode)
+        t_pos, position = _track(run, q.formation, agent, start, end)
+        t_cmd, slot, reference = _slots(run, q.formation, agent, start, end)
         for a, ax in enumerate(axes):
-            tp, yp = _decimate(t_pos[pos_mask], q.odom.position[pos_mask, a])
+            tp, yp = _decimate(t_pos, position[:, a])
             ax.plot(tp, yp, color=colour, label=f"{_label(run, agent)} position")
-            ax.plot(t_cmd[cmd_mask], q.status.commanded[cmd_mask, a], color=colour, linestyle="--",
+            ax.plot(t_cmd, slot[:, a], color=colour, linestyle="--",
                     label=f"quad{agent} commanded slot")
             if q.scheme == Scheme.MODEL_FOLLOWING:
-                ax.plot(t_cmd[cmd_mask], q.status.reference[cmd_mask, a], color=colour,
-                        linestyle=":", label=f"quad{agent} reference model y_r")
+                ax.plot(t_cmd, reference[:, a], color=colour, linestyle=":",
+                        label=f"quad{agent} reference model y_r")
     for a, ax in enumerate(axes):
         ax.set_ylabel(f"{AXES[a]} [m]")
         ax.grid(True, alpha=0.3)
@@ -160,6 +194,7 @@ def fig09_tracking(run: RunData) -> Figure | str:
 
 
 def fig10_joining(run: RunData) -> Figure | str:
+    """Fig. 10: X-Y paths during the join, from the start to the commanded slot."""
     formations = _has_phase(run, Phase.JOIN)
     if not formations:
         return "the run has no join phase"
@@ -168,33 +203,28 @@ def fig10_joining(run: RunData) -> Figure | str:
     for ax, formation in zip(axes[0], formations):
         seg = _segments(run, formation, Phase.JOIN)[0]
         for n, agent in enumerate(run.agents_of(formation)):
-            q = run.quads[agent]
-            t = run.mission_time(formation, q.odom.t)
-            m = _mask(t, seg.start, seg.end)
-            if not np.any(m):
+            t, position = _track(run, formation, agent, seg.start, seg.end)
+            if not len(t):
                 continue
-            x, y = _decimate(q.odom.position[m, 0], q.odom.position[m, 1])
+            x, y = _decimate(position[:, 0], position[:, 1])
             ax.plot(x, y, color=f"C{n}", label=f"quad{agent}")
             ax.plot(x[0], y[0], "o", color=f"C{n}", markersize=7)
-            ts = run.mission_time(formation, q.status.t)
-            before = np.nonzero((ts <= seg.end) & commanded(q.status.mode))[0]
+            status = run.quads[agent].status
+            ts = run.mission_time(formation, status.t)
+            before = np.nonzero((ts <= seg.end) & commanded(status.mode))[0]
             if len(before):
-                slot = q.status.commanded[before[-1]]
+                slot = status.commanded[before[-1]]
                 ax.plot(slot[0], slot[1], "*", color=f"C{n}", markersize=14, markeredgecolor="k")
         ax.plot([], [], "ko", label="start")
         ax.plot([], [], "k*", label="commanded slot")
-        ax.set_title(f"formation {formation} ({run.scheme_of(formation)}), "
-                     f"join {seg.start:.0f}-{seg.end:.0f} s")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        _xy_axes(ax, f"formation {formation} ({run.scheme_of(formation)}), "
+                 f"join {seg.start:.0f}-{seg.end:.0f} s", fontsize="small")
     fig.suptitle("Fig. 10 - quadcopters joining to make the formation geometry (X-Y)")
     return fig
 
 
 def fig11_trajectories_3d(run: RunData) -> Figure | str:
+    """Fig. 11: 3-D trajectories of every agent and the virtual leaders."""
     if not _has_phase(run, Phase.TRACK):
         return "the run has no track phase"
     fig = Figure(figsize=FIGSIZE_TALL)
@@ -203,12 +233,10 @@ def fig11_trajectories_3d(run: RunData) -> Figure | str:
     for formation in run.formations:
         start, end = _mission_window(run, formation)
         for agent in run.agents_of(formation):
-            q = run.quads[agent]
-            t = run.mission_time(formation, q.odom.t)
-            m = _mask(t, start, end)
-            if not np.any(m):
+            t, position = _track(run, formation, agent, start, end)
+            if not len(t):
                 continue
-            x, y, z = _decimate(*q.odom.position[m].T)
+            x, y, z = _decimate(*position.T)
             ax.plot(x, y, z, color=f"C{n}", label=f"quad{agent} (F{formation})")
             ax.scatter([x[0]], [y[0]], [z[0]], color=f"C{n}", marker="o")
             ax.scatter([x[-1]], [y[-1]], [z[-1]], color=f"C{n}", marker="s")
@@ -233,6 +261,7 @@ def fig11_trajectories_3d(run: RunData) -> Figure | str:
 
 
 def fig12_sweep(run: RunData) -> Figure | str:
+    """Fig. 12: X-Y of the sweep, positions against slots and the virtual leader."""
     formations = _has_phase(run, Phase.SWEEP)
     if not formations:
         return "the run has no sweep phase"
@@ -241,33 +270,27 @@ def fig12_sweep(run: RunData) -> Figure | str:
     for ax, formation in zip(axes[:, 0], formations):
         for seg in _segments(run, formation, Phase.SWEEP):
             for n, agent in enumerate(run.agents_of(formation)):
-                q = run.quads[agent]
-                t = run.mission_time(formation, q.odom.t)
-                m = _mask(t, seg.start, seg.end)
-                if np.any(m):
-                    x, y = _decimate(q.odom.position[m, 0], q.odom.position[m, 1])
+                t, position = _track(run, formation, agent, seg.start, seg.end)
+                if len(t):
+                    x, y = _decimate(position[:, 0], position[:, 1])
                     ax.plot(x, y, color=f"C{n}", label=f"quad{agent} position")
-                ts = run.mission_time(formation, q.status.t)
-                ms = _mask(ts, seg.start, seg.end) & commanded(q.status.mode)
-                if np.any(ms):
-                    ax.plot(q.status.commanded[ms, 0], q.status.commanded[ms, 1], color=f"C{n}",
-                            linestyle="--", linewidth=0.9, label=f"quad{agent} commanded slot")
+                ts, slot, _ = _slots(run, formation, agent, seg.start, seg.end)
+                if len(ts):
+                    ax.plot(slot[:, 0], slot[:, 1], color=f"C{n}", linestyle="--",
+                            linewidth=0.9, label=f"quad{agent} commanded slot")
             leader = run.leaders.get(formation)
             if leader is not None and len(leader.t):
                 ml = _mask(run.mission_time(formation, leader.t), seg.start, seg.end)
                 ax.plot(leader.position[ml, 0], leader.position[ml, 1], "k:",
                         label=f"VL {formation}")
-        ax.set_title(f"formation {formation} ({run.scheme_of(formation)})")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="x-small", ncol=2)
+        _xy_axes(ax, f"formation {formation} ({run.scheme_of(formation)})", fontsize="x-small",
+                 ncol=2)
     fig.suptitle("Fig. 12 - sinusoidal sweep (X-Y)")
     return fig
 
 
 def fig13_hover(run: RunData) -> Figure | str:
+    """Fig. 13: x, y, z of every agent during the hover, against its slot."""
     formations = _has_phase(run, Phase.HOVER)
     if not formations:
         return "the run has no hover phase"
@@ -276,19 +299,15 @@ def fig13_hover(run: RunData) -> Figure | str:
     for col, formation in enumerate(formations):
         seg = _segments(run, formation, Phase.HOVER)[0]
         for n, agent in enumerate(run.agents_of(formation)):
-            q = run.quads[agent]
-            t = run.mission_time(formation, q.odom.t)
-            m = _mask(t, seg.start, seg.end)
-            ts = run.mission_time(formation, q.status.t)
-            ms = _mask(ts, seg.start, seg.end) & commanded(q.status.mode)
+            t, position = _track(run, formation, agent, seg.start, seg.end)
+            ts, slot, _ = _slots(run, formation, agent, seg.start, seg.end)
             for a in range(3):
                 ax = axes[a, col]
-                if np.any(m):
-                    tt, yy = _decimate(t[m], q.odom.position[m, a])
+                if len(t):
+                    tt, yy = _decimate(t, position[:, a])
                     ax.plot(tt, yy, color=f"C{n}", label=f"quad{agent}")
-                if np.any(ms):
-                    ax.plot(ts[ms], q.status.commanded[ms, a], color=f"C{n}", linestyle="--",
-                            linewidth=0.8)
+                if len(ts):
+                    ax.plot(ts, slot[:, a], color=f"C{n}", linestyle="--", linewidth=0.8)
         for a in range(3):
             axes[a, col].set_ylabel(f"{AXES[a]} [m]")
             axes[a, col].grid(True, alpha=0.3)
@@ -302,6 +321,7 @@ def fig13_hover(run: RunData) -> Figure | str:
 
 
 def fig14_same_trajectory(run: RunData) -> Figure | str:
+    """Fig. 14: Y of every agent of both formations over mission time."""
     if not _has_phase(run, Phase.TRACK):
         return "the run has no track phase"
     fig = Figure(figsize=FIGSIZE)
@@ -311,14 +331,12 @@ def fig14_same_trajectory(run: RunData) -> Figure | str:
     for k, formation in enumerate(run.formations):
         start, end = _mission_window(run, formation)
         for agent in run.agents_of(formation):
-            q = run.quads[agent]
-            t = run.mission_time(formation, q.odom.t)
-            m = _mask(t, start, end)
-            if not np.any(m):
+            t, position = _track(run, formation, agent, start, end)
+            if not len(t):
                 continue
-            tt, yy = _decimate(t[m], q.odom.position[m, 1])
+            tt, yy = _decimate(t, position[:, 1])
             ax.plot(tt, yy, color=f"C{n}", linestyle=styles[k % len(styles)],
-                    label=f"quad{agent} (F{formation}, {q.scheme})")
+                    label=f"quad{agent} (F{formation}, {run.quads[agent].scheme})")
             n += 1
     ax.set_title("Fig. 14 - Y position of all agents of both formations")
     ax.set_xlabel("mission time [s]")
@@ -355,6 +373,7 @@ def _runs(values: Sequence[Any]) -> list[tuple[int, int]]:
 
 
 def fig_failover_timeline(run: RunData) -> Figure | str:
+    """Command source of every agent and covering of every station over mission time."""
     reference = run.formations[0] if run.formations else 0
     fig = Figure(figsize=(12.0, 8.0))
     top, bottom = fig.subplots(2, 1, sharex=True, gridspec_kw={

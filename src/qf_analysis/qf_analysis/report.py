@@ -131,17 +131,19 @@ def _effort(metrics: Metrics) -> list[str]:
 def _separation(metrics: Metrics) -> list[str]:
     lines = ["## Separation", ""]
     md = metrics["min_distance"]
+
+    def closest(entry: dict[str, Any]) -> str:
+        a, b = entry["agents"]
+        return (f"{_f(entry['distance_m'])} m, quad{a} and quad{b}, at mission time "
+                f"{_f(entry['mission_time'], '.1f')} s")
+
     if md["agents"]:
-        lines.append(f"- minimum inter-agent distance: {_f(md['distance_m'])} m, "
-                     f"quad{md['agents'][0]} and quad{md['agents'][1]}, at mission time "
-                     f"{_f(md['mission_time'], '.1f')} s "
+        lines.append(f"- minimum inter-agent distance: {closest(md)} "
                      f"(positions time-aligned on a {ALIGN_DT:g} s grid)")
         fl = md["in_flight"]
         if fl["agents"]:
             lines.append(f"- in flight (both above {_f(fl['min_altitude_m'], '.1f')} m): "
-                         f"{_f(fl['distance_m'])} m, quad{fl['agents'][0]} and "
-                         f"quad{fl['agents'][1]}, at mission time "
-                         f"{_f(fl['mission_time'], '.1f')} s")
+                         f"{closest(fl)}")
     else:
         lines.append("- minimum inter-agent distance: fewer than two agents with odometry")
     alt = metrics["altitude_separation"]
