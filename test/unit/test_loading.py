@@ -17,6 +17,7 @@ from synthetic_runs import SyntheticBag
 
 from qf_analysis.data import RunData
 from qf_analysis.loading import STATUS_STREAMS, Stream, load_run, stream_of
+from qf_bag.writer import BagWriter
 
 S1 = "formation1/ground_station"
 N = 20
@@ -135,3 +136,20 @@ def test_topic_names_give_stream_formation_and_agent() -> None:
     assert stream_of("/formation2/virtual_leader") == (Stream.LEADER, 2, 0)
     assert stream_of("/formation1/quad1/relay") is None
     assert stream_of("/rosout") is None
+
+
+def test_a_topic_without_messages_adds_no_agent_or_station(tmp_path: Path) -> None:
+    b = SyntheticBag()
+    b.leader(1, 0.0, (0, 0, 10))
+    path = tmp_path / "bag"
+    with BagWriter(path, b.store) as bag:
+        for topic, msgtype in (("/formation1/virtual_leader", "geometry_msgs/msg/PoseStamped"),
+                               ("/formation2/quad4/status", "qf_interfaces/msg/AgentStatus"),
+                               ("/formation2/ground_station/status",
+                                "qf_interfaces/msg/GroundStationStatus")):
+            bag.add_topic(topic, msgtype)
+        t_ns, topic, msgtype, msg = b.items[0]
+        bag.write(topic, t_ns, bytes(b.store.serialize_cdr(msg, msgtype)))
+    run = load_run(path)
+    assert run.topic_counts["/formation2/quad4/status"] == ("qf_interfaces/msg/AgentStatus", 0)
+    assert not run.quads and not run.stations and list(run.leaders) == [1]

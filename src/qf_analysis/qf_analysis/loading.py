@@ -134,14 +134,14 @@ def load_run(bag: Path, streams: Collection[Stream] = ALL_STREAMS) -> RunData:
         return _FIELDS[kind[0]] if kind is not None and kind[0] in wanted else ()
 
     read = read_columns(bag, select)
-    columns = {t: c for t, c in read.columns.items() if len(c)}
+    columns = {t: c for t, c in read.columns.items() if len(c)}  # a topic may have none
     start_ns = min((int(c.timestamp_ns[0]) for c in columns.values()), default=0)
     end_ns = max((int(c.timestamp_ns[-1]) for c in columns.values()), default=start_ns)
 
     quads: dict[int, QuadData] = {}
     stations: dict[int, StationData] = {}
     leaders: dict[int, LeaderSeries] = {}
-    for topic, cols in sorted(read.columns.items()):
+    for topic, cols in sorted(columns.items()):
         kind, formation, agent = stream_of(topic) or (None, 0, 0)
         if kind == Stream.STATION:
             stations[formation] = _station(formation, cols, start_ns)
