@@ -28,10 +28,10 @@ from pathlib import Path
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from qf_analysis.summary import render, summarize
 from qf_bringup import processes as proc
 from qf_bringup.monitor import MissionMonitor, fmt
 from qf_ground_station.planner import Mission, MissionError, load_mission
-from qf_tools.summary import render, summarize
 
 ROOT = Path(__file__).resolve().parents[1]
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force

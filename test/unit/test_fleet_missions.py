@@ -11,8 +11,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import make_mission
 import pytest
+from synthetic_runs import tool
 
 from qf_common.vocabulary import FormationShape, Phase, Scheme
 from qf_ground_station.planner import (
@@ -32,6 +32,8 @@ from qf_ground_station.planner.fleet import (
     MIN_SEPARATION,
     RELAY_RANGE_FACTOR,
 )
+
+make_mission = tool("make_mission")
 
 ROOT = Path(__file__).resolve().parents[2]
 SIZES = [(1, 1), (2, 3), (7, 7), (20, 10)]
