@@ -19,6 +19,9 @@ from the type) and ``read_only`` (True unless said otherwise: parameters that ma
 change at run time say so, and the node checks the change in its on-set
 callback). The settings object holds the values at declaration; later changes
 reach the node only through its on-set callbacks.
+
+Tables are read without rclpy (only :func:`declare_settings` needs it, and imports
+it when called), so pure cores and their tests can take a settings object.
 """
 
 from __future__ import annotations
@@ -29,7 +32,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Final, TypeVar
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
 if TYPE_CHECKING:
     from rclpy.node import Node
@@ -178,6 +180,8 @@ def declare_settings(node: Node, settings: type[S]) -> S:
     :raises ParameterError: when an override is out of range or of the wrong type;
         the message names the node and the parameter.
     """
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
     values: dict[str, Any] = {}
     for spec in parameter_specs(settings):
         try:
