@@ -42,7 +42,8 @@ def plant(mass: float) -> dyn.StateSpaceMatrices:
 
 
 def design(scheme: str, mass: float, **weights: object) -> LqrPiController:
-    return make_controller(scheme, plant(mass), **weights)  # type: ignore[arg-type]
+    return make_controller(scheme, plant(mass), period=CONTROL_PERIOD,
+                           **weights)  # type: ignore[arg-type]
 
 
 def hover_at(position: tuple[float, float, float], psi: float = 0.0) -> np.ndarray:
@@ -71,13 +72,13 @@ def closed_loop(scheme: str, mass: float, step: tuple[float, float, float, float
     params = dyn.QuadcopterParameters(mass=mass)
     start = hover_at((0.0, 0.0, 20.0))
     simulator = dyn.PlantSimulator(params, start, model='nonlinear')
-    controller = make_controller(scheme, dyn.linear_model(params))
+    controller = make_controller(scheme, dyn.linear_model(params), period=CONTROL_PERIOD)
     controller.reset(simulator.state)
     command = dyn.linear_model(params).C @ start + np.array(step)
     times, outputs, controls, states = [], [], [], []
     for _ in range(round(duration / CONTROL_PERIOD)):
         state = simulator.state
-        upsilon = controller.update(state, command, CONTROL_PERIOD)
+        upsilon = controller.update(state, command)
         times.append(simulator.time)
         outputs.append((state - start)[[dyn.X, dyn.Y, dyn.Z, dyn.PSI]])
         controls.append(upsilon)
@@ -166,6 +167,12 @@ def test_paper_rank_condition_is_sixteen_with_x_y_z_psi_tracked() -> None:
     assert 'rank 16' in report.summary()
 
 
+def test_design_summary_is_one_line_naming_the_reference_eigenvalues() -> None:
+    summary = design('model_following', 3.0).gains.report.summary()
+    assert '\n' not in summary
+    assert 'eigenvalues [-0.8' in summary and 'rank 16' in summary
+
+
 def test_tracking_only_x_y_z_fails_the_rank_condition() -> None:
     a_q, b_q, c_q, _ = plant(2.0)
     with pytest.raises(ControlDesignError, match=r'eq\. 20.* = 15 but n_q \+ m_q = 16'):
@@ -231,7 +238,7 @@ def test_bumpless_reset_gives_zero_control_at_the_start_state(scheme: str) -> No
     assert_allclose(controller.control(start), np.zeros(4), atol=1e-9)
     assert_allclose(controller.tracking_error, np.zeros(4), atol=1e-12)
     # even when the first command jumps, the first Υ is zero: no kick
-    upsilon = controller.update(start, [20.0, -7.0, 35.0, 0.4], CONTROL_PERIOD)
+    upsilon = controller.update(start, [20.0, -7.0, 35.0, 0.4])
     assert_allclose(upsilon, np.zeros(4), atol=1e-9)
 
 
@@ -239,8 +246,7 @@ def test_first_update_resets_an_uninitialised_controller_bumplessly() -> None:
     controller = design('model_following', 2.0)
     start = hover_at((50.0, 20.0, 15.0))
     assert not controller.initialised
-    assert_allclose(controller.update(start, start[[0, 2, 4, 6]], CONTROL_PERIOD), np.zeros(4),
-                    atol=1e-9)
+    assert_allclose(controller.update(start, start[[0, 2, 4, 6]]), np.zeros(4), atol=1e-9)
     assert controller.initialised
 
 
@@ -252,11 +258,24 @@ def test_controller_refuses_non_finite_state_and_command(scheme: str) -> None:
     bad_state = state.copy()
     bad_state[dyn.THETA] = np.nan
     with pytest.raises(ControllerInputError, match='x_q must be finite'):
-        controller.update(bad_state, np.zeros(4), CONTROL_PERIOD)
+        controller.update(bad_state, np.zeros(4))
     with pytest.raises(ControllerInputError, match='r must be finite'):
-        controller.update(state, [0.0, np.inf, 0.0, 0.0], CONTROL_PERIOD)
+        controller.update(state, [0.0, np.inf, 0.0, 0.0])
     with pytest.raises(ControllerInputError, match=r'r: expected shape \(4,\) but found \(3,\)'):
-        controller.update(state, np.zeros(3), CONTROL_PERIOD)
+        controller.update(state, np.zeros(3))
+
+
+def test_each_update_integrates_the_tracking_error_over_one_fixed_period() -> None:
+    controller = make_controller('servo', plant(2.0), period=0.02)
+    start = hover_at((0.0, 0.0, 10.0))
+    controller.reset(start)
+    before = controller.integrated_error
+    command = np.array([1.0, -2.0, 13.0, 0.5])
+    controller.update(start, command)
+    # servo: y_r = r, so e_y grows by (y_q − r) T with T = 0.02 s
+    assert controller.period == 0.02
+    assert_allclose(controller.integrated_error - before,
+                    (start[[dyn.X, dyn.Y, dyn.Z, dyn.PSI]] - command) * 0.02, atol=1e-12)
 
 
 STEPS = ((10.0, -10.0, 5.0, 1.0), (-10.0, 10.0, -5.0, -1.0))  # [m, m, m, rad]

@@ -102,3 +102,22 @@ def test_non_finite_command_is_refused() -> None:
         model.step(np.zeros(8), [0.0, np.nan, 0.0, 0.0], 0.01)
     with pytest.raises(ControllerInputError, match=r'x_r: expected shape \(8,\) but found \(4,\)'):
         model.output(np.zeros(4), np.zeros(4))
+
+
+def test_zero_order_hold_computed_once_advances_like_the_exact_step() -> None:
+    model = ReferenceModel.from_poles((-0.8, -1.2), 4)
+    hold = model.discretise(0.01)
+    x_r, r = model.steady_state([1.0, 2.0, 3.0, 0.1]), np.array([4.0, -2.0, 8.0, 0.3])
+    x_next, integral = hold.advance(x_r, r)
+    expected_next, expected_integral = model.advance(x_r, r, 0.01)
+    assert hold.period == 0.01
+    assert_allclose(x_next, expected_next, atol=1e-15)
+    assert_allclose(integral, expected_integral, atol=1e-15)
+
+
+def test_zero_order_hold_refuses_a_period_that_is_not_positive() -> None:
+    model = ReferenceModel.passthrough(4)
+    with pytest.raises(ControllerInputError, match='period must be strictly positive'):
+        model.discretise(0.0)
+    with pytest.raises(ControllerInputError, match='period must be a finite number'):
+        model.discretise(float('nan'))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -11,9 +11,11 @@ from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 
 from qf_common.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
+from qf_common.names import WORLD_FRAME
 from qf_common.stamps import seconds
-from qf_interfaces.msg import CommandRelay, ControlInput, VirtualLeaderCommand
+from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
+from .agent_core import AgentReport
 from .failover.source_selection import Command
 
 FloatArray = NDArray[np.float64]
@@ -59,7 +61,7 @@ def relay_message(
     """A CommandRelay carrying ``command`` exactly as it was received."""
     msg = CommandRelay()
     msg.header.stamp = stamp
-    msg.header.frame_id = "world"
+    msg.header.frame_id = WORLD_FRAME
     msg.relayed_by = agent
     msg.relayer_position = point(position)
     msg.command = command
@@ -74,17 +76,55 @@ def control_message(control: FloatArray, stamp: Time) -> ControlInput:
     return msg
 
 
-def point(values: FloatArray) -> Point:
+def status_message(report: AgentReport, stamp: Time) -> AgentStatus:
+    """AgentStatus of a report; every field as :class:`AgentReport` gives it."""
+    msg = AgentStatus()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.agent, msg.formation, msg.scheme = report.agent, report.formation, str(report.scheme)
+    msg.command_source, msg.mode = str(report.command_source), str(report.mode)
+    msg.station, msg.phase = report.station, str(report.phase)
+    msg.command_age = report.command_age
+    msg.commanded_position = point(report.commanded_position)
+    msg.reference = point(report.reference)
+    msg.position = point(report.position)
+    msg.yaw = report.yaw
+    msg.tracking_error = vector(report.tracking_error)
+    msg.formation_error = vector(report.formation_error)
+    msg.control_effort = report.control_effort
+    msg.nearest_neighbour = report.nearest_neighbour
+    msg.nearest_neighbour_distance = report.nearest_neighbour_distance
+    return msg
+
+
+def report_from_status(msg: AgentStatus) -> AgentReport:
+    """The report an AgentStatus carries (another agent's, for the nearest neighbour)."""
+    return AgentReport(
+        agent=int(msg.agent), formation=int(msg.formation), scheme=msg.scheme,
+        command_source=msg.command_source, mode=msg.mode, station=msg.station,
+        phase=msg.phase, command_age=float(msg.command_age),
+        commanded_position=_triple(msg.commanded_position), reference=_triple(msg.reference),
+        position=_triple(msg.position), yaw=float(msg.yaw),
+        tracking_error=_triple(msg.tracking_error),
+        formation_error=_triple(msg.formation_error),
+        control_effort=float(msg.control_effort), nearest_neighbour=int(msg.nearest_neighbour),
+        nearest_neighbour_distance=float(msg.nearest_neighbour_distance))
+
+
+def point(values: Sequence[float] | FloatArray) -> Point:
+    """Point of the first three entries [m; world]."""
     return Point(x=float(values[0]), y=float(values[1]), z=float(values[2]))
 
 
-def vector(values: FloatArray) -> Vector3:
+def vector(values: Sequence[float] | FloatArray) -> Vector3:
+    """Vector3 of the first three entries."""
     return Vector3(x=float(values[0]), y=float(values[1]), z=float(values[2]))
 
 
 def position_of(msg: Point) -> FloatArray:
+    """[x, y, z] of a Point [m; world]."""
     return np.array([msg.x, msg.y, msg.z], dtype=float)
 
 
-def all_finite(values: FloatArray) -> bool:
-    return all(math.isfinite(v) for v in values)
+def _triple(msg: Point | Vector3) -> tuple[float, float, float]:
+    return float(msg.x), float(msg.y), float(msg.z)

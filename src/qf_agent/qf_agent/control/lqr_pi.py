@@ -45,22 +45,24 @@ import control  # type: ignore[import-untyped]
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from qf_common.checks import finite_vector
+from qf_common.vocabulary import Scheme
+
 from .reference_model import (
     ControlDesignError,
     ControllerInputError,
     ReferenceModel,
     ReferenceModelError,
-    as_finite_vector,
     check_hurwitz,
 )
 
 __all__ = [
+    'DEFAULT_CONTROL_PERIOD',
     'DEFAULT_Q_INTEGRAL',
     'DEFAULT_Q_PLANT',
     'DEFAULT_Q_REFERENCE',
     'DEFAULT_REFERENCE_POLES',
     'DEFAULT_R_CONTROL',
-    'SCHEMES',
     'ControlDesignError',
     'ControllerInputError',
     'DesignReport',
@@ -116,6 +118,9 @@ DEFAULT_R_CONTROL: Final[tuple[float, ...]] = (0.01, 0.1, 0.5, 0.5)
 #: overshoot) and slower than every servo closed-loop pole (real part −1.06 1/s
 #: or less), so model following is smoother and cheaper than the servomechanism.
 DEFAULT_REFERENCE_POLES: Final[tuple[float, float]] = (-0.8, -0.8)
+#: Control period T [s] of :class:`LqrPiController` when none is given: 100 Hz, the rate
+#: the default weights were chosen for.
+DEFAULT_CONTROL_PERIOD: Final[float] = 0.01
 
 
 # -- checks -----------------------------------------------------------------------
@@ -309,7 +314,8 @@ class DesignReport:
     def summary(self) -> str:
         """One line stating each check and its figures."""
         eigenvalues = ('none (servomechanism, y_r = r)' if self.reference_eigenvalues.size == 0
-                       else np.array2string(self.reference_eigenvalues, precision=3))
+                       else np.array2string(self.reference_eigenvalues, precision=3,
+                                            max_line_width=1_000_000))
         return (f'controllable: rank {self.controllability_rank} = n_q {self.n_plant_states}; '
                 f'eq. 20 rank {self.servo_rank} = n_q + m_q '
                 f'{self.n_plant_states + self.n_inputs}; '
@@ -402,9 +408,9 @@ class LqrPiGains:
     report: DesignReport
 
     @property
-    def scheme(self) -> str:
+    def scheme(self) -> Scheme:
         """'servo' for the pass-through reference model, else 'model_following'."""
-        return 'servo' if self.reference_model.is_passthrough else 'model_following'
+        return Scheme.SERVO if self.reference_model.is_passthrough else Scheme.MODEL_FOLLOWING
 
 
 def design_lqr_pi(plant: PlantMatrices, reference_model: ReferenceModel, q_integral: ArrayLike,
@@ -471,13 +477,14 @@ class LqrPiController:
     """LQR PI control law of eq. (19), for both schemes.
 
     State: the integrated tracking error e_y (eq. 10, ``ė_y = y_q − y_r``)
-    and the reference-model state x_r (eq. 4).  Each :meth:`update` returns::
+    and the reference-model state x_r (eq. 4).  The controller runs at a fixed
+    period T; each :meth:`update` returns::
 
         Υ = −K_I e_y − K_xq x_q − K_xr x_r
 
-    from the values at the start of the step, then advances over ``dt`` with
-    Υ and r held: x_r exactly (:meth:`ReferenceModel.advance`) and
-    ``e_y ← e_y + y_q dt − ∫ y_r dt`` (y_q held, ∫ y_r exact).  The
+    from the values at the start of the period, then advances over T with
+    Υ and r held: x_r exactly (:class:`ZeroOrderHold`, computed once here) and
+    ``e_y ← e_y + y_q T − ∫ y_r dt`` (y_q held, ∫ y_r exact).  The
     servomechanism is this same class with ``ReferenceModel.passthrough``
     (no x_r, ``y_r = r``).  Υ is not saturated here; the plant's actuator
     limits apply.
@@ -486,15 +493,23 @@ class LqrPiController:
     ----------
     gains : LqrPiGains
         From :func:`design_lqr_pi`.
+    period : float
+        Control period T [s], > 0 (0.01 s at 100 Hz).
+
+    Raises
+    ------
+    ControllerInputError
+        If ``period`` is not finite and > 0.
     """
 
-    def __init__(self, gains: LqrPiGains) -> None:
+    def __init__(self, gains: LqrPiGains, period: float = DEFAULT_CONTROL_PERIOD) -> None:
         self._gains = gains
         a_q, _, c_q, d_q = gains.plant
         self._c_q = c_q
         self._d_q = d_q
         self._n_q = a_q.shape[0]
         self._model = gains.reference_model
+        self._hold = self._model.discretise(period)
         self._p = c_q.shape[0]
         self._e_y = np.zeros(self._p)
         self._x_r = np.zeros(self._model.n_states)
@@ -508,9 +523,14 @@ class LqrPiController:
         return self._gains
 
     @property
-    def scheme(self) -> str:
+    def scheme(self) -> Scheme:
         """'servo' or 'model_following'."""
         return self._gains.scheme
+
+    @property
+    def period(self) -> float:
+        """Control period T [s]: the time each :meth:`update` advances."""
+        return self._hold.period
 
     @property
     def initialised(self) -> bool:
@@ -561,9 +581,9 @@ class LqrPiController:
         ControlDesignError
             If K_I is singular.
         """
-        x = as_finite_vector(x_q, self._n_q, 'x_q')
+        x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
         y_q = self._c_q @ x
-        command = y_q if r is None else as_finite_vector(r, self._p, 'r')
+        command = y_q if r is None else finite_vector(r, self._p, 'r', ControllerInputError)
         r0 = np.linalg.solve(self._model.dc_gain(), y_q)
         self._x_r = self._model.steady_state(r0)
         rhs = -(self._gains.K_xq @ x + self._gains.K_xr @ self._x_r)
@@ -581,7 +601,7 @@ class LqrPiController:
 
     def control(self, x_q: ArrayLike) -> FloatArray:
         """Υ = −K_I e_y − K_xq x_q − K_xr x_r for the present e_y, x_r (no advance)."""
-        x = as_finite_vector(x_q, self._n_q, 'x_q')
+        x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
         return self._control(x)
 
     def _control(self, x: FloatArray) -> FloatArray:
@@ -589,8 +609,8 @@ class LqrPiController:
         return np.asarray(-(gains.K_I @ self._e_y + gains.K_xq @ x + gains.K_xr @ self._x_r),
                           dtype=float)
 
-    def update(self, x_q: ArrayLike, r: ArrayLike, dt: float) -> FloatArray:
-        """Control for this step (eq. 19), then advance e_y and x_r by ``dt``.
+    def update(self, x_q: ArrayLike, r: ArrayLike) -> FloatArray:
+        """Control for this period (eq. 19), then advance e_y and x_r by one period T.
 
         The first call on an uninitialised controller resets it bumplessly
         from ``x_q`` (:meth:`reset`).
@@ -600,45 +620,33 @@ class LqrPiController:
         x_q : array_like, shape (n_q,)
             Plant state now [m, m/s, rad, rad/s; world ENU].
         r : array_like, shape (p_q,)
-            Command [m, m, m, rad], held over the step.
-        dt : float
-            Time to the next update [s], > 0 (0.01 s at 100 Hz).
+            Command [m, m, m, rad], held over the period.
 
         Returns
         -------
         ndarray, shape (m_q,)
-            Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]] to hold over the step.
+            Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]] to hold over the period.
 
         Raises
         ------
         ControllerInputError
-            If x_q or r is malformed or not finite, or dt is not positive.
+            If x_q or r is malformed or not finite.
         """
-        x = as_finite_vector(x_q, self._n_q, 'x_q')
-        command = as_finite_vector(r, self._p, 'r')
-        dt = float(dt)
-        if not np.isfinite(dt) or dt <= 0.0:
-            raise ControllerInputError(f'dt must be finite and > 0 but found {dt!r}')
+        x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
+        command = finite_vector(r, self._p, 'r', ControllerInputError)
         if not self._initialised:
             self.reset(x, command)
         upsilon = self._control(x)
         y_q = self._c_q @ x + self._d_q @ upsilon
         self._y_q = y_q
         self._y_r = self._model.output(self._x_r, command)
-        x_r_next, y_r_integral = self._model.advance(self._x_r, command, dt)
-        self._e_y = self._e_y + y_q * dt - y_r_integral
+        x_r_next, y_r_integral = self._hold.advance(self._x_r, command)
+        self._e_y = self._e_y + y_q * self._hold.period - y_r_integral
         self._x_r = x_r_next
         return upsilon
 
 
 # -- schemes ----------------------------------------------------------------------
-
-#: Known schemes: name → paper formation and description.
-SCHEMES: Final[dict[str, str]] = {
-    'servo': 'LQR PI servomechanism (formation 1): y_r = r',
-    'model_following': 'LQR PI explicit model following (formation 2): y_r from a reference model',
-}
-
 
 def reference_model_for(scheme: str, n_outputs: int,
                         reference_poles: ArrayLike | None = None) -> ReferenceModel:
@@ -650,19 +658,21 @@ def reference_model_for(scheme: str, n_outputs: int,
         On an unknown scheme (the message lists the known ones), or poles given
         for 'servo'.
     """
-    if scheme == 'servo':
+    if scheme == Scheme.SERVO:
         if reference_poles is not None:
             raise ControlDesignError(
                 "reference_poles apply to 'model_following' only, not 'servo'")
         return ReferenceModel.passthrough(n_outputs)
-    if scheme == 'model_following':
+    if scheme == Scheme.MODEL_FOLLOWING:
         poles = DEFAULT_REFERENCE_POLES if reference_poles is None else reference_poles
         return ReferenceModel.from_poles(poles, n_outputs)
     raise ControlDesignError(
-        f'unknown control scheme {scheme!r}; known schemes: {", ".join(SCHEMES)}')
+        f'unknown control scheme {scheme!r}; known schemes: {", ".join(Scheme)}')
 
 
-def make_controller(scheme: str, plant: PlantMatrices, *, q_integral: ArrayLike | None = None,
+def make_controller(scheme: str, plant: PlantMatrices, *,
+                    period: float = DEFAULT_CONTROL_PERIOD,
+                    q_integral: ArrayLike | None = None,
                     q_plant: ArrayLike | None = None, q_reference: ArrayLike | None = None,
                     r_control: ArrayLike | None = None,
                     reference_poles: ArrayLike | None = None) -> LqrPiController:
@@ -670,7 +680,8 @@ def make_controller(scheme: str, plant: PlantMatrices, *, q_integral: ArrayLike 
 
     Weights left as None take the module defaults (``DEFAULT_*``, defined for
     the 12-state, 4-input, 4-output quadcopter plant); ``reference_poles``
-    (model following only) defaults to ``DEFAULT_REFERENCE_POLES``.
+    (model following only) defaults to ``DEFAULT_REFERENCE_POLES``; ``period``
+    is the control period T [s] (:class:`LqrPiController`).
 
     Raises
     ------
@@ -685,4 +696,4 @@ def make_controller(scheme: str, plant: PlantMatrices, *, q_integral: ArrayLike 
         DEFAULT_Q_PLANT if q_plant is None else q_plant,
         DEFAULT_Q_REFERENCE if q_reference is None else q_reference,
         DEFAULT_R_CONTROL if r_control is None else r_control)
-    return LqrPiController(gains)
+    return LqrPiController(gains, period)

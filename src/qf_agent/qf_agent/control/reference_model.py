@@ -16,14 +16,14 @@ D_r = I, so ``y_r = r`` (:meth:`ReferenceModel.passthrough`).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-from typing import Final
+from dataclasses import dataclass
 
 import control  # type: ignore[import-untyped]
 import numpy as np
 import scipy.linalg  # type: ignore[import-untyped]
 from numpy.typing import ArrayLike, NDArray
+
+from qf_common.checks import finite_vector, positive_number
 
 FloatArray = NDArray[np.float64]
 
@@ -41,26 +41,6 @@ class ReferenceModelError(ControlDesignError):
 
 class ControllerInputError(ValueError):
     """A state or command given at run time is malformed or not finite."""
-
-
-def as_finite_vector(value: ArrayLike, length: int, name: str) -> FloatArray:
-    """Return ``value`` as a finite float vector of ``length``.
-
-    Raises
-    ------
-    ControllerInputError
-        If the shape is not ``(length,)`` or an entry is NaN or infinite; the
-        message says what was expected and what was found.
-    """
-    try:
-        vector = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ControllerInputError(f'{name} must be numeric: {error}') from None
-    if vector.shape != (length,):
-        raise ControllerInputError(f'{name}: expected shape ({length},) but found {vector.shape}')
-    if not np.all(np.isfinite(vector)):
-        raise ControllerInputError(f'{name} must be finite but found {vector.tolist()}')
-    return vector
 
 
 def check_hurwitz(eigenvalues: NDArray[np.complex128]) -> None:
@@ -89,32 +69,39 @@ def _as_matrix(value: ArrayLike, shape: tuple[int, int], name: str) -> FloatArra
     return matrix
 
 
-#: Below this 1-norm of M dt the Taylor series of exp(M dt) to order
-#: ``_TAYLOR_ORDER`` is exact to machine precision (remainder < 0.1^9 / 9!).
-_TAYLOR_NORM: Final = 0.1
-_TAYLOR_ORDER: Final = 8
+@dataclass(frozen=True, eq=False)
+class ZeroOrderHold:
+    """The reference model sampled with the command held over a fixed period (exact).
 
+    With ``M = [[A_r, B_r, 0], [0, 0, 0], [C_r, D_r, 0]]`` and
+    ``expm(M T) = [[Φ, Γ, 0], [0, I, 0], [Ψ_x, Ψ_r, I]]`` (Van Loan)::
 
-def _expm(m: FloatArray) -> FloatArray:
-    """exp(m) by scaling and squaring with a Taylor series (Horner).
+        x_r(t + T) = Φ x_r(t) + Γ r,     ∫ₜ^{t+T} y_r dτ = Ψ_x x_r(t) + Ψ_r r
 
-    exp(m) = exp(m / 2^s)^(2^s) with s chosen so that ||m / 2^s||_1 <= 0.1,
-    where the series to order ``_TAYLOR_ORDER`` is exact to machine precision.
-    The control loop's step varies with scheduling jitter, so the
-    discretisation is recomputed almost every step; this costs a few small
-    products where ``scipy.linalg.expm`` costs milliseconds, which a starved
-    control loop cannot afford.
+    Built once per design by :meth:`ReferenceModel.discretise`; :meth:`advance`
+    is then two matrix products per period.
+
+    :param period: T [s].
+    :param phi: Φ, shape (n_r, n_r).
+    :param gamma: Γ, shape (n_r, p).
+    :param output_x: Ψ_x, shape (p, n_r) [s].
+    :param output_r: Ψ_r, shape (p, p) [s].
     """
-    norm = float(np.abs(m).sum(axis=0).max(initial=0.0))
-    squarings = max(0, math.ceil(math.log2(norm / _TAYLOR_NORM))) if norm > _TAYLOR_NORM else 0
-    scaled = m / (2.0 ** squarings)
-    identity = np.eye(m.shape[0])
-    result = identity.copy()
-    for k in range(_TAYLOR_ORDER, 0, -1):
-        result = identity + (scaled @ result) / k
-    for _ in range(squarings):
-        result = result @ result
-    return result
+
+    period: float
+    phi: FloatArray
+    gamma: FloatArray
+    output_x: FloatArray
+    output_r: FloatArray
+
+    def advance(self, x_r: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """x_r(t + T) and ∫ y_r dτ over the period [units of r · s], r held.
+
+        :param x_r: reference-model state at t, shape (n_r,); not checked (hot path:
+            the caller passes its own state and a command it has checked).
+        :param r: command held over the period, shape (p,) [m, m, m, rad].
+        """
+        return self.phi @ x_r + self.gamma @ r, self.output_x @ x_r + self.output_r @ r
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,8 +131,6 @@ class ReferenceModel:
     B_r: FloatArray
     C_r: FloatArray
     D_r: FloatArray
-    _discretisations: dict[float, tuple[FloatArray, FloatArray, FloatArray, FloatArray]] = field(
-        default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         d_r = np.array(self.D_r, dtype=float, ndmin=2)
@@ -271,19 +256,19 @@ class ReferenceModel:
     def step(self, x_r: ArrayLike, r: ArrayLike, dt: float) -> FloatArray:
         """Exact x_r(t + dt) with r held constant over the step (zero-order hold).
 
-        ``x_r(t + dt) = Φ x_r + Γ r`` with ``[[Φ, Γ], [0, I]] = expm([[A_r, B_r], [0, 0]] dt)``,
-        cached per ``dt``.
+        ``x_r(t + dt) = Φ x_r + Γ r`` with ``[[Φ, Γ], [0, I]] = expm([[A_r, B_r], [0, 0]] dt)``.
         """
         return self.advance(x_r, r, dt)[0]
 
     def advance(self, x_r: ArrayLike, r: ArrayLike, dt: float) -> tuple[FloatArray, FloatArray]:
         """Exact x_r(t + dt) and ∫ₜ^{t+dt} y_r dτ with r held over the step.
 
-        From the exponential of the augmented matrix (cached per ``dt``)::
+        From the exponential of the augmented matrix (:class:`ZeroOrderHold`)::
 
             expm([[A_r, B_r, 0], [0, 0, 0], [C_r, D_r, 0]] dt)
 
-        applied to ``[x_r; r; 0]``.
+        applied to ``[x_r; r; 0]``.  It discretises afresh on every call; a loop
+        with a fixed period keeps :meth:`discretise` once instead.
 
         Parameters
         ----------
@@ -301,12 +286,30 @@ class ReferenceModel:
             [units of r · s].
         """
         x, command = self._check(x_r, r)
-        phi, gamma, output_x, output_r = self._discretisation(dt)
-        return phi @ x + gamma @ command, output_x @ x + output_r @ command
+        return self.discretise(dt).advance(x, command)
+
+    def discretise(self, period: float) -> ZeroOrderHold:
+        """The zero-order hold of this model for a fixed ``period`` [s] (> 0).
+
+        One :func:`scipy.linalg.expm` of the augmented matrix of
+        :class:`ZeroOrderHold`, computed when called: call it once per design.
+
+        :raises ControllerInputError: if ``period`` is not finite and > 0.
+        """
+        period = positive_number(period, 'period', ControllerInputError)
+        n, p = self.n_states, self.n_outputs
+        augmented = np.zeros((n + 2 * p, n + 2 * p))
+        augmented[:n, :n] = self.A_r
+        augmented[:n, n:n + p] = self.B_r
+        augmented[n + p:, :n] = self.C_r
+        augmented[n + p:, n:n + p] = self.D_r
+        exponential = np.asarray(scipy.linalg.expm(augmented * period), dtype=float)
+        return ZeroOrderHold(period, exponential[:n, :n].copy(), exponential[:n, n:n + p].copy(),
+                             exponential[n + p:, :n].copy(), exponential[n + p:, n:n + p].copy())
 
     def steady_state(self, r: ArrayLike) -> FloatArray:
         """x_r with ẋ_r = 0 for a constant command: ``x_r = −A_r⁻¹ B_r r``."""
-        command = as_finite_vector(r, self.n_outputs, 'r')
+        command = finite_vector(r, self.n_outputs, 'r', ControllerInputError)
         if self.n_states == 0:
             return np.zeros(0)
         return np.asarray(-np.linalg.solve(self.A_r, self.B_r @ command), dtype=float)
@@ -318,26 +321,5 @@ class ReferenceModel:
         return np.asarray(self.D_r - self.C_r @ np.linalg.solve(self.A_r, self.B_r), dtype=float)
 
     def _check(self, x_r: ArrayLike, r: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        return (as_finite_vector(x_r, self.n_states, 'x_r'),
-                as_finite_vector(r, self.n_outputs, 'r'))
-
-    def _discretisation(self, dt: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        dt = float(dt)
-        if not np.isfinite(dt) or dt <= 0.0:
-            raise ControllerInputError(f'dt must be finite and > 0 but found {dt!r}')
-        cached = self._discretisations.get(dt)
-        if cached is not None:
-            return cached
-        n, p = self.n_states, self.n_outputs
-        augmented = np.zeros((n + 2 * p, n + 2 * p))
-        augmented[:n, :n] = self.A_r
-        augmented[:n, n:n + p] = self.B_r
-        augmented[n + p:, :n] = self.C_r
-        augmented[n + p:, n:n + p] = self.D_r
-        exponential = _expm(augmented * dt)
-        result = (exponential[:n, :n].copy(), exponential[:n, n:n + p].copy(),
-                  exponential[n + p:, :n].copy(), exponential[n + p:, n:n + p].copy())
-        if len(self._discretisations) > 16:
-            self._discretisations.clear()
-        self._discretisations[dt] = result
-        return result
+        return (finite_vector(x_r, self.n_states, 'x_r', ControllerInputError),
+                finite_vector(r, self.n_outputs, 'r', ControllerInputError))

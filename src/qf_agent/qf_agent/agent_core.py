@@ -1,0 +1,211 @@
+"""One agent's decisions without messages: the core of the agent node (pure, no rclpy).
+
+Every control period T (:meth:`AgentCore.step`), with the latest odometry state
+x_q, the failover core picks the command source (own uplink, a neighbour's relay
+or none), guidance turns the command into the tracked reference
+r = [p_VL + Δ_i, ψ_VL] (or holds, lands, stops) and the LQR PI law gives Υ with
+bumpless restarts (:class:`~qf_agent.control.restart.RestartingController`). The
+core also decides when a direct command is relayed and assembles the status.
+Times are seconds on the node clock, passed in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qf_common.vocabulary import AgentMode, Scheme
+from qf_plant_sim.dynamics import PSI, QuadcopterParameters, X, Y, Z, linear_model
+
+from .control import lqr_pi
+from .control.restart import RestartingController
+from .failover.source_selection import (
+    Command,
+    SourceSelectionConfig,
+    SourceSelector,
+    Transition,
+)
+from .guidance import SlotGuidance
+from .neighbours import NearestNeighbour
+from .settings import AgentSettings
+
+FloatArray = NDArray[np.float64]
+Vector3 = tuple[float, float, float]
+
+POSITION_INDICES: Final[tuple[int, int, int]] = (X, Y, Z)
+"""Position [m; world] in the plant state x_q (``qf_model.POSITION_INDICES`` after the merge)."""
+RELAY_PERIOD_SLACK: Final = 0.9
+"""A direct command up to 10 % of the relay period early is still relayed."""
+_POSITION: Final = list(POSITION_INDICES)  # fancy index (a tuple would index dimensions)
+_NAN3: Final[Vector3] = (math.nan, math.nan, math.nan)
+_ZERO3: Final[Vector3] = (0.0, 0.0, 0.0)
+
+
+def _vector(values: FloatArray) -> Vector3:
+    return float(values[0]), float(values[1]), float(values[2])
+
+
+@dataclass(frozen=True)
+class AgentReport:
+    """What one agent reports (``AgentStatus``); positions and errors [m; world].
+
+    Without a slot ``commanded_position`` and ``formation_error`` are zero; without
+    a running law ``reference`` is the slot (zero without one) and
+    ``tracking_error`` is zero; without odometry ``position`` and ``yaw`` are NaN.
+    """
+
+    agent: int
+    formation: int
+    scheme: str
+    command_source: str
+    mode: str
+    station: str
+    phase: str
+    command_age: float  #: [s]
+    commanded_position: Vector3
+    reference: Vector3
+    position: Vector3
+    yaw: float  #: [rad]
+    tracking_error: Vector3
+    formation_error: Vector3
+    control_effort: float  #: ||Υ||_2 (mixed units: N and rad/s²)
+    nearest_neighbour: int
+    nearest_neighbour_distance: float  #: [m]; NaN without a neighbour
+
+
+@dataclass(frozen=True)
+class Period:
+    """What one control period decided, for the node to publish and log.
+
+    :param control: Υ to send, None to send nothing.
+    :param switched: the change of command source made this period, if any.
+    :param mode_change: (before, after) when the flight mode changed this period.
+    :param refused: why the law refused this period (it restarts at the next), or None.
+    """
+
+    control: FloatArray | None
+    switched: Transition | None
+    mode_change: tuple[str, str] | None
+    refused: str | None
+
+
+class AgentCore:
+    """Source selection, guidance and control of one quadcopter, fed by the node.
+
+    :param settings: the agent's parameters.
+    :raises ValueError: on a refused design or configuration (the reason is in the
+        message: rank tests, Q/R, Hurwitz, timeouts, offset).
+    """
+
+    def __init__(self, settings: AgentSettings) -> None:
+        s = settings
+        self.agent, self.formation, self.scheme = s.agent, s.formation, s.scheme
+        self.selector = SourceSelector(SourceSelectionConfig(
+            uplink_timeout=s.uplink_timeout, relay_timeout=s.relay_timeout,
+            relay_command_max_age=s.relay_command_max_age, neighbours=s.neighbours,
+            delta=s.neighbour_range, recover_hold=s.recover_hold, land_timeout=s.land_timeout))
+        quad = QuadcopterParameters(mass=s.mass)
+        law = lqr_pi.make_controller(
+            s.scheme, linear_model(quad), period=s.control_period,
+            q_integral=s.q_integral, q_plant=s.q_plant,
+            q_reference=s.q_reference[0] if len(s.q_reference) == 1 else s.q_reference,
+            r_control=s.r_control,
+            reference_poles=s.reference_poles if s.scheme == Scheme.MODEL_FOLLOWING else None)
+        self.controller = RestartingController(law, [-quad.mass * quad.gravity, 0.0, 0.0, 0.0])
+        self.guidance = SlotGuidance(s.formation_offset, quad.ground_height, s.landing_rate)
+        self.neighbours = NearestNeighbour(s.agent, s.neighbour_timeout)
+        self.period = law.period
+        self._odometry_timeout = s.odometry_timeout
+        self._relay_period = RELAY_PERIOD_SLACK / s.relay_rate
+        self._state: FloatArray | None = None
+        self._state_time = -math.inf
+        self._last_relay: float | None = None
+        self._mode: str = AgentMode.WAITING
+        self._source: str = self.selector.source
+        self._command_age = math.nan
+        self._command: Command | None = None
+        self._slot: FloatArray | None = None
+        self._control = np.zeros(4)
+
+    @property
+    def design_summary(self) -> str:
+        """One line on the checks the design passed (:meth:`DesignReport.summary`)."""
+        return self.controller.controller.gains.report.summary()
+
+    @property
+    def position(self) -> FloatArray | None:
+        """Latest measured position [m; world], None before the first odometry."""
+        return None if self._state is None else self._state[_POSITION]
+
+    def on_odometry(self, state: FloatArray, now: float) -> None:
+        """Take a measured plant state x_q (finite, paper order) received at ``now`` [s]."""
+        self._state, self._state_time = state, now
+
+    def on_uplink(self, command: Command, now: float) -> FloatArray | None:
+        """Take a command from the own uplink; say whether to relay it now.
+
+        It is relayed at most once per relay period, once a position is known and
+        while the own uplink is fresh (:meth:`SourceSelector.should_relay`).
+
+        :param command: the converted ``VirtualLeaderCommand``.
+        :param now: arrival time [s; node clock].
+        :return: the relayer position [m; world] to relay it with, or None.
+        """
+        self.selector.on_direct(command, now)
+        position = self.position
+        due = self._last_relay is None or now - self._last_relay >= self._relay_period
+        if due and position is not None and self.selector.should_relay(now):
+            self._last_relay = now
+            return position
+        return None
+
+    def step(self, now: float) -> Period | None:
+        """One control period at ``now`` [s]; None while odometry is missing or stale."""
+        state = self._state
+        if state is None or now - self._state_time > self._odometry_timeout:
+            return None
+        position = state[_POSITION]
+        selection = self.selector.select(now, position)
+        guidance = self.guidance.update(selection.mode, selection.command, position, self.period)
+        before = self._mode
+        self._mode, self._source = guidance.mode, selection.source
+        self._command_age, self._slot = selection.command_age, guidance.commanded_slot
+        self._command = selection.command
+        mode_change = (before, guidance.mode) if guidance.mode != before else None
+        try:
+            control = self.controller.step(state, guidance.reference, guidance.mode)
+        except ValueError as error:
+            return Period(None, selection.switched, mode_change, str(error))
+        if control is not None:
+            self._control = control
+        return Period(control, selection.switched, mode_change, None)
+
+    def report(self, now: float) -> AgentReport:
+        """The status at ``now`` [s], from the latest period and odometry."""
+        state, slot = self._state, self._slot
+        position = _NAN3 if state is None else _vector(state[_POSITION])
+        here = np.array(position)
+        commanded, formation_error, reference, tracking_error = _ZERO3, _ZERO3, _ZERO3, _ZERO3
+        if slot is not None:
+            commanded = reference = _vector(slot)
+            formation_error = _vector(here - slot[:3])
+        y_r = self.controller.reference_output
+        if y_r is not None:
+            reference, tracking_error = _vector(y_r), _vector(here - y_r[:3])
+        command = self._command
+        nearest, distance = self.neighbours.nearest(here, now)
+        return AgentReport(
+            agent=self.agent, formation=self.formation, scheme=self.scheme,
+            command_source=self._source, mode=self._mode,
+            station=command.station if command is not None else "",
+            phase=command.phase if command is not None else "",
+            command_age=float(self._command_age), commanded_position=commanded,
+            reference=reference, position=position,
+            yaw=math.nan if state is None else float(state[PSI]),
+            tracking_error=tracking_error, formation_error=formation_error,
+            control_effort=float(np.linalg.norm(self._control)),
+            nearest_neighbour=nearest, nearest_neighbour_distance=distance)

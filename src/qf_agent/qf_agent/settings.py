@@ -1,0 +1,105 @@
+"""The agent node's parameters: one table (see :mod:`qf_common.parameters`).
+
+Names, defaults, ranges and read-only flags are the user interface of
+``/formation{F}/quad{i}/agent`` (docs/interfaces.md). Parameters that are not
+read-only may be set at run time; only ``cut_relays_from`` (fault injection)
+acts on a change, through the node's on-set callback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from qf_common.parameters import setting
+
+from .control.lqr_pi import (
+    DEFAULT_Q_INTEGRAL,
+    DEFAULT_Q_PLANT,
+    DEFAULT_Q_REFERENCE,
+    DEFAULT_R_CONTROL,
+    DEFAULT_REFERENCE_POLES,
+)
+
+_TIMEOUT = (0.01, 60.0)  # [s] range of the link timeouts
+
+
+@dataclass(frozen=True)
+class AgentSettings:
+    """Parameters of one agent; field = parameter (name, type, default)."""
+
+    formation: int = setting(1, "formation number", range=(1, 1000))
+    agent: int = setting(1, "quadcopter number (global)", range=(1, 100000))
+    scheme: str = setting(
+        "servo", "control scheme: servo (LQR PI servomechanism) or model_following")
+    mass: float = setting(2.0, "mass [kg]", range=(0.05, 100.0))
+    formation_offset: tuple[float, ...] = setting(
+        (0.0, 0.0, 0.0), "separation from the virtual leader [m; world]")
+    control_rate: float = setting(
+        100.0, "control rate [Hz]: the control timer (node clock) and the period the LQR PI "
+        "law is discretised for", range=(10.0, 1000.0))
+    relay_rate: float = setting(
+        10.0, "rate at which direct commands are relayed to the neighbours [Hz]",
+        range=(0.5, 200.0))
+    status_rate: float = setting(10.0, "status rate [Hz]", range=(0.5, 200.0))
+    q_integral: tuple[float, ...] = setting(
+        DEFAULT_Q_INTEGRAL, "LQR weights on the tracking-error rate, eq. 14 "
+        "(Q on w = [e_y dot, X dot]) [x y z yaw]")
+    q_plant: tuple[float, ...] = setting(
+        DEFAULT_Q_PLANT, "LQR weights on the plant state (12, paper order)")
+    q_reference: tuple[float, ...] = setting(
+        (DEFAULT_Q_REFERENCE,),
+        "LQR weights on the reference-model state; one value is broadcast")
+    r_control: tuple[float, ...] = setting(
+        DEFAULT_R_CONTROL, "LQR weights on the control rate, eq. 14 (R on v = U dot) "
+        "[thrust tau_yaw tau_pitch tau_roll]")
+    reference_poles: tuple[float, ...] = setting(
+        DEFAULT_REFERENCE_POLES,
+        "reference-model poles per tracked output [rad/s] (model_following)")
+    relay_neighbours: tuple[int, ...] = setting(
+        (0,), "agents whose relays this agent accepts (0: none)")
+    watch_namespaces: tuple[str, ...] = setting(
+        ("",), "namespaces (/formationF/quadN) of agents whose status gives "
+        "the nearest-neighbour distance")
+    uplink_timeout: float = setting(
+        0.5, "direct link stale after this long without a command [s]",
+        range=_TIMEOUT, read_only=False)
+    relay_timeout: float = setting(
+        0.5, "relay stale after this long without a message [s]",
+        range=_TIMEOUT, read_only=False)
+    relay_command_max_age: float = setting(
+        1.0, "a relayed command older than this is refused [s]", range=_TIMEOUT,
+        read_only=False)
+    neighbour_range: float = setting(
+        150.0, "metric neighbour range delta, eq. 1 [m]", range=(0.1, 1e6), read_only=False)
+    recover_hold: float = setting(
+        1.0, "direct link must stay fresh this long before switching back [s]",
+        range=(0.0, 60.0), read_only=False)
+    land_timeout: float = setting(
+        5.0, "with no source for this long the agent lands [s]", range=(0.1, 600.0),
+        read_only=False)
+    cut_relays_from: tuple[int, ...] = setting(
+        (0,), "relay links cut (fault injection): relays from these agents are dropped",
+        read_only=False)
+    landing_rate: float = setting(
+        0.5, "descent speed when landing [m/s]", range=(0.05, 5.0), read_only=False)
+    neighbour_timeout: float = setting(
+        1.0, "a watched agent's status older than this no longer counts for the "
+        "nearest-neighbour distance [s]", range=_TIMEOUT)
+    odometry_timeout: float = setting(
+        0.2, "control pauses (nothing sent, nothing integrated) while the latest odometry "
+        "is older than this [s]; the plant's failsafe covers longer gaps", range=(0.01, 10.0))
+
+    @property
+    def neighbours(self) -> frozenset[int]:
+        """Agents whose relays are accepted (``relay_neighbours`` without the 0s)."""
+        return frozenset(n for n in self.relay_neighbours if n > 0)
+
+    @property
+    def watched(self) -> tuple[str, ...]:
+        """Namespaces whose status is watched (``watch_namespaces`` without the empties)."""
+        return tuple(n for n in self.watch_namespaces if n)
+
+    @property
+    def control_period(self) -> float:
+        """T = 1 / control_rate [s]."""
+        return 1.0 / self.control_rate

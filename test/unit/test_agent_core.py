@@ -1,0 +1,171 @@
+"""Behaviour of the agent's pure cores: restarts, nearest neighbour, one control period."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from qf_agent.agent_core import AgentCore
+from qf_agent.control.lqr_pi import make_controller
+from qf_agent.control.restart import RestartingController
+from qf_agent.failover.source_selection import Command
+from qf_agent.guidance import GuidanceOutput
+from qf_agent.neighbours import NearestNeighbour
+from qf_agent.settings import AgentSettings
+from qf_common.vocabulary import AgentMode, CommandSource
+from qf_plant_sim import dynamics as dyn
+
+MASS = 2.0
+MOTORS_OFF = (-MASS * 9.81, 0.0, 0.0, 0.0)
+
+
+def hover_at(x: float, y: float, z: float) -> np.ndarray:
+    state = np.zeros(dyn.N_STATES)
+    state[[dyn.X, dyn.Y, dyn.Z]] = (x, y, z)
+    return state
+
+
+def restarting() -> RestartingController:
+    law = make_controller("servo", dyn.linear_model(dyn.QuadcopterParameters(mass=MASS)))
+    return RestartingController(law, MOTORS_OFF)
+
+
+def command(seq: int, stamp: float, position: tuple[float, float, float] = (0.0, 0.0, 10.0),
+            station: str = "formation1/ground_station") -> Command:
+    return Command(station=station, seq=seq, phase="join", mission_time=stamp,
+                   position=position, yaw=0.0, stamp=stamp)
+
+
+# -- restarts ---------------------------------------------------------------------------
+
+def test_first_period_after_a_start_is_bumpless_whatever_the_reference() -> None:
+    loop = restarting()
+    state = hover_at(0.0, 0.0, 10.0)
+    control = loop.step(state, np.array([30.0, -20.0, 25.0, 1.0]), AgentMode.TRACKING)
+    assert control is not None
+    assert_allclose(control, np.zeros(4), atol=1e-9)
+    assert loop.running
+
+
+def test_re_entry_after_holding_off_resets_the_integrators_bumplessly() -> None:
+    loop = restarting()
+    state, far = hover_at(0.0, 0.0, 10.0), np.array([10.0, 0.0, 10.0, 0.0])
+    for _ in range(50):
+        loop.step(state, far, AgentMode.TRACKING)
+    assert np.linalg.norm(loop.controller.integrated_error) > 0.1
+    assert loop.step(state, None, AgentMode.WAITING) is None
+    assert not loop.running and loop.reference_output is None
+    again = loop.step(hover_at(3.0, 1.0, 12.0), far, AgentMode.TRACKING)
+    assert again is not None
+    assert_allclose(again, np.zeros(4), atol=1e-9)
+
+
+def test_landed_sends_motors_off() -> None:
+    loop = restarting()
+    control = loop.step(hover_at(0.0, 0.0, 0.0), None, AgentMode.LANDED)
+    assert control is not None
+    assert_allclose(control, MOTORS_OFF)
+
+
+def test_a_refused_period_stops_the_law_until_the_next_restart() -> None:
+    loop = restarting()
+    state = hover_at(0.0, 0.0, 10.0)
+    loop.step(state, np.array([0.0, 0.0, 10.0, 0.0]), AgentMode.TRACKING)
+    with pytest.raises(ValueError, match="r must be finite"):
+        loop.step(state, np.array([0.0, np.nan, 10.0, 0.0]), AgentMode.TRACKING)
+    assert not loop.running
+
+
+def test_guidance_output_feeds_the_restart_core() -> None:
+    out = GuidanceOutput(None, AgentMode.WAITING, None)
+    assert restarting().step(hover_at(0.0, 0.0, 0.0), out.reference, out.mode) is None
+
+
+# -- nearest neighbour ------------------------------------------------------------------
+
+def test_nearest_fresh_neighbour_is_chosen_and_own_reports_are_ignored() -> None:
+    neighbours = NearestNeighbour(own=1, timeout=1.0)
+    neighbours.heard(1, (0.0, 0.0, 0.0), 0.0)
+    neighbours.heard(2, (30.0, 40.0, 0.0), 0.0)
+    neighbours.heard(3, (6.0, 8.0, 0.0), 0.0)
+    assert neighbours.nearest((0.0, 0.0, 0.0), 0.5) == (3, 10.0)
+
+
+def test_a_report_older_than_the_timeout_no_longer_counts() -> None:
+    neighbours = NearestNeighbour(own=1, timeout=1.0)
+    neighbours.heard(3, (6.0, 8.0, 0.0), 0.0)
+    neighbours.heard(2, (30.0, 40.0, 0.0), 0.8)
+    assert neighbours.nearest((0.0, 0.0, 0.0), 1.0) == (3, 10.0)  # exactly 1 s old: counts
+    assert neighbours.nearest((0.0, 0.0, 0.0), 1.5) == (2, 50.0)
+    agent, distance = neighbours.nearest((0.0, 0.0, 0.0), 2.0)
+    assert agent == 0 and math.isnan(distance)
+
+
+def test_on_equal_distances_the_first_heard_wins() -> None:
+    neighbours = NearestNeighbour(own=4, timeout=2.0)
+    neighbours.heard(6, (0.0, 5.0, 0.0), 0.0)
+    neighbours.heard(5, (5.0, 0.0, 0.0), 0.0)
+    assert neighbours.nearest((0.0, 0.0, 0.0), 0.0) == (6, 5.0)
+
+
+def test_a_timeout_that_is_not_positive_is_refused() -> None:
+    with pytest.raises(ValueError, match="neighbour timeout must be strictly positive"):
+        NearestNeighbour(own=1, timeout=0.0)
+
+
+# -- one control period -----------------------------------------------------------------
+
+def core(**changes: object) -> AgentCore:
+    return AgentCore(dataclasses.replace(AgentSettings(), **changes))  # type: ignore[arg-type]
+
+
+def test_no_period_runs_before_odometry_or_while_it_is_stale() -> None:
+    agent = core(odometry_timeout=0.2)
+    assert agent.step(0.0) is None
+    agent.on_odometry(hover_at(0.0, 0.0, 0.0), 1.0)
+    assert agent.step(1.2) is not None
+    assert agent.step(1.21) is None
+
+
+def test_a_direct_command_starts_tracking_with_a_bumpless_first_control() -> None:
+    agent = core(formation_offset=(-10.0, 0.0, 0.0))
+    agent.on_odometry(hover_at(-10.0, 0.0, 0.0), 0.0)
+    agent.on_uplink(command(1, 0.0), 0.0)
+    period = agent.step(0.0)
+    assert period is not None and period.control is not None
+    assert period.mode_change == (AgentMode.WAITING, AgentMode.TRACKING)
+    assert period.switched is not None and period.switched.to_source == "ground_station"
+    assert_allclose(period.control, np.zeros(4), atol=1e-9)
+    report = agent.report(0.0)
+    assert (report.mode, report.command_source) == ("tracking", CommandSource.GROUND_STATION)
+    assert report.commanded_position == (-10.0, 0.0, 10.0)
+    assert report.formation_error == (0.0, 0.0, -10.0)
+    assert report.station == "formation1/ground_station" and report.phase == "join"
+
+
+def test_the_controller_period_is_the_control_rate() -> None:
+    assert core(control_rate=50.0).period == pytest.approx(0.02)
+
+
+def test_a_direct_command_is_relayed_at_most_once_per_relay_period() -> None:
+    agent = core(relay_rate=10.0)
+    assert agent.on_uplink(command(1, 0.0), 0.0) is None  # no position yet
+    agent.on_odometry(hover_at(1.0, 2.0, 3.0), 0.0)
+    relayed = agent.on_uplink(command(2, 0.05), 0.05)
+    assert relayed is not None
+    assert_allclose(relayed, [1.0, 2.0, 3.0])
+    assert agent.on_uplink(command(3, 0.1), 0.1) is None  # 50 ms later: not yet
+    assert agent.on_uplink(command(4, 0.14), 0.14) is not None  # 90 % of 100 ms: due
+
+
+def test_status_names_the_nearest_watched_agent() -> None:
+    agent = core(agent=2)
+    agent.on_odometry(hover_at(0.0, 0.0, 5.0), 0.0)
+    agent.neighbours.heard(3, (0.0, 3.0, 9.0), 0.0)
+    report = agent.report(0.5)
+    assert (report.nearest_neighbour, report.nearest_neighbour_distance) == (3, 5.0)
+    assert report.position == (0.0, 0.0, 5.0) and report.yaw == 0.0
