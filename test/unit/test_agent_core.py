@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from qf_agent.agent_core import AgentCore
+from qf_agent.agent_core import MAX_STEP, AgentCore
 from qf_agent.control.lqr_pi import make_controller
 from qf_agent.control.restart import RestartingController
 from qf_agent.failover.source_selection import Command
@@ -145,6 +145,21 @@ def test_a_direct_command_starts_tracking_with_a_bumpless_first_control() -> Non
     assert report.commanded_position == (-10.0, 0.0, 10.0)
     assert report.formation_error == (0.0, 0.0, -10.0)
     assert report.station == "formation1/ground_station" and report.phase == "join"
+
+
+def test_a_late_period_integrates_the_time_that_went_by_up_to_the_longest_step() -> None:
+    agent = core(formation_offset=(0.0, 0.0, 0.0))
+    law = agent.controller.controller
+    state = hover_at(2.0, 0.0, 0.0)
+    agent.on_uplink(command(1, 0.0), 0.0)
+    agent.on_odometry(state, 0.0)
+    agent.step(0.0)  # the bumpless start
+    error_rate = state[[dyn.X, dyn.Y, dyn.Z, dyn.PSI]] - [0.0, 0.0, 10.0, 0.0]  # y_q - r
+    for now, elapsed in ((0.01, 0.01), (0.04, 0.03), (0.2, MAX_STEP)):
+        agent.on_odometry(state, now)
+        before = law.integrated_error
+        agent.step(now)
+        assert_allclose(law.integrated_error - before, error_rate * elapsed, atol=1e-12)
 
 
 def test_the_controller_period_is_the_control_rate() -> None:

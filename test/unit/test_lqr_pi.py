@@ -278,6 +278,23 @@ def test_each_update_integrates_the_tracking_error_over_one_fixed_period() -> No
                     (start[[dyn.X, dyn.Y, dyn.Z, dyn.PSI]] - command) * 0.02, atol=1e-12)
 
 
+def test_a_late_update_advances_the_law_by_the_whole_periods_that_went_by() -> None:
+    controller = make_controller('model_following', plant(3.0), period=0.01)
+    start = hover_at((0.0, 0.0, 10.0))
+    controller.reset(start)
+    x_r, before = controller.reference_state, controller.integrated_error
+    command = np.array([5.0, 0.0, 12.0, 0.0])
+    y_r_start = controller.gains.reference_model.output(x_r, command)
+    controller.update(start, command, periods=3)
+    x_expected, y_r_integral = controller.gains.reference_model.advance(x_r, command, 0.03)
+    assert_allclose(controller.reference_state, x_expected, atol=1e-12)
+    assert_allclose(controller.integrated_error - before,
+                    start[[dyn.X, dyn.Y, dyn.Z, dyn.PSI]] * 0.03 - y_r_integral, atol=1e-12)
+    assert_allclose(controller.reference_output, y_r_start, atol=1e-12)
+    with pytest.raises(ControllerInputError, match='periods must be >= 1'):
+        controller.update(start, command, periods=0)
+
+
 STEPS = ((10.0, -10.0, 5.0, 1.0), (-10.0, 10.0, -5.0, -1.0))  # [m, m, m, rad]
 
 

@@ -40,6 +40,11 @@ POSITION_INDICES: Final[tuple[int, int, int]] = (X, Y, Z)
 """Position [m; world] in the plant state x_q (``qf_model.POSITION_INDICES`` after the merge)."""
 RELAY_PERIOD_SLACK: Final = 0.9
 """A direct command up to 10 % of the relay period early is still relayed."""
+MAX_STEP: Final = 0.1
+"""Longest time one control period integrates [s]. A timer that fell behind (a starved
+process: rcl skips the missed periods) advances the law and the landing reference by
+the whole periods that went by, up to this; after a longer gap (a stalled process, or
+a pause for stale odometry) the law integrates only this much."""
 _POSITION: Final = list(POSITION_INDICES)  # fancy index (a tuple would index dimensions)
 _NAN3: Final[Vector3] = (math.nan, math.nan, math.nan)
 _ZERO3: Final[Vector3] = (0.0, 0.0, 0.0)
@@ -123,6 +128,8 @@ class AgentCore:
         self._relay_period = RELAY_PERIOD_SLACK / s.relay_rate
         self._state: FloatArray | None = None
         self._state_time = -math.inf
+        self._last_step: float | None = None
+        self._max_periods = max(1, round(MAX_STEP / self.period))
         self._last_relay: float | None = None
         self._mode: str = AgentMode.WAITING
         self._source: str = self.selector.source
@@ -168,21 +175,30 @@ class AgentCore:
         state = self._state
         if state is None or now - self._state_time > self._odometry_timeout:
             return None
+        periods = self._periods_since_last_step(now)
         position = state[_POSITION]
         selection = self.selector.select(now, position)
-        guidance = self.guidance.update(selection.mode, selection.command, position, self.period)
+        guidance = self.guidance.update(selection.mode, selection.command, position,
+                                        periods * self.period)
         before = self._mode
         self._mode, self._source = guidance.mode, selection.source
         self._command_age, self._slot = selection.command_age, guidance.commanded_slot
         self._command = selection.command
         mode_change = (before, guidance.mode) if guidance.mode != before else None
         try:
-            control = self.controller.step(state, guidance.reference, guidance.mode)
+            control = self.controller.step(state, guidance.reference, guidance.mode, periods)
         except ValueError as error:
             return Period(None, selection.switched, mode_change, str(error))
         if control is not None:
             self._control = control
         return Period(control, selection.switched, mode_change, None)
+
+    def _periods_since_last_step(self, now: float) -> int:
+        """Whole control periods since the previous step: 1 on time, at most MAX_STEP."""
+        last, self._last_step = self._last_step, now
+        if last is None:
+            return 1
+        return max(1, min(round((now - last) / self.period), self._max_periods))
 
     def report(self, now: float) -> AgentReport:
         """The status at ``now`` [s], from the latest period and odometry."""

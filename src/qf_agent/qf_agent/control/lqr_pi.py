@@ -482,8 +482,9 @@ class LqrPiController:
 
         Υ = −K_I e_y − K_xq x_q − K_xr x_r
 
-    from the values at the start of the period, then advances over T with
-    Υ and r held: x_r exactly (:class:`ZeroOrderHold`, computed once here) and
+    from the values at the start of the period, then advances over T (or
+    whole multiples of it, after a late period) with Υ and r held: x_r
+    exactly (:class:`ZeroOrderHold`, computed once here) and
     ``e_y ← e_y + y_q T − ∫ y_r dt`` (y_q held, ∫ y_r exact).  The
     servomechanism is this same class with ``ReferenceModel.passthrough``
     (no x_r, ``y_r = r``).  Υ is not saturated here; the plant's actuator
@@ -609,11 +610,14 @@ class LqrPiController:
         return np.asarray(-(gains.K_I @ self._e_y + gains.K_xq @ x + gains.K_xr @ self._x_r),
                           dtype=float)
 
-    def update(self, x_q: ArrayLike, r: ArrayLike) -> FloatArray:
-        """Control for this period (eq. 19), then advance e_y and x_r by one period T.
+    def update(self, x_q: ArrayLike, r: ArrayLike, periods: int = 1) -> FloatArray:
+        """Control for this period (eq. 19), then advance e_y and x_r by ``periods`` T.
 
         The first call on an uninitialised controller resets it bumplessly
-        from ``x_q`` (:meth:`reset`).
+        from ``x_q`` (:meth:`reset`).  A loop that was late by whole periods
+        (a starved process) passes how many periods went by since its last
+        update, so that e_y and x_r follow the time that passed, with Υ, y_q and r
+        held over it (the same zero-order hold, applied ``periods`` times).
 
         Parameters
         ----------
@@ -621,6 +625,8 @@ class LqrPiController:
             Plant state now [m, m/s, rad, rad/s; world ENU].
         r : array_like, shape (p_q,)
             Command [m, m, m, rad], held over the period.
+        periods : int, optional
+            Whole periods T to advance, >= 1 (default 1).
 
         Returns
         -------
@@ -630,19 +636,24 @@ class LqrPiController:
         Raises
         ------
         ControllerInputError
-            If x_q or r is malformed or not finite.
+            If x_q or r is malformed or not finite, or ``periods`` is below 1.
         """
         x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
         command = finite_vector(r, self._p, 'r', ControllerInputError)
+        if periods < 1:
+            raise ControllerInputError(f'periods must be >= 1 but found {periods!r}')
         if not self._initialised:
             self.reset(x, command)
         upsilon = self._control(x)
         y_q = self._c_q @ x + self._d_q @ upsilon
         self._y_q = y_q
         self._y_r = self._model.output(self._x_r, command)
-        x_r_next, y_r_integral = self._hold.advance(self._x_r, command)
-        self._e_y = self._e_y + y_q * self._hold.period - y_r_integral
-        self._x_r = x_r_next
+        x_r, y_r_integral = self._x_r, np.zeros(self._p)
+        for _ in range(periods):
+            x_r, piece = self._hold.advance(x_r, command)
+            y_r_integral = y_r_integral + piece
+        self._e_y = self._e_y + y_q * (periods * self._hold.period) - y_r_integral
+        self._x_r = x_r
         return upsilon
 
 

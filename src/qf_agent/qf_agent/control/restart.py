@@ -45,12 +45,15 @@ class RestartingController:
         """y_r [m, m, m, rad] the law tracks now; None while it is stopped."""
         return self.controller.reference_output if self._running else None
 
-    def step(self, x_q: ArrayLike, reference: ArrayLike | None, mode: str) -> FloatArray | None:
+    def step(self, x_q: ArrayLike, reference: ArrayLike | None, mode: str,
+             periods: int = 1) -> FloatArray | None:
         """Υ for this period, or None when nothing is to be sent.
 
         :param x_q: measured plant state [m, m/s, rad, rad/s; world ENU].
         :param reference: r = [x, y, z, ψ] to track [m; world, rad], None to stop.
         :param mode: the flight mode of this period (``landed`` sends motors off).
+        :param periods: whole control periods since the previous step, >= 1 (more
+            than 1 after a late period: :meth:`LqrPiController.update`).
         :return: Υ to hold over the period; the motors-off Υ when landed; None
             otherwise without a reference.
         :raises ValueError: when the law refuses the state or the reference
@@ -64,7 +67,7 @@ class RestartingController:
             if not self._running:
                 self.controller.reset(x_q, reference)
                 self._running = True
-            return self.controller.update(x_q, reference)
+            return self.controller.update(x_q, reference, periods)
         except ValueError:
             self._running = False
             raise
