@@ -123,12 +123,14 @@ def core(**changes: object) -> AgentCore:
     return AgentCore(dataclasses.replace(AgentSettings(), **changes))  # type: ignore[arg-type]
 
 
-def test_no_period_runs_before_odometry_or_while_it_is_stale() -> None:
-    agent = core(odometry_timeout=0.2)
+def test_a_period_runs_only_on_odometry_it_has_not_used_yet() -> None:
+    agent = core()
     assert agent.step(0.0) is None
     agent.on_odometry(hover_at(0.0, 0.0, 0.0), 1.0)
-    assert agent.step(1.2) is not None
-    assert agent.step(1.21) is None
+    assert agent.step(1.0) is not None
+    assert agent.step(1.01) is None
+    agent.on_odometry(hover_at(0.0, 0.0, 0.0), 1.015)
+    assert agent.step(1.02) is not None
 
 
 def test_a_direct_command_starts_tracking_with_a_bumpless_first_control() -> None:

@@ -42,9 +42,9 @@ RELAY_PERIOD_SLACK: Final = 0.9
 """A direct command up to 10 % of the relay period early is still relayed."""
 MAX_STEP: Final = 0.1
 """Longest time one control period integrates [s]. A timer that fell behind (a starved
-process: rcl skips the missed periods) advances the law and the landing reference by
-the whole periods that went by, up to this; after a longer gap (a stalled process, or
-a pause for stale odometry) the law integrates only this much."""
+process: rcl skips the missed periods) or periods without odometry advance the law and
+the landing reference by the whole periods that went by, up to this; after a longer gap
+(a stalled process or plant) the law integrates only this much."""
 _POSITION: Final = list(POSITION_INDICES)  # fancy index (a tuple would index dimensions)
 _NAN3: Final[Vector3] = (math.nan, math.nan, math.nan)
 _ZERO3: Final[Vector3] = (0.0, 0.0, 0.0)
@@ -124,10 +124,9 @@ class AgentCore:
         self.guidance = SlotGuidance(s.formation_offset, quad.ground_height, s.landing_rate)
         self.neighbours = NearestNeighbour(s.agent, s.neighbour_timeout)
         self.period = law.period
-        self._odometry_timeout = s.odometry_timeout
         self._relay_period = RELAY_PERIOD_SLACK / s.relay_rate
         self._state: FloatArray | None = None
-        self._state_time = -math.inf
+        self._state_new = False  # odometry arrived since the previous period
         self._last_step: float | None = None
         self._max_periods = max(1, round(MAX_STEP / self.period))
         self._last_relay: float | None = None
@@ -150,7 +149,7 @@ class AgentCore:
 
     def on_odometry(self, state: FloatArray, now: float) -> None:
         """Take a measured plant state x_q (finite, paper order) received at ``now`` [s]."""
-        self._state, self._state_time = state, now
+        self._state, self._state_new = state, True
 
     def on_uplink(self, command: Command, now: float) -> FloatArray | None:
         """Take a command from the own uplink; say whether to relay it now.
@@ -171,10 +170,21 @@ class AgentCore:
         return None
 
     def step(self, now: float) -> Period | None:
-        """One control period at ``now`` [s]; None while odometry is missing or stale."""
+        """One control period at ``now`` [s].
+
+        A period runs on odometry that arrived since the previous one: with none
+        (the plant is late, or this process was starved and has not taken it yet)
+        it sends nothing and integrates nothing, the plant holds the last Υ, and
+        the next period integrates the time that went by. A law fed the same
+        measurement again while the vehicle moves on would wind up its integrators
+        on a state that is no longer true.
+
+        :return: what the period decided, or None when it did not run.
+        """
         state = self._state
-        if state is None or now - self._state_time > self._odometry_timeout:
+        if state is None or not self._state_new:
             return None
+        self._state_new = False
         periods = self._periods_since_last_step(now)
         position = state[_POSITION]
         selection = self.selector.select(now, position)

@@ -85,9 +85,6 @@ class AgentSettings:
     neighbour_timeout: float = setting(
         1.0, "a watched agent's status older than this no longer counts for the "
         "nearest-neighbour distance [s]", range=_TIMEOUT)
-    odometry_timeout: float = setting(
-        0.2, "control pauses (nothing sent, nothing integrated) while the latest odometry "
-        "is older than this [s]; the plant's failsafe covers longer gaps", range=(0.01, 10.0))
 
     @property
     def neighbours(self) -> frozenset[int]:
