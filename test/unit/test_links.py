@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from qf_common.links import change_cuts, cut_agents
+from qf_common.links import change_cuts, cut_agents, unknown_agents
 
 
 def test_zero_and_negative_entries_mean_no_link_cut() -> None:
@@ -20,3 +20,14 @@ def test_a_change_lists_the_links_it_cuts_and_restores_in_order() -> None:
 def test_the_same_list_again_changes_nothing() -> None:
     change = change_cuts({4}, [4, 0])
     assert (change.cut, change.restored, change.now_cut) == ((), (), frozenset({4}))
+
+
+def test_entries_that_are_not_known_agents_are_named() -> None:
+    assert unknown_agents([0, 2, 9, -1], known={1, 2, 3}) == [9, -1]
+
+
+def test_a_change_is_announced_link_by_link() -> None:
+    said: list[str] = []
+    change_cuts({2}, [3]).announce(lambda m: said.append("W " + m), lambda m: said.append(
+        "I " + m), "uplink to quad{}")
+    assert said == ["W uplink to quad3 cut", "I uplink to quad2 restored"]

@@ -73,11 +73,9 @@ class AgentNode(Node):
         for param in params:
             if param.name == "cut_relays_from":
                 change = change_cuts(self._cut_relays, param.value)
-                agent = self.settings.agent
-                for other in change.cut:
-                    self.get_logger().warning(f"quad{agent}: relay link from quad{other} cut")
-                for other in change.restored:
-                    self.get_logger().info(f"quad{agent}: relay link from quad{other} restored")
+                log = self.get_logger()
+                change.announce(log.warning, log.info,
+                                f"quad{self.settings.agent}: relay link from quad{{}}")
                 self._cut_relays = change.now_cut
         return SetParametersResult(successful=True)
 

@@ -8,8 +8,9 @@ and which it restores, for the node to log. It does not import rclpy.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -25,10 +26,27 @@ class LinkChange:
     restored: tuple[int, ...]
     now_cut: frozenset[int]
 
+    def announce(self, warn: Callable[[str], Any], inform: Callable[[str], Any],
+                 link: str) -> None:
+        """Say each link cut (``warn``) and restored (``inform``).
+
+        :param link: the link's name with ``{}`` for the agent, e.g. ``uplink to quad{}``.
+        """
+        for agent in self.cut:
+            warn(f"{link.format(agent)} cut")
+        for agent in self.restored:
+            inform(f"{link.format(agent)} restored")
+
 
 def cut_agents(values: Iterable[int]) -> frozenset[int]:
     """The agents named by a cut list: its entries >= 1 (global quadcopter numbers)."""
     return frozenset(int(v) for v in values if int(v) > 0)
+
+
+def unknown_agents(values: Iterable[int], known: Iterable[int]) -> list[int]:
+    """Entries of a cut list that are neither 0 (none) nor one of the ``known`` agents."""
+    agents = set(known)
+    return [int(v) for v in values if int(v) and int(v) not in agents]
 
 
 def change_cuts(current: Iterable[int], values: Iterable[int]) -> LinkChange:
