@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, PoseStamped
@@ -15,11 +16,14 @@ from qf_common.stamps import seconds
 from qf_interfaces.msg import GroundStationStatus, VirtualLeaderCommand
 
 from .commander import VirtualLeaderCommandPlan
+from .coordination import StationReport
+from .planner.mission import FormationPlan
 from .standby import PeerStatus
 
 
 def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str, seq: int,
                     stamp: Time) -> VirtualLeaderCommand:
+    """The uplink command of a plan: the virtual leader [m; world], its yaw [rad]."""
     msg = VirtualLeaderCommand()
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
@@ -28,19 +32,49 @@ def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str
     msg.seq = seq
     msg.phase = plan.phase
     msg.mission_time = float(plan.mission_time)
-    msg.position.x, msg.position.y, msg.position.z = (float(v) for v in plan.position)
+    msg.position = _point(plan.position)
     msg.yaw = float(plan.yaw)
     return msg
 
 
 def virtual_leader_pose(plan: VirtualLeaderCommandPlan, stamp: Time) -> PoseStamped:
+    """The virtual leader as a pose [m; world], yaw about world z."""
     msg = PoseStamped()
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
-    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in plan.position)
-    q = quaternion_from_euler(plan.yaw, 0.0, 0.0)
-    msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = q
+    msg.pose.position = _point(plan.position)
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = quaternion_from_euler(plan.yaw, 0.0, 0.0)
     return msg
+
+
+def status_message(report: StationReport, stamp: Time) -> GroundStationStatus:
+    """The heartbeat message of a report."""
+    msg = GroundStationStatus()
+    msg.header.stamp = stamp
+    msg.header.frame_id = WORLD_FRAME
+    msg.station, msg.formation = report.station, report.formation
+    msg.covering = list(report.covering)
+    msg.covering_mission_time = list(report.covering_mission_time)
+    msg.covering_altitude = list(report.covering_altitude)
+    msg.phase = str(report.phase)
+    msg.mission_time = report.mission_time
+    msg.commanded_altitude = report.commanded_altitude
+    msg.altitude_hold = report.altitude_hold
+    msg.note = report.note
+    return msg
+
+
+def station_report(msg: GroundStationStatus) -> StationReport:
+    """The report a heartbeat carries (the peer's, for the start gate and separation)."""
+    return StationReport(
+        station=msg.station, formation=int(msg.formation),
+        covering=tuple(int(f) for f in msg.covering),
+        covering_mission_time=tuple(float(t) for t in msg.covering_mission_time),
+        covering_altitude=tuple(float(a) for a in msg.covering_altitude),
+        phase=msg.phase, mission_time=float(msg.mission_time),
+        commanded_altitude=float(msg.commanded_altitude),
+        altitude_hold=bool(msg.altitude_hold), note=msg.note)
 
 
 def peer_status(msg: GroundStationStatus) -> PeerStatus:
@@ -64,18 +98,20 @@ FORMATION_COLOURS = {1: (0.12, 0.47, 0.71), 2: (1.0, 0.5, 0.05)}  # matplotlib C
 MARKER_LIFETIME = Duration(sec=2)  # markers of a dead station fade out
 
 
-def formation_markers(formation: int, plan: VirtualLeaderCommandPlan,
-                      offsets: Mapping[int, Sequence[float]],
-                      positions: Mapping[int, Sequence[float]],
-                      links: Sequence[tuple[int, int]], stamp: Time) -> MarkerArray:
+def formation_markers(formation: FormationPlan, plan: VirtualLeaderCommandPlan,
+                      positions: Mapping[int, Sequence[float]], stamp: Time) -> MarkerArray:
     """Slots, virtual leader, quadcopters and relay links for RViz / Foxglove.
 
-    :param offsets: agent -> formation offset [m; world].
-    :param positions: agent -> last reported position [m; world].
-    :param links: relay edges (from, to) of the formation.
+    :param formation: the formation's plan (its agents' offsets and relay graph).
+    :param plan: the virtual leader commanded last.
+    :param positions: agent -> last reported position [m; world]; agents of other
+        formations are left out.
     """
-    r, g, b = FORMATION_COLOURS.get(formation, (0.5, 0.5, 0.5))
-    ns = f"formation{formation}"
+    r, g, b = FORMATION_COLOURS.get(formation.id, (0.5, 0.5, 0.5))
+    ns = f"formation{formation.id}"
+    offsets = [a.offset for a in formation.agents]
+    positions = {a: p for a, p in positions.items() if a in formation.agent_ids}
+    links = [(src, dst) for dst, sources in formation.relay_graph for src in sources]
 
     def marker(marker_id: int, kind: int, scale: float, alpha: float) -> Marker:
         m = Marker()
@@ -90,17 +126,20 @@ def formation_markers(formation: int, plan: VirtualLeaderCommandPlan,
 
     vl = [float(v) for v in plan.position]
     leader = marker(0, Marker.CUBE, 2.0, 1.0)
-    leader.pose.position = Point(x=vl[0], y=vl[1], z=vl[2])
+    leader.pose.position = _point(vl)
     slots = marker(1, Marker.SPHERE_LIST, 1.5, 0.35)
-    slots.points = [Point(x=vl[0] + o[0], y=vl[1] + o[1], z=vl[2] + o[2]) for o in offsets.values()]
+    slots.points = [_point([vl[0] + o[0], vl[1] + o[1], vl[2] + o[2]]) for o in offsets]
     quads = marker(2, Marker.SPHERE_LIST, 1.0, 1.0)
-    quads.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in positions.values()]
+    quads.points = [_point(p) for p in positions.values()]
     edges = marker(3, Marker.LINE_LIST, 0.15, 0.6)
     for a, c in links:
         if a in positions and c in positions:
-            edges.points += [Point(x=float(positions[a][0]), y=float(positions[a][1]), z=float(positions[a][2])),
-                             Point(x=float(positions[c][0]), y=float(positions[c][1]), z=float(positions[c][2]))]
+            edges.points += [_point(positions[a]), _point(positions[c])]
     label = marker(4, Marker.TEXT_VIEW_FACING, 2.0, 1.0)
-    label.pose.position = Point(x=vl[0], y=vl[1], z=vl[2] + 3.0)
+    label.pose.position = _point([vl[0], vl[1], vl[2] + 3.0])
     label.text = f"{ns} {plan.phase}"
     return MarkerArray(markers=[leader, slots, quads, edges, label])
+
+
+def _point(values: Sequence[float] | Any) -> Point:
+    return Point(x=float(values[0]), y=float(values[1]), z=float(values[2]))

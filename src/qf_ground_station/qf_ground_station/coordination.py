@@ -1,0 +1,364 @@
+"""How a ground station coordinates with its agents and its peer (pure, no rclpy).
+
+* The start gate (:class:`StartGate`): the mission of the own formation starts
+  when every agent of the formation has reported (or ``agent_wait_timeout`` has
+  passed since the station started), and the peer station is ready too (or
+  ``peer_start_wait`` has passed since this station was ready), so that both
+  formations fly on one mission clock; a peer that flies already is joined at
+  its mission time.
+* The standby arbiter's grace (:func:`make_arbiter`): a station listens for a
+  peer that covers its formation before commanding it.
+* Handling the arbiter's decision (:func:`apply_decision`): commanders start
+  and stop with the transitions.
+* The other formation's report (:func:`other_formation_report`): altitude and
+  footprint of the formation the height separation is kept against.
+* The heartbeat (:func:`heartbeat`), as :class:`StationReport`.
+* :class:`StationCore` puts them together for the node: what to command each
+  command period, and the heartbeat.
+
+Times are seconds on the node clock; mission times are seconds of a mission.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Iterable, Mapping
+from dataclasses import dataclass
+
+from qf_common.vocabulary import StationPhase
+
+from .commander import FormationCommander, VirtualLeaderCommandPlan
+from .planner.mission import Mission
+from .planner.separation import Footprint
+from .settings import StationSettings
+from .standby import (
+    KIND_HANDBACK,
+    KIND_RESUME,
+    KIND_SUSPEND,
+    KIND_TAKEOVER,
+    KIND_YIELD,
+    OWN_STANDBY,
+    Decision,
+    PeerStatus,
+    StandbyArbiter,
+    Transition,
+)
+
+Vector3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class StationReport:
+    """What a station's heartbeat (``GroundStationStatus``) says.
+
+    :param station: node name of the station, e.g. ``formation1/ground_station``.
+    :param formation: formation it owns.
+    :param covering: formations it commands now.
+    :param covering_mission_time: mission time of each, in that order [s].
+    :param covering_altitude: commanded virtual-leader altitude of each [m; world z].
+    :param phase: :class:`~qf_common.vocabulary.StationPhase` or the mission phase.
+    :param mission_time: mission time of its own formation [s].
+    :param commanded_altitude: VL altitude it commands for its own formation [m; world z].
+    :param altitude_hold: True while it holds its altitude for the height separation.
+    :param note: one line on what it is doing.
+    """
+
+    station: str
+    formation: int
+    covering: tuple[int, ...]
+    covering_mission_time: tuple[float, ...]
+    covering_altitude: tuple[float, ...]
+    phase: str
+    mission_time: float
+    commanded_altitude: float
+    altitude_hold: bool
+    note: str
+
+
+@dataclass(frozen=True)
+class PeerReport:
+    """The peer's newest heartbeat and when it arrived [s; node clock]."""
+
+    report: StationReport
+    received_at: float
+
+
+@dataclass(frozen=True)
+class GateDecision:
+    """What the start gate says this period.
+
+    :param start_at: mission time to start the own formation at [s]; None: keep waiting.
+    :param note: the heartbeat note while waiting, None when it starts.
+    :param started_without: agents that never reported, when the gate opens
+        without them (said once, on the period it opens).
+    """
+
+    start_at: float | None
+    note: str | None = None
+    started_without: tuple[int, ...] = ()
+
+
+class StartGate:
+    """When the own formation's mission may start.
+
+    :param agents: the formation's agents.
+    :param has_peer: True when a peer station is configured.
+    :param agent_wait_timeout: start without silent agents after this long [s].
+    :param peer_start_wait: start without a ready peer after this long since ready [s].
+    :param created: when the station started [s; node clock].
+    """
+
+    def __init__(self, agents: Iterable[int], *, has_peer: bool, agent_wait_timeout: float,
+                 peer_start_wait: float, created: float) -> None:
+        self.agents = frozenset(agents)
+        self.has_peer = has_peer
+        self.agent_wait_timeout = agent_wait_timeout
+        self.peer_start_wait = peer_start_wait
+        self.created = created
+        self._seen: set[int] = set()
+        self._ready_since: float | None = None
+
+    @property
+    def ready(self) -> bool:
+        """True once every agent reported, or the agent wait is over."""
+        return self._ready_since is not None
+
+    def on_agent(self, agent: int) -> None:
+        """An agent of the formation reported."""
+        self._seen.add(agent)
+
+    def decide(self, now: float, peer: PeerReport | None) -> GateDecision:
+        """Whether to start now, and from which mission time.
+
+        :param now: current time [s; node clock].
+        :param peer: the peer's newest heartbeat while it is fresh, else None.
+        """
+        missing = tuple(sorted(self.agents - self._seen))
+        if missing and now - self.created < self.agent_wait_timeout:
+            return GateDecision(None, f"waiting for agents {list(missing)}")
+        started_without: tuple[int, ...] = ()
+        if self._ready_since is None:
+            self._ready_since = now
+            started_without = missing
+        waited = now - self._ready_since
+        if peer is None:
+            if self.has_peer and waited < self.peer_start_wait:
+                return GateDecision(None, "ready, waiting for the peer station")
+            return GateDecision(0.0, None, started_without)
+        if peer.report.phase == StationPhase.WAITING:
+            if waited < self.peer_start_wait:
+                return GateDecision(None, "ready, waiting for the peer's agents")
+            return GateDecision(0.0, None, started_without)
+        if peer.report.phase in (StationPhase.READY, StationPhase.STANDBY):
+            return GateDecision(0.0, None, started_without)
+        # the peer flies already: join its mission clock (both plans share t = 0)
+        return GateDecision(peer.report.mission_time + (now - peer.received_at), None,
+                            started_without)
+
+
+def commanders_for(mission: Mission, formation: int, peer_formation: int,
+                   source: str) -> tuple[int, dict[int, FormationCommander]]:
+    """The peer (0: none) and a commander for every formation a station may command.
+
+    A peer that is not in the mission, or is the station's own formation, is none.
+
+    :param source: where the mission comes from, for the message.
+    :raises ValueError: when ``formation`` is not in the mission.
+    """
+    if formation not in mission.formation_ids:
+        raise ValueError(f"ground station: formation {formation} is not in {source} "
+                         f"(formations: {list(mission.formation_ids)})")
+    ok = peer_formation in mission.formation_ids and peer_formation != formation
+    peer = peer_formation if ok else 0
+    return peer, {
+        f: FormationCommander(mission.formation(f), mission.min_altitude_separation,
+                              mission.footprint_margin)
+        for f in ((formation, peer) if peer else (formation,))}
+
+
+def make_arbiter(formation: int, peer: int, heartbeat_timeout: float, handback_hold: float,
+                 discovery_grace: float) -> StandbyArbiter | None:
+    """The standby arbiter of a station, None without a peer (``peer`` 0).
+
+    The discovery grace (listening after start, before commanding) is at least
+    ``heartbeat_timeout``, the arbiter's grace after a freeze.
+    """
+    if not peer:
+        return None
+    return StandbyArbiter(formation, peer, heartbeat_timeout, handback_hold=handback_hold,
+                          discovery_grace=max(discovery_grace, heartbeat_timeout))
+
+
+def apply_decision(decision: Decision, commanders: Mapping[int, FormationCommander],
+                   own: int, now: float) -> str | None:
+    """Start and stop the commanders as the arbiter's transitions say.
+
+    A takeover or resume starts the formation's mission clock at the transition's
+    mission time; a hand-back, yield or suspend stops the peer's formation (the
+    own one keeps its clock, it resumes from it).
+
+    :return: the heartbeat note the decision sets, None to keep the present one.
+    """
+    note = None
+    for t in decision.transitions:
+        commander = commanders[t.formation]
+        if t.kind in (KIND_TAKEOVER, KIND_RESUME) and t.mission_time is not None:
+            commander.start(now, t.mission_time)
+        elif t.kind in (KIND_HANDBACK, KIND_YIELD, KIND_SUSPEND) and t.formation != own:
+            commander.stop()
+        note = f"{t.kind} formation{t.formation}"
+    if decision.own_state == OWN_STANDBY:
+        note = decision.note
+    return note
+
+
+def other_formation_report(formation: int, formation_ids: Iterable[int],
+                           commanders: Mapping[int, FormationCommander],
+                           commanding: Collection[int], peer: PeerReport | None,
+                           now: float) -> tuple[float | None, Footprint | None]:
+    """Altitude [m; world z] and footprint of the formation other than ``formation``.
+
+    From this station's own command when it commands that formation too;
+    otherwise from the peer's last heartbeat (fresh or not), the footprint being
+    where the plan puts that formation at the reported mission time plus the
+    report's age. (None, None) when nothing is known.
+    """
+    other = next((f for f in formation_ids if f != formation), None)
+    if other is None:
+        return None, None
+    if other in commanders and other in commanding:
+        commander = commanders[other]
+        if commander.last is not None:
+            position = commander.last.position
+            return float(position[2]), commander.footprint(position)
+    if peer is None or other not in commanders:
+        return None, None
+    age = now - peer.received_at
+    report = peer.report
+    for f, t, altitude in zip(report.covering, report.covering_mission_time,
+                              report.covering_altitude):
+        if f == other:
+            return float(altitude), commanders[other].planned_footprint(t + age)
+    return None, None
+
+
+def heartbeat(station: str, formation: int, commanders: Mapping[int, FormationCommander],
+              commanding: Iterable[int], *, has_peer: bool, ready: bool, note: str,
+              now: float) -> StationReport:
+    """The heartbeat of a station at ``now`` [s].
+
+    Phase: ``standby`` while the peer covers the own formation, ``waiting`` or
+    ``ready`` before the own mission starts, then the commanded mission phase.
+    """
+    own = commanders[formation]
+    covering = tuple(int(f) for f in commanding)
+    if formation not in covering and has_peer:
+        phase: str = StationPhase.STANDBY
+    elif not own.started:
+        phase = StationPhase.READY if ready else StationPhase.WAITING
+    else:
+        phase = own.last.phase if own.last is not None else StationPhase.READY
+    return StationReport(
+        station=station, formation=formation, covering=covering,
+        covering_mission_time=tuple(commanders[f].mission_time(now) for f in covering),
+        covering_altitude=tuple(commanders[f].altitude(now) for f in covering),
+        phase=phase, mission_time=own.mission_time(now),
+        commanded_altitude=own.altitude(now),
+        altitude_hold=bool(own.last is not None and own.last.altitude_held), note=note)
+
+
+@dataclass(frozen=True)
+class StationPeriod:
+    """What one command period decided, for the node to publish and log.
+
+    :param transitions: the arbiter's changes this period, in order.
+    :param gate: the start gate's answer, when it was asked this period.
+    :param commands: (formation, plan, seq) to send on every uplink of the formation.
+    """
+
+    transitions: tuple[Transition, ...]
+    gate: GateDecision | None
+    commands: tuple[tuple[int, VirtualLeaderCommandPlan, int], ...]
+
+
+class StationCore:
+    """The decisions of one ground station, fed by its node.
+
+    :param mission: the validated mission.
+    :param settings: the station's parameters.
+    :param now: start time [s; node clock].
+    :raises ValueError: when the station's formation is not in the mission.
+    """
+
+    def __init__(self, mission: Mission, settings: StationSettings, now: float) -> None:
+        s = settings
+        self.mission, self.formation = mission, s.formation
+        self.peer, self.commanders = commanders_for(mission, s.formation, s.peer_formation,
+                                                    s.mission_file)
+        self.arbiter = make_arbiter(s.formation, self.peer, s.heartbeat_timeout,
+                                    s.handback_hold, s.discovery_grace)
+        self.gate = StartGate(mission.formation(s.formation).agent_ids, has_peer=bool(self.peer),
+                              agent_wait_timeout=s.agent_wait_timeout,
+                              peer_start_wait=s.peer_start_wait, created=now)
+        self.commanding: tuple[int, ...] = (s.formation,) if not self.peer else ()
+        self.note = "waiting for agents"
+        self.positions: dict[int, Vector3] = {}
+        self._peer: PeerReport | None = None
+        self._seq = 0
+
+    def on_agent(self, agent: int, position: Vector3) -> None:
+        """A status of an own agent: it is up, and where it is [m; world]."""
+        self.gate.on_agent(agent)
+        self.positions[agent] = position
+
+    def on_peer(self, status: PeerStatus, report: StationReport, now: float) -> None:
+        """A heartbeat of the peer station, received at ``now`` [s]."""
+        if self.arbiter is not None and self.arbiter.on_peer_status(status, now):
+            self._peer = PeerReport(report, now)
+
+    def period(self, now: float) -> StationPeriod:
+        """One command period at ``now`` [s]: arbitrate, start, command.
+
+        The arbiter decides on fresh information every period: a station out of a
+        freeze must not send commands from a decision made before it.
+        """
+        transitions: tuple[Transition, ...] = ()
+        if self.arbiter is not None:
+            decision = self.arbiter.update(now)
+            transitions = decision.transitions
+            note = apply_decision(decision, self.commanders, self.formation, now)
+            self.note = note if note is not None else self.note
+            self.commanding = decision.commands
+        own = self.commanders[self.formation]
+        gate = None
+        if self.formation in self.commanding and not own.started:
+            gate = self._start(now)
+        commands = []
+        top = max(self.mission.formation_ids)
+        for formation in self.commanding:
+            commander = self.commanders[formation]
+            if not commander.started:
+                continue
+            altitude, footprint = other_formation_report(
+                formation, self.mission.formation_ids, self.commanders, self.commanding,
+                self._peer, now)
+            # the lower-numbered formation takes the upper side when level
+            plan = commander.command(now, altitude, footprint, prefer_above=formation < top)
+            self._seq += 1
+            commands.append((formation, plan, self._seq))
+        return StationPeriod(transitions, gate, tuple(commands))
+
+    def _start(self, now: float) -> GateDecision:
+        fresh = self.arbiter is not None and self.arbiter.peer_fresh(now)
+        gate = self.gate.decide(now, self._peer if fresh else None)
+        if gate.start_at is None:
+            self.note = gate.note if gate.note is not None else self.note
+        else:
+            self.commanders[self.formation].start(now, gate.start_at)
+            self.note = f"mission started at mission time {gate.start_at:.2f} s"
+        return gate
+
+    def heartbeat(self, station: str, now: float) -> StationReport:
+        """The heartbeat at ``now`` [s] of the station named ``station``."""
+        return heartbeat(station, self.formation, self.commanders, self.commanding,
+                         has_peer=bool(self.peer), ready=self.gate.ready, note=self.note,
+                         now=now)

@@ -1,0 +1,41 @@
+"""The ground station node's parameters: one table (see :mod:`qf_common.parameters`).
+
+Names, defaults, ranges and read-only flags are the user interface of
+``/formation{F}/ground_station`` (docs/interfaces.md). ``cut_uplinks`` (fault
+injection) may be set at run time and acts through the node's on-set callback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from qf_common.parameters import setting
+
+
+@dataclass(frozen=True)
+class StationSettings:
+    """Parameters of one ground station; field = parameter (name, type, default)."""
+
+    mission_file: str = setting("", "mission YAML file")
+    formation: int = setting(1, "formation this station owns", range=(1, 1000))
+    peer_formation: int = setting(
+        0, "formation of the peer station (0: no peer)", range=(0, 1000))
+    command_rate: float = setting(20.0, "uplink command rate [Hz]", range=(1.0, 200.0))
+    status_rate: float = setting(10.0, "heartbeat rate [Hz]", range=(1.0, 100.0))
+    heartbeat_timeout: float = setting(
+        0.5, "the peer is presumed dead after this long without a heartbeat [s]",
+        range=(0.05, 30.0))
+    handback_hold: float = setting(
+        3.5, "a returning owner must be heard this long before hand-back [s]; "
+        "longer than its discovery_grace, so it has finished listening", range=(0.0, 60.0))
+    discovery_grace: float = setting(
+        3.0, "after start, listen this long for a peer covering this formation "
+        "before commanding it (DDS discovery of a new process) [s]", range=(0.0, 60.0))
+    agent_wait_timeout: float = setting(
+        60.0, "start without the agents that did not report after this long [s]",
+        range=(0.0, 3600.0))
+    peer_start_wait: float = setting(
+        5.0, "start without the peer when it is not ready after this long [s]",
+        range=(0.0, 3600.0))
+    cut_uplinks: tuple[int, ...] = setting(
+        (0,), "agents whose uplink is cut (fault injection; 0: none)", read_only=False)

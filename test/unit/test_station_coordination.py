@@ -1,0 +1,179 @@
+"""Behaviour of the station's pure cores: the start gate, the other formation's report."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from qf_common.vocabulary import Phase, StationPhase
+from qf_ground_station.coordination import (
+    PeerReport,
+    StartGate,
+    StationCore,
+    StationReport,
+    make_arbiter,
+    other_formation_report,
+)
+from qf_ground_station.planner.mission import load_mission
+from qf_ground_station.settings import StationSettings
+from qf_ground_station.standby import PeerStatus
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSION = ROOT / "missions" / "test_two_formations.yaml"
+
+
+def peer(phase: str, mission_time: float = 0.0, received_at: float = 0.0,
+         covering: tuple[int, ...] = (2,), altitude: float = 6.0) -> PeerReport:
+    report = StationReport("formation2/ground_station", 2, covering,
+                           tuple(mission_time for _ in covering),
+                           tuple(altitude for _ in covering), phase, mission_time, altitude,
+                           False, "")
+    return PeerReport(report, received_at)
+
+
+def gate(has_peer: bool = True) -> StartGate:
+    return StartGate((1, 2, 3), has_peer=has_peer, agent_wait_timeout=60.0,
+                     peer_start_wait=5.0, created=0.0)
+
+
+# -- start gate -------------------------------------------------------------------------
+
+def test_the_gate_waits_for_every_agent_and_names_the_missing_ones() -> None:
+    g = gate(has_peer=False)
+    g.on_agent(2)
+    decision = g.decide(1.0, None)
+    assert decision.start_at is None and decision.note == "waiting for agents [1, 3]"
+    assert not g.ready
+    g.on_agent(1)
+    g.on_agent(3)
+    assert g.decide(2.0, None).start_at == 0.0
+    assert g.ready
+
+
+def test_after_the_agent_wait_the_gate_opens_without_the_silent_agents_once() -> None:
+    g = gate(has_peer=False)
+    g.on_agent(1)
+    opened = g.decide(60.0, None)
+    assert opened.start_at == 0.0 and opened.started_without == (2, 3)
+    assert g.decide(60.1, None).started_without == ()
+
+
+def test_a_ready_station_waits_for_a_silent_peer_up_to_the_peer_start_wait() -> None:
+    g = gate()
+    for agent in (1, 2, 3):
+        g.on_agent(agent)
+    waiting = g.decide(10.0, None)
+    assert waiting.start_at is None and waiting.note == "ready, waiting for the peer station"
+    assert g.decide(14.9, None).start_at is None
+    assert g.decide(15.0, None).start_at == 0.0
+
+
+def test_a_waiting_peer_is_waited_for_and_a_ready_one_starts_both_at_zero() -> None:
+    g = gate()
+    for agent in (1, 2, 3):
+        g.on_agent(agent)
+    waiting = g.decide(1.0, peer(StationPhase.WAITING))
+    assert waiting.start_at is None and waiting.note == "ready, waiting for the peer's agents"
+    assert g.decide(1.1, peer(StationPhase.READY)).start_at == 0.0
+    assert g.decide(1.2, peer(StationPhase.STANDBY)).start_at == 0.0
+    assert g.decide(6.0, peer(StationPhase.WAITING)).start_at == 0.0
+
+
+def test_a_peer_that_flies_already_is_joined_on_its_mission_clock() -> None:
+    g = gate()
+    for agent in (1, 2, 3):
+        g.on_agent(agent)
+    decision = g.decide(20.0, peer(Phase.TRACK, mission_time=17.0, received_at=19.75))
+    assert decision.start_at == pytest.approx(17.25)
+
+
+def test_the_discovery_grace_is_at_least_the_heartbeat_timeout() -> None:
+    assert make_arbiter(1, 0, 0.5, 3.5, 3.0) is None
+    arbiter = make_arbiter(1, 2, 0.5, 3.5, 0.1)
+    assert arbiter is not None
+    assert arbiter.update(0.0).commands == () and arbiter.update(0.4).commands == ()
+    assert arbiter.update(0.5).commands == (1,)
+
+
+# -- the other formation's report -------------------------------------------------------
+
+def core(formation: int = 1, peer_formation: int = 2) -> StationCore:
+    settings = dataclasses.replace(StationSettings(), mission_file=str(MISSION),
+                                   formation=formation, peer_formation=peer_formation)
+    return StationCore(load_mission(MISSION), settings, 0.0)
+
+
+def test_without_a_peer_report_the_other_formation_is_unknown() -> None:
+    c = core()
+    assert other_formation_report(1, (1, 2), c.commanders, (1,), None, 0.0) == (None, None)
+
+
+def test_the_peer_report_gives_altitude_and_the_planned_footprint_at_its_age() -> None:
+    c = core()
+    report = peer(Phase.TRACK, mission_time=10.0, received_at=4.0, altitude=5.5)
+    altitude, footprint = other_formation_report(1, (1, 2), c.commanders, (1,), report, 6.0)
+    assert altitude == 5.5
+    assert footprint == c.commanders[2].planned_footprint(12.0)
+
+
+def test_a_formation_this_station_commands_is_reported_from_its_own_command() -> None:
+    c = core()
+    covering = c.commanders[2]
+    covering.start(0.0, 20.0)
+    last = covering.command(0.0, None, None)
+    report = peer(Phase.TRACK, altitude=99.0)
+    altitude, footprint = other_formation_report(1, (1, 2), c.commanders, (1, 2), report, 1.0)
+    assert altitude == pytest.approx(float(last.position[2]))
+    assert footprint == covering.footprint(last.position)
+
+
+def test_a_station_alone_in_its_mission_has_no_other_formation() -> None:
+    c = core(peer_formation=0)
+    assert c.peer == 0 and list(c.commanders) == [1]
+    assert other_formation_report(1, (1,), c.commanders, (1,), None, 0.0) == (None, None)
+
+
+# -- the station core -------------------------------------------------------------------
+
+def test_a_station_without_peer_starts_when_its_agents_report_and_then_commands() -> None:
+    c = core(peer_formation=0)
+    first = c.period(0.0)
+    assert first.gate is not None and first.gate.start_at is None and first.commands == ()
+    assert c.heartbeat("formation1/ground_station", 0.0).phase == "waiting"
+    for agent in (1, 2, 3):
+        c.on_agent(agent, (0.0, 0.0, 0.0))
+    started = c.period(0.05)
+    assert started.gate is not None and started.gate.start_at == 0.0
+    ((formation, plan, seq),) = started.commands
+    assert (formation, seq, plan.phase) == (1, 1, "join")
+    assert c.note == "mission started at mission time 0.00 s"
+    beat = c.heartbeat("formation1/ground_station", 0.05)
+    assert beat.covering == (1,) and beat.phase == "join"
+    assert c.period(0.1).commands[0][2] == 2
+
+
+def test_a_station_listens_for_its_peer_for_the_discovery_grace_before_commanding() -> None:
+    c = core()
+    for agent in (1, 2, 3):
+        c.on_agent(agent, (0.0, 0.0, 0.0))
+    ready = peer(StationPhase.READY).report
+    started_at, kinds = None, []
+    for k in range(80):  # 20 Hz command periods, the peer's heartbeat at 10 Hz
+        now = k * 0.05
+        if k % 2 == 0:
+            c.on_peer(PeerStatus("formation2/ground_station", 2, (2,), 0.0, (0.0,), 6.0, (6.0,),
+                                 now), ready, now)
+        period = c.period(now)
+        kinds += [t.kind for t in period.transitions]
+        if period.commands and started_at is None:
+            started_at = now
+    assert kinds == ["start"]
+    assert started_at == pytest.approx(3.0)  # discovery_grace
+    assert c.commanding == (1,) and c.note == "mission started at mission time 0.00 s"
+
+
+def test_a_formation_missing_from_the_mission_is_refused() -> None:
+    with pytest.raises(ValueError, match="formation 3 is not in"):
+        core(formation=3)
