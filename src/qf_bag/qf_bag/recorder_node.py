@@ -9,15 +9,16 @@ the node is destroyed: normal end, Ctrl-C or SIGTERM.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
 from qf_common.lifecycle import run_node
+from qf_common.parameters import declare_settings, setting
 
 from .conversions import bag_qos, message_class, subscription_qos
 from .errors import BagTypeError
@@ -25,28 +26,24 @@ from .typestore import qf_typestore
 from .writer import BagWriter
 
 
+@dataclass(frozen=True)
+class RecorderSettings:
+    """Parameters of the recorder (see :mod:`qf_common.parameters`)."""
+
+    bag_path: str = setting("", "bag folder to create (must not exist)")
+    exclude_topics: tuple[str, ...] = setting(
+        ("/rosout", "/parameter_events"), "topics never recorded", read_only=False)
+    discovery_period: float = setting(
+        0.25, "how often the graph is scanned for new topics [s]", read_only=False)
+
+
 class Recorder(Node):
     """Record the graph's topics to ``bag_path``."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
-        bag_path = self.declare_parameter(
-            "bag_path",
-            "",
-            ParameterDescriptor(description="bag folder to create (must not exist)", read_only=True),
-        ).value
-        self._exclude = set(
-            self.declare_parameter(
-                "exclude_topics",
-                ["/rosout", "/parameter_events"],
-                ParameterDescriptor(description="topics never recorded"),
-            ).value
-        )
-        period = self.declare_parameter(
-            "discovery_period",
-            0.25,
-            ParameterDescriptor(description="how often the graph is scanned for new topics [s]"),
-        ).value
+        s = declare_settings(self, RecorderSettings)
+        bag_path, period, self._exclude = s.bag_path, s.discovery_period, set(s.exclude_topics)
         if not bag_path:
             raise ValueError("recorder: parameter bag_path is required (the bag folder to create)")
         self._bag = BagWriter(Path(bag_path), qf_typestore())
@@ -71,7 +68,8 @@ class Recorder(Node):
             try:
                 cls = message_class(msgtype)
                 qos = subscription_qos(publishers)
-                self._bag.add_topic(topic, msgtype, tuple(bag_qos(p.qos_profile) for p in publishers))
+                offered = tuple(bag_qos(p.qos_profile) for p in publishers)
+                self._bag.add_topic(topic, msgtype, offered)
             except BagTypeError as error:
                 self._refused.add(topic)
                 self.get_logger().warning(f"not recording {topic}: {error}")

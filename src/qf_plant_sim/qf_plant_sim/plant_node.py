@@ -16,16 +16,16 @@ advances the model by the clock time elapsed since the last tick.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from qf_common.lifecycle import run_node
 from qf_common.names import quad_topic
-from qf_common.parameters import float_range, int_range
+from qf_common.parameters import declare_settings, setting
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS
 from qf_interfaces.msg import ControlInput
 
@@ -33,45 +33,40 @@ from . import dynamics as dyn
 from .conversions import control_from_message, is_finite, odometry_from_state
 
 
+@dataclass(frozen=True)
+class PlantSettings:
+    """Parameters of one plant (see :mod:`qf_common.parameters`)."""
+
+    formation: int = setting(1, "formation number", range=(1, 1000))
+    agent: int = setting(1, "quadcopter number (global)", range=(1, 100000))
+    mass: float = setting(2.0, "mass [kg] (paper: 2 kg formation 1, 3 kg formation 2)",
+                          range=(0.05, 100.0))
+    initial_position: tuple[float, ...] = setting(
+        (0.0, 0.0, 0.0), "initial position [m; world ENU]")
+    initial_yaw: float = setting(0.0, "initial yaw [rad]", range=(-3.2, 3.2))
+    model: str = setting(
+        "nonlinear", "plant model: nonlinear (eq. 2) or linear (hover linearisation)")
+    integration_step: float = setting(dyn.DEFAULT_INTEGRATION_STEP, "fixed RK4 step [s]",
+                                      range=(1e-4, 0.01))
+    publish_rate: float = setting(
+        100.0, "odometry rate, also the integration tick [Hz]", range=(1.0, 1000.0))
+    control_timeout: float = setting(
+        0.5, "no valid control for this long engages the failsafe [s]", range=(0.01, 10.0),
+        read_only=False)
+    failsafe_descent_rate: float = setting(
+        0.5, "failsafe descent speed [m/s]", range=(0.05, 5.0), read_only=False)
+
+
 class PlantNode(Node):
     """Simulated plant of one quadcopter."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("plant", **kwargs)
-        p = self.declare_parameter
-        self.formation = int(
-            p("formation", 1, ParameterDescriptor(
-                description="formation number", read_only=True,
-                integer_range=int_range(1, 1000))).value
-        )
-        self.agent = int(
-            p("agent", 1, ParameterDescriptor(
-                description="quadcopter number (global)", read_only=True,
-                integer_range=int_range(1, 100000))).value
-        )
-        mass = p("mass", 2.0, ParameterDescriptor(
-            description="mass [kg] (paper: 2 kg formation 1, 3 kg formation 2)",
-            read_only=True, floating_point_range=float_range(0.05, 100.0))).value
-        initial_position = list(p("initial_position", [0.0, 0.0, 0.0], ParameterDescriptor(
-            description="initial position [m; world ENU]", read_only=True)).value)
-        initial_yaw = p("initial_yaw", 0.0, ParameterDescriptor(
-            description="initial yaw [rad]", read_only=True,
-            floating_point_range=float_range(-3.2, 3.2))).value
-        model = p("model", "nonlinear", ParameterDescriptor(
-            description="plant model: nonlinear (eq. 2) or linear (hover linearisation)",
-            read_only=True)).value
-        step = p("integration_step", dyn.DEFAULT_INTEGRATION_STEP, ParameterDescriptor(
-            description="fixed RK4 step [s]", read_only=True,
-            floating_point_range=float_range(1e-4, 0.01))).value
-        rate = p("publish_rate", 100.0, ParameterDescriptor(
-            description="odometry rate, also the integration tick [Hz]", read_only=True,
-            floating_point_range=float_range(1.0, 1000.0))).value
-        self.control_timeout = p("control_timeout", 0.5, ParameterDescriptor(
-            description="no valid control for this long engages the failsafe [s]",
-            floating_point_range=float_range(0.01, 10.0))).value
-        self.descent_rate = p("failsafe_descent_rate", 0.5, ParameterDescriptor(
-            description="failsafe descent speed [m/s]",
-            floating_point_range=float_range(0.05, 5.0))).value
+        s = declare_settings(self, PlantSettings)
+        self.formation, self.agent = s.formation, s.agent
+        mass, initial_position, initial_yaw = s.mass, list(s.initial_position), s.initial_yaw
+        model, step, rate = s.model, s.integration_step, s.publish_rate
+        self.control_timeout, self.descent_rate = s.control_timeout, s.failsafe_descent_rate
 
         if len(initial_position) != 3 or not is_finite(np.array(initial_position, dtype=float)):
             raise ValueError(
