@@ -147,8 +147,8 @@ class AgentCore:
         """Latest measured position [m; world], None before the first odometry."""
         return None if self._state is None else self._state[_POSITION]
 
-    def on_odometry(self, state: FloatArray, now: float) -> None:
-        """Take a measured plant state x_q (finite, paper order) received at ``now`` [s]."""
+    def on_odometry(self, state: FloatArray) -> None:
+        """Take a measured plant state x_q (finite, paper order); the next period uses it."""
         self._state, self._state_new = state, True
 
     def on_uplink(self, command: Command, now: float) -> FloatArray | None:

@@ -88,7 +88,7 @@ class AgentNode(Node):
             self.get_logger().error(f"quad{self.settings.agent}: refused non-finite odometry",
                                     throttle_duration_sec=LOG_THROTTLE)
             return
-        self.core.on_odometry(state, self._now())
+        self.core.on_odometry(state)
 
     def _on_uplink(self, msg: VirtualLeaderCommand) -> None:
         now = self._now()
