@@ -246,7 +246,8 @@ def test_first_update_resets_an_uninitialised_controller_bumplessly() -> None:
     controller = design('model_following', 2.0)
     start = hover_at((50.0, 20.0, 15.0))
     assert not controller.initialised
-    assert_allclose(controller.update(start, start[[0, 2, 4, 6]]), np.zeros(4), atol=1e-9)
+    tracked = start[[dyn.X, dyn.Y, dyn.Z, dyn.PSI]]
+    assert_allclose(controller.update(start, tracked), np.zeros(4), atol=1e-9)
     assert controller.initialised
 
 
