@@ -12,11 +12,8 @@ says so); horizontal motion is never held.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Final
 
 import numpy as np
-
-from qf_common.vocabulary import StationPhase
 
 from .planner import (
     Footprint,
@@ -25,9 +22,6 @@ from .planner import (
     formation_footprint,
     safe_altitude,
 )
-
-# The name ground_station_node imports; StationPhase.WAITING replaces it.
-PHASE_WAITING: Final = StationPhase.WAITING
 
 
 @dataclass(frozen=True)

@@ -69,12 +69,6 @@ from qf_common.state_machine import Freshness, StateMachine
 __all__ = [
     "HANDBACK_HOLD_DEFAULT",
     "HEARTBEAT_TIMEOUT_DEFAULT",
-    "KIND_HANDBACK",
-    "KIND_RESUME",
-    "KIND_SUSPEND",
-    "KIND_TAKEOVER",
-    "KIND_YIELD",
-    "OWN_STANDBY",
     "Decision",
     "OwnState",
     "PeerStatus",
@@ -128,14 +122,6 @@ class _Cover(StrEnum):
     """Not commanding it any more (handed back, or suspended while covering), and the
     peer has not listed it since: if the peer falls silent, nobody commands it."""
 
-
-# The names ground_station_node imports; OwnState and TransitionKind replace them.
-OWN_STANDBY: Final = OwnState.STANDBY
-KIND_RESUME: Final = TransitionKind.RESUME
-KIND_TAKEOVER: Final = TransitionKind.TAKEOVER
-KIND_HANDBACK: Final = TransitionKind.HANDBACK
-KIND_YIELD: Final = TransitionKind.YIELD
-KIND_SUSPEND: Final = TransitionKind.SUSPEND
 
 
 def _not_below(value: object, bound: float, name: str, bound_name: str) -> float:
