@@ -1,0 +1,191 @@
+"""One run of a mission: its processes, the scripted faults and the progress line.
+
+``tools/run_mission.py`` is the command line over this; the run's monitor
+(:mod:`qf_bringup.monitor`) sees the graph, and :mod:`qf_bringup.processes`
+starts and stops the nodes.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+from qf_ground_station.planner import Mission
+
+from . import processes as proc
+from .monitor import MissionMonitor, fmt
+
+REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
+REAPPLY_TRIES = 10
+
+
+class StopRequest:
+    """SIGINT and SIGTERM only set a flag that the run's loops check.
+
+    Nothing is raised in the middle of a call: a KeyboardInterrupt inside
+    ``take_message``, or rclpy's own handler shutting the context under
+    ``spin_once`` (ExternalShutdownException), made a Ctrl-C end the script
+    with a traceback and exit code 1 at unlucky moments. A second signal while
+    the nodes stop changes nothing: the recorder is still closed last.
+    """
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def install(self) -> None:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(signum, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        if self.signum is None:
+            self.signum = signum
+
+    @property
+    def requested(self) -> bool:
+        return self.signum is not None
+
+    @property
+    def exit_code(self) -> int:
+        """128 + the signal number, as a shell reports it: 130 for SIGINT, 143 for SIGTERM."""
+        return 128 + (self.signum or signal.SIGINT)
+
+
+
+class Run:
+    """The processes of one run, the faults it applies and its progress line.
+
+    :param mission: the validated mission.
+    :param mission_file: its file, which the ground stations load too.
+    :param bag: the run's bag folder (created by the recorder).
+    :param domain: the run's ``ROS_DOMAIN_ID``.
+    :param layout: one of :data:`qf_bringup.processes.LAYOUTS`.
+    :param executor: executor of composed processes (``single`` or ``events``).
+    """
+
+    def __init__(self, mission: Mission, mission_file: Path, bag: Path, domain: int,
+                 layout: str = "per-node", executor: str = "single") -> None:
+        self.mission, self.bag = mission, bag
+        self.log_dir = bag.parent / f".{bag.name}.logs"
+        self.env = proc.run_environment(domain)
+        self.nodes = proc.mission_nodes(mission, mission_file, bag)
+        self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
+        self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
+        self.faults = sorted(mission.faults, key=lambda f: f.at)
+        self.pending: list[tuple[float, str, object]] = []
+        for fault in self.faults:
+            self.pending.append((fault.at, "begin", fault))
+            if fault.duration is not None and fault.kind in ("cut_uplink", "cut_relay"):
+                self.pending.append((fault.until, "end", fault))
+        self.pending.sort(key=lambda item: item[0])
+        self.cut_uplinks: set[int] = set()
+        self.cut_relays: dict[int, set[int]] = {}
+
+    def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
+        return next(n for n in self.nodes
+                    if n.kind == kind and n.formation == formation and n.agent == agent)
+
+    def process(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeProcess:
+        """The process that hosts the node: a fault on it acts on every node it hosts."""
+        node = self.node(kind, formation, agent)
+        return next(p for p in self.processes if node in p.nodes)
+
+    def start_all(self) -> None:
+        recorder = self.processes[0]
+        proc.start(recorder, self.log_dir, self.env)
+        for p in self.processes[1:]:
+            proc.start(p, self.log_dir, self.env)
+
+    def stop_all(self) -> list[str]:
+        """Stop every node, the recorder last; return the nodes that did not end cleanly."""
+        nodes = [p for p in self.processes if p.kind != "recorder"]
+        proc.stop(nodes, timeout=10.0)
+        proc.stop([self.processes[0]], timeout=30.0)
+        unclean = []
+        for p in self.processes:
+            if p.popen is None:
+                continue
+            code = p.popen.returncode
+            killed_by_fault = p.kind == "ground_station" and code == -signal.SIGKILL
+            if code != 0 and not killed_by_fault:
+                unclean.append(f"{p.name} (exit code {code})")
+        return unclean
+
+    # -- faults ---------------------------------------------------------------
+    def mission_clock(self, monitor: MissionMonitor) -> float | None:
+        times = [t for f in self.mission.formation_ids if (t := monitor.mission_time(f)) is not None]
+        return max(times) if times else None
+
+    def apply_due_faults(self, monitor: MissionMonitor, now: float) -> None:
+        while self.pending and self.pending[0][0] <= now:
+            _, edge, fault = self.pending.pop(0)
+            self.apply(monitor, edge, fault, now)
+
+    def apply(self, monitor: MissionMonitor, edge: str, fault: object, now: float) -> None:
+        kind = fault.kind  # type: ignore[attr-defined]
+        say = f"[fault t={now:6.1f} s] {kind} {edge}"
+        if edge.startswith("reapply"):
+            tries = int(edge.split(":")[1]) if ":" in edge else 0
+            if not self.push_uplink_cuts(monitor, say) and tries < REAPPLY_TRIES:
+                self.pending.append((now + REAPPLY_PERIOD, f"reapply:{tries + 1}", fault))
+                self.pending.sort(key=lambda item: item[0])
+            return
+        if kind == "cut_uplink":
+            agent = fault.agent  # type: ignore[attr-defined]
+            (self.cut_uplinks.add if edge == "begin" else self.cut_uplinks.discard)(agent)
+            print(f"{say}: uplink ground station -> quad{agent}", flush=True)
+            self.push_uplink_cuts(monitor, say)
+        elif kind == "cut_relay":
+            src, dst = fault.from_agent, fault.to_agent  # type: ignore[attr-defined]
+            cut = self.cut_relays.setdefault(dst, set())
+            (cut.add if edge == "begin" else cut.discard)(src)
+            target = self.node("agent", self.mission.formation_of(dst).id, dst)
+            error = monitor.set_parameter(target.name, "cut_relays_from", sorted(cut) or [0])
+            print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""), flush=True)
+        elif kind == "stop_station":
+            station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
+            proc.kill(station)
+            print(f"{say}: killed {station.name} (kill -9)", flush=True)
+        elif kind == "restart_station":
+            station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
+            if not station.running:
+                proc.start(station, self.log_dir, self.env)
+            print(f"{say}: restarted {station.name}", flush=True)
+            if self.cut_uplinks:  # a restarted station must honour the cuts still in force
+                self.pending.append((now + 2.0, "reapply", fault))
+                self.pending.sort(key=lambda item: item[0])
+
+    def push_uplink_cuts(self, monitor: MissionMonitor, say: str) -> bool:
+        """Every running station stops sending on the cut links (either may cover a formation).
+
+        :return: False when a station did not take them (e.g. still starting).
+        """
+        ok = True
+        for p in self.processes:
+            if p.kind == "ground_station" and p.running:
+                error = monitor.set_parameter(p.name, "cut_uplinks", sorted(self.cut_uplinks) or [0])
+                if error:
+                    ok = False
+                    print(f"{say}: {error}", flush=True)
+        return ok
+
+    # -- progress ---------------------------------------------------------------
+    def progress_line(self, monitor: MissionMonitor, clock: float | None) -> str:
+        parts = [f"t={fmt(clock, '6.1f')} s"]
+        for formation in self.mission.formation_ids:
+            seen = monitor.stations.get(formation)
+            if seen is not None:
+                msg = seen.message
+                parts.append(f"GS{formation}:{msg.phase}/{','.join(map(str, msg.covering)) or '-'}")  # type: ignore[attr-defined]
+        for _, agent in self.quads:
+            seen = monitor.agents.get(agent)
+            if seen is None:
+                parts.append(f"q{agent}:?")
+                continue
+            msg = seen.message
+            e = msg.formation_error  # type: ignore[attr-defined]
+            err = (e.x**2 + e.y**2 + e.z**2) ** 0.5
+            src = {"ground_station": "GS", "none": "--"}.get(msg.command_source,  # type: ignore[attr-defined]
+                                                             msg.command_source.replace("relay:quad", "R"))  # type: ignore[attr-defined]
+            parts.append(f"q{agent}:{src}/{err:.1f}m")
+        return " ".join(parts)

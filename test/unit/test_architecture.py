@@ -1,0 +1,118 @@
+"""The tree keeps its architecture: no import cycles, pure cores, thin nodes and tools.
+
+Read from the source files (ast), so a change that breaks a rule fails here
+with the module named, before any graph runs.
+"""
+
+from __future__ import annotations
+
+import ast
+import xml.etree.ElementTree as ET
+from graphlib import CycleError, TopologicalSorter
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGES = sorted(p for p in (ROOT / "src").iterdir() if (p / "setup.py").is_file())
+TOOLS = sorted((ROOT / "tools").glob("*.py"))
+NODE_FILES = sorted((ROOT / "src").glob("*/*/*_node.py"))
+MAX_TOOL_LINES = 300
+MAX_NODE_LINES = 200
+# Modules that hold the maths and the decisions: never rclpy (STYLE.md, habit 1).
+PURE = [
+    "qf_model",
+    "qf_plant_sim.simulator",
+    "qf_agent.control",
+    "qf_agent.failover",
+    "qf_agent.agent_core",
+    "qf_agent.guidance",
+    "qf_agent.neighbours",
+    "qf_ground_station.planner",
+    "qf_ground_station.standby",
+    "qf_ground_station.commander",
+    "qf_ground_station.coordination",
+    "qf_analysis",
+    "qf_common.vocabulary",
+    "qf_common.checks",
+    "qf_common.state_machine",
+    "qf_common.frames",
+]
+
+
+def modules(package: Path) -> dict[str, Path]:
+    """Dotted module name -> file, for every module of one src/ package."""
+    found = {}
+    for path in sorted((package / package.name).rglob("*.py")):
+        parts = list(path.relative_to(package).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        found[".".join(parts)] = path
+    return found
+
+
+ALL_MODULES = {name: path for package in PACKAGES for name, path in modules(package).items()}
+
+
+def imports_of(name: str, path: Path) -> set[str]:
+    """Every module (dotted, absolute) that ``name`` imports, at any depth of its file."""
+    is_package = path.name == "__init__.py"
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = name.split(".")
+                base = base[: len(base) - node.level + (1 if is_package else 0)]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            found.add(module)
+            found.update(f"{module}.{alias.name}" for alias in node.names)
+    return {m for m in found if m}
+
+
+def test_no_package_has_an_import_cycle_among_its_modules() -> None:
+    for package in PACKAGES:
+        own = modules(package)
+        graph = {name: {m for m in imports_of(name, path) if m in own and m != name}
+                 for name, path in own.items()}
+        # a package importing its submodules to re-export them is not a cycle
+        for name in graph:
+            graph[name] -= {p for p in graph[name] if name.startswith(p + ".")}
+        try:
+            tuple(TopologicalSorter(graph).static_order())
+        except CycleError as error:
+            pytest.fail(f"{package.name}: import cycle {' -> '.join(error.args[1])}")
+
+
+def test_the_flight_controller_does_not_depend_on_the_simulator() -> None:
+    manifest = ET.parse(ROOT / "src/qf_agent/package.xml").getroot()
+    depends = {e.text for e in manifest if e.tag.endswith("depend")}
+    assert "qf_plant_sim" not in depends and "qf_model" in depends
+    for name, path in modules(ROOT / "src/qf_agent").items():
+        bad = {m for m in imports_of(name, path) if m.split(".")[0] == "qf_plant_sim"}
+        assert not bad, f"{name} imports {sorted(bad)}"
+
+
+@pytest.mark.parametrize("core", PURE)
+def test_pure_cores_do_not_import_rclpy(core: str) -> None:
+    members = {n: p for n, p in ALL_MODULES.items() if n == core or n.startswith(core + ".")}
+    assert members, f"no module {core}"
+    for name, path in members.items():
+        ros = {m for m in imports_of(name, path)
+               if m.split(".")[0] in ("rclpy", "rcl_interfaces", "qf_interfaces")}
+        assert not ros, f"{name} imports {sorted(ros)}"
+
+
+@pytest.mark.parametrize("tool", TOOLS, ids=[t.name for t in TOOLS])
+def test_tools_are_thin_command_lines(tool: Path) -> None:
+    lines = len(tool.read_text(encoding="utf-8").splitlines())
+    assert lines < MAX_TOOL_LINES, f"{tool.name}: {lines} lines; move the logic into a package"
+
+
+@pytest.mark.parametrize("node", NODE_FILES, ids=[n.name for n in NODE_FILES])
+def test_node_files_are_thin_adapters(node: Path) -> None:
+    lines = len(node.read_text(encoding="utf-8").splitlines())
+    assert lines < MAX_NODE_LINES, f"{node.name}: {lines} lines; move logic into a pure core"
