@@ -128,7 +128,11 @@ class AgentNode(Node):
         if period.switched is not None:
             t = period.switched
             text = f"quad{agent}: command source {t.from_source} -> {t.to_source} ({t.reason})"
-            (log.warning if t.to_source == CommandSource.NONE else log.info)(text)
+            # one severity per call site: rclpy refuses a call site that changes it
+            if t.to_source == CommandSource.NONE:
+                log.warning(text)
+            else:
+                log.info(text)
         if period.mode_change is not None:
             log.info(f"quad{agent}: mode {period.mode_change[0]} -> {period.mode_change[1]}")
         if period.refused is not None:
