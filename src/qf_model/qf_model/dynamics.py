@@ -64,16 +64,9 @@ def limited_actuation(control: Sequence[float] | FloatArray,
         u   = min(max(m g + Υ₁, 0), max_thrust)                      [N]
         τ_i = min(max(Υ_i, −max_angular_acceleration), +max_angular_acceleration)
 
-    Parameters
-    ----------
-    control : sequence of 4 floats
-        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
-    params : QuadcopterParameters
-
-    Returns
-    -------
-    tuple of 4 floats
-        (u [N], τ_ψ, τ_θ, τ_φ [rad/s²]), plain floats.
+    :param control: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
+    :param params: the quadcopter's parameters.
+    :return: (u [N], τ_ψ, τ_θ, τ_φ [rad/s²]), plain floats.
     """
     limit = params.max_angular_acceleration
     return (
@@ -91,16 +84,9 @@ def saturate_control(control: FloatArray, params: QuadcopterParameters) -> Float
     torque τ to ``[−max_angular_acceleration, +max_angular_acceleration]``
     (:func:`limited_actuation`).
 
-    Parameters
-    ----------
-    control : ndarray, shape (4,)
-        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
-    params : QuadcopterParameters
-
-    Returns
-    -------
-    ndarray, shape (4,)
-        The control actually applied, in the same units.
+    :param control: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
+    :param params: the quadcopter's parameters.
+    :return: The control actually applied, in the same units.
     """
     thrust, tau_psi, tau_theta, tau_phi = limited_actuation(control, params)
     return np.array([thrust - params.hover_thrust, tau_psi, tau_theta, tau_phi])
@@ -154,18 +140,10 @@ def nonlinear_derivative(state: FloatArray, control: FloatArray,
     The simulator integrates the same equations in plain floats,
     :func:`nonlinear_rates`.
 
-    Parameters
-    ----------
-    state : ndarray, shape (12,)
-        x_q = [x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇, φ, φ̇] [m, m/s, rad, rad/s; world ENU].
-    control : ndarray, shape (4,)
-        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
-    params : QuadcopterParameters
-
-    Returns
-    -------
-    ndarray, shape (12,)
-        ẋ_q in the same order [m/s, m/s², rad/s, rad/s²].
+    :param state: x_q = [x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇, φ, φ̇] [m, m/s, rad, rad/s; world ENU].
+    :param control: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
+    :param params: the quadcopter's parameters.
+    :return: ẋ_q in the same order [m/s, m/s², rad/s, rad/s²].
     """
     rates = nonlinear_rates(np.asarray(state, dtype=float).tolist(),
                             limited_actuation(control, params), params)
@@ -211,14 +189,8 @@ def linear_model(params: QuadcopterParameters) -> StateSpaceMatrices:
     needed, and yaw, which is decoupled from translation, is the fourth.  The
     paper's six-output vector is :func:`measured_output_matrix`.
 
-    Parameters
-    ----------
-    params : QuadcopterParameters
-
-    Returns
-    -------
-    StateSpaceMatrices
-        Read-only matrices (A_q, B_q, C_q, D_q).
+    :param params: the quadcopter's parameters.
+    :return: Read-only matrices (A_q, B_q, C_q, D_q).
     """
     return _linear_model_cached(params)
 

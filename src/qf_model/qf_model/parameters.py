@@ -18,25 +18,15 @@ class PlantParameterError(ValueError):
 class QuadcopterParameters:
     """Physical parameters and actuator limits of one quadcopter.
 
-    Parameters
-    ----------
-    mass : float
-        Mass m [kg], peripherals included (paper: 2 kg in formation 1, 3 kg in
-        formation 2).
-    gravity : float
-        Gravitational acceleration g [m/s²].
-    max_thrust : float or None
-        Upper limit of the total rotor thrust u [N]; the lower limit is 0 N
-        (rotors cannot push down).  ``None`` means ``2.5 m g``.
-    max_angular_acceleration : float
-        Limit ``|τ|`` on each of τ_ψ, τ_θ, τ_φ [rad/s²].
-    ground_height : float
-        Height of the ground plane [m; world, z up]; the vehicle cannot go below it.
-
-    Raises
-    ------
-    PlantParameterError
-        If a value is not finite, or mass, gravity, max_thrust or
+    :param mass: Mass m [kg], peripherals included (paper: 2 kg in formation 1, 3 kg in formation
+        2).
+    :param gravity: Gravitational acceleration g [m/s²].
+    :param max_thrust: Upper limit of the total rotor thrust u [N]; the lower limit is 0 N (rotors
+        cannot push down).  ``None`` means ``2.5 m g``.
+    :param max_angular_acceleration: Limit ``|τ|`` on each of τ_ψ, τ_θ, τ_φ [rad/s²].
+    :param ground_height: Height of the ground plane [m; world, z up]; the vehicle cannot go below
+        it.
+    :raises PlantParameterError: If a value is not finite, or mass, gravity, max_thrust or
         max_angular_acceleration is not strictly positive.
     """
 

@@ -67,17 +67,9 @@ def hover_state(position: Sequence[float] = (0.0, 0.0, 0.0), yaw: float = 0.0) -
     ``[x, 0, y, 0, z, 0, ψ, 0, 0, 0, 0, 0]``: an equilibrium of eq. (2) under
     hover thrust (Υ = 0), one of the points the hover linearisation holds at.
 
-    Parameters
-    ----------
-    position : sequence of 3 floats
-        [x, y, z] [m; world ENU].
-    yaw : float
-        ψ [rad].
-
-    Returns
-    -------
-    ndarray, shape (12,)
-        x_q [m, m/s, rad, rad/s; world ENU].
+    :param position: [x, y, z] [m; world ENU].
+    :param yaw: ψ [rad].
+    :return: x_q [m, m/s, rad, rad/s; world ENU].
     """
     state = np.zeros(N_STATES)
     state[list(POSITION_INDICES)] = position
