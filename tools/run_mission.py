@@ -24,14 +24,22 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-import rclpy
-from rclpy.signals import SignalHandlerOptions
+# A Ctrl-C while the modules below import (seconds on a loaded machine) ends the
+# script quietly with 130; once the run starts, StopRequest takes the signals.
+from qf_common.bootstrap import exit_quietly_on_stop_signals
 
-from qf_analysis.summary import render, summarize
-from qf_bringup import processes as proc
-from qf_bringup.monitor import MissionMonitor
-from qf_bringup.run import Run, StopRequest
-from qf_ground_station.planner import MissionError, load_mission
+exit_quietly_on_stop_signals()
+
+import rclpy  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+
+from qf_analysis.summary import render, summarize  # noqa: E402
+from qf_bag.errors import BagError  # noqa: E402
+from qf_bag.recovery import recover_bag  # noqa: E402
+from qf_bringup import processes as proc  # noqa: E402
+from qf_bringup.monitor import MissionMonitor  # noqa: E402
+from qf_bringup.run import Run, StopRequest  # noqa: E402
+from qf_ground_station.planner import MissionError, load_mission  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,6 +88,19 @@ def choose_domain(args: argparse.Namespace) -> int:
     if not 0 <= domain <= 101:
         raise SystemExit(f"run_mission: ROS_DOMAIN_ID must be 0..101, found {domain}")
     return domain
+
+
+def recover_unclosed_bag(bag: Path) -> str:
+    """Rebuild what a recorder that died left behind (``qf_bag.recovery``); say what came of it."""
+    if not bag.exists():
+        return "nothing was recorded (it stopped before it opened the bag)"
+    try:
+        report = recover_bag(bag)
+    except BagError as error:
+        return f"not recovered ({error})"
+    if not report.readable:
+        return "nothing readable was recorded"
+    return f"recovered {sum(report.message_counts.values())} messages"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -155,8 +176,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"run_mission: nodes that did not end cleanly: {', '.join(unclean)} (logs in {run.log_dir})",
               file=sys.stderr)
     if not (bag / "metadata.yaml").is_file():
-        print(f"run_mission: the recorder did not close {bag}; see {run.log_dir}", file=sys.stderr)
-        return stop.exit_code if stop.requested else 1
+        recovered = recover_unclosed_bag(bag)
+        print(f"run_mission: the recorder did not close {bag}: {recovered}; see {run.log_dir}",
+              file=sys.stderr)
+        if not (bag / "metadata.yaml").is_file():
+            return stop.exit_code if stop.requested else 1
     shutil.copyfile(args.mission, bag / "mission.yaml")
     summary = summarize(bag)
     (bag / "summary.json").write_text(json.dumps(summary.to_dict(), indent=2, default=float))

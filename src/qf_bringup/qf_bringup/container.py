@@ -21,12 +21,10 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import signal
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 import rclpy
@@ -34,6 +32,8 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+
+from qf_common.lifecycle import exit_quietly_on_stop_signals, leave_stop_signals_to_rclpy
 
 NODE_CLASSES: dict[str, str] = {
     "agent": "qf_agent.agent_node:AgentNode",
@@ -118,18 +118,15 @@ def make_executor(kind: str) -> Executor:
     return SingleThreadedExecutor()
 
 
-def _leave_sigint_to_rclpy(signum: int, frame: FrameType | None) -> None:
-    """Python-level SIGINT handler that does nothing: rclpy's handler does the shutdown."""
-
-
 def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int:
     """Build every node of ``spec`` on one executor and spin until shutdown.
 
     :return: 0 after a normal shutdown (Ctrl-C, SIGTERM via rclpy), 2 when a node
         refused its parameters (nothing was spun).
     """
-    signal.signal(signal.SIGINT, _leave_sigint_to_rclpy)
+    exit_quietly_on_stop_signals()  # quiet while the node classes import
     classes = [node_class(n.kind) for n in spec.nodes]  # import before init: no half-built graph
+    leave_stop_signals_to_rclpy()
     rclpy.init(args=list(args) if args is not None else None)
     nodes: list[Node] = []
     executor = make_executor(spec.executor)
@@ -142,6 +139,10 @@ def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int
                 rclpy.logging.get_logger("qf_container").fatal(
                     f"{entry.namespace.rstrip('/')}/{entry.kind}: {error}")
                 return 2
+            except Exception:
+                if rclpy.ok():
+                    raise
+                return 0  # stopped while the nodes were being built
             nodes.append(node)
             executor.add_node(node)
         try:

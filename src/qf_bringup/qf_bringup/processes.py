@@ -54,7 +54,10 @@ class NodeSpec:
 
     def command(self) -> list[str]:
         """The node alone in a process: ``python -m MODULE --ros-args ...``."""
-        args = [sys.executable, "-m", self.module, "--ros-args", "-r", f"__node:={self.node}"]
+        # the module runs as __main__ under qf_common.bootstrap: a stop signal
+        # during its imports ends it quietly (ros2 run starts the same module)
+        args = [sys.executable, "-m", "qf_common.bootstrap", self.module,
+                "--ros-args", "-r", f"__node:={self.node}"]
         if self.namespace != "/":
             args += ["-r", f"__ns:={self.namespace}"]
         for key, value in self.parameters.items():
@@ -87,16 +90,28 @@ class NodeProcess:
             for n in self.nodes]}
         path = spec_dir / f"{self.label.strip('/').replace('/', '_')}.json"
         path.write_text(json.dumps(spec, indent=1))
-        return [sys.executable, "-m", "qf_bringup.container", str(path)]
+        return [sys.executable, "-m", "qf_common.bootstrap", "qf_bringup.container", str(path)]
 
     @property
     def running(self) -> bool:
         return self.popen is not None and self.popen.poll() is None
 
 
-def _die_with_parent() -> None:  # runs in the child before exec
+RESIGNAL_PERIOD = 2.0  # [s] between stop signals to a process that has not reacted
+
+
+def _child_setup() -> None:  # runs in the child before exec
+    """Die with the entry script, and ignore stop signals until the child handles them.
+
+    Python itself imports for tens of milliseconds before ``qf_common.bootstrap``
+    installs its handlers; a SIGINT in that window would end the child with a
+    traceback from ``site``. Ignored there, the signal is lost instead, and
+    :func:`stop` sends it again.
+    """
     with contextlib.suppress(OSError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)
 
 
 def start(process: NodeProcess, log_dir: Path, env: dict[str, str]) -> None:
@@ -104,24 +119,31 @@ def start(process: NodeProcess, log_dir: Path, env: dict[str, str]) -> None:
     log = open(log_dir / (process.label.strip("/").replace("/", "_") + ".log"), "ab")  # noqa: SIM115
     process.popen = subprocess.Popen(
         process.command(log_dir), stdout=log, stderr=subprocess.STDOUT, env=env,
-        preexec_fn=_die_with_parent, stdin=subprocess.DEVNULL,
+        preexec_fn=_child_setup, stdin=subprocess.DEVNULL,
     )
     log.close()
 
 
 def stop(processes: list[NodeProcess], timeout: float) -> None:
-    """SIGINT, wait up to ``timeout`` s, then SIGKILL what is left."""
+    """SIGINT (again every :data:`RESIGNAL_PERIOD` while ignored), then SIGKILL after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while True:
+        running = [p for p in processes if p.running]
+        if not running:
+            return
+        if time.monotonic() >= deadline:
+            break
+        for p in running:
+            assert p.popen is not None
+            p.popen.send_signal(signal.SIGINT)
+        resend = min(deadline, time.monotonic() + RESIGNAL_PERIOD)
+        for p in running:
+            assert p.popen is not None
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                p.popen.wait(max(0.0, resend - time.monotonic()))
     for p in processes:
         if p.running:
             assert p.popen is not None
-            p.popen.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + timeout
-    for p in processes:
-        if p.popen is None:
-            continue
-        try:
-            p.popen.wait(max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
             p.popen.kill()
             p.popen.wait()
 

@@ -107,7 +107,9 @@ class Run:
                 continue
             code = p.popen.returncode
             killed_by_fault = p.kind == "ground_station" and code == -signal.SIGKILL
-            if code != 0 and not killed_by_fault:
+            # 128 + signal: stopped before rclpy was up (qf_common.bootstrap), also clean
+            stopped_early = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
+            if code != 0 and not killed_by_fault and not stopped_early:
                 unclean.append(f"{p.name} (exit code {code})")
         return unclean
 

@@ -10,9 +10,30 @@ import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from .bootstrap import STOP_SIGNALS, exit_quietly_on_stop_signals
 
-def _leave_sigint_to_rclpy(signum: int, frame: FrameType | None) -> None:
-    """Python-level SIGINT handler that does nothing: rclpy's handler does the shutdown."""
+__all__ = ["exit_quietly_on_stop_signals", "leave_stop_signals_to_rclpy", "run_node"]
+
+
+def _leave_to_rclpy(signum: int, frame: FrameType | None) -> None:
+    """Python-level handler that does nothing: rclpy's own handler does the shutdown."""
+
+
+def leave_stop_signals_to_rclpy() -> None:
+    """Call right before ``rclpy.init``: rclpy's handler shuts the context down, spin ends.
+
+    rclpy installs its own handlers for SIGINT and SIGTERM and chains to the
+    ones it finds, so the Python-level handlers must be in place first: set
+    after ``rclpy.init``, they would replace rclpy's and the node would never
+    stop. A signal between this call and ``rclpy.init`` is lost; the run
+    script sends it again.
+
+    Python's default SIGINT handler would also raise KeyboardInterrupt at an
+    arbitrary point, e.g. inside ``take_message``, where pybind turns it into
+    "RuntimeError: Unable to convert call argument".
+    """
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, _leave_to_rclpy)
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
@@ -22,11 +43,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     constructor; the message is logged and the process exits with code 2
     before anything flies.
     """
-    # rclpy's own SIGINT handler shuts the context down and spin ends with
-    # ExternalShutdownException. Python's default handler would also raise
-    # KeyboardInterrupt at an arbitrary point, e.g. inside take_message, where
-    # pybind turns it into "RuntimeError: Unable to convert call argument".
-    signal.signal(signal.SIGINT, _leave_sigint_to_rclpy)
+    leave_stop_signals_to_rclpy()
     rclpy.init(args=list(args) if args is not None else None)
     try:
         node = factory()
@@ -34,6 +51,10 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         rclpy.logging.get_logger("qf").fatal(str(error))
         rclpy.try_shutdown()
         return 2
+    except Exception:
+        if rclpy.ok():
+            raise
+        return 0  # stopped while the node was being built: nothing to clean up
     try:
         # rclpy.spin, as in ros2/examples: an executor shut down by hand in
         # ``finally`` can race rclpy's signal thread, which still triggers its
