@@ -102,17 +102,10 @@ def apply_ground_contact(state: list[float],
     bounce, no sliding).  Attitude and its rates are left alone.  A vehicle on
     the ground lifts off as soon as its thrust gives ``z̈ > 0``.
 
-    Parameters
-    ----------
-    state : list of 12 floats
-        x_q [m, m/s, rad, rad/s; world ENU].
-    params : QuadcopterParameters
-
-    Returns
-    -------
-    tuple of (list of float, bool)
-        The corrected state (a new list when corrected) and whether the
-        vehicle is on the ground.
+    :param state: x_q [m, m/s, rad, rad/s; world ENU].
+    :param params: the quadcopter's parameters.
+    :return: The corrected state (a new list when corrected) and whether the vehicle is on the
+        ground.
     """
     ground = params.ground_height
     if state[Z] < ground or (state[Z] == ground and state[Z_DOT] <= 0.0):
@@ -132,23 +125,13 @@ class PlantSimulator:
     :meth:`advance`; the plant integrates the model with classical RK4 at a
     fixed step and then applies :func:`apply_ground_contact`.
 
-    Parameters
-    ----------
-    params : QuadcopterParameters
-    initial_state : array_like, shape (12,), optional
-        x_q at time 0 [m, m/s, rad, rad/s; world ENU]; default: at rest on the
-        ground at the origin.
-    model : {'nonlinear', 'linear'}
-        Eq. (2) (default) or its hover linearisation.
-    step : float
-        Fixed integration step [s], default 0.002 s.
-
-    Raises
-    ------
-    PlantParameterError
-        On an unknown model or a non-positive step.
-    PlantInputError
-        On a malformed initial state.
+    :param params: the quadcopter's parameters.
+    :param initial_state: x_q at time 0 [m, m/s, rad, rad/s; world ENU]; default: at rest on the
+        ground at the origin. (shape (12,), optional)
+    :param model: Eq. (2) (default) or its hover linearisation.
+    :param step: Fixed integration step [s], default 0.002 s.
+    :raises PlantParameterError: On an unknown model or a non-positive step.
+    :raises PlantInputError: On a malformed initial state.
     """
 
     def __init__(self, params: QuadcopterParameters, initial_state: ArrayLike | None = None,
@@ -200,10 +183,7 @@ class PlantSimulator:
 
         Ground contact (:func:`apply_ground_contact`) is applied to the new state.
 
-        Raises
-        ------
-        PlantInputError
-            If ``state`` is malformed or not finite.
+        :raises PlantInputError: If ``state`` is malformed or not finite.
         """
         vector = finite_vector(state, N_STATES, 'state', PlantInputError)
         finite_number(float(time), 'time', PlantParameterError)
@@ -219,23 +199,11 @@ class PlantSimulator:
         simulated time stays exact over many calls (e.g. 0.01 s calls with a
         0.002 s step are 5 steps each; 0.003 s calls alternate 1 and 2 steps).
 
-        Parameters
-        ----------
-        control : array_like, shape (4,)
-            Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]], clipped to the actuator
-            limits by the model.
-        duration : float
-            Time to advance [s], ≥ 0.
-
-        Returns
-        -------
-        ndarray, shape (12,)
-            Copy of the state at the new time.
-
-        Raises
-        ------
-        PlantInputError
-            If ``control`` is malformed, NaN or infinite, or ``duration`` is
+        :param control: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]], clipped to the actuator limits
+            by the model. (shape (4,))
+        :param duration: Time to advance [s], ≥ 0.
+        :return: Copy of the state at the new time.
+        :raises PlantInputError: If ``control`` is malformed, NaN or infinite, or ``duration`` is
             negative or not finite.
         """
         u = finite_vector(control, N_CONTROLS, 'control', PlantInputError)
@@ -285,26 +253,15 @@ def failsafe_control(state: ArrayLike, params: QuadcopterParameters, descent_rat
     ``Υ₁ = −m g`` (u = 0), and the tilt torques keep levelling.  Horizontal
     velocity is not controlled.  The result is clipped to the actuator limits.
 
-    Parameters
-    ----------
-    state : array_like, shape (12,)
-        x_q [m, m/s, rad, rad/s; world ENU].
-    params : QuadcopterParameters
-    descent_rate : float
-        Commanded sink rate [m/s], > 0.
-    attitude_kp, attitude_kd : float
-        PD gains on pitch and roll [1/s², 1/s].
-    yaw_rate_kd : float
-        Damping gain on yaw rate [1/s].
-    climb_rate_kp : float
-        Proportional gain on the climb-rate error [1/s].
-    landed_tolerance : float
-        Height above ground below which the vehicle counts as landed [m].
-
-    Returns
-    -------
-    ndarray, shape (4,)
-        Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
+    :param state: x_q [m, m/s, rad, rad/s; world ENU]. (shape (12,))
+    :param params: the quadcopter's parameters.
+    :param descent_rate: Commanded sink rate [m/s], > 0.
+    :param attitude_kp: P gain on pitch and roll [1/s²].
+    :param attitude_kd: D gain on pitch and roll [1/s].
+    :param yaw_rate_kd: Damping gain on yaw rate [1/s].
+    :param climb_rate_kp: Proportional gain on the climb-rate error [1/s].
+    :param landed_tolerance: Height above ground below which the vehicle counts as landed [m].
+    :return: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
     """
     x = finite_vector(state, N_STATES, 'state', PlantInputError)
     positive_number(float(descent_rate), 'descent_rate', PlantParameterError)

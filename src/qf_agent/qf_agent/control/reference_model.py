@@ -48,10 +48,7 @@ def check_hurwitz(eigenvalues: NDArray[np.complex128]) -> None:
 
     An empty set (the servomechanism's 0-state model) passes.
 
-    Raises
-    ------
-    ReferenceModelError
-        Listing the eigenvalues [1/s].
+    :raises ReferenceModelError: Listing the eigenvalues [1/s].
     """
     if eigenvalues.size and not np.all(eigenvalues.real < 0.0):
         raise ReferenceModelError(
@@ -108,23 +105,13 @@ class ZeroOrderHold:
 class ReferenceModel:
     """LTI reference model (A_r, B_r, C_r, D_r) of eq. (4).
 
-    Parameters
-    ----------
-    A_r : array_like, shape (n_r, n_r)
-        State matrix; must be Hurwitz (all eigenvalues with strictly negative
-        real part).  ``n_r = 0`` is allowed (servomechanism).
-    B_r : array_like, shape (n_r, p)
-        Command input matrix.
-    C_r : array_like, shape (p, n_r)
-        Output matrix.
-    D_r : array_like, shape (p, p)
-        Feedthrough from the command r to y_r.
-
-    Raises
-    ------
-    ReferenceModelError
-        On inconsistent shapes, non-finite entries, or a non-Hurwitz A_r (the
-        message lists the eigenvalues).
+    :param A_r: State matrix; must be Hurwitz (all eigenvalues with strictly negative real part).
+        ``n_r = 0`` is allowed (servomechanism). (shape (n_r, n_r))
+    :param B_r: Command input matrix. (shape (n_r, p))
+    :param C_r: Output matrix. (shape (p, n_r))
+    :param D_r: Feedthrough from the command r to y_r. (shape (p, p))
+    :raises ReferenceModelError: On inconsistent shapes, non-finite entries, or a non-Hurwitz A_r
+        (the message lists the eigenvalues).
     """
 
     A_r: FloatArray
@@ -151,10 +138,7 @@ class ReferenceModel:
     def passthrough(cls, n_outputs: int) -> ReferenceModel:
         """Servomechanism case: A_r, B_r, C_r null (0 states), D_r = I, so y_r = r.
 
-        Parameters
-        ----------
-        n_outputs : int
-            Number p of tracked outputs (and commands).
+        :param n_outputs: Number p of tracked outputs (and commands).
         """
         if n_outputs < 1:
             raise ReferenceModelError(f'n_outputs must be >= 1 but found {n_outputs}')
@@ -177,19 +161,11 @@ class ReferenceModel:
         which, unlike ``place_poles``, accepts the double real pole of a
         critically damped model.
 
-        Parameters
-        ----------
-        poles : array_like, shape (2,) or (n_outputs, 2)
-            Pole pair [1/s] for every output, or one pair per output; complex
-            poles must come in conjugate pairs.
-        n_outputs : int
-            Number p of tracked outputs.
-
-        Raises
-        ------
-        ReferenceModelError
-            On a wrong shape, a pair that is not conjugate, or poles that do
-            not give a Hurwitz A_r.
+        :param poles: Pole pair [1/s] for every output, or one pair per output; complex poles must
+            come in conjugate pairs. (shape (2,) or (n_outputs, 2))
+        :param n_outputs: Number p of tracked outputs.
+        :raises ReferenceModelError: On a wrong shape, a pair that is not conjugate, or poles that
+            do not give a Hurwitz A_r.
         """
         if n_outputs < 1:
             raise ReferenceModelError(f'n_outputs must be >= 1 but found {n_outputs}')
@@ -270,20 +246,11 @@ class ReferenceModel:
         applied to ``[x_r; r; 0]``.  It discretises afresh on every call; a loop
         with a fixed period keeps :meth:`discretise` once instead.
 
-        Parameters
-        ----------
-        x_r : array_like, shape (n_r,)
-            Reference-model state at t.
-        r : array_like, shape (p,)
-            Command held over the step [m, m, m, rad].
-        dt : float
-            Step [s], > 0.
-
-        Returns
-        -------
-        tuple of ndarray
-            x_r(t + dt), shape (n_r,), and ∫ y_r dτ over the step, shape (p,)
-            [units of r · s].
+        :param x_r: Reference-model state at t. (shape (n_r,))
+        :param r: Command held over the step [m, m, m, rad]. (shape (p,))
+        :param dt: Step [s], > 0.
+        :return: x_r(t + dt), shape (n_r,), and ∫ y_r dτ over the step, shape (p,) [units of r ·
+            s].
         """
         x, command = self._check(x_r, r)
         return self.discretise(dt).advance(x, command)
