@@ -4,7 +4,7 @@ MISSION ?= missions/paper_scenario.yaml
 DURATION ?=
 RUN_ARGS ?=
 
-.PHONY: setup run test test-unit test-integration lint clean
+.PHONY: setup run bench test test-unit test-integration lint clean
 
 setup:
 	@tools/setup.sh
@@ -12,6 +12,12 @@ setup:
 run: setup
 	@source tools/qf_env.sh && python tools/run_mission.py --mission $(MISSION) \
 	  $(if $(DURATION),--duration $(DURATION)) $(RUN_ARGS)
+
+# The benchmark suite: a table, bench.json and docs/performance.md (about 15-20 min on
+# 2 cores). Not part of `test`: it needs a quiet machine. BENCH_ARGS=--quick checks it.
+BENCH_ARGS ?=
+bench: setup
+	@source tools/qf_env.sh && python tools/bench.py $(BENCH_ARGS)
 
 # pytest exits 5 when it collected no test: that is a failure here too.
 test: setup lint

@@ -53,6 +53,7 @@ class BagStats:
     :ivar megabytes: size of the bag's files [MB].
     :ivar span_s: receive time from the first to the last odometry [s].
     :ivar quads: quadcopters with odometry in the bag.
+    :ivar window_ns: the control window the periods and latencies are taken from [ns].
     """
 
     control: stats.PeriodStats
@@ -61,6 +62,7 @@ class BagStats:
     megabytes: float = 0.0
     span_s: float = 0.0
     quads: int = 0
+    window_ns: tuple[int, int] = (0, 0)
 
 
 def _stamps(columns: TopicColumns) -> stats.IntArray:
@@ -89,7 +91,8 @@ def read_bag(bag: Path, window_ns: tuple[int, int] | None = None,
     :param window_ns: (start, end) of the flight [ns since the epoch]; control
         stamps outside it are left out of the periods and the latency. None:
         from the latest first control stamp of any agent to the earliest last one
-        (so start-up and shutdown of single nodes do not count).
+        (so start-up and shutdown of single nodes do not count); a window given
+        is narrowed to that too.
     :param period_s: nominal control period [s].
     """
     data = read_columns(bag, _select)
@@ -111,10 +114,13 @@ def read_bag(bag: Path, window_ns: tuple[int, int] | None = None,
                 published, recorded = stats.sequence_counts(seqs[stations == station])
                 uplink_published += published
                 uplink_recorded += recorded
-    if window_ns is None and control:
-        window_ns = (max(int(s.min()) for s, _ in control.values() if len(s)),
-                     min(int(s.max()) for s, _ in control.values() if len(s)))
-    start, end = window_ns if window_ns is not None else (0, 0)
+    start, end = window_ns if window_ns is not None else (0, np.iinfo(np.int64).max)
+    firsts = [int(s.min()) for s, _ in control.values() if len(s)]
+    lasts = [int(s.max()) for s, _ in control.values() if len(s)]
+    if firsts:  # every agent publishing: single nodes starting or stopping do not count
+        start, end = max(start, *firsts), min(end, *lasts)
+    else:
+        start, end = 0, 0
     streams, latencies = [], []
     for quad, (stamps, received) in control.items():
         inside = (stamps >= start) & (stamps <= end)
@@ -132,4 +138,5 @@ def read_bag(bag: Path, window_ns: tuple[int, int] | None = None,
     return BagStats(
         control=stats.pooled_period_stats(streams, period_s),
         latency_ns=np.concatenate(latencies) if latencies else np.zeros(0, dtype=np.int64),
-        kinds=kinds, megabytes=bag_megabytes(bag), span_s=span, quads=len(odom))
+        kinds=kinds, megabytes=bag_megabytes(bag), span_s=span, quads=len(odom),
+        window_ns=(start, end))

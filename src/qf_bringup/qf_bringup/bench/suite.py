@@ -145,11 +145,14 @@ class RunOutcome:
 
 
 def run_mission(root: Path, mission: Path, bag_dir: Path, layout: str, duration: float,
-                extra: tuple[str, ...] = (), timeout: float = 600.0) -> RunOutcome:
+                extra: tuple[str, ...] = (), timeout: float = 600.0,
+                flight: float | None = None) -> RunOutcome:
     """Fly ``mission`` with ``tools/run_mission.py`` and sample its processes meanwhile.
 
     The run gets a free ROS_DOMAIN_ID; after ``timeout`` [s] it is sent SIGINT
-    (it then stops its nodes and still writes the bag).
+    (it then stops its nodes and still writes the bag). With ``flight`` [s] the
+    run is stopped so, ``flight`` seconds after its graph is up, however long
+    the start took (the mission clock may start before the whole graph is up).
     """
     domain = free_domain()
     bag_dir.mkdir(parents=True, exist_ok=True)
@@ -178,7 +181,8 @@ def run_mission(root: Path, mission: Path, bag_dir: Path, layout: str, duration:
     interrupted = False
     while child.poll() is None:
         procs.sample()
-        if time.monotonic() > deadline and not interrupted:
+        late = flight is not None and bool(graph_up) and time.time() > graph_up[0] + flight
+        if (late or time.monotonic() > deadline) and not interrupted:
             child.send_signal(signal.SIGINT)
             interrupted = True
         time.sleep(SAMPLE_PERIOD)
@@ -283,10 +287,15 @@ def wall_row(layout: str, quads: int, outcome: RunOutcome, duration: float,
         return row
     start = outcome.graph_up + WARMUP
     end = min(outcome.graph_up + duration, outcome.ended)
+    # the run is stopped at graph up + duration; its nodes stop after that
     if end <= start:
         row.update(status="failed", reason="flight shorter than the warm-up", log=outcome.tail)
         return row
     bag = read_bag(outcome.bag, (int(start * 1e9), int(end * 1e9)))
+    start, end = bag.window_ns[0] * 1e-9, bag.window_ns[1] * 1e-9
+    if end - start < 1.0:
+        row.update(status="failed", reason="no control window of every agent", log=outcome.tail)
+        return row
     cpu_s, rss, processes = usage(outcome.procs.snapshots, start, end)
     window = end - start
     control = bag.control
@@ -353,8 +362,8 @@ def run_suite(root: Path, options: Options, work: Path, say: Say) -> dict[str, A
         is_reference = (layout, quads) == reference_key
         duration = options.reference_duration if is_reference else options.duration
         say(f"wall clock: {quads} quadcopters, {layout}, {count} processes, {duration:g} s")
-        outcome = run_mission(root, mission_for(root, quads, work), bag_dir, layout, duration,
-                              timeout=300 + 3 * duration)
+        outcome = run_mission(root, mission_for(root, quads, work), bag_dir, layout,
+                              duration + 3600, timeout=300 + 3 * duration, flight=duration)
         row = wall_row(layout, quads, outcome, duration, reference, base_jitter)
         row["flight_s"] = duration
         rows[layout, quads] = row
