@@ -5,7 +5,8 @@
                           [--duration S] [--out bench.json] [--no-docs] [--keep-bags]
 
 Prints a table, writes ``--out`` (default ``bench.json``) and, unless
-``--no-docs``, refreshes ``docs/performance.md`` and ``docs/figures/bench_scaling.png``.
+``--no-docs`` or ``--quick``, refreshes ``docs/performance.md`` and
+``docs/figures/bench_scaling.png``.
 The runs and the statistics are the package ``qf_bringup.bench``; this script
 parses the arguments and prints. ``--quick`` is one layout, the paper's seven
 quadcopters and a few seconds of flight, for checking the suite itself. Exit
@@ -75,9 +76,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--duration", type=seconds, help="seconds of flight per fleet run "
                         f"(default {suite.Options.duration:g}; the reference run flies "
                         f"{suite.Options.reference_duration:g})")
+    parser.add_argument("--budget", type=seconds,
+                        help="seconds the suite aims at; later runs are skipped and say so "
+                             f"(default {suite.Options.budget:g})")
     parser.add_argument("--out", type=Path, default=Path("bench.json"), help="result file")
     parser.add_argument("--no-docs", action="store_true",
-                        help="do not rewrite docs/performance.md and its figure")
+                        help="do not rewrite docs/performance.md and its figure "
+                             "(--quick never does: its numbers are only a check)")
     parser.add_argument("--keep-bags", action="store_true",
                         help="keep the runs' bags (their folder is printed)")
     return parser.parse_args(argv)
@@ -92,6 +97,8 @@ def options(args: argparse.Namespace) -> suite.Options:
         changes["sizes"] = args.sizes
     if args.lockstep_sizes:
         changes["lockstep_sizes"] = args.lockstep_sizes
+    if args.budget:
+        changes["budget"] = args.budget
     if args.duration:
         changes["duration"] = args.duration
         if args.quick:
@@ -115,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")
     print(report.render_text(result))
     print(f"\nqf bench: wrote {args.out} in {result['seconds']:.0f} s")
-    if not args.no_docs:
+    if not (args.no_docs or args.quick):
         for path in report.write_docs(result, ROOT / "docs"):
             print(f"qf bench: wrote {path.relative_to(ROOT)}")
     if not chosen.keep_bags:

@@ -96,7 +96,7 @@ def sections(result: dict[str, Any], markdown: bool) -> list[tuple[str, str]]:
     for run in rec.get("runs", []):
         for k in run["kinds"]:
             rows.append([run["layout"], run["quads"], k["kind"], k["published"], k["recorded"],
-                         k["recorded_pct"], "exact (seq)" if k["exact"] else "from stamps",
+                         k["recorded_pct"], "exact (seq)" if k["exact"] else "stamps (bound)",
                          run["mb_per_quad_minute"], run["ratio"]])
     out.append(("(d) recorder", table(("layout", "quads", "kind", "published", "recorded",
                                        "recorded %", "published is", "MB/quad-min", "x ref"),
@@ -184,6 +184,19 @@ def render_markdown(result: dict[str, Any]) -> str:
         "from 2 s after the graph is up to the end of `--duration`. CPU and RSS are summed "
         "over the run's processes (found by its ROS_DOMAIN_ID in /proc/PID/environ) and "
         "divided by the quadcopters; CPU is % of one core.", "",
+        "Control-path latency: each control's receive time at the recorder minus the stamp of "
+        "the odometry it was computed from (the latest odometry stamped at or before the "
+        "control's stamp). The recorder stamps a message when its callback runs, so a busy "
+        "recorder adds its own queueing to the figure: it is an upper bound of what the plant "
+        "sees. Recorder counts: uplink `seq` numbers are consecutive per station, so their "
+        "gaps are exact losses; for odometry and control the published count is inferred "
+        "from the stamps' periods, which also counts periods the publisher itself missed "
+        "(a bound on the losses, not a measure).", "",
+        "Runs: the paper scenario for 7 quadcopters, generated fleets (`tools/make_mission.py`, "
+        "7 per formation where 7 divides the size, else near-square) for the others. A size "
+        "is skipped when it needs more processes than 20 per core, when a smaller fleet of "
+        "the same layout already missed more than 5 % of its periods, or when the time "
+        "budget is spent; the table says which.", "",
         f"![quadcopters against real-time factor and missed periods]({FIGURE})", ""]
     for title, body in sections(result, markdown=True):
         lines += [f"## {title}", "", body, ""]

@@ -49,6 +49,8 @@ GIVE_UP_PCT = 5.0
 """A layout that missed more control periods [%] is not tried with more quadcopters."""
 LOCKSTEP_GIVE_UP_RTF = 0.05
 """A layout slower than this in lockstep is not tried with more quadcopters."""
+WALL_SHARE = 0.65
+LOCKSTEP_SHARE = 0.92
 WARMUP = 2.0  # [s] after the graph is up before the measurement window opens
 SAMPLE_PERIOD = 0.5  # [s] between /proc snapshots
 GRAPH_UP = "graph up after"
@@ -69,13 +71,16 @@ class Options:
     max_processes: int = PROCESSES_PER_CORE * (os.cpu_count() or 1)
     keep_bags: bool = False
     quick: bool = False
+    budget: float = 20 * 60.0
+    """[s] the whole suite aims at: wall-clock runs start only in the first
+    :data:`WALL_SHARE` of it, lockstep runs only before :data:`LOCKSTEP_SHARE`."""
 
 
 def quick_options(layouts: tuple[str, ...] | None = None) -> Options:
     """One layout, the paper's seven quadcopters, a few seconds of flight."""
     return Options(sizes=(PAPER_QUADS,), layouts=(layouts or LAYOUTS)[:1],
                    lockstep_sizes=(PAPER_QUADS,), duration=5.0, reference_duration=5.0,
-                   lockstep_duration=2.0, pingpong_duration=3.0, quick=True)
+                   lockstep_duration=2.0, pingpong_duration=3.0, quick=True, budget=3600.0)
 
 
 def fleet_shape(quads: int) -> tuple[int, int]:
@@ -334,6 +339,7 @@ def largest_real_time(rows: list[dict[str, Any]],
 
 def run_suite(root: Path, options: Options, work: Path, say: Say) -> dict[str, Any]:
     """Every section of the benchmark; the result is what ``bench.json`` holds."""
+    began = time.monotonic()
     result: dict[str, Any] = {"machine": machine(), "options": asdict(options),
                               "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     cores = os.cpu_count() or 1
@@ -359,6 +365,9 @@ def run_suite(root: Path, options: Options, work: Path, say: Say) -> dict[str, A
         if layout in given_up:
             rows[layout, quads] = skipped(layout, quads, given_up[layout])
             continue
+        if time.monotonic() - began > WALL_SHARE * options.budget and rows:
+            rows[layout, quads] = skipped(layout, quads, f"time budget ({options.budget:g} s)")
+            continue
         is_reference = (layout, quads) == reference_key
         duration = options.reference_duration if is_reference else options.duration
         say(f"wall clock: {quads} quadcopters, {layout}, {count} processes, {duration:g} s")
@@ -381,7 +390,8 @@ def run_suite(root: Path, options: Options, work: Path, say: Say) -> dict[str, A
     result["largest_real_time"] = largest_real_time(wall, options.layouts)
     result["latency"] = latency_section(reference, base)
     result["recorder"] = recorder_section(reference, wall)
-    result["lockstep"] = lockstep_section(root, options, work, cores, say)
+    result["lockstep"] = lockstep_section(root, options, work, cores, say,
+                                          began + LOCKSTEP_SHARE * options.budget)
     longest = max((r for r in wall if r["status"] == "ok"),
                   key=lambda r: (r["span_s"], r["quads"]), default=None)
     if longest is not None:
@@ -422,8 +432,11 @@ def recorder_section(reference: dict[str, Any] | None,
 
 
 def lockstep_section(root: Path, options: Options, work: Path, cores: int,
-                     say: Say) -> dict[str, Any]:
-    """(c): lockstep real-time factor per layout and size, when ``--clock`` exists."""
+                     say: Say, until: float) -> dict[str, Any]:
+    """(c): lockstep real-time factor per layout and size, when ``--clock`` exists.
+
+    :param until: no run starts after this ``time.monotonic()``.
+    """
     if not offers_lockstep(root):
         return {"available": False, "reason": "run_mission.py has no --clock in this tree",
                 "rows": []}
@@ -434,6 +447,8 @@ def lockstep_section(root: Path, options: Options, work: Path, cores: int,
         for quads in sorted(options.lockstep_sizes):
             formations, _ = fleet_shape(quads) if quads != PAPER_QUADS else (2, 0)
             count = process_count(layout, quads, formations, cores)
+            if time.monotonic() > until and not stop:
+                stop = f"time budget ({options.budget:g} s)"
             if count > options.max_processes or stop:
                 rows.append(skipped(layout, quads, stop or f"{count} processes > "
                                     f"{options.max_processes}"))
