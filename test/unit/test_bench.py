@@ -155,3 +155,38 @@ def test_the_docs_writer_writes_the_page_and_the_figure_it_links(tmp_path: Path)
     assert f"]({report.FIGURE})" in page
     assert (tmp_path / report.FIGURE).stat().st_size > 1000
     assert "| pool | 7 | 0.80 | 1.00 |" in page
+
+
+def test_lockstep_runs_stop_growing_once_a_layout_falls_below_the_give_up_factor(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    factors = {7: 0.9, 49: 0.01, 100: 0.5}
+    calls: list[tuple[str, int]] = []
+
+    def fake_run(root: Path, mission: Path, bag_dir: Path, layout: str, duration: float,
+                 **kwargs: Any) -> suite.RunOutcome:
+        quads = int(mission.stem)
+        calls.append((layout, quads))
+        return suite.RunOutcome(None, 0, None, 0.0, None,  # type: ignore[arg-type]
+                                {"real_time_factor": factors[quads]})
+
+    monkeypatch.setattr(suite, "offers_lockstep", lambda root: True)
+    monkeypatch.setattr(suite, "mission_for", lambda root, quads, work: Path(f"{quads}.yaml"))
+    monkeypatch.setattr(suite, "run_mission", fake_run)
+    options = suite.Options(layouts=("per-node", "pool"), lockstep_sizes=(7, 49, 100),
+                            max_processes=40)
+    section = suite.lockstep_section(tmp_path, options, tmp_path, 2, lambda line: None,
+                                     until=float("inf"))
+    assert calls == [("per-node", 7), ("pool", 7), ("pool", 49)]
+    rows = {(r["layout"], r["quads"]): r for r in section["rows"]}
+    assert rows["per-node", 49]["reason"] == "106 processes > 40"  # 1 + 7 + 2 x 49
+    assert rows["pool", 49]["ratio"] == pytest.approx(0.01 / 0.9)
+    assert rows["pool", 100]["reason"].startswith("49 quadcopters already at real-time factor")
+
+
+def test_without_clock_the_lockstep_section_is_not_available(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setattr(suite, "offers_lockstep", lambda root: False)
+    section = suite.lockstep_section(tmp_path, suite.Options(), tmp_path, 2, lambda line: None,
+                                     until=float("inf"))
+    assert section["available"] is False
+    assert report.NOT_AVAILABLE in report.render_text({**result(), "lockstep": section})
