@@ -90,19 +90,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def options(args: argparse.Namespace) -> suite.Options:
     base = suite.quick_options(args.layouts) if args.quick else suite.Options()
-    changes: dict[str, object] = {"keep_bags": args.keep_bags}
-    if args.layouts:
-        changes["layouts"] = args.layouts
-    if args.sizes:
-        changes["sizes"] = args.sizes
-    if args.lockstep_sizes:
-        changes["lockstep_sizes"] = args.lockstep_sizes
-    if args.budget:
-        changes["budget"] = args.budget
-    if args.duration:
-        changes["duration"] = args.duration
-        if args.quick:
-            changes["reference_duration"] = args.duration
+    given = {name: getattr(args, name)
+             for name in ("layouts", "sizes", "lockstep_sizes", "budget", "duration")}
+    changes: dict[str, object] = {k: v for k, v in given.items() if v}
+    changes["keep_bags"] = args.keep_bags
+    if args.duration and args.quick:
+        changes["reference_duration"] = args.duration
     return dataclasses.replace(base, **changes)  # type: ignore[arg-type]
 
 
@@ -114,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     def say(line: str) -> None:
         print(f"[bench {time.monotonic() - started:6.0f} s] {line}", file=sys.stderr, flush=True)
 
+    (ROOT / "bags").mkdir(exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix=".bench-", dir=ROOT / "bags"))
     if chosen.keep_bags:
         say(f"bags go to {work / 'bags'}")
