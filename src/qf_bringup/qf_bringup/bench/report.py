@@ -108,6 +108,9 @@ def sections(result: dict[str, Any], markdown: bool) -> list[tuple[str, str]]:
                      [[ana["bag"], ana["quads"], ana["flight_min"], ana["seconds"],
                        ana["seconds_per_flight_min"], ana["projected_10_min_paper_s"],
                        ana["raw_read_s"], ana["ratio_to_raw_read"]]], markdown)
+        body += (f"\nprojection: {ana.get('projection', 'upper bound')} (start-up "
+                 f"{fmt(ana.get('startup_s'))} s, {fmt(ana.get('marginal_s_per_min'))} s per "
+                 "flight minute)")
     else:
         body = f"not measured: {ana.get('error', 'no result')}"
     out.append(("(e) analyze_bag.py", body))

@@ -263,20 +263,39 @@ def raw_read_seconds(bag: Path) -> float:
     return time.perf_counter() - started
 
 
-def analysis_time(root: Path, bag: Path, flight_s: float, quads: int) -> dict[str, Any]:
-    """``tools/analyze_bag.py`` on ``bag``, timed as a user runs it, and per flight minute."""
+def time_analysis(root: Path, bag: Path) -> tuple[float, int]:
+    """(seconds, exit code) of ``tools/analyze_bag.py`` on ``bag``, as a user runs it."""
     with tempfile.TemporaryDirectory() as tmp:
         started = time.perf_counter()
         done = subprocess.run([sys.executable, str(root / "tools/analyze_bag.py"), str(bag),
                                "--out", tmp], capture_output=True, text=True, cwd=root,
                               check=False)
-        seconds = time.perf_counter() - started
+        return time.perf_counter() - started, done.returncode
+
+
+def analysis_time(root: Path, bag: Path, flight_s: float, quads: int,
+                  short: tuple[Path, float] | None = None) -> dict[str, Any]:
+    """(e): ``tools/analyze_bag.py`` on the longest bag, per flight minute, and projected
+    to 10 minutes of the paper's seven quadcopters.
+
+    With ``short`` (a shorter bag of as many quadcopters and its flight [s]) the
+    two times give the start-up cost and the cost per minute apart; without, the
+    projection scales the whole time, start-up included (an upper bound).
+    """
+    seconds, code = time_analysis(root, bag)
     raw = raw_read_seconds(bag)
     minutes = flight_s / 60.0
     per_minute = seconds / minutes if minutes > 0 else float("nan")
+    fixed, marginal = 0.0, per_minute
+    if short is not None:
+        short_s, _ = time_analysis(root, short[0])
+        fixed_slope = np.polyfit([short[1] / 60.0, minutes], [short_s, seconds], 1)
+        marginal, fixed = float(fixed_slope[0]), max(0.0, float(fixed_slope[1]))
     return {"bag": bag.name, "quads": quads, "flight_min": minutes, "seconds": seconds,
-            "exit_code": done.returncode, "seconds_per_flight_min": per_minute,
-            "projected_10_min_paper_s": per_minute * 10 * PAPER_QUADS / quads,
+            "exit_code": code, "seconds_per_flight_min": per_minute,
+            "startup_s": fixed, "marginal_s_per_min": marginal,
+            "projected_10_min_paper_s": fixed + marginal * 10 * PAPER_QUADS / quads,
+            "projection": "start-up + per minute" if short else "upper bound",
             "raw_read_s": raw, "ratio_to_raw_read": stats.ratio(seconds, raw)}
 
 
@@ -396,8 +415,12 @@ def run_suite(root: Path, options: Options, work: Path, say: Say) -> dict[str, A
                   key=lambda r: (r["span_s"], r["quads"]), default=None)
     if longest is not None:
         say(f"analyze_bag.py on {longest['bag']}")
-        result["analysis"] = analysis_time(root, bag_dir / longest["bag"], longest["span_s"],
-                                           longest["quads"])
+        shorter = [r for r in wall if r["status"] == "ok" and r["quads"] == longest["quads"]
+                   and r["span_s"] < 0.6 * longest["span_s"]]
+        short = min(shorter, key=lambda r: r["span_s"], default=None)
+        result["analysis"] = analysis_time(
+            root, bag_dir / longest["bag"], longest["span_s"], longest["quads"],
+            None if short is None else (bag_dir / short["bag"], short["span_s"]))
     else:
         result["analysis"] = {"error": "no run finished"}
     result["machine"]["load_average_end"] = list(os.getloadavg())
