@@ -10,7 +10,7 @@ Prints a table, writes ``--out`` (default ``bench.json``) and, unless
 The runs and the statistics are the package ``qf_bringup.bench``; this script
 parses the arguments and prints. ``--quick`` is one layout, the paper's seven
 quadcopters and a few seconds of flight, for checking the suite itself. Exit
-codes: 0 written, 2 bad arguments.
+codes: 0 written, 2 bad arguments, 130 interrupted.
 """
 
 from __future__ import annotations
@@ -111,7 +111,12 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(tempfile.mkdtemp(prefix=".bench-", dir=ROOT / "bags"))
     if chosen.keep_bags:
         say(f"bags go to {work / 'bags'}")
-    result = suite.run_suite(ROOT, chosen, work, say)
+    try:
+        result = suite.run_suite(ROOT, chosen, work, say)
+    except KeyboardInterrupt:  # the runs' nodes got the same SIGINT and stop on their own
+        print("bench: interrupted; nothing written", file=sys.stderr)
+        shutil.rmtree(work, ignore_errors=True)
+        return 130
     result["seconds"] = time.monotonic() - started
     args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")
     print(report.render_text(result))

@@ -42,6 +42,7 @@ LAYOUTS = ("per-node", "per-quadcopter", "per-formation", "pool")
 WALL_SIZES = (7, 14, 28, 49, 100)
 LOCKSTEP_SIZES = (7, 49, 100, 200)
 PAPER_QUADS = 7
+PAPER_FORMATIONS = 2  # the triangle and the parallelogram
 PAPER_MISSION = Path("missions/paper_scenario.yaml")
 PROCESSES_PER_CORE = 20
 """More processes than this per core are not started (the size is skipped)."""
@@ -96,6 +97,11 @@ def fleet_shape(quads: int) -> tuple[int, int]:
     agents = min((d for d in range(1, quads + 1) if quads % d == 0),
                  key=lambda d: (abs(d - math.sqrt(quads)), -d))
     return quads // agents, agents
+
+
+def formation_count(quads: int) -> int:
+    """Formations of the mission :func:`mission_for` flies with ``quads`` quadcopters."""
+    return PAPER_FORMATIONS if quads == PAPER_QUADS else fleet_shape(quads)[0]
 
 
 def process_count(layout: str, quads: int, formations: int, cores: int) -> int:
@@ -375,7 +381,7 @@ def run_suite(root: Path, options: Options, work: Path, say: Say) -> dict[str, A
     given_up: dict[str, str] = {}
     reference: dict[str, Any] | None = None
     for layout, quads in order:
-        formations, _ = fleet_shape(quads) if quads != PAPER_QUADS else (2, 0)
+        formations = formation_count(quads)
         count = process_count(layout, quads, formations, cores)
         if count > options.max_processes:
             reason = f"{count} processes > {options.max_processes} ({PROCESSES_PER_CORE}/core)"
@@ -468,7 +474,7 @@ def lockstep_section(root: Path, options: Options, work: Path, cores: int,
         first: float | None = None
         stop = ""
         for quads in sorted(options.lockstep_sizes):
-            formations, _ = fleet_shape(quads) if quads != PAPER_QUADS else (2, 0)
+            formations = formation_count(quads)
             count = process_count(layout, quads, formations, cores)
             if time.monotonic() > until and not stop:
                 stop = f"time budget ({options.budget:g} s)"
