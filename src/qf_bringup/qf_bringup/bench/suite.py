@@ -486,7 +486,8 @@ def lockstep_section(root: Path, options: Options, work: Path, cores: int,
             outcome = run_mission(root, mission_for(root, quads, work), work / "bags", layout,
                                   options.lockstep_duration, extra=("--clock", "lockstep"),
                                   timeout=240 + 20 * options.lockstep_duration)
-            rtf = float(outcome.summary.get("real_time_factor", float("nan")))
+            value = outcome.summary.get("real_time_factor")
+            rtf = float(value) if isinstance(value, int | float) else math.nan
             if first is None and quads == PAPER_QUADS:
                 first = rtf
             ran = math.isfinite(rtf)
