@@ -328,3 +328,119 @@ def test_model_following_is_smoother_and_cheaper_and_servo_is_faster(mass: float
     assert following.effort() < servo.effort()
     assert servo_info['RiseTime'] < following_info['RiseTime']  # 10-90 %
     assert servo_info['SettlingTime'] < following_info['SettlingTime']  # 2 %
+
+
+# -- actuator limits and anti-windup ------------------------------------------------
+
+def guarded_run(scheme: str, mass: float, step: tuple[float, float, float, float], *,
+                guard: bool, duration: float = 40.0,
+                starved: tuple[int, int, int] | None = None) -> Run:
+    """Hover at (0, 0, 20 m), then ``step``; with ``guard`` the law knows the limits.
+
+    ``starved = (first, count, periods)``: from control period ``first`` on, ``count``
+    periods go by in updates of ``periods`` each (a late loop, Υ held meanwhile).
+    """
+    params = dyn.QuadcopterParameters(mass=mass)
+    start = hover_at((0.0, 0.0, 20.0))
+    simulator = PlantSimulator(params, start, model='nonlinear')
+    controller = make_controller(scheme, dyn.linear_model(params), period=CONTROL_PERIOD,
+                                 limits=dyn.control_bounds(params) if guard else None)
+    controller.reset(simulator.state)
+    command = dyn.linear_model(params).C @ start + np.array(step)
+    times, outputs, controls, states = [], [], [], []
+    done = 0
+    while done < round(duration / CONTROL_PERIOD):
+        periods = 1
+        if starved is not None and starved[0] <= done < starved[0] + starved[1]:
+            periods = starved[2]
+        state = simulator.state
+        upsilon = controller.update(state, command, periods)
+        times.append(simulator.time)
+        outputs.append((state - start)[[dyn.X, dyn.Y, dyn.Z, dyn.PSI]])
+        controls.append(upsilon)
+        states.append(state)
+        simulator.advance(upsilon, periods * CONTROL_PERIOD)
+        done += periods
+    return Run(np.array(times), np.array(outputs), np.array(controls), np.array(states),
+               controller)
+
+
+def overshoot(run: Run, axis: int, step: float) -> float:
+    """Largest excursion past the commanded step along output ``axis`` [m]."""
+    return float(np.max(run.outputs[:, axis] * np.sign(step)) - abs(step))
+
+
+def within_limits(run: Run, mass: float) -> bool:
+    lower, upper = dyn.control_bounds(dyn.QuadcopterParameters(mass=mass))
+    return bool(np.all(run.controls >= lower) and np.all(run.controls <= upper))
+
+
+def test_control_bounds_are_the_limits_the_plant_applies() -> None:
+    params = dyn.QuadcopterParameters(mass=2.0)
+    lower, upper = dyn.control_bounds(params)
+    wild = np.array([[1e3, -1e3, 1e3, -1e3], [-1e3, 1e3, -1e3, 1e3], [1.0, 2.0, -3.0, 4.0]])
+    for control_vector in wild:
+        assert_array_equal(np.clip(control_vector, lower, upper),
+                           dyn.saturate_control(control_vector, params))
+
+
+@pytest.mark.parametrize('mass', MASSES)
+def test_a_60_m_climb_stays_within_the_limits_and_does_not_wind_up(mass: float) -> None:
+    step = (0.0, 0.0, 60.0, 0.0)
+    guarded = guarded_run('servo', mass, step, guard=True)
+    unguarded = guarded_run('servo', mass, step, guard=False)
+    assert within_limits(guarded, mass)
+    assert guarded.controller.saturated.shape == (4,)
+    # measured: 12.2 m (2 kg) and 9.6 m (3 kg) guarded; the unguarded law overshoots
+    # by 183 m / 156 m, falls back and hits the ground
+    assert overshoot(guarded, 2, 60.0) < 15.0
+    assert overshoot(unguarded, 2, 60.0) > 100.0
+    assert_allclose(guarded.outputs[-1], step, atol=1e-2)
+    assert unguarded.states[:, dyn.Z].min() < 1.0  # the unguarded one crashed
+
+
+@pytest.mark.parametrize('mass', MASSES)
+def test_a_40_m_step_in_x_saturating_the_pitch_torque_overshoots_less_guarded(
+        mass: float) -> None:
+    step = (40.0, 0.0, 0.0, 0.0)
+    guarded = guarded_run('servo', mass, step, guard=True)
+    unguarded = guarded_run('servo', mass, step, guard=False)
+    assert within_limits(guarded, mass)
+    assert not within_limits(unguarded, mass)  # the paper's law asks for more than 20 rad/s²
+    # measured: 0.66 m / 0.80 m guarded against 1.35 m / 1.26 m unguarded
+    assert overshoot(guarded, 0, 40.0) < 1.0
+    assert overshoot(unguarded, 0, 40.0) > 1.2
+    assert_allclose(guarded.outputs[-1], step, atol=1e-2)
+
+
+@pytest.mark.parametrize('scheme', SCHEMES)
+def test_a_step_inside_the_limits_is_identical_with_and_without_the_guard(scheme: str) -> None:
+    step = (5.0, -5.0, 3.0, 0.5)
+    guarded = guarded_run(scheme, 2.0, step, guard=True, duration=10.0)
+    unguarded = guarded_run(scheme, 2.0, step, guard=False, duration=10.0)
+    assert within_limits(unguarded, 2.0)
+    assert_array_equal(guarded.controls, unguarded.controls)
+    assert_array_equal(guarded.states, unguarded.states)
+    assert not guarded.controller.saturated.any()
+
+
+@pytest.mark.parametrize('mass', MASSES)
+def test_a_starved_loop_during_a_saturated_climb_does_not_diverge(mass: float) -> None:
+    """3 s of 100 ms gaps (10 periods per update) from 1 s into a 60 m climb."""
+    step = (0.0, 0.0, 60.0, 0.0)
+    starved = (100, 300, 10)
+    guarded = guarded_run('servo', mass, step, guard=True, duration=60.0, starved=starved)
+    unguarded = guarded_run('servo', mass, step, guard=False, duration=60.0, starved=starved)
+    assert within_limits(guarded, mass)
+    assert overshoot(guarded, 2, 60.0) < 15.0  # measured 9.1 m (2 kg), 10.4 m (3 kg)
+    assert_allclose(guarded.outputs[-1], step, atol=1e-2)
+    assert np.ptp(guarded.outputs[-500:, 2]) < 1e-2  # settled over the last 5 s
+    assert overshoot(unguarded, 2, 60.0) > 100.0
+
+
+def test_limits_must_be_ordered_and_of_the_control_size() -> None:
+    gains = design('servo', 2.0).gains
+    with pytest.raises(ControllerInputError, match='expected lower < upper'):
+        LqrPiController(gains, CONTROL_PERIOD, (np.ones(4), np.zeros(4)))
+    with pytest.raises(ControllerInputError, match=r'expected shape \(4,\)'):
+        LqrPiController(gains, CONTROL_PERIOD, (np.zeros(3), np.ones(3)))

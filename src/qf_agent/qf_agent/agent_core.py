@@ -19,7 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from qf_common.vocabulary import AgentMode, CommandSource, Scheme
-from qf_model import POSITION_INDICES, PSI, QuadcopterParameters, linear_model
+from qf_model import (
+    POSITION_INDICES,
+    PSI,
+    QuadcopterParameters,
+    control_bounds,
+    linear_model,
+)
 
 from .control import lqr_pi
 from .control.restart import RestartingController
@@ -117,7 +123,8 @@ class AgentCore:
             q_integral=s.q_integral, q_plant=s.q_plant,
             q_reference=s.q_reference[0] if len(s.q_reference) == 1 else s.q_reference,
             r_control=s.r_control,
-            reference_poles=s.reference_poles if s.scheme == Scheme.MODEL_FOLLOWING else None)
+            reference_poles=s.reference_poles if s.scheme == Scheme.MODEL_FOLLOWING else None,
+            limits=control_bounds(quad) if s.actuator_guard else None)
         self.controller = RestartingController(law, [-quad.mass * quad.gravity, 0.0, 0.0, 0.0])
         self.guidance = SlotGuidance(s.formation_offset, quad.ground_height, s.landing_rate)
         self.neighbours = NearestNeighbour(s.agent, s.neighbour_timeout)

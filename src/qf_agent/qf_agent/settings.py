@@ -55,6 +55,9 @@ class AgentSettings:
     reference_poles: tuple[float, ...] = setting(
         DEFAULT_REFERENCE_POLES,
         "reference-model poles per tracked output [rad/s] (model_following)")
+    actuator_guard: bool = setting(
+        True, "saturate the control to the actuator limits of the vehicle and integrate "
+        "conditionally (anti-windup); false: the paper's unlimited law")
     relay_neighbours: tuple[int, ...] = setting(
         (0,), "agents whose relays this agent accepts (0: none)")
     watch_namespaces: tuple[str, ...] = setting(

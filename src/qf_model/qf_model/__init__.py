@@ -8,6 +8,7 @@ output vectors.  Pure numerics: no rclpy in this package.
 from .dynamics import (
     Actuation,
     StateSpaceMatrices,
+    control_bounds,
     limited_actuation,
     linear_model,
     linear_rates,
@@ -69,6 +70,7 @@ __all__ = [
     'PlantParameterError',
     'QuadcopterParameters',
     'StateSpaceMatrices',
+    'control_bounds',
     'hover_state',
     'limited_actuation',
     'linear_model',

@@ -84,6 +84,30 @@ def limited_actuation(control: Sequence[float] | FloatArray,
     )
 
 
+def control_bounds(params: QuadcopterParameters) -> tuple[FloatArray, FloatArray]:
+    """Lower and upper bounds of Υ that the actuators deliver (:func:`limited_actuation`).
+
+    ::
+
+        −m g ≤ Υ₁ ≤ max_thrust − m g                        [N]
+        −max_angular_acceleration ≤ τ_ψ, τ_θ, τ_φ ≤ +max_angular_acceleration   [rad/s²]
+
+    Parameters
+    ----------
+    params : QuadcopterParameters
+
+    Returns
+    -------
+    tuple of ndarray, shape (4,) each
+        (lower, upper) of Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]];
+        ``np.clip(Υ, lower, upper)`` equals :func:`saturate_control`.
+    """
+    limit = params.max_angular_acceleration
+    lower = np.array([-params.hover_thrust, -limit, -limit, -limit])
+    upper = np.array([params.thrust_limit - params.hover_thrust, limit, limit, limit])
+    return lower, upper
+
+
 def saturate_control(control: FloatArray, params: QuadcopterParameters) -> FloatArray:
     """Apply the actuator limits to Υ.
 

@@ -29,6 +29,27 @@ control law (eq. 19, :class:`LqrPiController`) is::
     ė_y = y_q − y_r,     Υ = −K_I e_y − K_xq x_q − K_xr x_r
                            = K_I ∫ (y_r − y_q) dt − K_xq x_q − K_xr x_r
 
+Actuator limits and anti-windup (not in the paper, :class:`LqrPiController` with
+``limits``).  The paper's law assumes unlimited actuators.  Given the bounds
+``Υ_min ≤ Υ ≤ Υ_max`` of the vehicle (``qf_model.control_bounds``), the law sends::
+
+    Υ_v = −K_I e_y − K_xq x_q − K_xr x_r,     Υ = clip(Υ_v, Υ_min, Υ_max)
+
+and integrates conditionally, in the control coordinates of the integrator.  The
+increment of e_y over the hold, ``Δe = y_q nT − ∫ y_r dt``, moves the control by
+``ΔΥ_I = −K_I Δe``; on each channel i where Υ_v is at or beyond a bound and ΔΥ_I,i
+points further out (``Υ_v,i ≥ Υ_max,i`` and ``ΔΥ_I,i > 0``, or ``Υ_v,i ≤ Υ_min,i``
+and ``ΔΥ_I,i < 0``) that part is dropped::
+
+    ΔΥ'_I,i = 0 on those channels, ΔΥ_I,i elsewhere,     e_y ← e_y − K_I⁺ ΔΥ'_I
+
+(K_I⁺ = K_I⁻¹ for the square quadcopter design).  Integration towards the inside
+goes on, so the law leaves the bound as soon as the error changes sign, and the
+other channels integrate exactly as before.  The rate form of the design (eq. 13,
+R weighs Υ̇) is kept: the guard only removes the part of Υ̇ that the integrator would
+spend against a bound.  Where no bound is reached the law is the paper's, bit for
+bit (the guard does not touch e_y then).
+
 Units: x_q as in :mod:`qf_model` ([x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇,
 φ, φ̇] in m, m/s, rad, rad/s; world ENU), y_q = y_r = r = [x, y, z, ψ]
 [m, m, m, rad], e_y in [m·s, m·s, m·s, rad·s], Υ = [u − m g [N], τ_ψ, τ_θ,
@@ -487,8 +508,9 @@ class LqrPiController:
     exactly (:class:`ZeroOrderHold`, computed once here) and
     ``e_y ← e_y + y_q T − ∫ y_r dt`` (y_q held, ∫ y_r exact).  The
     servomechanism is this same class with ``ReferenceModel.passthrough``
-    (no x_r, ``y_r = r``).  Υ is not saturated here; the plant's actuator
-    limits apply.
+    (no x_r, ``y_r = r``).  Without ``limits`` Υ is not saturated here (the
+    plant's actuator limits apply); with them Υ is clipped to the limits and
+    e_y is integrated conditionally (anti-windup, module docstring).
 
     Parameters
     ----------
@@ -496,15 +518,31 @@ class LqrPiController:
         From :func:`design_lqr_pi`.
     period : float
         Control period T [s], > 0 (0.01 s at 100 Hz).
+    limits : (array_like, array_like), optional
+        (Υ_min, Υ_max), shape (m_q,) each, Υ_min < Υ_max, in the units of Υ
+        (``qf_model.control_bounds(params)``); None for the paper's unlimited law.
 
     Raises
     ------
     ControllerInputError
-        If ``period`` is not finite and > 0.
+        If ``period`` is not finite and > 0, or the limits are malformed.
     """
 
-    def __init__(self, gains: LqrPiGains, period: float = DEFAULT_CONTROL_PERIOD) -> None:
+    def __init__(self, gains: LqrPiGains, period: float = DEFAULT_CONTROL_PERIOD,
+                 limits: tuple[ArrayLike, ArrayLike] | None = None) -> None:
         self._gains = gains
+        m_q = gains.K_I.shape[0]
+        self._limits: tuple[FloatArray, FloatArray] | None = None
+        if limits is not None:
+            lower = finite_vector(limits[0], m_q, 'lower control limit', ControllerInputError)
+            upper = finite_vector(limits[1], m_q, 'upper control limit', ControllerInputError)
+            if not np.all(lower < upper):
+                raise ControllerInputError(
+                    f'control limits: expected lower < upper but found {lower.tolist()} '
+                    f'and {upper.tolist()}')
+            self._limits = (lower, upper)
+        self._k_i_inverse = np.linalg.pinv(gains.K_I)
+        self._saturated = np.zeros(m_q, dtype=bool)
         a_q, _, c_q, d_q = gains.plant
         self._c_q = c_q
         self._d_q = d_q
@@ -532,6 +570,17 @@ class LqrPiController:
     def period(self) -> float:
         """Control period T [s]: the time each :meth:`update` advances."""
         return self._hold.period
+
+    @property
+    def limits(self) -> tuple[FloatArray, FloatArray] | None:
+        """(Υ_min, Υ_max) the law saturates to, None for the paper's unlimited law."""
+        return None if self._limits is None else (self._limits[0].copy(),
+                                                  self._limits[1].copy())
+
+    @property
+    def saturated(self) -> NDArray[np.bool_]:
+        """Per control channel, whether the last update's Υ was held at a limit."""
+        return self._saturated.copy()
 
     @property
     def initialised(self) -> bool:
@@ -645,6 +694,9 @@ class LqrPiController:
         if not self._initialised:
             self.reset(x, command)
         upsilon = self._control(x)
+        if self._limits is not None:
+            unlimited = upsilon
+            upsilon = np.clip(unlimited, *self._limits)
         y_q = self._c_q @ x + self._d_q @ upsilon
         self._y_q = y_q
         self._y_r = self._model.output(self._x_r, command)
@@ -652,9 +704,26 @@ class LqrPiController:
         for _ in range(periods):
             x_r, piece = self._hold.advance(x_r, command)
             y_r_integral = y_r_integral + piece
-        self._e_y = self._e_y + y_q * (periods * self._hold.period) - y_r_integral
+        increment = y_q * (periods * self._hold.period) - y_r_integral
+        if self._limits is not None:
+            increment = self._conditional_increment(unlimited, increment)
+        self._e_y = self._e_y + increment
         self._x_r = x_r
         return upsilon
+
+    def _conditional_increment(self, unlimited: FloatArray, increment: FloatArray) -> FloatArray:
+        """Δe without its part that drives a saturated channel further out (anti-windup)."""
+        assert self._limits is not None
+        lower, upper = self._limits
+        high, low = unlimited >= upper, unlimited <= lower
+        self._saturated = high | low
+        if not self._saturated.any():
+            return increment  # the paper's law, untouched
+        push = -(self._gains.K_I @ increment)  # ΔΥ_I
+        outward = (high & (push > 0.0)) | (low & (push < 0.0))
+        if not outward.any():
+            return increment
+        return np.asarray(-(self._k_i_inverse @ np.where(outward, 0.0, push)), dtype=float)
 
 
 # -- schemes ----------------------------------------------------------------------
@@ -686,8 +755,12 @@ def make_controller(scheme: str, plant: PlantMatrices, *,
                     q_integral: ArrayLike | None = None,
                     q_plant: ArrayLike | None = None, q_reference: ArrayLike | None = None,
                     r_control: ArrayLike | None = None,
-                    reference_poles: ArrayLike | None = None) -> LqrPiController:
+                    reference_poles: ArrayLike | None = None,
+                    limits: tuple[ArrayLike, ArrayLike] | None = None) -> LqrPiController:
     """Design and build the controller of a scheme ('servo' or 'model_following').
+
+    ``limits`` = (Υ_min, Υ_max) turns on saturation and anti-windup
+    (:class:`LqrPiController`); None keeps the paper's unlimited law.
 
     Weights left as None take the module defaults (``DEFAULT_*``, defined for
     the 12-state, 4-input, 4-output quadcopter plant); ``reference_poles``
@@ -707,4 +780,4 @@ def make_controller(scheme: str, plant: PlantMatrices, *,
         DEFAULT_Q_PLANT if q_plant is None else q_plant,
         DEFAULT_Q_REFERENCE if q_reference is None else q_reference,
         DEFAULT_R_CONTROL if r_control is None else r_control)
-    return LqrPiController(gains, period)
+    return LqrPiController(gains, period, limits)
