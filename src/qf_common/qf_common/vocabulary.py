@@ -80,6 +80,17 @@ class AgentMode(StrEnum):
     """On the ground after a landing."""
 
 
+class FenceShape(StrEnum):
+    """Horizontal shape of a geofence (mission ``geofence``, parameter ``geofence_shape``)."""
+
+    NONE = "none"
+    """No geofence."""
+    BOX = "box"
+    """Axis-aligned box: ``[x_min, x_max, y_min, y_max]`` [m; world]."""
+    CYLINDER = "cylinder"
+    """Vertical cylinder: ``[x_centre, y_centre, radius]`` [m; world]."""
+
+
 class CommandSource(StrEnum):
     """Where an agent's command comes from (``AgentStatus.command_source``).
 

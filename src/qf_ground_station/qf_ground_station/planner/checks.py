@@ -13,7 +13,9 @@ when
    (:func:`~.separation.min_slot_distance`);
 4. the footprints of two formations overlap while their altitude bands are
    closer than ``mission.min_altitude_separation``
-   (:func:`~.separation.check_altitude_separation`).
+   (:func:`~.separation.check_altitude_separation`);
+5. with a ``mission.geofence``: a quadcopter starts outside it, or its slot
+   leaves it at a sampled time (the message names formation, agent and time).
 
 The message names the fields, as the loader's do: ``formations[i].plan`` for
 the formations concerned, ``formations[i].agents[j].initial_position`` for a
@@ -41,6 +43,7 @@ def check_plan(mission: Mission) -> None:
     """
     _check_initial_positions(mission)
     _check_plan_geometry(mission)
+    _check_geofence(mission, times=separation.plan_times(mission, mission.sample_dt))
 
 
 def _refuse(mission: Mission, path: str, detail: str) -> MissionError:
@@ -96,3 +99,29 @@ def _check_plan_geometry(mission: Mission) -> None:
                       f'of formations {conflict.formations[0]} and {conflict.formations[1]} '
                       f'overlapping at t = {conflict.time:.6g} s with a vertical gap of '
                       f'{conflict.vertical_gap:.3g} m between their slots')
+
+
+def _check_geofence(mission: Mission, times: np.ndarray) -> None:
+    """Start positions and every sampled slot inside the mission's geofence."""
+    fence = mission.geofence
+    if fence is None:
+        return
+    for f_index, formation in enumerate(mission.formations):
+        for a_index, agent in enumerate(formation.agents):
+            if not fence.contains(agent.initial_position):
+                raise _refuse(mission, f'formations[{f_index}].agents[{a_index}].'
+                              'initial_position',
+                              f'expected a start inside the geofence ({fence.describe()}), '
+                              f'found quadcopter {agent.id} at '
+                              f'{list(agent.initial_position)} m')
+    for f_index, formation in enumerate(mission.formations):
+        positions = VirtualLeaderTrajectory(formation).sample_many(times)
+        for agent in formation.agents:
+            slots = positions + np.asarray(agent.offset)
+            for k, slot in enumerate(slots):
+                if not fence.contains(slot):
+                    raise _refuse(mission, f'formations[{f_index}].plan',
+                                  f'expected every slot inside the geofence '
+                                  f'({fence.describe()}), found formation {formation.id} '
+                                  f'quadcopter {agent.id} at '
+                                  f'{np.round(slot, 3).tolist()} m at t = {times[k]:.6g} s')

@@ -24,7 +24,10 @@ for:
   built: start positions, slots above the ground, slot separation between
   every pair of slots and altitude separation between every pair of formations
   whose footprints overlap;
-* faults: unknown agents or formations, a restart without a stop.
+* faults: unknown agents or formations, a restart without a stop;
+* the optional ``geofence``: exactly one of ``box`` (``x``, ``y``: [min, max]) or
+  ``cylinder`` (``centre`` [x, y], ``radius``), and a ``ceiling`` above the ground;
+  :func:`~.checks.check_plan` then refuses slots and start positions outside it.
 
 Frames and units: positions are in the ``world`` frame (ENU, z up) in metres,
 times in seconds of mission time (t = 0 when the mission starts), yaw in
@@ -45,7 +48,8 @@ from typing import Any, NoReturn, TypeVar
 import yaml
 
 from qf_common.checks import is_finite_number
-from qf_common.vocabulary import FLIGHT_PHASES, Phase, Scheme
+from qf_common.geofence import Geofence, GeofenceError
+from qf_common.vocabulary import FLIGHT_PHASES, FenceShape, Phase, Scheme
 from qf_ground_station.planner.checks import check_plan
 from qf_ground_station.planner.model import (
     AgentSpec,
@@ -261,7 +265,8 @@ def _list(value: Any, path: str, what: str, *, nonempty: bool = True) -> list[An
 
 _ROOT = '(top level)'
 _TOP_KEYS = ('mission', 'formations')
-_TOP_OPTIONAL = ('faults',)
+_TOP_OPTIONAL = ('faults', 'geofence')
+_FENCE_SHAPES = (str(FenceShape.BOX), str(FenceShape.CYLINDER))
 _MISSION_KEYS = ('name', 'min_separation', 'min_altitude_separation', 'footprint_margin')
 _MISSION_OPTIONAL = ('max_speed', 'min_sweep_period', 'sample_dt')
 _FORMATION_KEYS = ('id', 'scheme', 'mass', 'agents', 'plan')
@@ -336,10 +341,51 @@ def _parse(data: Any, source: str) -> Mission:
         formations=tuple(formations),
         faults=(),
         source=source,
+        geofence=_parse_geofence(top['geofence']) if 'geofence' in top else None,
     )
     check_plan(mission)
     faults = _parse_faults(top.get('faults', []), mission)
     return replace(mission, faults=faults)
+
+
+def _interval(value: Any, path: str) -> tuple[float, float]:
+    """[min, max], two finite numbers with min < max."""
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(is_finite_number(v) for v in value) or not value[0] < value[1]):
+        _fail(path, f'expected [min, max], two finite numbers with min < max, found '
+                    f'{_show(value)}')
+    return float(value[0]), float(value[1])
+
+
+def _parse_geofence(raw: Any) -> Geofence:
+    """``geofence: {box: {x: [min, max], y: [min, max]} | cylinder: {centre, radius},
+    ceiling}``."""
+    path = 'geofence'
+    fence = _mapping(raw, path, 'the geofence', ('ceiling',), _FENCE_SHAPES)
+    shapes = [shape for shape in _FENCE_SHAPES if shape in fence]
+    if len(shapes) != 1:
+        _fail(path, f'expected exactly one of {", ".join(_FENCE_SHAPES)}, found '
+                    f'{", ".join(shapes) or "none"}')
+    ceiling = _number(fence['ceiling'], f'{path}.ceiling', positive=True)
+    shape = FenceShape(shapes[0])
+    shape_path = f'{path}.{shape}'
+    if shape == FenceShape.BOX:
+        box = _mapping(fence[shape], shape_path, 'a box', ('x', 'y'))
+        bounds: tuple[float, ...] = (*_interval(box['x'], f'{shape_path}.x'),
+                                     *_interval(box['y'], f'{shape_path}.y'))
+    else:
+        cylinder = _mapping(fence[shape], shape_path, 'a cylinder', ('centre', 'radius'))
+        centre = cylinder['centre']
+        if (not isinstance(centre, (list, tuple)) or len(centre) != 2
+                or not all(is_finite_number(v) for v in centre)):
+            _fail(f'{shape_path}.centre', f'expected 2 finite numbers [x, y], found '
+                                          f'{_show(centre)}')
+        radius = _number(cylinder['radius'], f'{shape_path}.radius', positive=True)
+        bounds = (float(centre[0]), float(centre[1]), radius)
+    try:
+        return Geofence(shape, bounds, ceiling)
+    except GeofenceError as error:
+        _fail(path, str(error))
 
 
 def _parse_formation(raw: Any, path: str, limits: _Limits,

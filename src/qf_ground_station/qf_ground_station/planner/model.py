@@ -23,6 +23,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from qf_common.geofence import Geofence
 from qf_common.vocabulary import Phase, Scheme
 
 Vector3 = tuple[float, float, float]
@@ -235,6 +236,7 @@ class Mission:
     :ivar sample_dt: step of the common mission-time grid of the plan checks [s].
     :ivar formations: the formations, in file order; any number, ids unique.
     :ivar faults: injected faults, sorted by ``at`` (stable).
+    :ivar geofence: the volume every slot and start position must stay in, or None.
     :ivar source: file name or label the mission came from.
     """
 
@@ -248,6 +250,7 @@ class Mission:
     formations: tuple[FormationPlan, ...]
     faults: tuple[Fault, ...] = ()
     source: str = '<mission>'
+    geofence: Geofence | None = None
 
     @property
     def duration(self) -> float:
