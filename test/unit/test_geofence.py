@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
+from test_mission_validation import valid
 
 from qf_common.geofence import (
     Geofence,
@@ -17,8 +18,6 @@ from qf_common.geofence import (
 )
 from qf_common.vocabulary import FenceShape
 from qf_ground_station.planner import MissionError, parse_mission
-
-from test_mission_validation import valid
 
 BOX = Geofence(FenceShape.BOX, (-10.0, 10.0, -5.0, 5.0), 30.0)
 CYLINDER = Geofence(FenceShape.CYLINDER, (0.0, 0.0, 10.0), 30.0)

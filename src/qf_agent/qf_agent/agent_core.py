@@ -18,6 +18,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from qf_common.geofence import fence_from_parameters
 from qf_common.vocabulary import AgentMode, CommandSource, Scheme
 from qf_model import (
     POSITION_INDICES,
@@ -37,6 +38,7 @@ from .failover.source_selection import (
 )
 from .guidance import SlotGuidance
 from .neighbours import NearestNeighbour
+from .separation_guard import SeparationGuard
 from .settings import AgentSettings
 
 FloatArray = NDArray[np.float64]
@@ -84,6 +86,8 @@ class AgentReport:
     control_effort: float  #: ||Υ||_2 (mixed units: N and rad/s²)
     nearest_neighbour: int
     nearest_neighbour_distance: float  #: [m]; NaN without a neighbour
+    geofence_clamped: bool = False  #: the tracked slot was moved into the geofence
+    separation_hold: bool = False  #: holding position: a neighbour within min_separation
 
 
 @dataclass(frozen=True)
@@ -128,6 +132,10 @@ class AgentCore:
         self.controller = RestartingController(law, [-quad.mass * quad.gravity, 0.0, 0.0, 0.0])
         self.guidance = SlotGuidance(s.formation_offset, quad.ground_height, s.landing_rate)
         self.neighbours = NearestNeighbour(s.agent, s.neighbour_timeout)
+        self.geofence = fence_from_parameters(s.geofence_shape, s.geofence_bounds,
+                                              s.geofence_ceiling, quad.ground_height)
+        self.separation_guard = SeparationGuard(s.min_separation, s.separation_hysteresis)
+        self._geofence_clamped = False
         self.period = law.period
         self._relay_period = RELAY_PERIOD_SLACK / s.relay_rate
         self._state: FloatArray | None = None
@@ -200,13 +208,37 @@ class AgentCore:
         self._command_age, self._slot = selection.command_age, guidance.commanded_slot
         self._command = selection.command
         mode_change = (before, guidance.mode) if guidance.mode != before else None
+        reference = self._guarded(guidance.reference, guidance.mode, position, now)
         try:
-            control = self.controller.step(state, guidance.reference, guidance.mode, periods)
+            control = self.controller.step(state, reference, guidance.mode, periods)
         except ValueError as error:
             return Period(None, selection.switched, mode_change, str(error))
         if control is not None:
             self._control = control
         return Period(control, selection.switched, mode_change, None)
+
+    def _guarded(self, reference: FloatArray | None, mode: str, position: FloatArray,
+                 now: float) -> FloatArray | None:
+        """The reference after the run-time guards: separation hold, then the geofence.
+
+        The separation guard acts while tracking or holding (not landing); the fence
+        clamp acts on every reference, so it has the last word.
+        """
+        if reference is None:
+            self.separation_guard.reset()
+            self._geofence_clamped = False
+            return None
+        if mode in (AgentMode.TRACKING, AgentMode.HOLDING):
+            nearest, _ = self.neighbours.nearest(position, now)
+            reference = self.separation_guard.update(
+                reference, position, self.neighbours.position_of(nearest, now)).reference
+        else:
+            self.separation_guard.reset()
+        if self.geofence is None:
+            return reference
+        clamped = self.geofence.clamp(reference[:3])
+        self._geofence_clamped = bool(np.any(clamped != reference[:3]))
+        return np.array([*clamped, reference[3]]) if self._geofence_clamped else reference
 
     def _periods_since_last_step(self, now: float) -> int:
         """Whole control periods since the previous step: 1 on time, at most MAX_STEP."""
@@ -239,4 +271,6 @@ class AgentCore:
             yaw=math.nan if state is None else float(state[PSI]),
             tracking_error=tracking_error, formation_error=formation_error,
             control_effort=float(np.linalg.norm(self._control)),
-            nearest_neighbour=nearest, nearest_neighbour_distance=distance)
+            nearest_neighbour=nearest, nearest_neighbour_distance=distance,
+            geofence_clamped=self._geofence_clamped,
+            separation_hold=self.separation_guard.holding)

@@ -94,6 +94,8 @@ def status_message(report: AgentReport, stamp: Time) -> AgentStatus:
     msg.control_effort = report.control_effort
     msg.nearest_neighbour = report.nearest_neighbour
     msg.nearest_neighbour_distance = report.nearest_neighbour_distance
+    msg.geofence_clamped = report.geofence_clamped
+    msg.separation_hold = report.separation_hold
     return msg
 
 
@@ -108,7 +110,8 @@ def report_from_status(msg: AgentStatus) -> AgentReport:
         tracking_error=_triple(msg.tracking_error),
         formation_error=_triple(msg.formation_error),
         control_effort=float(msg.control_effort), nearest_neighbour=int(msg.nearest_neighbour),
-        nearest_neighbour_distance=float(msg.nearest_neighbour_distance))
+        nearest_neighbour_distance=float(msg.nearest_neighbour_distance),
+        geofence_clamped=bool(msg.geofence_clamped), separation_hold=bool(msg.separation_hold))
 
 
 def point(values: Sequence[float] | FloatArray) -> Point:

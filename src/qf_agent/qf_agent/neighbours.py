@@ -60,3 +60,10 @@ class NearestNeighbour:
                 if not dist >= distance:  # also true while distance is NaN
                     nearest, distance = agent, dist
         return nearest, distance
+
+    def position_of(self, agent: int, now: float) -> FloatArray | None:
+        """Last reported position of ``agent`` [m; world] while fresh, else None."""
+        heard = self._heard.get(int(agent))
+        if heard is None or now - heard[0] > self.timeout:
+            return None
+        return heard[1].copy()

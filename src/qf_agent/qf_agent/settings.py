@@ -89,6 +89,21 @@ class AgentSettings:
         1.0, "a watched agent's status older than this no longer counts for the "
         "nearest-neighbour distance [s]", range=_TIMEOUT)
 
+    geofence_shape: str = setting(
+        "none", "geofence shape: none, box or cylinder (from the mission's geofence)")
+    geofence_bounds: tuple[float, ...] = setting(
+        (0.0,), "geofence bounds [m; world]: box [x_min, x_max, y_min, y_max], "
+        "cylinder [x_centre, y_centre, radius]")
+    geofence_ceiling: float = setting(
+        1000.0, "geofence ceiling [m; world z]; the ground is the floor", range=(0.1, 1e5))
+    min_separation: float = setting(
+        0.0, "run-time separation: closer than this to the nearest watched neighbour the "
+        "agent holds its position [m] (0: off; from the mission's min_separation)",
+        range=(0.0, 1e4))
+    separation_hysteresis: float = setting(
+        1.0, "the hold ends once the neighbour is min_separation plus this away [m]",
+        range=(0.0, 100.0))
+
     @property
     def neighbours(self) -> frozenset[int]:
         """Agents whose relays are accepted (``relay_neighbours`` without the 0s)."""

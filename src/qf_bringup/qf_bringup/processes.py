@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qf_common.geofence import NO_FENCE_PARAMETERS
 from qf_common.names import formation_namespace, quad_namespace
 from qf_ground_station.planner import Mission
 
@@ -154,6 +155,8 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
                       {**common, "bag_path": str(bag_path)}, "recorder")]
     peers = standby_peers(mission.formation_ids)
     all_quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
+    fence = (NO_FENCE_PARAMETERS if mission.geofence is None
+             else mission.geofence.parameters())
     for plan in mission.formations:
         peer = peers[plan.id]
         ns = formation_namespace(plan.id)
@@ -166,7 +169,7 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
             nodes.append(NodeSpec(
                 f"{qns}/plant", "qf_plant_sim.plant_node", qns, "plant",
                 {**common, "formation": plan.id, "agent": agent.id, "mass": plan.mass,
-                 "initial_position": [float(v) for v in agent.initial_position]},
+                 "initial_position": [float(v) for v in agent.initial_position], **fence},
                 "plant", plan.id, agent.id))
             nodes.append(NodeSpec(
                 f"{qns}/agent", "qf_agent.agent_node", qns, "agent",
@@ -176,7 +179,8 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
                  # the nearest neighbour among its own formation: the other
                  # formation is kept apart in height by the stations
                  "watch_namespaces": [quad_namespace(f, a) for f, a in all_quads
-                                      if f == plan.id and a != agent.id]},
+                                      if f == plan.id and a != agent.id],
+                 "min_separation": mission.min_separation, **fence},
                 "agent", plan.id, agent.id))
     return nodes
 

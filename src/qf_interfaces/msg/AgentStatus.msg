@@ -38,3 +38,10 @@ float64 control_effort
 uint32 nearest_neighbour
 # distance to it [m]; NaN when no neighbour has been heard from
 float64 nearest_neighbour_distance
+# true when the tracked slot lay outside the mission's geofence and was clamped
+# onto its boundary this period (parameters geofence_shape/bounds/ceiling)
+bool geofence_clamped
+# true while the run-time separation guard holds position: the nearest watched
+# neighbour came within min_separation and is not yet min_separation +
+# separation_hysteresis away
+bool separation_hold

@@ -10,6 +10,10 @@ failsafe takes over: it levels the attitude and descends at
 ``failsafe_descent_rate`` until it touches the ground, then cuts the motors.
 It hands back to the agent as soon as valid control arrives again.
 
+Geofence (``geofence_shape``, ``geofence_bounds``, ``geofence_ceiling``, from the
+mission): a state that leaves the fence engages the same failsafe for the rest of
+the run (the vehicle descends and lands where it is); the plant logs it once.
+
 Time comes from the node clock, so the plant runs on sim time too: each tick
 advances the model by the clock time elapsed since the last tick.
 """
@@ -24,6 +28,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from qf_common.checks import all_finite
+from qf_common.geofence import fence_from_parameters
 from qf_common.lifecycle import run_node
 from qf_common.names import quad_topic
 from qf_common.parameters import declare_settings, setting
@@ -57,6 +62,13 @@ class PlantSettings:
         read_only=False)
     failsafe_descent_rate: float = setting(
         0.5, "failsafe descent speed [m/s]", range=(0.05, 5.0), read_only=False)
+    geofence_shape: str = setting(
+        "none", "geofence shape: none, box or cylinder; leaving it engages the failsafe")
+    geofence_bounds: tuple[float, ...] = setting(
+        (0.0,), "geofence bounds [m; world]: box [x_min, x_max, y_min, y_max], "
+        "cylinder [x_centre, y_centre, radius]")
+    geofence_ceiling: float = setting(
+        1000.0, "geofence ceiling [m; world z]; the ground is the floor", range=(0.1, 1e5))
 
 
 class PlantNode(Node):
@@ -76,6 +88,9 @@ class PlantNode(Node):
                 f"found {initial_position}"
             )
         self.params = QuadcopterParameters(mass=float(mass))
+        self.geofence = fence_from_parameters(s.geofence_shape, s.geofence_bounds,
+                                              s.geofence_ceiling, self.params.ground_height)
+        self._fence_breached = False
         state = np.zeros(N_STATES)
         state[[X, Y, Z]] = initial_position
         state[PSI] = initial_yaw
@@ -129,12 +144,19 @@ class PlantNode(Node):
                 )
             else:
                 self.get_logger().info(f"quad{self.agent}: control received, agent in command")
-        if stale:
+        if self._fence_breached or stale:
             control = failsafe_control(self.sim.state, self.params, self.descent_rate)
         else:
             control = self._control
         # long gaps (a stalled process) are integrated with the held control
         state = self.sim.advance(control, min(elapsed, 1.0))
+        if (self.geofence is not None and not self._fence_breached
+                and not self.geofence.contains(state[[X, Y, Z]])):
+            self._fence_breached = True
+            self.get_logger().error(
+                f"quad{self.agent}: left the geofence ({self.geofence.describe()}) at "
+                f"{[round(float(v), 2) for v in state[[X, Y, Z]]]} m: failsafe (level, "
+                "descend, motors off on the ground) for the rest of the run")
         self._odom_pub.publish(
             odometry_from_state(state, self.get_clock().now().to_msg(), self.agent)
         )
