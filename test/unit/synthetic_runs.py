@@ -145,7 +145,7 @@ class SyntheticBag:
             position=self.point(position), yaw=0.0, tracking_error=self.vector(error),
             formation_error=self.vector(error), control_effort=0.0, nearest_neighbour=0,
             nearest_neighbour_distance=math.nan, geofence_clamped=False,
-            separation_hold=False)
+            separation_hold=False, refused_inputs=0)
         self.add(f"/formation{formation}/quad{agent}/status", "qf_interfaces/msg/AgentStatus",
                  t, msg)
 

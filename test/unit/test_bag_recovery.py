@@ -104,7 +104,7 @@ def _status(value: float) -> bytes:
         commanded_position=point, reference=point, position=point, yaw=0.0,
         tracking_error=vector, formation_error=vector, control_effort=value,
         nearest_neighbour=2, nearest_neighbour_distance=20.0, geofence_clamped=False,
-        separation_hold=False,
+        separation_hold=False, refused_inputs=0,
     )
     return bytes(STORE.serialize_cdr(msg, STATUS_TYPE))
 

@@ -37,6 +37,7 @@ from .failover.source_selection import (
     Transition,
 )
 from .guidance import SlotGuidance
+from .input_checks import Refusals
 from .neighbours import NearestNeighbour
 from .separation_guard import SeparationGuard
 from .settings import AgentSettings
@@ -88,6 +89,7 @@ class AgentReport:
     nearest_neighbour_distance: float  #: [m]; NaN without a neighbour
     geofence_clamped: bool = False  #: the tracked slot was moved into the geofence
     separation_hold: bool = False  #: holding position: a neighbour within min_separation
+    refused_inputs: int = 0  #: input messages refused so far (:mod:`.input_checks`)
 
 
 @dataclass(frozen=True)
@@ -136,6 +138,7 @@ class AgentCore:
                                               s.geofence_ceiling, quad.ground_height)
         self.separation_guard = SeparationGuard(s.min_separation, s.separation_hysteresis)
         self._geofence_clamped = False
+        self.refusals = Refusals()
         self.period = law.period
         self._relay_period = RELAY_PERIOD_SLACK / s.relay_rate
         self._state: FloatArray | None = None
@@ -273,4 +276,5 @@ class AgentCore:
             control_effort=float(np.linalg.norm(self._control)),
             nearest_neighbour=nearest, nearest_neighbour_distance=distance,
             geofence_clamped=self._geofence_clamped,
-            separation_hold=self.separation_guard.holding)
+            separation_hold=self.separation_guard.holding,
+            refused_inputs=self.refusals.total)

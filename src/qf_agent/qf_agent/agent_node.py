@@ -13,12 +13,12 @@ from __future__ import annotations
 
 from typing import Any, Final
 
+import numpy as np
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from qf_common.checks import all_finite
 from qf_common.lifecycle import run_node
 from qf_common.links import change_cuts
 from qf_common.names import quad_topic
@@ -28,6 +28,7 @@ from qf_common.vocabulary import CommandSource
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
 from . import conversions as cv
+from . import input_checks as checks
 from .agent_core import AgentCore
 from .settings import AgentSettings
 
@@ -82,11 +83,17 @@ class AgentNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _refuse(self, kind: str, reason: str) -> None:
+        """Count and log a refused input message (one call site, one severity)."""
+        count = self.core.refusals.count(kind)
+        self.get_logger().error(f"quad{self.settings.agent}: refused {kind} ({count} so far): "
+                                f"{reason}", throttle_duration_sec=LOG_THROTTLE)
+
     def _on_odometry(self, msg: Odometry) -> None:
         state = cv.state_from_odometry(msg)
-        if not all_finite(state):
-            self.get_logger().error(f"quad{self.settings.agent}: refused non-finite odometry",
-                                    throttle_duration_sec=LOG_THROTTLE)
+        problem = checks.state_problem(state)
+        if problem is not None:
+            self._refuse("odom", problem)
             return
         self.core.on_odometry(state)
 
@@ -95,8 +102,11 @@ class AgentNode(Node):
         try:
             command = cv.command_from_message(msg)
         except ValueError as error:
-            self.get_logger().error(f"quad{self.settings.agent}: refused uplink command: {error}",
-                                    throttle_duration_sec=LOG_THROTTLE)
+            self._refuse("uplink", str(error))
+            return
+        problem = checks.command_problem(command, int(msg.formation), self.settings.formation)
+        if problem is not None:
+            self._refuse("uplink", problem)
             return
         position = self.core.on_uplink(command, now)
         if position is not None:
@@ -109,15 +119,29 @@ class AgentNode(Node):
         try:
             command = cv.command_from_message(msg.command)
         except ValueError as error:
-            self.get_logger().error(
-                f"quad{self.settings.agent}: refused relay from quad{msg.relayed_by}: {error}",
-                throttle_duration_sec=LOG_THROTTLE)
+            self._refuse("relay", f"from quad{msg.relayed_by}: {error}")
             return
-        self.core.selector.on_relay(int(msg.relayed_by), cv.position_of(msg.relayer_position),
-                                    command, self._now())
+        relayer = cv.position_of(msg.relayer_position)
+        problem = (checks.sender_problem(int(msg.relayed_by), self.settings.neighbours, "relay")
+                   or checks.position_problem(relayer, "relayer position")
+                   or checks.command_problem(command, int(msg.command.formation),
+                                             self.settings.formation))
+        if problem is not None:
+            self._refuse("relay", problem)
+            return
+        self.core.selector.on_relay(int(msg.relayed_by), relayer, command, self._now())
 
     def _on_neighbour_status(self, msg: AgentStatus) -> None:
-        self.core.neighbours.heard(int(msg.agent), cv.position_of(msg.position), self._now())
+        position = cv.position_of(msg.position)
+        if not np.all(np.isfinite(position)):
+            return  # NaN: the neighbour has no odometry yet (AgentStatus.position)
+        problem = checks.position_problem(position, "neighbour position")
+        if int(msg.formation) != self.settings.formation:
+            problem = f"status of quad{msg.agent} of formation {msg.formation}"
+        if problem is not None:
+            self._refuse("neighbour status", problem)
+            return
+        self.core.neighbours.heard(int(msg.agent), position, self._now())
 
     # -- periodic work --------------------------------------------------------
     def _control_step(self) -> None:

@@ -96,6 +96,7 @@ def status_message(report: AgentReport, stamp: Time) -> AgentStatus:
     msg.nearest_neighbour_distance = report.nearest_neighbour_distance
     msg.geofence_clamped = report.geofence_clamped
     msg.separation_hold = report.separation_hold
+    msg.refused_inputs = report.refused_inputs
     return msg
 
 
@@ -111,7 +112,8 @@ def report_from_status(msg: AgentStatus) -> AgentReport:
         formation_error=_triple(msg.formation_error),
         control_effort=float(msg.control_effort), nearest_neighbour=int(msg.nearest_neighbour),
         nearest_neighbour_distance=float(msg.nearest_neighbour_distance),
-        geofence_clamped=bool(msg.geofence_clamped), separation_hold=bool(msg.separation_hold))
+        geofence_clamped=bool(msg.geofence_clamped), separation_hold=bool(msg.separation_hold),
+        refused_inputs=int(msg.refused_inputs))
 
 
 def point(values: Sequence[float] | FloatArray) -> Point:

@@ -45,3 +45,7 @@ bool geofence_clamped
 # neighbour came within min_separation and is not yet min_separation +
 # separation_hysteresis away
 bool separation_hold
+# input messages refused since start (uplink, relay, odom, watched statuses): NaN,
+# inf, magnitudes beyond the bounds of qf_agent.input_checks, another formation, or
+# a sender that is not a configured neighbour
+uint32 refused_inputs
