@@ -55,6 +55,9 @@ class AgentSettings:
     reference_poles: tuple[float, ...] = setting(
         DEFAULT_REFERENCE_POLES,
         "reference-model poles per tracked output [rad/s] (model_following)")
+    actuator_guard: bool = setting(
+        True, "saturate the control to the actuator limits of the vehicle and integrate "
+        "conditionally (anti-windup); false: the paper's unlimited law")
     relay_neighbours: tuple[int, ...] = setting(
         (0,), "agents whose relays this agent accepts (0: none)")
     watch_namespaces: tuple[str, ...] = setting(
@@ -85,6 +88,21 @@ class AgentSettings:
     neighbour_timeout: float = setting(
         1.0, "a watched agent's status older than this no longer counts for the "
         "nearest-neighbour distance [s]", range=_TIMEOUT)
+
+    geofence_shape: str = setting(
+        "none", "geofence shape: none, box or cylinder (from the mission's geofence)")
+    geofence_bounds: tuple[float, ...] = setting(
+        (0.0,), "geofence bounds [m; world]: box [x_min, x_max, y_min, y_max], "
+        "cylinder [x_centre, y_centre, radius]")
+    geofence_ceiling: float = setting(
+        1000.0, "geofence ceiling [m; world z]; the ground is the floor", range=(0.1, 1e5))
+    min_separation: float = setting(
+        0.0, "run-time separation: closer than this to the nearest watched neighbour the "
+        "agent holds its position [m] (0: off; from the mission's min_separation)",
+        range=(0.0, 1e4))
+    separation_hysteresis: float = setting(
+        1.0, "the hold ends once the neighbour is min_separation plus this away [m]",
+        range=(0.0, 100.0))
 
     @property
     def neighbours(self) -> frozenset[int]:
