@@ -2,6 +2,7 @@
 """Fly a qf mission: every node as its own process, recorded to an MCAP bag.
 
     python tools/run_mission.py --mission missions/paper_scenario.yaml [--duration S] [--bag-dir DIR]
+        [--clock wall|lockstep] [--max-speed X] [--layout L]
 
 The mission file is validated before anything starts (exit code 2 on a bad
 file, with the field named). The script starts the recorder, the ground
@@ -10,6 +11,11 @@ up, shows progress, applies the mission's scripted faults, and at the end (or
 on Ctrl-C) stops every node cleanly, recorder last, so the bag is complete.
 It prints a summary computed from the bag and exits 0 when every quadcopter
 finished within --tolerance of its slot, 1 otherwise, 130 on Ctrl-C.
+
+``--clock lockstep`` runs the whole graph on sim time stepped by this script
+(``/clock``, :mod:`qf_common.lockstep`): trajectories no longer depend on the
+machine's load or the process layout, and the run goes as fast as the CPU
+allows, or at most ``--max-speed`` times real time.
 """
 
 from __future__ import annotations
@@ -30,7 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 from qf_analysis.summary import render, summarize
 from qf_bringup import processes as proc
 from qf_bringup.monitor import MissionMonitor
-from qf_bringup.run import Run, StopRequest
+from qf_bringup.run import CLOCKS, LockstepClock, Run, StopRequest
 from qf_ground_station.planner import MissionError, load_mission
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +72,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--executor", choices=("single", "events"), default="single",
                         help="executor of composed processes: rclpy's SingleThreadedExecutor "
                              "or the experimental EventsExecutor (default single)")
+    parser.add_argument("--clock", choices=CLOCKS, default="wall",
+                        help="wall: real time (default, what a field deployment runs); "
+                             "lockstep: sim time over /clock, stepped by this script")
+    parser.add_argument("--max-speed", type=positive_float,
+                        help="lockstep: at most this many times real time (default: as fast "
+                             "as the CPU allows)")
+    parser.add_argument("--lockstep-timeout", type=positive_float, default=2.0,
+                        help="lockstep: a node that does not acknowledge a step within this "
+                             "many wall seconds is declared dead (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser.parse_args(argv)
 
@@ -95,7 +110,10 @@ def main(argv: list[str] | None = None) -> int:
     if bag.exists():
         print(f"run_mission: {bag} exists already", file=sys.stderr)
         return 2
-    run = Run(mission, args.mission, bag, domain, args.layout, args.executor)
+    if args.max_speed is not None and args.clock != "lockstep":
+        print("run_mission: --max-speed needs --clock lockstep", file=sys.stderr)
+        return 2
+    run = Run(mission, args.mission, bag, domain, args.layout, args.executor, args.clock)
     print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, {mission.duration:.0f} s plan), "
           f"ROS_DOMAIN_ID={domain}; inspect with: ROS_DOMAIN_ID={domain} python tools/qf_topic.py echo "
           f"/formation1/quad1/status", flush=True)
@@ -105,46 +123,75 @@ def main(argv: list[str] | None = None) -> int:
     stop = StopRequest()
     stop.install()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    monitor = MissionMonitor(run.quads, list(mission.formation_ids))
+    lockstep = (LockstepClock(run, args.lockstep_timeout, args.max_speed)
+                if args.clock == "lockstep" else None)
+    monitor = MissionMonitor(run.quads, list(mission.formation_ids),
+                             lockstep.barrier if lockstep else None)
+    if lockstep:
+        lockstep.monitor = monitor
     end_time = args.duration if args.duration else mission.duration + args.settle
     result = 1
+    rtf = float("nan")
     try:
         run.start_all()
         started = time.monotonic()
-        # the graph is up when every agent and station has reported
-        while len(monitor.agents) < len(run.quads) or len(monitor.stations) < len(mission.formation_ids):
+        # the graph is up when every agent and station has reported (lockstep: when
+        # every participant has announced itself and every topic is matched)
+        while (lockstep.waiting_for() if lockstep else
+               len(monitor.agents) < len(run.quads)
+               or len(monitor.stations) < len(mission.formation_ids)):
             if stop.requested:
                 break
-            rclpy.spin_once(monitor, timeout_sec=0.1)
+            monitor.spin_once(0.1)
             dead = [p.name for p in run.processes if p.popen is not None and p.popen.poll() is not None]
             if dead:
                 print(f"run_mission: nodes exited during start-up: {', '.join(dead)} "
                       f"(logs in {run.log_dir})", file=sys.stderr)
                 return 1
             if time.monotonic() - started > args.startup_timeout:
-                missing = [a for _, a in run.quads if a not in monitor.agents]
+                missing = ([str(a) for _, a in run.quads if a not in monitor.agents]
+                           if lockstep is None else lockstep.waiting_for())
                 print(f"run_mission: graph not up after {args.startup_timeout:g} s "
-                      f"(no status from quads {missing})", file=sys.stderr)
+                      f"(waiting for {', '.join(missing[:10])})", file=sys.stderr)
                 return 1
         if not stop.requested:
-            print(f"qf: graph up after {time.monotonic() - started:.1f} s, flying", flush=True)
+            print(f"qf: graph up after {time.monotonic() - started:.1f} s, flying "
+                  f"({args.clock} clock)", flush=True)
         last_line = 0.0
+        clock: float | None = None
+        first: tuple[float, float] | None = None  # (mission clock, wall) when it started
         while not stop.requested:
-            rclpy.spin_once(monitor, timeout_sec=0.05)
-            clock = run.mission_clock(monitor)
+            if lockstep is None:
+                monitor.spin_once(0.05)
+                clock = run.mission_clock(monitor)
+            else:
+                for line in lockstep.advance():
+                    print(line, flush=True)
+                clock = run.mission_clock(monitor, lockstep.now)
+                if lockstep.now > 3 * end_time + args.startup_timeout + 60:
+                    print("run_mission: the mission clock did not start in sim time; stopping",
+                          file=sys.stderr)
+                    result = 0
+                    break
             if clock is not None:
+                first = first or (clock, time.monotonic())
                 run.apply_due_faults(monitor, clock)
                 if clock >= end_time:
                     result = 0
                     break
             if not args.quiet and time.monotonic() - last_line >= 5.0:
                 last_line = time.monotonic()
-                print(run.progress_line(monitor, clock), flush=True)
-            if time.monotonic() - started > args.startup_timeout + 3 * end_time + 60:
+                print(run.progress_line(monitor, clock, lockstep), flush=True)
+            if lockstep is None and (time.monotonic() - started
+                                     > args.startup_timeout + 3 * end_time + 60):
                 print("run_mission: the mission clock did not advance as planned; stopping",
                       file=sys.stderr)
                 result = 0
                 break
+        if lockstep is not None:
+            rtf = lockstep.real_time_factor
+        elif first is not None and clock is not None and time.monotonic() > first[1]:
+            rtf = (clock - first[0]) / (time.monotonic() - first[1])
     finally:
         if stop.requested:
             print("\nrun_mission: interrupted, stopping every node (recorder last)", file=sys.stderr)
@@ -159,6 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         return stop.exit_code if stop.requested else 1
     shutil.copyfile(args.mission, bag / "mission.yaml")
     summary = summarize(bag)
+    summary.clock, summary.layout, summary.real_time_factor = args.clock, args.layout, rtf
     (bag / "summary.json").write_text(json.dumps(summary.to_dict(), indent=2, default=float))
     print(render(summary))
     print(f"qf: bag {bag}")

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>qf_common</exec_depend>
   <exec_depend>qf_agent</exec_depend>
   <exec_depend>qf_plant_sim</exec_depend>

@@ -3,6 +3,7 @@ project(qf_interfaces)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
 
@@ -12,7 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControlInput.msg"
   "msg/AgentStatus.msg"
   "msg/GroundStationStatus.msg"
-  DEPENDENCIES std_msgs geometry_msgs
+  "msg/LockstepAck.msg"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 
 include(cmake/relocate_imported_includes.cmake)

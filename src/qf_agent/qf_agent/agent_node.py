@@ -7,10 +7,16 @@ reference (virtual leader + formation offset) and the LQR PI law of the scheme
 (servomechanism or explicit model following, one implementation) gives the
 control (:mod:`qf_agent.agent_core`). The node relays direct commands to its
 neighbours at ``relay_rate`` and publishes its status at ``status_rate``.
+
+With ``lockstep`` set (:mod:`qf_common.lockstep`) the control of tick t_k runs on
+the odometry stamped t_k, commands, relays and neighbour reports are held to
+the tick after their stamp (:class:`~qf_common.inbox.StepInbox`, their stamp as
+arrival time) and every tick is acknowledged after the other timers.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Final
 
 from nav_msgs.msg import Odometry
@@ -19,11 +25,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from qf_common.checks import all_finite
+from qf_common.inbox import Handler, StepInbox
 from qf_common.lifecycle import run_node
 from qf_common.links import change_cuts
+from qf_common.lockstep import STEP, LockstepParticipant, input_callback, nanoseconds
 from qf_common.names import quad_topic
 from qf_common.parameters import declare_settings
-from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, STATUS_QOS
+from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 from qf_common.vocabulary import CommandSource
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
@@ -51,18 +59,24 @@ class AgentNode(Node):
                                                  STATUS_QOS)
         self._relay_pub = self.create_publisher(CommandRelay, quad_topic(f, i, "relay"),
                                                 COMMAND_QOS)
-        self.create_subscription(Odometry, quad_topic(f, i, "odom"), self._on_odometry,
-                                 ODOMETRY_QOS)
+        self._inbox = StepInbox() if s.lockstep else None
+        self._odometry_ns = -1  # stamp of the latest odometry [ns]
+        # inputs before odometry: within one wait rclpy takes them in creation order
         self.create_subscription(VirtualLeaderCommand, quad_topic(f, i, "uplink"),
-                                 self._on_uplink, COMMAND_QOS)
+                                 self._input(0, self._on_uplink), COMMAND_QOS)
         for n in sorted(s.neighbours):
-            self.create_subscription(CommandRelay, quad_topic(f, n, "relay"), self._on_relay,
-                                     COMMAND_QOS)
+            self.create_subscription(CommandRelay, quad_topic(f, n, "relay"),
+                                     self._input(1, self._on_relay), COMMAND_QOS)
         for namespace in s.watched:
             self.create_subscription(AgentStatus, f"{namespace}/status",
-                                     self._on_neighbour_status, STATUS_QOS)
+                                     self._input(2, self._on_neighbour_status), STATUS_QOS)
+        self.create_subscription(Odometry, quad_topic(f, i, "odom"), self._on_odometry,
+                                 RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS)
         self.create_timer(self.core.period, self._control_step)
         self.create_timer(1.0 / s.status_rate, self._publish_status)
+        if s.lockstep:  # created last: runs after the other timers of a tick
+            self._participant = LockstepParticipant(self, [self._control_pub])
+            self.create_timer(STEP, self._ack)
         self.get_logger().info(
             f"quad{i}: {s.scheme}, offset {list(s.formation_offset)} m, {s.control_rate:g} Hz, "
             f"relays from {sorted(s.neighbours) or 'nobody'}")
@@ -82,6 +96,13 @@ class AgentNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def _input(self, rank: int, handler: Handler) -> Callable[[Any], None]:
+        return input_callback(self, self._inbox, rank, handler)
+
+    def _release_inputs(self) -> None:
+        if self._inbox is not None:
+            self._inbox.release(self.get_clock().now().nanoseconds)
+
     def _on_odometry(self, msg: Odometry) -> None:
         state = cv.state_from_odometry(msg)
         if not all_finite(state):
@@ -89,9 +110,9 @@ class AgentNode(Node):
                                     throttle_duration_sec=LOG_THROTTLE)
             return
         self.core.on_odometry(state)
+        self._odometry_ns = nanoseconds(msg.header.stamp)
 
-    def _on_uplink(self, msg: VirtualLeaderCommand) -> None:
-        now = self._now()
+    def _on_uplink(self, msg: VirtualLeaderCommand, now: float) -> None:
         try:
             command = cv.command_from_message(msg)
         except ValueError as error:
@@ -103,7 +124,7 @@ class AgentNode(Node):
             self._relay_pub.publish(cv.relay_message(msg, self.settings.agent, position,
                                                      self.get_clock().now().to_msg()))
 
-    def _on_relay(self, msg: CommandRelay) -> None:
+    def _on_relay(self, msg: CommandRelay, now: float) -> None:
         if msg.relayed_by in self._cut_relays:
             return  # the link drops it: it never reaches source selection
         try:
@@ -114,17 +135,23 @@ class AgentNode(Node):
                 throttle_duration_sec=LOG_THROTTLE)
             return
         self.core.selector.on_relay(int(msg.relayed_by), cv.position_of(msg.relayer_position),
-                                    command, self._now())
+                                    command, now)
 
-    def _on_neighbour_status(self, msg: AgentStatus) -> None:
-        self.core.neighbours.heard(int(msg.agent), cv.position_of(msg.position), self._now())
+    def _on_neighbour_status(self, msg: AgentStatus, now: float) -> None:
+        self.core.neighbours.heard(int(msg.agent), cv.position_of(msg.position), now)
 
     # -- periodic work --------------------------------------------------------
     def _control_step(self) -> None:
-        period = self.core.step(self._now())
+        self._release_inputs()
+        now_ns = self.get_clock().now().nanoseconds
+        log, agent = self.get_logger(), self.settings.agent
+        if self._inbox is not None and self._odometry_ns not in (now_ns, -1):
+            # sim time is exact: the plant published odometry(t_k) before tick t_k
+            log.error(f"quad{agent}: lockstep: odometry stamped {self._odometry_ns} ns "
+                      f"at tick {now_ns} ns", throttle_duration_sec=LOG_THROTTLE)
+        period = self.core.step(now_ns * 1e-9)
         if period is None:
             return  # no fresh odometry: nothing to control on
-        log, agent = self.get_logger(), self.settings.agent
         if period.switched is not None:
             t = period.switched
             text = f"quad{agent}: command source {t.from_source} -> {t.to_source} ({t.reason})"
@@ -143,8 +170,12 @@ class AgentNode(Node):
                                                          self.get_clock().now().to_msg()))
 
     def _publish_status(self) -> None:
+        self._release_inputs()
         report = self.core.report(self._now())
         self._status_pub.publish(cv.status_message(report, self.get_clock().now().to_msg()))
+
+    def _ack(self) -> None:
+        self._participant.ack(self.get_clock().now().to_msg())
 
 
 def main(args: list[str] | None = None) -> int:

@@ -85,6 +85,9 @@ class AgentSettings:
     neighbour_timeout: float = setting(
         1.0, "a watched agent's status older than this no longer counts for the "
         "nearest-neighbour distance [s]", range=_TIMEOUT)
+    lockstep: bool = setting(
+        False, "lockstep sim time: inputs seen the step after their stamp, every tick "
+        "acknowledged on /lockstep/ack")
 
     @property
     def neighbours(self) -> frozenset[int]:

@@ -66,10 +66,12 @@ class ControlSeries:
 
     :ivar t: receive time [s since bag start], shape (M,).
     :ivar u: U = (thrust u - m g [N], tau_yaw, tau_pitch, tau_roll [rad/s^2]), shape (M, 4).
+    :ivar stamp: header stamp, when the agent computed it [s since bag start], shape (M,).
     """
 
     t: FloatArray = field(default_factory=empty)
     u: FloatArray = field(default_factory=lambda: empty(4))
+    stamp: FloatArray = field(default_factory=empty)
 
     @property
     def norm(self) -> FloatArray:

@@ -75,7 +75,9 @@ class Stream(StrEnum):
 ALL_STREAMS: Final = frozenset(Stream)
 """Everything the metrics and figures use."""
 STATUS_STREAMS: Final = frozenset({Stream.STATUS, Stream.STATION})
-"""What the run summary uses: a tenth of a bag's messages."""
+"""Status and heartbeats: a tenth of a bag's messages."""
+SUMMARY_STREAMS: Final = frozenset({Stream.STATUS, Stream.STATION, Stream.CONTROL})
+"""What the run summary uses: the status streams and the control stamps."""
 
 _QUAD_TOPIC = re.compile(r"^/formation(\d+)/quad(\d+)/(odom|control|status|uplink)$")
 _STATION_TOPIC = re.compile(r"^/formation(\d+)/ground_station/status$")
@@ -89,7 +91,7 @@ def _xyz(field: str) -> tuple[str, str, str]:
 _STAMP = ("header.stamp.sec", "header.stamp.nanosec")
 _FIELDS: Final[dict[Stream, tuple[str, ...]]] = {
     Stream.ODOM: (*_STAMP, *_xyz("pose.pose.position")),
-    Stream.CONTROL: ("thrust", "tau_yaw", "tau_pitch", "tau_roll"),
+    Stream.CONTROL: (*_STAMP, "thrust", "tau_yaw", "tau_pitch", "tau_roll"),
     Stream.STATUS: (*_STAMP, "scheme", "mode", "command_source", "station", "phase", "command_age",
                     *_xyz("commanded_position"), *_xyz("reference"), *_xyz("position"),
                     *_xyz("tracking_error"), *_xyz("formation_error"), "control_effort",
@@ -154,7 +156,8 @@ def load_run(bag: Path, streams: Collection[Stream] = ALL_STREAMS) -> RunData:
                 q.odom = _odom(cols, start_ns)
             elif kind == Stream.CONTROL:
                 q.control = ControlSeries(_seconds(cols.timestamp_ns, start_ns),
-                                          _stack(cols, *_FIELDS[Stream.CONTROL]))
+                                          _stack(cols, *_FIELDS[Stream.CONTROL][2:]),
+                                          _seconds(_stamp_ns(cols), start_ns))
             elif kind == Stream.STATUS:
                 q.status, q.scheme = _status(cols, start_ns)
             else:

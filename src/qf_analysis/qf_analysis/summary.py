@@ -1,8 +1,9 @@
 """The run summary printed by ``tools/run_mission.py``, from the recorded bag.
 
-Only the agents' status and the stations' heartbeats are read
-(:data:`qf_analysis.loading.STATUS_STREAMS`, a tenth of a bag's messages), so the
-summary is ready seconds after a run. :func:`summarize` gives a
+Only the agents' status, the stations' heartbeats and the control messages are
+read (:data:`qf_analysis.loading.SUMMARY_STREAMS`, no odometry), so the summary
+is ready seconds after a run. The control rate and the missed control periods
+come from the control stamps against the agent's control period. :func:`summarize` gives a
 :class:`RunSummary` (written as ``summary.json`` with :meth:`RunSummary.to_dict`),
 :func:`render` the table.
 
@@ -24,10 +25,12 @@ import numpy as np
 from qf_common.vocabulary import AgentMode, Phase
 
 from .data import FloatArray, RunData
-from .loading import STATUS_STREAMS, load_run
+from .loading import SUMMARY_STREAMS, load_run
 
 FORMATION_PHASES: Final = (Phase.TRACK, Phase.SWEEP, Phase.HOVER, Phase.DONE)
 """Phases during which the formation is expected to hold its geometry."""
+CONTROL_PERIOD: Final = 0.01
+"""The agents' control period T [s] (``control_rate`` 100 Hz, the default)."""
 
 
 @dataclass
@@ -43,6 +46,10 @@ class QuadSummary:
     :ivar final_mode: mode of its last status.
     :ivar final_source: command source of its last status.
     :ivar sources_used: command sources in the order first used.
+    :ivar control_rate_hz: control messages per second of stamps, first to last [Hz];
+        NaN with fewer than two.
+    :ivar missed_control_periods: control periods between the first and the last
+        control without a control message (stamp gaps of more than one period).
     """
 
     agent: int
@@ -53,6 +60,8 @@ class QuadSummary:
     final_mode: str
     final_source: str
     sources_used: list[str] = field(default_factory=list)
+    control_rate_hz: float = math.nan
+    missed_control_periods: int = 0
 
 
 @dataclass
@@ -64,12 +73,18 @@ class RunSummary:
         (NaN with fewer than two).
     :ivar min_distance_pair: the two quadcopters, lower number first (None when NaN).
     :ivar stations: formation -> the notes of its station's changes, in order.
+    :ivar clock: ``wall`` or ``lockstep`` (``run_mission.py --clock``); '' unknown.
+    :ivar layout: the process layout (``run_mission.py --layout``); '' unknown.
+    :ivar real_time_factor: sim seconds per wall second over the flight; NaN unknown.
     """
 
     quads: list[QuadSummary]
     min_distance: float
     min_distance_pair: tuple[int, int] | None
     stations: dict[int, list[str]]
+    clock: str = ""
+    layout: str = ""
+    real_time_factor: float = math.nan
 
     def to_dict(self) -> dict[str, object]:
         """The summary as plain data (``summary.json``)."""
@@ -80,6 +95,19 @@ def _norm(v: FloatArray) -> FloatArray:
     """Euclidean norm of the rows of (N, 3) ``v``."""
     norm: FloatArray = np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2 + v[:, 2] ** 2)
     return norm
+
+
+def control_periods(stamps: FloatArray, period: float = CONTROL_PERIOD) -> tuple[float, int]:
+    """Rate [Hz] and missed periods of control messages stamped ``stamps`` [s].
+
+    :return: messages per second from the first stamp to the last (NaN with fewer
+        than two) and the periods in between that have no message.
+    """
+    t = np.sort(np.asarray(stamps, dtype=float))
+    if len(t) < 2 or t[-1] <= t[0]:
+        return math.nan, 0
+    gaps = np.rint(np.diff(t) / period).astype(int)
+    return float((len(t) - 1) / (t[-1] - t[0])), int(np.sum(np.maximum(gaps - 1, 0)))
 
 
 def _quad_summary(run: RunData, agent: int) -> QuadSummary:
@@ -93,12 +121,14 @@ def _quad_summary(run: RunData, agent: int) -> QuadSummary:
         errors = _norm(s.formation_error[r][tracking])
         errors = errors[~np.isnan(errors)]  # a NaN error does not count
         worst = max(0.0, float(np.max(errors))) if len(errors) else 0.0
+    rate, missed = control_periods(q.control.stamp)
     return QuadSummary(
         agent=agent, formation=q.formation, scheme=str(s.scheme[last]),
         final_formation_error=float(_norm(s.formation_error[last:last + 1])[0]),
         max_formation_error_after_join=worst, final_mode=str(s.mode[last]),
         final_source=str(s.source[last]),
-        sources_used=[str(x) for x in dict.fromkeys(s.source[r])])
+        sources_used=[str(x) for x in dict.fromkeys(s.source[r])],
+        control_rate_hz=rate, missed_control_periods=missed)
 
 
 def _min_distance(run: RunData, agents: list[int]) -> tuple[float, tuple[int, int] | None]:
@@ -135,7 +165,7 @@ def summarize(bag: Path) -> RunSummary:
 
     :raises qf_bag.errors.BagError: when ``bag`` is not a readable bag.
     """
-    run = load_run(bag, STATUS_STREAMS)
+    run = load_run(bag, SUMMARY_STREAMS)
     agents = [a for a, q in sorted(run.quads.items()) if len(q.status.t)]
     distance, pair = _min_distance(run, agents)
     heartbeats = sorted((s.t[0], f) for f, s in run.stations.items() if len(s.t))
@@ -148,13 +178,18 @@ def summarize(bag: Path) -> RunSummary:
 
 def render(summary: RunSummary) -> str:
     """The summary as a table, one line per quadcopter, and the minimum distance."""
-    lines = ["quad  formation  scheme           final error [m]  max error after join [m]  "
-             "mode      sources"]
+    lines = []
+    if summary.clock:
+        lines.append(f"clock {summary.clock}, layout {summary.layout or '?'}, "
+                     f"real-time factor {summary.real_time_factor:.2f}")
+    lines.append("quad  formation  scheme           final error [m]  max error after join [m]  "
+                 "mode      control [Hz]  missed  sources")
     for q in summary.quads:
         lines.append(
             f"quad{q.agent:<2d} {q.formation:^9d}  {q.scheme:<16s} "
             f"{q.final_formation_error:15.3f}  "
             f"{q.max_formation_error_after_join:24.3f}  {q.final_mode:<9s} "
+            f"{q.control_rate_hz:12.1f}  {q.missed_control_periods:6d}  "
             f"{', '.join(q.sources_used)}")
     if summary.min_distance_pair:
         a, b = summary.min_distance_pair

@@ -7,7 +7,8 @@ as they arrive, stamped with the recorder's clock (sim time when
 the node is destroyed: normal end, Ctrl-C or SIGTERM. Killed instead, it loses
 at most the last chunk (:class:`qf_bag.writer.ChunkPolicy`) and
 ``tools/recover_bag.py`` rebuilds the rest; restarted with ``append`` set, it
-records the next split of the same bag.
+records the next split of the same bag. Topics are discovered on the wall
+clock: a lockstep run holds sim time until the recorder has subscribed.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
@@ -39,9 +41,12 @@ class RecorderSettings:
         False, "record into the existing bag folder bag_path as its next split "
         "(a recorder restarted during its run)")
     exclude_topics: tuple[str, ...] = setting(
-        ("/rosout", "/parameter_events"), "topics never recorded", read_only=False)
+        ("/rosout", "/parameter_events", "/lockstep/ack", "/lockstep/step"),
+        "topics never recorded (the lockstep barrier's traffic is not flight data)",
+        read_only=False)
     discovery_period: float = setting(
-        0.25, "how often the graph is scanned for new topics [s]", read_only=False)
+        0.25, "how often the graph is scanned for new topics [s; wall clock]",
+        read_only=False)
 
 
 class Recorder(Node):
@@ -57,7 +62,8 @@ class Recorder(Node):
         self._recorded: dict[str, Subscription] = {}
         self._refused: set[str] = set()
         self._discover()
-        self.create_timer(float(period), self._discover)
+        self.create_timer(float(period), self._discover,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f"recording to {self._bag.split}")
 
     @property

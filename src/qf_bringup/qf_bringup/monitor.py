@@ -1,4 +1,9 @@
-"""A listening node for tools: the latest status of every agent and station."""
+"""A listening node for tools: the latest status of every agent and station.
+
+In a lockstep run it is also the clock: it publishes ``/clock`` and
+``/lockstep/step`` and hands the acknowledgements to the run's
+:class:`~qf_bringup.lockstep.Barrier` (:mod:`qf_common.lockstep`).
+"""
 
 from __future__ import annotations
 
@@ -6,15 +11,20 @@ import math
 import time
 from dataclasses import dataclass
 
-import rclpy
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 
+from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, STEP_TOPIC, nanoseconds, time_of
 from qf_common.names import quad_topic, station_status_topic
 from qf_common.qos import STATUS_QOS
-from qf_interfaces.msg import AgentStatus, GroundStationStatus
+from qf_common.stamps import seconds
+from qf_interfaces.msg import AgentStatus, GroundStationStatus, LockstepAck
+
+from .lockstep import Barrier
 
 
 @dataclass
@@ -26,10 +36,21 @@ class Seen:
 class MissionMonitor(Node):
     """Subscribes to every agent status and station heartbeat of a mission."""
 
-    def __init__(self, quads: list[tuple[int, int]], formations: list[int]) -> None:
+    def __init__(self, quads: list[tuple[int, int]], formations: list[int],
+                 barrier: Barrier | None = None) -> None:
         super().__init__("qf_monitor")
         self.agents: dict[int, Seen] = {}
         self.stations: dict[int, Seen] = {}
+        self.barrier = barrier
+        self.events: list[str] = []  # barrier lines to print
+        # one executor for the node's life: rclpy.spin_once adds and removes the node
+        # at every call, which rebuilds the wait set (too slow for a clock's barrier)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self)
+        if barrier is not None:
+            self._clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+            self._step_pub = self.create_publisher(Clock, STEP_TOPIC, LOCKSTEP_QOS)
+            self.create_subscription(LockstepAck, ACK_TOPIC, self._on_ack, LOCKSTEP_QOS)
         for formation, agent in quads:
             self.create_subscription(AgentStatus, quad_topic(formation, agent, "status"),
                                      self._on_agent, STATUS_QOS)
@@ -37,22 +58,54 @@ class MissionMonitor(Node):
             self.create_subscription(GroundStationStatus, station_status_topic(formation),
                                      self._on_station, STATUS_QOS)
 
+    def spin_once(self, timeout_sec: float) -> None:
+        """Handle at most one ready callback, waiting up to ``timeout_sec`` [s] for one."""
+        self._executor.spin_once(timeout_sec=timeout_sec)
+
+    def destroy_node(self) -> None:
+        self._executor.remove_node(self)
+        self._executor.shutdown(timeout_sec=0.1)
+        super().destroy_node()
+
     def _on_agent(self, msg: AgentStatus) -> None:
         self.agents[int(msg.agent)] = Seen(msg, time.monotonic())
 
     def _on_station(self, msg: GroundStationStatus) -> None:
         self.stations[int(msg.formation)] = Seen(msg, time.monotonic())
 
-    def mission_time(self, formation: int) -> float | None:
-        """Mission time of ``formation`` from whichever station covers it (fresh reports only)."""
-        now = time.monotonic()
+    def _on_ack(self, msg: LockstepAck) -> None:
+        assert self.barrier is not None
+        event = self.barrier.on_ack(msg.node, nanoseconds(msg.stamp))
+        if event is not None:
+            self.events.append(event)
+
+    def publish_step(self, stamp_ns: int) -> None:
+        """``/lockstep/step``: the plants integrate up to ``stamp_ns`` [ns; sim time]."""
+        self._step_pub.publish(Clock(clock=time_of(stamp_ns)))
+
+    def publish_clock(self, stamp_ns: int) -> None:
+        """``/clock``: sim time is ``stamp_ns`` [ns]."""
+        self._clock_pub.publish(Clock(clock=time_of(stamp_ns)))
+
+    def matched(self, expected: dict[str, int]) -> list[str]:
+        """Topics with fewer subscribers than ``expected`` (topic -> count) says."""
+        return [t for t, n in expected.items() if self.count_subscribers(t) < n]
+
+    def mission_time(self, formation: int, sim_now: float | None = None) -> float | None:
+        """Mission time of ``formation`` from whichever station covers it (fresh reports only).
+
+        :param sim_now: sim time [s] in a lockstep run: reports are aged by their
+            stamps, not by when they arrived.
+        """
+        now = time.monotonic() if sim_now is None else sim_now
         for seen in self.stations.values():
             msg: GroundStationStatus = seen.message  # type: ignore[assignment]
-            if now - seen.at > 1.0:
+            at = seen.at if sim_now is None else seconds(msg.header.stamp)
+            if now - at > 1.0:
                 continue
             for f, t in zip(msg.covering, msg.covering_mission_time):
                 if f == formation and (msg.phase not in ("waiting", "ready") or f != msg.formation):
-                    return float(t) + (now - seen.at)
+                    return float(t) + (now - at)
         return None
 
     def set_parameter(self, node: str, name: str, int_array: list[int], timeout: float = 2.0) -> str:
@@ -67,7 +120,7 @@ class MissionMonitor(Node):
             future = client.call_async(request)
             deadline = time.monotonic() + timeout
             while not future.done() and time.monotonic() < deadline:
-                rclpy.spin_once(self, timeout_sec=0.05)
+                self.spin_once(0.05)
             if not future.done():
                 return f"{node}: no answer to set {name}"
             result = future.result().results[0]

@@ -147,11 +147,18 @@ def standby_peers(formations: tuple[int, ...]) -> dict[int, int]:
 
 
 def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
-                  use_sim_time: bool = False) -> list[NodeSpec]:
-    """Recorder, then per formation its ground station, plants and agents."""
-    common: dict[str, object] = {"use_sim_time": use_sim_time}
+                  use_sim_time: bool = False, lockstep: bool = False) -> list[NodeSpec]:
+    """Recorder, then per formation its ground station, plants and agents.
+
+    :param lockstep: every node on sim time, the stations, plants and agents
+        taking part in the lockstep barrier (:mod:`qf_common.lockstep`).
+    """
     nodes = [NodeSpec("/recorder", "qf_bag.recorder_node", "/", "recorder",
-                      {**common, "bag_path": str(bag_path)}, "recorder")]
+                      {"use_sim_time": use_sim_time or lockstep, "bag_path": str(bag_path)},
+                      "recorder")]
+    common: dict[str, object] = {"use_sim_time": use_sim_time or lockstep}
+    if lockstep:
+        common["lockstep"] = True
     peers = standby_peers(mission.formation_ids)
     all_quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
     for plan in mission.formations:

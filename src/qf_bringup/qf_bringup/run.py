@@ -9,15 +9,22 @@ from __future__ import annotations
 
 import os
 import signal
+import time
+from collections.abc import Callable
 from pathlib import Path
 
+from qf_common.lockstep import STEP_NS
 from qf_ground_station.planner import Mission
 
 from . import processes as proc
+from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
 from .monitor import MissionMonitor, fmt
 
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
 REAPPLY_TRIES = 10
+RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
+CLOCKS: tuple[str, ...] = ("wall", "lockstep")
+"""``run_mission.py --clock``: real time, or lockstep sim time over ``/clock``."""
 
 
 class StopRequest:
@@ -61,14 +68,17 @@ class Run:
     :param domain: the run's ``ROS_DOMAIN_ID``.
     :param layout: one of :data:`qf_bringup.processes.LAYOUTS`.
     :param executor: executor of composed processes (``single`` or ``events``).
+    :param clock: one of :data:`CLOCKS`.
     """
 
     def __init__(self, mission: Mission, mission_file: Path, bag: Path, domain: int,
-                 layout: str = "per-node", executor: str = "single") -> None:
-        self.mission, self.bag = mission, bag
+                 layout: str = "per-node", executor: str = "single",
+                 clock: str = "wall") -> None:
+        self.mission, self.bag, self.layout, self.clock = mission, bag, layout, clock
         self.log_dir = bag.parent / f".{bag.name}.logs"
         self.env = proc.run_environment(domain)
-        self.nodes = proc.mission_nodes(mission, mission_file, bag)
+        self.nodes = proc.mission_nodes(mission, mission_file, bag,
+                                        lockstep=clock == "lockstep")
         self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
         self.faults = sorted(mission.faults, key=lambda f: f.at)
@@ -112,8 +122,14 @@ class Run:
         return unclean
 
     # -- faults ---------------------------------------------------------------
-    def mission_clock(self, monitor: MissionMonitor) -> float | None:
-        times = [t for f in self.mission.formation_ids if (t := monitor.mission_time(f)) is not None]
+    def mission_clock(self, monitor: MissionMonitor,
+                      sim_now: float | None = None) -> float | None:
+        """The mission time [s] (of the formation furthest on), None before the start.
+
+        :param sim_now: sim time [s] in a lockstep run.
+        """
+        times = [t for f in self.mission.formation_ids
+                 if (t := monitor.mission_time(f, sim_now)) is not None]
         return max(times) if times else None
 
     def apply_due_faults(self, monitor: MissionMonitor, now: float) -> None:
@@ -170,8 +186,13 @@ class Run:
         return ok
 
     # -- progress ---------------------------------------------------------------
-    def progress_line(self, monitor: MissionMonitor, clock: float | None) -> str:
+    def progress_line(self, monitor: MissionMonitor, clock: float | None,
+                      lockstep: LockstepClock | None = None) -> str:
         parts = [f"t={fmt(clock, '6.1f')} s"]
+        if lockstep is not None:
+            dead = sorted(lockstep.barrier.dead)
+            parts.append(f"sim={lockstep.now:.2f} s x{lockstep.real_time_factor:.1f}"
+                         + (f" dead:{','.join(dead)}" if dead else ""))
         for formation in self.mission.formation_ids:
             seen = monitor.stations.get(formation)
             if seen is not None:
@@ -189,3 +210,78 @@ class Run:
                                                              msg.command_source.replace("relay:quad", "R"))  # type: ignore[attr-defined]
             parts.append(f"q{agent}:{src}/{err:.1f}m")
         return " ".join(parts)
+
+
+class LockstepClock:
+    """The run's clock in lockstep: steps the graph through the monitor (:mod:`.lockstep`).
+
+    :param run: the run (its nodes are the participants).
+    :param monitor: the monitor, built with :attr:`barrier`.
+    :param max_speed: at most this many sim seconds per wall second; None: no cap.
+    """
+
+    def __init__(self, run: Run, timeout: float, max_speed: float | None = None) -> None:
+        self.barrier = Barrier(participants(run.nodes), timeout)
+        self.expected = expected_subscribers(run.nodes)
+        self.max_speed = max_speed
+        self.now_ns = 0
+        self._wall0: float | None = None
+        self.monitor: MissionMonitor | None = None
+
+    @property
+    def now(self) -> float:
+        """Sim time [s]."""
+        return self.now_ns * 1e-9
+
+    @property
+    def real_time_factor(self) -> float:
+        """Sim seconds per wall second since the first step (NaN before it)."""
+        if self._wall0 is None or time.monotonic() <= self._wall0:
+            return float("nan")
+        return self.now / (time.monotonic() - self._wall0)
+
+    def waiting_for(self) -> list[str]:
+        """What keeps the clock at 0: participants not announced, topics not matched."""
+        assert self.monitor is not None
+        missing = sorted(set(self.barrier.participants) - self.barrier.announced)
+        return missing + self.monitor.matched(self.expected)
+
+    def advance(self) -> list[str]:
+        """One step: the plants integrate [t, t + h], then tick t + h.
+
+        :return: lines to print (participants declared dead or taken back).
+        """
+        assert self.monitor is not None
+        if self._wall0 is None:
+            self._wall0 = time.monotonic()
+        stamp = self.now_ns + STEP_NS
+        lines = self._phase(STEP_PHASE, stamp, self.monitor.publish_step)
+        lines += self._phase(TICK_PHASE, stamp, self.monitor.publish_clock)
+        self.now_ns = stamp
+        if self.max_speed is not None:
+            ahead = self.now / self.max_speed - (time.monotonic() - self._wall0)
+            if ahead > 0:
+                time.sleep(ahead)
+        return lines
+
+    def _phase(self, phase: str, stamp: int, send: Callable[[int], None]) -> list[str]:
+        assert self.monitor is not None
+        start = time.monotonic()
+        self.barrier.begin(phase, stamp, start)
+        send(stamp)
+        sent = start
+        lines: list[str] = []
+        while True:
+            done, dead = self.barrier.complete(time.monotonic())
+            lines += [f"[lockstep t={stamp * 1e-9:.2f} s] {n}: no acknowledgement for "
+                      f"{self.barrier.timeout:g} s, declared dead (the clock goes on without it)"
+                      for n in dead]
+            if done:
+                break
+            self.monitor.spin_once(0.01)
+            if time.monotonic() - sent > RESEND_PERIOD:  # best-effort /clock readers
+                send(stamp)
+                sent = time.monotonic()
+        lines += self.monitor.events
+        self.monitor.events.clear()
+        return lines

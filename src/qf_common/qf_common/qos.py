@@ -3,6 +3,7 @@
 Commands and control are reliable depth 10 (ros2/examples habit); odometry is
 best effort (sensor data: the newest sample matters, a late one is useless);
 status and heartbeats are reliable depth 10 so the recorder keeps every switch.
+In lockstep sim time odometry is reliable too: a step's sample must not be lost.
 """
 
 from __future__ import annotations
@@ -20,3 +21,6 @@ COMMAND_QOS = QoSProfile(
 CONTROL_QOS = COMMAND_QOS
 STATUS_QOS = COMMAND_QOS
 ODOMETRY_QOS: QoSProfile = qos_profile_sensor_data
+RELIABLE_ODOMETRY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=5, reliability=ReliabilityPolicy.RELIABLE
+)

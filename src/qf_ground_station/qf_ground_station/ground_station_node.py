@@ -12,10 +12,15 @@ The mission starts when every agent of the formation reports in (and the peer
 station is ready too, or ``peer_start_wait`` has passed), so both formations
 fly on one mission clock (``coordination.py``). Uplinks named in ``cut_uplinks``
 are not sent: a real link cut, settable live (``ros2 param set ... cut_uplinks "[2]"``).
+
+With ``lockstep`` set (:mod:`qf_common.lockstep`) agent reports and peer
+heartbeats are held to the tick after their stamp (their stamp as arrival time)
+and every tick is acknowledged from a timer created after the others.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Final
 
 from geometry_msgs.msg import PoseStamped
@@ -24,8 +29,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
 
+from qf_common.inbox import Handler, StepInbox
 from qf_common.lifecycle import run_node
 from qf_common.links import change_cuts, unknown_agents
+from qf_common.lockstep import STEP, LockstepParticipant, input_callback
 from qf_common.names import (
     formation_markers_topic,
     quad_topic,
@@ -72,15 +79,20 @@ class GroundStationNode(Node):
                                                       STATUS_QOS) for g in commanders}
         self._status_pub = self.create_publisher(GroundStationStatus, station_status_topic(f),
                                                  STATUS_QOS)
+        self._inbox = StepInbox() if s.lockstep else None
         for a in self.mission.formation(f).agents:
             self.create_subscription(AgentStatus, quad_topic(f, a.id, "status"),
-                                     self._on_agent_status, STATUS_QOS)
+                                     self._input(0, self._on_agent_status), STATUS_QOS)
         if peer:
             self.create_subscription(GroundStationStatus, station_status_topic(peer),
-                                     self._on_peer_status, STATUS_QOS)
+                                     self._input(1, self._on_peer_status), STATUS_QOS)
         self.create_timer(1.0 / s.command_rate, self._send_commands)
         self.create_timer(1.0 / s.status_rate, self._heartbeat)
         self.create_timer(MARKER_PERIOD, self._publish_markers)
+        if s.lockstep:  # created last: runs after the other timers of a tick
+            own_uplinks = [p for (g, _), p in self._uplinks.items() if g == f]
+            self._participant = LockstepParticipant(self, [*own_uplinks, self._status_pub])
+            self.create_timer(STEP, self._ack)
         own = self.mission.formation(f)
         self.get_logger().info(
             f"{self.name}: mission {self.mission.name!r}, {len(own.agents)} agents, "
@@ -105,20 +117,28 @@ class GroundStationNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_agent_status(self, msg: AgentStatus) -> None:
+    def _input(self, rank: int, handler: Handler) -> Callable[[Any], None]:
+        return input_callback(self, self._inbox, rank, handler)
+
+    def _release_inputs(self) -> None:
+        if self._inbox is not None:
+            self._inbox.release(self.get_clock().now().nanoseconds)
+
+    def _on_agent_status(self, msg: AgentStatus, now: float) -> None:
         self.core.on_agent(int(msg.agent), (msg.position.x, msg.position.y, msg.position.z))
 
-    def _on_peer_status(self, msg: GroundStationStatus) -> None:
+    def _on_peer_status(self, msg: GroundStationStatus, now: float) -> None:
         try:
             status = cv.peer_status(msg)
         except ValueError as error:
             self.get_logger().error(f"{self.name}: refused peer heartbeat: {error}",
                                     throttle_duration_sec=LOG_THROTTLE)
             return
-        self.core.on_peer(status, cv.station_report(msg), self._now())
+        self.core.on_peer(status, cv.station_report(msg), now)
 
     # -- periodic work ----------------------------------------------------------
     def _send_commands(self) -> None:
+        self._release_inputs()
         period = self.core.period(self._now())
         log = self.get_logger()
         for t in period.transitions:
@@ -142,6 +162,7 @@ class GroundStationNode(Node):
             self._vl_pubs[formation].publish(cv.virtual_leader_pose(plan, stamp))
 
     def _publish_markers(self) -> None:
+        self._release_inputs()
         stamp = self.get_clock().now().to_msg()
         for formation in self.core.commanding:
             last = self.core.commanders[formation].last
@@ -151,8 +172,12 @@ class GroundStationNode(Node):
                     self.mission.formation(formation), last, positions, stamp))
 
     def _heartbeat(self) -> None:
+        self._release_inputs()
         report = self.core.heartbeat(self.name, self._now())
         self._status_pub.publish(cv.status_message(report, self.get_clock().now().to_msg()))
+
+    def _ack(self) -> None:
+        self._participant.ack(self.get_clock().now().to_msg())
 
 
 def main(args: list[str] | None = None) -> int:

@@ -39,3 +39,6 @@ class StationSettings:
         range=(0.0, 3600.0))
     cut_uplinks: tuple[int, ...] = setting(
         (0,), "agents whose uplink is cut (fault injection; 0: none)", read_only=False)
+    lockstep: bool = setting(
+        False, "lockstep sim time: inputs seen the step after their stamp, every tick "
+        "acknowledged on /lockstep/ack")

@@ -11,7 +11,11 @@ failsafe takes over: it levels the attitude and descends at
 It hands back to the agent as soon as valid control arrives again.
 
 Time comes from the node clock, so the plant runs on sim time too: each tick
-advances the model by the clock time elapsed since the last tick.
+advances the model by the clock time elapsed since the last tick. With
+``lockstep`` set (``run_mission.py --clock lockstep``) there is no timer: the
+plant integrates one step on every ``/lockstep/step`` message, publishes the
+odometry stamped with the step's end and acknowledges it
+(:mod:`qf_common.lockstep`); control ages are taken from the control stamps.
 """
 
 from __future__ import annotations
@@ -22,12 +26,15 @@ from typing import Any
 import numpy as np
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 
 from qf_common.checks import all_finite
 from qf_common.lifecycle import run_node
+from qf_common.lockstep import LOCKSTEP_QOS, STEP_TOPIC, LockstepParticipant, nanoseconds
 from qf_common.names import quad_topic
 from qf_common.parameters import declare_settings, setting
-from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS
+from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS
+from qf_common.stamps import seconds
 from qf_interfaces.msg import ControlInput
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
@@ -57,6 +64,8 @@ class PlantSettings:
         read_only=False)
     failsafe_descent_rate: float = setting(
         0.5, "failsafe descent speed [m/s]", range=(0.05, 5.0), read_only=False)
+    lockstep: bool = setting(
+        False, "lockstep sim time: integrate one step per /lockstep/step and acknowledge it")
 
 
 class PlantNode(Node):
@@ -85,15 +94,22 @@ class PlantNode(Node):
         self._control_time: float | None = None
         self._failsafe = True  # until the agent sends its first control
         self._last_tick = self._now()
+        self._lockstep = s.lockstep
 
         self._odom_pub = self.create_publisher(
-            Odometry, quad_topic(self.formation, self.agent, "odom"), ODOMETRY_QOS
+            Odometry, quad_topic(self.formation, self.agent, "odom"),
+            RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS,
         )
         self.create_subscription(
             ControlInput, quad_topic(self.formation, self.agent, "control"), self._on_control,
             CONTROL_QOS,
         )
-        self.create_timer(1.0 / float(rate), self._tick)
+        if s.lockstep:
+            self._state_ns = 0  # the model's time [ns; sim time]
+            self._participant = LockstepParticipant(self, [self._odom_pub])
+            self.create_subscription(Clock, STEP_TOPIC, self._on_step, LOCKSTEP_QOS)
+        else:
+            self.create_timer(1.0 / float(rate), self._tick)
         self.get_logger().info(
             f"quad{self.agent}: {model} model, m = {mass} kg, at {initial_position} m, "
             f"{rate:g} Hz odometry, RK4 step {step:g} s"
@@ -111,7 +127,9 @@ class PlantNode(Node):
             )
             return
         self._control = control
-        self._control_time = self._now()
+        # in lockstep the stamp is the agent's tick: the plant's own clock may not
+        # have taken that tick yet when the control arrives
+        self._control_time = seconds(msg.header.stamp) if self._lockstep else self._now()
 
     def _tick(self) -> None:
         now = self._now()
@@ -119,6 +137,21 @@ class PlantNode(Node):
         self._last_tick = now
         if elapsed <= 0.0:
             return  # sim clock paused or jumped back
+        self._advance(now, elapsed)
+        self._odom_pub.publish(
+            odometry_from_state(self.sim.state, self.get_clock().now().to_msg(), self.agent))
+
+    def _on_step(self, msg: Clock) -> None:
+        """Lockstep: integrate [t_k, t_k + h], publish odometry(t_k + h), acknowledge."""
+        end = nanoseconds(msg.clock)
+        if end > self._state_ns:  # a repeated step (the clock resends) is only acknowledged
+            self._advance(self._state_ns * 1e-9, (end - self._state_ns) * 1e-9)
+            self._state_ns = end
+            self._odom_pub.publish(odometry_from_state(self.sim.state, msg.clock, self.agent))
+        self._participant.ack(msg.clock)
+
+    def _advance(self, now: float, elapsed: float) -> None:
+        """Integrate ``elapsed`` [s] from ``now`` [s] with the agent's or the failsafe's control."""
         stale = self._control_time is None or now - self._control_time > self.control_timeout
         if stale != self._failsafe:
             self._failsafe = stale
@@ -134,10 +167,7 @@ class PlantNode(Node):
         else:
             control = self._control
         # long gaps (a stalled process) are integrated with the held control
-        state = self.sim.advance(control, min(elapsed, 1.0))
-        self._odom_pub.publish(
-            odometry_from_state(state, self.get_clock().now().to_msg(), self.agent)
-        )
+        self.sim.advance(control, min(elapsed, 1.0))
 
 
 def main(args: list[str] | None = None) -> int:

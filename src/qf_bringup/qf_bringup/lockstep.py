@@ -1,0 +1,110 @@
+"""The clock side of lockstep sim time: who must acknowledge what (pure, no rclpy).
+
+The run's monitor publishes the steps and ticks (:mod:`qf_common.lockstep`) and
+feeds a :class:`Barrier` with the acknowledgements it receives; the barrier says
+when the next message may go out. A participant that does not acknowledge
+within ``timeout`` wall seconds is declared dead and no longer waited for; any
+acknowledgement or announcement from it takes it back in. So a killed node
+costs the run one timeout, and never stalls it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Final
+
+from qf_common.lockstep import STEP_TOPIC
+from qf_common.names import quad_topic, station_status_topic
+
+from .processes import NodeSpec
+
+STEP_PHASE: Final = "step"  # /lockstep/step: the plants integrate
+TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
+PHASE_KINDS: Final = {STEP_PHASE: ("plant",), TICK_PHASE: ("agent", "ground_station")}
+
+
+@dataclass
+class Barrier:
+    """Acknowledgements of one phase of one step.
+
+    :param participants: node name -> kind (``plant``, ``agent``, ``ground_station``).
+    :param timeout: longest wait for one participant's acknowledgement [s; wall].
+    """
+
+    participants: dict[str, str]
+    timeout: float
+    announced: set[str] = field(default_factory=set)
+    dead: set[str] = field(default_factory=set)
+    waiting: set[str] = field(default_factory=set)
+    expected_ns: int = -1
+    began: float = 0.0
+
+    @property
+    def all_announced(self) -> bool:
+        return self.announced >= set(self.participants)
+
+    def on_ack(self, node: str, stamp_ns: int) -> str | None:
+        """Take an acknowledgement (or announcement) of ``node`` for ``stamp_ns`` [ns].
+
+        :return: a line to log when it takes a dead participant back, else None.
+        """
+        if node not in self.participants:
+            return None
+        self.announced.add(node)
+        if stamp_ns == self.expected_ns:
+            self.waiting.discard(node)
+        if node in self.dead:
+            self.dead.discard(node)
+            return f"{node} acknowledges again: taken back into the lockstep barrier"
+        return None
+
+    def begin(self, phase: str, stamp_ns: int, wall: float) -> None:
+        """A phase's message for ``stamp_ns`` [ns] went out at ``wall`` [s]."""
+        kinds = PHASE_KINDS[phase]
+        self.waiting = {n for n, k in self.participants.items()
+                        if k in kinds and n not in self.dead}
+        self.expected_ns, self.began = stamp_ns, wall
+
+    def complete(self, wall: float) -> tuple[bool, list[str]]:
+        """Whether the phase is over at ``wall`` [s], and who was declared dead now."""
+        if not self.waiting:
+            return True, []
+        if wall - self.began < self.timeout:
+            return False, []
+        late = sorted(self.waiting)
+        self.dead.update(late)
+        self.waiting.clear()
+        return True, late
+
+
+def participants(nodes: Iterable[NodeSpec]) -> dict[str, str]:
+    """Node name -> kind of every node that takes part in the barrier (not the recorder)."""
+    return {n.name: n.kind for n in nodes if n.kind in ("plant", "agent", "ground_station")}
+
+
+def expected_subscribers(nodes: list[NodeSpec]) -> dict[str, int]:
+    """Topic -> how many subscribers it has once the graph is up (the recorder included).
+
+    The clock starts only when every count is reached, so no first message of a
+    step is lost to a subscriber that was not matched yet.
+    """
+    quads = [n for n in nodes if n.kind == "agent"]
+    expected: dict[str, int] = {"/clock": len(nodes),
+                                STEP_TOPIC: sum(n.kind == "plant" for n in nodes)}
+    for a in quads:
+        f, i = a.formation, a.agent
+        expected[quad_topic(f, i, "odom")] = 2  # agent, recorder
+        expected[quad_topic(f, i, "control")] = 2  # plant, recorder
+        expected[quad_topic(f, i, "uplink")] = 2  # agent, recorder
+        watchers = sum(quad_topic(f, i, "") in [f"{ns}/" for ns in b.parameters.get(
+            "watch_namespaces", [])] for b in quads)  # type: ignore[union-attr]
+        expected[quad_topic(f, i, "status")] = 3 + watchers  # recorder, monitor, station
+        listeners = sum(i in b.parameters.get("relay_neighbours", [])  # type: ignore[operator]
+                        for b in quads if b.formation == f)
+        expected[quad_topic(f, i, "relay")] = 1 + listeners
+    stations = [n for n in nodes if n.kind == "ground_station"]
+    for st in stations:
+        peer = int(st.parameters.get("peer_formation", 0))  # type: ignore[call-overload]
+        expected[station_status_topic(st.formation)] = 2 + (1 if peer else 0)
+    return expected

@@ -1,0 +1,104 @@
+"""A node's side of lockstep sim time (``run_mission.py --clock lockstep``).
+
+The run's monitor (:mod:`qf_bringup.lockstep`) is the clock and the barrier.
+One step of h = :data:`STEP` seconds from t_k:
+
+1. ``/lockstep/step`` (``rosgraph_msgs/Clock``, t_k + h): every plant integrates
+   [t_k, t_k + h] with the control it holds, publishes odometry stamped
+   t_k + h and acknowledges t_k + h.
+2. ``/clock`` t_k + h: agents and ground stations run their timers of that tick
+   (control on the odometry of that very stamp, commands, heartbeats) and
+   acknowledge t_k + h from a timer created after all their other timers
+   (rclpy runs one node's ready timers in creation order).
+
+Acknowledgements are :class:`qf_interfaces.msg.LockstepAck` on ``/lockstep/ack``,
+sent after everything of the step was published; the next message of the
+clock is only sent when every live participant has acknowledged, so the data
+of a step is in every reader's cache before the next step reaches it.
+
+Before the first step, and after a restart until its first acknowledgement, a
+participant announces itself (its clock's stamp, 0) on a wall-clock timer once
+its own publishers are matched, so the clock never starts into a graph that
+would lose first messages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Final
+
+from builtin_interfaces.msg import Time
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from qf_common.inbox import Handler, StepInbox
+from qf_interfaces.msg import LockstepAck
+
+STEP: Final = 0.01
+"""h [s]: one lockstep step, the default odometry period and control period."""
+STEP_NS: Final = 10_000_000
+ACK_TOPIC: Final = "/lockstep/ack"
+STEP_TOPIC: Final = "/lockstep/step"
+ANNOUNCE_PERIOD: Final = 0.2  # [s; wall] between two announcements before the first step
+LOCKSTEP_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE)
+"""Acknowledgements and steps: reliable, deep enough for every participant's ack."""
+
+
+def nanoseconds(stamp: Time) -> int:
+    """``builtin_interfaces/Time`` as integer nanoseconds (sim time is exact)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def time_of(ns: int) -> Time:
+    """Integer nanoseconds as ``builtin_interfaces/Time``."""
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+class LockstepParticipant:
+    """Announce a node to the lockstep clock and acknowledge its steps.
+
+    :param node: the participant.
+    :param matched: publishers that must see a subscriber before the node announces
+        itself (its outputs nobody may miss).
+    """
+
+    def __init__(self, node: Node, matched: list[Publisher]) -> None:
+        self._node = node
+        self._name = node.get_fully_qualified_name()
+        self._pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
+        self._matched = [*matched, self._pub]
+        self._acked = False
+        self._announcer = node.create_timer(ANNOUNCE_PERIOD, self._announce,
+                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def ack(self, stamp: Time) -> None:
+        """Step ``stamp`` is done: everything of it has been published."""
+        self._pub.publish(LockstepAck(node=self._name, stamp=stamp))
+        if not self._acked:
+            self._acked = True
+            self._announcer.cancel()
+
+    def _announce(self) -> None:
+        if self._acked or any(p.get_subscription_count() == 0 for p in self._matched):
+            return
+        self._pub.publish(LockstepAck(node=self._name,
+                                      stamp=self._node.get_clock().now().to_msg()))
+
+
+def input_callback(node: Node, inbox: StepInbox | None, rank: int,
+                   handler: Handler) -> Callable[[Any], None]:
+    """A subscription callback that calls ``handler(msg, arrival time [s])``.
+
+    Without an inbox (wall clock) at once, with the node clock's time; in lockstep
+    at the tick after the message's ``header.stamp``, with the stamp as arrival
+    time (:meth:`StepInbox.release`, which the node calls at each of its ticks).
+
+    :param rank: the topic's rank among the node's inputs (ties of one stamp).
+    """
+    if inbox is None:
+        return lambda msg: handler(msg, node.get_clock().now().nanoseconds * 1e-9)
+    return lambda msg: inbox.hold(nanoseconds(msg.header.stamp), rank, handler, msg)
