@@ -25,6 +25,7 @@ from qf_bag.reader import read_messages, topics
 
 AGENT_STATUS = "qf_interfaces/msg/AgentStatus"
 STATION_STATUS = "qf_interfaces/msg/GroundStationStatus"
+CONTROL = "qf_interfaces/msg/ControlInput"
 
 
 def summary_by_message(bag: Path) -> dict[str, Any]:
@@ -35,9 +36,16 @@ def summary_by_message(bag: Path) -> dict[str, Any]:
     positions: dict[int, np.ndarray] = {}
     notes: dict[int, list[str]] = {}
     best, pair = math.inf, None
-    wanted = [t for t, (kind, _) in topics(bag).items() if kind in (AGENT_STATUS, STATION_STATUS)]
+    stamps: dict[int, list[float]] = {}
+    wanted = [t for t, (kind, _) in topics(bag).items()
+              if kind in (AGENT_STATUS, STATION_STATUS, CONTROL)]
     for item in read_messages(bag, wanted):
         msg = item.message
+        if item.msgtype == CONTROL:
+            agent = int(item.topic.split("/")[2].removeprefix("quad"))
+            stamps.setdefault(agent, []).append(msg.header.stamp.sec
+                                                + msg.header.stamp.nanosec * 1e-9)
+            continue
         if item.msgtype == STATION_STATUS:
             own = notes.setdefault(int(msg.formation), [])
             if msg.note and (not own or own[-1] != msg.note):
@@ -65,9 +73,19 @@ def summary_by_message(bag: Path) -> dict[str, Any]:
                       "final_formation_error": math.sqrt(e.x**2 + e.y**2 + e.z**2),
                       "max_formation_error_after_join": worst.get(agent, math.nan),
                       "final_mode": msg.mode, "final_source": msg.command_source,
-                      "sources_used": sources[agent]})
+                      "sources_used": sources[agent], **control_stats(stamps.get(agent, []))})
     return {"quads": quads, "min_distance": best if pair else math.nan,
-            "min_distance_pair": pair, "stations": notes}
+            "min_distance_pair": pair, "stations": notes, "clock": "", "layout": "",
+            "real_time_factor": math.nan}
+
+
+def control_stats(stamps: list[float], period: float = 0.01) -> dict[str, Any]:
+    t = sorted(stamps)
+    if len(t) < 2:
+        return {"control_rate_hz": math.nan, "missed_control_periods": 0}
+    missed = sum(max(round((b - a) / period) - 1, 0) for a, b in zip(t, t[1:]))
+    return {"control_rate_hz": pytest.approx((len(t) - 1) / (t[-1] - t[0])),
+            "missed_control_periods": missed}
 
 
 @pytest.fixture(scope="module")
@@ -106,10 +124,13 @@ def test_summary_json_keys(mission_file: Path, tmp_path: Path) -> None:
     bag = build_plan_run(tmp_path / "run", mission_file, failover=False, odom_hz=5.0,
                          control_hz=5.0)
     data = json.loads(json.dumps(summarize(bag).to_dict(), default=float))
-    assert list(data) == ["quads", "min_distance", "min_distance_pair", "stations"]
+    assert list(data) == ["quads", "min_distance", "min_distance_pair", "stations", "clock",
+                          "layout", "real_time_factor"]
     assert list(data["quads"][0]) == ["agent", "formation", "scheme", "final_formation_error",
                                       "max_formation_error_after_join", "final_mode",
-                                      "final_source", "sources_used"]
+                                      "final_source", "sources_used", "control_rate_hz",
+                                      "missed_control_periods"]
+    assert data["quads"][0]["control_rate_hz"] == pytest.approx(5.0, rel=0.05)
     a, b = data["min_distance_pair"]
     assert a < b and data["min_distance"] > 0 and data["stations"] == {"1": [], "2": []}
 
@@ -119,14 +140,16 @@ def test_the_rendered_table_has_one_line_per_quadcopter_and_the_distance() -> No
         [QuadSummary(1, 1, "servo", 0.0123, 5.0, "tracking", "ground_station",
                      ["none", "ground_station"]),
          QuadSummary(12, 2, "model_following", 1.5, math.nan, "landed", "none", ["none"])],
-        13.4567, (1, 12), {1: ["took over"]})
+        13.4567, (1, 12), {1: ["took over"]}, "lockstep", "per-node", 3.25)
+    summary.quads[0].control_rate_hz, summary.quads[0].missed_control_periods = 100.0, 2
     assert render(summary).splitlines() == [
+        "clock lockstep, layout per-node, real-time factor 3.25",
         "quad  formation  scheme           final error [m]  max error after join [m]  "
-        "mode      sources",
+        "mode      control [Hz]  missed  sources",
         "quad1      1      servo                      0.012                     5.000  "
-        "tracking  none, ground_station",
+        "tracking         100.0       2  none, ground_station",
         "quad12     2      model_following            1.500                       nan  "
-        "landed    none",
+        "landed             nan       0  none",
         "minimum distance between quadcopters: 13.46 m (quad1, quad12)"]
 
 
@@ -137,3 +160,13 @@ def test_an_empty_run_has_an_empty_summary(tmp_path: Path) -> None:
     assert summary.quads == [] and summary.stations == {} and summary.min_distance_pair is None
     assert math.isnan(summary.min_distance)
     assert render(summary).count("\n") == 0
+
+
+def test_control_periods_count_rate_and_missed_periods() -> None:
+    from qf_analysis.summary import control_periods
+
+    stamps = np.array([0.0, 0.01, 0.02, 0.05, 0.06])  # 0.03 and 0.04 missing
+    rate, missed = control_periods(stamps, 0.01)
+    assert rate == pytest.approx(4 / 0.06)
+    assert missed == 2
+    assert control_periods(np.array([1.0]), 0.01)[1] == 0

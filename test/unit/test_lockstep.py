@@ -1,0 +1,94 @@
+"""Lockstep sim time without a graph: the barrier, the inbox, the matching counts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from qf_bringup import processes as proc
+from qf_bringup.lockstep import (
+    STEP_PHASE,
+    TICK_PHASE,
+    Barrier,
+    expected_subscribers,
+    participants,
+)
+from qf_common.inbox import StepInbox
+from qf_ground_station.planner import load_mission
+
+ROOT = Path(__file__).resolve().parents[2]
+NODES = {"/f1/q1/plant": "plant", "/f1/q1/agent": "agent", "/f1/ground_station": "ground_station"}
+
+
+def test_barrier_waits_for_the_phase_kinds_only() -> None:
+    barrier = Barrier(dict(NODES), timeout=2.0)
+    barrier.begin(STEP_PHASE, 10, wall=0.0)
+    assert barrier.complete(0.1) == (False, [])
+    barrier.on_ack("/f1/q1/agent", 10)  # an agent does not end a plant phase
+    assert barrier.complete(0.1) == (False, [])
+    barrier.on_ack("/f1/q1/plant", 10)
+    assert barrier.complete(0.1) == (True, [])
+    barrier.begin(TICK_PHASE, 10, wall=0.2)
+    assert barrier.waiting == {"/f1/q1/agent", "/f1/ground_station"}
+
+
+def test_barrier_ignores_acknowledgements_of_another_step() -> None:
+    barrier = Barrier(dict(NODES), timeout=2.0)
+    barrier.begin(STEP_PHASE, 20, wall=0.0)
+    barrier.on_ack("/f1/q1/plant", 10)
+    assert barrier.complete(0.1) == (False, [])
+
+
+def test_barrier_declares_a_silent_participant_dead_and_takes_it_back() -> None:
+    barrier = Barrier(dict(NODES), timeout=2.0)
+    barrier.begin(TICK_PHASE, 10, wall=0.0)
+    barrier.on_ack("/f1/q1/agent", 10)
+    assert barrier.complete(2.5) == (True, ["/f1/ground_station"])
+    barrier.begin(TICK_PHASE, 20, wall=3.0)
+    assert barrier.waiting == {"/f1/q1/agent"}  # not waited for while dead
+    assert barrier.on_ack("/f1/ground_station", 0) is not None  # a restart announces itself
+    barrier.begin(TICK_PHASE, 30, wall=4.0)
+    assert "/f1/ground_station" in barrier.waiting
+
+
+def test_barrier_knows_when_everyone_announced() -> None:
+    barrier = Barrier(dict(NODES), timeout=2.0)
+    for name in NODES:
+        assert not barrier.all_announced
+        barrier.on_ack(name, 0)
+    assert barrier.all_announced
+    barrier.on_ack("/someone/else", 0)  # not a participant: ignored
+    assert barrier.announced == set(NODES)
+
+
+def test_inbox_releases_only_earlier_stamps_in_stamp_then_rank_order() -> None:
+    inbox = StepInbox()
+    seen: list[tuple[str, float]] = []
+
+    def take(msg: str, stamp: float) -> None:
+        seen.append((msg, stamp))
+
+    inbox.hold(20_000_000, 1, take, "relay@20")
+    inbox.hold(20_000_000, 0, take, "uplink@20")
+    inbox.hold(10_000_000, 1, take, "relay@10")
+    inbox.hold(30_000_000, 0, take, "uplink@30")
+    assert inbox.release(20_000_000) == 1  # the tick's own stamp waits for the next tick
+    assert inbox.release(30_000_000) == 2
+    assert [m for m, _ in seen] == ["relay@10", "uplink@20", "relay@20"]
+    assert seen[0][1] == 0.01  # the stamp is the arrival time
+    assert len(inbox) == 1
+
+
+def test_expected_subscribers_count_every_reader_of_a_quadcopter() -> None:
+    mission_file = ROOT / "missions" / "test_formation1_short.yaml"
+    nodes = proc.mission_nodes(load_mission(mission_file), mission_file, Path("/tmp/bag"),
+                               lockstep=True)
+    expected = expected_subscribers(nodes)
+    assert expected["/clock"] == len(nodes)
+    assert expected["/lockstep/step"] == 3
+    assert expected["/formation1/quad1/odom"] == 2
+    # recorder, monitor, station and the two other agents of the formation
+    assert expected["/formation1/quad1/status"] == 5
+    assert expected["/formation1/quad1/relay"] == 3  # recorder, quad2, quad3
+    assert set(participants(nodes).values()) == {"plant", "agent", "ground_station"}
+    assert all(n.parameters["use_sim_time"] for n in nodes)
+    assert all(n.parameters.get("lockstep") for n in nodes if n.kind != "recorder")
