@@ -62,20 +62,22 @@ class AgentNode(Node):
         self._inbox = StepInbox() if s.lockstep else None
         self._odometry_ns = -1  # stamp of the latest odometry [ns]
         # inputs before odometry: within one wait rclpy takes them in creation order
-        self.create_subscription(VirtualLeaderCommand, quad_topic(f, i, "uplink"),
-                                 self._input(0, self._on_uplink), COMMAND_QOS)
-        for n in sorted(s.neighbours):
-            self.create_subscription(CommandRelay, quad_topic(f, n, "relay"),
-                                     self._input(1, self._on_relay), COMMAND_QOS)
-        for namespace in s.watched:
-            self.create_subscription(AgentStatus, f"{namespace}/status",
-                                     self._input(2, self._on_neighbour_status), STATUS_QOS)
-        self.create_subscription(Odometry, quad_topic(f, i, "odom"), self._on_odometry,
-                                 RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS)
+        inputs = [self.create_subscription(VirtualLeaderCommand, quad_topic(f, i, "uplink"),
+                                           self._input(0, self._on_uplink), COMMAND_QOS)]
+        inputs += [self.create_subscription(CommandRelay, quad_topic(f, n, "relay"),
+                                            self._input(1, self._on_relay), COMMAND_QOS)
+                   for n in sorted(s.neighbours)]
+        inputs += [self.create_subscription(AgentStatus, f"{namespace}/status",
+                                            self._input(2, self._on_neighbour_status),
+                                            STATUS_QOS)
+                   for namespace in s.watched]
+        inputs.append(self.create_subscription(
+            Odometry, quad_topic(f, i, "odom"), self._on_odometry,
+            RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS))
         self.create_timer(self.core.period, self._control_step)
         self.create_timer(1.0 / s.status_rate, self._publish_status)
         if s.lockstep:  # created last: runs after the other timers of a tick
-            self._participant = LockstepParticipant(self, [self._control_pub])
+            self._participant = LockstepParticipant(self, inputs)
             self.create_timer(STEP, self._ack)
         self.get_logger().info(
             f"quad{i}: {s.scheme}, offset {list(s.formation_offset)} m, {s.control_rate:g} Hz, "

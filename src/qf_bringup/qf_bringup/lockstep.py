@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Final
 
 from qf_common.lockstep import STEP_TOPIC
-from qf_common.names import quad_topic, station_status_topic
+from qf_common.names import quad_namespace, quad_topic, station_status_topic
 
 from .processes import NodeSpec
 
@@ -90,6 +90,11 @@ def expected_subscribers(nodes: list[NodeSpec]) -> dict[str, int]:
     step is lost to a subscriber that was not matched yet.
     """
     quads = [n for n in nodes if n.kind == "agent"]
+
+    def listed(node: NodeSpec, name: str) -> list[object]:
+        value = node.parameters.get(name, [])
+        return list(value) if isinstance(value, list | tuple) else []
+
     expected: dict[str, int] = {"/clock": len(nodes),
                                 STEP_TOPIC: sum(n.kind == "plant" for n in nodes)}
     for a in quads:
@@ -97,11 +102,9 @@ def expected_subscribers(nodes: list[NodeSpec]) -> dict[str, int]:
         expected[quad_topic(f, i, "odom")] = 2  # agent, recorder
         expected[quad_topic(f, i, "control")] = 2  # plant, recorder
         expected[quad_topic(f, i, "uplink")] = 2  # agent, recorder
-        watchers = sum(quad_topic(f, i, "") in [f"{ns}/" for ns in b.parameters.get(
-            "watch_namespaces", [])] for b in quads)  # type: ignore[union-attr]
+        watchers = sum(quad_namespace(f, i) in listed(b, "watch_namespaces") for b in quads)
         expected[quad_topic(f, i, "status")] = 3 + watchers  # recorder, monitor, station
-        listeners = sum(i in b.parameters.get("relay_neighbours", [])  # type: ignore[operator]
-                        for b in quads if b.formation == f)
+        listeners = sum(i in listed(b, "relay_neighbours") for b in quads if b.formation == f)
         expected[quad_topic(f, i, "relay")] = 1 + listeners
     stations = [n for n in nodes if n.kind == "ground_station"]
     for st in stations:

@@ -18,8 +18,9 @@ of a step is in every reader's cache before the next step reaches it.
 
 Before the first step, and after a restart until its first acknowledgement, a
 participant announces itself (its clock's stamp, 0) on a wall-clock timer once
-its own publishers are matched, so the clock never starts into a graph that
-would lose first messages.
+each of its inputs is matched with a publisher, so the clock never starts into
+a graph that would lose first messages (a writer matched with the recorder
+alone is not enough: the reader's side is what counts).
 """
 
 from __future__ import annotations
@@ -30,8 +31,8 @@ from typing import Any, Final
 from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from qf_common.inbox import Handler, StepInbox
 from qf_interfaces.msg import LockstepAck
@@ -62,15 +63,15 @@ class LockstepParticipant:
     """Announce a node to the lockstep clock and acknowledge its steps.
 
     :param node: the participant.
-    :param matched: publishers that must see a subscriber before the node announces
-        itself (its outputs nobody may miss).
+    :param inputs: subscriptions that must be matched with a publisher before the
+        node announces itself (the inputs whose first message it may not miss).
     """
 
-    def __init__(self, node: Node, matched: list[Publisher]) -> None:
+    def __init__(self, node: Node, inputs: list[Subscription]) -> None:
         self._node = node
         self._name = node.get_fully_qualified_name()
         self._pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
-        self._matched = [*matched, self._pub]
+        self._inputs = inputs
         self._acked = False
         self._announcer = node.create_timer(ANNOUNCE_PERIOD, self._announce,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -83,7 +84,8 @@ class LockstepParticipant:
             self._announcer.cancel()
 
     def _announce(self) -> None:
-        if self._acked or any(p.get_subscription_count() == 0 for p in self._matched):
+        if self._acked or self._pub.get_subscription_count() == 0 or any(
+                s.get_publisher_count() == 0 for s in self._inputs):
             return
         self._pub.publish(LockstepAck(node=self._name,
                                       stamp=self._node.get_clock().now().to_msg()))

@@ -80,18 +80,18 @@ class GroundStationNode(Node):
         self._status_pub = self.create_publisher(GroundStationStatus, station_status_topic(f),
                                                  STATUS_QOS)
         self._inbox = StepInbox() if s.lockstep else None
-        for a in self.mission.formation(f).agents:
-            self.create_subscription(AgentStatus, quad_topic(f, a.id, "status"),
-                                     self._input(0, self._on_agent_status), STATUS_QOS)
+        inputs = [self.create_subscription(AgentStatus, quad_topic(f, a.id, "status"),
+                                           self._input(0, self._on_agent_status), STATUS_QOS)
+                  for a in self.mission.formation(f).agents]
         if peer:
-            self.create_subscription(GroundStationStatus, station_status_topic(peer),
-                                     self._input(1, self._on_peer_status), STATUS_QOS)
+            inputs.append(self.create_subscription(
+                GroundStationStatus, station_status_topic(peer),
+                self._input(1, self._on_peer_status), STATUS_QOS))
         self.create_timer(1.0 / s.command_rate, self._send_commands)
         self.create_timer(1.0 / s.status_rate, self._heartbeat)
         self.create_timer(MARKER_PERIOD, self._publish_markers)
         if s.lockstep:  # created last: runs after the other timers of a tick
-            own_uplinks = [p for (g, _), p in self._uplinks.items() if g == f]
-            self._participant = LockstepParticipant(self, [*own_uplinks, self._status_pub])
+            self._participant = LockstepParticipant(self, inputs)
             self.create_timer(STEP, self._ack)
         own = self.mission.formation(f)
         self.get_logger().info(

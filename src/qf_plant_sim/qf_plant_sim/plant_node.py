@@ -100,13 +100,13 @@ class PlantNode(Node):
             Odometry, quad_topic(self.formation, self.agent, "odom"),
             RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS,
         )
-        self.create_subscription(
+        control_sub = self.create_subscription(
             ControlInput, quad_topic(self.formation, self.agent, "control"), self._on_control,
             CONTROL_QOS,
         )
         if s.lockstep:
             self._state_ns = 0  # the model's time [ns; sim time]
-            self._participant = LockstepParticipant(self, [self._odom_pub])
+            self._participant = LockstepParticipant(self, [control_sub])
             self.create_subscription(Clock, STEP_TOPIC, self._on_step, LOCKSTEP_QOS)
         else:
             self.create_timer(1.0 / float(rate), self._tick)
@@ -126,6 +126,12 @@ class PlantNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
+        if self._lockstep and nanoseconds(msg.header.stamp) < self._state_ns:
+            # control(t_k) must be here before the step [t_k, t_k + h] is integrated
+            self.get_logger().error(
+                f"quad{self.agent}: lockstep: control stamped {nanoseconds(msg.header.stamp)} "
+                f"ns arrived after its step (plant at {self._state_ns} ns)",
+                throttle_duration_sec=1.0)
         self._control = control
         # in lockstep the stamp is the agent's tick: the plant's own clock may not
         # have taken that tick yet when the control arrives
