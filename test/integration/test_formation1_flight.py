@@ -1,10 +1,13 @@
 """Formation 1 flies a short mission through the real ROS graph (issue: foundation).
 
-The bag is read with the independent ``rosbags`` and ``mcap`` libraries.
+The bag is read with the independent ``rosbags`` and ``mcap`` libraries. The
+flight runs in lockstep sim time, so what it checks does not depend on the
+machine's load; every control period is there.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +26,7 @@ CONTRACT_LEAVES = ("odom", "control", "uplink", "relay", "status")
 
 @pytest.fixture(scope="module")
 def flight(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
-    return fly(MISSION, tmp_path_factory.mktemp("bags"))
+    return fly(MISSION, tmp_path_factory.mktemp("bags"), "--clock", "lockstep")
 
 
 def test_mission_succeeds_and_prints_a_summary(flight: FlownMission) -> None:
@@ -31,6 +34,12 @@ def test_mission_succeeds_and_prints_a_summary(flight: FlownMission) -> None:
     assert "final error" in flight.stdout
     for agent in (1, 2, 3):
         assert f"quad{agent}" in flight.stdout
+    assert "clock lockstep" in flight.stdout
+
+
+def test_no_control_period_is_missed_in_lockstep(flight: FlownMission) -> None:
+    summary = json.loads((flight.bag / "summary.json").read_text())
+    assert [q["missed_control_periods"] for q in summary["quads"]] == [0, 0, 0]
 
 
 def test_bag_holds_every_contract_topic(flight: FlownMission) -> None:
