@@ -77,6 +77,13 @@ class Run:
         self.mission, self.bag, self.layout, self.clock = mission, bag, layout, clock
         self.log_dir = bag.parent / f".{bag.name}.logs"
         self.env = proc.run_environment(domain)
+        if clock == "lockstep":
+            # A step's data must be in its readers before the acknowledgement that
+            # follows it: asynchronous publishing hands samples of different writers
+            # to a sender thread that does not keep their order (a composed plant saw
+            # the step before its agent's control). In lockstep a slow publish only
+            # slows the run down, it changes nothing.
+            self.env["RMW_FASTRTPS_PUBLICATION_MODE"] = "SYNCHRONOUS"
         self.nodes = proc.mission_nodes(mission, mission_file, bag,
                                         lockstep=clock == "lockstep")
         self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
