@@ -107,6 +107,18 @@ class Period:
     mode_change: tuple[str, str] | None
     refused: str | None
 
+    def log_lines(self, agent: int) -> tuple[list[str], list[str]]:
+        """(warnings, notes) to log for quadcopter ``agent``: a switch to no source warns."""
+        warnings: list[str] = []
+        notes: list[str] = []
+        if self.switched is not None:
+            t = self.switched
+            text = f"quad{agent}: command source {t.from_source} -> {t.to_source} ({t.reason})"
+            (warnings if t.to_source == CommandSource.NONE else notes).append(text)
+        if self.mode_change is not None:
+            notes.append(f"quad{agent}: mode {self.mode_change[0]} -> {self.mode_change[1]}")
+        return warnings, notes
+
 
 class AgentCore:
     """Source selection, guidance and control of one quadcopter, fed by the node.

@@ -110,3 +110,28 @@ class Refusals:
     def total(self) -> int:
         """Refusals of every input so far."""
         return sum(self._counts.values())
+
+
+def relay_problem(relayed_by: int, relayer: ArrayLike, command: Command, formation: int,
+                  neighbours: Iterable[int], own_formation: int) -> str | None:
+    """Why a relayed command is refused, or None.
+
+    :param relayed_by: the relaying quadcopter (global number).
+    :param relayer: its position [m; world].
+    :param command: the relayed command, converted.
+    :param formation: the formation the relayed command names.
+    :param neighbours: the agents this agent accepts relays from.
+    :param own_formation: this agent's formation.
+    """
+    return (sender_problem(relayed_by, neighbours, "relay")
+            or position_problem(relayer, "relayer position")
+            or command_problem(command, formation, own_formation))
+
+
+def neighbour_problem(agent: int, formation: int, position: ArrayLike,
+                      own_formation: int) -> str | None:
+    """Why a watched neighbour's status is refused, or None (a NaN position is not checked:
+    it means the neighbour has no odometry yet, and the caller ignores it)."""
+    if formation != own_formation:
+        return f"status of quad{agent} of formation {formation}"
+    return position_problem(position, "neighbour position")

@@ -1,21 +1,17 @@
 """Plant node ``/formation{F}/quad{i}/plant``: one simulated quadcopter.
 
-It integrates the paper's nonlinear model (eq. 2; the hover linearisation with
-``model:=linear``) with fixed-step RK4, publishes ``odom`` at ``publish_rate``
-and applies the latest ``control`` (zero-order hold).
+It integrates eq. 2 (or its hover linearisation, ``model:=linear``) with fixed-step
+RK4, publishes ``odom`` at ``publish_rate`` and holds the latest ``control``.
+With no valid control for ``control_timeout`` (agent dead, link down, NaN), or
+once the state has left the mission's geofence, its own failsafe levels the
+attitude, descends at ``failsafe_descent_rate`` and cuts the motors on the
+ground; valid control hands it back to the agent (the fence: never).
 
-Safe behaviour when control stops: when no valid ControlInput arrived for
-``control_timeout`` seconds (agent dead, link down, NaN), the plant's own
-failsafe takes over: it levels the attitude and descends at
-``failsafe_descent_rate`` until it touches the ground, then cuts the motors.
-It hands back to the agent as soon as valid control arrives again.
-
-Geofence (``geofence_shape``, ``geofence_bounds``, ``geofence_ceiling``, from the
-mission): a state that leaves the fence engages the same failsafe for the rest of
-the run (the vehicle descends and lands where it is); the plant logs it once.
-
-Time comes from the node clock, so the plant runs on sim time too: each tick
-advances the model by the clock time elapsed since the last tick.
+Time comes from the node clock: each tick advances the model by the clock time
+elapsed since the last one. With ``lockstep`` (``run_mission.py --clock
+lockstep``, :mod:`qf_common.lockstep`) it integrates one step per
+``/lockstep/step``, publishes odometry stamped with the step's end and
+acknowledges it.
 """
 
 from __future__ import annotations
@@ -26,13 +22,16 @@ from typing import Any
 import numpy as np
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 
 from qf_common.checks import all_finite
 from qf_common.geofence import fence_from_parameters
 from qf_common.lifecycle import run_node
+from qf_common.lockstep import LOCKSTEP_QOS, STEP_TOPIC, LockstepParticipant, nanoseconds
 from qf_common.names import quad_topic
 from qf_common.parameters import declare_settings, setting
-from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS
+from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS
+from qf_common.stamps import seconds
 from qf_interfaces.msg import ControlInput
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
@@ -69,6 +68,8 @@ class PlantSettings:
         "cylinder [x_centre, y_centre, radius]")
     geofence_ceiling: float = setting(
         1000.0, "geofence ceiling [m; world z]; the ground is the floor", range=(0.1, 1e5))
+    lockstep: bool = setting(
+        False, "lockstep sim time: integrate one step per /lockstep/step and acknowledge it")
 
 
 class PlantNode(Node):
@@ -100,15 +101,22 @@ class PlantNode(Node):
         self._control_time: float | None = None
         self._failsafe = True  # until the agent sends its first control
         self._last_tick = self._now()
+        self._lockstep = s.lockstep
 
         self._odom_pub = self.create_publisher(
-            Odometry, quad_topic(self.formation, self.agent, "odom"), ODOMETRY_QOS
+            Odometry, quad_topic(self.formation, self.agent, "odom"),
+            RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS,
         )
-        self.create_subscription(
+        control_sub = self.create_subscription(
             ControlInput, quad_topic(self.formation, self.agent, "control"), self._on_control,
             CONTROL_QOS,
         )
-        self.create_timer(1.0 / float(rate), self._tick)
+        if s.lockstep:
+            self._state_ns = 0  # the model's time [ns; sim time]
+            self._participant = LockstepParticipant(self, [control_sub])
+            self.create_subscription(Clock, STEP_TOPIC, self._on_step, LOCKSTEP_QOS)
+        else:
+            self.create_timer(1.0 / float(rate), self._tick)
         self.get_logger().info(
             f"quad{self.agent}: {model} model, m = {mass} kg, at {initial_position} m, "
             f"{rate:g} Hz odometry, RK4 step {step:g} s"
@@ -125,8 +133,16 @@ class PlantNode(Node):
                 throttle_duration_sec=1.0,
             )
             return
+        if self._lockstep and nanoseconds(msg.header.stamp) < self._state_ns:
+            # control(t_k) must be here before the step [t_k, t_k + h] is integrated
+            self.get_logger().error(
+                f"quad{self.agent}: lockstep: control stamped {nanoseconds(msg.header.stamp)} "
+                f"ns arrived after its step (plant at {self._state_ns} ns)",
+                throttle_duration_sec=1.0)
         self._control = control
-        self._control_time = self._now()
+        # in lockstep the stamp is the agent's tick: the plant's own clock may not
+        # have taken that tick yet when the control arrives
+        self._control_time = seconds(msg.header.stamp) if self._lockstep else self._now()
 
     def _tick(self) -> None:
         now = self._now()
@@ -134,6 +150,21 @@ class PlantNode(Node):
         self._last_tick = now
         if elapsed <= 0.0:
             return  # sim clock paused or jumped back
+        self._advance(now, elapsed)
+        self._odom_pub.publish(
+            odometry_from_state(self.sim.state, self.get_clock().now().to_msg(), self.agent))
+
+    def _on_step(self, msg: Clock) -> None:
+        """Lockstep: integrate [t_k, t_k + h], publish odometry(t_k + h), acknowledge."""
+        end = nanoseconds(msg.clock)
+        if end > self._state_ns:  # a repeated step (the clock resends) is only acknowledged
+            self._advance(self._state_ns * 1e-9, (end - self._state_ns) * 1e-9)
+            self._state_ns = end
+            self._odom_pub.publish(odometry_from_state(self.sim.state, msg.clock, self.agent))
+        self._participant.ack(msg.clock)
+
+    def _advance(self, now: float, elapsed: float) -> None:
+        """Integrate ``elapsed`` [s] from ``now`` [s] with the agent's or the failsafe's control."""
         stale = self._control_time is None or now - self._control_time > self.control_timeout
         if stale != self._failsafe:
             self._failsafe = stale
@@ -157,9 +188,6 @@ class PlantNode(Node):
                 f"quad{self.agent}: left the geofence ({self.geofence.describe()}) at "
                 f"{[round(float(v), 2) for v in state[[X, Y, Z]]]} m: failsafe (level, "
                 "descend, motors off on the ground) for the rest of the run")
-        self._odom_pub.publish(
-            odometry_from_state(state, self.get_clock().now().to_msg(), self.agent)
-        )
 
 
 def main(args: list[str] | None = None) -> int:
