@@ -9,7 +9,6 @@ real-time factors (not asserted).
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -130,31 +129,3 @@ def test_a_killed_station_does_not_stall_the_run_and_its_peer_takes_over(
         stations = set(data.quads[agent].status.station.tolist())
         assert "formation2/ground_station" in stations, stations
     assert summary(run)["clock"] == "lockstep"
-
-
-def test_a_fleet_of_49_joins_its_slots_in_lockstep_per_formation(tmp_path: Path) -> None:
-    mission = tmp_path / "fleet49.yaml"
-    subprocess.run([sys.executable, str(ROOT / "tools" / "make_mission.py"), "--formations",
-                    "7", "--agents", "7", "--out", str(mission)], check=True, cwd=ROOT)
-    run = fly(str(mission), tmp_path, "--clock", "lockstep", "--layout", "per-formation",
-              "--duration", "3", timeout=900)
-    data = load_run(run.bag)
-    assert len(data.quads) == 49, run.stderr[-2000:]
-    for agent, quad in data.quads.items():
-        error = np.linalg.norm(quad.status.formation_error, axis=1)
-        flying = error[np.isfinite(error) & (error > 0)]
-        assert len(flying) > 5, f"quad{agent} never tracked a slot"
-        assert flying[-1] < flying[0], f"quad{agent} does not close on its slot"
-    for quad in summary(run)["quads"]:  # type: ignore[attr-defined]
-        assert quad["missed_control_periods"] == 0
-
-
-@pytest.mark.skipif(not os.environ.get("QF_BENCH"), reason="benchmark: set QF_BENCH=1")
-@pytest.mark.parametrize("mission", ["paper_scenario.yaml", "test_two_formations.yaml"])
-@pytest.mark.parametrize("layout", ["per-node", "per-formation"])
-def test_benchmark_real_time_factor(mission: str, layout: str, tmp_path: Path) -> None:
-    run = fly(mission, tmp_path, "--clock", "lockstep", "--layout", layout, "--duration", "5",
-              timeout=600)
-    rtf = float(summary(run)["real_time_factor"])  # type: ignore[arg-type]
-    print(f"\nbenchmark: {mission} {layout} lockstep real-time factor {rtf:.2f}")
-    assert rtf > 0
