@@ -93,6 +93,19 @@ class CommandSource(StrEnum):
     """No fresh source."""
 
 
+class Refusal(StrEnum):
+    """Why a signed message was refused (``AgentStatus.refused_*``, docs/security.md)."""
+
+    UNSIGNED = "unsigned"
+    """It carries no signature (all zero)."""
+    BAD_SIGNATURE = "bad_signature"
+    """Its signature does not verify with the receiver's key."""
+    REPLAYED = "replayed"
+    """Already seen, older than the newest of its session, or of a session left."""
+    OUT_OF_WINDOW = "out_of_window"
+    """Stamped further than the signature window from the receiver's clock."""
+
+
 RELAY_PREFIX: Final = "relay:quad"
 
 

@@ -38,3 +38,13 @@ float64 control_effort
 uint32 nearest_neighbour
 # distance to it [m]; NaN when no neighbour has been heard from
 float64 nearest_neighbour_distance
+# commands refused since start (uplink and relays), per reason (docs/security.md):
+# no signature
+uint32 refused_unsigned
+# a signature that does not verify with the formation key
+uint32 refused_bad_signature
+# a (session, seq) already seen, older than the newest of its session, or of a
+# session the station has left
+uint32 refused_replayed
+# stamped outside signature_window of the agent's clock
+uint32 refused_out_of_window

@@ -22,3 +22,13 @@ float64 commanded_altitude
 bool altitude_hold
 # one line on what it is doing (takeover, hand-back, hold, ...)
 string note
+# heartbeats refused since start: unsigned, wrongly signed, replayed or out of
+# the signature window (docs/security.md)
+uint32 refused_heartbeats
+# session of the station: random per start (see VirtualLeaderCommand.session)
+uint64 session
+# heartbeat sequence number within the session, from 1
+uint64 seq
+# HMAC-SHA256 with the station's own formation key (its peer holds it) over the
+# canonical encoding of every other field (qf_common.signing); all zero: unsigned
+uint8[32] signature

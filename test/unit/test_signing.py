@@ -1,0 +1,198 @@
+"""The pure signing core: encoding, HMAC, keys, replay window (qf_common.signing)."""
+
+from __future__ import annotations
+
+import stat
+from pathlib import Path
+
+import pytest
+
+from qf_common.signing import (
+    KEY_BYTES,
+    UNSIGNED,
+    Claim,
+    Gate,
+    Signed,
+    KeyFileError,
+    ReplayWindow,
+    canonical_bytes,
+    check_signature,
+    new_key,
+    new_session,
+    read_key,
+    sign,
+    write_key,
+    write_run_keys,
+)
+from qf_common.vocabulary import Refusal
+
+KEY = bytes(range(KEY_BYTES))
+FIELDS = {"header": {"stamp": {"sec": 100, "nanosec": 5}, "frame_id": "world"},
+          "formation": 1, "station": "formation1/ground_station", "seq": 7, "phase": "track",
+          "mission_time": 12.5, "position": {"x": 1.0, "y": -2.0, "z": 10.0}, "yaw": 0.25,
+          "session": 2**63 + 5, "flag": True}
+STATION = "formation1/ground_station"
+WINDOW = 2.0
+
+
+def _leaves(tree: object, path: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+    if isinstance(tree, dict):
+        return [p for k, v in tree.items() for p in _leaves(v, (*path, k))]
+    return [path]
+
+
+def _changed(tree: dict, path: tuple[str, ...]) -> dict:
+    out = dict(tree)
+    head, *rest = path
+    if rest:
+        out[head] = _changed(out[head], tuple(rest))
+        return out
+    value = out[head]
+    if isinstance(value, bool):
+        out[head] = not value
+    elif isinstance(value, (int, float)):
+        out[head] = value + 1
+    else:
+        out[head] = value + "x"
+    return out
+
+
+def test_a_signed_tree_verifies_with_its_key() -> None:
+    signature = sign(KEY, "VirtualLeaderCommand", FIELDS)
+    assert len(signature) == 32
+    assert check_signature(KEY, "VirtualLeaderCommand", FIELDS, signature) is None
+
+
+@pytest.mark.parametrize("path", _leaves(FIELDS), ids=".".join)
+def test_changing_any_field_breaks_the_signature(path: tuple[str, ...]) -> None:
+    signature = sign(KEY, "VirtualLeaderCommand", FIELDS)
+    tampered = _changed(FIELDS, path)
+    assert check_signature(KEY, "VirtualLeaderCommand", tampered, signature) \
+        == Refusal.BAD_SIGNATURE
+
+
+def test_a_wrong_key_or_another_message_type_does_not_verify() -> None:
+    signature = sign(KEY, "VirtualLeaderCommand", FIELDS)
+    other = bytes(reversed(KEY))
+    assert check_signature(other, "VirtualLeaderCommand", FIELDS, signature) \
+        == Refusal.BAD_SIGNATURE
+    assert check_signature(KEY, "GroundStationStatus", FIELDS, signature) \
+        == Refusal.BAD_SIGNATURE
+
+
+def test_an_all_zero_signature_counts_as_unsigned() -> None:
+    assert check_signature(KEY, "VirtualLeaderCommand", FIELDS, UNSIGNED) == Refusal.UNSIGNED
+
+
+def test_encoding_tells_types_and_boundaries_apart() -> None:
+    assert canonical_bytes("K", {"a": 1}) != canonical_bytes("K", {"a": 1.0})
+    assert canonical_bytes("K", {"a": 1}) != canonical_bytes("K", {"a": True})
+    assert canonical_bytes("K", {"a": "bc"}) != canonical_bytes("K", {"ab": "c"})
+    assert canonical_bytes("K", {"a": [1, 2]}) != canonical_bytes("K", {"a": [[1], 2]})
+
+
+def test_key_files_round_trip_owner_only_and_refuse_wrong_modes(tmp_path: Path) -> None:
+    files = write_run_keys(tmp_path / "keys", (1, 2))
+    assert stat.S_IMODE((tmp_path / "keys").stat().st_mode) == 0o700
+    assert sorted(files) == [1, 2] and files[1].name == "formation1.key"
+    assert stat.S_IMODE(files[1].stat().st_mode) == 0o600
+    assert read_key(files[1]) != read_key(files[2])
+    files[2].chmod(0o644)
+    with pytest.raises(KeyFileError, match="expected mode 0600"):
+        read_key(files[2])
+    with pytest.raises(KeyFileError, match="cannot be read"):
+        read_key(tmp_path / "missing.key")
+    with pytest.raises(FileExistsError):
+        write_key(files[1], new_key())
+    with pytest.raises(FileExistsError):
+        write_run_keys(tmp_path / "keys", (1,))
+
+
+def test_a_short_key_file_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "short.key"
+    path.write_text("abcd\n")
+    path.chmod(0o600)
+    with pytest.raises(KeyFileError, match="expected 32 bytes"):
+        read_key(path)
+
+
+def test_sessions_are_random_and_never_zero() -> None:
+    sessions = {new_session() for _ in range(100)}
+    assert len(sessions) == 100 and 0 not in sessions
+
+
+def test_the_window_refuses_a_replay_and_an_older_seq_of_the_session() -> None:
+    window = ReplayWindow(WINDOW)
+    assert window.admit(Claim(STATION, 9, 5, 100.0), 100.1) is None
+    assert window.admit(Claim(STATION, 9, 5, 100.0), 100.2) == Refusal.REPLAYED
+    assert window.admit(Claim(STATION, 9, 4, 100.05), 100.2) == Refusal.REPLAYED
+    assert window.admit(Claim(STATION, 9, 6, 100.1), 100.2) is None
+
+
+def test_the_window_refuses_stamps_outside_it_either_way() -> None:
+    window = ReplayWindow(WINDOW)
+    assert window.admit(Claim(STATION, 9, 1, 100.0), 102.5) == Refusal.OUT_OF_WINDOW
+    assert window.admit(Claim(STATION, 9, 1, 105.0), 102.5) == Refusal.OUT_OF_WINDOW
+    assert window.admit(Claim(STATION, 9, 1, float("nan")), 102.5) == Refusal.OUT_OF_WINDOW
+    assert window.admit(Claim(STATION, 9, 1, 101.0), 102.5) is None
+
+
+def test_a_new_session_is_accepted_despite_a_lower_seq() -> None:
+    window = ReplayWindow(WINDOW)
+    assert window.admit(Claim(STATION, 9, 10**6, 100.0), 100.0) is None
+    assert window.admit(Claim(STATION, 11, 1, 100.5), 100.5) is None  # the restarted station
+    assert window.admit(Claim(STATION, 11, 2, 100.55), 100.6) is None
+
+
+def test_an_old_session_after_a_new_one_is_refused() -> None:
+    window = ReplayWindow(WINDOW)
+    assert window.admit(Claim(STATION, 9, 50, 100.0), 100.0) is None
+    assert window.admit(Claim(STATION, 11, 1, 100.5), 100.5) is None
+    assert window.admit(Claim(STATION, 9, 51, 100.6), 100.6) == Refusal.REPLAYED
+    # a session never seen but stamped before what was accepted is no restart either
+    assert window.admit(Claim(STATION, 13, 1, 100.4), 100.6) == Refusal.REPLAYED
+
+
+def test_stations_have_their_own_sessions() -> None:
+    window = ReplayWindow(WINDOW)
+    assert window.admit(Claim(STATION, 9, 50, 100.0), 100.0) is None
+    assert window.admit(Claim("formation2/ground_station", 3, 1, 99.9), 100.0) is None
+    assert window.admit(Claim(STATION, 9, 51, 100.1), 100.1) is None
+
+
+def _message(signature: bytes, claim: Claim) -> Signed:
+    return Signed("K", FIELDS, signature, claim)
+
+
+def test_the_gate_counts_each_reason_and_keeps_channels_apart() -> None:
+    gate = Gate(KEY, WINDOW)
+    signature = sign(KEY, "K", FIELDS)
+    claim = Claim(STATION, 1, 7, 100.0)
+    assert gate.admit(_message(signature, claim), 100.0, "uplink") is None
+    assert gate.admit(_message(signature, claim), 100.0, 2) is None  # the same, relayed
+    assert gate.admit(_message(signature, claim), 100.0, "uplink") == Refusal.REPLAYED
+    assert gate.admit(_message(UNSIGNED, claim), 100.0, "uplink") == Refusal.UNSIGNED
+    assert gate.admit(_message(bytes(31) + b"\x01", claim), 100, 2) == Refusal.BAD_SIGNATURE
+    late = Claim(STATION, 1, 8, 90.0)
+    assert gate.admit(_message(signature, late), 100.0, 2) == Refusal.OUT_OF_WINDOW
+    assert gate.counts == {Refusal.UNSIGNED: 1, Refusal.BAD_SIGNATURE: 1,
+                           Refusal.REPLAYED: 1, Refusal.OUT_OF_WINDOW: 1}
+    assert gate.refused == 4
+
+
+def test_the_gate_logs_each_reason_at_most_once_a_second() -> None:
+    gate = Gate(KEY, WINDOW)
+    claim = Claim(STATION, 1, 7, 100.0)
+    for _ in range(3):
+        gate.admit(_message(UNSIGNED, claim), 100.0, "uplink")
+    assert gate.should_log(Refusal.UNSIGNED, 100.0) == 3
+    gate.admit(_message(UNSIGNED, claim), 100.2, "uplink")
+    assert gate.should_log(Refusal.UNSIGNED, 100.2) == 0
+    assert gate.should_log(Refusal.BAD_SIGNATURE, 100.2) == 0  # nothing refused for it
+    assert gate.should_log(Refusal.UNSIGNED, 101.1) == 1
+
+
+def test_a_gate_without_key_lets_everything_through() -> None:
+    gate = Gate(None, WINDOW)
+    assert not gate.enabled
+    assert gate.admit(_message(UNSIGNED, Claim(STATION, 0, 0, 0.0)), 100.0, "u") is None
