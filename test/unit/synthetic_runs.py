@@ -144,7 +144,8 @@ class SyntheticBag:
             reference=self.point(commanded if reference is None else reference),
             position=self.point(position), yaw=0.0, tracking_error=self.vector(error),
             formation_error=self.vector(error), control_effort=0.0, nearest_neighbour=0,
-            nearest_neighbour_distance=math.nan)
+            nearest_neighbour_distance=math.nan, refused_unsigned=0, refused_bad_signature=0,
+            refused_replayed=0, refused_out_of_window=0)
         self.add(f"/formation{formation}/quad{agent}/status", "qf_interfaces/msg/AgentStatus",
                  t, msg)
 
@@ -159,7 +160,8 @@ class SyntheticBag:
                 position: Iterable[float], station: str, seq: int) -> Any:
         return self.types["qf_interfaces/msg/VirtualLeaderCommand"](
             header=self.header(t), formation=formation, station=station, seq=seq, phase=phase,
-            mission_time=float(mission_time), position=self.point(position), yaw=0.0)
+            mission_time=float(mission_time), position=self.point(position), yaw=0.0,
+            session=1, signature=np.zeros(32, dtype=np.uint8))
 
     def heartbeat(self, formation: int, t: float, *, covering: Iterable[int], phase: str,
                   mission_time: float, altitude: float, note: str = "") -> None:
@@ -170,7 +172,8 @@ class SyntheticBag:
             covering_mission_time=np.full(len(cover), float(mission_time)),
             covering_altitude=np.full(len(cover), float(altitude)), phase=phase,
             mission_time=float(mission_time), commanded_altitude=float(altitude),
-            altitude_hold=False, note=note)
+            altitude_hold=False, note=note, refused_heartbeats=0, session=1, seq=1,
+            signature=np.zeros(32, dtype=np.uint8))
         self.add(f"/formation{formation}/ground_station/status",
                  "qf_interfaces/msg/GroundStationStatus", t, msg)
 

@@ -103,7 +103,8 @@ def _status(value: float) -> bytes:
         station="formation1/ground_station", phase="join", command_age=0.05,
         commanded_position=point, reference=point, position=point, yaw=0.0,
         tracking_error=vector, formation_error=vector, control_effort=value,
-        nearest_neighbour=2, nearest_neighbour_distance=20.0,
+        nearest_neighbour=2, nearest_neighbour_distance=20.0, refused_unsigned=0,
+        refused_bad_signature=0, refused_replayed=0, refused_out_of_window=0,
     )
     return bytes(STORE.serialize_cdr(msg, STATUS_TYPE))
 

@@ -18,7 +18,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
-from qf_common.vocabulary import AgentMode, CommandSource, Scheme
+from qf_common.signing import Gate
+from qf_common.vocabulary import AgentMode, CommandSource, Refusal, Scheme
 from qf_model import POSITION_INDICES, PSI, QuadcopterParameters, linear_model
 
 from .control import lqr_pi
@@ -78,6 +79,10 @@ class AgentReport:
     control_effort: float  #: ||Υ||_2 (mixed units: N and rad/s²)
     nearest_neighbour: int
     nearest_neighbour_distance: float  #: [m]; NaN without a neighbour
+    refused_unsigned: int = 0  #: commands refused since start, per reason
+    refused_bad_signature: int = 0
+    refused_replayed: int = 0
+    refused_out_of_window: int = 0
 
 
 @dataclass(frozen=True)
@@ -100,12 +105,15 @@ class AgentCore:
     """Source selection, guidance and control of one quadcopter, fed by the node.
 
     :param settings: the agent's parameters.
+    :param key: the formation key commands must be signed with (:attr:`gate`); None:
+        signing is off.
     :raises ValueError: on a refused design or configuration (the reason is in the
         message: rank tests, Q/R, Hurwitz, timeouts, offset).
     """
 
-    def __init__(self, settings: AgentSettings) -> None:
+    def __init__(self, settings: AgentSettings, key: bytes | None = None) -> None:
         s = settings
+        self.gate = Gate(key, s.signature_window)  # the node admits every command through it
         self.agent, self.formation, self.scheme = s.agent, s.formation, s.scheme
         self.selector = SourceSelector(SourceSelectionConfig(
             uplink_timeout=s.uplink_timeout, relay_timeout=s.relay_timeout,
@@ -232,4 +240,8 @@ class AgentCore:
             yaw=math.nan if state is None else float(state[PSI]),
             tracking_error=tracking_error, formation_error=formation_error,
             control_effort=float(np.linalg.norm(self._control)),
-            nearest_neighbour=nearest, nearest_neighbour_distance=distance)
+            nearest_neighbour=nearest, nearest_neighbour_distance=distance,
+            refused_unsigned=self.gate.counts[Refusal.UNSIGNED],
+            refused_bad_signature=self.gate.counts[Refusal.BAD_SIGNATURE],
+            refused_replayed=self.gate.counts[Refusal.REPLAYED],
+            refused_out_of_window=self.gate.counts[Refusal.OUT_OF_WINDOW])

@@ -2,7 +2,8 @@
 
 A timer on the node clock (sim time works) runs the control period at
 ``control_rate``: the failover core picks the command source (own uplink, a
-neighbour's relay, or none), guidance turns the command into the tracked
+neighbour's relay, or none) among the commands whose signature and freshness
+the formation key and replay window admit (:mod:`qf_common.signing`), guidance turns the command into the tracked
 reference (virtual leader + formation offset) and the LQR PI law of the scheme
 (servomechanism or explicit model following, one implementation) gives the
 control (:mod:`qf_agent.agent_core`). The node relays direct commands to its
@@ -24,6 +25,7 @@ from qf_common.links import change_cuts
 from qf_common.names import quad_topic
 from qf_common.parameters import declare_settings
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, STATUS_QOS
+from qf_common.signing import node_key
 from qf_common.vocabulary import CommandSource
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
@@ -32,6 +34,7 @@ from .agent_core import AgentCore
 from .settings import AgentSettings
 
 LOG_THROTTLE: Final = 1.0  # [s] between two logs of one repeated refusal
+UPLINK: Final = "uplink"  # the replay-window channel of the own uplink (relayers: numbers)
 
 
 class AgentNode(Node):
@@ -42,7 +45,8 @@ class AgentNode(Node):
         s = self.settings = declare_settings(self, AgentSettings)
         self._cut_relays: frozenset[int] = frozenset()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.core = AgentCore(s)  # refuses a bad design with the reason
+        key = node_key(s.key_file, s.signing, f"quad{s.agent}")  # no key: refuse to start
+        self.core = AgentCore(s, key)  # refuses a bad design with the reason
 
         f, i = s.formation, s.agent
         self._control_pub = self.create_publisher(ControlInput, quad_topic(f, i, "control"),
@@ -67,6 +71,10 @@ class AgentNode(Node):
             f"quad{i}: {s.scheme}, offset {list(s.formation_offset)} m, {s.control_rate:g} Hz, "
             f"relays from {sorted(s.neighbours) or 'nobody'}")
         self.get_logger().info(f"quad{i}: design: {self.core.design_summary}")
+        if key is None:
+            self.get_logger().warning(f"quad{i}: signing:=false: accepting UNSIGNED commands")
+        else:
+            self.get_logger().info(f"quad{i}: commands must be signed with {s.key_file}")
 
     # -- inputs ---------------------------------------------------------------
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
@@ -90,8 +98,23 @@ class AgentNode(Node):
             return
         self.core.on_odometry(state)
 
+    def _admitted(self, msg: VirtualLeaderCommand, now: float, channel: object) -> bool:
+        """Whether the signature gate lets ``msg`` through; a refusal is counted and logged."""
+        refusal = self.core.gate.admit(cv.signed_command(msg), now, channel)
+        if refusal is None:
+            return True
+        count = self.core.gate.should_log(refusal, now)
+        if count:
+            where = "uplink" if channel == UPLINK else f"relay from quad{channel}"
+            self.get_logger().warning(
+                f"quad{self.settings.agent}: refused {count} {refusal} command(s) on the "
+                f"{where} claiming to be from {msg.station!r}")
+        return False
+
     def _on_uplink(self, msg: VirtualLeaderCommand) -> None:
         now = self._now()
+        if not self._admitted(msg, now, UPLINK):
+            return
         try:
             command = cv.command_from_message(msg)
         except ValueError as error:
@@ -106,6 +129,8 @@ class AgentNode(Node):
     def _on_relay(self, msg: CommandRelay) -> None:
         if msg.relayed_by in self._cut_relays:
             return  # the link drops it: it never reaches source selection
+        if not self._admitted(msg.command, self._now(), int(msg.relayed_by)):
+            return  # the station's own signature: a relayer cannot alter the command
         try:
             command = cv.command_from_message(msg.command)
         except ValueError as error:

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from qf_common.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
 from qf_common.names import WORLD_FRAME
+from qf_common.signing import Claim, Signed, signed
 from qf_common.stamps import seconds
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
@@ -52,7 +53,14 @@ def command_from_message(msg: VirtualLeaderCommand) -> Command:
         position=(msg.position.x, msg.position.y, msg.position.z),
         yaw=float(msg.yaw),
         stamp=seconds(msg.header.stamp),
+        session=int(msg.session),
     )
+
+
+def signed_command(msg: VirtualLeaderCommand) -> Signed:
+    """What the signature gate checks of a command: every field, and its claim."""
+    return signed(msg, Claim(station=msg.station, session=int(msg.session), seq=int(msg.seq),
+                             stamp=seconds(msg.header.stamp)))
 
 
 def relay_message(
@@ -94,6 +102,10 @@ def status_message(report: AgentReport, stamp: Time) -> AgentStatus:
     msg.control_effort = report.control_effort
     msg.nearest_neighbour = report.nearest_neighbour
     msg.nearest_neighbour_distance = report.nearest_neighbour_distance
+    msg.refused_unsigned = report.refused_unsigned
+    msg.refused_bad_signature = report.refused_bad_signature
+    msg.refused_replayed = report.refused_replayed
+    msg.refused_out_of_window = report.refused_out_of_window
     return msg
 
 
@@ -108,7 +120,11 @@ def report_from_status(msg: AgentStatus) -> AgentReport:
         tracking_error=_triple(msg.tracking_error),
         formation_error=_triple(msg.formation_error),
         control_effort=float(msg.control_effort), nearest_neighbour=int(msg.nearest_neighbour),
-        nearest_neighbour_distance=float(msg.nearest_neighbour_distance))
+        nearest_neighbour_distance=float(msg.nearest_neighbour_distance),
+        refused_unsigned=int(msg.refused_unsigned),
+        refused_bad_signature=int(msg.refused_bad_signature),
+        refused_replayed=int(msg.refused_replayed),
+        refused_out_of_window=int(msg.refused_out_of_window))
 
 
 def point(values: Sequence[float] | FloatArray) -> Point:

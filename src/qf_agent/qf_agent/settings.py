@@ -86,6 +86,16 @@ class AgentSettings:
         1.0, "a watched agent's status older than this no longer counts for the "
         "nearest-neighbour distance [s]", range=_TIMEOUT)
 
+    key_file: str = setting(
+        "", "file of the formation's signing key (docs/security.md); commands on the "
+        "uplink and in relays must be signed with it")
+    signing: bool = setting(
+        True, "check command signatures; false: accept unsigned commands (a warning "
+        "at start-up says so)")
+    signature_window: float = setting(
+        2.0, "a command stamped further than this from the agent's clock is refused [s]",
+        range=(0.05, 60.0))
+
     @property
     def neighbours(self) -> frozenset[int]:
         """Agents whose relays are accepted (``relay_neighbours`` without the 0s)."""

@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -147,8 +148,20 @@ def standby_peers(formations: tuple[int, ...]) -> dict[int, int]:
 
 
 def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
-                  use_sim_time: bool = False) -> list[NodeSpec]:
-    """Recorder, then per formation its ground station, plants and agents."""
+                  use_sim_time: bool = False,
+                  keys: Mapping[int, Path] | None = None) -> list[NodeSpec]:
+    """Recorder, then per formation its ground station, plants and agents.
+
+    :param keys: formation -> its signing key file (:func:`qf_common.signing.write_run_keys`):
+        the agents of a formation get its key, a station its own and its peer's. Without
+        keys the stations and agents are given none and refuse to start.
+    """
+    def key_files(*formations: int) -> dict[str, object]:
+        if keys is None:
+            return {}
+        files = [str(keys[f]) for f in formations if f]
+        return {"key_files": files} if len(formations) > 1 else {"key_file": files[0]}
+
     common: dict[str, object] = {"use_sim_time": use_sim_time}
     nodes = [NodeSpec("/recorder", "qf_bag.recorder_node", "/", "recorder",
                       {**common, "bag_path": str(bag_path)}, "recorder")]
@@ -160,7 +173,7 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
         nodes.append(NodeSpec(
             f"{ns}/ground_station", "qf_ground_station.ground_station_node", ns, "ground_station",
             {**common, "mission_file": str(mission_file.resolve()), "formation": plan.id,
-             "peer_formation": peer}, "ground_station", plan.id))
+             "peer_formation": peer, **key_files(plan.id, peer)}, "ground_station", plan.id))
         for agent in plan.agents:
             qns = quad_namespace(plan.id, agent.id)
             nodes.append(NodeSpec(
@@ -176,7 +189,8 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
                  # the nearest neighbour among its own formation: the other
                  # formation is kept apart in height by the stations
                  "watch_namespaces": [quad_namespace(f, a) for f, a in all_quads
-                                      if f == plan.id and a != agent.id]},
+                                      if f == plan.id and a != agent.id],
+                 **key_files(plan.id)},
                 "agent", plan.id, agent.id))
     return nodes
 

@@ -11,6 +11,7 @@ import os
 import signal
 from pathlib import Path
 
+from qf_common.signing import write_run_keys
 from qf_ground_station.planner import Mission
 
 from . import processes as proc
@@ -68,7 +69,11 @@ class Run:
         self.mission, self.bag = mission, bag
         self.log_dir = bag.parent / f".{bag.name}.logs"
         self.env = proc.run_environment(domain)
-        self.nodes = proc.mission_nodes(mission, mission_file, bag)
+        # one key per formation, owner-only, next to the bag and never in it
+        self.key_dir = bag.parent / f".{bag.name}.keys"
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        keys = write_run_keys(self.key_dir, mission.formation_ids)
+        self.nodes = proc.mission_nodes(mission, mission_file, bag, keys=keys)
         self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
         self.faults = sorted(mission.faults, key=lambda f: f.at)

@@ -40,7 +40,7 @@ import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Final, Protocol, Union
+from typing import Any, Final, TypeAlias
 
 from .vocabulary import Refusal
 
@@ -81,18 +81,13 @@ UNSIGNED: Final = bytes(SIGNATURE_BYTES)
 LOG_PERIOD: Final = 1.0
 """[s] at most one log line per refusal reason and period (:meth:`Gate.should_log`)."""
 
-Leaf = Union[bool, int, float, str, bytes]
-Tree = Union[Leaf, Sequence["Tree"], Mapping[str, "Tree"]]
+Leaf: TypeAlias = bool | int | float | str | bytes
+Tree: TypeAlias = "Leaf | Sequence[Tree] | Mapping[str, Tree]"
 """What :func:`canonical_bytes` encodes: a message as nested name -> value mappings."""
 
 
 class KeyFileError(ValueError):
     """A key file is missing, unreadable, too open or not a key; the message says which."""
-
-
-class _Message(Protocol):  # a rosidl-generated message class instance
-    @classmethod
-    def get_fields_and_field_types(cls) -> dict[str, str]: ...
 
 
 # -- encoding ----------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from qf_common.frames import quaternion_from_euler
 from qf_common.names import WORLD_FRAME
+from qf_common.signing import Claim, Signed, signed
 from qf_common.stamps import seconds
 from qf_interfaces.msg import GroundStationStatus, VirtualLeaderCommand
 
@@ -22,9 +23,13 @@ from .standby import PeerStatus
 
 
 def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str, seq: int,
-                    stamp: Time) -> VirtualLeaderCommand:
-    """The uplink command of a plan: the virtual leader [m; world], its yaw [rad]."""
+                    stamp: Time, session: int = 0) -> VirtualLeaderCommand:
+    """The uplink command of a plan: the virtual leader [m; world], its yaw [rad].
+
+    It is unsigned: :func:`qf_common.signing.sign_message` signs it.
+    """
     msg = VirtualLeaderCommand()
+    msg.session = session
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
     msg.formation = formation
@@ -48,9 +53,15 @@ def virtual_leader_pose(plan: VirtualLeaderCommandPlan, stamp: Time) -> PoseStam
     return msg
 
 
-def status_message(report: StationReport, stamp: Time) -> GroundStationStatus:
-    """The heartbeat message of a report."""
+def status_message(report: StationReport, stamp: Time, session: int = 0, seq: int = 0,
+                   refused: int = 0) -> GroundStationStatus:
+    """The heartbeat message of a report, unsigned (see :func:`command_message`).
+
+    :param session: the station's session id; :param seq: the heartbeat's number in it;
+    :param refused: peer heartbeats refused so far.
+    """
     msg = GroundStationStatus()
+    msg.session, msg.seq, msg.refused_heartbeats = session, seq, refused
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
     msg.station, msg.formation = report.station, report.formation
@@ -75,6 +86,12 @@ def station_report(msg: GroundStationStatus) -> StationReport:
         phase=msg.phase, mission_time=float(msg.mission_time),
         commanded_altitude=float(msg.commanded_altitude),
         altitude_hold=bool(msg.altitude_hold), note=msg.note)
+
+
+def signed_heartbeat(msg: GroundStationStatus) -> Signed:
+    """What the signature gate checks of a heartbeat: every field, and its claim."""
+    return signed(msg, Claim(station=msg.station, session=int(msg.session), seq=int(msg.seq),
+                             stamp=seconds(msg.header.stamp)))
 
 
 def peer_status(msg: GroundStationStatus) -> PeerStatus:

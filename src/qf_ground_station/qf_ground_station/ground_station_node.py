@@ -12,6 +12,9 @@ The mission starts when every agent of the formation reports in (and the peer
 station is ready too, or ``peer_start_wait`` has passed), so both formations
 fly on one mission clock (``coordination.py``). Uplinks named in ``cut_uplinks``
 are not sent: a real link cut, settable live (``ros2 param set ... cut_uplinks "[2]"``).
+Commands are signed with the key of the formation they are for, heartbeats with
+the own formation's key; a peer heartbeat that is not signed with the peer's key
+and fresh is refused and counted (:mod:`qf_common.signing`).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from qf_common.names import (
 )
 from qf_common.parameters import declare_settings
 from qf_common.qos import COMMAND_QOS, STATUS_QOS
+from qf_common.signing import Gate, new_session, node_key, sign_message
 from qf_interfaces.msg import AgentStatus, GroundStationStatus, VirtualLeaderCommand
 
 from . import conversions as cv
@@ -61,6 +65,12 @@ class GroundStationNode(Node):
         self.core = co.StationCore(self.mission, s, self._now())
         f, peer, commanders = s.formation, self.core.peer, self.core.commanders
         self.name = station_name(f)
+        files = (*s.key_files, "", "")
+        self._keys = {f: node_key(files[0], s.signing, self.name)}  # no key: refuse to start
+        if peer:
+            self._keys[peer] = node_key(files[1], s.signing, f"{self.name} (peer key)")
+        self._peer_gate = Gate(self._keys.get(peer), s.signature_window)
+        self.session, self._beats = new_session(), 0
 
         self._uplinks = {
             (g, a.id): self.create_publisher(VirtualLeaderCommand, quad_topic(g, a.id, "uplink"),
@@ -85,6 +95,10 @@ class GroundStationNode(Node):
         self.get_logger().info(
             f"{self.name}: mission {self.mission.name!r}, {len(own.agents)} agents, "
             f"{own.duration:.0f} s plan, peer {f'formation{peer}' if peer else 'none'}")
+        if not s.signing:
+            self.get_logger().warning(f"{self.name}: signing:=false: sending UNSIGNED commands")
+        else:
+            self.get_logger().info(f"{self.name}: signing, session {self.session:016x}")
 
     # -- parameters and inputs ------------------------------------------------
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
@@ -109,13 +123,20 @@ class GroundStationNode(Node):
         self.core.on_agent(int(msg.agent), (msg.position.x, msg.position.y, msg.position.z))
 
     def _on_peer_status(self, msg: GroundStationStatus) -> None:
+        now, gate = self._now(), self._peer_gate
+        refusal = gate.admit(cv.signed_heartbeat(msg), now, "peer")
+        if refusal is not None:
+            if count := gate.should_log(refusal, now):
+                self.get_logger().warning(f"{self.name}: refused {count} {refusal} heartbeat(s) "
+                                          f"claiming to be from {msg.station!r}")
+            return
         try:
             status = cv.peer_status(msg)
         except ValueError as error:
             self.get_logger().error(f"{self.name}: refused peer heartbeat: {error}",
                                     throttle_duration_sec=LOG_THROTTLE)
             return
-        self.core.on_peer(status, cv.station_report(msg), self._now())
+        self.core.on_peer(status, cv.station_report(msg), now)
 
     # -- periodic work ----------------------------------------------------------
     def _send_commands(self) -> None:
@@ -135,7 +156,8 @@ class GroundStationNode(Node):
                 log.warning(f"{self.name}: formation{formation} altitude held at "
                             f"{plan.position[2]:.2f} m ({plan.reason})",
                             throttle_duration_sec=HOLD_LOG_THROTTLE)
-            command = cv.command_message(plan, formation, self.name, seq, stamp)
+            command = sign_message(cv.command_message(plan, formation, self.name, seq, stamp,
+                                                      self.session), self._keys[formation])
             for agent in self.mission.formation(formation).agent_ids:
                 if agent not in self._cut:
                     self._uplinks[(formation, agent)].publish(command)
@@ -152,7 +174,10 @@ class GroundStationNode(Node):
 
     def _heartbeat(self) -> None:
         report = self.core.heartbeat(self.name, self._now())
-        self._status_pub.publish(cv.status_message(report, self.get_clock().now().to_msg()))
+        self._beats += 1
+        msg = cv.status_message(report, self.get_clock().now().to_msg(), self.session,
+                                self._beats, self._peer_gate.refused)
+        self._status_pub.publish(sign_message(msg, self._keys[self.settings.formation]))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -37,5 +37,15 @@ class StationSettings:
     peer_start_wait: float = setting(
         5.0, "start without the peer when it is not ready after this long [s]",
         range=(0.0, 3600.0))
+    key_files: tuple[str, ...] = setting(
+        ("",), "signing key files (docs/security.md): the own formation's, then the "
+        "peer's (to command the peer's formation while covering it and to check the "
+        "peer's heartbeats)")
+    signing: bool = setting(
+        True, "sign commands and heartbeats and check the peer's; false: run unsigned "
+        "(a warning at start-up says so)")
+    signature_window: float = setting(
+        2.0, "a peer heartbeat stamped further than this from the station's clock is "
+        "refused [s]", range=(0.05, 60.0))
     cut_uplinks: tuple[int, ...] = setting(
         (0,), "agents whose uplink is cut (fault injection; 0: none)", read_only=False)

@@ -23,11 +23,13 @@ Freshness
     most ``uplink_timeout`` ago. A *relayer* is fresh while its last relay arrived
     at most ``relay_timeout`` ago.
 Ordering
-    Commands of one station are ordered by ``seq``; commands of different stations
-    (a standby station took over) by ``stamp``. On each channel (the uplink, each
-    relayer) a command that is not newer than the channel's latest is ignored
-    (duplicate or out of order); a command from a new station is accepted when it
-    is stamped later, and that station's ``seq`` counts afresh.
+    Commands of one station session are ordered by ``seq``; commands of different
+    stations (a standby station took over) or sessions (a station restarted) by
+    ``stamp``. On each channel (the uplink, each relayer) a command that is not
+    newer than the channel's latest is ignored (duplicate or out of order); a
+    command from a new station or session is accepted when it is stamped later,
+    and its ``seq`` counts afresh. (The node lets only signed, fresh commands
+    through to here: :mod:`qf_common.signing`.)
 Relay acceptance
     A relay from agent ``j`` is acceptable only when ``j`` is a configured
     neighbour (directed relay graph), the relay is fresh, ``||p_own - p_j||_2 <
@@ -101,6 +103,8 @@ class Command:
     :param yaw: virtual-leader yaw [rad; about world z].
     :param stamp: when the station issued the command [s; station clock, which in the
         simulation is the shared ROS clock].
+    :param session: the issuing station's session id (random per station start; 0
+        for a command without one).
     :raises ValueError: when ``position`` does not have three finite entries, or
         ``seq`` is negative, or ``mission_time``, ``yaw`` or ``stamp`` is not finite.
     """
@@ -112,6 +116,7 @@ class Command:
     position: tuple[float, float, float]
     yaw: float
     stamp: float
+    session: int = 0
 
     def __post_init__(self) -> None:
         x, y, z = finite_vector(self.position, 3, "Command.position").tolist()
@@ -122,19 +127,24 @@ class Command:
             finite_number(getattr(self, name), f"Command.{name}")
 
 
+def _same_session(a: Command, b: Command) -> bool:
+    return a.station == b.station and a.session == b.session
+
+
 def _is_newer(candidate: Command, reference: Command) -> bool:
     """True when ``candidate`` comes strictly after ``reference``.
 
-    Same station: higher ``seq``. Different stations: later ``stamp``.
+    Same station and session: higher ``seq``. Otherwise (another station, or the
+    station restarted with a new session): later ``stamp``.
     """
-    if candidate.station == reference.station:
+    if _same_session(candidate, reference):
         return candidate.seq > reference.seq
     return candidate.stamp > reference.stamp
 
 
 def _is_not_older(candidate: Command, reference: Command) -> bool:
     """True when ``candidate`` is ``reference`` or comes after it (see :func:`_is_newer`)."""
-    if candidate.station == reference.station:
+    if _same_session(candidate, reference):
         return candidate.seq >= reference.seq
     return candidate.stamp >= reference.stamp
 
@@ -310,7 +320,7 @@ class SourceSelector:
                 command, Freshness(self._config.relay_timeout), position)
         elif _is_newer(command, relay.latest):
             relay.latest = command
-        elif not (command.station == relay.latest.station and command.seq == relay.latest.seq):
+        elif not (_same_session(command, relay.latest) and command.seq == relay.latest.seq):
             return False
         relay.link.hear(now)
         relay.position = position
