@@ -1,0 +1,129 @@
+"""Signed qf_interfaces messages: every field of the type is covered by the signature.
+
+The fields are enumerated from the message types themselves, so a field added to
+``VirtualLeaderCommand.msg`` or ``GroundStationStatus.msg`` is tampered with here too,
+and the test fails if the encoding (:func:`qf_common.signing.message_tree`) misses it.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+import pytest
+
+from qf_agent import conversions as agent_cv
+from qf_common.signing import Gate, sign_message
+from qf_common.vocabulary import Refusal
+from qf_ground_station import conversions as station_cv
+from qf_interfaces.msg import CommandRelay, GroundStationStatus, VirtualLeaderCommand
+
+KEY = bytes(range(32))
+NOW = 1000.0  # [s] receiver's clock
+
+
+def _command() -> VirtualLeaderCommand:
+    msg = VirtualLeaderCommand()
+    msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = 1000, 5, "world"
+    msg.formation, msg.station, msg.seq, msg.session = 1, "formation1/ground_station", 7, 99
+    msg.phase, msg.mission_time, msg.yaw = "track", 12.5, 0.25
+    msg.position.x, msg.position.y, msg.position.z = 1.0, -2.0, 10.0
+    return sign_message(msg, KEY)  # type: ignore[no-any-return]
+
+
+def _heartbeat() -> GroundStationStatus:
+    msg = GroundStationStatus()
+    msg.header.stamp.sec, msg.header.frame_id = 1000, "world"
+    msg.station, msg.formation, msg.covering = "formation2/ground_station", 2, [2, 1]
+    msg.covering_mission_time, msg.covering_altitude = [3.0, 4.0], [20.0, 10.0]
+    msg.phase, msg.mission_time, msg.commanded_altitude = "track", 3.0, 20.0
+    msg.altitude_hold, msg.note, msg.session, msg.seq = False, "covering", 5, 11
+    msg.refused_heartbeats = 2
+    return sign_message(msg, KEY)  # type: ignore[no-any-return]
+
+
+def _leaf_paths(msg: Any, prefix: tuple[str, ...] = ()) -> list[tuple[str, ...]]:
+    """Every leaf field of a message, from its type (``signature`` left out at the top)."""
+    paths = []
+    for name in type(msg).get_fields_and_field_types():
+        if not prefix and name == "signature":
+            continue
+        value = getattr(msg, name)
+        if hasattr(value, "get_fields_and_field_types"):
+            paths += _leaf_paths(value, (*prefix, name))
+        else:
+            paths.append((*prefix, name))
+    return paths
+
+
+def _tampered(msg: Any, path: tuple[str, ...]) -> Any:
+    out = copy.deepcopy(msg)
+    owner = out
+    for name in path[:-1]:
+        owner = getattr(owner, name)
+    value = getattr(owner, path[-1])
+    if isinstance(value, bool):
+        new: Any = not value
+    elif isinstance(value, (int, float)):
+        new = value + 1
+    elif isinstance(value, str):
+        new = value + "x"
+    else:  # an array: change its first entry, or give an empty one an entry
+        items = list(np.asarray(value).tolist())
+        new = [items[0] + 1, *items[1:]] if items else [1]
+    setattr(owner, path[-1], new)
+    return out
+
+
+COMMAND_PATHS = _leaf_paths(_command())
+HEARTBEAT_PATHS = _leaf_paths(_heartbeat())
+
+
+def test_the_walk_sees_every_field_the_messages_have_today() -> None:
+    assert len(COMMAND_PATHS) == 13 and ("session",) in COMMAND_PATHS
+    assert len(HEARTBEAT_PATHS) == 16 and ("refused_heartbeats",) in HEARTBEAT_PATHS
+
+
+def test_a_signed_command_and_heartbeat_are_admitted() -> None:
+    assert Gate(KEY, 2.0).admit(agent_cv.signed_command(_command()), NOW, "uplink") is None
+    assert Gate(KEY, 2.0).admit(station_cv.signed_heartbeat(_heartbeat()), NOW, "peer") is None
+
+
+@pytest.mark.parametrize("path", COMMAND_PATHS, ids=".".join)
+def test_changing_any_command_field_breaks_its_signature(path: tuple[str, ...]) -> None:
+    forged = _tampered(_command(), path)
+    assert Gate(KEY, 1e6).admit(agent_cv.signed_command(forged), NOW, "uplink") \
+        == Refusal.BAD_SIGNATURE
+
+
+@pytest.mark.parametrize("path", HEARTBEAT_PATHS, ids=".".join)
+def test_changing_any_heartbeat_field_breaks_its_signature(path: tuple[str, ...]) -> None:
+    forged = _tampered(_heartbeat(), path)
+    assert Gate(KEY, 1e6).admit(station_cv.signed_heartbeat(forged), NOW, "peer") \
+        == Refusal.BAD_SIGNATURE
+
+
+def test_a_relayed_command_keeps_its_station_signature() -> None:
+    relay = agent_cv.relay_message(_command(), 2, np.zeros(3), _command().header.stamp)
+    assert isinstance(relay, CommandRelay)
+    assert Gate(KEY, 2.0).admit(agent_cv.signed_command(relay.command), NOW, 2) is None
+    relay.command.position.z += 5.0  # a relayer moving the formation
+    assert Gate(KEY, 2.0).admit(agent_cv.signed_command(relay.command), NOW, 3) \
+        == Refusal.BAD_SIGNATURE
+
+
+def test_a_forged_command_without_or_with_a_wrong_signature_is_refused() -> None:
+    forged = _command()
+    forged.seq = 2**62
+    gate = Gate(KEY, 2.0)
+    assert gate.admit(agent_cv.signed_command(forged), NOW, "uplink") == Refusal.BAD_SIGNATURE
+    forged.signature = [0] * 32
+    assert gate.admit(agent_cv.signed_command(forged), NOW, "uplink") == Refusal.UNSIGNED
+    sign_message(forged, bytes(32))
+    assert gate.admit(agent_cv.signed_command(forged), NOW, "uplink") == Refusal.BAD_SIGNATURE
+    assert gate.admit(agent_cv.signed_command(_command()), NOW, "uplink") is None
+
+
+def test_the_command_keeps_its_session_for_source_selection() -> None:
+    assert agent_cv.command_from_message(_command()).session == 99
