@@ -37,6 +37,7 @@ PURE = [
     "qf_common.checks",
     "qf_common.state_machine",
     "qf_common.frames",
+    "qf_common.signing",
 ]
 
 

@@ -72,3 +72,17 @@ def test_stations_back_each_other_up_in_pairs() -> None:
     assert standby_peers((1, 2)) == {1: 2, 2: 1}
     assert standby_peers((1,)) == {1: 0}
     assert standby_peers((1, 2, 3, 4, 5)) == {1: 2, 2: 1, 3: 4, 4: 3, 5: 0}
+
+
+def test_agents_get_their_formation_key_and_stations_their_own_and_the_peers() -> None:
+    keys = {1: Path("/run/keys/formation1.key"), 2: Path("/run/keys/formation2.key")}
+    nodes = mission_nodes(MISSION, ROOT / "missions" / "paper_scenario.yaml", Path("/tmp/bag"),
+                          keys=keys)
+    for node in nodes:
+        if node.kind == "agent":
+            assert node.parameters["key_file"] == str(keys[node.formation])
+        elif node.kind == "ground_station":
+            peer = 2 if node.formation == 1 else 1
+            assert node.parameters["key_files"] == [str(keys[node.formation]), str(keys[peer])]
+        else:  # the recorder and the plants never see a key
+            assert not {"key_file", "key_files"} & set(node.parameters)
