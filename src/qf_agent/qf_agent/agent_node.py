@@ -3,11 +3,12 @@
 A timer on the node clock (sim time works) runs the control period at
 ``control_rate``: the failover core picks the command source (own uplink, a
 neighbour's relay, or none) among the commands whose signature and freshness
-the formation key and replay window admit (:mod:`qf_common.signing`), guidance turns the command into the tracked
-reference (virtual leader + formation offset) and the LQR PI law of the scheme
-(servomechanism or explicit model following, one implementation) gives the
-control (:mod:`qf_agent.agent_core`). The node relays direct commands to its
-neighbours at ``relay_rate`` and publishes its status at ``status_rate``.
+the formation key and replay window admit (:mod:`qf_common.signing`), guidance
+turns the command into the tracked reference (virtual leader + formation
+offset) and the LQR PI law of the scheme (servomechanism or explicit model
+following, one implementation) gives the control (:mod:`qf_agent.agent_core`).
+The node relays direct commands to its neighbours at ``relay_rate`` and
+publishes its status at ``status_rate``.
 """
 
 from __future__ import annotations

@@ -240,7 +240,8 @@ def read_key(path: str | Path) -> bytes:
     try:
         key = bytes.fromhex(text)
     except ValueError:
-        raise KeyFileError(f"key file {path}: expected {2 * KEY_BYTES} hexadecimal digits") from None
+        raise KeyFileError(
+            f"key file {path}: expected {2 * KEY_BYTES} hexadecimal digits") from None
     if len(key) != KEY_BYTES:
         raise KeyFileError(f"key file {path}: expected {KEY_BYTES} bytes but found {len(key)}")
     return key
@@ -330,8 +331,9 @@ class Signed:
 
 def signed(message: Any, claim: Claim) -> Signed:
     """The :class:`Signed` view of a ROS message with a ``signature`` field."""
+    signature = _value(getattr(message, SIGNATURE_FIELD))
     return Signed(type(message).__name__, message_tree(message),
-                  bytes(_value(getattr(message, SIGNATURE_FIELD))), claim)  # type: ignore[arg-type]
+                  bytes(signature), claim)  # type: ignore[arg-type]
 
 
 def sign_message(message: Any, key: bytes | None) -> Any:
