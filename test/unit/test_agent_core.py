@@ -186,3 +186,19 @@ def test_status_names_the_nearest_watched_agent() -> None:
     report = agent.report(0.5)
     assert (report.nearest_neighbour, report.nearest_neighbour_distance) == (3, 5.0)
     assert report.position == (0.0, 0.0, 5.0) and report.yaw == 0.0
+
+
+def test_the_status_counts_refused_commands_per_reason() -> None:
+    from qf_common.signing import UNSIGNED, Claim, Signed, sign
+
+    key = bytes(range(32))
+    core = AgentCore(AgentSettings(), key)
+    fields = {"seq": 1}
+    claim = Claim("formation1/ground_station", 5, 1, 100.0)
+    assert core.gate.admit(Signed("K", fields, sign(key, "K", fields), claim), 100.0, "u") is None
+    core.gate.admit(Signed("K", fields, UNSIGNED, claim), 100.0, "u")
+    core.gate.admit(Signed("K", fields, sign(key, "K", fields), claim), 100.0, "u")
+    core.gate.admit(Signed("K", fields, bytes(32 * [1]), claim), 100.0, "u")
+    report = core.report(100.0)
+    assert (report.refused_unsigned, report.refused_bad_signature, report.refused_replayed,
+            report.refused_out_of_window) == (1, 1, 1, 0)

@@ -443,3 +443,21 @@ def test_exactly_one_consistent_source_under_random_link_events():
             assert sel.relay_refusal(s.relayer, t, OWN) is None
             assert s.mode == AgentMode.TRACKING
         previous_source = s.source
+
+
+def test_a_restarted_station_is_taken_back_despite_its_lower_seq() -> None:
+    sel = selector()
+    before = Command(station=STATION, seq=10**6, phase="track", mission_time=1.0,
+                     position=vl_position(1.0), yaw=0.0, stamp=1.0, session=7)
+    assert sel.on_direct(before, 1.0)
+    sel.select(1.0, OWN)
+    # the station restarts with a new session: seq counts from 1 again, stamped later
+    after = Command(station=STATION, seq=1, phase="track", mission_time=2.0,
+                    position=vl_position(2.0), yaw=0.0, stamp=2.0, session=8)
+    assert sel.on_direct(after, 2.0)
+    chosen = sel.select(2.0, OWN)
+    assert chosen.source == "ground_station" and chosen.command == after
+    # within the new session seq orders again
+    assert not sel.on_direct(Command(station=STATION, seq=1, phase="track", mission_time=2.1,
+                                     position=vl_position(2.1), yaw=0.0, stamp=2.1,
+                                     session=8), 2.1)
