@@ -45,7 +45,9 @@ def test_control_ticks_at_control_rate_in_sim_time_and_reaches_the_slot() -> Non
            Parameter("agent", value=1)]
     try:
         plant = PlantNode(context=context, parameter_overrides=sim)
-        agent = AgentNode(context=context, parameter_overrides=sim)
+        # the driver sends unsigned commands: this test is about time, not signatures
+        agent = AgentNode(context=context,
+                          parameter_overrides=[*sim, Parameter("signing", value=False)])
         driver = rclpy.create_node("sim_driver", context=context)
         clock = driver.create_publisher(Clock, "/clock", 10)
         uplink = driver.create_publisher(VirtualLeaderCommand, quad_topic(1, 1, "uplink"),
