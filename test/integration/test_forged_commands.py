@@ -161,6 +161,9 @@ def test_forged_and_replayed_commands_are_refused_and_counted(tmp_path: Path) ->
     assert set(status.source[on_uplink[0]:]) == {"ground_station"}
     assert norm(status.commanded - np.array(FORGED_POINT)).min() > 100.0
     assert norm(status.formation_error[-1]) < SLOT_TOLERANCE
+    print(f"quad1 final formation error {norm(status.formation_error[-1]):.3f} m, "
+          f"closest commanded slot to the forged point "
+          f"{norm(status.commanded - np.array(FORGED_POINT)).min():.1f} m")
     # the refusals are in the bag too, on quad1's last status, and in its log
     last = list(read_messages(bag, [STATUS]))[-1].message
     assert _counts(last) >= counts
