@@ -86,3 +86,18 @@ def test_agents_get_their_formation_key_and_stations_their_own_and_the_peers() -
             assert node.parameters["key_files"] == [str(keys[node.formation]), str(keys[peer])]
         else:  # the recorder and the plants never see a key
             assert not {"key_file", "key_files"} & set(node.parameters)
+
+
+def test_a_run_writes_one_owner_only_key_per_formation_beside_the_bag(tmp_path: Path) -> None:
+    from qf_bringup.run import Run
+    from qf_common.signing import read_key
+
+    bag = tmp_path / "bags" / "20260101T000000Z_paper"
+    run = Run(MISSION, ROOT / "missions" / "paper_scenario.yaml", bag, domain=7)
+    assert run.key_dir.parent == bag.parent and not bag.exists()  # the recorder makes the bag
+    assert oct(run.key_dir.stat().st_mode & 0o777) == "0o700"
+    files = sorted(run.key_dir.iterdir())
+    assert [f.name for f in files] == ["formation1.key", "formation2.key"]
+    assert all(len(read_key(f)) == 32 for f in files)
+    agent = run.node("agent", 1, 1)
+    assert agent.parameters["key_file"] == str(run.key_dir / "formation1.key")
