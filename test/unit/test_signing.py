@@ -196,3 +196,15 @@ def test_a_gate_without_key_lets_everything_through() -> None:
     gate = Gate(None, WINDOW)
     assert not gate.enabled
     assert gate.admit(_message(UNSIGNED, Claim(STATION, 0, 0, 0.0)), 100.0, "u") is None
+
+
+def test_refusals_after_a_line_are_reported_a_period_later_with_the_claimed_station() -> None:
+    gate = Gate(KEY, WINDOW)
+    claim = Claim(STATION, 1, 7, 100.0)
+    gate.admit(_message(UNSIGNED, claim), 100.0, "uplink")
+    assert gate.due(100.0) == [(Refusal.UNSIGNED, 1, STATION, "uplink")]
+    gate.admit(_message(UNSIGNED, claim), 100.3, 2)
+    gate.admit(_message(UNSIGNED, claim), 100.4, 2)
+    assert gate.due(100.5) == []
+    assert gate.due(101.0) == [(Refusal.UNSIGNED, 2, STATION, 2)]
+    assert gate.due(102.5) == []

@@ -101,16 +101,18 @@ class AgentNode(Node):
 
     def _admitted(self, msg: VirtualLeaderCommand, now: float, channel: object) -> bool:
         """Whether the signature gate lets ``msg`` through; a refusal is counted and logged."""
-        refusal = self.core.gate.admit(cv.signed_command(msg), now, channel)
-        if refusal is None:
+        if self.core.gate.admit(cv.signed_command(msg), now, channel) is None:
             return True
-        count = self.core.gate.should_log(refusal, now)
-        if count:
+        self._log_refusals(now)
+        return False
+
+    def _log_refusals(self, now: float) -> None:
+        """At most one line per second and reason (one call site: always a warning)."""
+        for refusal, count, station, channel in self.core.gate.due(now):
             where = "uplink" if channel == UPLINK else f"relay from quad{channel}"
             self.get_logger().warning(
                 f"quad{self.settings.agent}: refused {count} {refusal} command(s) on the "
-                f"{where} claiming to be from {msg.station!r}")
-        return False
+                f"{where} claiming to be from {station!r}")
 
     def _on_uplink(self, msg: VirtualLeaderCommand) -> None:
         now = self._now()
@@ -169,6 +171,7 @@ class AgentNode(Node):
                                                          self.get_clock().now().to_msg()))
 
     def _publish_status(self) -> None:
+        self._log_refusals(self._now())  # the refusals since the last line, if any
         report = self.core.report(self._now())
         self._status_pub.publish(cv.status_message(report, self.get_clock().now().to_msg()))
 

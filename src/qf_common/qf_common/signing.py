@@ -383,6 +383,7 @@ class Gate:
         self.counts: dict[Refusal, int] = dict.fromkeys(Refusal, 0)
         self._logged: dict[Refusal, float] = {}
         self._unlogged: dict[Refusal, int] = dict.fromkeys(Refusal, 0)
+        self._claimed: dict[Refusal, tuple[str, object]] = {}  # latest (station, channel)
 
     @property
     def enabled(self) -> bool:
@@ -409,6 +410,7 @@ class Gate:
         if refusal is not None:
             self.counts[refusal] += 1
             self._unlogged[refusal] += 1
+            self._claimed[refusal] = (message.claim.station, channel)
         return refusal
 
     def should_log(self, refusal: Refusal, now: float) -> int:
@@ -423,6 +425,19 @@ class Gate:
         self._logged[refusal] = now
         count, self._unlogged[refusal] = self._unlogged[refusal], 0
         return count
+
+    def due(self, now: float) -> list[tuple[Refusal, int, str, object]]:
+        """The log lines due now: (reason, refusals since its last line, the station the
+        latest of them claimed, its channel), by :meth:`should_log`. Called on every
+        refusal and periodically, so refusals after a line are reported a period later.
+        """
+        lines = []
+        for refusal in Refusal:
+            count = self.should_log(refusal, now)
+            if count:
+                station, channel = self._claimed[refusal]
+                lines.append((refusal, count, station, channel))
+        return lines
 
     @property
     def refused(self) -> int:

@@ -124,11 +124,8 @@ class GroundStationNode(Node):
 
     def _on_peer_status(self, msg: GroundStationStatus) -> None:
         now, gate = self._now(), self._peer_gate
-        refusal = gate.admit(cv.signed_heartbeat(msg), now, "peer")
-        if refusal is not None:
-            if count := gate.should_log(refusal, now):
-                self.get_logger().warning(f"{self.name}: refused {count} {refusal} heartbeat(s) "
-                                          f"claiming to be from {msg.station!r}")
+        if gate.admit(cv.signed_heartbeat(msg), now, "peer") is not None:
+            self._log_refusals(now)
             return
         try:
             status = cv.peer_status(msg)
@@ -137,6 +134,12 @@ class GroundStationNode(Node):
                                     throttle_duration_sec=LOG_THROTTLE)
             return
         self.core.on_peer(status, cv.station_report(msg), now)
+
+    def _log_refusals(self, now: float) -> None:
+        """At most one line per second and reason (one call site: always a warning)."""
+        for refusal, count, station, _ in self._peer_gate.due(now):
+            self.get_logger().warning(f"{self.name}: refused {count} {refusal} heartbeat(s) "
+                                      f"claiming to be from {station!r}")
 
     # -- periodic work ----------------------------------------------------------
     def _send_commands(self) -> None:
@@ -173,6 +176,7 @@ class GroundStationNode(Node):
                     self.mission.formation(formation), last, positions, stamp))
 
     def _heartbeat(self) -> None:
+        self._log_refusals(self._now())  # the refusals since the last line, if any
         report = self.core.heartbeat(self.name, self._now())
         self._beats += 1
         msg = cv.status_message(report, self.get_clock().now().to_msg(), self.session,
