@@ -127,3 +127,20 @@ def test_a_forged_command_without_or_with_a_wrong_signature_is_refused() -> None
 
 def test_the_command_keeps_its_session_for_source_selection() -> None:
     assert agent_cv.command_from_message(_command()).session == 99
+
+
+def test_a_heartbeat_carries_session_seq_and_refusals_and_verifies_once_signed() -> None:
+    from builtin_interfaces.msg import Time
+
+    from qf_ground_station.coordination import StationReport
+
+    report = StationReport(station="formation1/ground_station", formation=1, covering=(1,),
+                           covering_mission_time=(2.0,), covering_altitude=(10.0,),
+                           phase="track", mission_time=2.0, commanded_altitude=10.0,
+                           altitude_hold=False, note="")
+    msg = station_cv.status_message(report, Time(sec=1000), session=42, seq=3, refused=5)
+    assert (msg.session, msg.seq, msg.refused_heartbeats) == (42, 3, 5)
+    assert Gate(KEY, 2.0).admit(station_cv.signed_heartbeat(msg), NOW, "peer") \
+        == Refusal.UNSIGNED
+    sign_message(msg, KEY)
+    assert Gate(KEY, 2.0).admit(station_cv.signed_heartbeat(msg), NOW, "peer") is None
