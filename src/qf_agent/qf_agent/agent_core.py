@@ -19,7 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from qf_common.geofence import fence_from_parameters
-from qf_common.vocabulary import AgentMode, CommandSource, Scheme
+from qf_common.signing import Gate
+from qf_common.vocabulary import AgentMode, CommandSource, Refusal, Scheme
 from qf_model import (
     POSITION_INDICES,
     PSI,
@@ -90,6 +91,10 @@ class AgentReport:
     geofence_clamped: bool = False  #: the tracked slot was moved into the geofence
     separation_hold: bool = False  #: holding position: a neighbour within min_separation
     refused_inputs: int = 0  #: input messages refused so far (:mod:`.input_checks`)
+    refused_unsigned: int = 0  #: commands refused since start, per reason
+    refused_bad_signature: int = 0
+    refused_replayed: int = 0
+    refused_out_of_window: int = 0
 
 
 @dataclass(frozen=True)
@@ -120,16 +125,23 @@ class Period:
         return warnings, notes
 
 
+UPLINK: Final = "uplink"
+"""The replay-window channel of the own uplink (a relayer's channel is its number)."""
+
+
 class AgentCore:
     """Source selection, guidance and control of one quadcopter, fed by the node.
 
     :param settings: the agent's parameters.
+    :param key: the formation key commands must be signed with (:attr:`gate`); None:
+        signing is off.
     :raises ValueError: on a refused design or configuration (the reason is in the
         message: rank tests, Q/R, Hurwitz, timeouts, offset).
     """
 
-    def __init__(self, settings: AgentSettings) -> None:
+    def __init__(self, settings: AgentSettings, key: bytes | None = None) -> None:
         s = settings
+        self.gate = Gate(key, s.signature_window)  # the node admits every command through it
         self.agent, self.formation, self.scheme = s.agent, s.formation, s.scheme
         self.selector = SourceSelector(SourceSelectionConfig(
             uplink_timeout=s.uplink_timeout, relay_timeout=s.relay_timeout,
@@ -164,6 +176,15 @@ class AgentCore:
         self._command: Command | None = None
         self._slot: FloatArray | None = None
         self._control = np.zeros(4)
+
+    def refusal_lines(self, now: float) -> list[str]:
+        """Refused commands to log now: at most one line per second and reason.
+
+        :param now: [s; node clock].
+        """
+        return [f"quad{self.agent}: refused {count} {refusal} command(s) on the "
+                f"{'uplink' if channel == UPLINK else f'relay from quad{channel}'} "
+                f"from {station!r}" for refusal, count, station, channel in self.gate.due(now)]
 
     @property
     def design_summary(self) -> str:
@@ -289,4 +310,8 @@ class AgentCore:
             nearest_neighbour=nearest, nearest_neighbour_distance=distance,
             geofence_clamped=self._geofence_clamped,
             separation_hold=self.separation_guard.holding,
-            refused_inputs=self.refusals.total)
+            refused_inputs=self.refusals.total,
+            refused_unsigned=self.gate.counts[Refusal.UNSIGNED],
+            refused_bad_signature=self.gate.counts[Refusal.BAD_SIGNATURE],
+            refused_replayed=self.gate.counts[Refusal.REPLAYED],
+            refused_out_of_window=self.gate.counts[Refusal.OUT_OF_WINDOW])

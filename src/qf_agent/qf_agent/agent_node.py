@@ -1,16 +1,12 @@
 """Agent node ``/formation{F}/quad{i}/agent``: one quadcopter's on-board controller.
 
-A timer on the node clock runs the control period (:mod:`qf_agent.agent_core`:
-source selection, guidance, the LQR PI law of the scheme); the node relays
-direct commands to its neighbours and publishes its status. With ``lockstep``
-(:mod:`qf_common.lockstep`) the control of tick t_k runs on the odometry stamped
-t_k, other inputs are held to the tick after their stamp
-(:class:`~qf_common.inbox.StepInbox`) and every tick is acknowledged last.
+A timer on the node clock runs the control period (:mod:`qf_agent.agent_core`) on
+the commands the signature gate admits (:mod:`qf_common.signing`); the node
+relays direct commands and publishes its status (lockstep: :mod:`qf_common.lockstep`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any, Final
 
 import numpy as np
@@ -19,18 +15,18 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from qf_common.inbox import Handler, StepInbox
 from qf_common.lifecycle import run_node
 from qf_common.links import change_cuts
-from qf_common.lockstep import STEP, LockstepParticipant, input_callback, nanoseconds
+from qf_common.lockstep import NodeInputs, nanoseconds
 from qf_common.names import quad_topic
 from qf_common.parameters import declare_settings
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
+from qf_common.signing import node_key
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
 from . import conversions as cv
 from . import input_checks as checks
-from .agent_core import AgentCore
+from .agent_core import UPLINK, AgentCore
 from .settings import AgentSettings
 
 LOG_THROTTLE: Final = 1.0  # [s] between two logs of one repeated refusal
@@ -44,7 +40,8 @@ class AgentNode(Node):
         s = self.settings = declare_settings(self, AgentSettings)
         self._cut_relays: frozenset[int] = frozenset()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.core = AgentCore(s)  # refuses a bad design with the reason
+        key = node_key(s.key_file, s.signing, f"quad{s.agent}")  # no key: refuse to start
+        self.core = AgentCore(s, key)  # refuses a bad design with the reason
 
         f, i = s.formation, s.agent
         self._control_pub = self.create_publisher(ControlInput, quad_topic(f, i, "control"),
@@ -53,16 +50,16 @@ class AgentNode(Node):
                                                  STATUS_QOS)
         self._relay_pub = self.create_publisher(CommandRelay, quad_topic(f, i, "relay"),
                                                 COMMAND_QOS)
-        self._inbox = StepInbox() if s.lockstep else None
+        self._inputs = NodeInputs(self, s.lockstep)
         self._odometry_ns = -1  # stamp of the latest odometry [ns]
         # inputs before odometry: within one wait rclpy takes them in creation order
         inputs = [self.create_subscription(VirtualLeaderCommand, quad_topic(f, i, "uplink"),
-                                           self._input(0, self._on_uplink), COMMAND_QOS)]
+                                           self._inputs.callback(0, self._on_uplink), COMMAND_QOS)]
         inputs += [self.create_subscription(CommandRelay, quad_topic(f, n, "relay"),
-                                            self._input(1, self._on_relay), COMMAND_QOS)
+                                            self._inputs.callback(1, self._on_relay), COMMAND_QOS)
                    for n in sorted(s.neighbours)]
         inputs += [self.create_subscription(AgentStatus, f"{namespace}/status",
-                                            self._input(2, self._on_neighbour_status),
+                                            self._inputs.callback(2, self._on_neighbour_status),
                                             STATUS_QOS)
                    for namespace in s.watched]
         inputs.append(self.create_subscription(
@@ -70,22 +67,19 @@ class AgentNode(Node):
             RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS))
         self.create_timer(self.core.period, self._control_step)
         self.create_timer(1.0 / s.status_rate, self._publish_status)
-        if s.lockstep:  # created last: runs after the other timers of a tick
-            self._participant = LockstepParticipant(self, inputs)
-            self.create_timer(STEP, self._ack)
-        self.get_logger().info(
-            f"quad{i}: {s.scheme}, offset {list(s.formation_offset)} m, {s.control_rate:g} Hz, "
-            f"relays from {sorted(s.neighbours) or 'nobody'}")
-        self.get_logger().info(f"quad{i}: design: {self.core.design_summary}")
+        self._inputs.take_part(inputs)  # last: acknowledges after the other timers
+        self.get_logger().info(f"quad{i}: {s.scheme}, offset {list(s.formation_offset)} m, "
+                               f"relays from {sorted(s.neighbours) or 'nobody'}, "
+                               f"design: {self.core.design_summary}")
+        if key is None:
+            self.get_logger().warning(f"quad{i}: signing:=false: accepting UNSIGNED commands")
 
     # -- inputs ---------------------------------------------------------------
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
             if param.name == "cut_relays_from":
-                change = change_cuts(self._cut_relays, param.value)
-                log = self.get_logger()
-                change.announce(log.warning, log.info,
-                                f"quad{self.settings.agent}: relay link from quad{{}}")
+                change, log = change_cuts(self._cut_relays, param.value), self.get_logger()
+                change.announce(log.warning, log.info, f"quad{self.settings.agent}: relay link from quad{{}}")
                 self._cut_relays = change.now_cut
         return SetParametersResult(successful=True)
 
@@ -98,13 +92,6 @@ class AgentNode(Node):
         self.get_logger().error(f"quad{self.settings.agent}: refused {kind} ({count} so far): "
                                 f"{reason}", throttle_duration_sec=LOG_THROTTLE)
 
-    def _input(self, rank: int, handler: Handler) -> Callable[[Any], None]:
-        return input_callback(self, self._inbox, rank, handler)
-
-    def _release_inputs(self) -> None:
-        if self._inbox is not None:
-            self._inbox.release(self.get_clock().now().nanoseconds)
-
     def _on_odometry(self, msg: Odometry) -> None:
         state = cv.state_from_odometry(msg)
         problem = checks.state_problem(state)
@@ -114,7 +101,20 @@ class AgentNode(Node):
         self.core.on_odometry(state)
         self._odometry_ns = nanoseconds(msg.header.stamp)
 
+    def _admitted(self, msg: VirtualLeaderCommand, now: float, channel: object) -> bool:
+        """Whether the signature gate lets ``msg`` through; a refusal is counted and logged."""
+        if self.core.gate.admit(cv.signed_command(msg), now, channel) is None:
+            return True
+        self._log_refusals(now)
+        return False
+
+    def _log_refusals(self, now: float) -> None:
+        for line in self.core.refusal_lines(now):  # one call site: always a warning
+            self.get_logger().warning(line)
+
     def _on_uplink(self, msg: VirtualLeaderCommand, now: float) -> None:
+        if not self._admitted(msg, now, UPLINK):
+            return
         try:
             command = cv.command_from_message(msg)
             problem = checks.command_problem(command, int(msg.formation),
@@ -132,6 +132,8 @@ class AgentNode(Node):
     def _on_relay(self, msg: CommandRelay, now: float) -> None:
         if msg.relayed_by in self._cut_relays:
             return  # the link drops it: it never reaches source selection
+        if not self._admitted(msg.command, now, int(msg.relayed_by)):
+            return  # the station's own signature: a relayer cannot alter the command
         try:
             command = cv.command_from_message(msg.command)
         except ValueError as error:
@@ -159,13 +161,12 @@ class AgentNode(Node):
 
     # -- periodic work --------------------------------------------------------
     def _control_step(self) -> None:
-        self._release_inputs()
+        self._inputs.release()
         now_ns = self.get_clock().now().nanoseconds
         log, agent = self.get_logger(), self.settings.agent
-        if self._inbox is not None and self._odometry_ns not in (now_ns, -1):
-            # sim time is exact: the plant published odometry(t_k) before tick t_k
-            log.error(f"quad{agent}: lockstep: odometry stamped {self._odometry_ns} ns "
-                      f"at tick {now_ns} ns", throttle_duration_sec=LOG_THROTTLE)
+        if self._inputs.inbox is not None and self._odometry_ns not in (now_ns, -1):
+            log.error(f"quad{agent}: lockstep: odometry stamped {self._odometry_ns} ns at tick "
+                      f"{now_ns} ns (sim time is exact)", throttle_duration_sec=LOG_THROTTLE)
         period = self.core.step(now_ns * 1e-9)
         if period is None:
             return  # no fresh odometry: nothing to control on
@@ -182,12 +183,10 @@ class AgentNode(Node):
                                                          self.get_clock().now().to_msg()))
 
     def _publish_status(self) -> None:
-        self._release_inputs()
+        self._inputs.release()
+        self._log_refusals(self._now())  # the refusals since the last line, if any
         report = self.core.report(self._now())
         self._status_pub.publish(cv.status_message(report, self.get_clock().now().to_msg()))
-
-    def _ack(self) -> None:
-        self._participant.ack(self.get_clock().now().to_msg())
 
 
 def main(args: list[str] | None = None) -> int:

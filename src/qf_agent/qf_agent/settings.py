@@ -107,6 +107,16 @@ class AgentSettings:
         1.0, "the hold ends once the neighbour is min_separation plus this away [m]",
         range=(0.0, 100.0))
 
+    key_file: str = setting(
+        "", "file of the formation's signing key (docs/security.md); commands on the "
+        "uplink and in relays must be signed with it")
+    signing: bool = setting(
+        True, "check command signatures; false: accept unsigned commands (a warning "
+        "at start-up says so)")
+    signature_window: float = setting(
+        2.0, "a command stamped further than this from the agent's clock is refused [s]",
+        range=(0.05, 60.0))
+
     @property
     def neighbours(self) -> frozenset[int]:
         """Agents whose relays are accepted (``relay_neighbours`` without the 0s)."""

@@ -17,6 +17,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -170,12 +171,22 @@ def standby_peers(formations: tuple[int, ...]) -> dict[int, int]:
 
 
 def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
-                  use_sim_time: bool = False, lockstep: bool = False) -> list[NodeSpec]:
+                  use_sim_time: bool = False, lockstep: bool = False,
+                  keys: Mapping[int, Path] | None = None) -> list[NodeSpec]:
     """Recorder, then per formation its ground station, plants and agents.
 
     :param lockstep: every node on sim time, the stations, plants and agents
         taking part in the lockstep barrier (:mod:`qf_common.lockstep`).
+    :param keys: formation -> its signing key file (:func:`qf_common.signing.write_run_keys`):
+        the agents of a formation get its key, a station its own and its peer's. Without
+        keys the stations and agents are given none and refuse to start.
     """
+    def key_files(*formations: int) -> dict[str, object]:
+        if keys is None:
+            return {}
+        files = [str(keys[f]) for f in formations if f]
+        return {"key_files": files} if len(formations) > 1 else {"key_file": files[0]}
+
     nodes = [NodeSpec("/recorder", "qf_bag.recorder_node", "/", "recorder",
                       {"use_sim_time": use_sim_time or lockstep, "bag_path": str(bag_path)},
                       "recorder")]
@@ -192,7 +203,7 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
         nodes.append(NodeSpec(
             f"{ns}/ground_station", "qf_ground_station.ground_station_node", ns, "ground_station",
             {**common, "mission_file": str(mission_file.resolve()), "formation": plan.id,
-             "peer_formation": peer}, "ground_station", plan.id))
+             "peer_formation": peer, **key_files(plan.id, peer)}, "ground_station", plan.id))
         for agent in plan.agents:
             qns = quad_namespace(plan.id, agent.id)
             nodes.append(NodeSpec(
@@ -209,7 +220,7 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
                  # formation is kept apart in height by the stations
                  "watch_namespaces": [quad_namespace(f, a) for f, a in all_quads
                                       if f == plan.id and a != agent.id],
-                 "min_separation": mission.min_separation, **fence},
+                 "min_separation": mission.min_separation, **fence, **key_files(plan.id)},
                 "agent", plan.id, agent.id))
     return nodes
 

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from qf_common.lockstep import STEP_NS
+from qf_common.signing import write_run_keys
 from qf_ground_station.planner import Mission
 
 from . import processes as proc
@@ -84,8 +85,12 @@ class Run:
             # the step before its agent's control). In lockstep a slow publish only
             # slows the run down, it changes nothing.
             self.env["RMW_FASTRTPS_PUBLICATION_MODE"] = "SYNCHRONOUS"
+        # one key per formation, owner-only, next to the bag and never in it
+        self.key_dir = bag.parent / f".{bag.name}.keys"
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        keys = write_run_keys(self.key_dir, mission.formation_ids)
         self.nodes = proc.mission_nodes(mission, mission_file, bag,
-                                        lockstep=clock == "lockstep")
+                                        lockstep=clock == "lockstep", keys=keys)
         self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
         self.faults = sorted(mission.faults, key=lambda f: f.at)

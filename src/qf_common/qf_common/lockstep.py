@@ -104,3 +104,40 @@ def input_callback(node: Node, inbox: StepInbox | None, rank: int,
     if inbox is None:
         return lambda msg: handler(msg, node.get_clock().now().nanoseconds * 1e-9)
     return lambda msg: inbox.hold(nanoseconds(msg.header.stamp), rank, handler, msg)
+
+
+class NodeInputs:
+    """A node's input subscriptions on the wall clock or in lockstep, in one place.
+
+    :meth:`callback` wraps a handler (:func:`input_callback`), :meth:`release`
+    hands over what is held at each of the node's ticks, and :meth:`take_part`
+    makes the node a lockstep participant that acknowledges every tick from a
+    timer it creates last (after the node's other timers). On the wall clock
+    all three do nothing more than call the handler at once.
+
+    :param node: the node the inputs belong to.
+    :param lockstep: whether the node runs in lockstep.
+    """
+
+    def __init__(self, node: Node, lockstep: bool) -> None:
+        self._node = node
+        self.inbox = StepInbox() if lockstep else None
+        self._participant: LockstepParticipant | None = None
+
+    def callback(self, rank: int, handler: Handler) -> Callable[[Any], None]:
+        return input_callback(self._node, self.inbox, rank, handler)
+
+    def release(self) -> None:
+        if self.inbox is not None:
+            self.inbox.release(self._node.get_clock().now().nanoseconds)
+
+    def take_part(self, inputs: list[Subscription]) -> None:
+        """In lockstep: announce once ``inputs`` are matched, then acknowledge every tick."""
+        if self.inbox is None:
+            return
+        self._participant = LockstepParticipant(self._node, inputs)
+        self._node.create_timer(STEP, self._ack)
+
+    def _ack(self) -> None:
+        assert self._participant is not None
+        self._participant.ack(self._node.get_clock().now().to_msg())

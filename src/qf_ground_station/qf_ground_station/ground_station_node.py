@@ -1,26 +1,17 @@
 """Ground station node ``/formation{F}/ground_station``.
 
-It reads the mission file, drives its formation's virtual leader with the
-mission planner, and sends a VirtualLeaderCommand on every quadcopter's own
-``uplink`` at ``command_rate``. It publishes the virtual leader as a pose and a
-GroundStationStatus heartbeat, listens to the peer station's heartbeat, takes
-the peer's formation over when the peer falls silent and hands it back when
-the peer returns (see ``standby.py``), and holds its altitude whenever the
-other formation's last report would break the height separation.
-
-The mission starts when every agent of the formation reports in (and the peer
-station is ready too, or ``peer_start_wait`` has passed), so both formations
-fly on one mission clock (``coordination.py``). Uplinks named in ``cut_uplinks``
-are not sent: a real link cut, settable live (``ros2 param set ... cut_uplinks "[2]"``).
-
-With ``lockstep`` set (:mod:`qf_common.lockstep`) agent reports and peer
-heartbeats are held to the tick after their stamp (their stamp as arrival time)
-and every tick is acknowledged from a timer created after the others.
+It flies its formation's virtual leader from the mission file and sends a signed
+VirtualLeaderCommand on every quadcopter's ``uplink`` at ``command_rate``
+(``cut_uplinks``, settable live, are not sent). Its signed heartbeat goes to the
+peer station, which covers the formation while the heartbeat is silent
+(``standby.py``); it holds its altitude whenever the other formation's report
+would break the height separation, and starts the mission when its agents and
+the peer are in (``coordination.py``). With ``lockstep`` (:mod:`qf_common.lockstep`)
+inputs are held to the tick after their stamp and every tick is acknowledged.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any, Final
 
 from geometry_msgs.msg import PoseStamped
@@ -29,10 +20,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
 
-from qf_common.inbox import Handler, StepInbox
 from qf_common.lifecycle import run_node
 from qf_common.links import change_cuts, unknown_agents
-from qf_common.lockstep import STEP, LockstepParticipant, input_callback
+from qf_common.lockstep import NodeInputs
 from qf_common.names import (
     formation_markers_topic,
     quad_topic,
@@ -42,6 +32,7 @@ from qf_common.names import (
 )
 from qf_common.parameters import declare_settings
 from qf_common.qos import COMMAND_QOS, STATUS_QOS
+from qf_common.signing import Gate, new_session, node_key, sign_message
 from qf_interfaces.msg import AgentStatus, GroundStationStatus, VirtualLeaderCommand
 
 from . import conversions as cv
@@ -68,6 +59,12 @@ class GroundStationNode(Node):
         self.core = co.StationCore(self.mission, s, self._now())
         f, peer, commanders = s.formation, self.core.peer, self.core.commanders
         self.name = station_name(f)
+        files = (*s.key_files, "", "")
+        self._keys = {f: node_key(files[0], s.signing, self.name)}  # no key: refuse to start
+        if peer:
+            self._keys[peer] = node_key(files[1], s.signing, f"{self.name} (peer key)")
+        self._peer_gate = Gate(self._keys.get(peer), s.signature_window)
+        self.session, self._beats = new_session(), 0
 
         self._uplinks = {
             (g, a.id): self.create_publisher(VirtualLeaderCommand, quad_topic(g, a.id, "uplink"),
@@ -79,24 +76,26 @@ class GroundStationNode(Node):
                                                       STATUS_QOS) for g in commanders}
         self._status_pub = self.create_publisher(GroundStationStatus, station_status_topic(f),
                                                  STATUS_QOS)
-        self._inbox = StepInbox() if s.lockstep else None
+        self._inputs = NodeInputs(self, s.lockstep)
         inputs = [self.create_subscription(AgentStatus, quad_topic(f, a.id, "status"),
-                                           self._input(0, self._on_agent_status), STATUS_QOS)
+                                           self._inputs.callback(0, self._on_agent_status), STATUS_QOS)
                   for a in self.mission.formation(f).agents]
         if peer:
             inputs.append(self.create_subscription(
                 GroundStationStatus, station_status_topic(peer),
-                self._input(1, self._on_peer_status), STATUS_QOS))
+                self._inputs.callback(1, self._on_peer_status), STATUS_QOS))
         self.create_timer(1.0 / s.command_rate, self._send_commands)
         self.create_timer(1.0 / s.status_rate, self._heartbeat)
         self.create_timer(MARKER_PERIOD, self._publish_markers)
-        if s.lockstep:  # created last: runs after the other timers of a tick
-            self._participant = LockstepParticipant(self, inputs)
-            self.create_timer(STEP, self._ack)
+        self._inputs.take_part(inputs)  # last: acknowledges after the other timers
         own = self.mission.formation(f)
         self.get_logger().info(
             f"{self.name}: mission {self.mission.name!r}, {len(own.agents)} agents, "
             f"{own.duration:.0f} s plan, peer {f'formation{peer}' if peer else 'none'}")
+        if not s.signing:
+            self.get_logger().warning(f"{self.name}: signing:=false: sending UNSIGNED commands")
+        else:
+            self.get_logger().info(f"{self.name}: signing, session {self.session:016x}")
 
     # -- parameters and inputs ------------------------------------------------
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
@@ -117,17 +116,15 @@ class GroundStationNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _input(self, rank: int, handler: Handler) -> Callable[[Any], None]:
-        return input_callback(self, self._inbox, rank, handler)
-
-    def _release_inputs(self) -> None:
-        if self._inbox is not None:
-            self._inbox.release(self.get_clock().now().nanoseconds)
 
     def _on_agent_status(self, msg: AgentStatus, now: float) -> None:
         self.core.on_agent(int(msg.agent), (msg.position.x, msg.position.y, msg.position.z))
 
     def _on_peer_status(self, msg: GroundStationStatus, now: float) -> None:
+        gate = self._peer_gate
+        if gate.admit(cv.signed_heartbeat(msg), now, "peer") is not None:
+            self._log_refusals(now)
+            return
         try:
             status = cv.peer_status(msg)
         except ValueError as error:
@@ -136,9 +133,15 @@ class GroundStationNode(Node):
             return
         self.core.on_peer(status, cv.station_report(msg), now)
 
+    def _log_refusals(self, now: float) -> None:
+        """At most one line per second and reason (one call site: always a warning)."""
+        for refusal, count, station, _ in self._peer_gate.due(now):
+            self.get_logger().warning(f"{self.name}: refused {count} {refusal} heartbeat(s) "
+                                      f"claiming to be from {station!r}")
+
     # -- periodic work ----------------------------------------------------------
     def _send_commands(self) -> None:
-        self._release_inputs()
+        self._inputs.release()
         period = self.core.period(self._now())
         log = self.get_logger()
         for t in period.transitions:
@@ -155,14 +158,15 @@ class GroundStationNode(Node):
                 log.warning(f"{self.name}: formation{formation} altitude held at "
                             f"{plan.position[2]:.2f} m ({plan.reason})",
                             throttle_duration_sec=HOLD_LOG_THROTTLE)
-            command = cv.command_message(plan, formation, self.name, seq, stamp)
+            command = sign_message(cv.command_message(plan, formation, self.name, seq, stamp,
+                                                      self.session), self._keys[formation])
             for agent in self.mission.formation(formation).agent_ids:
                 if agent not in self._cut:
                     self._uplinks[(formation, agent)].publish(command)
             self._vl_pubs[formation].publish(cv.virtual_leader_pose(plan, stamp))
 
     def _publish_markers(self) -> None:
-        self._release_inputs()
+        self._inputs.release()
         stamp = self.get_clock().now().to_msg()
         for formation in self.core.commanding:
             last = self.core.commanders[formation].last
@@ -172,12 +176,14 @@ class GroundStationNode(Node):
                     self.mission.formation(formation), last, positions, stamp))
 
     def _heartbeat(self) -> None:
-        self._release_inputs()
+        self._inputs.release()
+        self._log_refusals(self._now())  # the refusals since the last line, if any
         report = self.core.heartbeat(self.name, self._now())
-        self._status_pub.publish(cv.status_message(report, self.get_clock().now().to_msg()))
+        self._beats += 1
+        msg = cv.status_message(report, self.get_clock().now().to_msg(), self.session,
+                                self._beats, self._peer_gate.refused)
+        self._status_pub.publish(sign_message(msg, self._keys[self.settings.formation]))
 
-    def _ack(self) -> None:
-        self._participant.ack(self.get_clock().now().to_msg())
 
 
 def main(args: list[str] | None = None) -> int:

@@ -49,3 +49,13 @@ bool separation_hold
 # inf, magnitudes beyond the bounds of qf_agent.input_checks, another formation, or
 # a sender that is not a configured neighbour
 uint32 refused_inputs
+# commands refused since start (uplink and relays), per reason (docs/security.md):
+# no signature
+uint32 refused_unsigned
+# a signature that does not verify with the formation key
+uint32 refused_bad_signature
+# a (session, seq) already seen, older than the newest of its session, or of a
+# session the station has left
+uint32 refused_replayed
+# stamped outside signature_window of the agent's clock
+uint32 refused_out_of_window
