@@ -85,15 +85,10 @@ def control_bounds(params: QuadcopterParameters) -> tuple[FloatArray, FloatArray
         −m g ≤ Υ₁ ≤ max_thrust − m g                        [N]
         −max_angular_acceleration ≤ τ_ψ, τ_θ, τ_φ ≤ +max_angular_acceleration   [rad/s²]
 
-    Parameters
-    ----------
-    params : QuadcopterParameters
+    :param params: the quadcopter's parameters.
 
-    Returns
-    -------
-    tuple of ndarray, shape (4,) each
-        (lower, upper) of Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]];
-        ``np.clip(Υ, lower, upper)`` equals :func:`saturate_control`.
+    :return: (lower, upper) of Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]]; ``np.clip(Υ, lower,
+        upper)`` equals :func:`saturate_control`.
     """
     limit = params.max_angular_acceleration
     lower = np.array([-params.hover_thrust, -limit, -limit, -limit])

@@ -165,16 +165,10 @@ def check_plant_matrices(
         plant: PlantMatrices) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """Normalise (A_q, B_q, C_q, D_q) to float matrices and check their shapes.
 
-    Returns
-    -------
-    tuple of ndarray
-        A_q (n_q, n_q), B_q (n_q, m_q), C_q (p_q, n_q), D_q (p_q, m_q).
+    :return: A_q (n_q, n_q), B_q (n_q, m_q), C_q (p_q, n_q), D_q (p_q, m_q).
 
-    Raises
-    ------
-    ControlDesignError
-        If there are not four matrices, a shape is inconsistent ("expected ...
-        but found ..."), an entry is not finite, or ``p_q > m_q``.
+    :raises ControlDesignError: If there are not four matrices, a shape is inconsistent ("expected
+        ... but found ..."), an entry is not finite, or ``p_q > m_q``.
     """
     if len(plant) != 4:
         raise ControlDesignError(
@@ -209,18 +203,12 @@ def check_weights(q_integral: ArrayLike, q_plant: ArrayLike, q_reference: ArrayL
 
     A scalar weight is broadcast to the expected length.
 
-    Returns
-    -------
-    tuple of ndarray
-        Q, shape (p + n_q + n_r,)², positive semidefinite, and R, shape (m, m),
-        positive definite.
+    :return: Q, shape (p + n_q + n_r,)², positive semidefinite, and R, shape (m, m), positive
+        definite.
 
-    Raises
-    ------
-    ControlDesignError
-        "expected N weights but found M" on a wrong length; a NaN, infinite or
-        negative Q weight (Q not positive semidefinite); a NaN, infinite, zero
-        or negative R weight (R not positive definite).
+    :raises ControlDesignError: "expected N weights but found M" on a wrong length; a NaN, infinite
+        or negative Q weight (Q not positive semidefinite); a NaN, infinite, zero or negative R
+        weight (R not positive definite).
     """
     parts = [
         _weight_vector(q_integral, n_outputs, 'q_integral'),
@@ -247,15 +235,9 @@ def check_controllability(a_q: ArrayLike, b_q: ArrayLike) -> int:
 
     ``rank P = n_q`` with ``P = [B_q, A_q B_q, …, A_q^{n_q−1} B_q]`` (Section 3.2).
 
-    Returns
-    -------
-    int
-        The rank of P (= n_q).
+    :return: The rank of P (= n_q).
 
-    Raises
-    ------
-    ControlDesignError
-        If the rank is below n_q; the message gives rank and n_q.
+    :raises ControlDesignError: If the rank is below n_q; the message gives rank and n_q.
     """
     a = _matrix(a_q, 'A_q')
     b = _matrix(b_q, 'B_q')
@@ -277,15 +259,9 @@ def check_servo_rank_condition(a_q: ArrayLike, b_q: ArrayLike, c_q: ArrayLike,
     It holds for both schemes (the model-following augmented system adds only
     the stable, uncontrollable x_r).
 
-    Returns
-    -------
-    int
-        The rank found (= n_q + m_q).
+    :return: The rank found (= n_q + m_q).
 
-    Raises
-    ------
-    ControlDesignError
-        If the rank is below n_q + m_q; the message gives both.
+    :raises ControlDesignError: If the rank is below n_q + m_q; the message gives both.
     """
     a, b, c, d = check_plant_matrices((a_q, b_q, c_q, d_q))
     required = a.shape[0] + b.shape[1]
@@ -301,15 +277,9 @@ def check_reference_model(reference_model: ReferenceModel,
                           n_outputs: int) -> NDArray[np.complex128]:
     """Check that the reference model is Hurwitz and has one output per tracked output.
 
-    Returns
-    -------
-    ndarray
-        Eigenvalues of A_r [1/s] (empty for the servomechanism).
+    :return: Eigenvalues of A_r [1/s] (empty for the servomechanism).
 
-    Raises
-    ------
-    ReferenceModelError
-        If the output count differs from p_q or A_r is not Hurwitz (the
+    :raises ReferenceModelError: If the output count differs from p_q or A_r is not Hurwitz (the
         eigenvalues are in the message).
     """
     if reference_model.n_outputs != n_outputs:
@@ -353,15 +323,10 @@ def check_design(plant: PlantMatrices, reference_model: ReferenceModel, q_integr
     (A_q, B_q); rank condition eq. (20); reference model Hurwitz with p_q
     outputs.
 
-    Returns
-    -------
-    tuple
-        (DesignReport, Q, R).
+    :return: (DesignReport, Q, R).
 
-    Raises
-    ------
-    ControlDesignError
-        At the first failing check, with what was expected and what was found.
+    :raises ControlDesignError: At the first failing check, with what was expected and what was
+        found.
     """
     a, b, c, d = check_plant_matrices(plant)
     n_q, m_q, p_q = a.shape[0], b.shape[1], c.shape[0]
@@ -385,10 +350,7 @@ def augmented_system(plant: PlantMatrices,
         A = [[A_q, 0], [0, A_r]],   B = [[B_q], [0]],   C = [C_q, −C_r],   D = D_q
         Ã = [[0_{p×p}, C], [0, A]],   B̃ = [[D], [B]]
 
-    Returns
-    -------
-    tuple of ndarray
-        Ã, shape (p + n_q + n_r,)², and B̃, shape (p + n_q + n_r, m).
+    :return: Ã, shape (p + n_q + n_r,)², and B̃, shape (p + n_q + n_r, m).
     """
     a_q, b_q, c_q, d_q = check_plant_matrices(plant)
     n_q, m_q, p = a_q.shape[0], b_q.shape[1], c_q.shape[0]
@@ -444,29 +406,15 @@ def design_lqr_pi(plant: PlantMatrices, reference_model: ReferenceModel, q_integ
     ``ReferenceModel.passthrough`` this is the servomechanism design (K_xr
     empty); otherwise the model-following design.
 
-    Parameters
-    ----------
-    plant : (A_q, B_q, C_q, D_q)
-        Plant of eq. (5), e.g. ``qf_model.linear_model(params)``.
-    reference_model : ReferenceModel
-        Eq. (4); its output count must equal p_q.
-    q_integral : array_like, shape (p_q,)
-        Diagonal of Q on the tracking-error rates Δy = ė_y.
-    q_plant : array_like, shape (n_q,)
-        Diagonal of Q on the plant-state rates ẋ_q.
-    q_reference : array_like, shape (n_r,) or scalar
-        Diagonal of Q on ẋ_r; it cannot change K (x_r is uncontrollable).
-    r_control : array_like, shape (m_q,)
-        Diagonal of R on the control rates Υ̇.
-
-    Returns
-    -------
-    LqrPiGains
-
-    Raises
-    ------
-    ControlDesignError
-        Refused before solving if :func:`check_design` fails, or if the ARE
+    :param plant: Plant of eq. (5), e.g. ``qf_model.linear_model(params)``.
+    :param reference_model: Eq. (4); its output count must equal p_q.
+    :param q_integral: Diagonal of Q on the tracking-error rates Δy = ė_y. (shape (p_q,))
+    :param q_plant: Diagonal of Q on the plant-state rates ẋ_q. (shape (n_q,))
+    :param q_reference: Diagonal of Q on ẋ_r; it cannot change K (x_r is uncontrollable). (shape
+        (n_r,) or scalar)
+    :param r_control: Diagonal of R on the control rates Υ̇. (shape (m_q,))
+    :return: LqrPiGains
+    :raises ControlDesignError: Refused before solving if :func:`check_design` fails, or if the ARE
         has no stabilising solution.
     """
     report, q, r = check_design(plant, reference_model, q_integral, q_plant, q_reference,
@@ -512,20 +460,11 @@ class LqrPiController:
     plant's actuator limits apply); with them Υ is clipped to the limits and
     e_y is integrated conditionally (anti-windup, module docstring).
 
-    Parameters
-    ----------
-    gains : LqrPiGains
-        From :func:`design_lqr_pi`.
-    period : float
-        Control period T [s], > 0 (0.01 s at 100 Hz).
-    limits : (array_like, array_like), optional
-        (Υ_min, Υ_max), shape (m_q,) each, Υ_min < Υ_max, in the units of Υ
+    :param gains: From :func:`design_lqr_pi`.
+    :param period: Control period T [s], > 0 (0.01 s at 100 Hz).
+    :param limits: (Υ_min, Υ_max), shape (m_q,) each, Υ_min < Υ_max, in the units of Υ
         (``qf_model.control_bounds(params)``); None for the paper's unlimited law.
-
-    Raises
-    ------
-    ControllerInputError
-        If ``period`` is not finite and > 0, or the limits are malformed.
+    :raises ControllerInputError: If ``period`` is not finite and > 0, or the limits are malformed.
     """
 
     def __init__(self, gains: LqrPiGains, period: float = DEFAULT_CONTROL_PERIOD,
@@ -616,20 +555,11 @@ class LqrPiController:
         follow; then e_y solves ``K_I e_y = −K_xq x_q − K_xr x_r`` so that
         ``Υ = 0`` at this state (least squares if K_I is not square).
 
-        Parameters
-        ----------
-        x_q : array_like, shape (n_q,)
-            Plant state [m, m/s, rad, rad/s; world ENU].
-        r : array_like, shape (p_q,), optional
-            Command at the start [m, m, m, rad]; only used for y_r in the
-            servomechanism (y_r = r).  Default: the current output.
-
-        Raises
-        ------
-        ControllerInputError
-            If x_q or r is malformed or not finite.
-        ControlDesignError
-            If K_I is singular.
+        :param x_q: Plant state [m, m/s, rad, rad/s; world ENU]. (shape (n_q,))
+        :param r: Command at the start [m, m, m, rad]; only used for y_r in the servomechanism (y_r
+            = r).  Default: the current output. (shape (p_q,), optional)
+        :raises ControllerInputError: If x_q or r is malformed or not finite.
+        :raises ControlDesignError: If K_I is singular.
         """
         x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
         y_q = self._c_q @ x
@@ -668,24 +598,12 @@ class LqrPiController:
         update, so that e_y and x_r follow the time that passed, with Υ, y_q and r
         held over it (the same zero-order hold, applied ``periods`` times).
 
-        Parameters
-        ----------
-        x_q : array_like, shape (n_q,)
-            Plant state now [m, m/s, rad, rad/s; world ENU].
-        r : array_like, shape (p_q,)
-            Command [m, m, m, rad], held over the period.
-        periods : int, optional
-            Whole periods T to advance, >= 1 (default 1).
-
-        Returns
-        -------
-        ndarray, shape (m_q,)
-            Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]] to hold over the period.
-
-        Raises
-        ------
-        ControllerInputError
-            If x_q or r is malformed or not finite, or ``periods`` is below 1.
+        :param x_q: Plant state now [m, m/s, rad, rad/s; world ENU]. (shape (n_q,))
+        :param r: Command [m, m, m, rad], held over the period. (shape (p_q,))
+        :param periods: Whole periods T to advance, >= 1 (default 1).
+        :return: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]] to hold over the period.
+        :raises ControllerInputError: If x_q or r is malformed or not finite, or ``periods`` is
+            below 1.
         """
         x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
         command = finite_vector(r, self._p, 'r', ControllerInputError)
@@ -732,11 +650,8 @@ def reference_model_for(scheme: str, n_outputs: int,
                         reference_poles: ArrayLike | None = None) -> ReferenceModel:
     """Reference model of a scheme: pass-through for 'servo', poles for 'model_following'.
 
-    Raises
-    ------
-    ControlDesignError
-        On an unknown scheme (the message lists the known ones), or poles given
-        for 'servo'.
+    :raises ControlDesignError: On an unknown scheme (the message lists the known ones), or poles
+        given for 'servo'.
     """
     if scheme == Scheme.SERVO:
         if reference_poles is not None:
@@ -767,10 +682,7 @@ def make_controller(scheme: str, plant: PlantMatrices, *,
     (model following only) defaults to ``DEFAULT_REFERENCE_POLES``; ``period``
     is the control period T [s] (:class:`LqrPiController`).
 
-    Raises
-    ------
-    ControlDesignError
-        On an unknown scheme (listing the known ones) or a refused design.
+    :raises ControlDesignError: On an unknown scheme (listing the known ones) or a refused design.
     """
     a_q, b_q, c_q, d_q = check_plant_matrices(plant)
     model = reference_model_for(scheme, c_q.shape[0], reference_poles)
