@@ -35,12 +35,14 @@ def node_names(node: Node, timeout: float) -> list[str]:
     names: list[str] = []
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
-        names = sorted(f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces())
+        names = sorted(f"{ns.rstrip('/')}/{name}" for name,
+                       ns in node.get_node_names_and_namespaces())
         if any(n.endswith("/ground_station") for n in names):
             # one more round so the agents are listed too
             for _ in range(SETTLE_ROUNDS):
                 rclpy.spin_once(node, timeout_sec=0.1)
-            return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces())
+            return sorted(f"{ns.rstrip('/')}/{name}" for name,
+                          ns in node.get_node_names_and_namespaces())
     return names
 
 
@@ -75,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
         names = node_names(node, DISCOVERY_TIMEOUT)
         stations = [n for n in names if n.endswith("/ground_station")]
         if not stations:
-            print("qf_fault: no ground station in this domain (ROS_DOMAIN_ID right?)", file=sys.stderr)
+            print("qf_fault: no ground station in this domain (ROS_DOMAIN_ID right?)",
+                  file=sys.stderr)
             return 2
         if args.verb == "show":
             for station in stations:

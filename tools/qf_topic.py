@@ -121,9 +121,11 @@ def cmd_status(node: Node, args: argparse.Namespace) -> int:
         for a, m in sorted(agents.items()):
             e = m.tracking_error
             err = math.sqrt(e.x**2 + e.y**2 + e.z**2)
-            lines.append(f"  quad{a:<3d} formation {m.formation} {m.scheme:<15s} {m.command_source:<14s} "
-                         f"{m.mode:<9s} tracking error {err:6.2f} m  nearest "
-                         f"{'-' if math.isnan(m.nearest_neighbour_distance) else f'{m.nearest_neighbour_distance:.1f} m'}")
+            distance = m.nearest_neighbour_distance
+            nearest = "-" if math.isnan(distance) else f"{distance:.1f} m"
+            lines.append(f"  quad{a:<3d} formation {m.formation} {m.scheme:<15s} "
+                         f"{m.command_source:<14s} {m.mode:<9s} tracking error {err:6.2f} m  "
+                         f"nearest {nearest}")
         print("\n".join(lines), flush=True)
         if args.once and (agents or stations):
             return 0

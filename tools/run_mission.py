@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Fly a qf mission: every node as its own process, recorded to an MCAP bag.
 
-    python tools/run_mission.py --mission missions/paper_scenario.yaml [--duration S] [--bag-dir DIR]
+    python tools/run_mission.py --mission missions/paper_scenario.yaml [--duration S] \
+        [--bag-dir DIR]
         [--clock wall|lockstep] [--max-speed X] [--layout L]
 
 The mission file is validated before anything starts (exit code 2 on a bad
@@ -64,10 +65,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--mission", required=True, type=Path, help="mission YAML file")
     parser.add_argument("--duration", type=positive_float,
-                        help="stop after this many seconds of mission time (default: the plan, plus settle)")
+                        help="stop after this many seconds of mission time "
+                             "(default: the plan, plus settle)")
     parser.add_argument("--bag-dir", type=Path, default=ROOT / "bags", help="where run folders go")
     parser.add_argument("--domain-id", type=int,
-                        help="ROS_DOMAIN_ID of the run (default: $ROS_DOMAIN_ID, else a free-looking one)")
+                        help="ROS_DOMAIN_ID of the run "
+                             "(default: $ROS_DOMAIN_ID, else a free-looking one)")
     parser.add_argument("--tolerance", type=positive_float, default=1.0,
                         help="final formation error that counts as arrived [m] (default 1.0)")
     parser.add_argument("--settle", type=float, default=3.0,
@@ -135,8 +138,10 @@ def main(argv: list[str] | None = None) -> int:
         print("run_mission: --max-speed needs --clock lockstep", file=sys.stderr)
         return 2
     run = Run(mission, args.mission, bag, domain, args.layout, args.executor, args.clock)
-    print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, {mission.duration:.0f} s plan), "
-          f"ROS_DOMAIN_ID={domain}; inspect with: ROS_DOMAIN_ID={domain} python tools/qf_topic.py echo "
+    print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, "
+          f"{mission.duration:.0f} s plan), "
+          f"ROS_DOMAIN_ID={domain}; inspect with: "
+          f"ROS_DOMAIN_ID={domain} python tools/qf_topic.py echo "
           f"/formation1/quad1/status", flush=True)
     print(f"qf: recording to {bag}", flush=True)
     os.environ["ROS_DOMAIN_ID"] = str(domain)
@@ -164,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
             if stop.requested:
                 break
             monitor.spin_once(0.1)
-            dead = [p.name for p in run.processes if p.popen is not None and p.popen.poll() is not None]
+            dead = [p.name for p in run.processes
+                    if p.popen is not None and p.popen.poll() is not None]
             if dead:
                 print(f"run_mission: nodes exited during start-up: {', '.join(dead)} "
                       f"(logs in {run.log_dir})", file=sys.stderr)
@@ -215,12 +221,14 @@ def main(argv: list[str] | None = None) -> int:
             rtf = (clock - first[0]) / (time.monotonic() - first[1])
     finally:
         if stop.requested:
-            print("\nrun_mission: interrupted, stopping every node (recorder last)", file=sys.stderr)
+            print("\nrun_mission: interrupted, stopping every node (recorder last)",
+                  file=sys.stderr)
         unclean = run.stop_all()
         monitor.destroy_node()
         rclpy.try_shutdown()
     if unclean:
-        print(f"run_mission: nodes that did not end cleanly: {', '.join(unclean)} (logs in {run.log_dir})",
+        print(f"run_mission: nodes that did not end cleanly: {', '.join(unclean)} "
+              f"(logs in {run.log_dir})",
               file=sys.stderr)
     if not (bag / "metadata.yaml").is_file():
         recovered = recover_unclosed_bag(bag)
@@ -240,8 +248,10 @@ def main(argv: list[str] | None = None) -> int:
     if len(summary.quads) < len(run.quads):
         arrived = False
     if result == 0 and not arrived:
-        late = [f"quad{q.agent}" for q in summary.quads if q.final_formation_error > args.tolerance]
-        print(f"run_mission: not within {args.tolerance:g} m of the slot at the end: {', '.join(late)}",
+        late = [f"quad{q.agent}" for q in summary.quads
+                if q.final_formation_error > args.tolerance]
+        print(f"run_mission: not within {args.tolerance:g} m of the slot at the end: "
+              f"{', '.join(late)}",
               file=sys.stderr)
     return 0 if result == 0 and arrived else 1
 

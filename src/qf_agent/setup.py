@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='qf developers',
     maintainer_email='dev@qf.invalid',
-    description='Quadcopter agent: LQR PI control (servomechanism or explicit model following) and command-source failover.',
+    description='Quadcopter agent: LQR PI control (servomechanism or explicit model '
+                'following) and command-source failover.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': ['agent = qf_agent.agent_node:main'],

@@ -17,6 +17,7 @@ setup(
     description='Recording of qf runs to rosbag2 MCAP bags, playback and bag reading.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': ['recorder = qf_bag.recorder_node:main', 'play = qf_bag.play_node:main'],
+        'console_scripts': ['recorder = qf_bag.recorder_node:main',
+                            'play = qf_bag.play_node:main'],
     },
 )

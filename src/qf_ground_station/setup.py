@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='qf developers',
     maintainer_email='dev@qf.invalid',
-    description='Ground station: mission planner, virtual leader, uplinks, peer-station standby and altitude separation.',
+    description='Ground station: mission planner, virtual leader, uplinks, peer-station '
+                'standby and altitude separation.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': ['ground_station = qf_ground_station.ground_station_node:main'],

@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='qf developers',
     maintainer_email='dev@qf.invalid',
-    description="Simulated quadcopter plant: the paper's nonlinear model (eq. 2) integrated with RK4.",
+    description="Simulated quadcopter plant: the paper's nonlinear model (eq. 2) "
+                "integrated with RK4.",
     license='Apache-2.0',
     entry_points={
         'console_scripts': ['plant = qf_plant_sim.plant_node:main'],

@@ -46,9 +46,11 @@ def test_plant_and_agent_in_one_process_reach_the_slot(tmp_path: Path) -> None:
             *common, Parameter("formation_offset", value=list(OFFSET)),
             Parameter("key_file", value=str(key_file))])
         station = rclpy.create_node("test_station", context=context)
-        uplink = station.create_publisher(VirtualLeaderCommand, quad_topic(1, 1, "uplink"), COMMAND_QOS)
+        uplink = station.create_publisher(VirtualLeaderCommand, quad_topic(1, 1, "uplink"),
+                                          COMMAND_QOS)
         statuses: list[AgentStatus] = []
-        station.create_subscription(AgentStatus, quad_topic(1, 1, "status"), statuses.append, STATUS_QOS)
+        station.create_subscription(AgentStatus, quad_topic(1, 1, "status"), statuses.append,
+                                    STATUS_QOS)
         seq = 0
 
         def command() -> None:
@@ -71,7 +73,8 @@ def test_plant_and_agent_in_one_process_reach_the_slot(tmp_path: Path) -> None:
         deadline = time.monotonic() + FLIGHT_TIMEOUT
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
-            if statuses and statuses[-1].mode == "tracking" and error(statuses[-1]) < SLOT_TOLERANCE:
+            last = statuses[-1] if statuses else None
+            if last is not None and last.mode == "tracking" and error(last) < SLOT_TOLERANCE:
                 break
         assert statuses, "no status from the composed agent"
         last = statuses[-1]

@@ -66,7 +66,8 @@ def test_a_cut_uplink_switches_to_a_relay_and_back(failover: FlownMission,
     # the relay is taken because the uplink went stale, and without other cause
     assert UPLINK_TIMEOUT / 2 <= switch <= UPLINK_TIMEOUT + SCHEDULING_ALLOWANCE
     # exactly one source at a time, and never without one during the outage
-    during = (quad.status.t > last_direct + UPLINK_TIMEOUT + STATUS_PERIOD) & (quad.status.t < restored)
+    during = ((quad.status.t > last_direct + UPLINK_TIMEOUT + STATUS_PERIOD)
+              & (quad.status.t < restored))
     assert set(quad.status.source[during]) <= {"relay:quad1", "relay:quad3"}
     # back on the direct link after the hysteresis
     back = np.flatnonzero((quad.status.t > restored) & (quad.status.source == "ground_station"))
@@ -78,9 +79,11 @@ def test_a_cut_uplink_switches_to_a_relay_and_back(failover: FlownMission,
         status = flown.quads[2].status
         m = mission_time(flown, 1, status.t)
         inside = (m >= window[0]) & (m <= window[1])
-        errors.append(np.interp(np.linspace(*window, 80), m[inside], norm(status.formation_error[inside])))
+        errors.append(np.interp(np.linspace(*window, 80), m[inside],
+                                norm(status.formation_error[inside])))
     difference = float(np.abs(errors[0] - errors[1]).max())
-    assert difference < SWITCH_TOLERANCE, f"quad2 formation error {difference:.2f} m off the fault-free run"
+    assert difference < SWITCH_TOLERANCE, \
+        f"quad2 formation error {difference:.2f} m off the fault-free run"
 
 
 def test_b_killed_station_is_covered_by_its_peer_and_handed_back(failover: FlownMission) -> None:

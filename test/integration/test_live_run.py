@@ -26,13 +26,15 @@ STARTUP_TIMEOUT = 120.0  # [s] until the run says it flies
 CONDITION_TIMEOUT = 30.0  # [s] for each awaited condition
 
 
-def _tool(env: dict[str, str], *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+def _tool(env: dict[str, str], *args: str,
+          timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
                           timeout=timeout, cwd=ROOT)
 
 
 def _status_of(env: dict[str, str], agent: int) -> dict[str, object]:
-    result = _tool(env, str(TOOLS / "qf_topic.py"), "echo", f"/formation1/quad{agent}/status", "--once")
+    result = _tool(env, str(TOOLS / "qf_topic.py"), "echo", f"/formation1/quad{agent}/status",
+                   "--once")
     assert result.returncode == 0, result.stderr
     document = result.stdout.split("---")[0]
     return yaml.safe_load(document)
@@ -47,7 +49,8 @@ def _processes_in_domain(domain: str) -> list[str]:
             cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
         except OSError:
             continue
-        if f"ROS_DOMAIN_ID={domain}".encode() in environ and "qf_" in cmdline and "pytest" not in cmdline:
+        in_domain = f"ROS_DOMAIN_ID={domain}".encode() in environ
+        if in_domain and "qf_" in cmdline and "pytest" not in cmdline:
             found.append(cmdline)
     return found
 
@@ -61,10 +64,12 @@ def _wait_for(predicate, what: str) -> None:  # type: ignore[no-untyped-def]
 
 
 def test_echo_live_faults_and_interrupt(tmp_path: Path) -> None:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(free_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, ROS_DOMAIN_ID=str(free_domain_id()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     run = subprocess.Popen(
         [sys.executable, str(TOOLS / "run_mission.py"), "--mission",
-         str(ROOT / "missions" / "test_formation1_short.yaml"), "--bag-dir", str(tmp_path), "--quiet",
+         str(ROOT / "missions" / "test_formation1_short.yaml"), "--bag-dir", str(tmp_path),
+         "--quiet",
          "--duration", "600"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
     try:
@@ -100,4 +105,5 @@ def test_echo_live_faults_and_interrupt(tmp_path: Path) -> None:
     recorded = topics(bag)
     assert recorded["/formation1/quad2/status"][1] > 0
     sources = {m.message.command_source for m in read_messages(bag, ["/formation1/quad2/status"])}
-    assert {"ground_station", "relay:quad1"} <= sources or {"ground_station", "relay:quad3"} <= sources
+    assert {"ground_station", "relay:quad1"} <= sources or {"ground_station",
+                                                            "relay:quad3"} <= sources

@@ -60,7 +60,8 @@ def test_height_separation_and_minimum_distance_are_kept(two_formations: FlownMi
     everyone = np.concatenate([p_upper, p_lower], axis=1)
     distances = norm(everyone[:, :, None, :] - everyone[:, None, :, :])
     distances[:, np.arange(everyone.shape[1]), np.arange(everyone.shape[1])] = np.inf
-    assert distances.min() >= MISSION.min_separation, f"two quadcopters {distances.min():.2f} m apart"
+    assert distances.min() >= MISSION.min_separation, \
+        f"two quadcopters {distances.min():.2f} m apart"
 
 
 def test_servo_tracks_the_command_and_model_following_its_reference_model(
@@ -89,18 +90,21 @@ def test_analysis_of_the_run_writes_every_figure_and_agrees_with_the_summary(
     import subprocess
     import sys
 
-    result = subprocess.run([sys.executable, str(ROOT / "tools" / "analyze_bag.py"), str(two_formations.bag)],
+    result = subprocess.run([sys.executable, str(ROOT / "tools" / "analyze_bag.py"),
+                             str(two_formations.bag)],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     out = two_formations.bag / "analysis"
-    for figure in ("fig08_control_effort", "fig09_tracking", "fig10_joining", "fig11_trajectories_3d",
+    for figure in ("fig08_control_effort", "fig09_tracking", "fig10_joining",
+                   "fig11_trajectories_3d",
                    "fig13_hover", "fig14_same_trajectory"):
         assert (out / f"{figure}.png").stat().st_size > 10_000, figure
     assert not (out / "fig12_sweep.png").exists()  # this mission has no sweep
     assert "fig12" in (out / "report.md").read_text()  # ... and the report says so
     metrics = json.loads((out / "metrics.json").read_text())
     summary = json.loads((two_formations.bag / "summary.json").read_text())
-    # both read the same statuses: the minimum distance agrees to within one status period of motion
+    # both read the same statuses: the minimum distance agrees to within one status
+    # period of motion
     assert abs(metrics["min_distance"]["distance_m"] - summary["min_distance"]) < 0.5
     assert sorted(metrics["control_effort"]["per_scheme"]) == ["model_following", "servo"]
     # the paper's comparison holds in the graph too: model following spends less

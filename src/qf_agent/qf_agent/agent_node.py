@@ -79,7 +79,8 @@ class AgentNode(Node):
         for param in params:
             if param.name == "cut_relays_from":
                 change, log = change_cuts(self._cut_relays, param.value), self.get_logger()
-                change.announce(log.warning, log.info, f"quad{self.settings.agent}: relay link from quad{{}}")
+                change.announce(log.warning, log.info,
+                                f"quad{self.settings.agent}: relay link from quad{{}}")
                 self._cut_relays = change.now_cut
         return SetParametersResult(successful=True)
 

@@ -30,7 +30,8 @@ def qf_msg_dir() -> Path:
     # a symlinked install resolves into src/qf_bag; the msg files sit beside it
     if SOURCE_MSG_DIR.is_dir():
         return SOURCE_MSG_DIR
-    raise BagTypeError("cannot find qf_interfaces/msg: build the workspace or run from the source tree")
+    raise BagTypeError("cannot find qf_interfaces/msg: build the workspace or run from the "
+                       "source tree")
 
 
 def qf_typestore(msg_dir: Path | None = None) -> Typestore:

@@ -80,7 +80,8 @@ def parse_spec(raw: object) -> ContainerSpec:
         raise SpecError(f"spec: expected a mapping, found {type(raw).__name__}")
     executor = raw.get("executor", "single")
     if executor not in EXECUTORS:
-        raise SpecError(f"spec.executor: expected one of {', '.join(EXECUTORS)}, found {executor!r}")
+        raise SpecError(f"spec.executor: expected one of {', '.join(EXECUTORS)}, "
+                        f"found {executor!r}")
     entries = raw.get("nodes")
     if not isinstance(entries, list) or not entries:
         raise SpecError("spec.nodes: expected a non-empty list of nodes")
@@ -91,10 +92,12 @@ def parse_spec(raw: object) -> ContainerSpec:
             raise SpecError(f"{path}: expected a mapping, found {type(entry).__name__}")
         kind = entry.get("kind")
         if kind not in NODE_CLASSES:
-            raise SpecError(f"{path}.kind: expected one of {', '.join(NODE_CLASSES)}, found {kind!r}")
+            raise SpecError(f"{path}.kind: expected one of {', '.join(NODE_CLASSES)}, "
+                            f"found {kind!r}")
         namespace = entry.get("namespace", "/")
         if not isinstance(namespace, str) or not namespace.startswith("/"):
-            raise SpecError(f"{path}.namespace: expected an absolute namespace, found {namespace!r}")
+            raise SpecError(f"{path}.namespace: expected an absolute namespace, "
+                            f"found {namespace!r}")
         parameters = entry.get("parameters", {})
         if not isinstance(parameters, dict):
             raise SpecError(f"{path}.parameters: expected a mapping, found {parameters!r}")

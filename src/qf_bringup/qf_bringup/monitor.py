@@ -104,11 +104,13 @@ class MissionMonitor(Node):
             if now - at > 1.0:
                 continue
             for f, t in zip(msg.covering, msg.covering_mission_time):
-                if f == formation and (msg.phase not in ("waiting", "ready") or f != msg.formation):
+                if f == formation and (msg.phase not in ("waiting",
+                                                         "ready") or f != msg.formation):
                     return float(t) + (now - at)
         return None
 
-    def set_parameter(self, node: str, name: str, int_array: list[int], timeout: float = 2.0) -> str:
+    def set_parameter(self, node: str, name: str, int_array: list[int],
+                      timeout: float = 2.0) -> str:
         """Set an integer-array parameter of ``node``; returns '' or the reason it failed."""
         client = self.create_client(SetParameters, f"{node}/set_parameters")
         try:
@@ -130,4 +132,5 @@ class MissionMonitor(Node):
 
 
 def fmt(value: float | None, spec: str = ".2f") -> str:
-    return "-" if value is None or (isinstance(value, float) and math.isnan(value)) else format(value, spec)
+    missing = value is None or (isinstance(value, float) and math.isnan(value))
+    return "-" if missing else format(value, spec)

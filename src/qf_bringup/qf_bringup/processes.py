@@ -127,7 +127,7 @@ def start(process: NodeProcess, log_dir: Path, env: dict[str, str]) -> None:
 
 
 def stop(processes: list[NodeProcess], timeout: float) -> None:
-    """SIGINT (again every :data:`RESIGNAL_PERIOD` while ignored), then SIGKILL after ``timeout``."""
+    """SIGINT (again every :data:`RESIGNAL_PERIOD` while ignored), SIGKILL after ``timeout``."""
     deadline = time.monotonic() + timeout
     while True:
         running = [p for p in processes if p.running]

@@ -12,6 +12,7 @@ import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from qf_common.lockstep import STEP_NS
 from qf_common.signing import write_run_keys
@@ -171,7 +172,8 @@ class Run:
             (cut.add if edge == "begin" else cut.discard)(src)
             target = self.node("agent", self.mission.formation_of(dst).id, dst)
             error = monitor.set_parameter(target.name, "cut_relays_from", sorted(cut) or [0])
-            print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""), flush=True)
+            print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""),
+                  flush=True)
         elif kind == "stop_station":
             station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
             proc.kill(station)
@@ -193,7 +195,8 @@ class Run:
         ok = True
         for p in self.processes:
             if p.kind == "ground_station" and p.running:
-                error = monitor.set_parameter(p.name, "cut_uplinks", sorted(self.cut_uplinks) or [0])
+                error = monitor.set_parameter(p.name, "cut_uplinks",
+                                              sorted(self.cut_uplinks) or [0])
                 if error:
                     ok = False
                     print(f"{say}: {error}", flush=True)
@@ -210,18 +213,20 @@ class Run:
         for formation in self.mission.formation_ids:
             seen = monitor.stations.get(formation)
             if seen is not None:
-                msg = seen.message
-                parts.append(f"GS{formation}:{msg.phase}/{','.join(map(str, msg.covering)) or '-'}")  # type: ignore[attr-defined]
+                msg: Any = seen.message
+                covering = ",".join(map(str, msg.covering)) or "-"
+                parts.append(f"GS{formation}:{msg.phase}/{covering}")
         for _, agent in self.quads:
             seen = monitor.agents.get(agent)
             if seen is None:
                 parts.append(f"q{agent}:?")
                 continue
-            msg = seen.message
-            e = msg.formation_error  # type: ignore[attr-defined]
+            status: Any = seen.message
+            e = status.formation_error
             err = (e.x**2 + e.y**2 + e.z**2) ** 0.5
-            src = {"ground_station": "GS", "none": "--"}.get(msg.command_source,  # type: ignore[attr-defined]
-                                                             msg.command_source.replace("relay:quad", "R"))  # type: ignore[attr-defined]
+            source = str(status.command_source)
+            src = {"ground_station": "GS", "none": "--"}.get(source,
+                                                             source.replace("relay:quad", "R"))
             parts.append(f"q{agent}:{src}/{err:.1f}m")
         return " ".join(parts)
 

@@ -197,9 +197,11 @@ def apply_decision(decision: Decision, commanders: Mapping[int, FormationCommand
     note = None
     for t in decision.transitions:
         commander = commanders[t.formation]
-        if t.kind in (TransitionKind.TAKEOVER, TransitionKind.RESUME) and t.mission_time is not None:
+        if t.kind in (TransitionKind.TAKEOVER,
+                      TransitionKind.RESUME) and t.mission_time is not None:
             commander.start(now, t.mission_time)
-        elif t.kind in (TransitionKind.HANDBACK, TransitionKind.YIELD, TransitionKind.SUSPEND) and t.formation != own:
+        elif t.kind in (TransitionKind.HANDBACK, TransitionKind.YIELD,
+                        TransitionKind.SUSPEND) and t.formation != own:
             commander.stop()
         note = f"{t.kind} formation{t.formation}"
     if decision.own_state == OwnState.STANDBY:

@@ -78,7 +78,8 @@ class GroundStationNode(Node):
                                                  STATUS_QOS)
         self._inputs = NodeInputs(self, s.lockstep)
         inputs = [self.create_subscription(AgentStatus, quad_topic(f, a.id, "status"),
-                                           self._inputs.callback(0, self._on_agent_status), STATUS_QOS)
+                                           self._inputs.callback(0, self._on_agent_status),
+                                           STATUS_QOS)
                   for a in self.mission.formation(f).agents]
         if peer:
             inputs.append(self.create_subscription(

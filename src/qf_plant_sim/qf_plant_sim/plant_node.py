@@ -164,7 +164,7 @@ class PlantNode(Node):
         self._participant.ack(msg.clock)
 
     def _advance(self, now: float, elapsed: float) -> None:
-        """Integrate ``elapsed`` [s] from ``now`` [s] with the agent's or the failsafe's control."""
+        """Integrate ``elapsed`` [s] from ``now`` [s] with the agent's or the failsafe control."""
         stale = self._control_time is None or now - self._control_time > self.control_timeout
         if stale != self._failsafe:
             self._failsafe = stale
