@@ -21,7 +21,6 @@ import time
 
 import rclpy
 from rcl_interfaces.srv import GetParameters
-from rclpy.node import Node
 
 from qf_bringup.monitor import MissionMonitor
 
@@ -29,30 +28,32 @@ DISCOVERY_TIMEOUT = 15.0  # [s] to find the nodes of the graph (discovery is slo
 SETTLE_ROUNDS = 5  # spins after the first station is seen, for the rest of the graph
 
 
-def node_names(node: Node, timeout: float) -> list[str]:
+def node_names(node: MissionMonitor, timeout: float) -> list[str]:
     """Node names of the graph, once a ground station shows up (or ``timeout`` passed)."""
     end = time.monotonic() + timeout
     names: list[str] = []
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.1)
+        node.spin_once(0.1)
         names = sorted(f"{ns.rstrip('/')}/{name}" for name,
                        ns in node.get_node_names_and_namespaces())
         if any(n.endswith("/ground_station") for n in names):
             # one more round so the agents are listed too
             for _ in range(SETTLE_ROUNDS):
-                rclpy.spin_once(node, timeout_sec=0.1)
+                node.spin_once(0.1)
             return sorted(f"{ns.rstrip('/')}/{name}" for name,
                           ns in node.get_node_names_and_namespaces())
     return names
 
 
-def get_int_array(node: Node, target: str, name: str) -> list[int]:
+def get_int_array(node: MissionMonitor, target: str, name: str) -> list[int]:
     client = node.create_client(GetParameters, f"{target}/get_parameters")
     try:
         if not client.wait_for_service(timeout_sec=2.0):
             raise SystemExit(f"qf_fault: {target} has no parameter service")
         future = client.call_async(GetParameters.Request(names=[name]))
-        rclpy.spin_until_future_complete(node, future, timeout_sec=2.0)
+        deadline = time.monotonic() + 2.0  # the monitor spins on its own executor
+        while not future.done() and time.monotonic() < deadline:
+            node.spin_once(0.05)
         if not future.done():
             raise SystemExit(f"qf_fault: {target} did not answer")
         return [v for v in future.result().values[0].integer_array_value if v > 0]

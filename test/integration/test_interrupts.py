@@ -105,6 +105,8 @@ def test_interrupted_run_ends_cleanly(moment: str, signum: int, draw: float,
         assert moment in ("start-up", "discovery"), f"no bag after an interrupt while {moment}"
         started = any(tmp_path.glob(".*.logs"))  # the script had started node processes
         assert not started or "nothing was recorded" in stderr, stderr
+    elif moment in ("start-up", "discovery") and "nothing readable was recorded" in stderr:
+        pass  # the recorder had opened the bag but not yet written a message
     else:
         (bag,) = bags
         assert (bag / "metadata.yaml").is_file(), f"bag not closed: {stderr}"

@@ -184,7 +184,8 @@ class AgentCore:
         """
         return [f"quad{self.agent}: refused {count} {refusal} command(s) on the "
                 f"{'uplink' if channel == UPLINK else f'relay from quad{channel}'} "
-                f"from {station!r}" for refusal, count, station, channel in self.gate.due(now)]
+                f"claiming to be from {station!r}"
+                for refusal, count, station, channel in self.gate.due(now)]
 
     @property
     def design_summary(self) -> str:
