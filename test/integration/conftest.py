@@ -23,6 +23,21 @@ def free_domain_id() -> int:
     return _rng.randint(1, 100)
 
 
+def processes_in_domain(domain: str) -> list[str]:
+    """Command lines of qf node processes still running in ``domain``."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            environ = (proc / "environ").read_bytes().split(b"\0")
+            cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        in_domain = f"ROS_DOMAIN_ID={domain}".encode() in environ
+        if in_domain and "qf_" in cmdline and "pytest" not in cmdline:
+            found.append(cmdline)
+    return found
+
+
 @dataclass
 class FlownMission:
     returncode: int

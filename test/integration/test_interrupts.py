@@ -21,7 +21,7 @@ import pytest
 
 from qf_bag.reader import topics
 
-from .conftest import ROOT, free_domain_id
+from .conftest import ROOT, free_domain_id, processes_in_domain
 
 MOMENTS = ("start-up", "discovery", "flying", "fault", "shutdown")
 RUNS = int(os.environ.get("QF_INTERRUPT_RUNS", "10"))
@@ -31,20 +31,6 @@ STOP_TIMEOUT = 120.0  # [s] for the run to end once interrupted
 _rng = random.Random(SEED)
 CASES = [(MOMENTS[k % len(MOMENTS)], (signal.SIGINT, signal.SIGTERM)[k % 2], _rng.random())
          for k in range(RUNS)]
-
-
-def _processes_in_domain(domain: str) -> list[str]:
-    found = []
-    for proc in Path("/proc").iterdir():
-        try:
-            environ = (proc / "environ").read_bytes().split(b"\0")
-            cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        if f"ROS_DOMAIN_ID={domain}".encode() in environ and "qf_" in cmdline \
-                and "pytest" not in cmdline:
-            found.append(cmdline)
-    return found
 
 
 def _wait_for_line(run: subprocess.Popen[str], marker: str) -> None:
@@ -99,7 +85,7 @@ def test_interrupted_run_ends_cleanly(moment: str, signum: int, draw: float,
     for log in logs:
         text = log.read_text(errors="replace")
         assert "Traceback" not in text, f"{log.name}:\n{text[-3000:]}"
-    assert not _processes_in_domain(domain), "orphan node processes"
+    assert not processes_in_domain(domain), "orphan node processes"
     bags = [p for p in tmp_path.iterdir() if not p.name.startswith(".")]
     if not bags:  # stopped before the recorder opened the bag: it must say so
         assert moment in ("start-up", "discovery"), f"no bag after an interrupt while {moment}"

@@ -19,7 +19,7 @@ import yaml
 
 from qf_bag.reader import read_messages, topics
 
-from .conftest import ROOT, free_domain_id
+from .conftest import ROOT, free_domain_id, processes_in_domain
 
 TOOLS = ROOT / "tools"
 STARTUP_TIMEOUT = 120.0  # [s] until the run says it flies
@@ -38,21 +38,6 @@ def _status_of(env: dict[str, str], agent: int) -> dict[str, object]:
     assert result.returncode == 0, result.stderr
     document = result.stdout.split("---")[0]
     return yaml.safe_load(document)
-
-
-def _processes_in_domain(domain: str) -> list[str]:
-    """Command lines of qf node processes still running in ``domain``."""
-    found = []
-    for proc in Path("/proc").iterdir():
-        try:
-            environ = (proc / "environ").read_bytes().split(b"\0")
-            cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode()
-        except OSError:
-            continue
-        in_domain = f"ROS_DOMAIN_ID={domain}".encode() in environ
-        if in_domain and "qf_" in cmdline and "pytest" not in cmdline:
-            found.append(cmdline)
-    return found
 
 
 def _wait_for(predicate, what: str) -> None:  # type: ignore[no-untyped-def]
@@ -100,7 +85,7 @@ def test_echo_live_faults_and_interrupt(tmp_path: Path) -> None:
         run.send_signal(signal.SIGINT)
         _, stderr = run.communicate(timeout=120)
     assert run.returncode == 130, stderr
-    assert not _processes_in_domain(env["ROS_DOMAIN_ID"]), "orphan node processes"
+    assert not processes_in_domain(env["ROS_DOMAIN_ID"]), "orphan node processes"
     (bag,) = [p for p in tmp_path.iterdir() if (p / "metadata.yaml").is_file()]
     recorded = topics(bag)
     assert recorded["/formation1/quad2/status"][1] > 0
