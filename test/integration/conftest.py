@@ -6,6 +6,7 @@ tests on one host do not hear each other.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import subprocess
@@ -19,8 +20,26 @@ ROOT = Path(__file__).resolve().parents[2]
 _rng = random.Random(os.getpid() ^ int.from_bytes(os.urandom(4), "little"))
 
 
+def domains_in_use() -> set[int]:
+    """ROS_DOMAIN_IDs set in the environment of any process on this host."""
+    used = set()
+    for proc in Path("/proc").iterdir():
+        try:
+            environ = (proc / "environ").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        for entry in environ:
+            if entry.startswith(b"ROS_DOMAIN_ID="):
+                with contextlib.suppress(ValueError):
+                    used.add(int(entry.split(b"=", 1)[1]))
+    return used
+
+
 def free_domain_id() -> int:
-    return _rng.randint(1, 100)
+    """A domain no other process on this host uses, so concurrent runs never meet."""
+    used = domains_in_use()
+    free = [d for d in range(1, 101) if d not in used]
+    return _rng.choice(free or list(range(1, 101)))
 
 
 def processes_in_domain(domain: str) -> list[str]:
