@@ -49,6 +49,7 @@ from qf_bringup.run import CLOCKS, LockstepClock, Run, StopRequest  # noqa: E402
 from qf_ground_station.planner import MissionError, load_mission  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+STARTUP_CHECK_PERIOD = 0.5  # [s] between two looks at the graph while it comes up
 
 
 def positive_float(text: str) -> float:
@@ -75,8 +76,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="final formation error that counts as arrived [m] (default 1.0)")
     parser.add_argument("--settle", type=float, default=3.0,
                         help="seconds to keep flying after the plan is done (default 3)")
-    parser.add_argument("--startup-timeout", type=positive_float, default=90.0,
-                        help="give up when the graph is not up after this long [s]")
+    parser.add_argument("--startup-timeout", type=positive_float,
+                        help="give up when the graph is not up after this long [s] (default "
+                             "60 + 2 per quadcopter: discovery grows with the fleet)")
     parser.add_argument("--layout", choices=proc.LAYOUTS, default="per-node",
                         help="how nodes are grouped into processes; node names and topics "
                              "never change (default per-node)")
@@ -90,8 +92,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="lockstep: at most this many times real time (default: as fast "
                              "as the CPU allows)")
     parser.add_argument("--lockstep-timeout", type=positive_float, default=2.0,
-                        help="lockstep: a node that does not acknowledge a step within this "
-                             "many wall seconds is declared dead (default 2)")
+                        help="lockstep: a live node that does not acknowledge a step within "
+                             "this many wall seconds, and 50 typical steps of the run, is "
+                             "declared dead; one whose process exited at once (default 2)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser.parse_args(argv)
 
@@ -138,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
         print("run_mission: --max-speed needs --clock lockstep", file=sys.stderr)
         return 2
     run = Run(mission, args.mission, bag, domain, args.layout, args.executor, args.clock)
+    if args.startup_timeout is None:
+        args.startup_timeout = 60.0 + 2.0 * len(run.quads)
     print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, "
           f"{mission.duration:.0f} s plan), "
           f"ROS_DOMAIN_ID={domain}; inspect with: "
@@ -163,12 +168,17 @@ def main(argv: list[str] | None = None) -> int:
         started = time.monotonic()
         # the graph is up when every agent and station has reported (lockstep: when
         # every participant has announced itself and every topic is matched)
-        while (lockstep.waiting_for() if lockstep else
-               len(monitor.agents) < len(run.quads)
-               or len(monitor.stations) < len(mission.formation_ids)):
+        checked = 0.0
+        while True:
+            if time.monotonic() - checked >= STARTUP_CHECK_PERIOD:  # graph queries are dear
+                checked = time.monotonic()
+                if not (lockstep.waiting_for() if lockstep else
+                        len(monitor.agents) < len(run.quads)
+                        or len(monitor.stations) < len(mission.formation_ids)):
+                    break
             if stop.requested:
                 break
-            monitor.spin_once(0.1)
+            monitor.drain(0.1)
             dead = [p.name for p in run.processes
                     if p.popen is not None and p.popen.poll() is not None]
             if dead:
@@ -189,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
         first: tuple[float, float] | None = None  # (mission clock, wall) when it started
         while not stop.requested:
             if lockstep is None:
-                monitor.spin_once(0.05)
+                monitor.drain(0.05)
                 clock = run.mission_clock(monitor)
             else:
                 for line in lockstep.advance():

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from synthetic_runs import tool
 
-from qf_common.vocabulary import FormationShape, Phase, Scheme
+from qf_common.vocabulary import FleetPlan, FormationShape, Phase, Scheme
 from qf_ground_station.planner import (
     FleetError,
     Mission,
@@ -316,3 +316,20 @@ def test_validation_time_of_twenty_formations_of_ten() -> None:
     elapsed = time.perf_counter() - started
     print(f'\nparse_mission of the 20 x 10 fleet mission (200 quadcopters, '
           f'{mission.duration:.1f} s): {elapsed:.3f} s')
+
+
+@pytest.mark.parametrize(('formations', 'agents'), [(7, 7), (10, 10), (20, 10)])
+def test_the_short_plan_passes_every_check_and_ends_in_a_hover(formations: int,
+                                                              agents: int) -> None:
+    mission = parse_mission(fleet_mission(formations, agents, plan=FleetPlan.SHORT),
+                            source=f'fleet {formations}x{agents} short')
+    assert mission.duration == pytest.approx(27.0, abs=0.5)
+    for formation in mission.formations:
+        phases = [leg.phase for leg in formation.legs]
+        assert phases == [Phase.JOIN, Phase.TRACK, Phase.HOVER]
+    assert fleet_mission(2, 3, plan='short') == fleet_mission(2, 3, plan=FleetPlan.SHORT)
+
+
+def test_an_unknown_plan_is_refused_by_name() -> None:
+    with pytest.raises(FleetError, match=r"plan: expected one of full, short, found 'long'"):
+        fleet_mission(1, 1, plan='long')

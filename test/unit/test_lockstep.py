@@ -6,6 +6,7 @@ from pathlib import Path
 
 from qf_bringup import processes as proc
 from qf_bringup.lockstep import (
+    PACE_FACTOR,
     STEP_PHASE,
     TICK_PHASE,
     Barrier,
@@ -92,3 +93,26 @@ def test_expected_subscribers_count_every_reader_of_a_quadcopter() -> None:
     assert set(participants(nodes).values()) == {"plant", "agent", "ground_station"}
     assert all(n.parameters["use_sim_time"] for n in nodes)
     assert all(n.parameters.get("lockstep") for n in nodes if n.kind != "recorder")
+
+
+def test_barrier_declares_a_participant_whose_process_exited_dead_at_once() -> None:
+    barrier = Barrier(dict(NODES), timeout=2.0)
+    barrier.begin(TICK_PHASE, 10, wall=0.0)
+    barrier.on_ack("/f1/q1/agent", 10)
+    assert barrier.complete(0.1, exited={"/f1/ground_station"}) == (True, ["/f1/ground_station"])
+    assert barrier.dead == {"/f1/ground_station"}
+
+
+def test_barrier_waits_longer_for_a_live_participant_when_the_run_is_slow() -> None:
+    barrier = Barrier(dict(NODES), timeout=2.0)
+    assert barrier.wait == 2.0  # no pace yet: the timeout
+    wall = 0.0
+    for step in range(1, 11):  # a loaded machine: every phase takes 0.5 s of wall time
+        barrier.begin(STEP_PHASE, step, wall=wall)
+        barrier.on_ack("/f1/q1/plant", step)
+        wall += 0.5
+        assert barrier.complete(wall) == (True, [])
+    assert barrier.wait == 0.5 * PACE_FACTOR
+    barrier.begin(STEP_PHASE, 11, wall=wall)
+    assert barrier.complete(wall + 10.0) == (False, [])  # slow is not dead
+    assert barrier.complete(wall + 0.5 * PACE_FACTOR) == (True, ["/f1/q1/plant"])

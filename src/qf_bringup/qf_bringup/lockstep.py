@@ -3,14 +3,26 @@
 The run's monitor publishes the steps and ticks (:mod:`qf_common.lockstep`) and
 feeds a :class:`Barrier` with the acknowledgements it receives; the barrier says
 when the next message may go out. A participant that does not acknowledge
-within ``timeout`` wall seconds is declared dead and no longer waited for; any
-acknowledgement or announcement from it takes it back in. So a killed node
-costs the run one timeout, and never stalls it.
+within the timeout is declared dead and no longer waited for; any
+acknowledgement or announcement from it takes it back in. A participant whose
+process has exited (killed, crashed) is declared dead at once, so a killed node
+costs the run nothing and never stalls it.
+
+The timeout is a floor: a live process that is merely slow is not dead. On a
+loaded machine (or with a large fleet on few cores) a phase can take seconds of
+wall time; declaring a slow node dead let the clock run on without it, which
+broke determinism and, with 49 quadcopters, made the stations see sim-time gaps
+larger than their heartbeat timeout, so they suspended and resumed forever and
+nothing flew. So the wait for a live participant is
+``max(timeout, PACE_FACTOR x`` the median wall time of the last
+:data:`PACE_WINDOW` phases ``)``: it follows the run's own pace.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import statistics
+from collections import deque
+from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 from typing import Final
 
@@ -22,6 +34,8 @@ from .processes import NodeSpec
 STEP_PHASE: Final = "step"  # /lockstep/step: the plants integrate
 TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
 PHASE_KINDS: Final = {STEP_PHASE: ("plant",), TICK_PHASE: ("agent", "ground_station")}
+PACE_WINDOW: Final = 50  # phases whose wall time sets the pace
+PACE_FACTOR: Final = 50.0  # a live participant is dead after this many typical phases
 
 
 @dataclass
@@ -29,7 +43,9 @@ class Barrier:
     """Acknowledgements of one phase of one step.
 
     :param participants: node name -> kind (``plant``, ``agent``, ``ground_station``).
-    :param timeout: longest wait for one participant's acknowledgement [s; wall].
+    :param timeout: shortest wait for a live participant's acknowledgement before it
+        is declared dead [s; wall]; the wait grows with the run's pace
+        (:attr:`wait`).
     """
 
     participants: dict[str, str]
@@ -39,6 +55,16 @@ class Barrier:
     waiting: set[str] = field(default_factory=set)
     expected_ns: int = -1
     began: float = 0.0
+    pace: deque[float] = field(default_factory=lambda: deque(maxlen=PACE_WINDOW))
+
+    @property
+    def wait(self) -> float:
+        """How long a live participant may stay silent in one phase [s; wall].
+
+        ``max(timeout, PACE_FACTOR * median(wall time of the last PACE_WINDOW phases))``.
+        """
+        typical = statistics.median(self.pace) if self.pace else 0.0
+        return max(self.timeout, PACE_FACTOR * typical)
 
     @property
     def all_announced(self) -> bool:
@@ -66,16 +92,25 @@ class Barrier:
                         if k in kinds and n not in self.dead}
         self.expected_ns, self.began = stamp_ns, wall
 
-    def complete(self, wall: float) -> tuple[bool, list[str]]:
-        """Whether the phase is over at ``wall`` [s], and who was declared dead now."""
+    def complete(self, wall: float,
+                 exited: Collection[str] = ()) -> tuple[bool, list[str]]:
+        """Whether the phase is over at ``wall`` [s], and who was declared dead now.
+
+        :param exited: participants whose process has exited: dead at once.
+        """
+        gone = sorted(self.waiting.intersection(exited))
+        self.dead.update(gone)
+        self.waiting.difference_update(gone)
         if not self.waiting:
-            return True, []
-        if wall - self.began < self.timeout:
-            return False, []
+            if not gone:
+                self.pace.append(wall - self.began)
+            return True, gone
+        if wall - self.began < self.wait:
+            return False, gone
         late = sorted(self.waiting)
         self.dead.update(late)
         self.waiting.clear()
-        return True, late
+        return True, gone + late
 
 
 def participants(nodes: Iterable[NodeSpec]) -> dict[str, str]:

@@ -26,6 +26,8 @@ from qf_interfaces.msg import AgentStatus, GroundStationStatus, LockstepAck
 
 from .lockstep import Barrier
 
+DRAIN_MOST = 500  # callbacks handled by one drain() at most
+
 
 @dataclass
 class Seen:
@@ -43,6 +45,7 @@ class MissionMonitor(Node):
         self.stations: dict[int, Seen] = {}
         self.barrier = barrier
         self.events: list[str] = []  # barrier lines to print
+        self._handled = 0  # callbacks run so far (drain() stops when none is ready)
         # one executor for the node's life: rclpy.spin_once adds and removes the node
         # at every call, which rebuilds the wait set (too slow for a clock's barrier)
         self._executor = SingleThreadedExecutor()
@@ -62,19 +65,37 @@ class MissionMonitor(Node):
         """Handle at most one ready callback, waiting up to ``timeout_sec`` [s] for one."""
         self._executor.spin_once(timeout_sec=timeout_sec)
 
+    def drain(self, timeout_sec: float, most: int = DRAIN_MOST) -> None:
+        """Wait up to ``timeout_sec`` [s] for a callback, then handle what else is ready.
+
+        With a large fleet the acknowledgements of one phase (and, before the first
+        step, the announcements of every participant) arrive by the hundred; one
+        callback per wait let the reader's queue overflow.
+        """
+        before = self._handled
+        self._executor.spin_once(timeout_sec=timeout_sec)
+        for _ in range(most):
+            if self._handled == before:
+                return
+            before = self._handled
+            self._executor.spin_once(timeout_sec=0.0)
+
     def destroy_node(self) -> None:
         self._executor.remove_node(self)
         self._executor.shutdown(timeout_sec=0.1)
         super().destroy_node()
 
     def _on_agent(self, msg: AgentStatus) -> None:
+        self._handled += 1
         self.agents[int(msg.agent)] = Seen(msg, time.monotonic())
 
     def _on_station(self, msg: GroundStationStatus) -> None:
+        self._handled += 1
         self.stations[int(msg.formation)] = Seen(msg, time.monotonic())
 
     def _on_ack(self, msg: LockstepAck) -> None:
         assert self.barrier is not None
+        self._handled += 1
         event = self.barrier.on_ack(msg.node, nanoseconds(msg.stamp))
         if event is not None:
             self.events.append(event)

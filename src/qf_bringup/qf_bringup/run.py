@@ -25,6 +25,7 @@ from .monitor import MissionMonitor, fmt
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
 REAPPLY_TRIES = 10
 RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
+EXIT_CHECK_AFTER = 0.05  # [s; wall] a phase waits this long before it looks for exited processes
 CLOCKS: tuple[str, ...] = ("wall", "lockstep")
 """``run_mission.py --clock``: real time, or lockstep sim time over ``/clock``."""
 
@@ -241,6 +242,7 @@ class LockstepClock:
 
     def __init__(self, run: Run, timeout: float, max_speed: float | None = None) -> None:
         self.barrier = Barrier(participants(run.nodes), timeout)
+        self.run = run
         self.expected = expected_subscribers(run.nodes)
         self.max_speed = max_speed
         self.now_ns = 0
@@ -283,6 +285,11 @@ class LockstepClock:
                 time.sleep(ahead)
         return lines
 
+    def exited(self) -> set[str]:
+        """Participants whose process has exited (killed, crashed): no waiting for them."""
+        return {n.name for p in self.run.processes
+                if p.popen is not None and p.popen.poll() is not None for n in p.nodes}
+
     def _phase(self, phase: str, stamp: int, send: Callable[[int], None]) -> list[str]:
         assert self.monitor is not None
         start = time.monotonic()
@@ -291,13 +298,16 @@ class LockstepClock:
         sent = start
         lines: list[str] = []
         while True:
-            done, dead = self.barrier.complete(time.monotonic())
-            lines += [f"[lockstep t={stamp * 1e-9:.2f} s] {n}: no acknowledgement for "
-                      f"{self.barrier.timeout:g} s, declared dead (the clock goes on without it)"
-                      for n in dead]
+            now = time.monotonic()
+            wait = self.barrier.wait
+            exited = self.exited() if now - start > EXIT_CHECK_AFTER else set()
+            done, dead = self.barrier.complete(now, exited)
+            lines += [f"[lockstep t={stamp * 1e-9:.2f} s] {n}: no acknowledgement, "
+                      + ("its process exited" if n in exited else f"silent for {wait:.3g} s")
+                      + ", declared dead (the clock goes on without it)" for n in dead]
             if done:
                 break
-            self.monitor.spin_once(0.01)
+            self.monitor.drain(0.01)
             if time.monotonic() - sent > RESEND_PERIOD:  # best-effort /clock readers
                 send(stamp)
                 sent = time.monotonic()

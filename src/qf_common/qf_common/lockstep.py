@@ -43,6 +43,7 @@ STEP_NS: Final = 10_000_000
 ACK_TOPIC: Final = "/lockstep/ack"
 STEP_TOPIC: Final = "/lockstep/step"
 ANNOUNCE_PERIOD: Final = 0.2  # [s; wall] between two announcements before the first step
+UNMATCHED_WARN_AFTER: Final = 150  # periods (30 s) until unmatched inputs are logged
 LOCKSTEP_QOS: Final = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE)
@@ -73,6 +74,7 @@ class LockstepParticipant:
         self._pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
         self._inputs = inputs
         self._acked = False
+        self._silent = 0  # announcement periods with an input still unmatched
         self._announcer = node.create_timer(ANNOUNCE_PERIOD, self._announce,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -84,8 +86,18 @@ class LockstepParticipant:
             self._announcer.cancel()
 
     def _announce(self) -> None:
-        if self._acked or self._pub.get_subscription_count() == 0 or any(
-                s.get_publisher_count() == 0 for s in self._inputs):
+        if self._acked:
+            return
+        unmatched = [s.topic_name for s in self._inputs if s.get_publisher_count() == 0]
+        if self._pub.get_subscription_count() == 0:
+            unmatched.append(f"{ACK_TOPIC} (no clock listening)")
+        if unmatched:
+            self._silent += 1
+            if self._silent == UNMATCHED_WARN_AFTER:  # one call site, always a warning
+                self._node.get_logger().warning(
+                    f"{self._name}: not announced to the lockstep clock after "
+                    f"{UNMATCHED_WARN_AFTER * ANNOUNCE_PERIOD:g} s: no publisher matched yet "
+                    f"on {', '.join(unmatched)}")
             return
         self._pub.publish(LockstepAck(node=self._name,
                                       stamp=self._node.get_clock().now().to_msg()))

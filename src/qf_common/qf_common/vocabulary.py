@@ -35,6 +35,15 @@ class FormationShape(StrEnum):
     """One row one spacing apart, across the direction of flight (line abreast)."""
 
 
+class FleetPlan(StrEnum):
+    """The plan of a generated fleet mission (``make_mission.py --plan``)."""
+
+    FULL = "full"
+    """Join, climb, sweep, descend, hover: about 90 s."""
+    SHORT = "short"
+    """Join, climb, hover: 27 s, for tests and benchmarks of large fleets."""
+
+
 class Phase(StrEnum):
     """Phase of a mission, as a ground station commands it (``VirtualLeaderCommand.phase``)."""
 

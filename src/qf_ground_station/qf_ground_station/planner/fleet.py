@@ -67,7 +67,7 @@ import math
 from typing import Any, Final
 
 from qf_common.checks import finite_number, positive_number
-from qf_common.vocabulary import FormationShape, Phase, Scheme
+from qf_common.vocabulary import FleetPlan, FormationShape, Phase, Scheme
 from qf_ground_station.planner.mission_file import (
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,
@@ -133,6 +133,19 @@ LEGS: Final[tuple[dict[str, Any], ...]] = (
 """The plan of every formation, relative to its start: ``by`` is the leg's displacement
 [m; world frame], written to the file as the absolute ``to``.  About 90 s in all."""
 
+SHORT_LEGS: Final[tuple[dict[str, Any], ...]] = (
+    {'phase': Phase.JOIN, 'duration': 12.0},
+    {'phase': Phase.TRACK, 'by': (10.0, 0.0, 2.0), 'speed': LEG_SPEED},      # climb 2 m, 5 s
+    {'phase': Phase.HOVER, 'duration': 10.0},
+)
+"""A short plan (``plan='short'``, 27 s): join, one tracking leg with a height change,
+hover; long enough for model following to settle (about 8 s) after the join and
+after the leg.  For tests and benchmarks of large fleets in lockstep."""
+
+PLANS: Final[dict[FleetPlan, tuple[dict[str, Any], ...]]] = {
+    FleetPlan.FULL: LEGS, FleetPlan.SHORT: SHORT_LEGS}
+"""``make_mission.py --plan``: plan name -> legs."""
+
 _POLYGON_SLACK = 0.002
 """[m] added to a polygon's side so that rounding to the millimetre keeps it >= spacing."""
 
@@ -143,7 +156,8 @@ class FleetError(ValueError):
 
 def fleet_mission(formations: int, agents: int,
                   shape: FormationShape | str = FormationShape.POLYGON,
-                  spacing: float = DEFAULT_SPACING, name: str | None = None) -> dict[str, Any]:
+                  spacing: float = DEFAULT_SPACING, name: str | None = None,
+                  plan: FleetPlan | str = FleetPlan.FULL) -> dict[str, Any]:
     """A mission of ``formations`` formations of ``agents`` quadcopters each.
 
     The layout is described in the module docstring.
@@ -154,6 +168,8 @@ def fleet_mission(formations: int, agents: int,
     :param spacing: distance between neighbouring slots [m], a finite number
         >= :data:`MIN_SEPARATION`; rounded to the millimetre.
     :param name: ``mission.name``; by default ``fleet-{F}x{N}-{shape}``.
+    :param plan: a :class:`FleetPlan` or its word: ``full`` (:data:`LEGS`, about 90 s)
+        or ``short`` (:data:`SHORT_LEGS`, 27 s).
     :return: the mission as :func:`~.mission_file.parse_mission` accepts it: a dict
         of plain ``dict``, ``list``, ``int``, ``float`` and ``str`` (phases and
         schemes as their words), ready for ``yaml.safe_dump``.
@@ -165,6 +181,9 @@ def fleet_mission(formations: int, agents: int,
     form = _shape(shape)
     step = _spacing(spacing)
     title = default_name(count, size, form) if name is None else _name(name)
+    if plan not in set(FleetPlan):
+        raise FleetError(f'plan: expected one of {", ".join(FleetPlan)}, found {plan!r}')
+    legs = PLANS[FleetPlan(plan)]
 
     offsets = _slot_offsets(form, size, step)
     graph = _relay_neighbours(offsets, list(range(1, size + 1)), _relay_range(step))
@@ -190,7 +209,7 @@ def fleet_mission(formations: int, agents: int,
                        for k, offset in enumerate(offsets, start=1)],
             'relay_graph': {first + k: [first + j for j in neighbours]
                             for k, neighbours in graph.items()},
-            'plan': {'start': list(start), 'yaw': 0.0, 'legs': _legs(start)},
+            'plan': {'start': list(start), 'yaw': 0.0, 'legs': _legs(start, legs)},
         })
     return {
         'mission': {
@@ -296,11 +315,11 @@ def _relay_neighbours(offsets: list[Vector3], ids: list[int],
     return graph
 
 
-def _legs(start: Vector3) -> list[dict[str, Any]]:
-    """:data:`LEGS` from ``start``: each ``by`` turned into the absolute ``to``."""
+def _legs(start: Vector3, plan: tuple[dict[str, Any], ...]) -> list[dict[str, Any]]:
+    """``plan`` (:data:`PLANS`) from ``start``: each ``by`` turned into the absolute ``to``."""
     legs: list[dict[str, Any]] = []
     position = start
-    for leg in LEGS:
+    for leg in plan:
         entry: dict[str, Any] = {'phase': str(leg['phase'])}
         if 'by' in leg:
             x, y, z = (_mm(p + d) for p, d in zip(position, leg['by']))
