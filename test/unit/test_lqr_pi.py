@@ -130,6 +130,32 @@ def test_gain_solves_the_riccati_equation_and_splits_as_eq_17(scheme: str) -> No
     assert_array_equal(np.hstack([gains.K_I, gains.K_xq, gains.K_xr]), gains.K)
 
 
+
+@pytest.mark.parametrize('scheme', SCHEMES)
+@pytest.mark.parametrize('mass', MASSES)
+def test_the_design_gives_python_controls_lqr_gain_and_eigenvalues(scheme: str,
+                                                                  mass: float) -> None:
+    """The agent solves the ARE with scipy; python-control (test-only) is the reference."""
+    gains = design(scheme, mass).gains
+    k, p, eigenvalues = control.lqr(gains.A_tilde, gains.B_tilde, gains.Q, gains.R)
+    assert_allclose(gains.K, k, rtol=1e-7, atol=1e-9)
+    assert_allclose(gains.P, p, rtol=1e-7, atol=1e-9)
+    assert_allclose(np.sort_complex(gains.closed_loop_eigenvalues),
+                    np.sort_complex(np.asarray(eigenvalues, dtype=complex)), rtol=1e-7)
+
+
+@pytest.mark.parametrize('pair', [(-0.8, -0.8), (-1.0, -3.0), (-0.5 + 2j, -0.5 - 2j)])
+def test_the_reference_model_places_the_poles_as_ackermanns_formula(
+        pair: tuple[complex, complex]) -> None:
+    model = ReferenceModel.from_poles(pair, 1)
+    a = np.array([[0.0, 1.0], [0.0, 0.0]])
+    b = np.array([[0.0], [1.0]])
+    k = np.real(np.asarray(control.acker(a, b, pair))).reshape(1, 2)
+    assert_allclose(model.A_r, a - b @ k, atol=1e-12)
+    assert_allclose(np.sort_complex(np.linalg.eigvals(model.A_r)), np.sort_complex(pair),
+                    atol=1e-6)
+
+
 def test_servo_is_the_model_following_design_with_a_passthrough_reference_model() -> None:
     by_factory = design('servo', 2.0).gains
     by_hand = design_lqr_pi(plant(2.0), ReferenceModel.passthrough(4), DEFAULT_Q_INTEGRAL,

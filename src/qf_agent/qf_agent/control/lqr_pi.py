@@ -62,8 +62,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final
 
-import control  # type: ignore[import-untyped]
 import numpy as np
+import scipy.linalg  # type: ignore[import-untyped]
 from numpy.typing import ArrayLike, NDArray
 
 from qf_common.checks import finite_vector
@@ -242,7 +242,10 @@ def check_controllability(a_q: ArrayLike, b_q: ArrayLike) -> int:
     a = _matrix(a_q, 'A_q')
     b = _matrix(b_q, 'B_q')
     n = a.shape[0]
-    rank = int(np.linalg.matrix_rank(control.ctrb(a, b)))
+    blocks = [b]
+    for _ in range(n - 1):
+        blocks.append(a @ blocks[-1])
+    rank = int(np.linalg.matrix_rank(np.hstack(blocks)))
     if rank < n:
         raise ControlDesignError(
             f'(A_q, B_q) is not controllable: the controllability matrix has rank {rank} '
@@ -401,8 +404,11 @@ def design_lqr_pi(plant: PlantMatrices, reference_model: ReferenceModel, q_integ
     """Design the LQR PI gain K = [K_I, K_xq, K_xr] (eqs. 11-17).
 
     Builds Ã, B̃ (:func:`augmented_system`), solves the ARE (eq. 15)
-    ``Ãᵀ P + P Ã + Q − P B̃ R⁻¹ B̃ᵀ P = 0`` with :func:`control.lqr` and returns
-    ``K = R⁻¹ B̃ᵀ P`` (eq. 16) split as in eq. (17).  With
+    ``Ãᵀ P + P Ã + Q − P B̃ R⁻¹ B̃ᵀ P = 0`` with :func:`scipy.linalg.solve_continuous_are`
+    (what :func:`control.lqr` does without slycot; python-control itself costs an
+    agent process 100 MB and a second of start-up, so it is left to the tests) and
+    returns ``K = R⁻¹ B̃ᵀ P`` (eq. 16) split as in eq. (17), with the closed-loop
+    eigenvalues ``eig(Ã − B̃ K)``.  With
     ``ReferenceModel.passthrough`` this is the servomechanism design (K_xr
     empty); otherwise the model-following design.
 
@@ -422,12 +428,14 @@ def design_lqr_pi(plant: PlantMatrices, reference_model: ReferenceModel, q_integ
     a_q, b_q, c_q, d_q = check_plant_matrices(plant)
     a_tilde, b_tilde = augmented_system(plant, reference_model)
     try:
-        k, p_matrix, eigenvalues = control.lqr(a_tilde, b_tilde, q, r)
-    except Exception as error:  # python-control raises ValueError/ControlArgument/LinAlgError
+        p_matrix = scipy.linalg.solve_continuous_are(a_tilde, b_tilde, q, r)
+        k = np.linalg.solve(r, b_tilde.T @ p_matrix)
+        closed_loop = np.linalg.eigvals(a_tilde - b_tilde @ k)
+    except (ValueError, np.linalg.LinAlgError) as error:
         raise ControlDesignError(
             f'the Riccati equation (eq. 15) has no stabilising solution: {error}') from error
     k = np.asarray(k, dtype=float)
-    eigenvalues = np.asarray(eigenvalues, dtype=complex)
+    eigenvalues = np.asarray(closed_loop, dtype=complex)
     if not np.all(eigenvalues.real < 0.0):
         raise ControlDesignError(
             'the LQR closed loop is not stable: eigenvalues '

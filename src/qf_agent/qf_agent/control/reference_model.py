@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control  # type: ignore[import-untyped]
 import numpy as np
 import scipy.linalg  # type: ignore[import-untyped]
 from numpy.typing import ArrayLike, NDArray
@@ -157,9 +156,12 @@ class ReferenceModel:
 
         i.e. ``A_r,i = [[0, 1], [−a₀, −a₁]]``, ``B_r,i = [0; a₀]`` (input scaled
         by a₀ for unit DC gain), ``C_r,i = [1, 0]``, ``D_r,i = 0``; the blocks
-        are stacked block-diagonally.  The placement uses :func:`control.acker`,
-        which, unlike ``place_poles``, accepts the double real pole of a
-        critically damped model.
+        are stacked block-diagonally.  Ackermann's formula on the double
+        integrator gives the gain in closed form from the characteristic
+        polynomial ``(s − p₁)(s − p₂) = s² + a₁ s + a₀``: ``a₁ = −(p₁ + p₂)``,
+        ``a₀ = p₁ p₂`` (real for a real or conjugate pair); unlike
+        ``place_poles`` it accepts the double real pole of a critically damped
+        model.
 
         :param poles: Pole pair [1/s] for every output, or one pair per output; complex poles must
             come in conjugate pairs. (shape (2,) or (n_outputs, 2))
@@ -185,8 +187,7 @@ class ReferenceModel:
             if not (both_real or np.isclose(pair[0], np.conj(pair[1]))):
                 raise ReferenceModelError(
                     f'poles {pair.tolist()} must be real or a complex-conjugate pair')
-            gain = control.acker(double_integrator_a, double_integrator_b, pair)
-            gain = np.real(np.asarray(gain)).reshape(1, 2)
+            gain = np.array([[np.real(pair[0] * pair[1]), -np.real(pair[0] + pair[1])]])
             blocks_a.append(double_integrator_a - double_integrator_b @ gain)
             blocks_b.append(double_integrator_b * gain[0, 0])
             blocks_c.append(np.array([[1.0, 0.0]]))
