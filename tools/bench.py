@@ -5,7 +5,8 @@
                           [--duration S] [--out bench.json] [--no-docs] [--keep-bags]
 
 Prints a table, writes ``--out`` (default ``bench.json``) and, unless
-``--no-docs`` or ``--quick``, refreshes ``docs/performance.md`` and
+``--no-docs``, refreshes ``docs/performance.md`` (keeping what follows its
+``report.KEPT_MARKER`` line) and
 ``docs/figures/bench_scaling.png``.
 The runs and the statistics are the package ``qf_bringup.bench``; this script
 parses the arguments and prints. ``--quick`` is one layout, the paper's seven
@@ -76,13 +77,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--duration", type=seconds, help="seconds of flight per fleet run "
                         f"(default {suite.Options.duration:g}; the reference run flies "
                         f"{suite.Options.reference_duration:g})")
+    parser.add_argument("--lockstep-duration", type=seconds,
+                        help="seconds of simulated flight per lockstep run (default "
+                             f"{suite.Options.lockstep_duration:g}, --quick "
+                             f"{suite.quick_options().lockstep_duration:g})")
     parser.add_argument("--budget", type=seconds,
                         help="seconds the suite aims at; later runs are skipped and say so "
                              f"(default {suite.Options.budget:g})")
     parser.add_argument("--out", type=Path, default=Path("bench.json"), help="result file")
     parser.add_argument("--no-docs", action="store_true",
-                        help="do not rewrite docs/performance.md and its figure "
-                             "(--quick never does: its numbers are only a check)")
+                        help="do not rewrite docs/performance.md and its figure")
     parser.add_argument("--keep-bags", action="store_true",
                         help="keep the runs' bags (their folder is printed)")
     return parser.parse_args(argv)
@@ -91,7 +95,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def options(args: argparse.Namespace) -> suite.Options:
     base = suite.quick_options(args.layouts) if args.quick else suite.Options()
     given = {name: getattr(args, name)
-             for name in ("layouts", "sizes", "lockstep_sizes", "budget", "duration")}
+             for name in ("layouts", "sizes", "lockstep_sizes", "budget", "duration",
+                          "lockstep_duration")}
     changes: dict[str, object] = {k: v for k, v in given.items() if v}
     changes["keep_bags"] = args.keep_bags
     if args.duration and args.quick:
@@ -121,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     args.out.write_text(json.dumps(result, indent=1, default=float) + "\n")
     print(report.render_text(result))
     print(f"\nqf bench: wrote {args.out} in {result['seconds']:.0f} s")
-    if not (args.no_docs or args.quick):
+    if not args.no_docs:
         for path in report.write_docs(result, ROOT / "docs"):
             print(f"qf bench: wrote {path.relative_to(ROOT)}")
     if not chosen.keep_bags:

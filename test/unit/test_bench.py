@@ -157,6 +157,15 @@ def test_the_docs_writer_writes_the_page_and_the_figure_it_links(tmp_path: Path)
     assert "| pool | 7 | 0.80 | 1.00 |" in page
 
 
+def test_the_docs_writer_keeps_what_follows_the_marker(tmp_path: Path) -> None:
+    notes = f"{report.KEPT_MARKER}\n\n## Layout defaults\n\nmeasured by hand\n"
+    (tmp_path / "performance.md").write_text("# old tables\n\n" + notes)
+    report.write_docs(result(lockstep=True), tmp_path)
+    page = (tmp_path / "performance.md").read_text()
+    assert "# old tables" not in page
+    assert page.endswith(notes)
+    assert "| pool | 7 | 0.80 | 1.00 |" in page
+
 def test_lockstep_runs_stop_growing_once_a_layout_falls_below_the_give_up_factor(
         monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     factors = {7: 0.9, 49: 0.01, 100: 0.5}

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from qf_bringup import processes as proc
 from qf_bringup.lockstep import (
+    FIRST_WAIT,
     PACE_FACTOR,
     STEP_PHASE,
     TICK_PHASE,
@@ -43,11 +44,12 @@ def test_barrier_declares_a_silent_participant_dead_and_takes_it_back() -> None:
     barrier = Barrier(dict(NODES), timeout=2.0)
     barrier.begin(TICK_PHASE, 10, wall=0.0)
     barrier.on_ack("/f1/q1/agent", 10)
-    assert barrier.complete(2.5) == (True, ["/f1/ground_station"])
-    barrier.begin(TICK_PHASE, 20, wall=3.0)
+    assert barrier.complete(FIRST_WAIT - 1.0) == (False, [])
+    assert barrier.complete(FIRST_WAIT + 0.5) == (True, ["/f1/ground_station"])
+    barrier.begin(TICK_PHASE, 20, wall=FIRST_WAIT + 1.0)
     assert barrier.waiting == {"/f1/q1/agent"}  # not waited for while dead
     assert barrier.on_ack("/f1/ground_station", 0) is not None  # a restart announces itself
-    barrier.begin(TICK_PHASE, 30, wall=4.0)
+    barrier.begin(TICK_PHASE, 30, wall=FIRST_WAIT + 2.0)
     assert "/f1/ground_station" in barrier.waiting
 
 
@@ -105,14 +107,16 @@ def test_barrier_declares_a_participant_whose_process_exited_dead_at_once() -> N
 
 def test_barrier_waits_longer_for_a_live_participant_when_the_run_is_slow() -> None:
     barrier = Barrier(dict(NODES), timeout=2.0)
-    assert barrier.wait == 2.0  # no pace yet: the timeout
+    assert barrier.wait == FIRST_WAIT  # no pace yet: the first step of a fleet is slow
     wall = 0.0
     for step in range(1, 11):  # a loaded machine: every phase takes 0.5 s of wall time
         barrier.begin(STEP_PHASE, step, wall=wall)
         barrier.on_ack("/f1/q1/plant", step)
         wall += 0.5
         assert barrier.complete(wall) == (True, [])
-    assert barrier.wait == 0.5 * PACE_FACTOR
+    assert barrier.wait == min(FIRST_WAIT, 0.5 * PACE_FACTOR)
     barrier.begin(STEP_PHASE, 11, wall=wall)
     assert barrier.complete(wall + 10.0) == (False, [])  # slow is not dead
     assert barrier.complete(wall + 0.5 * PACE_FACTOR) == (True, ["/f1/q1/plant"])
+    barrier.pace.extend([FIRST_WAIT] * 50)  # a crawling run: a hang still ends
+    assert barrier.wait == FIRST_WAIT

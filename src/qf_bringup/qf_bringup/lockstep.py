@@ -15,7 +15,8 @@ broke determinism and, with 49 quadcopters, made the stations see sim-time gaps
 larger than their heartbeat timeout, so they suspended and resumed forever and
 nothing flew. So the wait for a live participant is
 ``max(timeout, PACE_FACTOR x`` the median wall time of the last
-:data:`PACE_WINDOW` phases ``)``: it follows the run's own pace.
+:data:`PACE_WINDOW` phases ``)``: it follows the run's own pace, up to
+:data:`FIRST_WAIT` (and is that before the first phase is complete).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
 PHASE_KINDS: Final = {STEP_PHASE: ("plant",), TICK_PHASE: ("agent", "ground_station")}
 PACE_WINDOW: Final = 50  # phases whose wall time sets the pace
 PACE_FACTOR: Final = 50.0  # a live participant is dead after this many typical phases
+FIRST_WAIT: Final = 60.0  # [s; wall] the longest wait for a live participant, and the first
 
 
 @dataclass
@@ -61,10 +63,14 @@ class Barrier:
     def wait(self) -> float:
         """How long a live participant may stay silent in one phase [s; wall].
 
-        ``max(timeout, PACE_FACTOR * median(wall time of the last PACE_WINDOW phases))``.
+        ``max(timeout, min(FIRST_WAIT, PACE_FACTOR * median(wall time of the last
+        PACE_WINDOW phases)))``; before any phase completed, :data:`FIRST_WAIT`: the
+        first steps of a large fleet in few processes take seconds. A hung process
+        costs the run at most :data:`FIRST_WAIT` (or ``timeout``, if longer).
         """
-        typical = statistics.median(self.pace) if self.pace else 0.0
-        return max(self.timeout, PACE_FACTOR * typical)
+        if not self.pace:
+            return max(self.timeout, FIRST_WAIT)
+        return max(self.timeout, min(FIRST_WAIT, PACE_FACTOR * statistics.median(self.pace)))
 
     @property
     def all_announced(self) -> bool:

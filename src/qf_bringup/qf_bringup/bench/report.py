@@ -14,6 +14,8 @@ from typing import Any
 FIGURE = "figures/bench_scaling.png"
 """The scaling figure, relative to the docs folder."""
 NOT_AVAILABLE = "not available in this tree"
+KEPT_MARKER = "<!-- kept by make bench: measurements by hand below -->"
+"""``docs/performance.md``: from this line on the page is kept when the bench rewrites it."""
 
 
 def fmt(value: Any, digits: int = 2) -> str:
@@ -207,8 +209,17 @@ def render_markdown(result: dict[str, Any]) -> str:
 
 
 def write_docs(result: dict[str, Any], docs: Path) -> list[Path]:
-    """Write ``docs/performance.md`` and its figure; return the files written."""
+    """Write ``docs/performance.md`` and its figure; return the files written.
+
+    What the page holds after a line :data:`KEPT_MARKER` (measurements written by
+    hand, with their commands and conditions) is kept below the new tables.
+    """
     docs.mkdir(parents=True, exist_ok=True)
     page = docs / "performance.md"
-    page.write_text(render_markdown(result), encoding="utf-8")
+    kept = ""
+    if page.is_file():
+        old = page.read_text(encoding="utf-8")
+        at = old.find(KEPT_MARKER)
+        kept = "" if at < 0 else "\n" + old[at:]
+    page.write_text(render_markdown(result) + kept, encoding="utf-8")
     return [page, plot(result, docs / FIGURE)]
