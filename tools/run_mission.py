@@ -79,9 +79,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--startup-timeout", type=positive_float,
                         help="give up when the graph is not up after this long [s] (default "
                              "60 + 2 per quadcopter: discovery grows with the fleet)")
-    parser.add_argument("--layout", choices=proc.LAYOUTS, default="per-node",
+    parser.add_argument("--layout", choices=(proc.AUTO_LAYOUT, *proc.LAYOUTS),
+                        default=proc.AUTO_LAYOUT,
                         help="how nodes are grouped into processes; node names and topics "
-                             "never change (default per-node)")
+                             "never change (default auto: "
+                             + ", ".join(f"{layout} on the {clock} clock"
+                                         for clock, layout in proc.DEFAULT_LAYOUTS.items())
+                             + ", the measured best)")
     parser.add_argument("--executor", choices=("single", "events"), default="single",
                         help="executor of composed processes: rclpy's SingleThreadedExecutor "
                              "or the experimental EventsExecutor (default single)")
@@ -140,11 +144,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.max_speed is not None and args.clock != "lockstep":
         print("run_mission: --max-speed needs --clock lockstep", file=sys.stderr)
         return 2
+    args.layout = proc.resolve_layout(args.layout, args.clock)
     run = Run(mission, args.mission, bag, domain, args.layout, args.executor, args.clock)
     if args.startup_timeout is None:
         args.startup_timeout = 60.0 + 2.0 * len(run.quads)
     print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, "
-          f"{mission.duration:.0f} s plan), "
+          f"{mission.duration:.0f} s plan, {args.clock} clock, layout {args.layout}), "
           f"ROS_DOMAIN_ID={domain}; inspect with: "
           f"ROS_DOMAIN_ID={domain} python tools/qf_topic.py echo "
           f"/formation1/quad1/status", flush=True)

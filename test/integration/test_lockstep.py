@@ -59,8 +59,8 @@ def summary(run: FlownMission) -> dict[str, object]:
 
 
 def fly_short(tmp: Path, *extra: str) -> FlownMission:
-    run = fly(SHORT, tmp, "--clock", "lockstep", "--duration", SHORT_DURATION, *extra,
-              timeout=400)
+    run = fly(SHORT, tmp, "--clock", "lockstep", "--layout", "per-node",
+              "--duration", SHORT_DURATION, *extra, timeout=400)
     assert (run.bag / "summary.json").is_file(), run.stderr[-2000:]
     return run
 

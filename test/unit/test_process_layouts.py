@@ -7,7 +7,14 @@ from pathlib import Path
 import pytest
 
 from qf_bringup.container import SpecError, parse_spec
-from qf_bringup.processes import LAYOUTS, group_processes, mission_nodes, standby_peers
+from qf_bringup.processes import (
+    DEFAULT_LAYOUTS,
+    LAYOUTS,
+    group_processes,
+    mission_nodes,
+    resolve_layout,
+    standby_peers,
+)
 from qf_ground_station.planner import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -101,3 +108,19 @@ def test_a_run_writes_one_owner_only_key_per_formation_beside_the_bag(tmp_path: 
     assert all(len(read_key(f)) == 32 for f in files)
     agent = run.node("agent", 1, 1)
     assert agent.parameters["key_file"] == str(run.key_dir / "formation1.key")
+
+
+def test_auto_is_the_measured_default_of_each_clock_and_a_named_layout_is_kept() -> None:
+    assert set(DEFAULT_LAYOUTS) == {"wall", "lockstep"}
+    for clock, layout in DEFAULT_LAYOUTS.items():
+        assert layout in LAYOUTS
+        assert resolve_layout("auto", clock) == layout
+        for named in LAYOUTS:
+            assert resolve_layout(named, clock) == named
+
+
+def test_an_unknown_layout_or_clock_is_refused_by_name() -> None:
+    with pytest.raises(ValueError, match="layout: expected auto or one of per-node"):
+        resolve_layout("per-planet", "wall")
+    with pytest.raises(ValueError, match="clock: expected one of wall, lockstep, found 'sun'"):
+        resolve_layout("auto", "sun")

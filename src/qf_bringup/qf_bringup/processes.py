@@ -40,6 +40,29 @@ computer in the paper (killing it must not take quadcopters with it), and
 the recorder must outlive everything it records.
 """
 
+AUTO_LAYOUT = "auto"
+"""``run_mission.py --layout auto`` (the default): :data:`DEFAULT_LAYOUTS` for the clock."""
+DEFAULT_LAYOUTS: dict[str, str] = {"wall": "per-formation", "lockstep": "per-formation"}
+"""The layout ``auto`` stands for, per ``--clock``: the best measured on the paper
+scenario on 2 cores (docs/performance.md, "Default layouts", has the figures).
+Wall: fewer processes than per-node leave the cores to the control loops;
+lockstep: ..."""
+
+
+def resolve_layout(layout: str, clock: str) -> str:
+    """The layout a run uses: ``layout``, or for ``auto`` the default of ``clock``.
+
+    :raises ValueError: for an unknown layout or clock, naming it.
+    """
+    if layout != AUTO_LAYOUT:
+        if layout not in LAYOUTS:
+            raise ValueError(f"layout: expected {AUTO_LAYOUT} or one of {', '.join(LAYOUTS)}, "
+                             f"found {layout!r}")
+        return layout
+    if clock not in DEFAULT_LAYOUTS:
+        raise ValueError(f"clock: expected one of {', '.join(DEFAULT_LAYOUTS)}, found {clock!r}")
+    return DEFAULT_LAYOUTS[clock]
+
 
 @dataclass
 class NodeSpec:
