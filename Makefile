@@ -4,7 +4,7 @@ MISSION ?= missions/paper_scenario.yaml
 DURATION ?=
 RUN_ARGS ?=
 
-.PHONY: setup run bench test test-unit test-integration lint clean
+.PHONY: setup run bench test test-unit test-integration test-fleet lint clean
 
 setup:
 	@tools/setup.sh
@@ -28,6 +28,10 @@ test-unit: setup
 
 test-integration: setup
 	@source tools/qf_env.sh && python -m pytest test/integration -q
+
+# The 49-quadcopter lockstep fleet (opt-in: minutes of CPU, docs/performance.md).
+test-fleet: setup
+	@source tools/qf_env.sh && QF_FLEET_TEST=1 python -m pytest test/integration/test_fleet_lockstep.py -q -s
 
 lint: setup
 	@source tools/qf_env.sh && ruff check src tools test && mypy

@@ -45,8 +45,10 @@ AUTO_LAYOUT = "auto"
 DEFAULT_LAYOUTS: dict[str, str] = {"wall": "per-formation", "lockstep": "per-formation"}
 """The layout ``auto`` stands for, per ``--clock``: the best measured on the paper
 scenario on 2 cores (docs/performance.md, "Default layouts", has the figures).
-Wall: fewer processes than per-node leave the cores to the control loops;
-lockstep: ..."""
+Wall: the highest control rate and the least CPU per mission second, a third of
+per-node's memory. Lockstep: the best real-time factor, and unlike ``pool`` its
+processes stay one formation large as the fleet grows (rclpy's executor costs
+grow with the entities of a process: a 49-quadcopter pool crawled)."""
 
 
 def resolve_layout(layout: str, clock: str) -> str:
