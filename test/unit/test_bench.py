@@ -165,6 +165,10 @@ def test_the_docs_writer_keeps_what_follows_the_marker(tmp_path: Path) -> None:
     assert "# old tables" not in page
     assert page.endswith(notes)
     assert "| pool | 7 | 0.80 | 1.00 |" in page
+    assert report.QUICK_NOTE not in page  # a full run
+    quick = result(lockstep=True)
+    quick["options"] = {**quick.get("options", {}), "quick": True}
+    assert report.QUICK_NOTE in report.render_markdown(quick)
 
 def test_lockstep_runs_stop_growing_once_a_layout_falls_below_the_give_up_factor(
         monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

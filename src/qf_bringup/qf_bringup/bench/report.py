@@ -14,6 +14,9 @@ from typing import Any
 FIGURE = "figures/bench_scaling.png"
 """The scaling figure, relative to the docs folder."""
 NOT_AVAILABLE = "not available in this tree"
+QUICK_NOTE = ("This page is from `make bench BENCH_ARGS=--quick`: one layout, the paper's "
+              "seven quadcopters and seconds of flight, a check of the suite; its figures are "
+              "not a measurement.")
 KEPT_MARKER = "<!-- kept by make bench: measurements by hand below -->"
 """``docs/performance.md``: from this line on the page is kept when the bench rewrites it."""
 
@@ -183,6 +186,7 @@ def render_markdown(result: dict[str, Any]) -> str:
         "lockstep against seven quadcopters of the same layout, the analysis against a raw "
         "read of the same bag. Compare ratios across machines, not absolute numbers.", "",
         f"Machine: {machine_line(result)}.", "",
+        *([QUICK_NOTE, ""] if result.get("options", {}).get("quick") else []),
         "Missed control periods: a gap between consecutive control stamps of one agent "
         "longer than 1.5 periods counts round(gap / period) - 1 missed periods; a run holds "
         "real time when it kept at least 99.9 % of its periods. The window is the flight, "
