@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Fly a qf mission: every node as its own process, recorded to an MCAP bag.
+"""Fly a qf mission: its nodes in processes of their own, recorded to an MCAP bag.
 
     python tools/run_mission.py --mission missions/paper_scenario.yaml [--duration S] \
         [--bag-dir DIR]
