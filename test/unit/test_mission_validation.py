@@ -634,3 +634,59 @@ def test_faults_that_are_not_a_list_are_refused() -> None:
     data = valid()
     data['faults'] = {'at': 5}
     refuses(data, 'faults', 'expected a list of faults')
+
+
+def test_kill_faults_parse_with_their_target_and_restart() -> None:
+    data = valid()
+    data['faults'] = [
+        {'at': 12, 'kind': 'kill', 'target': 'recorder', 'restart_after': 1},
+        {'at': 8, 'kind': 'kill', 'target': 'plant', 'agent': 3},
+        {'at': 5, 'kind': 'kill', 'target': 'agent', 'agent': 2, 'restart_after': 4},
+        {'at': 6, 'kind': 'kill', 'target': 'station', 'formation': 1},
+    ]
+    faults = parse_mission(data).faults
+    assert [(f.at, f.target, f.agent, f.formation, f.restart_after) for f in faults] == [
+        (5, 'agent', 2, None, 4), (6, 'station', None, 1, None), (8, 'plant', 3, None, None),
+        (12, 'recorder', None, None, 1)]
+    assert faults[0].until == 9 and faults[1].until == math.inf
+    assert all(f.kind == 'kill' and f.duration is None for f in faults)
+
+
+def test_kill_without_a_target_or_with_an_unknown_one_is_refused() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'kill', 'agent': 2}]
+    refuses(data, 'faults[0].target', 'agent, plant, station, recorder')
+    data['faults'] = [{'at': 5, 'kind': 'kill', 'target': 'gps', 'agent': 2}]
+    refuses(data, 'faults[0].target', "found 'gps'")
+
+
+def test_kill_keys_depend_on_the_target() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'kill', 'target': 'station', 'agent': 2}]
+    refuses(data, 'faults[0]', 'formation')
+    data['faults'] = [{'at': 5, 'kind': 'kill', 'target': 'recorder', 'agent': 2}]
+    refuses(data, 'faults[0].agent', 'allowed keys: at, kind, target, restart_after')
+    data['faults'] = [{'at': 5, 'kind': 'kill', 'target': 'agent', 'agent': 9}]
+    refuses(data, 'faults[0].agent', 'found 9')
+
+
+def test_kill_restart_must_be_positive_and_within_the_mission() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'kill', 'target': 'agent', 'agent': 2,
+                       'restart_after': 0}]
+    refuses(data, 'faults[0].restart_after', '> 0')
+    data['faults'][0]['restart_after'] = 1e6
+    refuses(data, 'faults[0].restart_after', 'expected a restart within the mission')
+
+
+def test_kill_of_something_still_dead_is_refused() -> None:
+    data = valid()
+    data['faults'] = [{'at': 5, 'kind': 'kill', 'target': 'agent', 'agent': 2,
+                       'restart_after': 4},
+                      {'at': 7, 'kind': 'kill', 'target': 'agent', 'agent': 2}]
+    refuses(data, 'faults[1]', r'still dead at t = 7 s \(restarted at t = 9 s\)')
+    data['faults'][1]['at'] = 9
+    assert len(parse_mission(data).faults) == 2
+    data['faults'] = [{'at': 5, 'kind': 'stop_station', 'formation': 1},
+                      {'at': 7, 'kind': 'kill', 'target': 'station', 'formation': 1}]
+    refuses(data, 'faults[1]', 'stopped at t = 7 s')

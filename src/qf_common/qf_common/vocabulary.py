@@ -91,6 +91,19 @@ class FenceShape(StrEnum):
     """Vertical cylinder: ``[x_centre, y_centre, radius]`` [m; world]."""
 
 
+class KillTarget(StrEnum):
+    """What a ``kill`` fault kills (mission ``faults``, ``tools/qf_fault.py kill``)."""
+
+    AGENT = "agent"
+    """The agent node of one quadcopter (and every node of its process, when composed)."""
+    PLANT = "plant"
+    """The plant node of one quadcopter (and every node of its process, when composed)."""
+    STATION = "station"
+    """The ground station of one formation."""
+    RECORDER = "recorder"
+    """The recorder; restarted, it records the next split of the same bag."""
+
+
 class CommandSource(StrEnum):
     """Where an agent's command comes from (``AgentStatus.command_source``).
 

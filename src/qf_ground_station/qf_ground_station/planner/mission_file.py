@@ -24,7 +24,8 @@ for:
   built: start positions, slots above the ground, slot separation between
   every pair of slots and altitude separation between every pair of formations
   whose footprints overlap;
-* faults: unknown agents or formations, a restart without a stop;
+* faults: unknown agents or formations, a restart without a stop, a kill of
+  something already dead (killed or stopped, not yet restarted);
 * the optional ``geofence``: exactly one of ``box`` (``x``, ``y``: [min, max]) or
   ``cylinder`` (``centre`` [x, y], ``radius``), and a ``ceiling`` above the ground;
   :func:`~.checks.check_plan` then refuses slots and start positions outside it.
@@ -49,7 +50,7 @@ import yaml
 
 from qf_common.checks import is_finite_number
 from qf_common.geofence import Geofence, GeofenceError
-from qf_common.vocabulary import FLIGHT_PHASES, FenceShape, Phase, Scheme
+from qf_common.vocabulary import FLIGHT_PHASES, FenceShape, KillTarget, Phase, Scheme
 from qf_ground_station.planner.checks import check_plan
 from qf_ground_station.planner.model import (
     AgentSpec,
@@ -239,7 +240,7 @@ def _identifier(value: Any, path: str, what: str) -> int:
     return int(value)
 
 
-_Word = TypeVar('_Word', Phase, Scheme, FaultKind)
+_Word = TypeVar('_Word', Phase, Scheme, FaultKind, KillTarget)
 
 
 def _choice(value: Any, path: str, choices: Sequence[_Word], what: str) -> _Word:
@@ -285,6 +286,13 @@ _FAULT_KEYS: dict[FaultKind, tuple[tuple[str, ...], tuple[str, ...]]] = {
     FaultKind.CUT_RELAY: (('at', 'kind', 'from', 'to'), ('duration',)),
     FaultKind.STOP_STATION: (('at', 'kind', 'formation'), ()),
     FaultKind.RESTART_STATION: (('at', 'kind', 'formation'), ()),
+}
+_KILL_KEYS: dict[KillTarget, tuple[str, ...]] = {
+    # target: the keys it needs besides at, kind and target; restart_after is optional
+    KillTarget.AGENT: ('agent',),
+    KillTarget.PLANT: ('agent',),
+    KillTarget.STATION: ('formation',),
+    KillTarget.RECORDER: (),
 }
 
 
@@ -560,6 +568,9 @@ def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
         if 'kind' not in raw_fault:
             _fail(f'{path}.kind', f'missing; every fault needs a kind: {", ".join(FaultKind)}')
         kind = _choice(raw_fault['kind'], f'{path}.kind', tuple(FaultKind), 'a fault kind')
+        if kind == FaultKind.KILL:
+            faults.append((path, _parse_kill(raw_fault, path, mission, agents, formation_ids)))
+            continue
         required, optional = _FAULT_KEYS[kind]
         entry = _mapping(raw_fault, path, f'a {kind} fault', required, optional)
         at = _number(entry['at'], f'{path}.at', nonnegative=True)
@@ -589,9 +600,24 @@ def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
 
     faults.sort(key=lambda item: item[1].at)
     stopped: set[int] = set()
+    dead_until: dict[tuple[str, int], float] = {}  # killed target -> when it restarts [s]
     for path, fault in faults:
-        if fault.kind == FaultKind.STOP_STATION:
+        if fault.kind == FaultKind.KILL:
+            assert fault.target is not None
+            key = (fault.target, fault.formation or fault.agent or 0)
+            if dead_until.get(key, -math.inf) > fault.at:
+                _fail(path, f'the {_kill_label(fault)} killed earlier is still dead at '
+                            f't = {fault.at:g} s (restarted at t = {dead_until[key]:g} s); '
+                            f'kill it after its restart')
+            if fault.target == KillTarget.STATION and fault.formation in stopped:
+                _fail(path, f'station of formation {fault.formation} is stopped at '
+                            f't = {fault.at:g} s (stop_station); restart it first')
+            dead_until[key] = fault.until
+        elif fault.kind == FaultKind.STOP_STATION:
             assert fault.formation is not None
+            if dead_until.get((KillTarget.STATION, fault.formation), -math.inf) > fault.at:
+                _fail(path, f'station of formation {fault.formation} is killed at '
+                            f't = {fault.at:g} s; stop it after its restart')
             if fault.formation in stopped:
                 _fail(path, f'station of formation {fault.formation} is already stopped at '
                             f't = {fault.at:g} s; restart it first')
@@ -603,3 +629,43 @@ def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
                             f'before restarting it at t = {fault.at:g} s, found none')
             stopped.discard(fault.formation)
     return tuple(fault for _, fault in faults)
+
+
+def _kill_label(fault: Fault) -> str:
+    if fault.target == KillTarget.RECORDER:
+        return 'recorder'
+    if fault.target == KillTarget.STATION:
+        return f'station of formation {fault.formation}'
+    return f'{fault.target} of quadcopter {fault.agent}'
+
+
+def _parse_kill(raw: dict[str, Any], path: str, mission: Mission, agents: set[int],
+                formation_ids: set[int]) -> Fault:
+    """A ``kill`` fault: ``target`` says which further keys it needs (:data:`_KILL_KEYS`)."""
+    if 'target' not in raw:
+        _fail(f'{path}.target', f'missing; a kill needs a target: {", ".join(KillTarget)}')
+    target = _choice(raw['target'], f'{path}.target', tuple(KillTarget), 'a kill target')
+    entry = _mapping(raw, path, f'a kill of the {target}',
+                     ('at', 'kind', 'target', *_KILL_KEYS[target]), ('restart_after',))
+    at = _number(entry['at'], f'{path}.at', nonnegative=True)
+    if at > mission.duration:
+        _fail(f'{path}.at', f'expected a mission time within the mission (0 to '
+                            f'{mission.duration:.6g} s), found {at:g} s')
+    restart_after = None
+    if 'restart_after' in entry:
+        restart_after = _number(entry['restart_after'], f'{path}.restart_after', positive=True)
+        if at + restart_after > mission.duration:
+            _fail(f'{path}.restart_after', f'expected a restart within the mission (at + '
+                                           f'restart_after <= {mission.duration:.6g} s), found '
+                                           f'{at:g} + {restart_after:g} s')
+    agent = formation = None
+    if 'agent' in entry:
+        agent = _fault_agent(entry, path, 'agent', agents)
+    if 'formation' in entry:
+        formation = _identifier(entry['formation'], f'{path}.formation', 'a formation number')
+        if formation not in formation_ids:
+            _fail(f'{path}.formation', f'expected a formation of the mission '
+                                       f'({", ".join(map(str, sorted(formation_ids)))}), '
+                                       f'found {formation}')
+    return Fault(at, FaultKind.KILL, agent=agent, formation=formation, target=str(target),
+                 restart_after=restart_after)

@@ -41,6 +41,9 @@ class FaultKind(StrEnum):
     """The ground station of a formation stops; the peer station takes over."""
     RESTART_STATION = 'restart_station'
     """That station restarts and takes its formation back."""
+    KILL = 'kill'
+    """The process of an agent, a plant, a station or the recorder is killed (kill -9),
+    and restarted ``restart_after`` seconds later when that is given."""
 
 
 class MissionError(ValueError):
@@ -203,7 +206,12 @@ class Fault:
     :ivar from_agent: relaying quadcopter of a cut relay (``cut_relay``), else ``None``.
     :ivar to_agent: receiving quadcopter of a cut relay (``cut_relay``), else ``None``.
     :ivar duration: how long a cut lasts [s]; ``None`` for "until the end of the
-        run" and always ``None`` for station faults.
+        run" and always ``None`` for station and kill faults.
+    :ivar target: what a ``kill`` kills (:class:`~qf_common.vocabulary.KillTarget`:
+        ``agent``, ``plant``, ``station``, ``recorder``), else ``None``; the quadcopter
+        is ``agent``, the station's formation ``formation``.
+    :ivar restart_after: a ``kill``'s process is started again this long after the
+        kill [s; mission time]; ``None``: it stays dead.
     """
 
     at: float
@@ -213,10 +221,17 @@ class Fault:
     from_agent: int | None = None
     to_agent: int | None = None
     duration: float | None = None
+    target: str | None = None
+    restart_after: float | None = None
 
     @property
     def until(self) -> float:
-        """Mission time the fault ends [s]; ``inf`` when it lasts to the end."""
+        """Mission time the fault ends [s]; ``inf`` when it lasts to the end.
+
+        For a ``kill``: when its process is restarted, ``inf`` when it stays dead.
+        """
+        if self.kind == FaultKind.KILL:
+            return math.inf if self.restart_after is None else self.at + self.restart_after
         return math.inf if self.duration is None else self.at + self.duration
 
 
