@@ -44,6 +44,7 @@ from qf_analysis.summary import render, summarize  # noqa: E402
 from qf_bag.errors import BagError  # noqa: E402
 from qf_bag.recovery import recover_bag  # noqa: E402
 from qf_bringup import processes as proc  # noqa: E402
+from qf_bringup.crashes import DEFAULT_RESPAWN_LIMIT  # noqa: E402
 from qf_bringup.monitor import MissionMonitor  # noqa: E402
 from qf_bringup.run import CLOCKS, LockstepClock, Run, StopRequest  # noqa: E402
 from qf_ground_station.planner import MissionError, load_mission  # noqa: E402
@@ -92,6 +93,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--lockstep-timeout", type=positive_float, default=2.0,
                         help="lockstep: a node that does not acknowledge a step within this "
                              "many wall seconds is declared dead (default 2)")
+    parser.add_argument("--respawn-limit", type=int, default=DEFAULT_RESPAWN_LIMIT,
+                        help="restart a process that dies unexpectedly at most this many "
+                             f"times, with a doubling backoff (default {DEFAULT_RESPAWN_LIMIT}; "
+                             "0: no respawn)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser.parse_args(argv)
 
@@ -137,7 +142,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.max_speed is not None and args.clock != "lockstep":
         print("run_mission: --max-speed needs --clock lockstep", file=sys.stderr)
         return 2
-    run = Run(mission, args.mission, bag, domain, args.layout, args.executor, args.clock)
+    if args.respawn_limit < 0:
+        print("run_mission: --respawn-limit: expected an integer >= 0, found "
+              f"{args.respawn_limit}", file=sys.stderr)
+        return 2
+    run = Run(mission, args.mission, bag, domain, args.layout, args.executor, args.clock,
+              args.respawn_limit)
     print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, "
           f"{mission.duration:.0f} s plan), "
           f"ROS_DOMAIN_ID={domain}; inspect with: "
@@ -200,6 +210,8 @@ def main(argv: list[str] | None = None) -> int:
                           file=sys.stderr)
                     result = 0
                     break
+            for line in run.supervise(monitor, time.monotonic()):
+                print(line, flush=True)
             if clock is not None:
                 first = first or (clock, time.monotonic())
                 run.apply_due_faults(monitor, clock)
@@ -244,12 +256,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"qf: bag {bag}")
     if stop.requested:
         return stop.exit_code
-    arrived = all(q.final_formation_error <= args.tolerance for q in summary.quads)
-    if len(summary.quads) < len(run.quads):
-        arrived = False
+    lost = run.lost_quads  # killed for good: they cannot arrive, and say so
+    if lost:
+        print(f"run_mission: lost to kills (not counted as arrivals): "
+              f"{', '.join(f'quad{a}' for a in sorted(lost))}", file=sys.stderr)
+    late = [f"quad{q.agent}" for q in summary.quads
+            if q.final_formation_error > args.tolerance and q.agent not in lost]
+    arrived = not late and len(summary.quads) >= len(run.quads)
     if result == 0 and not arrived:
-        late = [f"quad{q.agent}" for q in summary.quads
-                if q.final_formation_error > args.tolerance]
         print(f"run_mission: not within {args.tolerance:g} m of the slot at the end: "
               f"{', '.join(late)}",
               file=sys.stderr)

@@ -126,16 +126,16 @@ def core(**changes: object) -> AgentCore:
 def test_a_period_runs_only_on_odometry_it_has_not_used_yet() -> None:
     agent = core()
     assert agent.step(0.0) is None
-    agent.on_odometry(hover_at(0.0, 0.0, 0.0))
+    agent.on_odometry(hover_at(0.0, 0.0, 0.0), 1.0)
     assert agent.step(1.0) is not None
     assert agent.step(1.01) is None
-    agent.on_odometry(hover_at(0.0, 0.0, 0.0))
+    agent.on_odometry(hover_at(0.0, 0.0, 0.0), 1.02)
     assert agent.step(1.02) is not None
 
 
 def test_a_direct_command_starts_tracking_with_a_bumpless_first_control() -> None:
     agent = core(formation_offset=(-10.0, 0.0, 0.0))
-    agent.on_odometry(hover_at(-10.0, 0.0, 0.0))
+    agent.on_odometry(hover_at(-10.0, 0.0, 0.0), 0.0)
     agent.on_uplink(command(1, 0.0), 0.0)
     period = agent.step(0.0)
     assert period is not None and period.control is not None
@@ -154,11 +154,11 @@ def test_a_late_period_integrates_the_time_that_went_by_up_to_the_longest_step()
     law = agent.controller.controller
     state = hover_at(2.0, 0.0, 0.0)
     agent.on_uplink(command(1, 0.0), 0.0)
-    agent.on_odometry(state)
+    agent.on_odometry(state, 0.0)
     agent.step(0.0)  # the bumpless start
     error_rate = state[[dyn.X, dyn.Y, dyn.Z, dyn.PSI]] - [0.0, 0.0, 10.0, 0.0]  # y_q - r
     for now, elapsed in ((0.01, 0.01), (0.04, 0.03), (0.2, MAX_STEP)):
-        agent.on_odometry(state)
+        agent.on_odometry(state, now)
         before = law.integrated_error
         agent.step(now)
         assert_allclose(law.integrated_error - before, error_rate * elapsed, atol=1e-12)
@@ -171,7 +171,7 @@ def test_the_controller_period_is_the_control_rate() -> None:
 def test_a_direct_command_is_relayed_at_most_once_per_relay_period() -> None:
     agent = core(relay_rate=10.0)
     assert agent.on_uplink(command(1, 0.0), 0.0) is None  # no position yet
-    agent.on_odometry(hover_at(1.0, 2.0, 3.0))
+    agent.on_odometry(hover_at(1.0, 2.0, 3.0), 0.05)
     relayed = agent.on_uplink(command(2, 0.05), 0.05)
     assert relayed is not None
     assert_allclose(relayed, [1.0, 2.0, 3.0])
@@ -181,7 +181,7 @@ def test_a_direct_command_is_relayed_at_most_once_per_relay_period() -> None:
 
 def test_status_names_the_nearest_watched_agent() -> None:
     agent = core(agent=2)
-    agent.on_odometry(hover_at(0.0, 0.0, 5.0))
+    agent.on_odometry(hover_at(0.0, 0.0, 5.0), 0.4)
     agent.neighbours.heard(3, (0.0, 3.0, 9.0), 0.0)
     report = agent.report(0.5)
     assert (report.nearest_neighbour, report.nearest_neighbour_distance) == (3, 5.0)
@@ -202,3 +202,33 @@ def test_the_status_counts_refused_commands_per_reason() -> None:
     report = core.report(100.0)
     assert (report.refused_unsigned, report.refused_bad_signature, report.refused_replayed,
             report.refused_out_of_window) == (1, 1, 1, 0)
+
+
+def test_lost_odometry_stops_relays_and_is_reported_until_it_is_back() -> None:
+    agent = core(relay_rate=10.0, odometry_timeout=0.5, formation_offset=(0.0, 0.0, 0.0))
+    agent.on_odometry(hover_at(1.0, 2.0, 10.0), 0.0)
+    agent.on_uplink(command(1, 0.0), 0.0)
+    assert agent.step(0.0) is not None and agent.controller.running
+    assert agent.on_uplink(command(2, 0.4), 0.4) is not None  # fresh: relayed
+    report = agent.report(0.4)
+    assert not report.odometry_lost and report.odometry_age == pytest.approx(0.4)
+    assert agent.on_uplink(command(3, 0.6), 0.6) is None  # 0.6 s old: stale, not relayed
+    report = agent.report(0.6)
+    assert report.odometry_lost and report.odometry_age == pytest.approx(0.6)
+    assert all(math.isnan(v) for v in report.position)
+    assert agent.step(0.6) is None  # nothing to control on: no control is sent
+    assert agent.warning_lines(0.6)[0].startswith("quad1: odometry lost")
+    assert agent.warning_lines(0.7) == []  # said once
+    # a restarted plant, elsewhere and at rest: the law restarts bumplessly there
+    agent.on_odometry(hover_at(5.0, 2.0, 8.0), 2.0)
+    assert not agent.controller.running
+    period = agent.step(2.0)
+    assert period is not None and period.control is not None
+    assert_allclose(period.control, np.zeros(4), atol=1e-9)
+    assert agent.warning_lines(2.0) == ["quad1: odometry back"]
+    assert not agent.report(2.0).odometry_lost
+
+
+def test_no_odometry_yet_is_not_lost_odometry() -> None:
+    report = core().report(10.0)
+    assert not report.odometry_lost and math.isnan(report.odometry_age)

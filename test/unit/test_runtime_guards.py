@@ -93,7 +93,7 @@ def uplink(agent: AgentCore, position: tuple[float, float, float], now: float) -
 def run_periods(agent: AgentCore, state: np.ndarray, start: float, count: int) -> float:
     now = start
     for _ in range(count):
-        agent.on_odometry(state)
+        agent.on_odometry(state, now)
         agent.step(now)
         now += agent.period
     return now

@@ -82,7 +82,8 @@ HEARTBEAT_PATHS = _leaf_paths(_heartbeat())
 
 def test_the_walk_sees_every_field_the_messages_have_today() -> None:
     assert len(COMMAND_PATHS) == 13 and ("session",) in COMMAND_PATHS
-    assert len(HEARTBEAT_PATHS) == 16 and ("refused_heartbeats",) in HEARTBEAT_PATHS
+    assert len(HEARTBEAT_PATHS) == 17 and ("refused_heartbeats",) in HEARTBEAT_PATHS
+    assert ("agents_lost",) in HEARTBEAT_PATHS  # signed like every other field
 
 
 def test_a_signed_command_and_heartbeat_are_admitted() -> None:

@@ -143,7 +143,7 @@ def test_a_station_without_peer_starts_when_its_agents_report_and_then_commands(
     assert first.gate is not None and first.gate.start_at is None and first.commands == ()
     assert c.heartbeat("formation1/ground_station", 0.0).phase == "waiting"
     for agent in (1, 2, 3):
-        c.on_agent(agent, (0.0, 0.0, 0.0))
+        c.on_agent(agent, (0.0, 0.0, 0.0), 0.0)
     started = c.period(0.05)
     assert started.gate is not None and started.gate.start_at == 0.0
     ((formation, plan, seq),) = started.commands
@@ -157,7 +157,7 @@ def test_a_station_without_peer_starts_when_its_agents_report_and_then_commands(
 def test_a_station_listens_for_its_peer_for_the_discovery_grace_before_commanding() -> None:
     c = core()
     for agent in (1, 2, 3):
-        c.on_agent(agent, (0.0, 0.0, 0.0))
+        c.on_agent(agent, (0.0, 0.0, 0.0), 0.0)
     ready = peer(StationPhase.READY).report
     started_at, kinds = None, []
     for k in range(80):  # 20 Hz command periods, the peer's heartbeat at 10 Hz
@@ -177,3 +177,20 @@ def test_a_station_listens_for_its_peer_for_the_discovery_grace_before_commandin
 def test_a_formation_missing_from_the_mission_is_refused() -> None:
     with pytest.raises(ValueError, match="formation 3 is not in"):
         core(formation=3)
+
+
+def test_an_agent_silent_for_the_lost_timeout_is_reported_lost_until_heard_again() -> None:
+    c = core(peer_formation=0)  # agent_lost_timeout: 1 s by default
+    for agent in (1, 2, 3):
+        c.on_agent(agent, (0.0, 0.0, 0.0), 0.0)
+    c.period(0.0)
+    c.on_agent(1, (0.0, 0.0, 0.0), 1.0)
+    c.on_agent(3, (0.0, 0.0, 0.0), 1.0)
+    assert c.heartbeat("formation1/ground_station", 1.0).agents_lost == ()
+    period = c.period(1.5)
+    assert period.agent_lines == ("formation1: quad2 lost: no status for 1 s",)
+    assert c.heartbeat("formation1/ground_station", 1.5).agents_lost == (2,)
+    assert c.period(1.6).agent_lines == ()  # said once
+    c.on_agent(2, (0.0, 0.0, 0.0), 1.7)
+    assert c.period(1.7).agent_lines == ("formation1: quad2 heard again",)
+    assert c.heartbeat("formation1/ground_station", 1.7).agents_lost == ()

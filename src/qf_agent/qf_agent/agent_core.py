@@ -95,6 +95,8 @@ class AgentReport:
     refused_bad_signature: int = 0
     refused_replayed: int = 0
     refused_out_of_window: int = 0
+    odometry_age: float = math.nan  #: [s] since the latest odometry; NaN before the first
+    odometry_lost: bool = False  #: no odometry for odometry_timeout: position is NaN
 
 
 @dataclass(frozen=True)
@@ -167,6 +169,9 @@ class AgentCore:
         self._relay_period = RELAY_PERIOD_SLACK / s.relay_rate
         self._state: FloatArray | None = None
         self._state_new = False  # odometry arrived since the previous period
+        self._odometry_at: float | None = None  # when the latest odometry arrived [s]
+        self._odometry_timeout = s.odometry_timeout
+        self._odometry_reported_lost = False  # what the last warning line said
         self._last_step: float | None = None
         self._max_periods = max(1, round(MAX_STEP / self.period))
         self._last_relay: float | None = None
@@ -177,12 +182,24 @@ class AgentCore:
         self._slot: FloatArray | None = None
         self._control = np.zeros(4)
 
-    def refusal_lines(self, now: float) -> list[str]:
-        """Refused commands to log now: at most one line per second and reason.
+    def odometry_lost(self, now: float) -> bool:
+        """Whether odometry came before but none for ``odometry_timeout`` up to ``now`` [s]."""
+        return self._odometry_at is not None and now - self._odometry_at > self._odometry_timeout
+
+    def warning_lines(self, now: float) -> list[str]:
+        """Warnings to log now: odometry lost or back, and refused commands (at most one
+        line per second and reason).
 
         :param now: [s; node clock].
         """
-        return [f"quad{self.agent}: refused {count} {refusal} command(s) on the "
+        lost = self.odometry_lost(now)
+        lines = []
+        if lost != self._odometry_reported_lost:
+            self._odometry_reported_lost = lost
+            lines.append(f"quad{self.agent}: odometry lost: none for "
+                         f"{self._odometry_timeout:g} s (plant dead or link down); no control, "
+                         "no relays" if lost else f"quad{self.agent}: odometry back")
+        return lines + [f"quad{self.agent}: refused {count} {refusal} command(s) on the "
                 f"{'uplink' if channel == UPLINK else f'relay from quad{channel}'} "
                 f"claiming to be from {station!r}"
                 for refusal, count, station, channel in self.gate.due(now)]
@@ -197,9 +214,17 @@ class AgentCore:
         """Latest measured position [m; world], None before the first odometry."""
         return None if self._state is None else self._state[_POSITION]
 
-    def on_odometry(self, state: FloatArray) -> None:
-        """Take a measured plant state x_q (finite, paper order); the next period uses it."""
-        self._state, self._state_new = state, True
+    def on_odometry(self, state: FloatArray, now: float) -> None:
+        """Take a measured plant state x_q (finite, paper order); the next period uses it.
+
+        After odometry was lost the law is stopped, so it restarts bumplessly from this
+        state (a restarted plant may be somewhere else, at rest).
+
+        :param now: arrival time [s; node clock].
+        """
+        if self.odometry_lost(now):
+            self.controller.stop()
+        self._state, self._state_new, self._odometry_at = state, True, now
 
     def on_uplink(self, command: Command, now: float) -> FloatArray | None:
         """Take a command from the own uplink; say whether to relay it now.
@@ -214,7 +239,8 @@ class AgentCore:
         self.selector.on_direct(command, now)
         position = self.position
         due = self._last_relay is None or now - self._last_relay >= self._relay_period
-        if due and position is not None and self.selector.should_relay(now):
+        fresh = position is not None and not self.odometry_lost(now)  # no stale positions
+        if due and fresh and self.selector.should_relay(now):
             self._last_relay = now
             return position
         return None
@@ -287,7 +313,8 @@ class AgentCore:
     def report(self, now: float) -> AgentReport:
         """The status at ``now`` [s], from the latest period and odometry."""
         state, slot = self._state, self._slot
-        position = _NAN3 if state is None else _vector(state[_POSITION])
+        lost = self.odometry_lost(now)
+        position = _NAN3 if state is None or lost else _vector(state[_POSITION])
         here = np.array(position)
         commanded, formation_error, reference, tracking_error = _ZERO3, _ZERO3, _ZERO3, _ZERO3
         if slot is not None:
@@ -315,4 +342,6 @@ class AgentCore:
             refused_unsigned=self.gate.counts[Refusal.UNSIGNED],
             refused_bad_signature=self.gate.counts[Refusal.BAD_SIGNATURE],
             refused_replayed=self.gate.counts[Refusal.REPLAYED],
-            refused_out_of_window=self.gate.counts[Refusal.OUT_OF_WINDOW])
+            refused_out_of_window=self.gate.counts[Refusal.OUT_OF_WINDOW],
+            odometry_age=math.nan if self._odometry_at is None else now - self._odometry_at,
+            odometry_lost=lost)

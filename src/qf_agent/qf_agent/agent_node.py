@@ -99,7 +99,7 @@ class AgentNode(Node):
         if problem is not None:
             self._refuse("odom", problem)
             return
-        self.core.on_odometry(state)
+        self.core.on_odometry(state, self._now())
         self._odometry_ns = nanoseconds(msg.header.stamp)
 
     def _admitted(self, msg: VirtualLeaderCommand, now: float, channel: object) -> bool:
@@ -110,7 +110,7 @@ class AgentNode(Node):
         return False
 
     def _log_refusals(self, now: float) -> None:
-        for line in self.core.refusal_lines(now):  # one call site: always a warning
+        for line in self.core.warning_lines(now):  # one call site: always a warning
             self.get_logger().warning(line)
 
     def _on_uplink(self, msg: VirtualLeaderCommand, now: float) -> None:

@@ -109,6 +109,7 @@ def status_message(report: AgentReport, stamp: Time) -> AgentStatus:
     msg.refused_bad_signature = report.refused_bad_signature
     msg.refused_replayed = report.refused_replayed
     msg.refused_out_of_window = report.refused_out_of_window
+    msg.odometry_age, msg.odometry_lost = report.odometry_age, report.odometry_lost
     return msg
 
 
@@ -129,7 +130,8 @@ def report_from_status(msg: AgentStatus) -> AgentReport:
         refused_unsigned=int(msg.refused_unsigned),
         refused_bad_signature=int(msg.refused_bad_signature),
         refused_replayed=int(msg.refused_replayed),
-        refused_out_of_window=int(msg.refused_out_of_window))
+        refused_out_of_window=int(msg.refused_out_of_window),
+        odometry_age=float(msg.odometry_age), odometry_lost=bool(msg.odometry_lost))
 
 
 def point(values: Sequence[float] | FloatArray) -> Point:

@@ -85,6 +85,9 @@ class AgentSettings:
         read_only=False)
     landing_rate: float = setting(
         0.5, "descent speed when landing [m/s]", range=(0.05, 5.0), read_only=False)
+    odometry_timeout: float = setting(
+        0.5, "odometry lost after this long without a valid one (plant dead or link down): "
+        "no control, no relays, status odometry_lost [s]", range=_TIMEOUT)
     neighbour_timeout: float = setting(
         1.0, "a watched agent's status older than this no longer counts for the "
         "nearest-neighbour distance [s]", range=_TIMEOUT)

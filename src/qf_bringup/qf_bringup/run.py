@@ -7,6 +7,7 @@ starts and stops the nodes.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import time
@@ -16,14 +17,17 @@ from typing import Any
 
 from qf_common.lockstep import STEP_NS
 from qf_common.signing import write_run_keys
+from qf_common.stamps import seconds
 from qf_ground_station.planner import Mission
 
 from . import processes as proc
+from .crashes import DEFAULT_RESPAWN_LIMIT, CrashBook
 from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
 from .monitor import MissionMonitor, fmt
 
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
 REAPPLY_TRIES = 10
+LOST_AFTER = 1.0  # [s] an agent status older than this shows the agent LOST
 RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
 CLOCKS: tuple[str, ...] = ("wall", "lockstep")
 """``run_mission.py --clock``: real time, or lockstep sim time over ``/clock``."""
@@ -71,11 +75,12 @@ class Run:
     :param layout: one of :data:`qf_bringup.processes.LAYOUTS`.
     :param executor: executor of composed processes (``single`` or ``events``).
     :param clock: one of :data:`CLOCKS`.
+    :param respawn_limit: respawns per process that dies unexpectedly (:mod:`.crashes`).
     """
 
     def __init__(self, mission: Mission, mission_file: Path, bag: Path, domain: int,
                  layout: str = "per-node", executor: str = "single",
-                 clock: str = "wall") -> None:
+                 clock: str = "wall", respawn_limit: int = DEFAULT_RESPAWN_LIMIT) -> None:
         self.mission, self.bag, self.layout, self.clock = mission, bag, layout, clock
         self.log_dir = bag.parent / f".{bag.name}.logs"
         self.env = proc.run_environment(domain)
@@ -100,9 +105,12 @@ class Run:
             self.pending.append((fault.at, "begin", fault))
             if fault.duration is not None and fault.kind in ("cut_uplink", "cut_relay"):
                 self.pending.append((fault.until, "end", fault))
+            if fault.kind == "kill" and fault.restart_after is not None:
+                self.pending.append((fault.until, "restart", fault))
         self.pending.sort(key=lambda item: item[0])
         self.cut_uplinks: set[int] = set()
         self.cut_relays: dict[int, set[int]] = {}
+        self.crashes = CrashBook(respawn_limit)
 
     def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
         return next(n for n in self.nodes
@@ -129,7 +137,7 @@ class Run:
             if p.popen is None:
                 continue
             code = p.popen.returncode
-            killed_by_fault = p.kind == "ground_station" and code == -signal.SIGKILL
+            killed_by_fault = p.label in self.crashes.killed and code == -signal.SIGKILL
             # 128 + signal: stopped before rclpy was up (qf_common.bootstrap), also clean
             stopped_early = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
             if code != 0 and not killed_by_fault and not stopped_early:
@@ -170,22 +178,97 @@ class Run:
             src, dst = fault.from_agent, fault.to_agent  # type: ignore[attr-defined]
             cut = self.cut_relays.setdefault(dst, set())
             (cut.add if edge == "begin" else cut.discard)(src)
-            target = self.node("agent", self.mission.formation_of(dst).id, dst)
-            error = monitor.set_parameter(target.name, "cut_relays_from", sorted(cut) or [0])
+            receiver = self.node("agent", self.mission.formation_of(dst).id, dst)
+            error = monitor.set_parameter(receiver.name, "cut_relays_from", sorted(cut) or [0])
             print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""),
                   flush=True)
-        elif kind == "stop_station":
-            station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
-            proc.kill(station)
-            print(f"{say}: killed {station.name} (kill -9)", flush=True)
-        elif kind == "restart_station":
-            station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
-            if not station.running:
-                proc.start(station, self.log_dir, self.env)
-            print(f"{say}: restarted {station.name}", flush=True)
-            if self.cut_uplinks:  # a restarted station must honour the cuts still in force
+        elif kind in ("stop_station", "kill") and edge == "begin":
+            target = self.fault_process(fault)
+            if not target.running:
+                print(f"{say}: {target.name} is not running; nothing to kill", flush=True)
+                return
+            proc.kill(target)
+            self.crashes.on_kill(target.label)
+            print(f"{say}: killed {target.name} (kill -9){self.hosted(target)}", flush=True)
+        elif kind in ("restart_station", "kill"):
+            target = self.fault_process(fault)
+            if target.running:
+                print(f"{say}: {target.name} is running already", flush=True)
+                return
+            self.restart(target, monitor)
+            print(f"{say}: restarted {target.name}{self.hosted(target)}", flush=True)
+            if self.cut_uplinks and any(n.kind == "ground_station" for n in target.nodes):
+                # a restarted station must honour the cuts still in force
                 self.pending.append((now + 2.0, "reapply", fault))
                 self.pending.sort(key=lambda item: item[0])
+
+    def fault_process(self, fault: object) -> proc.NodeProcess:
+        """The process a station or kill fault acts on."""
+        target = getattr(fault, "target", None) or "station"
+        if target == "recorder":
+            return self.process("recorder")
+        if target == "station":
+            return self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
+        agent = fault.agent  # type: ignore[attr-defined]
+        return self.process(target, self.mission.formation_of(agent).id, agent)
+
+    @staticmethod
+    def hosted(process: proc.NodeProcess) -> str:
+        """``" with every node it hosts: ..."`` for a composed process, else ``""``."""
+        if len(process.nodes) == 1:
+            return ""
+        return f" with every node it hosts: {', '.join(n.name for n in process.nodes)}"
+
+    def restart(self, process: proc.NodeProcess, monitor: MissionMonitor) -> None:
+        """Start a dead process again: the recorder into the next split of its bag, a plant
+        at rest where its quadcopter was last reported (the simulator's state died with it).
+        """
+        for node in process.nodes:
+            if node.kind == "recorder":
+                node.parameters["append"] = True
+            elif node.kind == "plant":
+                seen = monitor.agents.get(node.agent)
+                position = getattr(getattr(seen, "message", None), "position", None)
+                if position is not None and all(math.isfinite(v) for v in
+                                                (position.x, position.y, position.z)):
+                    node.parameters["initial_position"] = [
+                        float(position.x), float(position.y), max(float(position.z), 0.0)]
+        proc.start(process, self.log_dir, self.env)
+        self.crashes.on_restart(process.label)
+
+    def supervise(self, monitor: MissionMonitor, wall: float) -> list[str]:
+        """Respawn what died unexpectedly, with backoff and limit (:mod:`.crashes`).
+
+        :param wall: now [s; monotonic wall clock of this script].
+        :return: lines to print.
+        """
+        lines = []
+        for p in self.processes:
+            if (p.popen is not None and not p.running
+                    and not self.crashes.expected_dead(p.label)):
+                lines.append(self.crashes.on_exit(p.label, p.popen.returncode, wall).line
+                             + self.hosted(p))
+        for label in self.crashes.due_now(wall):
+            p = next(q for q in self.processes if q.label == label)
+            self.restart(p, monitor)
+            lines.append(f"[respawn] {label} started again")
+        return lines
+
+    def quad_process_dead(self, kind: str, formation: int, agent: int) -> bool:
+        """Whether the process hosting that quadcopter's node has died."""
+        p = self.process(kind, formation, agent)
+        return p.popen is not None and not p.running
+
+    @property
+    def lost_quads(self) -> set[int]:
+        """Quadcopters whose agent or plant is dead for good (killed without a restart, or
+        given up on): they cannot finish in their slots."""
+        dead = self.crashes.killed | self.crashes.given_up
+        pending = {self.fault_process(f).label for _, edge, f in self.pending
+                   if edge == "restart"}
+        return {a for f, a in self.quads
+                if any(self.process(k, f, a).label in dead - pending
+                       for k in ("agent", "plant"))}
 
     def push_uplink_cuts(self, monitor: MissionMonitor, say: str) -> bool:
         """Every running station stops sending on the cut links (either may cover a formation).
@@ -215,13 +298,26 @@ class Run:
             if seen is not None:
                 msg: Any = seen.message
                 covering = ",".join(map(str, msg.covering)) or "-"
-                parts.append(f"GS{formation}:{msg.phase}/{covering}")
-        for _, agent in self.quads:
+                lost = ",".join(f"q{a}" for a in msg.agents_lost)
+                parts.append(f"GS{formation}:{msg.phase}/{covering}"
+                             + (f" lost:{lost}" if lost else ""))
+        now = lockstep.now if lockstep is not None else time.monotonic()
+        for formation, agent in self.quads:
             seen = monitor.agents.get(agent)
+            if self.quad_process_dead("agent", formation, agent):
+                parts.append(f"q{agent}:DEAD")
+                continue
             if seen is None:
                 parts.append(f"q{agent}:?")
                 continue
             status: Any = seen.message
+            heard = seen.at if lockstep is None else seconds(status.header.stamp)
+            if now - heard > LOST_AFTER:
+                parts.append(f"q{agent}:LOST")
+                continue
+            if status.odometry_lost:
+                parts.append(f"q{agent}:NO-ODOM")
+                continue
             e = status.formation_error
             err = (e.x**2 + e.y**2 + e.z**2) ** 0.5
             source = str(status.command_source)

@@ -91,6 +91,17 @@ class FenceShape(StrEnum):
     """Vertical cylinder: ``[x_centre, y_centre, radius]`` [m; world]."""
 
 
+class PlantControl(StrEnum):
+    """Whose control a plant applies (its failsafe, ``qf_plant_sim.failsafe``)."""
+
+    AGENT = "agent"
+    """The agent's: valid control arrives."""
+    HOLD = "hold"
+    """The failsafe's: no valid control; hold the height and brake horizontally."""
+    LAND = "land"
+    """The failsafe's: held too long, or out of the geofence; brake, descend, motors off."""
+
+
 class KillTarget(StrEnum):
     """What a ``kill`` fault kills (mission ``faults``, ``tools/qf_fault.py kill``)."""
 

@@ -73,6 +73,7 @@ def status_message(report: StationReport, stamp: Time, session: int = 0, seq: in
     msg.commanded_altitude = report.commanded_altitude
     msg.altitude_hold = report.altitude_hold
     msg.note = report.note
+    msg.agents_lost = list(report.agents_lost)
     return msg
 
 
@@ -85,7 +86,8 @@ def station_report(msg: GroundStationStatus) -> StationReport:
         covering_altitude=tuple(float(a) for a in msg.covering_altitude),
         phase=msg.phase, mission_time=float(msg.mission_time),
         commanded_altitude=float(msg.commanded_altitude),
-        altitude_hold=bool(msg.altitude_hold), note=msg.note)
+        altitude_hold=bool(msg.altitude_hold), note=msg.note,
+        agents_lost=tuple(int(a) for a in msg.agents_lost))
 
 
 def signed_heartbeat(msg: GroundStationStatus) -> Signed:

@@ -56,6 +56,7 @@ class StationReport:
     :param commanded_altitude: VL altitude it commands for its own formation [m; world z].
     :param altitude_hold: True while it holds its altitude for the height separation.
     :param note: one line on what it is doing.
+    :param agents_lost: own agents heard from before but silent for ``agent_lost_timeout``.
     """
 
     station: str
@@ -68,6 +69,7 @@ class StationReport:
     commanded_altitude: float
     altitude_hold: bool
     note: str
+    agents_lost: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -241,7 +243,7 @@ def other_formation_report(formation: int, formation_ids: Iterable[int],
 
 def heartbeat(station: str, formation: int, commanders: Mapping[int, FormationCommander],
               commanding: Iterable[int], *, has_peer: bool, ready: bool, note: str,
-              now: float) -> StationReport:
+              now: float, agents_lost: tuple[int, ...] = ()) -> StationReport:
     """The heartbeat of a station at ``now`` [s].
 
     Phase: ``standby`` while the peer covers the own formation, ``waiting`` or
@@ -261,7 +263,8 @@ def heartbeat(station: str, formation: int, commanders: Mapping[int, FormationCo
         covering_altitude=tuple(commanders[f].altitude(now) for f in covering),
         phase=phase, mission_time=own.mission_time(now),
         commanded_altitude=own.altitude(now),
-        altitude_hold=bool(own.last is not None and own.last.altitude_held), note=note)
+        altitude_hold=bool(own.last is not None and own.last.altitude_held), note=note,
+        agents_lost=agents_lost)
 
 
 @dataclass(frozen=True)
@@ -271,11 +274,13 @@ class StationPeriod:
     :param transitions: the arbiter's changes this period, in order.
     :param gate: the start gate's answer, when it was asked this period.
     :param commands: (formation, plan, seq) to send on every uplink of the formation.
+    :param agent_lines: own agents lost or heard again this period, to log as warnings.
     """
 
     transitions: tuple[Transition, ...]
     gate: GateDecision | None
     commands: tuple[tuple[int, VirtualLeaderCommandPlan, int], ...]
+    agent_lines: tuple[str, ...] = ()
 
 
 class StationCore:
@@ -302,11 +307,28 @@ class StationCore:
         self.positions: dict[int, Vector3] = {}
         self._peer: PeerReport | None = None
         self._seq = 0
+        self._heard: dict[int, float] = {}  # own agent -> its latest status [s; node clock]
+        self._lost_timeout = s.agent_lost_timeout
+        self._lost: tuple[int, ...] = ()  # as last logged
 
-    def on_agent(self, agent: int, position: Vector3) -> None:
-        """A status of an own agent: it is up, and where it is [m; world]."""
+    def on_agent(self, agent: int, position: Vector3, now: float) -> None:
+        """A status of an own agent at ``now`` [s]: it is up, and where it is [m; world]."""
         self.gate.on_agent(agent)
         self.positions[agent] = position
+        self._heard[agent] = now
+
+    def agents_lost(self, now: float) -> tuple[int, ...]:
+        """Own agents heard from before and silent for ``agent_lost_timeout`` at ``now`` [s]."""
+        return tuple(sorted(a for a, at in self._heard.items() if now - at > self._lost_timeout))
+
+    def _agent_lines(self, now: float) -> tuple[str, ...]:
+        lost = self.agents_lost(now)
+        gone = [a for a in lost if a not in self._lost]
+        back = [a for a in self._lost if a not in lost]
+        self._lost = lost
+        return tuple([f"formation{self.formation}: quad{a} lost: no status for "
+                      f"{self._lost_timeout:g} s" for a in gone]
+                     + [f"formation{self.formation}: quad{a} heard again" for a in back])
 
     def on_peer(self, status: PeerStatus, report: StationReport, now: float) -> None:
         """A heartbeat of the peer station, received at ``now`` [s]."""
@@ -343,7 +365,7 @@ class StationCore:
             plan = commander.command(now, altitude, footprint, prefer_above=formation < top)
             self._seq += 1
             commands.append((formation, plan, self._seq))
-        return StationPeriod(transitions, gate, tuple(commands))
+        return StationPeriod(transitions, gate, tuple(commands), self._agent_lines(now))
 
     def _start(self, now: float) -> GateDecision:
         fresh = self.arbiter is not None and self.arbiter.peer_fresh(now)
@@ -359,4 +381,4 @@ class StationCore:
         """The heartbeat at ``now`` [s] of the station named ``station``."""
         return heartbeat(station, self.formation, self.commanders, self.commanding,
                          has_peer=bool(self.peer), ready=self.gate.ready, note=self.note,
-                         now=now)
+                         now=now, agents_lost=self.agents_lost(now))

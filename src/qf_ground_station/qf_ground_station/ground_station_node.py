@@ -119,7 +119,8 @@ class GroundStationNode(Node):
 
 
     def _on_agent_status(self, msg: AgentStatus, now: float) -> None:
-        self.core.on_agent(int(msg.agent), (msg.position.x, msg.position.y, msg.position.z))
+        self.core.on_agent(int(msg.agent), (msg.position.x, msg.position.y, msg.position.z),
+                           now)
 
     def _on_peer_status(self, msg: GroundStationStatus, now: float) -> None:
         gate = self._peer_gate
@@ -148,6 +149,8 @@ class GroundStationNode(Node):
         for t in period.transitions:
             since = "" if t.mission_time is None else f" from mission time {t.mission_time:.2f} s"
             log.warning(f"{self.name}: {t.kind} formation{t.formation} ({t.reason}){since}")
+        for line in period.agent_lines:  # lost or heard again: one severity
+            log.warning(line)
         if period.gate is not None and period.gate.started_without:
             log.warning(f"{self.name}: starting without agents "
                         f"{list(period.gate.started_without)}")

@@ -34,6 +34,9 @@ class StationSettings:
     agent_wait_timeout: float = setting(
         60.0, "start without the agents that did not report after this long [s]",
         range=(0.0, 3600.0))
+    agent_lost_timeout: float = setting(
+        1.0, "an own agent heard from before is lost after this long without a status "
+        "(GroundStationStatus.agents_lost) [s]", range=(0.05, 60.0))
     peer_start_wait: float = setting(
         5.0, "start without the peer when it is not ready after this long [s]",
         range=(0.0, 3600.0))

@@ -24,7 +24,7 @@ geometry_msgs/Point commanded_position
 # what the controller tracks now: y_r of the reference model (equal to the
 # commanded slot for the servomechanism) [m; world frame]
 geometry_msgs/Point reference
-# measured position [m; world frame]
+# measured position [m; world frame]; NaN while odometry is lost (odometry_lost)
 geometry_msgs/Point position
 # measured yaw [rad]
 float64 yaw
@@ -59,3 +59,8 @@ uint32 refused_bad_signature
 uint32 refused_replayed
 # stamped outside signature_window of the agent's clock
 uint32 refused_out_of_window
+# time since the latest valid odometry arrived [s; agent clock]; NaN before the first
+float64 odometry_age
+# true while no odometry has arrived for odometry_timeout (the plant is dead or its
+# link is down): no control is sent, no command is relayed, position is NaN
+bool odometry_lost

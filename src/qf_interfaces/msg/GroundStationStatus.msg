@@ -22,6 +22,9 @@ float64 commanded_altitude
 bool altitude_hold
 # one line on what it is doing (takeover, hand-back, hold, ...)
 string note
+# agents of the own formation lost: heard from before, but no status for
+# agent_lost_timeout (the agent is dead or its link is down)
+uint32[] agents_lost
 # heartbeats refused since start: unsigned, wrongly signed, replayed or out of
 # the signature window (docs/security.md)
 uint32 refused_heartbeats

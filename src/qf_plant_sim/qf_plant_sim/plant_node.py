@@ -2,10 +2,12 @@
 
 It integrates eq. 2 (or its hover linearisation, ``model:=linear``) with fixed-step
 RK4, publishes ``odom`` at ``publish_rate`` and holds the latest ``control``.
-With no valid control for ``control_timeout`` (agent dead, link down, NaN), or
-once the state has left the mission's geofence, its own failsafe levels the
-attitude, descends at ``failsafe_descent_rate`` and cuts the motors on the
-ground; valid control hands it back to the agent (the fence: never).
+With no valid control for ``control_timeout`` (agent dead, link down, NaN) its
+own failsafe (:mod:`qf_plant_sim.failsafe`) holds the height and brakes
+horizontally, and after ``failsafe_hold_time`` descends at
+``failsafe_descent_rate`` and cuts the motors on the ground; once the state has
+left the mission's geofence it lands at once. Valid control hands it back to the
+agent (the fence: never).
 
 Time comes from the node clock: each tick advances the model by the clock time
 elapsed since the last one. With ``lockstep`` (``run_mission.py --clock
@@ -32,11 +34,13 @@ from qf_common.names import quad_topic
 from qf_common.parameters import declare_settings, setting
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS
 from qf_common.stamps import seconds
+from qf_common.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
 from .conversions import control_from_message, odometry_from_state
-from .simulator import DEFAULT_INTEGRATION_STEP, PlantSimulator, failsafe_control
+from .failsafe import PlantFailsafe
+from .simulator import DEFAULT_INTEGRATION_STEP, PlantSimulator
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,9 @@ class PlantSettings:
         100.0, "odometry rate, also the integration tick [Hz]", range=(1.0, 1000.0))
     control_timeout: float = setting(
         0.5, "no valid control for this long engages the failsafe [s]", range=(0.01, 10.0),
+        read_only=False)
+    failsafe_hold_time: float = setting(
+        10.0, "the failsafe holds the height this long, then lands [s]", range=(0.0, 3600.0),
         read_only=False)
     failsafe_descent_rate: float = setting(
         0.5, "failsafe descent speed [m/s]", range=(0.05, 5.0), read_only=False)
@@ -81,7 +88,6 @@ class PlantNode(Node):
         self.formation, self.agent = s.formation, s.agent
         mass, initial_position, initial_yaw = s.mass, list(s.initial_position), s.initial_yaw
         model, step, rate = s.model, s.integration_step, s.publish_rate
-        self.control_timeout, self.descent_rate = s.control_timeout, s.failsafe_descent_rate
 
         if len(initial_position) != 3 or not all_finite(np.array(initial_position, dtype=float)):
             raise ValueError(
@@ -91,15 +97,14 @@ class PlantNode(Node):
         self.params = QuadcopterParameters(mass=float(mass))
         self.geofence = fence_from_parameters(s.geofence_shape, s.geofence_bounds,
                                               s.geofence_ceiling, self.params.ground_height)
-        self._fence_breached = False
+        self.failsafe = PlantFailsafe(self.agent, self.params, s.control_timeout,
+                                      s.failsafe_hold_time, s.failsafe_descent_rate)
         state = np.zeros(N_STATES)
         state[[X, Y, Z]] = initial_position
         state[PSI] = initial_yaw
         self.sim = PlantSimulator(self.params, state, model=str(model), step=float(step))
 
         self._control = np.zeros(N_CONTROLS)
-        self._control_time: float | None = None
-        self._failsafe = True  # until the agent sends its first control
         self._last_tick = self._now()
         self._lockstep = s.lockstep
 
@@ -142,7 +147,7 @@ class PlantNode(Node):
         self._control = control
         # in lockstep the stamp is the agent's tick: the plant's own clock may not
         # have taken that tick yet when the control arrives
-        self._control_time = seconds(msg.header.stamp) if self._lockstep else self._now()
+        self.failsafe.on_control(seconds(msg.header.stamp) if self._lockstep else self._now())
 
     def _tick(self) -> None:
         now = self._now()
@@ -165,28 +170,21 @@ class PlantNode(Node):
 
     def _advance(self, now: float, elapsed: float) -> None:
         """Integrate ``elapsed`` [s] from ``now`` [s] with the agent's or the failsafe control."""
-        stale = self._control_time is None or now - self._control_time > self.control_timeout
-        if stale != self._failsafe:
-            self._failsafe = stale
-            if stale:
-                self.get_logger().warning(
-                    f"quad{self.agent}: no valid control for {self.control_timeout:g} s: "
-                    "failsafe (level, descend, motors off on the ground)"
-                )
-            else:
-                self.get_logger().info(f"quad{self.agent}: control received, agent in command")
-        if self._fence_breached or stale:
-            control = failsafe_control(self.sim.state, self.params, self.descent_rate)
-        else:
-            control = self._control
+        switch = self.failsafe.update(now, self.sim.state)
+        if switch is not None and switch.to == PlantControl.AGENT:
+            self.get_logger().info(switch.line)
+        elif switch is not None:  # into the failsafe: one call site, one severity
+            self.get_logger().warning(switch.line)
+        agent = self.failsafe.mode == PlantControl.AGENT
+        control = self._control if agent else self.failsafe.control(self.sim.state)
         # long gaps (a stalled process) are integrated with the held control
         state = self.sim.advance(control, min(elapsed, 1.0))
-        if (self.geofence is not None and not self._fence_breached
+        if (self.geofence is not None and not self.failsafe.fence_breached
                 and not self.geofence.contains(state[[X, Y, Z]])):
-            self._fence_breached = True
+            self.failsafe.breach()
             self.get_logger().error(
                 f"quad{self.agent}: left the geofence ({self.geofence.describe()}) at "
-                f"{[round(float(v), 2) for v in state[[X, Y, Z]]]} m: failsafe (level, "
+                f"{[round(float(v), 2) for v in state[[X, Y, Z]]]} m: failsafe (brake, "
                 "descend, motors off on the ground) for the rest of the run")
 
 

@@ -230,36 +230,54 @@ FAILSAFE_ATTITUDE_KP: Final = 16.0     # [1/s²]  τ per rad of tilt
 FAILSAFE_ATTITUDE_KD: Final = 8.0      # [1/s]   τ per rad/s of tilt rate
 FAILSAFE_YAW_RATE_KD: Final = 4.0      # [1/s]   τ_ψ per rad/s of yaw rate
 FAILSAFE_CLIMB_RATE_KP: Final = 2.0    # [1/s]   commanded z̈ per m/s of climb-rate error
+FAILSAFE_HEIGHT_KP: Final = 0.5        # [1/s]   commanded climb rate per m of height error
+FAILSAFE_BRAKE_KV: Final = 1.0         # [1/s]   commanded horizontal deceleration per m/s
+FAILSAFE_MAX_TILT: Final = 0.3         # [rad]   largest tilt the brake commands
 FAILSAFE_LANDED_TOLERANCE: Final = 0.02  # [m]   height above ground counted as landed
 
 
 def failsafe_control(state: ArrayLike, params: QuadcopterParameters, descent_rate: float = 0.5, *,
+                     hold_altitude: float | None = None,
                      attitude_kp: float = FAILSAFE_ATTITUDE_KP,
                      attitude_kd: float = FAILSAFE_ATTITUDE_KD,
                      yaw_rate_kd: float = FAILSAFE_YAW_RATE_KD,
                      climb_rate_kp: float = FAILSAFE_CLIMB_RATE_KP,
+                     height_kp: float = FAILSAFE_HEIGHT_KP,
+                     brake_kv: float = FAILSAFE_BRAKE_KV,
+                     max_tilt: float = FAILSAFE_MAX_TILT,
                      landed_tolerance: float = FAILSAFE_LANDED_TOLERANCE) -> FloatArray:
-    """Control the plant applies when commands stop arriving: level, descend, land.
+    """Control the plant applies when commands stop arriving: brake, hold height or descend.
 
     ::
 
-        τ_θ = −k_p θ − k_d θ̇,    τ_φ = −k_p φ − k_d φ̇,    τ_ψ = −k_ψ ψ̇
-        a_z = k_ż (−descent_rate − ż)                         [m/s²]
+        θ* = atan(k_v ẋ / g),   φ* = atan(−k_v ẏ / g)     (|θ*|, |φ*| <= max_tilt)
+        τ_θ = −k_p (θ − θ*) − k_d θ̇,   τ_φ = −k_p (φ − φ*) − k_d φ̇,   τ_ψ = −k_ψ ψ̇
+        ż* = clip(k_z (z_hold − z), −descent_rate, +descent_rate)   holding z_hold
+        ż* = −descent_rate                                           descending
+        a_z = k_ż (ż* − ż)                                    [m/s²]
         Υ₁  = m (g + a_z) / max(cos θ cos φ, 0.5) − m g       [N]
 
-    The thrust is tilt-compensated so the vertical acceleration is ``a_z``
-    while the attitude levels.  Once on the ground
-    (``z − ground_height ≤ landed_tolerance``) the thrust is cut,
-    ``Υ₁ = −m g`` (u = 0), and the tilt torques keep levelling.  Horizontal
-    velocity is not controlled.  The result is clipped to the actuator limits.
+    The brake tilts against the horizontal velocity: in eq. (2) ẍ = −u sin θ / m
+    and ÿ = u cos θ sin φ / m, so with the tilt-compensated thrust the tilt
+    targets give ẍ ≈ −k_v ẋ and ÿ ≈ −k_v ẏ, a first-order stop with time constant
+    1/k_v, under the attitude loop (double pole at −k_d/2 = −4 rad/s). The thrust
+    is tilt-compensated so the vertical acceleration is ``a_z``. On the ground
+    (``z − ground_height ≤ landed_tolerance``) while descending, or holding a
+    height on the ground, the thrust is cut, ``Υ₁ = −m g`` (u = 0), and the tilt
+    torques keep levelling. The result is clipped to the actuator limits.
 
     :param state: x_q [m, m/s, rad, rad/s; world ENU]. (shape (12,))
     :param params: the quadcopter's parameters.
-    :param descent_rate: Commanded sink rate [m/s], > 0.
+    :param descent_rate: Sink rate when descending, and the largest climb or sink rate
+        when holding [m/s], > 0.
+    :param hold_altitude: z_hold [m; world z] to hold; None: descend and land.
     :param attitude_kp: P gain on pitch and roll [1/s²].
     :param attitude_kd: D gain on pitch and roll [1/s].
     :param yaw_rate_kd: Damping gain on yaw rate [1/s].
     :param climb_rate_kp: Proportional gain on the climb-rate error [1/s].
+    :param height_kp: Proportional gain from height error to climb rate [1/s].
+    :param brake_kv: Horizontal deceleration per horizontal speed [1/s].
+    :param max_tilt: Largest tilt target of the brake [rad].
     :param landed_tolerance: Height above ground below which the vehicle counts as landed [m].
     :return: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
     """
@@ -267,13 +285,24 @@ def failsafe_control(state: ArrayLike, params: QuadcopterParameters, descent_rat
     positive_number(float(descent_rate), 'descent_rate', PlantParameterError)
     m = params.mass
     g = params.gravity
-    tau_theta = -attitude_kp * x[THETA] - attitude_kd * x[THETA_DOT]
-    tau_phi = -attitude_kp * x[PHI] - attitude_kd * x[PHI_DOT]
+    theta_target = min(max(math.atan(brake_kv * x[X_DOT] / g), -max_tilt), max_tilt)
+    phi_target = min(max(math.atan(-brake_kv * x[Y_DOT] / g), -max_tilt), max_tilt)
+    tau_theta = -attitude_kp * (x[THETA] - theta_target) - attitude_kd * x[THETA_DOT]
+    tau_phi = -attitude_kp * (x[PHI] - phi_target) - attitude_kd * x[PHI_DOT]
     tau_psi = -yaw_rate_kd * x[PSI_DOT]
-    if x[Z] - params.ground_height <= landed_tolerance:
+    ground = params.ground_height
+    landing = hold_altitude is None or hold_altitude - ground <= landed_tolerance
+    if landing and x[Z] - ground <= landed_tolerance:
         thrust_deviation = -m * g
+        tau_theta = -attitude_kp * x[THETA] - attitude_kd * x[THETA_DOT]
+        tau_phi = -attitude_kp * x[PHI] - attitude_kd * x[PHI_DOT]
     else:
-        a_z = climb_rate_kp * (-descent_rate - x[Z_DOT])
+        if hold_altitude is None:
+            climb_rate = -descent_rate
+        else:
+            climb_rate = min(max(height_kp * (hold_altitude - x[Z]), -descent_rate),
+                             descent_rate)
+        a_z = climb_rate_kp * (climb_rate - x[Z_DOT])
         tilt = max(math.cos(x[THETA]) * math.cos(x[PHI]), 0.5)
         thrust_deviation = m * (g + a_z) / tilt - m * g
     return saturate_control(np.array([thrust_deviation, tau_psi, tau_theta, tau_phi]), params)

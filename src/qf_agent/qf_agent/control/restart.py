@@ -45,6 +45,11 @@ class RestartingController:
         """y_r [m, m, m, rad] the law tracks now; None while it is stopped."""
         return self.controller.reference_output if self._running else None
 
+    def stop(self) -> None:
+        """Stop the law: the next period with a reference restarts it bumplessly (used when
+        the measurements stopped and resumed: a plant restarted, a link back)."""
+        self._running = False
+
     def step(self, x_q: ArrayLike, reference: ArrayLike | None, mode: str,
              periods: int = 1) -> FloatArray | None:
         """Υ for this period, or None when nothing is to be sent.
