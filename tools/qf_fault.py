@@ -6,23 +6,35 @@
     python tools/qf_fault.py cut-relay FROM TO        # quadTO's link drops quadFROM's relays
     python tools/qf_fault.py restore-relay FROM TO
     python tools/qf_fault.py show                     # the cuts in force
+    python tools/qf_fault.py kill agent|plant N [--restart-after S]   # quadN's node
+    python tools/qf_fault.py kill station F [--restart-after S]
+    python tools/qf_fault.py kill recorder [--restart-after S]    # next split on restart
 
 It sets the ``cut_uplinks`` parameter of every ground station and the
 ``cut_relays_from`` parameter of the receiving agent through their parameter
-services (``ros2 param set`` does the same on a ROS install). Killing a
-ground station is ``kill -9`` of its process. Use the run's ROS_DOMAIN_ID.
+services (``ros2 param set`` does the same on a ROS install). ``kill`` asks
+``run_mission`` (on ``/qf/fault_request``) to kill -9 the process of that node, as a
+mission's ``kill`` fault does (in a composed layout with every node of the process),
+and to start it again ``--restart-after`` seconds of mission time later; it prints
+the run's answer. Use the run's ROS_DOMAIN_ID.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
+import uuid
 
 import rclpy
 from rcl_interfaces.srv import GetParameters
+from std_msgs.msg import String
 
 from qf_bringup.monitor import MissionMonitor
+from qf_common.names import FAULT_REQUEST_TOPIC, FAULT_RESULT_TOPIC
+from qf_common.qos import COMMAND_QOS
+from qf_common.vocabulary import KillTarget
 
 DISCOVERY_TIMEOUT = 15.0  # [s] to find the nodes of the graph (discovery is slow on a loaded host)
 SETTLE_ROUNDS = 5  # spins after the first station is seen, for the rest of the graph
@@ -61,6 +73,49 @@ def get_int_array(node: MissionMonitor, target: str, name: str) -> list[int]:
         node.destroy_client(client)
 
 
+def kill(node: MissionMonitor, fault: dict[str, object]) -> int:
+    """Ask run_mission for a kill and print its answer: 0 applied, 1 refused, 2 no answer."""
+    request_id = uuid.uuid4().hex
+    answers: list[dict[str, object]] = []
+
+    def on_result(msg: String) -> None:
+        answers.append(json.loads(msg.data))
+
+    node.create_subscription(String, FAULT_RESULT_TOPIC, on_result, COMMAND_QOS)
+    pub = node.create_publisher(String, FAULT_REQUEST_TOPIC, COMMAND_QOS)
+    end = time.monotonic() + DISCOVERY_TIMEOUT
+    sent = 0.0
+    while time.monotonic() < end:
+        mine = [a for a in answers if a.get("id") == request_id]
+        if mine:
+            print(f"qf_fault: {'applied' if mine[0]['ok'] else 'refused'}: {mine[0]['line']}")
+            return 0 if mine[0]["ok"] else 1
+        if pub.get_subscription_count() and time.monotonic() - sent > 1.0:
+            pub.publish(String(data=json.dumps({"id": request_id, "fault": fault})))
+            sent = time.monotonic()
+        node.spin_once(0.1)
+    print("qf_fault: no run_mission answered (ROS_DOMAIN_ID right? is it flying?)",
+          file=sys.stderr)
+    return 2
+
+
+def kill_fault(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, object]:
+    """The fault mapping of ``kill TARGET [N] [--restart-after S]``, as in a mission file."""
+    fault: dict[str, object] = {"kind": "kill", "target": args.target}
+    if args.target == KillTarget.RECORDER:
+        if args.number is not None:
+            parser.error("kill recorder: takes no number")
+    elif args.number is None:
+        parser.error(f"kill {args.target}: expected its "
+                     f"{'formation' if args.target == KillTarget.STATION else 'quadcopter'} "
+                     "number")
+    else:
+        fault["formation" if args.target == KillTarget.STATION else "agent"] = args.number
+    if args.restart_after is not None:
+        fault["restart_after"] = args.restart_after
+    return fault
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="verb", required=True)
@@ -71,10 +126,18 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("source", type=int, metavar="FROM")
         p.add_argument("target", type=int, metavar="TO")
     sub.add_parser("show")
+    p = sub.add_parser("kill", help="kill -9 a node's process in the run (run_mission does)")
+    p.add_argument("target", choices=[str(t) for t in KillTarget])
+    p.add_argument("number", type=int, nargs="?", help="quadcopter (agent, plant) or formation")
+    p.add_argument("--restart-after", type=float, metavar="S",
+                   help="start it again after S seconds of mission time (default: stays dead)")
     args = parser.parse_args(argv)
+    fault = kill_fault(parser, args) if args.verb == "kill" else {}
     rclpy.init()
     node = MissionMonitor([], [])
     try:
+        if args.verb == "kill":
+            return kill(node, fault)
         names = node_names(node, DISCOVERY_TIMEOUT)
         stations = [n for n in names if n.endswith("/ground_station")]
         if not stations:

@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     lockstep = (LockstepClock(run, args.lockstep_timeout, args.max_speed)
                 if args.clock == "lockstep" else None)
     monitor = MissionMonitor(run.quads, list(mission.formation_ids),
-                             lockstep.barrier if lockstep else None)
+                             lockstep.barrier if lockstep else None, live_faults=True)
     if lockstep:
         lockstep.monitor = monitor
     end_time = args.duration if args.duration else mission.duration + args.settle
@@ -212,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
                     break
             for line in run.supervise(monitor, time.monotonic()):
                 print(line, flush=True)
+            run.take_live_faults(monitor, clock)
             if clock is not None:
                 first = first or (clock, time.monotonic())
                 run.apply_due_faults(monitor, clock)

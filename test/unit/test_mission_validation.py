@@ -690,3 +690,16 @@ def test_kill_of_something_still_dead_is_refused() -> None:
     data['faults'] = [{'at': 5, 'kind': 'stop_station', 'formation': 1},
                       {'at': 7, 'kind': 'kill', 'target': 'station', 'formation': 1}]
     refuses(data, 'faults[1]', 'stopped at t = 7 s')
+
+
+def test_a_live_fault_is_checked_as_a_mission_fault_without_its_time() -> None:
+    from qf_ground_station.planner import parse_live_fault
+
+    mission = parse_mission(valid())
+    fault = parse_live_fault({'kind': 'kill', 'target': 'agent', 'agent': 2,
+                              'restart_after': 3}, mission)
+    assert (fault.at, fault.target, fault.agent, fault.restart_after) == (0, 'agent', 2, 3)
+    with pytest.raises(MissionError, match=r'live fault: fault.agent: .*found 9'):
+        parse_live_fault({'kind': 'kill', 'target': 'plant', 'agent': 9}, mission)
+    with pytest.raises(MissionError, match=r'fault.at: a live fault applies now'):
+        parse_live_fault({'kind': 'kill', 'target': 'recorder', 'at': 3}, mission)

@@ -7,6 +7,7 @@ In a lockstep run it is also the clock: it publishes ``/clock`` and
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass
@@ -17,10 +18,16 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, STEP_TOPIC, nanoseconds, time_of
-from qf_common.names import quad_topic, station_status_topic
-from qf_common.qos import STATUS_QOS
+from qf_common.names import (
+    FAULT_REQUEST_TOPIC,
+    FAULT_RESULT_TOPIC,
+    quad_topic,
+    station_status_topic,
+)
+from qf_common.qos import COMMAND_QOS, STATUS_QOS
 from qf_common.stamps import seconds
 from qf_interfaces.msg import AgentStatus, GroundStationStatus, LockstepAck
 
@@ -37,8 +44,14 @@ class MissionMonitor(Node):
     """Subscribes to every agent status and station heartbeat of a mission."""
 
     def __init__(self, quads: list[tuple[int, int]], formations: list[int],
-                 barrier: Barrier | None = None) -> None:
+                 barrier: Barrier | None = None, live_faults: bool = False) -> None:
         super().__init__("qf_monitor")
+        self.fault_requests: list[str] = []  # JSON texts on FAULT_REQUEST_TOPIC, in order
+        self._fault_ids: set[str] = set()
+        if live_faults:  # run_mission: take live faults (tools/qf_fault.py kill)
+            self._result_pub = self.create_publisher(String, FAULT_RESULT_TOPIC, COMMAND_QOS)
+            self.create_subscription(String, FAULT_REQUEST_TOPIC, self._on_fault_request,
+                                     COMMAND_QOS)
         self.agents: dict[int, Seen] = {}
         self.stations: dict[int, Seen] = {}
         self.barrier = barrier
@@ -72,6 +85,20 @@ class MissionMonitor(Node):
 
     def _on_station(self, msg: GroundStationStatus) -> None:
         self.stations[int(msg.formation)] = Seen(msg, time.monotonic())
+
+    def _on_fault_request(self, msg: String) -> None:
+        self.fault_requests.append(msg.data)
+
+    def answer_fault(self, request_id: str, ok: bool, line: str) -> None:
+        """Tell ``tools/qf_fault.py`` what came of its request (FAULT_RESULT_TOPIC)."""
+        self._result_pub.publish(String(data=json.dumps(
+            {"id": request_id, "ok": ok, "line": line})))
+
+    def first_time(self, request_id: str) -> bool:
+        """Whether a request id is new (the tool sends a request until it is answered)."""
+        new = request_id not in self._fault_ids
+        self._fault_ids.add(request_id)
+        return new
 
     def _on_ack(self, msg: LockstepAck) -> None:
         assert self.barrier is not None

@@ -7,18 +7,20 @@ starts and stops the nodes.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from qf_common.lockstep import STEP_NS
 from qf_common.signing import write_run_keys
 from qf_common.stamps import seconds
-from qf_ground_station.planner import Mission
+from qf_ground_station.planner import Mission, parse_live_fault
 
 from . import processes as proc
 from .crashes import DEFAULT_RESPAWN_LIMIT, CrashBook
@@ -111,6 +113,7 @@ class Run:
         self.cut_uplinks: set[int] = set()
         self.cut_relays: dict[int, set[int]] = {}
         self.crashes = CrashBook(respawn_limit)
+        self.live_results: dict[str, tuple[bool, str]] = {}  # live request id -> answer
 
     def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
         return next(n for n in self.nodes
@@ -201,6 +204,41 @@ class Run:
                 # a restarted station must honour the cuts still in force
                 self.pending.append((now + 2.0, "reapply", fault))
                 self.pending.sort(key=lambda item: item[0])
+
+    def take_live_faults(self, monitor: MissionMonitor, now: float | None) -> None:
+        """Apply the faults ``tools/qf_fault.py kill`` asked for, and answer each request.
+
+        :param now: mission time [s]; None before the mission clock started.
+        """
+        while monitor.fault_requests:
+            text = monitor.fault_requests.pop(0)
+            try:
+                request = json.loads(text)
+                request_id, raw = str(request["id"]), request["fault"]
+            except (ValueError, KeyError, TypeError) as error:
+                print(f"[fault] refused a live request {text[:80]!r}: {error}", flush=True)
+                continue
+            if not monitor.first_time(request_id):
+                ok, line = self.live_results.get(request_id, (False, "still being applied"))
+                monitor.answer_fault(request_id, ok, line)
+                continue
+            try:
+                fault = parse_live_fault(raw, self.mission)
+                if now is None:
+                    raise ValueError("the mission has not started yet")
+            except ValueError as error:
+                ok, line = False, str(error)
+            else:
+                fault = replace(fault, at=now)
+                self.apply(monitor, "begin", fault, now)
+                if fault.restart_after is not None:
+                    self.pending.append((fault.until, "restart", fault))
+                    self.pending.sort(key=lambda item: item[0])
+                ok, line = True, f"applied at mission time {now:.2f} s: {raw}"
+            print(f"[fault] live request {raw}: {'applied' if ok else 'refused: ' + line}",
+                  flush=True)
+            self.live_results[request_id] = (ok, line)
+            monitor.answer_fault(request_id, ok, line)
 
     def fault_process(self, fault: object) -> proc.NodeProcess:
         """The process a station or kill fault acts on."""

@@ -8,6 +8,11 @@ absolute, so a node can be started in any namespace and still meet the others.
 from __future__ import annotations
 
 WORLD_FRAME = "world"
+FAULT_REQUEST_TOPIC = "/qf/fault_request"
+"""``std_msgs/String``, JSON ``{"id": ..., "fault": {...}}``: a live fault for run_mission
+(``tools/qf_fault.py kill``); the fault mapping as in a mission's ``faults:``, without ``at``."""
+FAULT_RESULT_TOPIC = "/qf/fault_result"
+"""``std_msgs/String``, JSON ``{"id": ..., "ok": bool, "line": ...}``: run_mission's answer."""
 
 
 def formation_namespace(formation: int) -> str:

@@ -39,6 +39,7 @@ from qf_ground_station.planner.fleet import (
 from qf_ground_station.planner.mission_file import (
     MISSION_NAME_PATTERN,
     load_mission,
+    parse_live_fault,
     parse_mission,
 )
 from qf_ground_station.planner.model import (
@@ -77,6 +78,7 @@ __all__ = [
     'Fault',
     'FaultKind',
     'FleetError',
+    'parse_live_fault',
     'Footprint',
     'FormationPlan',
     'Leg',

@@ -669,3 +669,23 @@ def _parse_kill(raw: dict[str, Any], path: str, mission: Mission, agents: set[in
                                        f'found {formation}')
     return Fault(at, FaultKind.KILL, agent=agent, formation=formation, target=str(target),
                  restart_after=restart_after)
+
+
+def parse_live_fault(raw: Any, mission: Mission) -> Fault:
+    """One fault asked for during a run (``tools/qf_fault.py``), checked as a mission's.
+
+    :param raw: a fault mapping as in ``faults:`` without ``at`` (it applies now).
+    :param mission: the mission flown.
+    :return: the fault, with ``at`` = 0 (the caller sets the time it applies).
+    :raises MissionError: as :func:`parse_mission` would, the path starting ``fault``.
+    """
+    if not isinstance(raw, dict):
+        raise MissionError('live fault', 'fault', f'expected a mapping, found {_type_name(raw)}')
+    if 'at' in raw:
+        raise MissionError('live fault', 'fault.at', 'a live fault applies now: give no at')
+    try:
+        (fault,) = _parse_faults([{**raw, 'at': 0}], mission)
+    except _FieldError as error:
+        raise MissionError('live fault', error.path.replace('faults[0]', 'fault'),
+                           error.detail) from None
+    return fault
