@@ -1,9 +1,9 @@
 # Crash matrix in one short run (about 30 s; test/integration/test_crashes.py):
-# quad2's uplink is cut from 8 s, so it flies on its neighbours' relays; quad1's
-# agent is killed at 16 s and restarted at 22 s (its plant holds; quad2 switches
-# to quad3's relays); the recorder is killed at 19 s and restarted at 20 s (next
-# split of the same bag); quad3's plant is killed at 25 s for good (its agent
-# reports no odometry and stops relaying).
+# quad2's uplink is cut from 8 s, so it flies on its neighbours' relays; the
+# recorder is killed at 11 s and restarted at 12 s (next split of the same bag);
+# quad1's agent is killed at 16 s and restarted at 22 s (its plant holds; quad2
+# switches to quad3's relays); quad3's plant is killed at 25 s for good (its
+# agent reports no odometry and stops relaying).
 # Format: docs/mission-format.md. Units: m, s, rad, kg; world frame ENU, z up.
 mission:
   name: test_crashes
@@ -31,5 +31,5 @@ formations:
 faults:
   - {at: 8, kind: cut_uplink, agent: 2}
   - {at: 16, kind: kill, target: agent, agent: 1, restart_after: 6}
-  - {at: 19, kind: kill, target: recorder, restart_after: 1}
+  - {at: 11, kind: kill, target: recorder, restart_after: 1}
   - {at: 25, kind: kill, target: plant, agent: 3}

@@ -59,6 +59,8 @@ class Recorder(Node):
         if not bag_path:
             raise ValueError("recorder: parameter bag_path is required (the bag folder to create)")
         self._bag = BagWriter(Path(bag_path), qf_typestore(), append=s.append)
+        # a recorder restarted into a running sim-time run records from its first /clock
+        self._wait_for_clock = s.append and bool(self.get_parameter("use_sim_time").value)
         self._recorded: dict[str, Subscription] = {}
         self._refused: set[str] = set()
         self._discover()
@@ -92,7 +94,11 @@ class Recorder(Node):
             )
 
     def _on_message(self, topic: str, data: bytes) -> None:
-        self._bag.write(topic, self.get_clock().now().nanoseconds, data)
+        stamp = self.get_clock().now().nanoseconds
+        if stamp == 0 and self._wait_for_clock:
+            return  # appended on sim time: no /clock yet, a 0 stamp would go back in time
+        self._wait_for_clock = False
+        self._bag.write(topic, stamp, data)
 
     def destroy_node(self) -> None:
         self._bag.close()
