@@ -1,0 +1,45 @@
+"""Which process a kill acts on in each layout, and which quadcopters a run has lost."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from qf_bringup.run import Run
+from qf_ground_station.planner import load_mission, parse_live_fault
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSION = ROOT / "missions" / "test_crashes.yaml"
+
+
+def run(tmp_path: Path, layout: str) -> Run:
+    return Run(load_mission(MISSION), MISSION, tmp_path / "bag", 1, layout)
+
+
+def test_in_a_composed_layout_a_kill_takes_every_node_of_the_process(tmp_path: Path) -> None:
+    composed = run(tmp_path, "per-formation")
+    fault = parse_live_fault({"kind": "kill", "target": "agent", "agent": 1}, composed.mission)
+    target = composed.fault_process(fault)
+    assert target.label == "container_formation1"
+    assert composed.hosted(target) == (
+        " with every node it hosts: /formation1/quad1/plant, /formation1/quad1/agent, "
+        "/formation1/quad2/plant, /formation1/quad2/agent, /formation1/quad3/plant, "
+        "/formation1/quad3/agent")
+    alone = run(tmp_path / "b", "per-node")
+    target = alone.fault_process(fault)
+    assert target.label == "/formation1/quad1/agent" and alone.hosted(target) == ""
+    recorder = parse_live_fault({"kind": "kill", "target": "recorder"}, alone.mission)
+    assert alone.fault_process(recorder).label == "/recorder"
+
+
+def test_a_quadcopter_is_lost_when_its_node_is_killed_with_no_restart_to_come(
+        tmp_path: Path) -> None:
+    r = run(tmp_path, "per-node")
+    # the mission's faults: quad1's agent comes back, quad3's plant does not
+    assert [(at, edge) for at, edge, _ in r.pending] == [
+        (8.0, "begin"), (11.0, "begin"), (12.0, "restart"), (16.0, "begin"), (22.0, "restart"),
+        (25.0, "begin")]
+    r.crashes.on_kill("/formation1/quad1/agent")
+    r.crashes.on_kill("/formation1/quad3/plant")
+    assert r.lost_quads == {3}  # quad1's restart is still pending
+    r.pending = [p for p in r.pending if p[1] != "restart"]
+    assert r.lost_quads == {1, 3}
