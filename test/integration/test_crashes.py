@@ -111,6 +111,9 @@ def test_a_respawned_agent_resumes_bumplessly_and_rejoins_the_lockstep_barrier(
     upsilon = np.array([first.thrust, first.tau_yaw, first.tau_pitch, first.tau_roll])
     print(f"respawned agent: first control at t = {flight.t(first):.2f} s, "
           f"|Y| = {np.linalg.norm(upsilon):.4f}")
+    for m in after[:12]:
+        print(f"  t = {flight.t(m):.2f} s: Y = {m.thrust:.3f} N, {m.tau_yaw:.3f}, "
+              f"{m.tau_pitch:.3f}, {m.tau_roll:.3f} rad/s2")
     assert flight.t(first) >= AGENT_RESTART
     assert np.linalg.norm(upsilon) < FIRST_CONTROL
     assert "/formation1/quad1/agent: no acknowledgement" in crashes.stdout
@@ -121,7 +124,7 @@ def test_the_station_and_neighbours_see_the_dead_agent(flight: Flight) -> None:
     station = "/formation1/ground_station/status"
     dead = flight.during(station, AGENT_KILL + 1.5, AGENT_RESTART)
     assert dead and all(1 in m.agents_lost for m in dead)
-    assert all(not m.agents_lost for m in flight.during(station, 5.0, AGENT_KILL))
+    assert all(len(m.agents_lost) == 0 for m in flight.during(station, 5.0, AGENT_KILL))
     back = flight.during(station, AGENT_RESTART + 5.0, math.inf)
     assert back and all(1 not in m.agents_lost for m in back)
     q2 = "/formation1/quad2/status"

@@ -1,8 +1,7 @@
 """Agent node ``/formation{F}/quad{i}/agent``: one quadcopter's on-board controller.
 
-A timer on the node clock runs the control period (:mod:`qf_agent.agent_core`) on
-the commands the signature gate admits (:mod:`qf_common.signing`); the node
-relays direct commands and publishes its status (lockstep: :mod:`qf_common.lockstep`).
+A node-clock timer runs the control period (:mod:`qf_agent.agent_core`) on the commands
+the signature gate admits (:mod:`qf_common.signing`), relays and reports (lockstep too).
 """
 
 from __future__ import annotations
@@ -168,6 +167,8 @@ class AgentNode(Node):
         if self._inputs.inbox is not None and self._odometry_ns not in (now_ns, -1):
             log.error(f"quad{agent}: lockstep: odometry stamped {self._odometry_ns} ns at tick "
                       f"{now_ns} ns (sim time is exact)", throttle_duration_sec=LOG_THROTTLE)
+        if self._control_pub.get_subscription_count() == 0:
+            return  # no plant listens yet (a restart): a law run now would wind up for nobody
         period = self.core.step(now_ns * 1e-9)
         if period is None:
             return  # no fresh odometry: nothing to control on
