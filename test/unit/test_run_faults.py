@@ -43,3 +43,23 @@ def test_a_quadcopter_is_lost_when_its_node_is_killed_with_no_restart_to_come(
     assert r.lost_quads == {3}  # quad1's restart is still pending
     r.pending = [p for p in r.pending if p[1] != "restart"]
     assert r.lost_quads == {1, 3}
+
+
+def test_a_restarted_recorder_appends_and_a_restarted_plant_starts_where_it_was_seen(
+        tmp_path: Path) -> None:
+    from geometry_msgs.msg import Point
+
+    from qf_bringup.monitor import Seen
+    from qf_interfaces.msg import AgentStatus
+
+    r = run(tmp_path, "per-quadcopter")
+    recorder = r.process("recorder")
+    assert "append" not in recorder.nodes[0].parameters
+    r.prepare_restart(recorder, {})
+    assert recorder.nodes[0].parameters["append"] is True
+    quad = r.process("plant", 1, 2)
+    plant = next(n for n in quad.nodes if n.kind == "plant")
+    r.prepare_restart(quad, {2: Seen(AgentStatus(position=Point(x=float("nan"))), 0.0)})
+    assert plant.parameters["initial_position"] == [16.0, -15.0, 0.0]  # no position: start
+    r.prepare_restart(quad, {2: Seen(AgentStatus(position=Point(x=3.0, y=4.0, z=9.5)), 0.0)})
+    assert plant.parameters["initial_position"] == [3.0, 4.0, 9.5]

@@ -25,7 +25,7 @@ from qf_ground_station.planner import Mission, parse_live_fault
 from . import processes as proc
 from .crashes import DEFAULT_RESPAWN_LIMIT, CrashBook
 from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
-from .monitor import MissionMonitor, fmt
+from .monitor import MissionMonitor, Seen, fmt
 
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
 REAPPLY_TRIES = 10
@@ -258,21 +258,29 @@ class Run:
         return f" with every node it hosts: {', '.join(n.name for n in process.nodes)}"
 
     def restart(self, process: proc.NodeProcess, monitor: MissionMonitor) -> None:
-        """Start a dead process again: the recorder into the next split of its bag, a plant
-        at rest where its quadcopter was last reported (the simulator's state died with it).
+        """Start a dead process again (:meth:`prepare_restart`)."""
+        self.prepare_restart(process, monitor.agents)
+        proc.start(process, self.log_dir, self.env)
+        self.crashes.on_restart(process.label)
+
+    @staticmethod
+    def prepare_restart(process: proc.NodeProcess, agents: dict[int, Seen]) -> None:
+        """The parameters a process restarts with: the recorder records the next split of
+        its bag, a plant starts at rest where its quadcopter was last reported (the
+        simulator's state died with it; on the ground if never reported).
+
+        :param agents: the monitor's latest status per quadcopter.
         """
         for node in process.nodes:
             if node.kind == "recorder":
                 node.parameters["append"] = True
             elif node.kind == "plant":
-                seen = monitor.agents.get(node.agent)
+                seen = agents.get(node.agent)
                 position = getattr(getattr(seen, "message", None), "position", None)
                 if position is not None and all(math.isfinite(v) for v in
                                                 (position.x, position.y, position.z)):
                     node.parameters["initial_position"] = [
                         float(position.x), float(position.y), max(float(position.z), 0.0)]
-        proc.start(process, self.log_dir, self.env)
-        self.crashes.on_restart(process.label)
 
     def supervise(self, monitor: MissionMonitor, wall: float) -> list[str]:
         """Respawn what died unexpectedly, with backoff and limit (:mod:`.crashes`).
