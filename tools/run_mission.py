@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     monitor = MissionMonitor(run.quads, list(mission.formation_ids),
                              lockstep.barrier if lockstep else None, live_faults=True)
     if lockstep:
-        lockstep.monitor = monitor
+        lockstep.monitor, lockstep.stopping = monitor, lambda: stop.requested
     end_time = args.duration if args.duration else mission.duration + args.settle
     result = 1
     rtf = float("nan")
@@ -202,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
                 monitor.spin_once(0.05)
                 clock = run.mission_clock(monitor)
             else:
-                for line in lockstep.advance():
+                for line in lockstep.advance(run.take_rejoining()):
                     print(line, flush=True)
                 clock = run.mission_clock(monitor, lockstep.now)
                 if lockstep.now > 3 * end_time + args.startup_timeout + 60:

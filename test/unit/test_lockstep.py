@@ -92,3 +92,15 @@ def test_expected_subscribers_count_every_reader_of_a_quadcopter() -> None:
     assert set(participants(nodes).values()) == {"plant", "agent", "ground_station"}
     assert all(n.parameters["use_sim_time"] for n in nodes)
     assert all(n.parameters.get("lockstep") for n in nodes if n.kind != "recorder")
+
+
+def test_barrier_awaits_restarted_participants_until_they_announce_again() -> None:
+    barrier = Barrier(dict(NODES), timeout=2.0)
+    for name in NODES:
+        barrier.on_ack(name, 0)
+    barrier.expect_rejoin(["/f1/q1/agent", "/recorder"])  # the recorder takes no part
+    assert barrier.awaited() == ["/f1/q1/agent"] and not barrier.all_announced
+    barrier.on_ack("/f1/q1/plant", 50)
+    assert barrier.awaited() == ["/f1/q1/agent"]
+    barrier.on_ack("/f1/q1/agent", 0)  # the new process announces itself
+    assert barrier.awaited() == [] and barrier.all_announced

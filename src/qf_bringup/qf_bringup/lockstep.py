@@ -5,7 +5,10 @@ feeds a :class:`Barrier` with the acknowledgements it receives; the barrier says
 when the next message may go out. A participant that does not acknowledge
 within ``timeout`` wall seconds is declared dead and no longer waited for; any
 acknowledgement or announcement from it takes it back in. So a killed node
-costs the run one timeout, and never stalls it.
+costs the run one timeout, and never stalls it. A participant the run restarts
+is expected back (:meth:`Barrier.expect_rejoin`): the clock waits for its
+announcement before the next step, so it rejoins at the same sim time whatever
+the machine's load made its start-up cost in wall time.
 """
 
 from __future__ import annotations
@@ -39,6 +42,19 @@ class Barrier:
     waiting: set[str] = field(default_factory=set)
     expected_ns: int = -1
     began: float = 0.0
+    rejoining: set[str] = field(default_factory=set)  #: restarted, not announced since
+
+    def expect_rejoin(self, names: Iterable[str]) -> None:
+        """These participants were restarted: wait for their announcement (:meth:`awaited`)."""
+        for name in names:
+            if name in self.participants:
+                self.announced.discard(name)
+                self.rejoining.add(name)
+
+    def awaited(self) -> list[str]:
+        """Restarted participants that have not announced themselves yet."""
+        self.rejoining -= self.announced
+        return sorted(self.rejoining)
 
     @property
     def all_announced(self) -> bool:

@@ -30,6 +30,7 @@ from .monitor import MissionMonitor, Seen, fmt
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
 REAPPLY_TRIES = 10
 LOST_AFTER = 1.0  # [s] an agent status older than this shows the agent LOST
+REJOIN_TIMEOUT = 60.0  # [s; wall] longest hold of the lockstep clock for a restarted node
 RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
 CLOCKS: tuple[str, ...] = ("wall", "lockstep")
 """``run_mission.py --clock``: real time, or lockstep sim time over ``/clock``."""
@@ -114,6 +115,7 @@ class Run:
         self.cut_relays: dict[int, set[int]] = {}
         self.crashes = CrashBook(respawn_limit)
         self.live_results: dict[str, tuple[bool, str]] = {}  # live request id -> answer
+        self.rejoining: set[str] = set()  # restarted nodes, for the lockstep clock
 
     def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
         return next(n for n in self.nodes
@@ -262,6 +264,12 @@ class Run:
         self.prepare_restart(process, monitor.agents)
         proc.start(process, self.log_dir, self.env)
         self.crashes.on_restart(process.label)
+        self.rejoining.update(n.name for n in process.nodes)
+
+    def take_rejoining(self) -> list[str]:
+        """Nodes restarted since the last call (the lockstep clock waits for them)."""
+        names, self.rejoining = sorted(self.rejoining), set()
+        return names
 
     @staticmethod
     def prepare_restart(process: proc.NodeProcess, agents: dict[int, Seen]) -> None:
@@ -388,6 +396,7 @@ class LockstepClock:
         self.now_ns = 0
         self._wall0: float | None = None
         self.monitor: MissionMonitor | None = None
+        self.stopping: Callable[[], bool] = lambda: False  # a stop request ends a hold
 
     @property
     def now(self) -> float:
@@ -407,22 +416,43 @@ class LockstepClock:
         missing = sorted(set(self.barrier.participants) - self.barrier.announced)
         return missing + self.monitor.matched(self.expected)
 
-    def advance(self) -> list[str]:
+    def advance(self, restarted: list[str] | None = None) -> list[str]:
         """One step: the plants integrate [t, t + h], then tick t + h.
 
+        :param restarted: nodes (re)started since the last step: the step waits until
+            they have announced themselves, at most :data:`REJOIN_TIMEOUT` wall seconds.
         :return: lines to print (participants declared dead or taken back).
         """
         assert self.monitor is not None
         if self._wall0 is None:
             self._wall0 = time.monotonic()
+        self.barrier.expect_rejoin(restarted or [])
+        lines = self._await_rejoin()
         stamp = self.now_ns + STEP_NS
-        lines = self._phase(STEP_PHASE, stamp, self.monitor.publish_step)
+        lines += self._phase(STEP_PHASE, stamp, self.monitor.publish_step)
         lines += self._phase(TICK_PHASE, stamp, self.monitor.publish_clock)
         self.now_ns = stamp
         if self.max_speed is not None:
             ahead = self.now / self.max_speed - (time.monotonic() - self._wall0)
             if ahead > 0:
                 time.sleep(ahead)
+        return lines
+
+    def _await_rejoin(self) -> list[str]:
+        """Hold the clock until restarted participants announce themselves (or time out)."""
+        assert self.monitor is not None
+        if not self.barrier.awaited():
+            return []
+        start = time.monotonic()
+        while (waiting := self.barrier.awaited()) and not self.stopping():
+            if time.monotonic() - start > REJOIN_TIMEOUT:
+                self.barrier.rejoining.clear()
+                return [f"[lockstep t={self.now:.2f} s] {', '.join(waiting)}: restarted but "
+                        f"not back after {REJOIN_TIMEOUT:g} s; the clock goes on without it"]
+            self.monitor.spin_once(0.02)
+        lines = [f"[lockstep t={self.now:.2f} s] clock held {time.monotonic() - start:.1f} s "
+                 "for restarted participants to rejoin"] + self.monitor.events
+        self.monitor.events.clear()
         return lines
 
     def _phase(self, phase: str, stamp: int, send: Callable[[int], None]) -> list[str]:
