@@ -63,3 +63,14 @@ def test_a_restarted_recorder_appends_and_a_restarted_plant_starts_where_it_was_
     assert plant.parameters["initial_position"] == [16.0, -15.0, 0.0]  # no position: start
     r.prepare_restart(quad, {2: Seen(AgentStatus(position=Point(x=3.0, y=4.0, z=9.5)), 0.0)})
     assert plant.parameters["initial_position"] == [3.0, 4.0, 9.5]
+
+
+def test_qf_fault_kill_refuses_a_target_without_its_number_before_touching_ros() -> None:
+    import subprocess
+    import sys
+
+    for args, expected in ((["kill", "station"], "kill station: expected its formation number"),
+                           (["kill", "recorder", "2"], "kill recorder: takes no number")):
+        result = subprocess.run([sys.executable, str(ROOT / "tools" / "qf_fault.py"), *args],
+                                capture_output=True, text=True, timeout=60)
+        assert result.returncode == 2 and expected in result.stderr, result.stderr
