@@ -23,7 +23,7 @@ from rosbags.highlevel import AnyReader
 from .conftest import FlownMission, fly
 
 AGENT_KILL, AGENT_RESTART = 16.0, 22.0  # [s] mission time (the mission file's faults)
-RECORDER_KILL = 11.0
+RECORDER_KILL, RECORDER_RESTART_AFTER = 11.0, 1.0
 PLANT_KILL = 25.0
 CONTROL_TIMEOUT = 0.5  # [s] the plant's control_timeout: then its failsafe holds
 ODOMETRY_TIMEOUT = 0.5  # [s] the agent's odometry_timeout
@@ -114,7 +114,7 @@ def test_a_respawned_agent_resumes_bumplessly_and_rejoins_the_lockstep_barrier(
     for m in after[:12]:
         print(f"  t = {flight.t(m):.2f} s: Y = {m.thrust:.3f} N, {m.tau_yaw:.3f}, "
               f"{m.tau_pitch:.3f}, {m.tau_roll:.3f} rad/s2")
-    assert flight.t(first) >= AGENT_RESTART
+    assert AGENT_RESTART <= flight.t(first) < AGENT_RESTART + 0.5  # the clock waited for it
     assert np.linalg.norm(upsilon) < FIRST_CONTROL
     assert "/formation1/quad1/agent: no acknowledgement" in crashes.stdout
     assert "/formation1/quad1/agent acknowledges again: taken back" in crashes.stdout
@@ -166,5 +166,6 @@ def test_the_restarted_recorder_writes_the_next_split_and_the_bag_reads_whole(
     assert spans[0][1] <= spans[1][0], f"split 1 goes back in time: {spans}"
     gap = (spans[1][0] - spans[0][1]) * 1e-9
     print(f"recorder: splits {spans}, {gap:.2f} s of sim time not recorded")
+    assert gap < RECORDER_RESTART_AFTER + 0.5  # the clock held for the restarted recorder
     odom = [flight.t(m) for m in flight.by_topic["/formation1/quad1/odom"]]
     assert min(odom) < RECORDER_KILL and max(odom) > PLANT_KILL

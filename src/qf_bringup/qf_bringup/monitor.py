@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -117,6 +118,11 @@ class MissionMonitor(Node):
     def matched(self, expected: dict[str, int]) -> list[str]:
         """Topics with fewer subscribers than ``expected`` (topic -> count) says."""
         return [t for t, n in expected.items() if self.count_subscribers(t) < n]
+
+    def unrecorded(self, topics: Iterable[str], recorder: str = "recorder") -> list[str]:
+        """Topics with a publisher that node ``recorder`` does not subscribe to (yet)."""
+        return [t for t in topics if self.count_publishers(t) > 0 and not any(
+            info.node_name == recorder for info in self.get_subscriptions_info_by_topic(t))]
 
     def mission_time(self, formation: int, sim_now: float | None = None) -> float | None:
         """Mission time of ``formation`` from whichever station covers it (fresh reports only).

@@ -397,6 +397,7 @@ class LockstepClock:
         self._wall0: float | None = None
         self.monitor: MissionMonitor | None = None
         self.stopping: Callable[[], bool] = lambda: False  # a stop request ends a hold
+        self._recorder_back = False  # a restarted recorder is subscribing again
 
     @property
     def now(self) -> float:
@@ -427,6 +428,7 @@ class LockstepClock:
         if self._wall0 is None:
             self._wall0 = time.monotonic()
         self.barrier.expect_rejoin(restarted or [])
+        self._recorder_back = self._recorder_back or "/recorder" in (restarted or [])
         lines = self._await_rejoin()
         stamp = self.now_ns + STEP_NS
         lines += self._phase(STEP_PHASE, stamp, self.monitor.publish_step)
@@ -438,20 +440,32 @@ class LockstepClock:
                 time.sleep(ahead)
         return lines
 
-    def _await_rejoin(self) -> list[str]:
-        """Hold the clock until restarted participants announce themselves (or time out)."""
+    def _awaited(self) -> list[str]:
+        """Restarted participants not announced yet, and topics a restarted recorder lacks."""
         assert self.monitor is not None
-        if not self.barrier.awaited():
+        waiting = self.barrier.awaited()
+        if self._recorder_back:
+            missing = self.monitor.unrecorded(self.expected)
+            self._recorder_back = bool(missing)
+            waiting += [f"/recorder ({len(missing)} topics)"] if missing else []
+        return waiting
+
+    def _await_rejoin(self) -> list[str]:
+        """Hold the clock until restarted participants announce themselves and a restarted
+        recorder subscribes to every topic that has a publisher (or time out)."""
+        assert self.monitor is not None
+        if not self._awaited():
             return []
         start = time.monotonic()
-        while (waiting := self.barrier.awaited()) and not self.stopping():
+        while (waiting := self._awaited()) and not self.stopping():
             if time.monotonic() - start > REJOIN_TIMEOUT:
                 self.barrier.rejoining.clear()
+                self._recorder_back = False
                 return [f"[lockstep t={self.now:.2f} s] {', '.join(waiting)}: restarted but "
                         f"not back after {REJOIN_TIMEOUT:g} s; the clock goes on without it"]
             self.monitor.spin_once(0.02)
         lines = [f"[lockstep t={self.now:.2f} s] clock held {time.monotonic() - start:.1f} s "
-                 "for restarted participants to rejoin"] + self.monitor.events
+                 "for restarted nodes to rejoin"] + self.monitor.events
         self.monitor.events.clear()
         return lines
 
