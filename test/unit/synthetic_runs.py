@@ -146,7 +146,7 @@ class SyntheticBag:
             formation_error=self.vector(error), control_effort=0.0, nearest_neighbour=0,
             nearest_neighbour_distance=math.nan, geofence_clamped=False,
             separation_hold=False, refused_inputs=0, refused_unsigned=0, refused_bad_signature=0,
-            refused_replayed=0, refused_out_of_window=0)
+            refused_replayed=0, refused_out_of_window=0, odometry_age=0.0, odometry_lost=False)
         self.add(f"/formation{formation}/quad{agent}/status", "qf_interfaces/msg/AgentStatus",
                  t, msg)
 
@@ -173,7 +173,8 @@ class SyntheticBag:
             covering_mission_time=np.full(len(cover), float(mission_time)),
             covering_altitude=np.full(len(cover), float(altitude)), phase=phase,
             mission_time=float(mission_time), commanded_altitude=float(altitude),
-            altitude_hold=False, note=note, refused_heartbeats=0, session=1, seq=1,
+            altitude_hold=False, note=note, agents_lost=np.array([], dtype=np.uint32),
+            refused_heartbeats=0, session=1, seq=1,
             signature=np.zeros(32, dtype=np.uint8))
         self.add(f"/formation{formation}/ground_station/status",
                  "qf_interfaces/msg/GroundStationStatus", t, msg)

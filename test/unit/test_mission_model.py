@@ -58,7 +58,7 @@ def test_fault_lasts_its_duration_or_to_the_end() -> None:
 
 def test_words_of_the_model_compare_equal_to_the_file_strings() -> None:
     assert [kind.value for kind in FaultKind] == ['cut_uplink', 'cut_relay', 'stop_station',
-                                                  'restart_station']
+                                                  'restart_station', 'kill']
     assert FaultKind.CUT_RELAY == 'cut_relay' and f'{FaultKind.CUT_RELAY}' == 'cut_relay'
     assert FORMATION.scheme == 'model_following' and SWEEP.phase == 'sweep'
 
