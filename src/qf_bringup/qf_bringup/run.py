@@ -349,7 +349,9 @@ class Run:
                          + (f" dead:{','.join(dead)}" if dead else ""))
         for formation in self.mission.formation_ids:
             seen = monitor.stations.get(formation)
-            if seen is not None:
+            if self.quad_process_dead("ground_station", formation, 0):
+                parts.append(f"GS{formation}:DEAD")
+            elif seen is not None:
                 msg: Any = seen.message
                 covering = ",".join(map(str, msg.covering)) or "-"
                 lost = ",".join(f"q{a}" for a in msg.agents_lost)
