@@ -120,3 +120,13 @@ def test_barrier_waits_longer_for_a_live_participant_when_the_run_is_slow() -> N
     assert barrier.complete(wall + 0.5 * PACE_FACTOR) == (True, ["/f1/q1/plant"])
     barrier.pace.extend([FIRST_WAIT] * 50)  # a crawling run: a hang still ends
     assert barrier.wait == FIRST_WAIT
+def test_barrier_awaits_restarted_participants_until_they_announce_again() -> None:
+    barrier = Barrier(dict(NODES), timeout=2.0)
+    for name in NODES:
+        barrier.on_ack(name, 0)
+    barrier.expect_rejoin(["/f1/q1/agent", "/recorder"])  # the recorder takes no part
+    assert barrier.awaited() == ["/f1/q1/agent"] and not barrier.all_announced
+    barrier.on_ack("/f1/q1/plant", 50)
+    assert barrier.awaited() == ["/f1/q1/agent"]
+    barrier.on_ack("/f1/q1/agent", 0)  # the new process announces itself
+    assert barrier.awaited() == [] and barrier.all_announced

@@ -6,7 +6,10 @@ when the next message may go out. A participant that does not acknowledge
 within the timeout is declared dead and no longer waited for; any
 acknowledgement or announcement from it takes it back in. A participant whose
 process has exited (killed, crashed) is declared dead at once, so a killed node
-costs the run nothing and never stalls it.
+costs the run nothing and never stalls it. A participant the run restarts is
+expected back (:meth:`Barrier.expect_rejoin`): the clock waits for its
+announcement before the next step, so it rejoins at the same sim time whatever
+the machine's load made its start-up cost in wall time.
 
 The timeout is a floor: a live process that is merely slow is not dead. On a
 loaded machine (or with a large fleet on few cores) a phase can take seconds of
@@ -71,6 +74,19 @@ class Barrier:
         if not self.pace:
             return max(self.timeout, FIRST_WAIT)
         return max(self.timeout, min(FIRST_WAIT, PACE_FACTOR * statistics.median(self.pace)))
+    rejoining: set[str] = field(default_factory=set)  #: restarted, not announced since
+
+    def expect_rejoin(self, names: Iterable[str]) -> None:
+        """These participants were restarted: wait for their announcement (:meth:`awaited`)."""
+        for name in names:
+            if name in self.participants:
+                self.announced.discard(name)
+                self.rejoining.add(name)
+
+    def awaited(self) -> list[str]:
+        """Restarted participants that have not announced themselves yet."""
+        self.rejoining -= self.announced
+        return sorted(self.rejoining)
 
     @property
     def all_announced(self) -> bool:

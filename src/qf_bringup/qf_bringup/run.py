@@ -7,23 +7,30 @@ starts and stops the nodes.
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import signal
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from qf_common.lockstep import STEP_NS
 from qf_common.signing import write_run_keys
-from qf_ground_station.planner import Mission
+from qf_common.stamps import seconds
+from qf_ground_station.planner import Mission, parse_live_fault
 
 from . import processes as proc
+from .crashes import DEFAULT_RESPAWN_LIMIT, CrashBook
 from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
-from .monitor import MissionMonitor, fmt
+from .monitor import MissionMonitor, Seen, fmt
 
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
 REAPPLY_TRIES = 10
+LOST_AFTER = 1.0  # [s] an agent status older than this shows the agent LOST
+REJOIN_TIMEOUT = 60.0  # [s; wall] longest hold of the lockstep clock for a restarted node
 RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
 EXIT_CHECK_AFTER = 0.05  # [s; wall] a phase waits this long before it looks for exited processes
 CLOCKS: tuple[str, ...] = ("wall", "lockstep")
@@ -72,11 +79,12 @@ class Run:
     :param layout: one of :data:`qf_bringup.processes.LAYOUTS`.
     :param executor: executor of composed processes (``single`` or ``events``).
     :param clock: one of :data:`CLOCKS`.
+    :param respawn_limit: respawns per process that dies unexpectedly (:mod:`.crashes`).
     """
 
     def __init__(self, mission: Mission, mission_file: Path, bag: Path, domain: int,
                  layout: str = "per-node", executor: str = "single",
-                 clock: str = "wall") -> None:
+                 clock: str = "wall", respawn_limit: int = DEFAULT_RESPAWN_LIMIT) -> None:
         self.mission, self.bag, self.layout, self.clock = mission, bag, layout, clock
         self.log_dir = bag.parent / f".{bag.name}.logs"
         self.env = proc.run_environment(domain)
@@ -101,9 +109,14 @@ class Run:
             self.pending.append((fault.at, "begin", fault))
             if fault.duration is not None and fault.kind in ("cut_uplink", "cut_relay"):
                 self.pending.append((fault.until, "end", fault))
+            if fault.kind == "kill" and fault.restart_after is not None:
+                self.pending.append((fault.until, "restart", fault))
         self.pending.sort(key=lambda item: item[0])
         self.cut_uplinks: set[int] = set()
         self.cut_relays: dict[int, set[int]] = {}
+        self.crashes = CrashBook(respawn_limit)
+        self.live_results: dict[str, tuple[bool, str]] = {}  # live request id -> answer
+        self.rejoining: set[str] = set()  # restarted nodes, for the lockstep clock
 
     def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
         return next(n for n in self.nodes
@@ -130,7 +143,7 @@ class Run:
             if p.popen is None:
                 continue
             code = p.popen.returncode
-            killed_by_fault = p.kind == "ground_station" and code == -signal.SIGKILL
+            killed_by_fault = p.label in self.crashes.killed and code == -signal.SIGKILL
             # 128 + signal: stopped before rclpy was up (qf_common.bootstrap), also clean
             stopped_early = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
             if code != 0 and not killed_by_fault and not stopped_early:
@@ -171,22 +184,146 @@ class Run:
             src, dst = fault.from_agent, fault.to_agent  # type: ignore[attr-defined]
             cut = self.cut_relays.setdefault(dst, set())
             (cut.add if edge == "begin" else cut.discard)(src)
-            target = self.node("agent", self.mission.formation_of(dst).id, dst)
-            error = monitor.set_parameter(target.name, "cut_relays_from", sorted(cut) or [0])
+            receiver = self.node("agent", self.mission.formation_of(dst).id, dst)
+            error = monitor.set_parameter(receiver.name, "cut_relays_from", sorted(cut) or [0])
             print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""),
                   flush=True)
-        elif kind == "stop_station":
-            station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
-            proc.kill(station)
-            print(f"{say}: killed {station.name} (kill -9)", flush=True)
-        elif kind == "restart_station":
-            station = self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
-            if not station.running:
-                proc.start(station, self.log_dir, self.env)
-            print(f"{say}: restarted {station.name}", flush=True)
-            if self.cut_uplinks:  # a restarted station must honour the cuts still in force
+        elif kind in ("stop_station", "kill") and edge == "begin":
+            target = self.fault_process(fault)
+            if not target.running:
+                print(f"{say}: {target.name} is not running; nothing to kill", flush=True)
+                return
+            proc.kill(target)
+            self.crashes.on_kill(target.label)
+            print(f"{say}: killed {target.name} (kill -9){self.hosted(target)}", flush=True)
+        elif kind in ("restart_station", "kill"):
+            target = self.fault_process(fault)
+            if target.running:
+                print(f"{say}: {target.name} is running already", flush=True)
+                return
+            self.restart(target, monitor)
+            print(f"{say}: restarted {target.name}{self.hosted(target)}", flush=True)
+            if self.cut_uplinks and any(n.kind == "ground_station" for n in target.nodes):
+                # a restarted station must honour the cuts still in force
                 self.pending.append((now + 2.0, "reapply", fault))
                 self.pending.sort(key=lambda item: item[0])
+
+    def take_live_faults(self, monitor: MissionMonitor, now: float | None) -> None:
+        """Apply the faults ``tools/qf_fault.py kill`` asked for, and answer each request.
+
+        :param now: mission time [s]; None before the mission clock started.
+        """
+        while monitor.fault_requests:
+            text = monitor.fault_requests.pop(0)
+            try:
+                request = json.loads(text)
+                request_id, raw = str(request["id"]), request["fault"]
+            except (ValueError, KeyError, TypeError) as error:
+                print(f"[fault] refused a live request {text[:80]!r}: {error}", flush=True)
+                continue
+            if not monitor.first_time(request_id):
+                ok, line = self.live_results.get(request_id, (False, "still being applied"))
+                monitor.answer_fault(request_id, ok, line)
+                continue
+            try:
+                fault = parse_live_fault(raw, self.mission)
+                if now is None:
+                    raise ValueError("the mission has not started yet")
+            except ValueError as error:
+                ok, line = False, str(error)
+            else:
+                fault = replace(fault, at=now)
+                self.apply(monitor, "begin", fault, now)
+                if fault.restart_after is not None:
+                    self.pending.append((fault.until, "restart", fault))
+                    self.pending.sort(key=lambda item: item[0])
+                ok, line = True, f"applied at mission time {now:.2f} s: {raw}"
+            print(f"[fault] live request {raw}: {'applied' if ok else 'refused: ' + line}",
+                  flush=True)
+            self.live_results[request_id] = (ok, line)
+            monitor.answer_fault(request_id, ok, line)
+
+    def fault_process(self, fault: object) -> proc.NodeProcess:
+        """The process a station or kill fault acts on."""
+        target = getattr(fault, "target", None) or "station"
+        if target == "recorder":
+            return self.process("recorder")
+        if target == "station":
+            return self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
+        agent = fault.agent  # type: ignore[attr-defined]
+        return self.process(target, self.mission.formation_of(agent).id, agent)
+
+    @staticmethod
+    def hosted(process: proc.NodeProcess) -> str:
+        """``" with every node it hosts: ..."`` for a composed process, else ``""``."""
+        if len(process.nodes) == 1:
+            return ""
+        return f" with every node it hosts: {', '.join(n.name for n in process.nodes)}"
+
+    def restart(self, process: proc.NodeProcess, monitor: MissionMonitor) -> None:
+        """Start a dead process again (:meth:`prepare_restart`)."""
+        self.prepare_restart(process, monitor.agents)
+        proc.start(process, self.log_dir, self.env)
+        self.crashes.on_restart(process.label)
+        self.rejoining.update(n.name for n in process.nodes)
+
+    def take_rejoining(self) -> list[str]:
+        """Nodes restarted since the last call (the lockstep clock waits for them)."""
+        names, self.rejoining = sorted(self.rejoining), set()
+        return names
+
+    @staticmethod
+    def prepare_restart(process: proc.NodeProcess, agents: dict[int, Seen]) -> None:
+        """The parameters a process restarts with: the recorder records the next split of
+        its bag, a plant starts at rest where its quadcopter was last reported (the
+        simulator's state died with it; on the ground if never reported).
+
+        :param agents: the monitor's latest status per quadcopter.
+        """
+        for node in process.nodes:
+            if node.kind == "recorder":
+                node.parameters["append"] = True
+            elif node.kind == "plant":
+                seen = agents.get(node.agent)
+                position = getattr(getattr(seen, "message", None), "position", None)
+                if position is not None and all(math.isfinite(v) for v in
+                                                (position.x, position.y, position.z)):
+                    node.parameters["initial_position"] = [
+                        float(position.x), float(position.y), max(float(position.z), 0.0)]
+
+    def supervise(self, monitor: MissionMonitor, wall: float) -> list[str]:
+        """Respawn what died unexpectedly, with backoff and limit (:mod:`.crashes`).
+
+        :param wall: now [s; monotonic wall clock of this script].
+        :return: lines to print.
+        """
+        lines = []
+        for p in self.processes:
+            if (p.popen is not None and not p.running
+                    and not self.crashes.expected_dead(p.label)):
+                lines.append(self.crashes.on_exit(p.label, p.popen.returncode, wall).line
+                             + self.hosted(p))
+        for label in self.crashes.due_now(wall):
+            p = next(q for q in self.processes if q.label == label)
+            self.restart(p, monitor)
+            lines.append(f"[respawn] {label} started again")
+        return lines
+
+    def quad_process_dead(self, kind: str, formation: int, agent: int) -> bool:
+        """Whether the process hosting that quadcopter's node has died."""
+        p = self.process(kind, formation, agent)
+        return p.popen is not None and not p.running
+
+    @property
+    def lost_quads(self) -> set[int]:
+        """Quadcopters whose agent or plant is dead for good (killed without a restart, or
+        given up on): they cannot finish in their slots."""
+        dead = self.crashes.killed | self.crashes.given_up
+        pending = {self.fault_process(f).label for _, edge, f in self.pending
+                   if edge == "restart"}
+        return {a for f, a in self.quads
+                if any(self.process(k, f, a).label in dead - pending
+                       for k in ("agent", "plant"))}
 
     def push_uplink_cuts(self, monitor: MissionMonitor, say: str) -> bool:
         """Every running station stops sending on the cut links (either may cover a formation).
@@ -213,16 +350,31 @@ class Run:
                          + (f" dead:{','.join(dead)}" if dead else ""))
         for formation in self.mission.formation_ids:
             seen = monitor.stations.get(formation)
-            if seen is not None:
+            if self.quad_process_dead("ground_station", formation, 0):
+                parts.append(f"GS{formation}:DEAD")
+            elif seen is not None:
                 msg: Any = seen.message
                 covering = ",".join(map(str, msg.covering)) or "-"
-                parts.append(f"GS{formation}:{msg.phase}/{covering}")
-        for _, agent in self.quads:
+                lost = ",".join(f"q{a}" for a in msg.agents_lost)
+                parts.append(f"GS{formation}:{msg.phase}/{covering}"
+                             + (f" lost:{lost}" if lost else ""))
+        now = lockstep.now if lockstep is not None else time.monotonic()
+        for formation, agent in self.quads:
             seen = monitor.agents.get(agent)
+            if self.quad_process_dead("agent", formation, agent):
+                parts.append(f"q{agent}:DEAD")
+                continue
             if seen is None:
                 parts.append(f"q{agent}:?")
                 continue
             status: Any = seen.message
+            heard = seen.at if lockstep is None else seconds(status.header.stamp)
+            if now - heard > LOST_AFTER:
+                parts.append(f"q{agent}:LOST")
+                continue
+            if status.odometry_lost:
+                parts.append(f"q{agent}:NO-ODOM")
+                continue
             e = status.formation_error
             err = (e.x**2 + e.y**2 + e.z**2) ** 0.5
             source = str(status.command_source)
@@ -248,6 +400,8 @@ class LockstepClock:
         self.now_ns = 0
         self._wall0: float | None = None
         self.monitor: MissionMonitor | None = None
+        self.stopping: Callable[[], bool] = lambda: False  # a stop request ends a hold
+        self._recorder_back = False  # a restarted recorder is subscribing again
 
     @property
     def now(self) -> float:
@@ -267,16 +421,21 @@ class LockstepClock:
         missing = sorted(set(self.barrier.participants) - self.barrier.announced)
         return missing + self.monitor.matched(self.expected)
 
-    def advance(self) -> list[str]:
+    def advance(self, restarted: list[str] | None = None) -> list[str]:
         """One step: the plants integrate [t, t + h], then tick t + h.
 
+        :param restarted: nodes (re)started since the last step: the step waits until
+            they have announced themselves, at most :data:`REJOIN_TIMEOUT` wall seconds.
         :return: lines to print (participants declared dead or taken back).
         """
         assert self.monitor is not None
         if self._wall0 is None:
             self._wall0 = time.monotonic()
+        self.barrier.expect_rejoin(restarted or [])
+        self._recorder_back = self._recorder_back or "/recorder" in (restarted or [])
+        lines = self._await_rejoin()
         stamp = self.now_ns + STEP_NS
-        lines = self._phase(STEP_PHASE, stamp, self.monitor.publish_step)
+        lines += self._phase(STEP_PHASE, stamp, self.monitor.publish_step)
         lines += self._phase(TICK_PHASE, stamp, self.monitor.publish_clock)
         self.now_ns = stamp
         if self.max_speed is not None:
@@ -289,6 +448,34 @@ class LockstepClock:
         """Participants whose process has exited (killed, crashed): no waiting for them."""
         return {n.name for p in self.run.processes
                 if p.popen is not None and p.popen.poll() is not None for n in p.nodes}
+    def _awaited(self) -> list[str]:
+        """Restarted participants not announced yet, and topics a restarted recorder lacks."""
+        assert self.monitor is not None
+        waiting = self.barrier.awaited()
+        if self._recorder_back:
+            missing = self.monitor.unrecorded(self.expected)
+            self._recorder_back = bool(missing)
+            waiting += [f"/recorder ({len(missing)} topics)"] if missing else []
+        return waiting
+
+    def _await_rejoin(self) -> list[str]:
+        """Hold the clock until restarted participants announce themselves and a restarted
+        recorder subscribes to every topic that has a publisher (or time out)."""
+        assert self.monitor is not None
+        if not self._awaited():
+            return []
+        start = time.monotonic()
+        while (waiting := self._awaited()) and not self.stopping():
+            if time.monotonic() - start > REJOIN_TIMEOUT:
+                self.barrier.rejoining.clear()
+                self._recorder_back = False
+                return [f"[lockstep t={self.now:.2f} s] {', '.join(waiting)}: restarted but "
+                        f"not back after {REJOIN_TIMEOUT:g} s; the clock goes on without it"]
+            self.monitor.spin_once(0.02)
+        lines = [f"[lockstep t={self.now:.2f} s] clock held {time.monotonic() - start:.1f} s "
+                 "for restarted nodes to rejoin"] + self.monitor.events
+        self.monitor.events.clear()
+        return lines
 
     def _phase(self, phase: str, stamp: int, send: Callable[[int], None]) -> list[str]:
         assert self.monitor is not None
