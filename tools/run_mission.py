@@ -155,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
                              lockstep.barrier if lockstep else None)
     if lockstep:
         lockstep.monitor = monitor
+    monitor.offer_start_quad(lambda request: run.start_quad(
+        request, lockstep.barrier if lockstep else None))
     end_time = args.duration if args.duration else mission.duration + args.settle
     result = 1
     rtf = float("nan")

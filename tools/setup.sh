@@ -54,7 +54,7 @@ fi
 # shellcheck source=tools/qf_env.sh
 source "$root/tools/qf_env.sh" --no-install
 build_stamp="$root/install/.qf-build"
-sources="$(find src -type f \( -name '*.msg' -o -name 'CMakeLists.txt' -o -name '*.cmake' \
+sources="$(find src -type f \( -name '*.msg' -o -name '*.srv' -o -name 'CMakeLists.txt' -o -name '*.cmake' \
   -o -name 'package.xml' -o -name 'setup.py' -o -name 'setup.cfg' \) -print0 | sort -z \
   | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
 if [[ ! -f "$build_stamp" || "$(cat "$build_stamp")" != "$sources" ]]; then

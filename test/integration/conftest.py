@@ -11,6 +11,8 @@ import os
 import random
 import subprocess
 import sys
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,6 +57,43 @@ def processes_in_domain(domain: str) -> list[str]:
         if in_domain and "qf_" in cmdline and "pytest" not in cmdline:
             found.append(cmdline)
     return found
+
+
+def run_tool(env: dict[str, str], *args: str,
+             timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    """``python ARGS...`` in the repository, with ``env`` (a run's ROS_DOMAIN_ID)."""
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
+                          timeout=timeout, cwd=ROOT)
+
+
+def start_live_run(mission: str, tmp: Path, *extra: str, startup_timeout: float
+                   ) -> tuple[subprocess.Popen[str], dict[str, str]]:
+    """Start ``run_mission.py`` on ``missions/<mission>`` in a domain of its own; return
+    once it says it flies (the caller stops it), with the environment to reach it."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(free_domain_id()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    run = subprocess.Popen(
+        [sys.executable, str(ROOT / "tools" / "run_mission.py"), "--mission",
+         str(ROOT / "missions" / mission), "--bag-dir", str(tmp), "--quiet", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    assert run.stdout is not None
+    deadline = time.monotonic() + startup_timeout
+    for line in run.stdout:
+        if "flying" in line or time.monotonic() > deadline:
+            break
+    if run.poll() is not None:
+        run.communicate(timeout=60)
+        pytest.fail("run_mission ended before flying")
+    return run, env
+
+
+def wait_until(predicate: Callable[[], bool], what: str, timeout: float) -> None:
+    """Return once ``predicate()`` holds; fail naming ``what`` after ``timeout`` [s; wall]."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+    raise AssertionError(f"timed out waiting for {what}")
 
 
 @dataclass

@@ -8,28 +8,23 @@ every node stops, and the bag is complete and readable.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import yaml
 
 from qf_bag.reader import read_messages, topics
 
-from .conftest import ROOT, free_domain_id, processes_in_domain
+from .conftest import ROOT, processes_in_domain, run_tool, start_live_run, wait_until
 
 TOOLS = ROOT / "tools"
 STARTUP_TIMEOUT = 120.0  # [s] until the run says it flies
 CONDITION_TIMEOUT = 30.0  # [s] for each awaited condition
 
 
-def _tool(env: dict[str, str], *args: str,
-          timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env,
-                          timeout=timeout, cwd=ROOT)
+def _tool(env: dict[str, str], *args: str) -> subprocess.CompletedProcess[str]:
+    return run_tool(env, *args)
 
 
 def _status_of(env: dict[str, str], agent: int) -> dict[str, object]:
@@ -41,29 +36,13 @@ def _status_of(env: dict[str, str], agent: int) -> dict[str, object]:
 
 
 def _wait_for(predicate, what: str) -> None:  # type: ignore[no-untyped-def]
-    deadline = time.monotonic() + CONDITION_TIMEOUT
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-    raise AssertionError(f"timed out waiting for {what}")
+    wait_until(predicate, what, CONDITION_TIMEOUT)
 
 
 def test_echo_live_faults_and_interrupt(tmp_path: Path) -> None:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(free_domain_id()),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    run = subprocess.Popen(
-        [sys.executable, str(TOOLS / "run_mission.py"), "--mission",
-         str(ROOT / "missions" / "test_formation1_short.yaml"), "--bag-dir", str(tmp_path),
-         "--quiet",
-         "--duration", "600"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    run, env = start_live_run("test_formation1_short.yaml", tmp_path, "--duration", "600",
+                              startup_timeout=STARTUP_TIMEOUT)
     try:
-        assert run.stdout is not None
-        deadline = time.monotonic() + STARTUP_TIMEOUT
-        for line in run.stdout:
-            if "flying" in line or time.monotonic() > deadline:
-                break
-        assert run.poll() is None, "run_mission ended before flying"
 
         # ros2-echo YAML: header first, every AgentStatus field, units as floats
         status = _status_of(env, 1)

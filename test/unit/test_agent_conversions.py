@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point
 from numpy.testing import assert_allclose
 
 from qf_agent import conversions as cv
@@ -55,25 +56,38 @@ def test_status_without_odometry_carries_nan_position_and_no_neighbour() -> None
 
 
 def test_command_from_an_uplink_message_keeps_its_fields() -> None:
-    command = cv.command_from_message(uplink())
+    command = cv.command_from_message(uplink(), 5)
     assert (command.station, command.seq, command.phase) == ("formation2/ground_station", 41,
                                                              "track")
     assert command.position == (3.0, -1.0, 6.0)
     assert (command.mission_time, command.yaw, command.stamp) == (17.5, 0.2, 12.25)
 
 
+def test_command_gives_each_agent_its_own_offset_and_releases_a_non_member() -> None:
+    msg = uplink()
+    msg.members = [4, 5]
+    msg.offsets = [Point(x=1.0, y=2.0, z=0.0), Point(x=-3.0, y=4.0, z=1.0)]
+    assert cv.command_from_message(msg, 5).offset == (-3.0, 4.0, 1.0)
+    assert not cv.command_from_message(msg, 5).released
+    assert cv.command_from_message(msg, 6).released
+    assert cv.command_from_message(uplink(), 6).offset is None  # no table: own parameter
+    msg.members = [4]
+    with pytest.raises(ValueError, match="1 members but 2 offsets"):
+        cv.command_from_message(msg, 4)
+
+
 def test_non_finite_uplink_command_is_refused() -> None:
     msg = uplink()
     msg.position.y = math.nan
     with pytest.raises(ValueError, match="position"):
-        cv.command_from_message(msg)
+        cv.command_from_message(msg, 5)
 
 
 def test_relay_carries_the_command_unchanged_with_the_relayer_position() -> None:
     msg = cv.relay_message(uplink(), 4, np.array([1.0, 2.0, 3.0]), STAMP)
     assert msg.relayed_by == 4 and msg.header.frame_id == "world"
     assert_allclose(cv.position_of(msg.relayer_position), [1.0, 2.0, 3.0])
-    assert cv.command_from_message(msg.command) == cv.command_from_message(uplink())
+    assert cv.command_from_message(msg.command, 5) == cv.command_from_message(uplink(), 5)
 
 
 def test_control_message_holds_the_control_vector_in_paper_order() -> None:

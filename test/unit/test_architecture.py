@@ -32,6 +32,7 @@ PURE = [
     "qf_ground_station.standby",
     "qf_ground_station.commander",
     "qf_ground_station.coordination",
+    "qf_ground_station.formation_changes",
     "qf_analysis",
     "qf_common.vocabulary",
     "qf_common.checks",

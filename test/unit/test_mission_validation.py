@@ -634,3 +634,41 @@ def test_faults_that_are_not_a_list_are_refused() -> None:
     data = valid()
     data['faults'] = {'at': 5}
     refuses(data, 'faults', 'expected a list of faults')
+
+
+# --------------------------------------------------------------------------
+# Reshape legs
+# --------------------------------------------------------------------------
+
+def _with_reshape(**leg: Any) -> dict[str, Any]:
+    data = valid()
+    data['formations'][0]['plan']['legs'].insert(1, {'phase': 'reshape', 'duration': 8, **leg})
+    return data
+
+
+def test_a_reshape_leg_holds_the_vl_and_flies_into_the_named_shape() -> None:
+    formation = parse_mission(_with_reshape(shape='triangle', spacing=20)).formation(1)
+    leg = formation.legs[1]
+    assert (leg.phase, leg.start_time, leg.duration, leg.shape) == ('reshape', 15.0, 8.0,
+                                                                    'triangle')
+    assert leg.start == leg.end
+    sides = [math.dist(leg.offsets[i], leg.offsets[j]) for i, j in ((0, 1), (1, 2), (0, 2))]
+    assert sides == pytest.approx([20.0] * 3)
+    assert leg.offsets[0][0] < 0.0  # quadcopter 1, west of the VL, keeps a western slot
+
+
+def test_a_reshape_leg_whose_slots_cross_is_refused_with_the_pair_and_the_time() -> None:
+    swapped = [[20, -20, 0], [-10, 0, 0], [20, 20, 0]]
+    refuses(_with_reshape(offsets=swapped), 'formations[0].plan.legs[1]',
+            r'quadcopters 1 and 2 come .* m apart \(min_separation 5 m\) at t = \+\d')
+
+
+@pytest.mark.parametrize(('leg', 'detail'), [
+    ({'shape': 'triangle'}, 'missing; a triangle needs a spacing'),
+    ({'shape': 'triangle', 'spacing': 20, 'offsets': [[0, 0, 0]]}, 'exactly one of shape'),
+    ({'offsets': [[0, 0, 0], [10, 0, 0]]}, r'expected 3 \(one per agent'),
+    ({'shape': 'star', 'spacing': 20}, 'expected a shape'),
+])
+def test_a_reshape_leg_that_cannot_be_flown_is_refused(leg: dict[str, Any],
+                                                       detail: str) -> None:
+    refuses(_with_reshape(**leg), 'formations[0].plan.legs[1]', detail)

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from geometry_msgs.msg import Point
 
 from qf_agent import conversions as agent_cv
 from qf_common.signing import Gate, sign_message
@@ -29,6 +30,8 @@ def _command() -> VirtualLeaderCommand:
     msg.formation, msg.station, msg.seq, msg.session = 1, "formation1/ground_station", 7, 99
     msg.phase, msg.mission_time, msg.yaw = "track", 12.5, 0.25
     msg.position.x, msg.position.y, msg.position.z = 1.0, -2.0, 10.0
+    msg.shape, msg.members = "triangle", [1, 2]
+    msg.offsets = [Point(x=-10.0, y=0.0, z=0.0), Point(x=20.0, y=-20.0, z=0.0)]
     return sign_message(msg, KEY)  # type: ignore[no-any-return]
 
 
@@ -40,6 +43,7 @@ def _heartbeat() -> GroundStationStatus:
     msg.phase, msg.mission_time, msg.commanded_altitude = "track", 3.0, 20.0
     msg.altitude_hold, msg.note, msg.session, msg.seq = False, "covering", 5, 11
     msg.refused_heartbeats = 2
+    msg.shape, msg.members, msg.offsets = "grid", [4], [Point(x=1.0, y=2.0, z=0.0)]
     return sign_message(msg, KEY)  # type: ignore[no-any-return]
 
 
@@ -69,6 +73,8 @@ def _tampered(msg: Any, path: tuple[str, ...]) -> Any:
         new = value + 1
     elif isinstance(value, str):
         new = value + "x"
+    elif len(value) and hasattr(value[0], "x"):  # an array of points: move the first one
+        new = [Point(x=value[0].x + 1.0, y=value[0].y, z=value[0].z), *value[1:]]
     else:  # an array: change its first entry, or give an empty one an entry
         items = list(np.asarray(value).tolist())
         new = [items[0] + 1, *items[1:]] if items else [1]
@@ -81,8 +87,9 @@ HEARTBEAT_PATHS = _leaf_paths(_heartbeat())
 
 
 def test_the_walk_sees_every_field_the_messages_have_today() -> None:
-    assert len(COMMAND_PATHS) == 13 and ("session",) in COMMAND_PATHS
-    assert len(HEARTBEAT_PATHS) == 16 and ("refused_heartbeats",) in HEARTBEAT_PATHS
+    assert len(COMMAND_PATHS) == 16 and ("session",) in COMMAND_PATHS
+    assert {("shape",), ("offsets",), ("members",)} <= set(COMMAND_PATHS)  # reshapes signed
+    assert len(HEARTBEAT_PATHS) == 19 and ("refused_heartbeats",) in HEARTBEAT_PATHS
 
 
 def test_a_signed_command_and_heartbeat_are_admitted() -> None:
@@ -126,7 +133,7 @@ def test_a_forged_command_without_or_with_a_wrong_signature_is_refused() -> None
 
 
 def test_the_command_keeps_its_session_for_source_selection() -> None:
-    assert agent_cv.command_from_message(_command()).session == 99
+    assert agent_cv.command_from_message(_command(), 1).session == 99
 
 
 def test_a_heartbeat_carries_session_seq_and_refusals_and_verifies_once_signed() -> None:

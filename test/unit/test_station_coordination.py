@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from qf_common.vocabulary import Phase, StationPhase
@@ -13,12 +14,20 @@ from qf_ground_station.coordination import (
     StartGate,
     StationCore,
     StationReport,
+    apply_decision,
     make_arbiter,
     other_formation_report,
 )
+from qf_ground_station.formation_changes import ReshapeRequest
 from qf_ground_station.planner import load_mission
 from qf_ground_station.settings import StationSettings
-from qf_ground_station.standby import PeerStatus
+from qf_ground_station.standby import (
+    Decision,
+    OwnState,
+    PeerStatus,
+    Transition,
+    TransitionKind,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "test_two_formations.yaml"
@@ -177,3 +186,73 @@ def test_a_station_listens_for_its_peer_for_the_discovery_grace_before_commandin
 def test_a_formation_missing_from_the_mission_is_refused() -> None:
     with pytest.raises(ValueError, match="formation 3 is not in"):
         core(formation=3)
+
+
+# -- reshapes and members ----------------------------------------------------------------
+
+def flying(peer_formation: int = 0) -> StationCore:
+    c = core(peer_formation=peer_formation)
+    for agent in (1, 2, 3):
+        c.on_agent(agent, (0.0, 0.0, 0.0))
+    c.period(0.0)
+    return c
+
+
+def test_a_reshape_is_refused_before_the_mission_starts_and_flown_after() -> None:
+    c = core(peer_formation=0)
+    request = ReshapeRequest("triangle", (), 15.0, 4.0)
+    refused = c.reconfigure(request, 0.0)
+    assert not refused.accepted and "not commanded by this station" in refused.reason
+    c = flying()
+    assert c.reconfigure(request, 1.0).accepted
+    plan = c.period(3.0).commands[0][1]  # half-way: the offsets are between the two
+    assert plan.shape == "triangle" and plan.members == (1, 2, 3)
+    done = c.period(5.0).commands[0][1].offsets
+    assert done is not None
+    sides = sorted(float(np.linalg.norm(done[i] - done[j])) for i, j in ((0, 1), (1, 2), (0, 2)))
+    assert sides == pytest.approx([15.0] * 3)
+    again = c.reconfigure(request, 3.0)
+    assert not again.accepted  # one change at a time (the first runs until t = 5 s)
+
+
+def test_a_reshape_that_swaps_two_slots_is_refused_and_the_shape_stays() -> None:
+    c = flying()
+    swapped = ((20.0, -20.0, 0.0), (-10.0, 0.0, 0.0), (20.0, 20.0, 0.0))
+    check = c.reconfigure(ReshapeRequest("", swapped, 0.0, 6.0), 1.0)
+    assert not check.accepted and check.agents == (1, 2)
+    assert "quadcopters 1 and 2" in check.reason and "into the transition" in check.reason
+    assert c.period(2.0).commands[0][1].shape == "mission"
+
+
+def test_a_quadcopter_joins_on_its_join_leg_and_leaves_by_landing() -> None:
+    c = flying()
+    in_use = c.add_member(5, (0.0, 40.0, 0.0), (0.0, 40.0, 0.0), 1.0)
+    assert not in_use.accepted and "quadcopter 5 is in use" in in_use.reason
+    too_close = c.add_member(8, (-12.0, 0.0, 0.0), (-12.0, 0.0, 0.0), 1.0)
+    assert not too_close.accepted and too_close.agents == (1, 8)
+    joined = c.add_member(8, (0.0, 40.0, 0.0), (0.0, 40.0, 0.0), 1.0)
+    assert joined.accepted, joined.reason
+    plan = c.period(1.0).commands[0][1]
+    assert plan.members == (1, 2, 3, 8) and plan.offsets is not None
+    assert plan.offsets[3][2] == pytest.approx(-16.0)  # on the ground below its slot
+    assert c.period(40.0).commands[0][1].offsets[3].tolist() == [0.0, 40.0, 0.0]  # type: ignore
+    assert c.remove_member(8, 41.0).accepted
+    assert c.period(41.0).commands[0][1].members == (1, 2, 3)
+    assert c.recipients(1) == (1, 2, 3, 8)  # it still hears that it is released
+    assert not c.on_agent(8, (0.0, 40.0, 10.0))
+    assert c.on_agent(8, (0.0, 40.0, 0.0), landed=True)
+    assert c.recipients(1) == (1, 2, 3)
+
+
+def test_a_standby_station_taking_over_keeps_the_peer_s_shape() -> None:
+    c = core()
+    table = ((0.0, 0.0, 0.0), (15.0, 0.0, 0.0), (0.0, 15.0, 0.0), (15.0, 15.0, 0.0))
+    report = dataclasses.replace(peer(Phase.TRACK, 10.0).report, shape="grid",
+                                 members=(4, 5, 6, 7), offsets=table)
+    taken = apply_decision(
+        Decision((1, 2), OwnState.ACTIVE, False, "",
+                 (Transition(TransitionKind.TAKEOVER, 2, 0.0, 10.0, "peer silent"),)),
+        c.commanders, 1, 0.0, PeerReport(report, 0.0))
+    assert taken is not None
+    assert c.commanders[2].slots.shape == "grid"
+    assert c.commanders[2].slots.at(10.0).tolist() == [list(o) for o in table]

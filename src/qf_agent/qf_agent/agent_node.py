@@ -117,7 +117,7 @@ class AgentNode(Node):
         if not self._admitted(msg, now, UPLINK):
             return
         try:
-            command = cv.command_from_message(msg)
+            command = cv.command_from_message(msg, self.settings.agent)
             problem = checks.command_problem(command, int(msg.formation),
                                              self.settings.formation)
         except ValueError as error:
@@ -136,7 +136,7 @@ class AgentNode(Node):
         if not self._admitted(msg.command, now, int(msg.relayed_by)):
             return  # the station's own signature: a relayer cannot alter the command
         try:
-            command = cv.command_from_message(msg.command)
+            command = cv.command_from_message(msg.command, self.settings.agent)
         except ValueError as error:
             self._refuse("relay", f"from quad{msg.relayed_by}: {error}")
             return

@@ -40,12 +40,25 @@ def state_from_odometry(msg: Odometry) -> FloatArray:
     )
 
 
-def command_from_message(msg: VirtualLeaderCommand) -> Command:
-    """The source-selection view of a VirtualLeaderCommand.
+def command_from_message(msg: VirtualLeaderCommand, agent: int) -> Command:
+    """The source-selection view of a VirtualLeaderCommand, for quadcopter ``agent``.
 
-    :raises ValueError: on non-finite fields (the message is then refused).
+    Its offset is the entry of ``offsets`` at the place of ``agent`` in ``members``;
+    a command with members that do not include ``agent`` releases it.
+
+    :raises ValueError: on non-finite fields, or members and offsets of different
+        lengths (the message is then refused).
     """
+    members = [int(m) for m in msg.members]
+    if len(members) != len(msg.offsets):
+        raise ValueError(f"{len(members)} members but {len(msg.offsets)} offsets")
+    offset = None
+    if agent in members:
+        p = msg.offsets[members.index(agent)]
+        offset = (float(p.x), float(p.y), float(p.z))
     return Command(
+        offset=offset,
+        released=bool(members) and offset is None,
         station=msg.station,
         seq=int(msg.seq),
         phase=msg.phase,

@@ -73,10 +73,14 @@ class SlotGuidance:
     def slot(self, command: Command) -> FloatArray:
         """The commanded slot r = [p_VL + Delta_i, psi_VL].
 
+        Delta_i is the command's offset for this agent when it carries one (a
+        reshaped formation, a joined quadcopter), else ``formation_offset``.
+
         :param command: the virtual-leader command.
         :return: [x, y, z, psi] [m; world frame, rad], shape (4,).
         """
-        return np.array([*(np.asarray(command.position) + self.formation_offset), command.yaw])
+        offset = self.formation_offset if command.offset is None else np.asarray(command.offset)
+        return np.array([*(np.asarray(command.position) + offset), command.yaw])
 
     def update(self, mode: str, command: Command | None, position: FloatArray,
                dt: float) -> GuidanceOutput:
@@ -85,6 +89,8 @@ class SlotGuidance:
         * ``waiting`` (or no command yet): no reference, motors off.
         * ``tracking``: the slot of ``command``; it becomes the slot to hold.
         * ``holding``: the last slot tracked (the slot of ``command`` when none was).
+        * a command that releases the agent (:attr:`Command.released`) lands it, as
+          ``landing`` does.
         * ``landing``: from the position where the landing began, at the held yaw,
           the reference height descends ``z <- max(ground_height, z - landing_rate *
           dt)`` each period; once ``position_z - ground_height <= landed_height`` the
@@ -100,6 +106,8 @@ class SlotGuidance:
         if mode == AgentMode.WAITING or command is None:
             return GuidanceOutput(None, AgentMode.WAITING, None)
         slot = self.slot(command)
+        if command.released and mode in (AgentMode.TRACKING, AgentMode.HOLDING):
+            mode = AgentMode.LANDING  # released from the formation: land where it is
         if mode == AgentMode.TRACKING:
             self._held = slot
             self._landing = None

@@ -73,6 +73,8 @@ def command_problem(command: Command, formation: int, own_formation: int) -> str
     if formation != own_formation:
         return f"meant for formation {formation}, this is formation {own_formation}"
     problem = position_problem(command.position, "virtual-leader position")
+    if problem is None and command.offset is not None:
+        problem = position_problem(command.offset, "formation offset")
     if problem is not None:
         return problem
     if abs(command.yaw) > MAX_ANGLE:

@@ -39,6 +39,7 @@ class Barrier:
     waiting: set[str] = field(default_factory=set)
     expected_ns: int = -1
     began: float = 0.0
+    joining: dict[str, str] = field(default_factory=dict)
 
     @property
     def all_announced(self) -> bool:
@@ -49,6 +50,8 @@ class Barrier:
 
         :return: a line to log when it takes a dead participant back, else None.
         """
+        if node in self.joining:  # a node started during the run: waited for from now on
+            self.participants[node] = self.joining.pop(node)
         if node not in self.participants:
             return None
         self.announced.add(node)
@@ -58,6 +61,11 @@ class Barrier:
             self.dead.discard(node)
             return f"{node} acknowledges again: taken back into the lockstep barrier"
         return None
+
+    def expect(self, node: str, kind: str) -> None:
+        """A node started during the run (``qf_fleet.py add-quad``) takes part from its
+        first acknowledgement on, so its start-up never holds the clock."""
+        self.joining[node] = kind
 
     def begin(self, phase: str, stamp_ns: int, wall: float) -> None:
         """A phase's message for ``stamp_ns`` [ns] went out at ``wall`` [s]."""

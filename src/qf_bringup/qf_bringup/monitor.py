@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -23,8 +24,13 @@ from qf_common.names import quad_topic, station_status_topic
 from qf_common.qos import STATUS_QOS
 from qf_common.stamps import seconds
 from qf_interfaces.msg import AgentStatus, GroundStationStatus, LockstepAck
+from qf_interfaces.srv import Membership
 
 from .lockstep import Barrier
+
+START_QUAD_SERVICE = "/qf_monitor/start_quad"
+"""The run's service that starts the agent and plant of a quadcopter taken in live
+(``qf_interfaces/srv/Membership``, action ``start``; ``tools/qf_fleet.py add-quad``)."""
 
 
 @dataclass
@@ -57,6 +63,24 @@ class MissionMonitor(Node):
         for formation in formations:
             self.create_subscription(GroundStationStatus, station_status_topic(formation),
                                      self._on_station, STATUS_QOS)
+
+    def offer_start_quad(self, handler: Callable[[Membership.Request], str]) -> None:
+        """Offer ``/qf_monitor/start_quad``: ``handler`` starts the quadcopter's nodes and
+        returns '' or why not (the run's :meth:`~qf_bringup.run.Run.start_quad`)."""
+        def on_request(request: Membership.Request,
+                       response: Membership.Response) -> Membership.Response:
+            problem = (handler(request) if request.action == "start"
+                       else f"action: expected start, found {request.action!r}")
+            response.accepted = not problem
+            response.reason = problem or (f"quad{request.agent} of formation "
+                                          f"{request.formation} started")
+            if not problem:
+                self.create_subscription(AgentStatus,
+                                         quad_topic(request.formation, request.agent, "status"),
+                                         self._on_agent, STATUS_QOS)
+            self.events.append(f"run_mission: start quad{request.agent}: {response.reason}")
+            return response
+        self.create_service(Membership, START_QUAD_SERVICE, on_request)
 
     def spin_once(self, timeout_sec: float) -> None:
         """Handle at most one ready callback, waiting up to ``timeout_sec`` [s] for one."""

@@ -17,7 +17,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -182,10 +182,7 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
         keys the stations and agents are given none and refuse to start.
     """
     def key_files(*formations: int) -> dict[str, object]:
-        if keys is None:
-            return {}
-        files = [str(keys[f]) for f in formations if f]
-        return {"key_files": files} if len(formations) > 1 else {"key_file": files[0]}
+        return _key_files(keys, *formations)
 
     nodes = [NodeSpec("/recorder", "qf_bag.recorder_node", "/", "recorder",
                       {"use_sim_time": use_sim_time or lockstep, "bag_path": str(bag_path)},
@@ -194,9 +191,6 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
     if lockstep:
         common["lockstep"] = True
     peers = standby_peers(mission.formation_ids)
-    all_quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
-    fence = (NO_FENCE_PARAMETERS if mission.geofence is None
-             else mission.geofence.parameters())
     for plan in mission.formations:
         peer = peers[plan.id]
         ns = formation_namespace(plan.id)
@@ -205,24 +199,51 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
             {**common, "mission_file": str(mission_file.resolve()), "formation": plan.id,
              "peer_formation": peer, **key_files(plan.id, peer)}, "ground_station", plan.id))
         for agent in plan.agents:
-            qns = quad_namespace(plan.id, agent.id)
-            nodes.append(NodeSpec(
-                f"{qns}/plant", "qf_plant_sim.plant_node", qns, "plant",
-                {**common, "formation": plan.id, "agent": agent.id, "mass": plan.mass,
-                 "initial_position": [float(v) for v in agent.initial_position], **fence},
-                "plant", plan.id, agent.id))
-            nodes.append(NodeSpec(
-                f"{qns}/agent", "qf_agent.agent_node", qns, "agent",
-                {**common, "formation": plan.id, "agent": agent.id, "scheme": plan.scheme,
-                 "mass": plan.mass, "formation_offset": [float(v) for v in agent.offset],
-                 "relay_neighbours": list(plan.relay_sources(agent.id)) or [0],
-                 # the nearest neighbour among its own formation: the other
-                 # formation is kept apart in height by the stations
-                 "watch_namespaces": [quad_namespace(f, a) for f, a in all_quads
-                                      if f == plan.id and a != agent.id],
-                 "min_separation": mission.min_separation, **fence, **key_files(plan.id)},
-                "agent", plan.id, agent.id))
+            nodes += quad_nodes(mission, plan.id, agent.id, agent.offset,
+                                agent.initial_position, plan.relay_sources(agent.id),
+                                plan.agent_ids, common, keys)
     return nodes
+
+
+def _key_files(keys: Mapping[int, Path] | None, *formations: int) -> dict[str, object]:
+    if keys is None:
+        return {}
+    files = [str(keys[f]) for f in formations if f]
+    return {"key_files": files} if len(formations) > 1 else {"key_file": files[0]}
+
+
+def quad_nodes(mission: Mission, formation: int, agent: int, offset: Sequence[float],
+               initial_position: Sequence[float], relay_neighbours: Sequence[int],
+               members: Sequence[int], common: Mapping[str, object],
+               keys: Mapping[int, Path] | None) -> list[NodeSpec]:
+    """The plant and the agent of one quadcopter of ``formation``.
+
+    :param offset: its formation offset Δ [m; world].
+    :param initial_position: where its plant starts [m; world].
+    :param relay_neighbours: the quadcopters it takes relays from.
+    :param members: the quadcopters of its formation (it watches the others' statuses
+        for the separation guard; the other formation is kept apart in height by the
+        stations).
+    :param common: ``use_sim_time`` and ``lockstep``, as for every node of the run.
+    """
+    plan = mission.formation(formation)
+    fence = (NO_FENCE_PARAMETERS if mission.geofence is None
+             else mission.geofence.parameters())
+    qns = quad_namespace(formation, agent)
+    return [
+        NodeSpec(f"{qns}/plant", "qf_plant_sim.plant_node", qns, "plant",
+                 {**common, "formation": formation, "agent": agent, "mass": plan.mass,
+                  "initial_position": [float(v) for v in initial_position], **fence},
+                 "plant", formation, agent),
+        NodeSpec(f"{qns}/agent", "qf_agent.agent_node", qns, "agent",
+                 {**common, "formation": formation, "agent": agent, "scheme": plan.scheme,
+                  "mass": plan.mass, "formation_offset": [float(v) for v in offset],
+                  "relay_neighbours": list(relay_neighbours) or [0],
+                  "watch_namespaces": [quad_namespace(formation, a) for a in members
+                                       if a != agent],
+                  "min_separation": mission.min_separation, **fence,
+                  **_key_files(keys, formation)},
+                 "agent", formation, agent)]
 
 
 def group_processes(nodes: list[NodeSpec], layout: str, cores: int,

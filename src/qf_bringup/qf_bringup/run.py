@@ -14,9 +14,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from qf_agent.settings import AgentSettings
 from qf_common.lockstep import STEP_NS
 from qf_common.signing import write_run_keys
-from qf_ground_station.planner import Mission
+from qf_ground_station.planner import Mission, relay_neighbours
 
 from . import processes as proc
 from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
@@ -89,7 +90,10 @@ class Run:
         # one key per formation, owner-only, next to the bag and never in it
         self.key_dir = bag.parent / f".{bag.name}.keys"
         bag.parent.mkdir(parents=True, exist_ok=True)
-        keys = write_run_keys(self.key_dir, mission.formation_ids)
+        keys = self.keys = write_run_keys(self.key_dir, mission.formation_ids)
+        self.common: dict[str, object] = {"use_sim_time": clock == "lockstep"}
+        if clock == "lockstep":
+            self.common["lockstep"] = True
         self.nodes = proc.mission_nodes(mission, mission_file, bag,
                                         lockstep=clock == "lockstep", keys=keys)
         self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
@@ -135,6 +139,43 @@ class Run:
             if code != 0 and not killed_by_fault and not stopped_early:
                 unclean.append(f"{p.name} (exit code {code})")
         return unclean
+
+    def start_quad(self, request: Any, barrier: Barrier | None) -> str:
+        """Start the plant and agent of a quadcopter taken in live, in one process.
+
+        Its relay neighbours are the formation's quadcopters whose mission slots are
+        within δ (``neighbour_range``) of its slot, eq. 1. The process is stopped with
+        the run's.
+
+        :param request: a ``Membership`` request (formation, agent, offset, start).
+        :param barrier: the lockstep barrier, which waits for it from its first
+            acknowledgement; None on the wall clock.
+        :return: '' or why it was not started.
+        """
+        formation, agent = int(request.formation), int(request.agent)
+        if formation not in self.mission.formation_ids:
+            return (f"formation {formation} is not in the mission "
+                    f"({list(self.mission.formation_ids)})")
+        if any(a == agent for _, a in self.quads):
+            return f"quad{agent} runs already"
+        plan = self.mission.formation(formation)
+        offset = (request.offset.x, request.offset.y, request.offset.z)
+        start = (request.start.x, request.start.y, request.start.z)
+        delta = AgentSettings().neighbour_range
+        ids = [*plan.agent_ids, agent]
+        graph = relay_neighbours([*(a.offset for a in plan.agents), offset], ids, delta)
+        members = [a for f, a in self.quads if f == formation] + [agent]
+        nodes = proc.quad_nodes(self.mission, formation, agent, offset, start,
+                                graph.get(agent, []), members, self.common, self.keys)
+        process = proc.NodeProcess(f"container_formation{formation}_quad{agent}", nodes)
+        proc.start(process, self.log_dir, self.env)
+        self.nodes += nodes
+        self.processes.append(process)
+        self.quads.append((formation, agent))
+        if barrier is not None:
+            for node in nodes:
+                barrier.expect(node.name, node.kind)
+        return ""
 
     # -- faults ---------------------------------------------------------------
     def mission_clock(self, monitor: MissionMonitor,

@@ -48,3 +48,13 @@ def formation_markers_topic(formation: int) -> str:
 def body_frame(agent: int) -> str:
     """Body frame of a quadcopter, the ``child_frame_id`` of its odometry."""
     return f"quad{agent}/base_link"
+
+
+def reconfigure_service(formation: int) -> str:
+    """``/formation{F}/ground_station/reconfigure`` (``qf_interfaces/srv/Reconfigure``)."""
+    return f"/{station_name(formation)}/reconfigure"
+
+
+def membership_service(formation: int) -> str:
+    """``/formation{F}/ground_station/membership`` (``qf_interfaces/srv/Membership``)."""
+    return f"/{station_name(formation)}/membership"

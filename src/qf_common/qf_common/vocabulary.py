@@ -35,6 +35,25 @@ class FormationShape(StrEnum):
     """One row one spacing apart, across the direction of flight (line abreast)."""
 
 
+class SlotShape(StrEnum):
+    """Shape in force of a formation's slots (``VirtualLeaderCommand.shape``, reconfigure)."""
+
+    TRIANGLE = "triangle"
+    """Three slots, an equilateral triangle pointing east."""
+    PARALLELOGRAM = "parallelogram"
+    """Four slots, a parallelogram of 60° with sides of one spacing."""
+    LINE = "line"
+    """As :attr:`FormationShape.LINE`."""
+    POLYGON = "polygon"
+    """As :attr:`FormationShape.POLYGON`."""
+    GRID = "grid"
+    """As :attr:`FormationShape.GRID`."""
+    CUSTOM = "custom"
+    """Explicit offsets (a reconfigure without a shape, a joined or released member)."""
+    MISSION = "mission"
+    """The offsets of the mission file."""
+
+
 class Phase(StrEnum):
     """Phase of a mission, as a ground station commands it (``VirtualLeaderCommand.phase``)."""
 
@@ -46,12 +65,18 @@ class Phase(StrEnum):
     """A straight line with a sinusoidal lateral excursion."""
     HOVER = "hover"
     """The virtual leader holds its position."""
+    RESHAPE = "reshape"
+    """The virtual leader holds its position while the slots fly into a new shape."""
     DONE = "done"
     """The plan is over; the virtual leader holds its last position."""
 
 
-FLIGHT_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.TRACK, Phase.SWEEP, Phase.HOVER)
+FLIGHT_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.TRACK, Phase.SWEEP, Phase.HOVER,
+                                           Phase.RESHAPE)
 """The phases a mission file may name as legs."""
+
+HOLD_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.HOVER, Phase.RESHAPE)
+"""The legs in which the virtual leader holds its position."""
 
 
 class StationPhase(StrEnum):

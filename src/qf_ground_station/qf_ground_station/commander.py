@@ -7,6 +7,16 @@ was. Every period the planned virtual-leader altitude passes the run-time
 altitude guard against the other formation's last reported altitude: the
 station never commands an altitude that breaks the separation (it holds and
 says so); horizontal motion is never held.
+
+The formation's members and their offsets Δ_i(t) are the commander's
+:class:`~.planner.reshape.SlotTable` (the mission's offsets at first): every
+command carries the offsets in force, so a reshape or a change of members
+reaches the agents with the command, relays included, and the footprint of the
+altitude guard is that of the slots in force. A ``reshape`` leg of the plan
+(checked when the mission was loaded) starts its transition when the mission
+clock reaches it, from the slots where they are then; it is skipped, and said
+so in :attr:`VirtualLeaderCommandPlan.reason`, when the members have changed
+since the mission file (the leg's offsets are for its agents).
 """
 
 from __future__ import annotations
@@ -15,13 +25,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from qf_common.vocabulary import Phase, SlotShape
+
 from .planner import (
     Footprint,
     FormationPlan,
     VirtualLeaderTrajectory,
+    footprint,
     formation_footprint,
     safe_altitude,
 )
+from .planner.reshape import SlotTable
 
 
 @dataclass(frozen=True)
@@ -35,6 +49,9 @@ class VirtualLeaderCommandPlan:
         after the last leg.
     :ivar altitude_held: True when the guard held the altitude this period.
     :ivar reason: the guard's reason when held.
+    :ivar shape: the shape in force (a :class:`~qf_common.vocabulary.SlotShape` value).
+    :ivar members: the formation's quadcopters, in agent order.
+    :ivar offsets: their offsets Δ_i(t) now, shape (n, 3) [m; world]; None: not sent.
     """
 
     mission_time: float
@@ -43,6 +60,9 @@ class VirtualLeaderCommandPlan:
     phase: str
     altitude_held: bool
     reason: str
+    shape: str = ""
+    members: tuple[int, ...] = ()
+    offsets: np.ndarray | None = None
 
 
 class FormationCommander:
@@ -64,6 +84,8 @@ class FormationCommander:
         self.epoch: float | None = None
         self._last_safe_altitude: float | None = None
         self.last: VirtualLeaderCommandPlan | None = None
+        self.slots = SlotTable.fixed(plan.agent_ids, plan.offsets, SlotShape.MISSION)
+        self._reshapes = [leg for leg in plan.legs if leg.phase == Phase.RESHAPE]
 
     @property
     def started(self) -> bool:
@@ -102,20 +124,29 @@ class FormationCommander:
             return float(self.last.position[2])
         return float(self.trajectory.sample(self.mission_time(now)).position[2])
 
-    def footprint(self, vl_position: np.ndarray) -> Footprint:
+    def footprint(self, vl_position: np.ndarray, mission_time: float | None = None
+                  ) -> Footprint:
         """Footprint of the formation's slots with its VL at ``vl_position``.
 
         :param vl_position: VL position [m; world frame], shape (3,).
+        :param mission_time: when [s], for the offsets in force then; None: those of
+            the last command (the mission's before the first).
         :return: the slots' hull in X-Y with ``footprint_margin``, and their z extent.
         """
-        return formation_footprint(self.plan, vl_position, self.footprint_margin)
+        if mission_time is None:
+            mission_time = self.last.mission_time if self.last is not None else 0.0
+        offsets = self.slots.at(mission_time)
+        if not len(offsets):
+            return formation_footprint(self.plan, vl_position, self.footprint_margin)
+        return footprint(vl_position, offsets, self.footprint_margin)
 
     def planned_footprint(self, mission_time: float) -> Footprint:
         """Footprint where the plan puts the formation at ``mission_time``.
 
         :param mission_time: mission time [s]; negative values count as 0.
         """
-        return self.footprint(self.trajectory.sample(max(0.0, mission_time)).position)
+        t = max(0.0, mission_time)
+        return self.footprint(self.trajectory.sample(t).position, t)
 
     def command(self, now: float, other_altitude: float | None,
                 other_footprint: Footprint | None, margin: float = 0.0,
@@ -132,15 +163,40 @@ class FormationCommander:
         :return: the command, also kept as :attr:`last`.
         """
         t = self.mission_time(now)
+        skipped = self._start_reshape_legs(t)
         sample = self.trajectory.sample(t)
         position = np.array(sample.position, dtype=float)
         decision = safe_altitude(
-            float(position[2]), self.footprint(position), other_altitude, other_footprint,
+            float(position[2]), self.footprint(position, t), other_altitude, other_footprint,
             self.min_altitude_separation, last_safe_altitude=self._last_safe_altitude,
             margin=margin, prefer_above=prefer_above,
         )
         position[2] = decision.altitude
         self._last_safe_altitude = decision.altitude
         self.last = VirtualLeaderCommandPlan(t, position, float(sample.yaw), sample.phase,
-                                             decision.held, decision.reason)
+                                             decision.held, decision.reason or skipped,
+                                             self.slots.shape, self.slots.members,
+                                             self.slots.at(t))
         return self.last
+
+    def adopt(self, slots: SlotTable, mission_time: float) -> None:
+        """Fly ``slots`` (another station's) from ``mission_time`` [s]; the reshape legs
+        before it are already in them."""
+        self.slots = slots
+        self._reshapes = [leg for leg in self._reshapes if leg.start_time > mission_time]
+
+    def _start_reshape_legs(self, mission_time: float) -> str:
+        """Start the transition of every reshape leg the mission clock has reached.
+
+        :return: why a leg was skipped, empty when none was.
+        """
+        skipped = ""
+        while self._reshapes and self._reshapes[0].start_time <= mission_time:
+            leg = self._reshapes.pop(0)
+            if self.slots.members != self.plan.agent_ids:
+                skipped = (f"reshape leg at {leg.start_time:g} s skipped: members "
+                           f"{list(self.slots.members)} are not the mission's")
+                continue
+            self.slots = self.slots.reshaped(np.array(leg.offsets), leg.shape,
+                                             leg.start_time, leg.duration)
+        return skipped

@@ -15,9 +15,11 @@ from qf_common.names import WORLD_FRAME
 from qf_common.signing import Claim, Signed, signed
 from qf_common.stamps import seconds
 from qf_interfaces.msg import GroundStationStatus, VirtualLeaderCommand
+from qf_interfaces.srv import Reconfigure
 
 from .commander import VirtualLeaderCommandPlan
 from .coordination import StationReport
+from .formation_changes import ReshapeRequest
 from .planner import FormationPlan
 from .standby import PeerStatus
 
@@ -39,6 +41,9 @@ def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str
     msg.mission_time = float(plan.mission_time)
     msg.position = _point(plan.position)
     msg.yaw = float(plan.yaw)
+    msg.shape = plan.shape
+    msg.members = [int(m) for m in plan.members]
+    msg.offsets = [] if plan.offsets is None else [_point(o) for o in plan.offsets]
     return msg
 
 
@@ -73,6 +78,9 @@ def status_message(report: StationReport, stamp: Time, session: int = 0, seq: in
     msg.commanded_altitude = report.commanded_altitude
     msg.altitude_hold = report.altitude_hold
     msg.note = report.note
+    msg.shape = report.shape
+    msg.members = [int(m) for m in report.members]
+    msg.offsets = [_point(o) for o in report.offsets]
     return msg
 
 
@@ -85,7 +93,9 @@ def station_report(msg: GroundStationStatus) -> StationReport:
         covering_altitude=tuple(float(a) for a in msg.covering_altitude),
         phase=msg.phase, mission_time=float(msg.mission_time),
         commanded_altitude=float(msg.commanded_altitude),
-        altitude_hold=bool(msg.altitude_hold), note=msg.note)
+        altitude_hold=bool(msg.altitude_hold), note=msg.note, shape=msg.shape,
+        members=tuple(int(m) for m in msg.members),
+        offsets=tuple((float(p.x), float(p.y), float(p.z)) for p in msg.offsets))
 
 
 def signed_heartbeat(msg: GroundStationStatus) -> Signed:
@@ -99,6 +109,9 @@ def peer_status(msg: GroundStationStatus) -> PeerStatus:
 
     :raises ValueError: when the arrays do not match or values are not finite.
     """
+    if len(msg.members) != len(msg.offsets):
+        raise ValueError(f"members and offsets differ in length: {len(msg.members)} members, "
+                         f"{len(msg.offsets)} offsets")
     return PeerStatus(
         station=msg.station,
         formation=int(msg.formation),
@@ -109,6 +122,17 @@ def peer_status(msg: GroundStationStatus) -> PeerStatus:
         covering_altitude=tuple(float(a) for a in msg.covering_altitude),
         stamp=seconds(msg.header.stamp),
     )
+
+
+def reshape_request(msg: Reconfigure.Request) -> ReshapeRequest:
+    """The core's view of a ``Reconfigure`` request."""
+    return ReshapeRequest(shape=msg.shape, offsets=tuple(triple(p) for p in msg.offsets),
+                          spacing=float(msg.spacing), duration=float(msg.duration))
+
+
+def triple(p: Point) -> tuple[float, float, float]:
+    """(x, y, z) of a Point [m]."""
+    return float(p.x), float(p.y), float(p.z)
 
 
 FORMATION_COLOURS = {1: (0.12, 0.47, 0.71), 2: (1.0, 0.5, 0.05)}  # matplotlib C0, C1
@@ -126,8 +150,10 @@ def formation_markers(formation: FormationPlan, plan: VirtualLeaderCommandPlan,
     """
     r, g, b = FORMATION_COLOURS.get(formation.id, (0.5, 0.5, 0.5))
     ns = f"formation{formation.id}"
-    offsets = [a.offset for a in formation.agents]
-    positions = {a: p for a, p in positions.items() if a in formation.agent_ids}
+    offsets = ([a.offset for a in formation.agents] if plan.offsets is None
+               else [tuple(o) for o in plan.offsets])
+    members = plan.members or formation.agent_ids
+    positions = {a: p for a, p in positions.items() if a in members}
     links = [(src, dst) for dst, sources in formation.relay_graph for src in sources]
 
     def marker(marker_id: int, kind: int, scale: float, alpha: float) -> Marker:

@@ -24,10 +24,14 @@ from __future__ import annotations
 from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass
 
+import numpy as np
+
 from qf_common.vocabulary import StationPhase
 
 from .commander import FormationCommander, VirtualLeaderCommandPlan
+from .formation_changes import FormationChanges, ReshapeRequest, in_use_by
 from .planner import Mission
+from .planner.reshape import OtherFormation, SlotTable, TransitionCheck
 from .planner.separation import Footprint
 from .settings import StationSettings
 from .standby import (
@@ -56,6 +60,9 @@ class StationReport:
     :param commanded_altitude: VL altitude it commands for its own formation [m; world z].
     :param altitude_hold: True while it holds its altitude for the height separation.
     :param note: one line on what it is doing.
+    :param shape: shape in force of its own formation.
+    :param members: its own formation's quadcopters, in agent order.
+    :param offsets: their offsets in force (the target of a running reshape) [m; world].
     """
 
     station: str
@@ -68,6 +75,9 @@ class StationReport:
     commanded_altitude: float
     altitude_hold: bool
     note: str
+    shape: str = ""
+    members: tuple[int, ...] = ()
+    offsets: tuple[Vector3, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -185,12 +195,13 @@ def make_arbiter(formation: int, peer: int, heartbeat_timeout: float, handback_h
 
 
 def apply_decision(decision: Decision, commanders: Mapping[int, FormationCommander],
-                   own: int, now: float) -> str | None:
+                   own: int, now: float, peer: PeerReport | None = None) -> str | None:
     """Start and stop the commanders as the arbiter's transitions say.
 
     A takeover or resume starts the formation's mission clock at the transition's
     mission time; a hand-back, yield or suspend stops the peer's formation (the
-    own one keeps its clock, it resumes from it).
+    own one keeps its clock, it resumes from it). A takeover flies the members and
+    offsets of the peer's last heartbeat, so a reshaped formation keeps its shape.
 
     :return: the heartbeat note the decision sets, None to keep the present one.
     """
@@ -200,6 +211,10 @@ def apply_decision(decision: Decision, commanders: Mapping[int, FormationCommand
         if t.kind in (TransitionKind.TAKEOVER,
                       TransitionKind.RESUME) and t.mission_time is not None:
             commander.start(now, t.mission_time)
+            if t.formation != own and peer is not None and peer.report.members:
+                commander.adopt(SlotTable.fixed(peer.report.members,
+                                                np.array(peer.report.offsets),
+                                                peer.report.shape), t.mission_time)
         elif t.kind in (TransitionKind.HANDBACK, TransitionKind.YIELD,
                         TransitionKind.SUSPEND) and t.formation != own:
             commander.stop()
@@ -261,7 +276,9 @@ def heartbeat(station: str, formation: int, commanders: Mapping[int, FormationCo
         covering_altitude=tuple(commanders[f].altitude(now) for f in covering),
         phase=phase, mission_time=own.mission_time(now),
         commanded_altitude=own.altitude(now),
-        altitude_hold=bool(own.last is not None and own.last.altitude_held), note=note)
+        altitude_hold=bool(own.last is not None and own.last.altitude_held), note=note,
+        shape=own.slots.shape, members=own.slots.members,
+        offsets=tuple((float(x), float(y), float(z)) for x, y, z in own.slots.target))
 
 
 @dataclass(frozen=True)
@@ -302,11 +319,71 @@ class StationCore:
         self.positions: dict[int, Vector3] = {}
         self._peer: PeerReport | None = None
         self._seq = 0
+        self.changes = FormationChanges(mission, self.commanders[s.formation],
+                                        s.join_duration)
 
-    def on_agent(self, agent: int, position: Vector3) -> None:
-        """A status of an own agent: it is up, and where it is [m; world]."""
+    def on_agent(self, agent: int, position: Vector3, landed: bool = False) -> bool:
+        """A status of an own agent: it is up, and where it is [m; world].
+
+        :param landed: it reports the mode ``landed``.
+        :return: True when it was leaving and is dropped now (its uplink goes).
+        """
         self.gate.on_agent(agent)
         self.positions[agent] = position
+        if landed and self.changes.landed(agent):
+            self.positions.pop(agent, None)
+            return True
+        return False
+
+    def recipients(self, formation: int) -> tuple[int, ...]:
+        """The quadcopters the commands of ``formation`` go to: members, then leaving ones."""
+        members = self.commanders[formation].slots.members
+        if formation != self.formation:
+            return members
+        return (*members, *sorted(self.changes.leaving - set(members)))
+
+    def other_path(self, formation: int, now: float) -> OtherFormation | None:
+        """The other formation's planned VL altitude and footprint τ seconds from ``now``.
+
+        From this station's commander when it commands that formation, else from the
+        peer's last heartbeat; None when unknown.
+        """
+        other = next((f for f in self.mission.formation_ids if f != formation), None)
+        commander = self.commanders.get(other) if other is not None else None
+        if commander is None:
+            return None
+        start: float | None = None
+        if other in self.commanding and commander.started:
+            start = commander.mission_time(now)
+        elif self._peer is not None:
+            report = self._peer.report
+            for f, t in zip(report.covering, report.covering_mission_time):
+                if f == other:
+                    start = t + (now - self._peer.received_at)
+        if start is None:
+            return None
+        t0 = start
+
+        def at(tau: float) -> tuple[float, Footprint]:
+            position = commander.trajectory.sample(t0 + tau).position
+            return float(position[2]), commander.footprint(position, t0 + tau)
+        return at
+
+    def reconfigure(self, request: ReshapeRequest, now: float) -> TransitionCheck:
+        """A ``reconfigure`` request of the own formation, checked and flown if it passes."""
+        return self.changes.reshape(request, now, self.other_path(self.formation, now))
+
+    def add_member(self, agent: int, offset: Vector3, start: Vector3,
+                   now: float) -> TransitionCheck:
+        """Take ``agent`` into the own formation (:meth:`FormationChanges.add`)."""
+        tables = [(f, c.slots.members) for f, c in self.commanders.items()]
+        return self.changes.add(agent, offset, start, now,
+                                lambda a: in_use_by(self.mission, tables, a),
+                                self.other_path(self.formation, now))
+
+    def remove_member(self, agent: int, now: float) -> TransitionCheck:
+        """Release ``agent`` from the own formation (:meth:`FormationChanges.remove`)."""
+        return self.changes.remove(agent, now)
 
     def on_peer(self, status: PeerStatus, report: StationReport, now: float) -> None:
         """A heartbeat of the peer station, received at ``now`` [s]."""
@@ -323,7 +400,7 @@ class StationCore:
         if self.arbiter is not None:
             decision = self.arbiter.update(now)
             transitions = decision.transitions
-            note = apply_decision(decision, self.commanders, self.formation, now)
+            note = apply_decision(decision, self.commanders, self.formation, now, self._peer)
             self.note = note if note is not None else self.note
             self.commanding = decision.commands
         own = self.commanders[self.formation]

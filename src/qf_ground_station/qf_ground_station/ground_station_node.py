@@ -25,20 +25,21 @@ from qf_common.links import change_cuts, unknown_agents
 from qf_common.lockstep import NodeInputs
 from qf_common.names import (
     formation_markers_topic,
-    quad_topic,
     station_name,
     station_status_topic,
     virtual_leader_topic,
 )
 from qf_common.parameters import declare_settings
-from qf_common.qos import COMMAND_QOS, STATUS_QOS
+from qf_common.qos import STATUS_QOS
 from qf_common.signing import Gate, new_session, node_key, sign_message
-from qf_interfaces.msg import AgentStatus, GroundStationStatus, VirtualLeaderCommand
+from qf_common.vocabulary import AgentMode
+from qf_interfaces.msg import AgentStatus, GroundStationStatus
 
 from . import conversions as cv
 from . import coordination as co
 from .planner import load_mission
 from .settings import StationSettings
+from .station_services import StationLinks, StationServices
 
 MARKER_PERIOD: Final = 0.5  # [s] visualisation markers: slow, they are for people
 LOG_THROTTLE: Final = 1.0  # [s] between two logs of one repeated refusal
@@ -66,10 +67,6 @@ class GroundStationNode(Node):
         self._peer_gate = Gate(self._keys.get(peer), s.signature_window)
         self.session, self._beats = new_session(), 0
 
-        self._uplinks = {
-            (g, a.id): self.create_publisher(VirtualLeaderCommand, quad_topic(g, a.id, "uplink"),
-                                             COMMAND_QOS)
-            for g in commanders for a in self.mission.formation(g).agents}
         self._vl_pubs = {g: self.create_publisher(PoseStamped, virtual_leader_topic(g),
                                                   STATUS_QOS) for g in commanders}
         self._marker_pubs = {g: self.create_publisher(MarkerArray, formation_markers_topic(g),
@@ -77,10 +74,11 @@ class GroundStationNode(Node):
         self._status_pub = self.create_publisher(GroundStationStatus, station_status_topic(f),
                                                  STATUS_QOS)
         self._inputs = NodeInputs(self, s.lockstep)
-        inputs = [self.create_subscription(AgentStatus, quad_topic(f, a.id, "status"),
-                                           self._inputs.callback(0, self._on_agent_status),
-                                           STATUS_QOS)
-                  for a in self.mission.formation(f).agents]
+        self.links = StationLinks(self, f, self._inputs.callback(0, self._on_agent_status))
+        inputs = [self.links.listen(a) for a in self.mission.formation(f).agent_ids]
+        for g in commanders:
+            for a in self.mission.formation(g).agent_ids:
+                self.links.uplink(g, a)
         if peer:
             inputs.append(self.create_subscription(
                 GroundStationStatus, station_status_topic(peer),
@@ -88,6 +86,7 @@ class GroundStationNode(Node):
         self.create_timer(1.0 / s.command_rate, self._send_commands)
         self.create_timer(1.0 / s.status_rate, self._heartbeat)
         self.create_timer(MARKER_PERIOD, self._publish_markers)
+        StationServices(self, self.core, self._now, self.links.take_in)
         self._inputs.take_part(inputs)  # last: acknowledges after the other timers
         own = self.mission.formation(f)
         self.get_logger().info(
@@ -102,7 +101,7 @@ class GroundStationNode(Node):
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
             if param.name == "cut_uplinks":
-                known = {a for (_, a) in self._uplinks}
+                known = self.links.agents
                 unknown = unknown_agents(param.value, known)
                 if unknown:
                     return SetParametersResult(
@@ -117,9 +116,10 @@ class GroundStationNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-
     def _on_agent_status(self, msg: AgentStatus, now: float) -> None:
-        self.core.on_agent(int(msg.agent), (msg.position.x, msg.position.y, msg.position.z))
+        if self.core.on_agent(int(msg.agent), cv.triple(msg.position),
+                              msg.mode == AgentMode.LANDED):
+            self.get_logger().info(f"{self.name}: quad{msg.agent} landed: dropped")
 
     def _on_peer_status(self, msg: GroundStationStatus, now: float) -> None:
         gate = self._peer_gate
@@ -161,9 +161,9 @@ class GroundStationNode(Node):
                             throttle_duration_sec=HOLD_LOG_THROTTLE)
             command = sign_message(cv.command_message(plan, formation, self.name, seq, stamp,
                                                       self.session), self._keys[formation])
-            for agent in self.mission.formation(formation).agent_ids:
+            for agent in self.core.recipients(formation):
                 if agent not in self._cut:
-                    self._uplinks[(formation, agent)].publish(command)
+                    self.links.uplink(formation, agent).publish(command)
             self._vl_pubs[formation].publish(cv.virtual_leader_pose(plan, stamp))
 
     def _publish_markers(self) -> None:
@@ -184,7 +184,6 @@ class GroundStationNode(Node):
         msg = cv.status_message(report, self.get_clock().now().to_msg(), self.session,
                                 self._beats, self._peer_gate.refused)
         self._status_pub.publish(sign_message(msg, self._keys[self.settings.formation]))
-
 
 
 def main(args: list[str] | None = None) -> int:

@@ -37,6 +37,9 @@ class StationSettings:
     peer_start_wait: float = setting(
         5.0, "start without the peer when it is not ready after this long [s]",
         range=(0.0, 3600.0))
+    join_duration: float = setting(
+        20.0, "join leg of a quadcopter taken into the running formation: its slot flies "
+        "from where it is to its offset over this long [s]", range=(1.0, 600.0))
     key_files: tuple[str, ...] = setting(
         ("",), "signing key files (docs/security.md): the own formation's, then the "
         "peer's (to command the peer's formation while covering it and to check the "

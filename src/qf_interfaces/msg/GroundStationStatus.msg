@@ -22,6 +22,13 @@ float64 commanded_altitude
 bool altitude_hold
 # one line on what it is doing (takeover, hand-back, hold, ...)
 string note
+# shape in force of its own formation (VirtualLeaderCommand.shape)
+string shape
+# members of its own formation, in agent order (VirtualLeaderCommand.members)
+uint32[] members
+# their offsets in force [m; world frame], one per member (the target while a
+# reshape runs), so that a standby station taking over keeps the shape
+geometry_msgs/Point[] offsets
 # heartbeats refused since start: unsigned, wrongly signed, replayed or out of
 # the signature window (docs/security.md)
 uint32 refused_heartbeats

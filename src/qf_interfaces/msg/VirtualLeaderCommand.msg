@@ -18,6 +18,17 @@ float64 mission_time
 geometry_msgs/Point position
 # virtual leader yaw [rad; about world z]
 float64 yaw
+# shape in force: triangle, parallelogram, line, polygon, grid, custom (explicit
+# offsets), or mission (the offsets of the mission file); during a reshape the
+# shape being flown into
+string shape
+# formation offsets Delta_i in force now [m; world frame, ENU], one per entry of
+# members (interpolated while a reshape runs); empty: every agent flies its own
+# parameter formation_offset (the paper's fixed offsets)
+geometry_msgs/Point[] offsets
+# global numbers of the quadcopters the offsets belong to, in the formation's
+# agent order (changes when a quadcopter joins or leaves)
+uint32[] members
 # session of the issuing station: random per station start (never 0 when signed),
 # so that a restarted station, whose seq counts from 1 again, is told from a replay
 uint64 session

@@ -105,6 +105,11 @@ class Command:
         simulation is the shared ROS clock].
     :param session: the issuing station's session id (random per station start; 0
         for a command without one).
+    :param offset: the agent's own formation offset Δ_i in force [m; world frame], from
+        the command's table; None when the command carries none (the agent flies its
+        parameter ``formation_offset``).
+    :param released: the command names members and this agent is not one of them: it
+        has been released from the formation and lands.
     :raises ValueError: when ``position`` does not have three finite entries, or
         ``seq`` is negative, or ``mission_time``, ``yaw`` or ``stamp`` is not finite.
     """
@@ -117,10 +122,15 @@ class Command:
     yaw: float
     stamp: float
     session: int = 0
+    offset: tuple[float, float, float] | None = None
+    released: bool = False
 
     def __post_init__(self) -> None:
         x, y, z = finite_vector(self.position, 3, "Command.position").tolist()
         object.__setattr__(self, "position", (x, y, z))
+        if self.offset is not None:
+            dx, dy, dz = finite_vector(self.offset, 3, "Command.offset").tolist()
+            object.__setattr__(self, "offset", (dx, dy, dz))
         if self.seq < 0:
             raise ValueError(f"Command.seq: expected an integer >= 0 but found {self.seq!r}")
         for name in ("mission_time", "yaw", "stamp"):

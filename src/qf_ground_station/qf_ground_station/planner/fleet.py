@@ -68,13 +68,13 @@ from typing import Any, Final
 
 from qf_common.checks import finite_number, positive_number
 from qf_common.vocabulary import FormationShape, Phase, Scheme
-from qf_ground_station.planner.mission_file import (
+from qf_ground_station.planner.model import (
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,
     DEFAULT_SAMPLE_DT,
     MISSION_NAME_PATTERN,
+    Vector3,
 )
-from qf_ground_station.planner.model import Vector3
 
 MIN_SEPARATION: Final = 5.0
 """[m] ``mission.min_separation`` of a generated mission: least distance between slots."""

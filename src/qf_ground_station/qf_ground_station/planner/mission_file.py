@@ -45,13 +45,18 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
+import numpy as np
 import yaml
 
 from qf_common.checks import is_finite_number
 from qf_common.geofence import Geofence, GeofenceError
-from qf_common.vocabulary import FLIGHT_PHASES, FenceShape, Phase, Scheme
+from qf_common.vocabulary import FLIGHT_PHASES, FenceShape, Phase, Scheme, SlotShape
 from qf_ground_station.planner.checks import check_plan
 from qf_ground_station.planner.model import (
+    DEFAULT_MAX_SPEED,
+    DEFAULT_MIN_SWEEP_PERIOD,
+    DEFAULT_SAMPLE_DT,
+    MISSION_NAME_PATTERN,
     AgentSpec,
     Fault,
     FaultKind,
@@ -61,21 +66,16 @@ from qf_ground_station.planner.model import (
     MissionError,
     Vector3,
 )
-
-DEFAULT_MAX_SPEED = 4.0
-"""Default bound on the peak virtual-leader speed of any leg [m/s]."""
-
-DEFAULT_MIN_SWEEP_PERIOD = 15.0
-"""Default lower bound on a sweep's period [s] (closed-loop bandwidth, see docs)."""
-
-DEFAULT_SAMPLE_DT = 0.5
-"""Default step of the plan-time separation grid [s]."""
+from qf_ground_station.planner.reshape import (
+    NAMED_SHAPES,
+    ReshapeError,
+    SlotTable,
+    check_transition,
+    requested_offsets,
+)
 
 _HALF_PERIOD_TOLERANCE = 1e-6
 """How far from a whole number of half periods a sweep may end [half periods]."""
-
-MISSION_NAME_PATTERN = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9_.-]*$')
-"""What ``mission.name`` may be: letters, digits, ``_ . -``, not starting with ``.`` or ``-``."""
 
 
 # --------------------------------------------------------------------------
@@ -239,7 +239,7 @@ def _identifier(value: Any, path: str, what: str) -> int:
     return int(value)
 
 
-_Word = TypeVar('_Word', Phase, Scheme, FaultKind)
+_Word = TypeVar('_Word', Phase, Scheme, FaultKind, SlotShape)
 
 
 def _choice(value: Any, path: str, choices: Sequence[_Word], what: str) -> _Word:
@@ -276,9 +276,13 @@ _PLAN_KEYS = ('start', 'yaw', 'legs')
 _LEG_KEYS: dict[Phase, tuple[str, ...]] = {
     Phase.JOIN: ('phase', 'duration'),
     Phase.HOVER: ('phase', 'duration'),
+    Phase.RESHAPE: ('phase', 'duration'),
     Phase.TRACK: ('phase', 'to', 'speed'),
     Phase.SWEEP: ('phase', 'to', 'speed', 'amplitude', 'period'),
 }
+_RESHAPE_OPTIONAL = ('shape', 'spacing', 'offsets')
+_RESHAPE_DT = 0.05
+"""[s] sampling step of a reshape leg's transition check."""
 _FAULT_KEYS: dict[FaultKind, tuple[tuple[str, ...], tuple[str, ...]]] = {
     # kind: (required, optional)
     FaultKind.CUT_UPLINK: (('at', 'kind', 'agent'), ('duration',)),
@@ -418,7 +422,7 @@ def _parse_formation(raw: Any, path: str, limits: _Limits,
 
     relay_graph = _parse_relay_graph(entry.get('relay_graph', {}), f'{path}.relay_graph',
                                      tuple(agent.id for agent in agents), formation_id)
-    start, yaw, legs = _parse_plan(entry['plan'], f'{path}.plan', limits)
+    start, yaw, legs = _parse_plan(entry['plan'], f'{path}.plan', limits, agents)
     return FormationPlan(formation_id, scheme, mass, tuple(agents), relay_graph,
                          start, yaw, legs)
 
@@ -455,33 +459,76 @@ def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],
     return tuple(sorted(graph))
 
 
-def _parse_plan(raw: Any, path: str, limits: _Limits) -> tuple[Vector3, float, tuple[Leg, ...]]:
+def _parse_plan(raw: Any, path: str, limits: _Limits, agents: Sequence[AgentSpec]
+                ) -> tuple[Vector3, float, tuple[Leg, ...]]:
     plan = _mapping(raw, path, 'a plan', _PLAN_KEYS)
     start = _vector3(plan['start'], f'{path}.start')
     yaw = _number(plan['yaw'], f'{path}.yaw')
     raw_legs = _list(plan['legs'], f'{path}.legs', 'legs')
 
     legs: list[Leg] = []
+    offsets = [agent.offset for agent in agents]  # as reshape legs leave them
+    ids = [agent.id for agent in agents]
     position = start
     time = 0.0
     for index, raw_leg in enumerate(raw_legs):
         leg_path = f'{path}.legs[{index}]'
-        leg = _parse_leg(raw_leg, leg_path, index, position, time, limits)
+        leg = _parse_leg(raw_leg, leg_path, index, position, time, limits, offsets, ids)
         legs.append(leg)
         position = leg.end
         time = leg.end_time
     return start, yaw, tuple(legs)
 
 
+def _parse_reshape(entry: dict[str, Any], path: str, time: float, position: Vector3,
+                   offsets: list[Vector3], limits: _Limits, ids: Sequence[int]) -> Leg:
+    """A reshape leg: the VL holds while the slots fly from ``offsets`` into the new shape.
+
+    ``offsets`` (the formation's offsets before the leg, of the agents ``ids``)
+    become those after it.
+    """
+    duration = _number(entry['duration'], f'{path}.duration', positive=True)
+    if ('shape' in entry) == ('offsets' in entry):
+        _fail(path, 'expected exactly one of shape (with spacing) or offsets (one per agent)')
+    shape = ''
+    explicit: list[Vector3] = []
+    spacing = 0.0
+    if 'shape' in entry:
+        shape = _choice(entry['shape'], f'{path}.shape', NAMED_SHAPES, 'a shape')
+        if 'spacing' not in entry:
+            _fail(f'{path}.spacing', f'missing; a {shape} needs a spacing [m]')
+        spacing = _number(entry['spacing'], f'{path}.spacing', positive=True)
+    else:
+        raw = _list(entry['offsets'], f'{path}.offsets', 'offsets')
+        explicit = [_vector3(v, f'{path}.offsets[{k}]') for k, v in enumerate(raw)]
+    try:
+        target, name = requested_offsets(shape, explicit, spacing, ids,
+                                         np.array(offsets, dtype=float))
+    except ReshapeError as error:
+        _fail(path, str(error))
+    table = SlotTable.fixed(ids, np.array(offsets, dtype=float),
+                            name).reshaped(target, name, 0.0, duration)
+    check = check_transition(table, lambda tau: np.asarray(position, dtype=float),
+                             min_separation=limits.min_separation, dt=_RESHAPE_DT)
+    if not check.accepted:
+        _fail(path, f'expected a transition that keeps the separations, found '
+                    f'{check.reason}')
+    after = [(float(x), float(y), float(z)) for x, y, z in target]
+    offsets[:] = after
+    return Leg(Phase.RESHAPE, time, duration, position, position, shape=name,
+               offsets=tuple(after))
+
+
 def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
-               limits: _Limits) -> Leg:
+               limits: _Limits, offsets: list[Vector3], ids: Sequence[int]) -> Leg:
     if not isinstance(raw, dict):
         _fail(path, f'expected a leg (a mapping with a phase: {", ".join(FLIGHT_PHASES)}), found '
                     f'{_type_name(raw)} {_show(raw)}')
     if 'phase' not in raw:
         _fail(f'{path}.phase', f'missing; every leg needs a phase: {", ".join(FLIGHT_PHASES)}')
     phase = _choice(raw['phase'], f'{path}.phase', FLIGHT_PHASES, 'a leg phase')
-    entry = _mapping(raw, path, f'a {phase} leg', _LEG_KEYS[phase])
+    entry = _mapping(raw, path, f'a {phase} leg', _LEG_KEYS[phase],
+                     _RESHAPE_OPTIONAL if phase == Phase.RESHAPE else ())
 
     if index == 0 and phase != Phase.JOIN:
         _fail(f'{path}.phase', f'expected the first leg to be join (the VL holds at '
@@ -494,6 +541,8 @@ def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
     if phase in (Phase.JOIN, Phase.HOVER):
         duration = _number(entry['duration'], f'{path}.duration', positive=True)
         return Leg(phase, time, duration, position, position)
+    if phase == Phase.RESHAPE:
+        return _parse_reshape(entry, path, time, position, offsets, limits, ids)
 
     end = _vector3(entry['to'], f'{path}.to')
     speed = _number(entry['speed'], f'{path}.speed', positive=True)

@@ -18,6 +18,7 @@ This module does not import rclpy.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -25,6 +26,18 @@ import numpy as np
 
 from qf_common.geofence import Geofence
 from qf_common.vocabulary import Phase, Scheme
+
+DEFAULT_MAX_SPEED = 4.0
+"""Default bound on the peak virtual-leader speed of any leg [m/s]."""
+
+DEFAULT_MIN_SWEEP_PERIOD = 15.0
+"""Default lower bound on a sweep's period [s] (closed-loop bandwidth, see docs)."""
+
+DEFAULT_SAMPLE_DT = 0.5
+"""Default step of the plan-time separation grid [s]."""
+
+MISSION_NAME_PATTERN = re.compile(r'^[A-Za-z0-9_][A-Za-z0-9_.-]*$')
+"""What ``mission.name`` may be: letters, digits, ``_ . -``, not starting with ``.`` or ``-``."""
 
 Vector3 = tuple[float, float, float]
 """A 3-vector [m; world frame, ENU, z up]."""
@@ -94,6 +107,11 @@ class Leg:
     :ivar speed: progress speed along ``start -> end`` [m/s]; 0 for join and hover.
     :ivar amplitude: sweep amplitude across the leg direction [m]; 0 unless sweep.
     :ivar period: sweep period [s]; ``None`` unless sweep.
+    :ivar shape: reshape only: the shape flown into (a
+        :class:`~qf_common.vocabulary.SlotShape` value); empty otherwise.
+    :ivar offsets: reshape only: the offsets flown into over the leg, one per agent in
+        the formation's order [m; world frame] (named shapes resolved by
+        :func:`~.reshape.requested_offsets`); empty otherwise.
     """
 
     phase: Phase
@@ -104,6 +122,8 @@ class Leg:
     speed: float = 0.0
     amplitude: float = 0.0
     period: float | None = None
+    shape: str = ''
+    offsets: tuple[Vector3, ...] = ()
 
     @property
     def end_time(self) -> float:

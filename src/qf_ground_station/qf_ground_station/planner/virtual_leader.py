@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qf_common.vocabulary import Phase
+from qf_common.vocabulary import HOLD_PHASES, Phase
 from qf_ground_station.planner.model import FormationPlan, Leg
 
 _CHAIN_TOLERANCE = 1e-9
@@ -179,7 +179,7 @@ def _lateral(leg: Leg) -> np.ndarray:
 def _leg_positions(leg: Leg, tau: np.ndarray) -> np.ndarray:
     """Positions at times ``tau`` since the leg start, shape (n, 3) [m]."""
     start = np.asarray(leg.start, dtype=float)
-    if leg.phase in (Phase.JOIN, Phase.HOVER):
+    if leg.phase in HOLD_PHASES:
         return np.broadcast_to(start, (tau.size, 3)).copy()
     delta = np.asarray(leg.end, dtype=float) - start
     positions = start + np.outer(tau / leg.duration, delta)
@@ -193,7 +193,7 @@ def _leg_positions(leg: Leg, tau: np.ndarray) -> np.ndarray:
 def _leg_state(leg: Leg, tau: float) -> tuple[np.ndarray, np.ndarray]:
     """Position [m] and velocity [m/s] at ``tau`` seconds into the leg."""
     position = _leg_positions(leg, np.array([tau]))[0]
-    if leg.phase in (Phase.JOIN, Phase.HOVER):
+    if leg.phase in HOLD_PHASES:
         return position, np.zeros(3)
     velocity = (np.asarray(leg.end, dtype=float) - np.asarray(leg.start, dtype=float)) \
         / leg.duration
