@@ -141,7 +141,7 @@ def test_members_join_and_leave_where_the_others_are() -> None:
     joined = table.with_member(8, (0.0, 30.0, 0.0), 12.0)
     assert joined.members == (1, 2, 3, 8)
     assert_allclose(joined.offset_of(8, 50.0), [0.0, 30.0, 0.0])
-    left = joined.without_member(2, 20.0)
+    left = joined.without_member(2)
     assert left.members == (1, 3, 8) and left.offset_of(2, 20.0) is None
     assert_allclose(left.at(20.0), TRIANGLE[[0, 2]].tolist() + [[0.0, 30.0, 0.0]])
     assert math.isinf(check_transition(SlotTable.fixed((1,), TRIANGLE[:1], "x"), hovering(),

@@ -235,6 +235,10 @@ def test_a_quadcopter_joins_on_its_join_leg_and_leaves_by_landing() -> None:
     plan = c.period(1.0).commands[0][1]
     assert plan.members == (1, 2, 3, 8) and plan.offsets is not None
     assert plan.offsets[3][2] == pytest.approx(-16.0)  # on the ground below its slot
+    assert c.remove_member(8, 10.0).accepted  # during its join leg: it is aborted
+    assert c.period(10.0).commands[0][1].members == (1, 2, 3)
+    assert c.on_agent(8, (0.0, 40.0, 0.0), landed=True)
+    assert c.add_member(8, (0.0, 40.0, 0.0), (0.0, 40.0, 0.0), 11.0).accepted  # back in
     assert c.period(40.0).commands[0][1].offsets[3].tolist() == [0.0, 40.0, 0.0]  # type: ignore
     assert c.remove_member(8, 41.0).accepted
     assert c.period(41.0).commands[0][1].members == (1, 2, 3)

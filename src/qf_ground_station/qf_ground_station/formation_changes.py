@@ -9,7 +9,8 @@ after :func:`~.planner.reshape.check_transition` has passed on the change:
   anywhere in the mission gets a slot. Its slot starts where the quadcopter is
   (its reported start, relative to the VL) and flies to the requested offset
   over ``join_duration`` (its join leg); the other slots stay where they are;
-* **leave** (``remove``): the quadcopter leaves the table at once, so the
+* **leave** (``remove``, also while a transition runs, the others' going on):
+  the quadcopter leaves the table at once, so the
   commands stop naming it; an agent that is not among a command's members
   lands (:mod:`qf_agent.guidance`), and the station keeps its uplink until it
   reports ``landed``, then drops it.
@@ -132,12 +133,12 @@ class FormationChanges:
         :param start: where it is now [m; world].
         :param in_use: who uses a number (e.g. ``formation 1``), None when free.
         """
-        problem = self._ready(now)
-        if problem is not None:
-            return problem
         user = in_use(agent)
         if user is not None:
             return refuse(f"quadcopter {agent} is in use ({user})")
+        problem = self._ready(now)
+        if problem is not None:
+            return problem
         if not all(math.isfinite(v) for v in (*offset, *start)):
             return refuse("offset and start: expected finite numbers, found NaN or inf")
         c = self.commander
@@ -162,10 +163,10 @@ class FormationChanges:
         if agent not in c.slots.members:
             return refuse(f"quadcopter {agent} is not a member of formation {c.plan.id} "
                           f"(members {list(c.slots.members)})")
-        problem = self._ready(now)
-        if problem is not None:
-            return problem
-        c.slots = c.slots.without_member(agent, c.mission_time(now))
+        if not c.started:
+            return refuse(f"formation {c.plan.id} is not commanded by this station now "
+                          "(mission not started, or in standby)")
+        c.slots = c.slots.without_member(agent)  # also during a transition: it may abort a join
         self.leaving.add(agent)
         return TransitionCheck(True, f"quadcopter {agent} released: it lands, then is dropped")
 

@@ -98,8 +98,9 @@ class SlotTable:
         return self.start + s * (self.target - self.start)
 
     def reshaping(self, mission_time: float) -> bool:
-        """True while the transition runs at ``mission_time`` [s]."""
-        return self.start_time <= mission_time < self.start_time + self.duration
+        """True while the transition runs at ``mission_time`` [s] and moves a slot."""
+        return (self.start_time <= mission_time < self.start_time + self.duration
+                and not np.array_equal(self.start, self.target))
 
     def reshaped(self, target: np.ndarray, shape: str, mission_time: float,
                  duration: float) -> SlotTable:
@@ -115,12 +116,12 @@ class SlotTable:
         return SlotTable((*self.members, int(agent)), added, str(SlotShape.CUSTOM), added,
                          mission_time)
 
-    def without_member(self, agent: int, mission_time: float) -> SlotTable:
-        """The table without ``agent`` (the others where they are)."""
+    def without_member(self, agent: int) -> SlotTable:
+        """The table without ``agent``; a running transition goes on for the others."""
         keep = [k for k, m in enumerate(self.members) if m != agent]
-        now = self.at(mission_time)[keep]
-        return SlotTable(tuple(self.members[k] for k in keep), now, str(SlotShape.CUSTOM),
-                         now, mission_time)
+        return SlotTable(tuple(self.members[k] for k in keep), self.target[keep],
+                         str(SlotShape.CUSTOM), self.start[keep], self.start_time,
+                         self.duration)
 
     def offset_of(self, agent: int, mission_time: float) -> np.ndarray | None:
         """Δ_agent(t) [m; world], None when ``agent`` is not a member."""
