@@ -162,6 +162,7 @@ class SyntheticBag:
         return self.types["qf_interfaces/msg/VirtualLeaderCommand"](
             header=self.header(t), formation=formation, station=station, seq=seq, phase=phase,
             mission_time=float(mission_time), position=self.point(position), yaw=0.0,
+            shape="", offsets=[], members=np.zeros(0, dtype=np.uint32),
             session=1, signature=np.zeros(32, dtype=np.uint8))
 
     def heartbeat(self, formation: int, t: float, *, covering: Iterable[int], phase: str,
@@ -173,7 +174,8 @@ class SyntheticBag:
             covering_mission_time=np.full(len(cover), float(mission_time)),
             covering_altitude=np.full(len(cover), float(altitude)), phase=phase,
             mission_time=float(mission_time), commanded_altitude=float(altitude),
-            altitude_hold=False, note=note, refused_heartbeats=0, session=1, seq=1,
+            altitude_hold=False, note=note, shape="", members=np.zeros(0, dtype=np.uint32),
+            offsets=[], refused_heartbeats=0, session=1, seq=1,
             signature=np.zeros(32, dtype=np.uint8))
         self.add(f"/formation{formation}/ground_station/status",
                  "qf_interfaces/msg/GroundStationStatus", t, msg)
