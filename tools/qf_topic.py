@@ -116,7 +116,8 @@ def cmd_status(node: Node, args: argparse.Namespace) -> int:
         lines = [time.strftime("%H:%M:%S")]
         for _f, s in sorted(stations.items()):
             lines.append(f"  {s.station:<28s} phase {s.phase:<8s} t={s.mission_time:7.1f} s "
-                         f"covering {list(s.covering)} alt {s.commanded_altitude:6.1f} m"
+                         f"covering {list(s.covering)} alt {s.commanded_altitude:6.1f} m "
+                         f"shape {s.shape or '-'} members {list(s.members)}"
                          f"{' HOLD' if s.altitude_hold else ''}  {s.note}")
         for a, m in sorted(agents.items()):
             e = m.tracking_error

@@ -8,6 +8,7 @@ Tolerance: 1e-12 m or rad (sums of a few exact-ish floats).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -141,3 +142,24 @@ def test_landing_rate_not_positive_is_refused(rate):
 def test_unknown_mode_is_refused():
     with pytest.raises(ValueError, match="unknown mode 'landed'"):
         guidance().update(AgentMode.LANDED, command(), np.zeros(3), DT)
+
+
+# -- offsets from the command -------------------------------------------------------
+
+def test_a_command_with_an_offset_overrides_the_parameter() -> None:
+    g = guidance()
+    moved = dataclasses.replace(command(), offset=(-4.0, 3.0, 1.0))
+    out = g.update(AgentMode.TRACKING, moved, np.zeros(3), DT)
+    assert_allclose(out.commanded_slot, [6.0, 23.0, 6.0, 0.0], atol=TOL)
+
+
+def test_a_released_agent_lands_where_it_is_without_a_slot() -> None:
+    g = guidance()
+    g.update(AgentMode.TRACKING, command(), np.array([11.0, 18.0, 5.5]), DT)
+    released = dataclasses.replace(command(seq=1), released=True)
+    out = g.update(AgentMode.TRACKING, released, np.array([11.0, 18.0, 5.5]), DT)
+    assert out.mode == AgentMode.LANDING and out.commanded_slot is None
+    assert out.reference is not None
+    assert_allclose(out.reference[:3], [11.0, 18.0, 5.5 - RATE * DT], atol=TOL)
+    landed = g.update(AgentMode.TRACKING, released, np.array([11.0, 18.0, 0.01]), DT)
+    assert landed.mode == AgentMode.LANDED and landed.reference is None

@@ -90,7 +90,7 @@ class SlotGuidance:
         * ``tracking``: the slot of ``command``; it becomes the slot to hold.
         * ``holding``: the last slot tracked (the slot of ``command`` when none was).
         * a command that releases the agent (:attr:`Command.released`) lands it, as
-          ``landing`` does.
+          ``landing`` does, with no commanded slot (it is no longer in the formation).
         * ``landing``: from the position where the landing began, at the held yaw,
           the reference height descends ``z <- max(ground_height, z - landing_rate *
           dt)`` each period; once ``position_z - ground_height <= landed_height`` the
@@ -120,7 +120,8 @@ class SlotGuidance:
                 self._landing = np.array([position[0], position[1], position[2], held[3]])
             self._landing[2] = max(self.ground_height,
                                    self._landing[2] - self.landing_rate * dt)
+            own = None if command.released else slot  # released: no slot in the formation
             if position[2] - self.ground_height <= self.landed_height:
-                return GuidanceOutput(None, AgentMode.LANDED, slot)
-            return GuidanceOutput(self._landing.copy(), AgentMode.LANDING, slot)
+                return GuidanceOutput(None, AgentMode.LANDED, own)
+            return GuidanceOutput(self._landing.copy(), AgentMode.LANDING, own)
         raise ValueError(f"unknown mode {str(mode)!r}")
