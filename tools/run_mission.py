@@ -193,6 +193,9 @@ def main(argv: list[str] | None = None) -> int:
             if lockstep is None:
                 monitor.spin_once(0.05)
                 clock = run.mission_clock(monitor)
+                for line in monitor.events:  # quadcopters started live
+                    print(line, flush=True)
+                monitor.events.clear()
             else:
                 for line in lockstep.advance():
                     print(line, flush=True)

@@ -15,14 +15,17 @@ The modules are layered, each importing only the ones above it:
 ``separation``
     footprints, slot and altitude separation on the plan, and the run-time
     altitude guard :func:`safe_altitude`;
+``fleet``
+    generated missions of F formations of N quadcopters, as the mapping
+    :func:`parse_mission` accepts (:func:`fleet_mission`), and their slot shapes;
+``reshape``
+    the slot table of a formation in flight (:class:`~.reshape.SlotTable`), named
+    shapes and the checks of a reshape or a join (:func:`~.reshape.check_transition`);
 ``checks``
     the checks of a built mission as a whole (:func:`check_plan`);
 ``mission_file``
     YAML and decoded mappings to the model, field by field
-    (:func:`load_mission`, :func:`parse_mission`);
-``fleet``
-    generated missions of F formations of N quadcopters, as the mapping
-    :func:`parse_mission` accepts (:func:`fleet_mission`).
+    (:func:`load_mission`, :func:`parse_mission`), reshape legs included.
 
 No module of the package imports rclpy.
 """
