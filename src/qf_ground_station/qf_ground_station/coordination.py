@@ -62,7 +62,8 @@ class StationReport:
     :param note: one line on what it is doing.
     :param shape: shape in force of its own formation.
     :param members: its own formation's quadcopters, in agent order.
-    :param offsets: their offsets in force (the target of a running reshape) [m; world].
+    :param offsets: their offsets now (mid-way through a running reshape, so that a
+        station taking over holds the slots where they are, never jumps) [m; world].
     """
 
     station: str
@@ -278,7 +279,8 @@ def heartbeat(station: str, formation: int, commanders: Mapping[int, FormationCo
         commanded_altitude=own.altitude(now),
         altitude_hold=bool(own.last is not None and own.last.altitude_held), note=note,
         shape=own.slots.shape, members=own.slots.members,
-        offsets=tuple((float(x), float(y), float(z)) for x, y, z in own.slots.target))
+        offsets=tuple((float(x), float(y), float(z))
+                      for x, y, z in own.slots.at(own.mission_time(now))))
 
 
 @dataclass(frozen=True)

@@ -26,8 +26,8 @@ string note
 string shape
 # members of its own formation, in agent order (VirtualLeaderCommand.members)
 uint32[] members
-# their offsets in force [m; world frame], one per member (the target while a
-# reshape runs), so that a standby station taking over keeps the shape
+# their offsets now [m; world frame], one per member (mid-way while a reshape
+# runs), so that a standby station taking over holds the slots where they are
 geometry_msgs/Point[] offsets
 # heartbeats refused since start: unsigned, wrongly signed, replayed or out of
 # the signature window (docs/security.md)
