@@ -175,6 +175,8 @@ def main(argv: list[str] | None = None) -> int:
                              lockstep.barrier if lockstep else None, live_faults=True)
     if lockstep:
         lockstep.monitor, lockstep.stopping = monitor, lambda: stop.requested
+    monitor.offer_start_quad(lambda request: run.start_quad(
+        request, lockstep.barrier if lockstep else None))
     end_time = args.duration if args.duration else mission.duration + args.settle
     result = 1
     rtf = float("nan")
@@ -216,6 +218,9 @@ def main(argv: list[str] | None = None) -> int:
             if lockstep is None:
                 monitor.drain(0.05)
                 clock = run.mission_clock(monitor)
+                for line in monitor.events:  # quadcopters started live
+                    print(line, flush=True)
+                monitor.events.clear()
             else:
                 for line in lockstep.advance(run.take_rejoining()):
                     print(line, flush=True)

@@ -61,6 +61,8 @@ class Barrier:
     expected_ns: int = -1
     began: float = 0.0
     pace: deque[float] = field(default_factory=lambda: deque(maxlen=PACE_WINDOW))
+    rejoining: set[str] = field(default_factory=set)  #: restarted, not announced since
+    joining: dict[str, str] = field(default_factory=dict)  #: started mid-run, not acked yet
 
     @property
     def wait(self) -> float:
@@ -74,7 +76,7 @@ class Barrier:
         if not self.pace:
             return max(self.timeout, FIRST_WAIT)
         return max(self.timeout, min(FIRST_WAIT, PACE_FACTOR * statistics.median(self.pace)))
-    rejoining: set[str] = field(default_factory=set)  #: restarted, not announced since
+
 
     def expect_rejoin(self, names: Iterable[str]) -> None:
         """These participants were restarted: wait for their announcement (:meth:`awaited`)."""
@@ -97,6 +99,8 @@ class Barrier:
 
         :return: a line to log when it takes a dead participant back, else None.
         """
+        if node in self.joining:  # a node started during the run: waited for from now on
+            self.participants[node] = self.joining.pop(node)
         if node not in self.participants:
             return None
         self.announced.add(node)
@@ -106,6 +110,11 @@ class Barrier:
             self.dead.discard(node)
             return f"{node} acknowledges again: taken back into the lockstep barrier"
         return None
+
+    def expect(self, node: str, kind: str) -> None:
+        """A node started during the run (``qf_fleet.py add-quad``) takes part from its
+        first acknowledgement on, so its start-up never holds the clock."""
+        self.joining[node] = kind
 
     def begin(self, phase: str, stamp_ns: int, wall: float) -> None:
         """A phase's message for ``stamp_ns`` [ns] went out at ``wall`` [s]."""

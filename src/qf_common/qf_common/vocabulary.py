@@ -44,6 +44,25 @@ class FleetPlan(StrEnum):
     """Join, climb, hover: 27 s, for tests and benchmarks of large fleets."""
 
 
+class SlotShape(StrEnum):
+    """Shape in force of a formation's slots (``VirtualLeaderCommand.shape``, reconfigure)."""
+
+    TRIANGLE = "triangle"
+    """Three slots, an equilateral triangle pointing east."""
+    PARALLELOGRAM = "parallelogram"
+    """Four slots, a parallelogram of 60° with sides of one spacing."""
+    LINE = "line"
+    """As :attr:`FormationShape.LINE`."""
+    POLYGON = "polygon"
+    """As :attr:`FormationShape.POLYGON`."""
+    GRID = "grid"
+    """As :attr:`FormationShape.GRID`."""
+    CUSTOM = "custom"
+    """Explicit offsets (a reconfigure without a shape, a joined or released member)."""
+    MISSION = "mission"
+    """The offsets of the mission file."""
+
+
 class Phase(StrEnum):
     """Phase of a mission, as a ground station commands it (``VirtualLeaderCommand.phase``)."""
 
@@ -55,12 +74,18 @@ class Phase(StrEnum):
     """A straight line with a sinusoidal lateral excursion."""
     HOVER = "hover"
     """The virtual leader holds its position."""
+    RESHAPE = "reshape"
+    """The virtual leader holds its position while the slots fly into a new shape."""
     DONE = "done"
     """The plan is over; the virtual leader holds its last position."""
 
 
-FLIGHT_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.TRACK, Phase.SWEEP, Phase.HOVER)
+FLIGHT_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.TRACK, Phase.SWEEP, Phase.HOVER,
+                                           Phase.RESHAPE)
 """The phases a mission file may name as legs."""
+
+HOLD_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.HOVER, Phase.RESHAPE)
+"""The legs in which the virtual leader holds its position."""
 
 
 class StationPhase(StrEnum):

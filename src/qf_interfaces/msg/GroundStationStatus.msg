@@ -25,6 +25,13 @@ string note
 # agents of the own formation lost: heard from before, but no status for
 # agent_lost_timeout (the agent is dead or its link is down)
 uint32[] agents_lost
+# shape in force of its own formation (VirtualLeaderCommand.shape)
+string shape
+# members of its own formation, in agent order (VirtualLeaderCommand.members)
+uint32[] members
+# their offsets now [m; world frame], one per member (mid-way while a reshape
+# runs), so that a standby station taking over holds the slots where they are
+geometry_msgs/Point[] offsets
 # heartbeats refused since start: unsigned, wrongly signed, replayed or out of
 # the signature window (docs/security.md)
 uint32 refused_heartbeats
