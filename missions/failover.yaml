@@ -17,6 +17,7 @@ mission:
 formations:
   - id: 1
     scheme: servo
+    feedforward: false              # the paper's law, as paper_scenario
     mass: 2.0
     agents:
       - {id: 1, offset: [-10, 0, 0], initial_position: [-14, 63, 0]}
@@ -35,6 +36,7 @@ formations:
 
   - id: 2
     scheme: model_following
+    feedforward: false              # the paper's law, as paper_scenario
     mass: 3.0
     agents:
       - {id: 4, offset: [-50, 20, 0], initial_position: [-44, 26, 0]}

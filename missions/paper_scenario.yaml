@@ -6,6 +6,8 @@
 # Formation 1 joins 60 m north of formation 2 (footprints apart), climbs to
 # 30 m, then passes over formation 2 (at most 13 m): the vertical gap is at
 # least 11 m wherever the footprints overlap (min_altitude_separation 8 m).
+# The paper's law exactly: both formations fly with feedforward: false (the
+# default, true, is the command feed-forward beyond the paper).
 # Format: docs/mission-format.md. Units: m, s, rad, kg; world frame ENU, z up.
 mission:
   name: paper_scenario
@@ -19,6 +21,7 @@ mission:
 formations:
   - id: 1
     scheme: servo
+    feedforward: false              # the paper's law
     mass: 2.0
     agents:
       - {id: 1, offset: [-10, 0, 0], initial_position: [-14, 63, 0]}
@@ -37,6 +40,7 @@ formations:
 
   - id: 2
     scheme: model_following
+    feedforward: false              # the paper's law
     mass: 3.0
     agents:
       - {id: 4, offset: [-50, 20, 0], initial_position: [-44, 26, 0]}

@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
 """Analyse a recorded qf run: metrics, a Markdown report and the paper's figures.
 
-    python tools/analyze_bag.py bags/RUN [--out DIR]
+    python tools/analyze_bag.py bags/RUN [OTHER_RUN ...] [--out DIR]
+
+Other runs (e.g. the paper-exact run of the same mission, feed-forward off) are
+read too, and the report's tracking table shows them beside RUN.
 
 Writes into ``RUN/analysis/`` (or ``--out``): ``report.md`` (tables of metrics per
 scheme and per formation, figures embedded by relative path), ``metrics.json``
@@ -27,6 +30,8 @@ from qf_analysis.report import ANALYSIS_DIR, analyze
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=(__doc__ or "").split("\n\n")[0])
     parser.add_argument("bag", type=Path, help="bag folder of a run (bags/<UTC>_<mission>)")
+    parser.add_argument("compare", type=Path, nargs="*",
+                        help="other runs whose tracking the report shows beside this one")
     parser.add_argument("--out", type=Path, help=f"output folder (default: BAG/{ANALYSIS_DIR})")
     return parser.parse_args(argv)
 
@@ -36,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out if args.out is not None else args.bag / ANALYSIS_DIR
     started = time.monotonic()
     try:
-        _, files = analyze(args.bag, out)
+        _, files = analyze(args.bag, out, args.compare)
     except InputError as error:
         print(f"analyze_bag: {error}", file=sys.stderr)
         return 2

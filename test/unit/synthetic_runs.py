@@ -162,6 +162,8 @@ class SyntheticBag:
         return self.types["qf_interfaces/msg/VirtualLeaderCommand"](
             header=self.header(t), formation=formation, station=station, seq=seq, phase=phase,
             mission_time=float(mission_time), position=self.point(position), yaw=0.0,
+            velocity=self.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+            acceleration=self.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
             session=1, signature=np.zeros(32, dtype=np.uint8))
 
     def heartbeat(self, formation: int, t: float, *, covering: Iterable[int], phase: str,

@@ -81,7 +81,8 @@ HEARTBEAT_PATHS = _leaf_paths(_heartbeat())
 
 
 def test_the_walk_sees_every_field_the_messages_have_today() -> None:
-    assert len(COMMAND_PATHS) == 13 and ("session",) in COMMAND_PATHS
+    assert len(COMMAND_PATHS) == 19 and ("session",) in COMMAND_PATHS
+    assert ("velocity", "x") in COMMAND_PATHS and ("acceleration", "z") in COMMAND_PATHS
     assert len(HEARTBEAT_PATHS) == 16 and ("refused_heartbeats",) in HEARTBEAT_PATHS
 
 

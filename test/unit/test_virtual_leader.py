@@ -156,3 +156,15 @@ def test_legs_that_do_not_chain_are_refused() -> None:
     broken[2] = replace(broken[2], start=(0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match=r'legs\[2\] expected to start at t = 20 s'):
         VirtualLeaderTrajectory(replace(formation, legs=tuple(broken)))
+
+
+def test_sweep_acceleration_is_the_derivative_of_its_velocity(
+        hand: VirtualLeaderTrajectory) -> None:
+    for leg in hand.plan.legs:
+        if leg.phase != 'sweep':
+            continue
+        t, h = leg.start_time + 0.37 * leg.duration, 1e-5
+        numeric = (hand.sample(t + h).velocity - hand.sample(t - h).velocity) / (2 * h)
+        assert np.allclose(hand.sample(t).acceleration, numeric, atol=1e-6)
+    track = next(leg for leg in hand.plan.legs if leg.phase == 'track')
+    assert np.all(hand.sample(track.start_time + 0.5).acceleration == 0.0)

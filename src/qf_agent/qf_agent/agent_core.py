@@ -27,6 +27,7 @@ from qf_model import (
     QuadcopterParameters,
     control_bounds,
     linear_model,
+    reference_state_matrices,
 )
 
 from .control import lqr_pi
@@ -154,9 +155,12 @@ class AgentCore:
             q_reference=s.q_reference[0] if len(s.q_reference) == 1 else s.q_reference,
             r_control=s.r_control,
             reference_poles=s.reference_poles if s.scheme == Scheme.MODEL_FOLLOWING else None,
-            limits=control_bounds(quad) if s.actuator_guard else None)
+            limits=control_bounds(quad) if s.actuator_guard else None,
+            feedforward=reference_state_matrices(quad) if s.feedforward else None)
         self.controller = RestartingController(law, [-quad.mass * quad.gravity, 0.0, 0.0, 0.0])
-        self.guidance = SlotGuidance(s.formation_offset, quad.ground_height, s.landing_rate)
+        self.guidance = SlotGuidance(s.formation_offset, quad.ground_height, s.landing_rate,
+                                     feedforward=s.feedforward,
+                                     max_extrapolation=s.relay_command_max_age)
         self.neighbours = NearestNeighbour(s.agent, s.neighbour_timeout)
         self.geofence = fence_from_parameters(s.geofence_shape, s.geofence_bounds,
                                               s.geofence_ceiling, quad.ground_height)
@@ -239,15 +243,16 @@ class AgentCore:
         position = state[_POSITION]
         selection = self.selector.select(now, position)
         guidance = self.guidance.update(selection.mode, selection.command, position,
-                                        periods * self.period)
+                                        periods * self.period, selection.command_age)
         before = self._mode
         self._mode, self._source = guidance.mode, selection.source
         self._command_age, self._slot = selection.command_age, guidance.commanded_slot
         self._command = selection.command
         mode_change = (before, guidance.mode) if guidance.mode != before else None
         reference = self._guarded(guidance.reference, guidance.mode, position, now)
+        rates = guidance.rates if reference is guidance.reference else None  # guard: at rest
         try:
-            control = self.controller.step(state, reference, guidance.mode, periods)
+            control = self.controller.step(state, reference, guidance.mode, periods, rates)
         except ValueError as error:
             return Period(None, selection.switched, mode_change, str(error))
         if control is not None:

@@ -54,6 +54,8 @@ def command_from_message(msg: VirtualLeaderCommand) -> Command:
         yaw=float(msg.yaw),
         stamp=seconds(msg.header.stamp),
         session=int(msg.session),
+        velocity=_triple(msg.velocity),
+        acceleration=_triple(msg.acceleration),
     )
 
 

@@ -6,6 +6,14 @@ with the virtual leader's yaw (paper, Section 4.2):
 .. math:: r = [p_{VL} + \\Delta_i, \\psi_{VL}].
 
 The offset :math:`\\Delta_i` is in the world frame and does not rotate with the yaw.
+With command feed-forward (``feedforward``) the slot moves with the virtual leader
+between commands: a command of age :math:`a` (now minus its stamp) gives
+
+.. math:: r = [p_{VL} + v_{VL} a + \\tfrac{1}{2} a_{VL} a^2 + \\Delta_i, \\psi_{VL}],
+   \\quad \\dot r = [v_{VL} + a_{VL} a, 0], \\quad \\ddot r = [a_{VL}, 0]
+
+(:attr:`GuidanceOutput.rates`, for the law's reference-state feed-forward); the held
+slot (no fresh source) and the landing reference have no rates.
 When no command source is fresh the agent holds the last commanded slot (hover);
 after the land timeout it descends from where it is at ``landing_rate``, down to
 the ground height, and once within ``landed_height`` of the ground it switches the
@@ -37,11 +45,14 @@ class GuidanceOutput:
     :param mode: ``waiting``, ``tracking``, ``holding``, ``landing`` or ``landed``.
     :param commanded_slot: the slot of the command in use, [p_VL + Delta_i, psi_VL]
         [m; world frame, rad], shape (4,); None while waiting.
+    :param rates: [ṙ; r̈] of the reference [m/s, rad/s; m/s², rad/s²], shape (2, 4),
+        while tracking with feed-forward; None otherwise (the reference is at rest).
     """
 
     reference: FloatArray | None
     mode: AgentMode
     commanded_slot: FloatArray | None
+    rates: FloatArray | None = None
 
 
 class SlotGuidance:
@@ -52,6 +63,9 @@ class SlotGuidance:
     :param ground_height: height of the ground [m; world z].
     :param landing_rate: descent speed of the reference while landing [m/s], > 0.
     :param landed_height: height above ground under which a landing is complete [m].
+    :param feedforward: move the slot with the command's velocity and acceleration and
+        give its rates (module docstring); False: the paper's held command.
+    :param max_extrapolation: longest command age the slot is moved over [s].
     :raises ValueError: when ``formation_offset`` is not three finite numbers or
         ``landing_rate`` is not a finite number > 0.
     """
@@ -62,24 +76,46 @@ class SlotGuidance:
         ground_height: float = 0.0,
         landing_rate: float = 0.5,
         landed_height: float = 0.05,
+        feedforward: bool = False,
+        max_extrapolation: float = 1.0,
     ) -> None:
         self.formation_offset = finite_vector(formation_offset, 3, "formation_offset")
         self.ground_height = ground_height
         self.landing_rate = positive_number(landing_rate, "landing_rate")
         self.landed_height = landed_height
+        self.feedforward = feedforward
+        self.max_extrapolation = positive_number(max_extrapolation, "max_extrapolation")
         self._held: FloatArray | None = None
         self._landing: FloatArray | None = None
 
-    def slot(self, command: Command) -> FloatArray:
-        """The commanded slot r = [p_VL + Delta_i, psi_VL].
+    def slot(self, command: Command, age: float = 0.0) -> FloatArray:
+        """The commanded slot r = [p_VL + Delta_i, psi_VL], moved over ``age`` with
+        feed-forward (module docstring).
 
         :param command: the virtual-leader command.
+        :param age: now minus the command's stamp [s]; clipped to [0, max_extrapolation].
         :return: [x, y, z, psi] [m; world frame, rad], shape (4,).
         """
-        return np.array([*(np.asarray(command.position) + self.formation_offset), command.yaw])
+        position = np.asarray(command.position) + self.formation_offset
+        if self.feedforward:
+            a = self._age(age)
+            position = (position + np.asarray(command.velocity) * a
+                        + 0.5 * np.asarray(command.acceleration) * a * a)
+        return np.array([*position, command.yaw])
+
+    def rates(self, command: Command, age: float = 0.0) -> FloatArray | None:
+        """[ṙ; r̈] of the slot, shape (2, 4), with feed-forward; None without."""
+        if not self.feedforward:
+            return None
+        acceleration = np.asarray(command.acceleration)
+        velocity = np.asarray(command.velocity) + acceleration * self._age(age)
+        return np.array([[*velocity, 0.0], [*acceleration, 0.0]])
+
+    def _age(self, age: float) -> float:
+        return min(max(float(age), 0.0), self.max_extrapolation) if np.isfinite(age) else 0.0
 
     def update(self, mode: str, command: Command | None, position: FloatArray,
-               dt: float) -> GuidanceOutput:
+               dt: float, age: float = 0.0) -> GuidanceOutput:
         """Reference for this control period.
 
         * ``waiting`` (or no command yet): no reference, motors off.
@@ -94,16 +130,17 @@ class SlotGuidance:
         :param command: the command in use (the last one while holding or landing).
         :param position: measured position [m; world frame], shape (3,).
         :param dt: time since the last call [s].
-        :return: the reference, the mode flown and the commanded slot.
+        :param age: now minus the stamp of ``command`` [s] (feed-forward only).
+        :return: the reference, the mode flown, the commanded slot and its rates.
         :raises ValueError: for a mode other than the four above.
         """
         if mode == AgentMode.WAITING or command is None:
             return GuidanceOutput(None, AgentMode.WAITING, None)
-        slot = self.slot(command)
+        slot = self.slot(command, age)
         if mode == AgentMode.TRACKING:
             self._held = slot
             self._landing = None
-            return GuidanceOutput(slot, AgentMode.TRACKING, slot)
+            return GuidanceOutput(slot, AgentMode.TRACKING, slot, self.rates(command, age))
         held = self._held if self._held is not None else slot
         if mode == AgentMode.HOLDING:
             return GuidanceOutput(held, AgentMode.HOLDING, slot)

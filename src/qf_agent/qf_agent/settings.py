@@ -58,6 +58,10 @@ class AgentSettings:
     actuator_guard: bool = setting(
         True, "saturate the control to the actuator limits of the vehicle and integrate "
         "conditionally (anti-windup); false: the paper's unlimited law")
+    feedforward: bool = setting(
+        True, "command feed-forward: the slot moves with the virtual leader's velocity and "
+        "acceleration and the law tracks the reference state they define; false: the "
+        "paper's law (from the mission's formations[i].feedforward)")
     relay_neighbours: tuple[int, ...] = setting(
         (0,), "agents whose relays this agent accepts (0: none)")
     watch_namespaces: tuple[str, ...] = setting(

@@ -35,6 +35,7 @@ from .separation import (
     min_pairwise_distance,
 )
 from .step_response import leg_steps
+from .tracking import formation_tracking
 
 SCHEMA = 1
 """Version of the ``metrics.json`` layout."""
@@ -249,6 +250,8 @@ def run_metrics(run: RunData) -> dict[str, Any]:
     * ``control_effort``: {per_agent: [{agent, formation, scheme, integral_u2, peak_u,
       duration_s, samples, per_phase: {phase: integral_u2}}], per_scheme: {scheme: {agents,
       integral_u2_total, integral_u2_mean, peak_u}}}.
+    * ``tracking``: [{formation, scheme, feedforward, rms_m, max_m, steady_rms_m, samples,
+      steady_samples, join_overshoot_pct, effort_track, settle_s}] (:mod:`.tracking`).
     * ``min_distance``: {distance_m, agents, t, mission_time, per_pair: {"a-b": m}, in_flight:
       {min_altitude_m, distance_m, agents, t, mission_time}} (odometry time-aligned on
       ``ALIGN_DT``).
@@ -274,6 +277,9 @@ def run_metrics(run: RunData) -> dict[str, Any]:
                    for topic, (kind, count) in sorted(run.topic_counts.items())},
     }
     _formations_and_steps(run, out)
+    out["tracking"] = [formation_tracking(run, f, out["step_response"],
+                                          out["control_effort"]["per_agent"])
+                       for f in run.formations]
     _separation(run, out)
     _failover(run, out)
     result: dict[str, Any] = _clean(out)

@@ -14,11 +14,13 @@ from typing import Any
 
 from qf_bag.errors import BagError
 
+from .data import RunData
 from .errors import InputError
 from .figures import FigureSpec, write_figures
 from .loading import load_run
 from .metrics import run_metrics
 from .sampling import ALIGN_DT
+from .tracking import compare_rows
 
 ANALYSIS_DIR = "analysis"
 """Default output folder, inside the bag folder."""
@@ -192,6 +194,28 @@ def _failover(metrics: Metrics) -> list[str]:
     return lines
 
 
+def _tracking(metrics: Metrics, others: Sequence[Metrics] = ()) -> list[str]:
+    """Moving-slot tracking per formation, this run and ``others`` side by side."""
+    runs = [(Path(m["bag"]).name, m.get("tracking", [])) for m in (metrics, *others)]
+    rows = compare_rows(runs)
+    if not rows:
+        return []
+    settle = metrics["tracking"][0]["settle_s"] if metrics.get("tracking") else None
+    lines = ["## Tracking of the moving slots", "",
+             "Formation error [m] in the track and sweep legs: RMS over the legs, RMS from "
+             f"{_f(settle, '.0f')} s after each leg start (steady), largest; the join's "
+             "largest overshoot; ∫‖Υ‖² dt in the moving legs, mean per agent. Feed-forward "
+             "off is the paper's law.", ""]
+    lines += _table(["run", "formation", "scheme", "feed-forward", "RMS", "steady RMS", "max",
+                     "join overshoot [%]", "effort"],
+                    [[name, str(f), scheme or "unknown",
+                      "unknown" if ff is None else ("on" if ff else "off (paper)"),
+                      _f(rms, ".3f"), _f(steady, ".3f"), _f(peak, ".2f"), _f(over, ".2f"),
+                      _f(effort, ".1f")]
+                     for name, f, scheme, ff, rms, steady, peak, over, effort in rows])
+    return lines
+
+
 def _figures(written: Sequence[tuple[FigureSpec, Path]],
              skipped: Sequence[tuple[FigureSpec, str]], out: Path) -> list[str]:
     lines = ["## Figures", ""]
@@ -206,26 +230,26 @@ def _figures(written: Sequence[tuple[FigureSpec, Path]],
 
 
 def render_report(metrics: Metrics, written: Sequence[tuple[FigureSpec, Path]],
-                  skipped: Sequence[tuple[FigureSpec, str]], out: Path) -> str:
+                  skipped: Sequence[tuple[FigureSpec, str]], out: Path,
+                  others: Sequence[Metrics] = ()) -> str:
     """The Markdown report of ``metrics``.
 
     :param metrics: the run's metrics (:func:`qf_analysis.metrics.run_metrics`).
     :param written: figures written, embedded by their path relative to ``out``.
     :param skipped: figures not drawn, listed with the reason.
     :param out: the folder the report is written to.
+    :param others: metrics of other runs to compare with (the tracking table).
     """
     lines = (_header(metrics) + _data(metrics) + _steps(metrics) + _formation_error(metrics)
-             + _effort(metrics) + _separation(metrics) + _failover(metrics)
+             + _tracking(metrics, others) + _effort(metrics) + _separation(metrics)
+             + _failover(metrics)
              + _figures(written, skipped, out))
     return "\n".join(lines)
 
 
-def analyze(bag: Path, out: Path) -> tuple[Metrics, list[Path]]:
-    """Analyse ``bag`` into ``out``; return the metrics and the files written.
+def _load(bag: Path) -> RunData:
+    """The run of a bag folder.
 
-    :param bag: the bag folder.
-    :param out: the output folder (created when missing).
-    :return: the metrics and the paths written (report, metrics, figures).
     :raises InputError: when ``bag`` is not a folder, not a bag, or has no qf topics.
     """
     if not bag.exists():
@@ -242,9 +266,24 @@ def analyze(bag: Path, out: Path) -> tuple[Metrics, list[Path]]:
         raise InputError(f"{bag}: no qf topics (/formation*/quad*/..., "
                          "/formation*/ground_station/status) in the bag; found "
                          f"{', '.join(sorted(run.topic_counts)) or 'none'}")
+    return run
+
+
+def analyze(bag: Path, out: Path, compare: Sequence[Path] = ()) -> tuple[Metrics, list[Path]]:
+    """Analyse ``bag`` into ``out``; return the metrics and the files written.
+
+    :param bag: the bag folder.
+    :param out: the output folder (created when missing).
+    :param compare: other bag folders whose tracking the report shows beside this run's
+        (e.g. the paper-exact run of the same mission).
+    :return: the metrics and the paths written (report, metrics, figures).
+    :raises InputError: when ``bag`` is not a folder, not a bag, or has no qf topics.
+    """
+    run = _load(bag)
+    others = [run_metrics(_load(other)) for other in compare]
     out.mkdir(parents=True, exist_ok=True)
     metrics = run_metrics(run)
     written, skipped = write_figures(run, out, bool(metrics["failover"]["any"]))
     (out / METRICS).write_text(json.dumps(metrics, indent=2) + "\n")
-    (out / REPORT).write_text(render_report(metrics, written, skipped, out))
+    (out / REPORT).write_text(render_report(metrics, written, skipped, out, others))
     return metrics, [out / REPORT, out / METRICS] + [p for _, p in written]

@@ -11,7 +11,7 @@ says so); horizontal motion is never held.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,6 +30,9 @@ class VirtualLeaderCommandPlan:
 
     :ivar mission_time: [s] of the formation's mission.
     :ivar position: virtual-leader position [m; world ENU] after the altitude guard.
+    :ivar velocity: virtual-leader velocity [m/s; world ENU]; z is zero while the
+        altitude guard holds.
+    :ivar acceleration: virtual-leader acceleration [m/s²; world ENU], likewise.
     :ivar yaw: [rad].
     :ivar phase: leg phase (a :class:`qf_common.vocabulary.Phase` value), ``done``
         after the last leg.
@@ -43,6 +46,8 @@ class VirtualLeaderCommandPlan:
     phase: str
     altitude_held: bool
     reason: str
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 class FormationCommander:
@@ -139,8 +144,13 @@ class FormationCommander:
             self.min_altitude_separation, last_safe_altitude=self._last_safe_altitude,
             margin=margin, prefer_above=prefer_above,
         )
+        velocity = np.array(sample.velocity, dtype=float)
+        acceleration = np.array(sample.acceleration, dtype=float)
+        if decision.held or decision.altitude != position[2]:
+            velocity[2] = acceleration[2] = 0.0  # the commanded altitude does not follow the plan
         position[2] = decision.altitude
         self._last_safe_altitude = decision.altitude
         self.last = VirtualLeaderCommandPlan(t, position, float(sample.yaw), sample.phase,
-                                             decision.held, decision.reason)
+                                             decision.held, decision.reason, velocity,
+                                             acceleration)
         return self.last

@@ -6,7 +6,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from builtin_interfaces.msg import Duration, Time
-from geometry_msgs.msg import Point, PoseStamped
+from geometry_msgs.msg import Point, PoseStamped, Vector3
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -24,7 +24,8 @@ from .standby import PeerStatus
 
 def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str, seq: int,
                     stamp: Time, session: int = 0) -> VirtualLeaderCommand:
-    """The uplink command of a plan: the virtual leader [m; world], its yaw [rad].
+    """The uplink command of a plan: the virtual leader [m; world], its yaw [rad], its
+    velocity [m/s; world] and acceleration [m/s²; world] (the agents' feed-forward).
 
     It is unsigned: :func:`qf_common.signing.sign_message` signs it.
     """
@@ -39,6 +40,8 @@ def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str
     msg.mission_time = float(plan.mission_time)
     msg.position = _point(plan.position)
     msg.yaw = float(plan.yaw)
+    msg.velocity = _vector(plan.velocity)
+    msg.acceleration = _vector(plan.acceleration)
     return msg
 
 
@@ -160,3 +163,7 @@ def formation_markers(formation: FormationPlan, plan: VirtualLeaderCommandPlan,
 
 def _point(values: Sequence[float] | Any) -> Point:
     return Point(x=float(values[0]), y=float(values[1]), z=float(values[2]))
+
+
+def _vector(values: Sequence[float] | Any) -> Vector3:
+    return Vector3(x=float(values[0]), y=float(values[1]), z=float(values[2]))

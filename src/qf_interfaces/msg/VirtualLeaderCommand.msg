@@ -18,6 +18,12 @@ float64 mission_time
 geometry_msgs/Point position
 # virtual leader yaw [rad; about world z]
 float64 yaw
+# virtual leader velocity [m/s; world frame, ENU], the derivative of position within
+# the current leg (zero while holding): the agents' command feed-forward
+geometry_msgs/Vector3 velocity
+# virtual leader acceleration [m/s^2; world frame, ENU] within the current leg (zero on
+# joins, holds and straight tracks; the sweep's centripetal term on sweeps)
+geometry_msgs/Vector3 acceleration
 # session of the issuing station: random per station start (never 0 when signed),
 # so that a restarted station, whose seq counts from 1 again, is told from a replay
 uint64 session

@@ -14,6 +14,7 @@ from .dynamics import (
     linear_rates,
     nonlinear_derivative,
     nonlinear_rates,
+    reference_state_matrices,
     saturate_control,
 )
 from .parameters import PlantParameterError, QuadcopterParameters
@@ -78,6 +79,7 @@ __all__ = [
     'measured_output_matrix',
     'nonlinear_derivative',
     'nonlinear_rates',
+    'reference_state_matrices',
     'saturate_control',
     'tracked_output_matrix',
 ]

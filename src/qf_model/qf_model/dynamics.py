@@ -32,6 +32,7 @@ from .state import (
     THETA,
     THETA_DOT,
     THRUST,
+    TRACKED_OUTPUT_INDICES,
     X_DOT,
     Y_DOT,
     Z_DOT,
@@ -244,3 +245,37 @@ def linear_rates(state: Sequence[float], actuation: Actuation,
         state[PHI_DOT],
         tau_phi,
     ]
+
+
+def reference_state_matrices(params: QuadcopterParameters) -> tuple[FloatArray, FloatArray]:
+    """Reference state and input of the hover linearisation for a smooth output path.
+
+    For tracked outputs y = [x, y, z, ψ] [m, m, m, rad; world ENU] that move along a
+    path with rates ẏ and ÿ, the state and input of eq. (5) that keep the vehicle on
+    it (the path's jerk and snap taken as zero) follow from inverting
+    ``ẍ = −g θ``, ``ÿ = g φ``, ``z̈ = Υ₁ / m``, ``ψ̈ = τ_ψ``::
+
+        x_ref = [x, ẋ, y, ẏ, z, ż, ψ, ψ̇, −ẍ / g, 0, ÿ / g, 0]
+        u_ref = [m z̈, ψ̈, 0, 0]
+
+    so ``ẋ_ref = A_q x_ref + B_q u_ref`` holds exactly while ÿ is constant.  Both are
+    linear in the stacked output derivatives ``Y = [y; ẏ; ÿ]`` (12 entries).
+
+    :param params: the vehicle (mass m [kg], gravity g [m/s²]).
+    :return: M_x, shape (12, 12), and M_u, shape (4, 12), with ``x_ref = M_x Y`` and
+        ``u_ref = M_u Y``.
+    """
+    g, p = params.gravity, len(TRACKED_OUTPUT_INDICES)
+    m_x = np.zeros((N_STATES, 3 * p))
+    m_u = np.zeros((N_CONTROLS, 3 * p))
+    rates = {X: X_DOT, Y: Y_DOT, Z: Z_DOT, PSI: PSI_DOT}
+    for i, state in enumerate(TRACKED_OUTPUT_INDICES):
+        m_x[state, i] = 1.0                  # y
+        m_x[rates[state], p + i] = 1.0       # ẏ
+    m_x[THETA, 2 * p + 0] = -1.0 / g         # θ = −ẍ / g
+    m_x[PHI, 2 * p + 1] = 1.0 / g            # φ = ÿ / g
+    m_u[THRUST, 2 * p + 2] = params.mass     # Υ₁ = m z̈
+    m_u[TAU_PSI, 2 * p + 3] = 1.0            # τ_ψ = ψ̈
+    for matrix in (m_x, m_u):
+        matrix.flags.writeable = False
+    return m_x, m_u

@@ -50,6 +50,27 @@ R weighs Υ̇) is kept: the guard only removes the part of Υ̇ that the integra
 spend against a bound.  Where no bound is reached the law is the paper's, bit for
 bit (the guard does not touch e_y then).
 
+Command feed-forward (not in the paper, ``feedforward`` = (M_x, M_u)).  The paper's law
+sees only the command r, so a slot moving at speed v is followed with a steady lag
+(the PI loop needs an error to move).  With feed-forward the reference generator
+(:class:`~.reference_model.ReferenceGenerator`) gives ``Y = [y_r; ẏ_r; ÿ_r]`` from
+the command r and its rates ṙ, r̈ (the virtual leader's velocity and acceleration),
+the design model's inversion (``qf_model.reference_state_matrices``) gives the
+reference state and input ``x_ref = M_x Y``, ``u_ref = M_u Y`` with
+``ẋ_ref = A_q x_ref + B_q u_ref``, and the same gains act on the deviation::
+
+    Υ = u_ref − K_I e_y − K_xq (x_q − x_ref),     ė_y = y_q − y_r
+
+so ``δx = x_q − x_ref`` obeys the design's closed loop and goes to zero on a moving
+slot.  For model following the rates enter the reference model, not the plant
+loop: the model follows the command as ``ẋ_r = A_r (x_r − x_c) + ẋ_c``
+(x_c = [r, ṙ] per output), whose error obeys ``ė = A_r e`` with the critically
+damped poles, so a step of r (the join, ṙ = r̈ = 0) keeps 0 % overshoot and a ramp
+is followed without lag; x_r is then a reference trajectory and ``K_xr x_r`` is not
+used (x_ref carries it).  The servomechanism is the same law with the pass-through
+generator (y_r = r).  A bumpless (re)start sets e_y so that Υ = 0 with the reference
+at rest where it starts.  Without feed-forward the law is the paper's, unchanged.
+
 Units: x_q as in :mod:`qf_model` ([x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇,
 φ, φ̇] in m, m/s, rad, rad/s; world ENU), y_q = y_r = r = [x, y, z, ψ]
 [m, m, m, rad], e_y in [m·s, m·s, m·s, rad·s], Υ = [u − m g [N], τ_ψ, τ_θ,
@@ -442,6 +463,20 @@ def design_lqr_pi(plant: PlantMatrices, reference_model: ReferenceModel, q_integ
 
 # -- controller -------------------------------------------------------------------
 
+def _feedforward_matrices(feedforward: tuple[ArrayLike, ArrayLike], n_q: int, m_q: int,
+                          p: int) -> tuple[FloatArray, FloatArray]:
+    """Check (M_x, M_u) of the reference-state feed-forward: shapes (n_q, 3p), (m_q, 3p)."""
+    if len(feedforward) != 2:
+        raise ControllerInputError(
+            f'feedforward: expected (M_x, M_u) but found {len(feedforward)} matrices')
+    m_x, m_u = (np.asarray(m, dtype=float) for m in feedforward)
+    for matrix, shape, name in ((m_x, (n_q, 3 * p), 'M_x'), (m_u, (m_q, 3 * p), 'M_u')):
+        if matrix.shape != shape or not np.all(np.isfinite(matrix)):
+            raise ControllerInputError(
+                f'feedforward {name}: expected finite {shape} but found {matrix.shape}')
+    return m_x, m_u
+
+
 class LqrPiController:
     """LQR PI control law of eq. (19), for both schemes.
 
@@ -468,7 +503,8 @@ class LqrPiController:
     """
 
     def __init__(self, gains: LqrPiGains, period: float = DEFAULT_CONTROL_PERIOD,
-                 limits: tuple[ArrayLike, ArrayLike] | None = None) -> None:
+                 limits: tuple[ArrayLike, ArrayLike] | None = None,
+                 feedforward: tuple[ArrayLike, ArrayLike] | None = None) -> None:
         self._gains = gains
         m_q = gains.K_I.shape[0]
         self._limits: tuple[FloatArray, FloatArray] | None = None
@@ -487,8 +523,14 @@ class LqrPiController:
         self._d_q = d_q
         self._n_q = a_q.shape[0]
         self._model = gains.reference_model
-        self._hold = self._model.discretise(period)
         self._p = c_q.shape[0]
+        self._feedforward: tuple[FloatArray, FloatArray] | None = None
+        self._generator = self._model.generator(feedforward is not None)
+        if feedforward is None:
+            self._hold = self._model.discretise(period)
+        else:
+            self._feedforward = _feedforward_matrices(feedforward, self._n_q, m_q, self._p)
+            self._hold = self._generator.discretise(period)
         self._e_y = np.zeros(self._p)
         self._x_r = np.zeros(self._model.n_states)
         self._y_r = np.zeros(self._p)
@@ -509,6 +551,11 @@ class LqrPiController:
     def period(self) -> float:
         """Control period T [s]: the time each :meth:`update` advances."""
         return self._hold.period
+
+    @property
+    def feedforward(self) -> bool:
+        """Whether the law uses reference-state feed-forward (False: the paper's law)."""
+        return self._feedforward is not None
 
     @property
     def limits(self) -> tuple[FloatArray, FloatArray] | None:
@@ -566,7 +613,13 @@ class LqrPiController:
         command = y_q if r is None else finite_vector(r, self._p, 'r', ControllerInputError)
         r0 = np.linalg.solve(self._model.dc_gain(), y_q)
         self._x_r = self._model.steady_state(r0)
-        rhs = -(self._gains.K_xq @ x + self._gains.K_xr @ self._x_r)
+        if self._feedforward is None:
+            rhs = -(self._gains.K_xq @ x + self._gains.K_xr @ self._x_r)
+        else:  # Υ = 0 with the reference at rest where it starts (ẏ_r = ÿ_r = 0)
+            outputs = self._generator.outputs(self._x_r, self._generator.inputs(command, None))
+            outputs[self._p:] = 0.0
+            x_ref, u_ref = self._feedforward[0] @ outputs, self._feedforward[1] @ outputs
+            rhs = u_ref - self._gains.K_xq @ (x - x_ref)
         k_i = self._gains.K_I
         if k_i.shape[0] == k_i.shape[1]:
             try:
@@ -589,7 +642,8 @@ class LqrPiController:
         return np.asarray(-(gains.K_I @ self._e_y + gains.K_xq @ x + gains.K_xr @ self._x_r),
                           dtype=float)
 
-    def update(self, x_q: ArrayLike, r: ArrayLike, periods: int = 1) -> FloatArray:
+    def update(self, x_q: ArrayLike, r: ArrayLike, periods: int = 1,
+               rates: ArrayLike | None = None) -> FloatArray:
         """Control for this period (eq. 19), then advance e_y and x_r by ``periods`` T.
 
         The first call on an uninitialised controller resets it bumplessly
@@ -601,6 +655,9 @@ class LqrPiController:
         :param x_q: Plant state now [m, m/s, rad, rad/s; world ENU]. (shape (n_q,))
         :param r: Command [m, m, m, rad], held over the period. (shape (p_q,))
         :param periods: Whole periods T to advance, >= 1 (default 1).
+        :param rates: [ṙ; r̈] of the command [m/s, m/s, m/s, rad/s; m/s², ..., rad/s²],
+            shape (2, p_q), for the feed-forward law (None: at rest); ignored by the
+            paper's law.
         :return: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]] to hold over the period.
         :raises ControllerInputError: If x_q or r is malformed or not finite, or ``periods`` is
             below 1.
@@ -611,16 +668,22 @@ class LqrPiController:
             raise ControllerInputError(f'periods must be >= 1 but found {periods!r}')
         if not self._initialised:
             self.reset(x, command)
-        upsilon = self._control(x)
+        if self._feedforward is None:
+            upsilon, inputs = self._control(x), command
+            self._y_r = self._model.output(self._x_r, command)
+        else:
+            inputs = self._generator.inputs(command, None if rates is None else finite_vector(
+                np.asarray(rates, dtype=float).reshape(-1), 2 * self._p, 'rates',
+                ControllerInputError))
+            upsilon = self._feedforward_control(x, self._generator.outputs(self._x_r, inputs))
         if self._limits is not None:
             unlimited = upsilon
             upsilon = np.clip(unlimited, *self._limits)
         y_q = self._c_q @ x + self._d_q @ upsilon
         self._y_q = y_q
-        self._y_r = self._model.output(self._x_r, command)
         x_r, y_r_integral = self._x_r, np.zeros(self._p)
         for _ in range(periods):
-            x_r, piece = self._hold.advance(x_r, command)
+            x_r, piece = self._hold.advance(x_r, inputs)
             y_r_integral = y_r_integral + piece
         increment = y_q * (periods * self._hold.period) - y_r_integral
         if self._limits is not None:
@@ -628,6 +691,14 @@ class LqrPiController:
         self._e_y = self._e_y + increment
         self._x_r = x_r
         return upsilon
+
+    def _feedforward_control(self, x: FloatArray, outputs: FloatArray) -> FloatArray:
+        """Υ = u_ref − K_I e_y − K_xq (x_q − x_ref), x_ref = M_x Y, u_ref = M_u Y."""
+        assert self._feedforward is not None
+        m_x, m_u = self._feedforward
+        self._y_r = outputs[:self._p].copy()
+        return np.asarray(m_u @ outputs - self._gains.K_I @ self._e_y
+                          - self._gains.K_xq @ (x - m_x @ outputs), dtype=float)
 
     def _conditional_increment(self, unlimited: FloatArray, increment: FloatArray) -> FloatArray:
         """Δe without its part that drives a saturated channel further out (anti-windup)."""
@@ -671,8 +742,12 @@ def make_controller(scheme: str, plant: PlantMatrices, *,
                     q_plant: ArrayLike | None = None, q_reference: ArrayLike | None = None,
                     r_control: ArrayLike | None = None,
                     reference_poles: ArrayLike | None = None,
-                    limits: tuple[ArrayLike, ArrayLike] | None = None) -> LqrPiController:
+                    limits: tuple[ArrayLike, ArrayLike] | None = None,
+                    feedforward: tuple[ArrayLike, ArrayLike] | None = None) -> LqrPiController:
     """Design and build the controller of a scheme ('servo' or 'model_following').
+
+    ``feedforward`` = (M_x, M_u) (``qf_model.reference_state_matrices``) turns on the
+    reference-state feed-forward (module docstring); None keeps the paper's law.
 
     ``limits`` = (Υ_min, Υ_max) turns on saturation and anti-windup
     (:class:`LqrPiController`); None keeps the paper's unlimited law.
@@ -692,4 +767,4 @@ def make_controller(scheme: str, plant: PlantMatrices, *,
         DEFAULT_Q_PLANT if q_plant is None else q_plant,
         DEFAULT_Q_REFERENCE if q_reference is None else q_reference,
         DEFAULT_R_CONTROL if r_control is None else r_control)
-    return LqrPiController(gains, period, limits)
+    return LqrPiController(gains, period, limits, feedforward)

@@ -101,6 +101,24 @@ class ZeroOrderHold:
         return self.phi @ x_r + self.gamma @ r, self.output_x @ x_r + self.output_r @ r
 
 
+def zero_order_hold(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray,
+                    period: float) -> ZeroOrderHold:
+    """Exact zero-order hold of ``ẋ = A x + B u``, ``y = C x + D u`` over ``period`` [s].
+
+    :raises ControllerInputError: if ``period`` is not finite and > 0.
+    """
+    period = positive_number(period, 'period', ControllerInputError)
+    n, m, p = a.shape[0], b.shape[1], c.shape[0]
+    augmented = np.zeros((n + m + p, n + m + p))
+    augmented[:n, :n] = a
+    augmented[:n, n:n + m] = b
+    augmented[n + m:, :n] = c
+    augmented[n + m:, n:n + m] = d
+    exponential = np.asarray(scipy.linalg.expm(augmented * period), dtype=float)
+    return ZeroOrderHold(period, exponential[:n, :n].copy(), exponential[:n, n:n + m].copy(),
+                         exponential[n + m:, :n].copy(), exponential[n + m:, n:n + m].copy())
+
+
 @dataclass(frozen=True, eq=False)
 class ReferenceModel:
     """LTI reference model (A_r, B_r, C_r, D_r) of eq. (4).
@@ -263,16 +281,17 @@ class ReferenceModel:
 
         :raises ControllerInputError: if ``period`` is not finite and > 0.
         """
-        period = positive_number(period, 'period', ControllerInputError)
-        n, p = self.n_states, self.n_outputs
-        augmented = np.zeros((n + 2 * p, n + 2 * p))
-        augmented[:n, :n] = self.A_r
-        augmented[:n, n:n + p] = self.B_r
-        augmented[n + p:, :n] = self.C_r
-        augmented[n + p:, n:n + p] = self.D_r
-        exponential = np.asarray(scipy.linalg.expm(augmented * period), dtype=float)
-        return ZeroOrderHold(period, exponential[:n, :n].copy(), exponential[:n, n:n + p].copy(),
-                             exponential[n + p:, :n].copy(), exponential[n + p:, n:n + p].copy())
+        return zero_order_hold(self.A_r, self.B_r, self.C_r, self.D_r, period)
+
+    def generator(self, feedforward: bool) -> ReferenceGenerator:
+        """The reference generator of this model, with or without command feed-forward.
+
+        See :class:`ReferenceGenerator`.
+
+        :raises ReferenceModelError: with ``feedforward`` for a model whose states are
+            not its outputs and their rates (``[C_r; C_r A_r]`` not invertible).
+        """
+        return ReferenceGenerator.of(self, feedforward)
 
     def steady_state(self, r: ArrayLike) -> FloatArray:
         """x_r with ẋ_r = 0 for a constant command: ``x_r = −A_r⁻¹ B_r r``."""
@@ -290,3 +309,96 @@ class ReferenceModel:
     def _check(self, x_r: ArrayLike, r: ArrayLike) -> tuple[FloatArray, FloatArray]:
         return (finite_vector(x_r, self.n_states, 'x_r', ControllerInputError),
                 finite_vector(r, self.n_outputs, 'r', ControllerInputError))
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceGenerator:
+    """What the law tracks: y_r and its rates, from the reference model and the command.
+
+    The generator has the reference model's state x_r and the input
+    ``u = [r; ṙ; r̈]`` (3p entries: the command and its rates [m, m/s, m/s²; rad ...]),
+    and gives ``Y = [y_r; ẏ_r; ÿ_r] = C_g x_r + D_g u`` (3p entries)::
+
+        ẋ_r = A_r x_r + B_g u
+
+    * **Paper** (no feed-forward): ``B_g = [B_r, 0, 0]``; the command's rates are
+      not used (eq. 4).
+    * **Feed-forward**: the model follows the moving command.  With the command state
+      ``x_c = O⁻¹ [r; ṙ]``, ``O = [C_r; C_r A_r]`` (x_r holds each output and its
+      rate), the model is driven as ``ẋ_r = A_r (x_r − x_c) + ẋ_c``, so the error
+      ``x_r − x_c`` obeys ``ė = A_r e``: the same critically damped poles on a step of
+      r (the join keeps 0 % overshoot) and no lag behind a ramp.  With
+      ``O⁻¹ = [O₁, O₂]``: ``B_g = [−A_r O₁, O₁ − A_r O₂, O₂]``.
+    * **Servomechanism** (pass-through, n_r = 0): ``Y = u`` with feed-forward
+      (y_r = r), ``Y = [r; 0; 0]`` without.
+
+    Rows of ``Y`` that the model does not give (ÿ_r of a model without feed-forward)
+    are zero.  ``C_r B_g = 0`` for these models (relative degree 2), so ẏ_r and ÿ_r
+    come from x_r and u as ``C_r A_r x_r`` and ``C_r A_r ẋ_r``.
+
+    :ivar A: A_r, shape (n_r, n_r).
+    :ivar B: B_g, shape (n_r, 3p).
+    :ivar C: C_g, shape (3p, n_r).
+    :ivar D: D_g, shape (3p, 3p).
+    :ivar feedforward: whether the command's rates drive the model.
+    """
+
+    A: FloatArray
+    B: FloatArray
+    C: FloatArray
+    D: FloatArray
+    feedforward: bool
+
+    @classmethod
+    def of(cls, model: ReferenceModel, feedforward: bool) -> ReferenceGenerator:
+        """The generator of ``model`` (see the class docstring).
+
+        :raises ReferenceModelError: with ``feedforward`` for a model whose states are
+            not its outputs and their rates.
+        """
+        p, n = model.n_outputs, model.n_states
+        zeros = np.zeros((p, p))
+        if n == 0:
+            d = np.eye(3 * p) if feedforward else np.block(
+                [[model.D_r, zeros, zeros], [zeros, zeros, zeros], [zeros, zeros, zeros]])
+            return cls(model.A_r, np.zeros((0, 3 * p)), np.zeros((3 * p, 0)), d, feedforward)
+        a, c = model.A_r, model.C_r
+        if feedforward:
+            observability = np.vstack([c, c @ a])
+            if observability.shape != (n, n) or np.linalg.matrix_rank(observability) < n:
+                raise ReferenceModelError(
+                    'command feed-forward needs a reference model whose states are its '
+                    f'outputs and their rates ([C_r; C_r A_r] of rank n_r = {n}), found '
+                    f'shape {observability.shape}')
+            inverse = np.linalg.inv(observability)
+            o1, o2 = inverse[:, :p], inverse[:, p:]
+            b = np.hstack([-a @ o1, o1 - a @ o2, o2])
+        else:
+            b = np.hstack([model.B_r, np.zeros((n, 2 * p))])
+        c_g = np.vstack([c, c @ a, c @ a @ a])
+        d_g = np.zeros((3 * p, 3 * p))
+        d_g[:p, :p] = model.D_r
+        d_g[2 * p:] = c @ a @ b
+        return cls(a, b, c_g, d_g, feedforward)
+
+    @property
+    def n_outputs(self) -> int:
+        """p, the number of tracked outputs."""
+        return int(self.D.shape[0] // 3)
+
+    def inputs(self, r: FloatArray, rates: FloatArray | None) -> FloatArray:
+        """u = [r; ṙ; r̈] (rates None or ignored without feed-forward: zero), shape (3p,)."""
+        u = np.zeros(3 * self.n_outputs)
+        u[:self.n_outputs] = r
+        if self.feedforward and rates is not None:
+            u[self.n_outputs:] = rates.reshape(-1)
+        return u
+
+    def outputs(self, x_r: FloatArray, u: FloatArray) -> FloatArray:
+        """Y = [y_r; ẏ_r; ÿ_r] = C_g x_r + D_g u, shape (3p,)."""
+        return np.asarray(self.C @ x_r + self.D @ u, dtype=float)
+
+    def discretise(self, period: float) -> ZeroOrderHold:
+        """Zero-order hold of x_r and ∫ y_r dt over ``period`` [s] with u held."""
+        p = self.n_outputs
+        return zero_order_hold(self.A, self.B, self.C[:p], self.D[:p], period)

@@ -46,7 +46,7 @@ class RestartingController:
         return self.controller.reference_output if self._running else None
 
     def step(self, x_q: ArrayLike, reference: ArrayLike | None, mode: str,
-             periods: int = 1) -> FloatArray | None:
+             periods: int = 1, rates: ArrayLike | None = None) -> FloatArray | None:
         """Υ for this period, or None when nothing is to be sent.
 
         :param x_q: measured plant state [m, m/s, rad, rad/s; world ENU].
@@ -54,6 +54,8 @@ class RestartingController:
         :param mode: the flight mode of this period (``landed`` sends motors off).
         :param periods: whole control periods since the previous step, >= 1 (more
             than 1 after a late period: :meth:`LqrPiController.update`).
+        :param rates: [ṙ; r̈] of the reference, shape (2, 4), for a feed-forward law;
+            None: at rest.
         :return: Υ to hold over the period; the motors-off Υ when landed; None
             otherwise without a reference.
         :raises ValueError: when the law refuses the state or the reference
@@ -67,7 +69,7 @@ class RestartingController:
             if not self._running:
                 self.controller.reset(x_q, reference)
                 self._running = True
-            return self.controller.update(x_q, reference, periods)
+            return self.controller.update(x_q, reference, periods, rates)
         except ValueError:
             self._running = False
             raise

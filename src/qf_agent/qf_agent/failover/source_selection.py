@@ -105,7 +105,10 @@ class Command:
         simulation is the shared ROS clock].
     :param session: the issuing station's session id (random per station start; 0
         for a command without one).
-    :raises ValueError: when ``position`` does not have three finite entries, or
+    :param velocity: virtual-leader velocity [m/s; world frame, ENU] (feed-forward).
+    :param acceleration: virtual-leader acceleration [m/s²; world frame, ENU].
+    :raises ValueError: when ``position``, ``velocity`` or ``acceleration`` does not
+        have three finite entries, or
         ``seq`` is negative, or ``mission_time``, ``yaw`` or ``stamp`` is not finite.
     """
 
@@ -117,10 +120,13 @@ class Command:
     yaw: float
     stamp: float
     session: int = 0
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    acceleration: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
-        x, y, z = finite_vector(self.position, 3, "Command.position").tolist()
-        object.__setattr__(self, "position", (x, y, z))
+        for name in ("position", "velocity", "acceleration"):
+            x, y, z = finite_vector(getattr(self, name), 3, f"Command.{name}").tolist()
+            object.__setattr__(self, name, (x, y, z))
         if self.seq < 0:
             raise ValueError(f"Command.seq: expected an integer >= 0 but found {self.seq!r}")
         for name in ("mission_time", "yaw", "stamp"):

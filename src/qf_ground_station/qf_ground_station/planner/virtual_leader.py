@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -50,6 +50,8 @@ class VirtualLeaderSample:
     :ivar position: VL position, shape (3,), read-only [m; world frame].
     :ivar velocity: VL velocity, shape (3,), read-only [m/s; world frame]; the
         derivative of ``position`` within the current leg (zero when done).
+    :ivar acceleration: VL acceleration, shape (3,), read-only [m/s²; world frame];
+        the second derivative of ``position`` within the current leg (zero when done).
     :ivar yaw: commanded VL yaw [rad; about world z].
     :ivar phase: phase of the current leg, or ``done`` after the last leg.
     :ivar leg_index: index of the current leg in ``plan.legs``; ``len(plan.legs)``
@@ -62,6 +64,7 @@ class VirtualLeaderSample:
     yaw: float
     phase: Phase
     leg_index: int
+    acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 class VirtualLeaderTrajectory:
@@ -125,15 +128,16 @@ class VirtualLeaderTrajectory:
         index = self.leg_index(t)
         if index == len(self._legs):
             position = self.end_position
-            velocity = np.zeros(3)
+            velocity, acceleration = np.zeros(3), np.zeros(3)
             phase = Phase.DONE
         else:
             leg = self._legs[index]
-            position, velocity = _leg_state(leg, t - leg.start_time)
+            position, velocity, acceleration = _leg_state(leg, t - leg.start_time)
             phase = leg.phase
-        position.setflags(write=False)
-        velocity.setflags(write=False)
-        return VirtualLeaderSample(float(t), position, velocity, self._plan.yaw, phase, index)
+        for array in (position, velocity, acceleration):
+            array.setflags(write=False)
+        return VirtualLeaderSample(float(t), position, velocity, self._plan.yaw, phase, index,
+                                   acceleration)
 
     def sample_many(self, times: Sequence[float] | np.ndarray) -> np.ndarray:
         """VL positions at many mission times, vectorised (for plan-time checks).
@@ -190,15 +194,21 @@ def _leg_positions(leg: Leg, tau: np.ndarray) -> np.ndarray:
     return positions
 
 
-def _leg_state(leg: Leg, tau: float) -> tuple[np.ndarray, np.ndarray]:
-    """Position [m] and velocity [m/s] at ``tau`` seconds into the leg."""
+def _leg_state(leg: Leg, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position [m], velocity [m/s] and acceleration [m/s²] at ``tau`` s into the leg.
+
+    Sweep: ``v = d / T + A ω cos(ω τ) n`` and ``a = −A ω² sin(ω τ) n`` with ω = 2π / P;
+    track: ``v = d / T``, ``a = 0``; join, hover: both zero.
+    """
     position = _leg_positions(leg, np.array([tau]))[0]
+    acceleration = np.zeros(3)
     if leg.phase in (Phase.JOIN, Phase.HOVER):
-        return position, np.zeros(3)
+        return position, np.zeros(3), acceleration
     velocity = (np.asarray(leg.end, dtype=float) - np.asarray(leg.start, dtype=float)) \
         / leg.duration
     if leg.phase == Phase.SWEEP:
         assert leg.period is not None
         omega = 2.0 * math.pi / leg.period
         velocity = velocity + leg.amplitude * omega * math.cos(omega * tau) * _lateral(leg)
-    return position, velocity
+        acceleration = -leg.amplitude * omega ** 2 * math.sin(omega * tau) * _lateral(leg)
+    return position, velocity, acceleration

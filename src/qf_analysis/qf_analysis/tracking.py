@@ -1,0 +1,94 @@
+"""Tracking of moving slots per formation: the feed-forward figures (pure, no rclpy).
+
+Per formation, from the agents' own status (``AgentStatus.formation_error`` [m;
+world frame]) in the moving legs (``track`` and ``sweep``):
+
+* ``rms_m`` and ``max_m``: over every sample of the moving legs;
+* ``steady_rms_m``: over the samples at least :data:`SETTLE` after the start of
+  their leg, i.e. without the transient of the leader's speed step at the leg
+  boundary (the planner's legs have no blend, docs/mission-format.md);
+* ``join_overshoot_pct``: the largest overshoot of the join's step responses of the
+  formation's agents (``step_response`` rows of leg 0);
+* ``effort_track``: ∫ ‖Υ‖² dt over the moving legs, mean per agent;
+* ``feedforward``: the mission's ``formations[i].feedforward`` (None when the bag
+  has no mission file).
+
+:func:`compare_rows` puts the rows of several runs side by side.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, Final
+
+import numpy as np
+
+from qf_common.vocabulary import Phase
+
+from .data import RunData
+from .formation_error import commanded, error_stats
+from .legs import formation_legs
+
+SETTLE: Final = 8.0
+"""Time after a leg's start before its tracking counts as steady [s]: the 1 % settling
+time of the default reference model (double pole at −0.8 1/s) after a speed step."""
+MOVING: Final = (str(Phase.TRACK), str(Phase.SWEEP))
+"""Phases in which the virtual leader moves."""
+
+
+def _feedforward(run: RunData, formation: int) -> bool | None:
+    mission = run.mission
+    if mission is None:
+        return None
+    for plan in getattr(mission, "formations", ()):
+        if plan.id == formation:
+            return bool(getattr(plan, "feedforward", True))
+    return None
+
+
+def formation_tracking(run: RunData, formation: int, steps: Sequence[dict[str, Any]],
+                       effort: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The tracking row of ``formation`` (module docstring).
+
+    :param steps: the run's ``step_response`` rows (:func:`~.metrics.run_metrics`).
+    :param effort: the run's ``control_effort.per_agent`` rows.
+    """
+    legs, _ = formation_legs(run, formation)
+    moving = [leg for leg in legs if leg.phase in MOVING]
+    every, steady = [], []
+    for agent in run.agents_of(formation):
+        s = run.quads[agent].status
+        mission_time = np.asarray(run.mission_time(formation, s.t), dtype=float)
+        keep = commanded(s.mode)
+        for leg in moving:
+            inside = keep & (mission_time >= leg.start) & (mission_time < leg.end)
+            every.append(s.formation_error[inside])
+            steady.append(s.formation_error[inside & (mission_time >= leg.start + SETTLE)])
+    whole = error_stats(np.concatenate(every) if every else np.zeros((0, 3)))
+    settled = error_stats(np.concatenate(steady) if steady else np.zeros((0, 3)))
+    join = [r["overshoot_pct"] for r in steps
+            if r["formation"] == formation and r["leg"] == 0 and r["overshoot_pct"] is not None]
+    rows = [r for r in effort if r["formation"] == formation]
+    track_effort = [sum(r["per_phase"].get(p, 0.0) for p in MOVING) for r in rows]
+    return {"formation": formation, "scheme": run.scheme_of(formation),
+            "feedforward": _feedforward(run, formation), "rms_m": whole.rms,
+            "max_m": whole.max, "steady_rms_m": settled.rms, "samples": whole.samples,
+            "steady_samples": settled.samples,
+            "join_overshoot_pct": max(join) if join else None,
+            "effort_track": float(np.mean(track_effort)) if track_effort else None,
+            "settle_s": SETTLE}
+
+
+def compare_rows(runs: Sequence[tuple[str, Sequence[dict[str, Any]]]]) -> list[list[Any]]:
+    """Rows [run, formation, scheme, feedforward, rms, steady rms, max, overshoot, effort]
+    of several runs' ``tracking`` lists, formation by formation."""
+    out: list[list[Any]] = []
+    formations = sorted({row["formation"] for _, rows in runs for row in rows})
+    for formation in formations:
+        for name, rows in runs:
+            for row in rows:
+                if row["formation"] == formation:
+                    out.append([name, formation, row["scheme"], row["feedforward"],
+                                row["rms_m"], row["steady_rms_m"], row["max_m"],
+                                row["join_overshoot_pct"], row["effort_track"]])
+    return out
