@@ -197,6 +197,7 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
     all_quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
     fence = (NO_FENCE_PARAMETERS if mission.geofence is None
              else mission.geofence.parameters())
+    disturbance = {} if mission.disturbance is None else mission.disturbance.parameters()
     for plan in mission.formations:
         peer = peers[plan.id]
         ns = formation_namespace(plan.id)
@@ -209,12 +210,14 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
             nodes.append(NodeSpec(
                 f"{qns}/plant", "qf_plant_sim.plant_node", qns, "plant",
                 {**common, "formation": plan.id, "agent": agent.id, "mass": plan.mass,
-                 "initial_position": [float(v) for v in agent.initial_position], **fence},
+                 "initial_position": [float(v) for v in agent.initial_position], **fence,
+                 **disturbance},
                 "plant", plan.id, agent.id))
             nodes.append(NodeSpec(
                 f"{qns}/agent", "qf_agent.agent_node", qns, "agent",
                 {**common, "formation": plan.id, "agent": agent.id, "scheme": plan.scheme,
-                 "mass": plan.mass, "formation_offset": [float(v) for v in agent.offset],
+                 "feedforward": plan.feedforward, "mass": plan.mass,
+                 "formation_offset": [float(v) for v in agent.offset],
                  "relay_neighbours": list(plan.relay_sources(agent.id)) or [0],
                  # the nearest neighbour among its own formation: the other
                  # formation is kept apart in height by the stations

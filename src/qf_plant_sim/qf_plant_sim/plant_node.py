@@ -16,7 +16,6 @@ acknowledges it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -29,47 +28,16 @@ from qf_common.geofence import fence_from_parameters
 from qf_common.lifecycle import run_node
 from qf_common.lockstep import LOCKSTEP_QOS, STEP_TOPIC, LockstepParticipant, nanoseconds
 from qf_common.names import quad_topic
-from qf_common.parameters import declare_settings, setting
+from qf_common.parameters import declare_settings
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS
 from qf_common.stamps import seconds
 from qf_interfaces.msg import ControlInput
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
 from .conversions import control_from_message, odometry_from_state
-from .simulator import DEFAULT_INTEGRATION_STEP, PlantSimulator, failsafe_control
-
-
-@dataclass(frozen=True)
-class PlantSettings:
-    """Parameters of one plant (see :mod:`qf_common.parameters`)."""
-
-    formation: int = setting(1, "formation number", range=(1, 1000))
-    agent: int = setting(1, "quadcopter number (global)", range=(1, 100000))
-    mass: float = setting(2.0, "mass [kg] (paper: 2 kg formation 1, 3 kg formation 2)",
-                          range=(0.05, 100.0))
-    initial_position: tuple[float, ...] = setting(
-        (0.0, 0.0, 0.0), "initial position [m; world ENU]")
-    initial_yaw: float = setting(0.0, "initial yaw [rad]", range=(-3.2, 3.2))
-    model: str = setting(
-        "nonlinear", "plant model: nonlinear (eq. 2) or linear (hover linearisation)")
-    integration_step: float = setting(DEFAULT_INTEGRATION_STEP, "fixed RK4 step [s]",
-                                      range=(1e-4, 0.01))
-    publish_rate: float = setting(
-        100.0, "odometry rate, also the integration tick [Hz]", range=(1.0, 1000.0))
-    control_timeout: float = setting(
-        0.5, "no valid control for this long engages the failsafe [s]", range=(0.01, 10.0),
-        read_only=False)
-    failsafe_descent_rate: float = setting(
-        0.5, "failsafe descent speed [m/s]", range=(0.05, 5.0), read_only=False)
-    geofence_shape: str = setting(
-        "none", "geofence shape: none, box or cylinder; leaving it engages the failsafe")
-    geofence_bounds: tuple[float, ...] = setting(
-        (0.0,), "geofence bounds [m; world]: box [x_min, x_max, y_min, y_max], "
-        "cylinder [x_centre, y_centre, radius]")
-    geofence_ceiling: float = setting(
-        1000.0, "geofence ceiling [m; world z]; the ground is the floor", range=(0.1, 1e5))
-    lockstep: bool = setting(
-        False, "lockstep sim time: integrate one step per /lockstep/step and acknowledge it")
+from .disturbance import Disturbances
+from .settings import PlantSettings
+from .simulator import PlantSimulator, failsafe_control
 
 
 class PlantNode(Node):
@@ -96,6 +64,7 @@ class PlantNode(Node):
         state[[X, Y, Z]] = initial_position
         state[PSI] = initial_yaw
         self.sim = PlantSimulator(self.params, state, model=str(model), step=float(step))
+        self.disturbances = Disturbances(s.disturbance(), 1.0 / float(rate), self.agent)
 
         self._control = np.zeros(N_CONTROLS)
         self._control_time: float | None = None
@@ -119,7 +88,7 @@ class PlantNode(Node):
             self.create_timer(1.0 / float(rate), self._tick)
         self.get_logger().info(
             f"quad{self.agent}: {model} model, m = {mass} kg, at {initial_position} m, "
-            f"{rate:g} Hz odometry, RK4 step {step:g} s"
+            f"{rate:g} Hz odometry, RK4 step {step:g} s; {s.disturbance().describe()}"
         )
 
     def _now(self) -> float:
@@ -151,8 +120,9 @@ class PlantNode(Node):
         if elapsed <= 0.0:
             return  # sim clock paused or jumped back
         self._advance(now, elapsed)
-        self._odom_pub.publish(
-            odometry_from_state(self.sim.state, self.get_clock().now().to_msg(), self.agent))
+        self._odom_pub.publish(odometry_from_state(
+            self.disturbances.measured(self.sim.state), self.get_clock().now().to_msg(),
+            self.agent))
 
     def _on_step(self, msg: Clock) -> None:
         """Lockstep: integrate [t_k, t_k + h], publish odometry(t_k + h), acknowledge."""
@@ -160,7 +130,8 @@ class PlantNode(Node):
         if end > self._state_ns:  # a repeated step (the clock resends) is only acknowledged
             self._advance(self._state_ns * 1e-9, (end - self._state_ns) * 1e-9)
             self._state_ns = end
-            self._odom_pub.publish(odometry_from_state(self.sim.state, msg.clock, self.agent))
+            self._odom_pub.publish(odometry_from_state(
+                self.disturbances.measured(self.sim.state), msg.clock, self.agent))
         self._participant.ack(msg.clock)
 
     def _advance(self, now: float, elapsed: float) -> None:
@@ -180,7 +151,8 @@ class PlantNode(Node):
         else:
             control = self._control
         # long gaps (a stalled process) are integrated with the held control
-        state = self.sim.advance(control, min(elapsed, 1.0))
+        state = self.sim.advance(control, min(elapsed, 1.0), self.disturbances.wind(),
+                                 self.disturbances.drag_coefficient)
         if (self.geofence is not None and not self._fence_breached
                 and not self.geofence.contains(state[[X, Y, Z]])):
             self._fence_breached = True

@@ -93,6 +93,18 @@ def _rk4(f: Rates, x: list[float], actuation: Actuation, dt: float,
             for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
 
 
+def _with_drag(f: Rates, wind: list[float], k: float) -> Rates:
+    """``f`` plus the drag acceleration k (w − v) on ẍ, ẏ, z̈ (k = c_d / m [1/s])."""
+    def rates(x: Sequence[float], actuation: Actuation,
+              params: QuadcopterParameters) -> list[float]:
+        out = f(x, actuation, params)
+        out[X_DOT] += k * (wind[0] - x[X_DOT])
+        out[Y_DOT] += k * (wind[1] - x[Y_DOT])
+        out[Z_DOT] += k * (wind[2] - x[Z_DOT])
+        return out
+    return rates
+
+
 def apply_ground_contact(state: list[float],
                          params: QuadcopterParameters) -> tuple[list[float], bool]:
     """Keep the vehicle on or above the ground plane.
@@ -191,8 +203,13 @@ class PlantSimulator:
         self._steps_done = round(time / self._step)
         self._pending = 0.0
 
-    def advance(self, control: ArrayLike, duration: float) -> FloatArray:
+    def advance(self, control: ArrayLike, duration: float, wind: ArrayLike | None = None,
+                drag: float = 0.0) -> FloatArray:
         """Integrate over ``duration`` with Υ held, in whole fixed steps.
+
+        With ``wind`` w [m/s; world ENU] and ``drag`` c_d > 0 [kg/s] the airborne
+        vehicle also feels the drag ``F = c_d (w − v)`` on its translation (added to
+        ẍ, ẏ, z̈ as F / m; :mod:`qf_plant_sim.disturbance`), w held over the call.
 
         The number of steps is ``floor((duration + carried) / step)``; the part
         of ``duration`` not covered is carried to the next call, so the
@@ -216,8 +233,12 @@ class PlantSimulator:
         actuation = limited_actuation(u, self._params)  # Υ is held over the call
         state = self._state
         on_ground = self._on_ground
+        rates = self._rates if wind is None or drag <= 0.0 else _with_drag(
+            self._rates, finite_vector(wind, 3, 'wind', PlantInputError).tolist(),
+            float(drag) / self._params.mass)
         for _ in range(n_steps):
-            state = _rk4(self._rates, state, actuation, self._step, self._params)
+            state = _rk4(rates if not on_ground else self._rates, state, actuation, self._step,
+                         self._params)
             state, on_ground = apply_ground_contact(state, self._params)
         self._state = state
         self._on_ground = on_ground

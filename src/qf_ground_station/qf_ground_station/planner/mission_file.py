@@ -48,6 +48,7 @@ from typing import Any, NoReturn, TypeVar
 import yaml
 
 from qf_common.checks import is_finite_number
+from qf_common.disturbance import DisturbanceConfig, DisturbanceError
 from qf_common.geofence import Geofence, GeofenceError
 from qf_common.vocabulary import FLIGHT_PHASES, FenceShape, Phase, Scheme
 from qf_ground_station.planner.checks import check_plan
@@ -265,12 +266,14 @@ def _list(value: Any, path: str, what: str, *, nonempty: bool = True) -> list[An
 
 _ROOT = '(top level)'
 _TOP_KEYS = ('mission', 'formations')
-_TOP_OPTIONAL = ('faults', 'geofence')
+_TOP_OPTIONAL = ('faults', 'geofence', 'disturbance')
+_DISTURBANCE_KEYS = ('wind', 'gust_intensity', 'turbulence_altitude', 'drag_coefficient',
+                     'odometry_noise', 'seed')
 _FENCE_SHAPES = (str(FenceShape.BOX), str(FenceShape.CYLINDER))
 _MISSION_KEYS = ('name', 'min_separation', 'min_altitude_separation', 'footprint_margin')
 _MISSION_OPTIONAL = ('max_speed', 'min_sweep_period', 'sample_dt')
 _FORMATION_KEYS = ('id', 'scheme', 'mass', 'agents', 'plan')
-_FORMATION_OPTIONAL = ('relay_graph',)
+_FORMATION_OPTIONAL = ('relay_graph', 'feedforward')
 _AGENT_KEYS = ('id', 'offset', 'initial_position')
 _PLAN_KEYS = ('start', 'yaw', 'legs')
 _LEG_KEYS: dict[Phase, tuple[str, ...]] = {
@@ -342,6 +345,8 @@ def _parse(data: Any, source: str) -> Mission:
         faults=(),
         source=source,
         geofence=_parse_geofence(top['geofence']) if 'geofence' in top else None,
+        disturbance=(_parse_disturbance(top['disturbance']) if 'disturbance' in top
+                     else None),
     )
     check_plan(mission)
     faults = _parse_faults(top.get('faults', []), mission)
@@ -355,6 +360,41 @@ def _interval(value: Any, path: str) -> tuple[float, float]:
         _fail(path, f'expected [min, max], two finite numbers with min < max, found '
                     f'{_show(value)}')
     return float(value[0]), float(value[1])
+
+
+def _parse_disturbance(raw: Any) -> DisturbanceConfig:
+    """``disturbance: {wind, gust_intensity, turbulence_altitude, drag_coefficient,
+    odometry_noise: {position, velocity}, seed}``, every key optional."""
+    path = 'disturbance'
+    entry = _mapping(raw, path, 'the disturbance', (), _DISTURBANCE_KEYS)
+    default = DisturbanceConfig()
+    noise = _mapping(entry.get('odometry_noise', {}), f'{path}.odometry_noise',
+                     'the odometry noise', (), ('position', 'velocity'))
+    seed = entry.get('seed', 0)
+    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**31:
+        _fail(f'{path}.seed', f'expected an integer in [0, 2^31), found {_show(seed)}')
+    try:
+        return _disturbance(entry, noise, default, path, seed)
+    except DisturbanceError as error:
+        _fail(path, str(error))
+
+
+def _disturbance(entry: dict[str, Any], noise: dict[str, Any], default: DisturbanceConfig,
+                 path: str, seed: int) -> DisturbanceConfig:
+    return DisturbanceConfig(
+        wind=_vector3(entry.get('wind', default.wind), f'{path}.wind'),
+        gust_intensity=_number(entry.get('gust_intensity', 0.0), f'{path}.gust_intensity',
+                               nonnegative=True),
+        turbulence_altitude=_number(entry.get('turbulence_altitude',
+                                              default.turbulence_altitude),
+                                    f'{path}.turbulence_altitude', positive=True),
+        drag_coefficient=_number(entry.get('drag_coefficient', default.drag_coefficient),
+                                 f'{path}.drag_coefficient', positive=True),
+        noise_position=_number(noise.get('position', 0.0), f'{path}.odometry_noise.position',
+                               nonnegative=True),
+        noise_velocity=_number(noise.get('velocity', 0.0), f'{path}.odometry_noise.velocity',
+                               nonnegative=True),
+        seed=seed)
 
 
 def _parse_geofence(raw: Any) -> Geofence:
@@ -419,8 +459,11 @@ def _parse_formation(raw: Any, path: str, limits: _Limits,
     relay_graph = _parse_relay_graph(entry.get('relay_graph', {}), f'{path}.relay_graph',
                                      tuple(agent.id for agent in agents), formation_id)
     start, yaw, legs = _parse_plan(entry['plan'], f'{path}.plan', limits)
+    feedforward = entry.get('feedforward', True)
+    if not isinstance(feedforward, bool):
+        _fail(f'{path}.feedforward', f'expected true or false, found {_show(feedforward)}')
     return FormationPlan(formation_id, scheme, mass, tuple(agents), relay_graph,
-                         start, yaw, legs)
+                         start, yaw, legs, feedforward)
 
 
 def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],

@@ -23,6 +23,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from qf_common.disturbance import DisturbanceConfig
 from qf_common.geofence import Geofence
 from qf_common.vocabulary import Phase, Scheme
 
@@ -136,6 +137,8 @@ class FormationPlan:
     :ivar start: VL position of the join [m; world frame].
     :ivar yaw: commanded VL yaw for the whole plan [rad; about world z].
     :ivar legs: the resolved legs; the first is always ``join``.
+    :ivar feedforward: the agents use command feed-forward (the default); False flies
+        the paper's law exactly.
     """
 
     id: int
@@ -146,6 +149,7 @@ class FormationPlan:
     start: Vector3
     yaw: float
     legs: tuple[Leg, ...]
+    feedforward: bool = True
 
     @property
     def duration(self) -> float:
@@ -237,6 +241,8 @@ class Mission:
     :ivar formations: the formations, in file order; any number, ids unique.
     :ivar faults: injected faults, sorted by ``at`` (stable).
     :ivar geofence: the volume every slot and start position must stay in, or None.
+    :ivar disturbance: wind, gusts and odometry noise of the plants, or None (calm air,
+        exact odometry: the paper).
     :ivar source: file name or label the mission came from.
     """
 
@@ -251,6 +257,7 @@ class Mission:
     faults: tuple[Fault, ...] = ()
     source: str = '<mission>'
     geofence: Geofence | None = None
+    disturbance: DisturbanceConfig | None = None
 
     @property
     def duration(self) -> float:
