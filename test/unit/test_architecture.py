@@ -23,6 +23,7 @@ MAX_NODE_LINES = 200
 PURE = [
     "qf_model",
     "qf_plant_sim.simulator",
+    "qf_plant_sim.disturbance",
     "qf_agent.control",
     "qf_agent.failover",
     "qf_agent.agent_core",
@@ -35,6 +36,7 @@ PURE = [
     "qf_analysis",
     "qf_common.vocabulary",
     "qf_common.checks",
+    "qf_common.disturbance",
     "qf_common.state_machine",
     "qf_common.frames",
     "qf_common.signing",
