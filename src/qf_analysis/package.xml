@@ -7,9 +7,11 @@
   <maintainer email="dev@qf.invalid">qf developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>qf_agent</exec_depend>
   <exec_depend>qf_bag</exec_depend>
   <exec_depend>qf_common</exec_depend>
   <exec_depend>qf_ground_station</exec_depend>
+  <exec_depend>qf_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-control</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -35,6 +35,7 @@ from .separation import (
     min_pairwise_distance,
 )
 from .step_response import leg_steps
+from .sweep import sweep_rows
 from .tracking import formation_tracking
 
 SCHEMA = 1
@@ -251,7 +252,12 @@ def run_metrics(run: RunData) -> dict[str, Any]:
       duration_s, samples, per_phase: {phase: integral_u2}}], per_scheme: {scheme: {agents,
       integral_u2_total, integral_u2_mean, peak_u}}}.
     * ``tracking``: [{formation, scheme, feedforward, rms_m, max_m, steady_rms_m, samples,
-      steady_samples, join_overshoot_pct, effort_track, settle_s}] (:mod:`.tracking`).
+      steady_samples, join_overshoot_pct, effort_track, hover_offset_m, offset_removed,
+      settle_s}] (:mod:`.tracking`).
+    * ``sweep``: [{formation, agent, scheme, feedforward, leg, period_s, amplitude_m,
+      ratio_measured, ratio_predicted, lag_measured_deg, lag_predicted_deg}]
+      (:mod:`.sweep`).
+    * ``disturbance``: the mission's disturbance in words, or null (calm air).
     * ``min_distance``: {distance_m, agents, t, mission_time, per_pair: {"a-b": m}, in_flight:
       {min_altitude_m, distance_m, agents, t, mission_time}} (odometry time-aligned on
       ``ALIGN_DT``).
@@ -280,6 +286,9 @@ def run_metrics(run: RunData) -> dict[str, Any]:
     out["tracking"] = [formation_tracking(run, f, out["step_response"],
                                           out["control_effort"]["per_agent"])
                        for f in run.formations]
+    out["sweep"] = sweep_rows(run)
+    disturbance = getattr(run.mission, "disturbance", None)
+    out["disturbance"] = None if disturbance is None else disturbance.describe()
     _separation(run, out)
     _failover(run, out)
     result: dict[str, Any] = _clean(out)

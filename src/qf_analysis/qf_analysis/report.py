@@ -57,6 +57,8 @@ def _header(metrics: Metrics) -> list[str]:
         lines.append(f"- formation {f}: {info['scheme'] or 'unknown scheme'}, agents {agents}; "
                      f"mission time 0 at bag time {_f(info['mission_clock_offset_s'], '.3f')} s; "
                      f"legs from the {info['legs_from']}")
+    calm = "none (calm air, exact odometry)"
+    lines.append(f"- disturbance: {metrics.get('disturbance') or calm}")
     return lines + ["", "Times: bag time [s since the first message]; mission time [s] of each "
                     "formation.", ""]
 
@@ -207,12 +209,28 @@ def _tracking(metrics: Metrics, others: Sequence[Metrics] = ()) -> list[str]:
              "largest overshoot; ∫‖Υ‖² dt in the moving legs, mean per agent. Feed-forward "
              "off is the paper's law.", ""]
     lines += _table(["run", "formation", "scheme", "feed-forward", "RMS", "steady RMS", "max",
-                     "join overshoot [%]", "effort"],
+                     "join overshoot [%]", "effort", "hover offset [m]"],
                     [[name, str(f), scheme or "unknown",
                       "unknown" if ff is None else ("on" if ff else "off (paper)"),
                       _f(rms, ".3f"), _f(steady, ".3f"), _f(peak, ".2f"), _f(over, ".2f"),
-                      _f(effort, ".1f")]
-                     for name, f, scheme, ff, rms, steady, peak, over, effort in rows])
+                      _f(effort, ".1f"), _f(offset, ".3f")]
+                     for name, f, scheme, ff, rms, steady, peak, over, effort, offset in rows])
+    lines += ["Hover offset: the mean formation error over the last 5 s of the hover legs "
+              "(largest agent); under a steady wind the integral action brings it to zero.",
+              ""]
+    sweeps = metrics.get("sweep", [])
+    if sweeps:
+        lines += ["### Sweep against the predicted closed loop", "",
+                  "Lateral amplitude ratio and phase lag fitted to each agent's sweep, next to "
+                  "H(jω) of the law on its design model (python-control).", ""]
+        lines += _table(["formation", "agent", "scheme", "feed-forward", "period [s]",
+                         "ratio measured", "ratio predicted", "lag measured [°]",
+                         "lag predicted [°]"],
+                        [[str(r["formation"]), f"quad{r['agent']}", r["scheme"],
+                          "on" if r["feedforward"] else "off (paper)", _f(r["period_s"], ".0f"),
+                          _f(r["ratio_measured"], ".3f"), _f(r["ratio_predicted"], ".3f"),
+                          _f(r["lag_measured_deg"], ".1f"), _f(r["lag_predicted_deg"], ".1f")]
+                         for r in sweeps])
     return lines
 
 

@@ -11,7 +11,11 @@ world frame]) in the moving legs (``track`` and ``sweep``):
   formation's agents (``step_response`` rows of leg 0);
 * ``effort_track``: ∫ ‖Υ‖² dt over the moving legs, mean per agent;
 * ``feedforward``: the mission's ``formations[i].feedforward`` (None when the bag
-  has no mission file).
+  has no mission file);
+* ``hover_offset_m``: the norm of the mean formation error over the last
+  :data:`HOLD_WINDOW` of the hover legs, per agent, the largest: what is left of a
+  steady push (a steady wind) once the integral action has acted;
+  ``offset_removed`` is ``hover_offset_m < OFFSET_TOLERANCE``.
 
 :func:`compare_rows` puts the rows of several runs side by side.
 """
@@ -34,6 +38,10 @@ SETTLE: Final = 8.0
 time of the default reference model (double pole at −0.8 1/s) after a speed step."""
 MOVING: Final = (str(Phase.TRACK), str(Phase.SWEEP))
 """Phases in which the virtual leader moves."""
+HOLD_WINDOW: Final = 5.0
+"""Final part of a hover leg whose mean error is the steady offset [s]."""
+OFFSET_TOLERANCE: Final = 0.1
+"""Steady offset under which the integral action counts as having removed it [m]."""
 
 
 def _feedforward(run: RunData, formation: int) -> bool | None:
@@ -55,11 +63,18 @@ def formation_tracking(run: RunData, formation: int, steps: Sequence[dict[str, A
     """
     legs, _ = formation_legs(run, formation)
     moving = [leg for leg in legs if leg.phase in MOVING]
-    every, steady = [], []
+    every, steady, offsets = [], [], []
+    hovers = [leg for leg in legs if leg.phase == Phase.HOVER]
     for agent in run.agents_of(formation):
         s = run.quads[agent].status
         mission_time = np.asarray(run.mission_time(formation, s.t), dtype=float)
         keep = commanded(s.mode)
+        for leg in hovers:
+            window = (keep & (mission_time >= max(leg.start, leg.end - HOLD_WINDOW))
+                      & (mission_time < leg.end))
+            if np.any(window):
+                offsets.append(float(np.linalg.norm(np.mean(s.formation_error[window],
+                                                            axis=0))))
         for leg in moving:
             inside = keep & (mission_time >= leg.start) & (mission_time < leg.end)
             every.append(s.formation_error[inside])
@@ -76,12 +91,14 @@ def formation_tracking(run: RunData, formation: int, steps: Sequence[dict[str, A
             "steady_samples": settled.samples,
             "join_overshoot_pct": max(join) if join else None,
             "effort_track": float(np.mean(track_effort)) if track_effort else None,
+            "hover_offset_m": max(offsets) if offsets else None,
+            "offset_removed": (max(offsets) < OFFSET_TOLERANCE) if offsets else None,
             "settle_s": SETTLE}
 
 
 def compare_rows(runs: Sequence[tuple[str, Sequence[dict[str, Any]]]]) -> list[list[Any]]:
-    """Rows [run, formation, scheme, feedforward, rms, steady rms, max, overshoot, effort]
-    of several runs' ``tracking`` lists, formation by formation."""
+    """Rows [run, formation, scheme, feedforward, rms, steady rms, max, overshoot, effort,
+    hover offset] of several runs' ``tracking`` lists, formation by formation."""
     out: list[list[Any]] = []
     formations = sorted({row["formation"] for _, rows in runs for row in rows})
     for formation in formations:
@@ -90,5 +107,6 @@ def compare_rows(runs: Sequence[tuple[str, Sequence[dict[str, Any]]]]) -> list[l
                 if row["formation"] == formation:
                     out.append([name, formation, row["scheme"], row["feedforward"],
                                 row["rms_m"], row["steady_rms_m"], row["max_m"],
-                                row["join_overshoot_pct"], row["effort_track"]])
+                                row["join_overshoot_pct"], row["effort_track"],
+                                row.get("hover_offset_m")])
     return out
