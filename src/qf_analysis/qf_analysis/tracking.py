@@ -7,8 +7,12 @@ world frame]) in the moving legs (``track`` and ``sweep``):
 * ``steady_rms_m``: over the samples at least :data:`SETTLE` after the start of
   their leg, i.e. without the transient of the leader's speed step at the leg
   boundary (the planner's legs have no blend, docs/mission-format.md);
-* ``join_overshoot_pct``: the largest overshoot of the join's step responses of the
-  formation's agents (``step_response`` rows of leg 0);
+* ``join_overshoot_pct``: the largest overshoot of the formation's agents on the
+  join, within the join leg only (the step-response rows of leg 0 run on into the
+  next leg that moves the axis, so they also see the coupling of a track leg's speed
+  step): per agent and axis with a step of at least ``MIN_STEP``, the furthest the
+  measured position goes past the slot, in % of the step from where the agent was
+  when it got its first command;
 * ``effort_track``: ∫ ‖Υ‖² dt over the moving legs, mean per agent;
 * ``feedforward``: the mission's ``formations[i].feedforward`` (None when the bag
   has no mission file);
@@ -31,7 +35,7 @@ from qf_common.vocabulary import Phase
 
 from .data import RunData
 from .formation_error import commanded, error_stats
-from .legs import formation_legs
+from .legs import MIN_STEP, LegSpec, formation_legs
 
 SETTLE: Final = 8.0
 """Time after a leg's start before its tracking counts as steady [s]: the 1 % settling
@@ -81,8 +85,7 @@ def formation_tracking(run: RunData, formation: int, steps: Sequence[dict[str, A
             steady.append(s.formation_error[inside & (mission_time >= leg.start + SETTLE)])
     whole = error_stats(np.concatenate(every) if every else np.zeros((0, 3)))
     settled = error_stats(np.concatenate(steady) if steady else np.zeros((0, 3)))
-    join = [r["overshoot_pct"] for r in steps
-            if r["formation"] == formation and r["leg"] == 0 and r["overshoot_pct"] is not None]
+    join = _join_overshoots(run, formation, legs[0]) if legs else []
     rows = [r for r in effort if r["formation"] == formation]
     track_effort = [sum(r["per_phase"].get(p, 0.0) for p in MOVING) for r in rows]
     return {"formation": formation, "scheme": run.scheme_of(formation),
@@ -94,6 +97,34 @@ def formation_tracking(run: RunData, formation: int, steps: Sequence[dict[str, A
             "hover_offset_m": max(offsets) if offsets else None,
             "offset_removed": (max(offsets) < OFFSET_TOLERANCE) if offsets else None,
             "settle_s": SETTLE}
+
+
+def _join_overshoots(run: RunData, formation: int, leg: LegSpec) -> list[float]:
+    """Overshoot [%] per agent and axis within the join leg (module docstring)."""
+    out: list[float] = []
+    for agent in run.agents_of(formation):
+        q = run.quads[agent]
+        s = q.status
+        has = commanded(s.mode)
+        if not np.any(has) or len(q.odom.t) == 0:
+            continue
+        first = float(s.t[has][0])
+        status_time = np.asarray(run.mission_time(formation, s.t), dtype=float)
+        in_join = has & (status_time < leg.end)
+        if not np.any(in_join):
+            continue
+        slot = s.commanded[in_join][-1]
+        odom_time = np.asarray(run.mission_time(formation, q.odom.t), dtype=float)
+        window = (q.odom.t >= first) & (odom_time < leg.end)
+        if not np.any(window):
+            continue
+        path = q.odom.position[window]
+        for axis in range(3):
+            step = slot[axis] - path[0, axis]
+            if abs(step) >= MIN_STEP:
+                beyond = np.max((path[:, axis] - slot[axis]) * np.sign(step))
+                out.append(100.0 * max(float(beyond), 0.0) / abs(step))
+    return out
 
 
 def compare_rows(runs: Sequence[tuple[str, Sequence[dict[str, Any]]]]) -> list[list[Any]]:
