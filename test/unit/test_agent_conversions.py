@@ -80,3 +80,16 @@ def test_control_message_holds_the_control_vector_in_paper_order() -> None:
     msg = cv.control_message(np.array([1.5, -0.1, 0.2, -0.3]), STAMP)
     assert (msg.thrust, msg.tau_yaw, msg.tau_pitch, msg.tau_roll) == (1.5, -0.1, 0.2, -0.3)
     assert msg.header.stamp == STAMP
+
+
+def test_the_leaders_rates_reach_the_agent_and_the_relay_unchanged() -> None:
+    msg = uplink()
+    msg.velocity.x, msg.velocity.y = 3.0, -0.5
+    msg.acceleration.y = 0.25
+    command = cv.command_from_message(msg)
+    assert command.velocity == (3.0, -0.5, 0.0) and command.acceleration == (0.0, 0.25, 0.0)
+    relayed = cv.relay_message(msg, 4, np.array([1.0, 2.0, 3.0]), STAMP).command
+    assert cv.command_from_message(relayed) == command
+    msg.acceleration.z = math.inf
+    with pytest.raises(ValueError, match="acceleration"):
+        cv.command_from_message(msg)

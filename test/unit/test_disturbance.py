@@ -42,8 +42,8 @@ def test_dryden_scales_follow_mil_f_8785c_at_low_altitude() -> None:
 def test_gusts_have_the_standard_deviation_of_the_model_and_no_mean() -> None:
     config = DisturbanceConfig(wind=(5.0, 0.0, 0.0), gust_intensity=15.4, turbulence_altitude=10.0,
                                seed=3)
-    disturbances = Disturbances(config, PERIOD)
-    samples = np.array([disturbances.wind() for _ in range(200_000)]) - config.wind
+    disturbances = Disturbances(config, 0.05)  # 3000 s: some 200 correlation times of u
+    samples = np.array([disturbances.wind() for _ in range(60_000)]) - config.wind
     sigma, _ = dryden_parameters(15.4, 10.0)
     assert np.std(samples, axis=0) == pytest.approx(sigma, rel=0.15)
     assert np.all(np.abs(np.mean(samples, axis=0)) < 0.25 * sigma)
