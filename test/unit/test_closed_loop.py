@@ -89,3 +89,16 @@ def test_the_papers_law_loses_amplitude_and_lags_and_feedforward_does_not() -> N
         ratio_ff, lag_ff = amplitude_and_lag(ff.gains, matrices, omega, 1)
         assert ratio_ff == pytest.approx(1.0, abs=0.02)
         assert abs(math.degrees(lag_ff)) < 2.0
+
+
+def test_the_sweep_fit_recovers_a_known_ratio_and_lag() -> None:
+    from qf_analysis.sweep import fit_sinusoid, predicted
+    omega = 2.0 * math.pi / SWEEP_PERIOD
+    tau = np.arange(SWEEP_PERIOD, 3 * SWEEP_PERIOD, 0.1)
+    lateral = 0.8 * AMPLITUDE * np.sin(omega * tau - math.radians(30.0)) + 0.3
+    ratio, lag = fit_sinusoid(tau, lateral, omega, AMPLITUDE)
+    assert ratio == pytest.approx(0.8) and lag == pytest.approx(30.0)
+    controller, _, _ = setup('model_following', False)
+    expected = amplitude_and_lag(controller.gains, None, omega, 1)
+    assert predicted('model_following', 3.0, False, SWEEP_PERIOD) == pytest.approx(
+        (expected[0], math.degrees(expected[1])))
