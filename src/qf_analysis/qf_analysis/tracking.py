@@ -17,8 +17,9 @@ world frame]) in the moving legs (``track`` and ``sweep``):
 * ``feedforward``: the mission's ``formations[i].feedforward`` (None when the bag
   has no mission file);
 * ``hover_offset_m``: the norm of the mean formation error over the last
-  :data:`HOLD_WINDOW` of the hover legs, per agent, the largest: what is left of a
-  steady push (a steady wind) once the integral action has acted;
+  :data:`HOLD_WINDOW` of the hover legs, and not before :data:`SETTLE` into them (a
+  shorter hover gives none), per agent, the largest: what is left of a steady push
+  (a steady wind) once the integral action has acted;
   ``offset_removed`` is ``hover_offset_m < OFFSET_TOLERANCE``.
 
 :func:`compare_rows` puts the rows of several runs side by side.
@@ -74,7 +75,7 @@ def formation_tracking(run: RunData, formation: int, steps: Sequence[dict[str, A
         mission_time = np.asarray(run.mission_time(formation, s.t), dtype=float)
         keep = commanded(s.mode)
         for leg in hovers:
-            window = (keep & (mission_time >= max(leg.start, leg.end - HOLD_WINDOW))
+            window = (keep & (mission_time >= max(leg.start + SETTLE, leg.end - HOLD_WINDOW))
                       & (mission_time < leg.end))
             if np.any(window):
                 offsets.append(float(np.linalg.norm(np.mean(s.formation_error[window],
