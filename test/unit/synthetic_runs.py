@@ -163,6 +163,8 @@ class SyntheticBag:
             header=self.header(t), formation=formation, station=station, seq=seq, phase=phase,
             mission_time=float(mission_time), position=self.point(position), yaw=0.0,
             shape="", offsets=[], members=np.zeros(0, dtype=np.uint32),
+            velocity=self.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+            acceleration=self.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
             session=1, signature=np.zeros(32, dtype=np.uint8))
 
     def heartbeat(self, formation: int, t: float, *, covering: Iterable[int], phase: str,

@@ -87,8 +87,9 @@ HEARTBEAT_PATHS = _leaf_paths(_heartbeat())
 
 
 def test_the_walk_sees_every_field_the_messages_have_today() -> None:
-    assert len(COMMAND_PATHS) == 16 and ("session",) in COMMAND_PATHS
+    assert len(COMMAND_PATHS) == 22 and ("session",) in COMMAND_PATHS
     assert {("shape",), ("offsets",), ("members",)} <= set(COMMAND_PATHS)  # reshapes signed
+    assert ("velocity", "x") in COMMAND_PATHS and ("acceleration", "z") in COMMAND_PATHS
     assert len(HEARTBEAT_PATHS) == 20 and ("refused_heartbeats",) in HEARTBEAT_PATHS
     assert ("agents_lost",) in HEARTBEAT_PATHS  # signed like every other field
 

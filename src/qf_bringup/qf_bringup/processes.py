@@ -254,14 +254,17 @@ def quad_nodes(mission: Mission, formation: int, agent: int, offset: Sequence[fl
     plan = mission.formation(formation)
     fence = (NO_FENCE_PARAMETERS if mission.geofence is None
              else mission.geofence.parameters())
+    disturbance = {} if mission.disturbance is None else mission.disturbance.parameters()
     qns = quad_namespace(formation, agent)
     return [
         NodeSpec(f"{qns}/plant", "qf_plant_sim.plant_node", qns, "plant",
                  {**common, "formation": formation, "agent": agent, "mass": plan.mass,
-                  "initial_position": [float(v) for v in initial_position], **fence},
+                  "initial_position": [float(v) for v in initial_position], **fence,
+                  **disturbance},
                  "plant", formation, agent),
         NodeSpec(f"{qns}/agent", "qf_agent.agent_node", qns, "agent",
                  {**common, "formation": formation, "agent": agent, "scheme": plan.scheme,
+                  "feedforward": plan.feedforward,
                   "mass": plan.mass, "formation_offset": [float(v) for v in offset],
                   "relay_neighbours": list(relay_neighbours) or [0],
                   "watch_namespaces": [quad_namespace(formation, a) for a in members

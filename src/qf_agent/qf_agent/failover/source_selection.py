@@ -105,12 +105,15 @@ class Command:
         simulation is the shared ROS clock].
     :param session: the issuing station's session id (random per station start; 0
         for a command without one).
+    :param velocity: virtual-leader velocity [m/s; world frame, ENU] (feed-forward).
+    :param acceleration: virtual-leader acceleration [m/s²; world frame, ENU].
     :param offset: the agent's own formation offset Δ_i in force [m; world frame], from
         the command's table; None when the command carries none (the agent flies its
         parameter ``formation_offset``).
     :param released: the command names members and this agent is not one of them: it
         has been released from the formation and lands.
-    :raises ValueError: when ``position`` does not have three finite entries, or
+    :raises ValueError: when ``position``, ``velocity``, ``acceleration`` or ``offset``
+        does not have three finite entries, or
         ``seq`` is negative, or ``mission_time``, ``yaw`` or ``stamp`` is not finite.
     """
 
@@ -122,12 +125,15 @@ class Command:
     yaw: float
     stamp: float
     session: int = 0
+    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    acceleration: tuple[float, float, float] = (0.0, 0.0, 0.0)
     offset: tuple[float, float, float] | None = None
     released: bool = False
 
     def __post_init__(self) -> None:
-        x, y, z = finite_vector(self.position, 3, "Command.position").tolist()
-        object.__setattr__(self, "position", (x, y, z))
+        for name in ("position", "velocity", "acceleration"):
+            x, y, z = finite_vector(getattr(self, name), 3, f"Command.{name}").tolist()
+            object.__setattr__(self, name, (x, y, z))
         if self.offset is not None:
             dx, dy, dz = finite_vector(self.offset, 3, "Command.offset").tolist()
             object.__setattr__(self, "offset", (dx, dy, dz))
