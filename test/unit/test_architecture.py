@@ -38,6 +38,7 @@ PURE = [
     "qf_common.state_machine",
     "qf_common.frames",
     "qf_common.signing",
+    "qf_common.clock_offset",
 ]
 
 

@@ -12,7 +12,7 @@ Times are seconds on the node clock, passed in.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Final
 
 import numpy as np
@@ -200,6 +200,11 @@ class AgentCore:
     def on_odometry(self, state: FloatArray) -> None:
         """Take a measured plant state x_q (finite, paper order); the next period uses it."""
         self._state, self._state_new = state, True
+
+    def local(self, command: Command) -> Command:
+        """``command`` with its stamp on this agent's clock (:meth:`Gate.local`): the
+        station's clock may differ, and every age and order below compares stamps."""
+        return replace(command, stamp=self.gate.local(command.station, command.stamp))
 
     def on_uplink(self, command: Command, now: float) -> FloatArray | None:
         """Take a command from the own uplink; say whether to relay it now.

@@ -12,13 +12,13 @@ from typing import Any, Final
 import numpy as np
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from qf_common.lifecycle import run_node
 from qf_common.links import change_cuts
 from qf_common.lockstep import NodeInputs, nanoseconds
 from qf_common.names import quad_topic
+from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 from qf_common.signing import node_key
@@ -32,7 +32,7 @@ from .settings import AgentSettings
 LOG_THROTTLE: Final = 1.0  # [s] between two logs of one repeated refusal
 
 
-class AgentNode(Node):
+class AgentNode(HostClockNode):
     """On-board controller of one quadcopter."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -117,7 +117,7 @@ class AgentNode(Node):
         if not self._admitted(msg, now, UPLINK):
             return
         try:
-            command = cv.command_from_message(msg)
+            command = self.core.local(cv.command_from_message(msg))
             problem = checks.command_problem(command, int(msg.formation),
                                              self.settings.formation)
         except ValueError as error:
@@ -136,7 +136,7 @@ class AgentNode(Node):
         if not self._admitted(msg.command, now, int(msg.relayed_by)):
             return  # the station's own signature: a relayer cannot alter the command
         try:
-            command = cv.command_from_message(msg.command)
+            command = self.core.local(cv.command_from_message(msg.command))
         except ValueError as error:
             self._refuse("relay", f"from quad{msg.relayed_by}: {error}")
             return

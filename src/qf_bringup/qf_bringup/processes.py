@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import json
 import os
 import signal
@@ -24,6 +25,8 @@ from pathlib import Path
 from qf_common.geofence import NO_FENCE_PARAMETERS
 from qf_common.names import formation_namespace, quad_namespace
 from qf_ground_station.planner import Mission
+
+from .netns import enter
 
 _PR_SET_PDEATHSIG = 1
 
@@ -75,6 +78,8 @@ class NodeProcess:
     nodes: list[NodeSpec]
     executor: str = "single"
     popen: subprocess.Popen[bytes] | None = field(default=None, repr=False)
+    netns: str = ""  # the network namespace it runs in (:mod:`.netns`); "": this one
+    host_env: dict[str, str] = field(default_factory=dict)  # set over the run's environment
 
     @property
     def name(self) -> str:
@@ -102,14 +107,18 @@ class NodeProcess:
 RESIGNAL_PERIOD = 2.0  # [s] between stop signals to a process that has not reacted
 
 
-def _child_setup() -> None:  # runs in the child before exec
+def _child_setup(netns: str = "") -> None:  # runs in the child before exec
     """Die with the entry script, and ignore stop signals until the child handles them.
+
+    With ``netns`` the child moves into that network namespace first (:func:`.netns.enter`).
 
     Python itself imports for tens of milliseconds before ``qf_common.bootstrap``
     installs its handlers; a SIGINT in that window would end the child with a
     traceback from ``site``. Ignored there, the signal is lost instead, and
     :func:`stop` sends it again.
     """
+    if netns:
+        enter(netns)
     with contextlib.suppress(OSError):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     for signum in (signal.SIGINT, signal.SIGTERM):
@@ -120,8 +129,9 @@ def start(process: NodeProcess, log_dir: Path, env: dict[str, str]) -> None:
     log_dir.mkdir(parents=True, exist_ok=True)
     log = open(log_dir / (process.label.strip("/").replace("/", "_") + ".log"), "ab")  # noqa: SIM115
     process.popen = subprocess.Popen(
-        process.command(log_dir), stdout=log, stderr=subprocess.STDOUT, env=env,
-        preexec_fn=_child_setup, stdin=subprocess.DEVNULL,
+        process.command(log_dir), stdout=log, stderr=subprocess.STDOUT,
+        env={**env, **process.host_env}, preexec_fn=functools.partial(_child_setup, process.netns),
+        stdin=subprocess.DEVNULL,
     )
     log.close()
 

@@ -103,6 +103,7 @@ class Run:
         self.pending.sort(key=lambda item: item[0])
         self.cut_uplinks: set[int] = set()
         self.cut_relays: dict[int, set[int]] = {}
+        self.graph_up_after: float | None = None  # [s; wall] from the start to the graph up
 
     def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
         return next(n for n in self.nodes

@@ -19,8 +19,10 @@ Signature
     A signature of all zero bytes means *unsigned*.
 Replay window
     :class:`ReplayWindow`, one per channel (an agent's uplink, each relayer, a
-    station's peer): a message is refused when its stamp is more than ``window``
-    seconds from the receiver's clock; per station, within the station's current
+    station's peer): a message is refused when its stamp, mapped to the
+    receiver's clock by the offset estimated for its station
+    (:class:`~qf_common.clock_offset.ClockOffsets`: hosts' clocks differ), is more
+    than ``window`` seconds from the receiver's clock; per station, within the station's current
     session, when its ``seq`` is not above the newest accepted; and when it is of a
     session the station has left. A new session (a restarted station draws a new
     random one) is accepted when it is stamped after the newest accepted message of
@@ -42,6 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, TypeAlias
 
+from .clock_offset import ClockOffsets
 from .vocabulary import Refusal
 
 __all__ = [
@@ -368,8 +371,19 @@ def node_key(key_file: str, enabled: bool, who: str) -> bytes | None:
     return read_key(key_file)
 
 
+MAX_CLOCK_OFFSET: Final = 5.0
+"""[s] a station's clock further than this from the receiver's is not learnt (a fault)."""
+OFFSET_HORIZON: Final = 10.0
+"""[s] the clock offset of a station is the least ``arrival - stamp`` of this long."""
+
+
 class Gate:
-    """Signature check, replay windows per channel and refusal counts of one receiver.
+    """Signature check, clock offsets, replay windows per channel and refusal counts.
+
+    Every message whose signature checks out (every message, with signing off)
+    teaches :attr:`clocks` the offset of its station's clock; the replay window
+    then judges its stamp mapped to the receiver's clock, and so should every
+    other check of the message's age (:meth:`local`).
 
     :param key: the key messages must be signed with; None: signing is off and every
         message is let through unchecked (``signing: false``).
@@ -378,6 +392,7 @@ class Gate:
 
     def __init__(self, key: bytes | None, window: float) -> None:
         self.key, self.window = key, window
+        self.clocks = ClockOffsets(MAX_CLOCK_OFFSET, OFFSET_HORIZON)
         ReplayWindow(window)  # checks the window now, not at the first message
         self._channels: dict[object, ReplayWindow] = {}
         self.counts: dict[Refusal, int] = dict.fromkeys(Refusal, 0)
@@ -399,19 +414,27 @@ class Gate:
             has its own replay window, since one command arrives on several.
         :return: None when accepted, else the reason.
         """
-        if self.key is None:
-            return None
-        refusal = check_signature(self.key, message.kind, message.fields, message.signature)
+        claim = message.claim
+        refusal = (None if self.key is None else
+                   check_signature(self.key, message.kind, message.fields, message.signature))
         if refusal is None:
+            self.clocks.hear(claim.station, claim.stamp, now)
+            if self.key is None:
+                return None
             window = self._channels.get(channel)
             if window is None:
                 window = self._channels[channel] = ReplayWindow(self.window)
-            refusal = window.admit(message.claim, now)
+            stamp = self.local(claim.station, claim.stamp)
+            refusal = window.admit(Claim(claim.station, claim.session, claim.seq, stamp), now)
         if refusal is not None:
             self.counts[refusal] += 1
             self._unlogged[refusal] += 1
             self._claimed[refusal] = (message.claim.station, channel)
         return refusal
+
+    def local(self, station: str, stamp: float) -> float:
+        """``stamp`` of ``station`` on the receiver's clock [s]: plus its estimated offset."""
+        return self.clocks.local(station, stamp)
 
     def should_log(self, refusal: Refusal, now: float) -> int:
         """How many refusals for ``refusal`` to report in a log line now; 0: none yet.

@@ -12,11 +12,11 @@ inputs are held to the tick after their stamp and every tick is acknowledged.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any, Final
 
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
 
@@ -30,6 +30,7 @@ from qf_common.names import (
     station_status_topic,
     virtual_leader_topic,
 )
+from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
 from qf_common.qos import COMMAND_QOS, STATUS_QOS
 from qf_common.signing import Gate, new_session, node_key, sign_message
@@ -45,7 +46,7 @@ LOG_THROTTLE: Final = 1.0  # [s] between two logs of one repeated refusal
 HOLD_LOG_THROTTLE: Final = 2.0  # [s] between two logs of an altitude hold
 
 
-class GroundStationNode(Node):
+class GroundStationNode(HostClockNode):
     """Ground station of one formation, standby for its peer."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -126,8 +127,9 @@ class GroundStationNode(Node):
         if gate.admit(cv.signed_heartbeat(msg), now, "peer") is not None:
             self._log_refusals(now)
             return
-        try:
+        try:  # the peer's stamp on this station's clock: the two hosts' clocks may differ
             status = cv.peer_status(msg)
+            status = replace(status, stamp=gate.local(status.station, status.stamp))
         except ValueError as error:
             self.get_logger().error(f"{self.name}: refused peer heartbeat: {error}",
                                     throttle_duration_sec=LOG_THROTTLE)

@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from qf_common.checks import all_finite
@@ -29,6 +28,7 @@ from qf_common.geofence import fence_from_parameters
 from qf_common.lifecycle import run_node
 from qf_common.lockstep import LOCKSTEP_QOS, STEP_TOPIC, LockstepParticipant, nanoseconds
 from qf_common.names import quad_topic
+from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings, setting
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS
 from qf_common.stamps import seconds
@@ -72,7 +72,7 @@ class PlantSettings:
         False, "lockstep sim time: integrate one step per /lockstep/step and acknowledge it")
 
 
-class PlantNode(Node):
+class PlantNode(HostClockNode):
     """Simulated plant of one quadcopter."""
 
     def __init__(self, **kwargs: Any) -> None:
