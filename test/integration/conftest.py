@@ -65,13 +65,14 @@ class FlownMission:
     bag: Path
 
 
-def fly(mission: str, tmp: Path, *extra: str, timeout: float = 600.0) -> FlownMission:
-    """Run ``tools/run_mission.py`` on ``missions/<mission>`` into ``tmp``."""
+def fly(mission: str, tmp: Path, *extra: str, timeout: float = 600.0,
+        tool: str = "run_mission.py") -> FlownMission:
+    """Run ``tools/<tool>`` (default run_mission.py) on ``missions/<mission>`` into ``tmp``."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(free_domain_id())
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     result = subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "run_mission.py"), "--mission",
+        [sys.executable, str(ROOT / "tools" / tool), "--mission",
          str(ROOT / "missions" / mission), "--bag-dir", str(tmp), "--quiet", *extra],
         capture_output=True, text=True, timeout=timeout, env=env, cwd=ROOT,
     )
