@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="pull HOST's link at mission time AT [s], back after DURATION")
     parser.add_argument("--clock-offset", type=clock_offset, action="append", default=[],
                         metavar="HOST=SECONDS", help="HOST's clocks run SECONDS ahead")
-    parser.set_defaults(layout="per-quadcopter")
+    # discovery over UDP between namespaces is slower than shared memory on one host:
+    # 7 per-quadcopter hosts took 86 s to come up on 2 loaded cores
+    parser.set_defaults(layout="per-quadcopter", startup_timeout=240.0)
     args = parser.parse_args(argv)
     refused = netns.permitted()
     if refused is not None:
