@@ -4,7 +4,8 @@
     python tools/bench_multihost.py [--mission missions/test_failover_short.yaml]
         [--hosts per-formation|per-quadcopter] [--duration S] [--bag-dir DIR] [--out FILE]
 
-Flies the mission twice with ``run_multihost.py`` on the wall clock, one run
+Flies the mission twice with ``run_multihost.py`` on the wall clock
+(``--layout per-formation``: few processes, so start-up stays short), one run
 after the other: every node on one host (``--hosts single``), then on several
 hosts. It prints the figures of :mod:`qf_bringup.bench.multihost` with the
 ratio several / one and writes them as JSON to ``--out``. Needs root (exit 2
@@ -28,8 +29,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def fly(mission: Path, hosts: str, duration: float, bag_dir: Path) -> Path:
     before = set(bag_dir.glob("*/summary.json")) if bag_dir.exists() else set()
     subprocess.run([sys.executable, str(ROOT / "tools" / "run_multihost.py"), "--mission",
-                    str(mission), "--hosts", hosts, "--duration", str(duration), "--bag-dir",
-                    str(bag_dir), "--quiet"], check=False)
+                    str(mission), "--hosts", hosts, "--layout", "per-formation", "--duration",
+                    str(duration), "--bag-dir", str(bag_dir), "--quiet"], check=False)
     new = sorted(set(bag_dir.glob("*/summary.json")) - before)
     if not new:
         raise SystemExit(f"bench_multihost: the {hosts} run wrote no summary")
