@@ -12,9 +12,10 @@ let a later run delete what a run that died left behind (:func:`remove_stale`).
 A link fault is ``ip link set eth0 down`` (and ``up``) inside the host's
 namespace: the host is cut off the bridge, as if its cable were pulled.
 
-Processes join a namespace with ``setns(2)`` (:func:`enter`): a child before it
-executes its program (:func:`preexec`), the entry script itself before rclpy
-creates any thread, so its monitor node is on the ground host.
+Processes join a namespace with ``setns(2)`` (:func:`enter`): a node process
+before it executes its program (``qf_bringup.processes``, ``NodeProcess.netns``),
+the entry script itself before rclpy creates any thread, so its monitor node
+is on the ground host.
 """
 
 from __future__ import annotations
