@@ -12,7 +12,7 @@ Times are seconds on the node clock, passed in.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Final
 
 import numpy as np
@@ -229,6 +229,11 @@ class AgentCore:
         if self.odometry_lost(now):
             self.controller.stop()
         self._state, self._state_new, self._odometry_at = state, True, now
+
+    def local(self, command: Command) -> Command:
+        """``command`` with its stamp on this agent's clock (:meth:`Gate.local`): the
+        station's clock may differ, and every age and order below compares stamps."""
+        return replace(command, stamp=self.gate.local(command.station, command.stamp))
 
     def on_uplink(self, command: Command, now: float) -> FloatArray | None:
         """Take a command from the own uplink; say whether to relay it now.

@@ -121,6 +121,7 @@ class Run:
         self.crashes = CrashBook(respawn_limit)
         self.live_results: dict[str, tuple[bool, str]] = {}  # live request id -> answer
         self.rejoining: set[str] = set()  # restarted nodes, for the lockstep clock
+        self.graph_up_after: float | None = None  # [s; wall] from the start to the graph up
 
     def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
         return next(n for n in self.nodes
