@@ -81,13 +81,23 @@ def fly(mission: str, tmp: Path, *extra: str, timeout: float = 600.0) -> FlownMi
     return FlownMission(result.returncode, result.stdout, result.stderr, bags[-1])
 
 
+# Behaviour, not speed, is what the flight tests check: they fly on lockstep sim
+# time, so what they measure does not depend on the machine's load, in the
+# composed layout (the plants and agents of a formation share a process; the
+# stations and the recorder run alone in every layout, so a killed station
+# takes no quadcopter with it).
+BEHAVIOUR_RUN = ("--clock", "lockstep", "--layout", "per-formation")
+
+
 @pytest.fixture(scope="session")
 def two_formations(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
     """Both formations, no faults: the reference run for the failover tests too."""
-    return fly("test_two_formations.yaml", tmp_path_factory.mktemp("two_formations"))
+    return fly("test_two_formations.yaml", tmp_path_factory.mktemp("two_formations"),
+               *BEHAVIOUR_RUN)
 
 
 @pytest.fixture(scope="session")
 def failover(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
     """The same plan with link cuts, a relay cut and a killed ground station."""
-    return fly("test_failover_short.yaml", tmp_path_factory.mktemp("failover"))
+    return fly("test_failover_short.yaml", tmp_path_factory.mktemp("failover"),
+               *BEHAVIOUR_RUN)

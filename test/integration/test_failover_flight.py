@@ -10,6 +10,9 @@ fault-free run of the same plan:
     back when station 1 returns, and never do two stations command it at once;
 (c) quad 6 loses its uplink and both relays: it holds, then lands, and the
     rest of formation 2 is unaffected.
+
+Both runs fly on lockstep sim time in the per-formation layout (conftest), so the
+switch and takeover times are asserted in sim time against the timeouts.
 """
 
 from __future__ import annotations
@@ -30,18 +33,22 @@ RECOVER_HOLD = 1.0  # [s] agent default
 LAND_TIMEOUT = 5.0  # [s] agent default
 OUTAGE_TOLERANCE = 0.5  # [m] formation error of unaffected agents vs the fault-free run
 LEG_SPEED = 2.0  # [m/s] virtual-leader speed on the track leg of the test mission
-JITTER = 0.3  # [m] run-to-run difference of the same flight on a loaded 2-core machine
+JITTER = 0.3  # [m] differences of the same flight with and without the faults' side effects
 # Until the uplink is found stale the agent holds the last command, so the slot
 # stands still for up to the timeout plus two command periods while the
 # virtual leader moves on: the error may grow by that much, then recovers.
 SWITCH_TOLERANCE = LEG_SPEED * (UPLINK_TIMEOUT + 2 * COMMAND_PERIOD) + JITTER  # [m]
 SLOT_TOLERANCE = 0.5  # [m]
-# These runs are on the wall clock of a shared 2-core machine with 17 node
-# processes: a timer or a delivery can be late by a few hundred ms, so the
-# tests check what caused a switch (the timeout ran out, not something else),
-# not how fast it was. The switch times are figures of the failover section of
-# analyze_bag.py and of the closing notes, not test bounds.
-SCHEDULING_ALLOWANCE = 1.0  # [s] on top of a timeout before a switch counts as late
+# The runs are on lockstep sim time (conftest.BEHAVIOUR_RUN), and the bag is stamped
+# with it: a switch is seen at the first status (or heartbeat) after the timeout ran
+# out, so it lies within one status period of the timeout, not later whatever the
+# machine's load. The agent checks its sources every control period, a station its
+# peer every command period; a message reaches the recorder at most one lockstep
+# step after it was sent.
+CONTROL_PERIOD = 0.01  # [s] agent default, also the lockstep step
+HEARTBEAT_PERIOD = 0.1  # [s] station default (10 Hz)
+RELAY_SWITCH_BOUND = UPLINK_TIMEOUT + CONTROL_PERIOD + STATUS_PERIOD + 2 * CONTROL_PERIOD  # [s]
+TAKEOVER_BOUND = HEARTBEAT_TIMEOUT + COMMAND_PERIOD + HEARTBEAT_PERIOD + 2 * CONTROL_PERIOD  # [s]
 
 
 def _gap_after(times: np.ndarray, after: float) -> tuple[float, float]:
@@ -61,10 +68,9 @@ def test_a_cut_uplink_switches_to_a_relay_and_back(failover: FlownMission,
                              & np.char.startswith(quad.status.source.astype(str), "relay:"))
     assert relayed.size, "quad2 never flew on a relay"
     switch = float(quad.status.t[relayed[0]]) - last_direct
-    print(f"quad2 direct -> relay after {switch:.3f} s")
-    print(f"quad2 on a relay {switch:.3f} s after its last direct command")
-    # the relay is taken because the uplink went stale, and without other cause
-    assert UPLINK_TIMEOUT / 2 <= switch <= UPLINK_TIMEOUT + SCHEDULING_ALLOWANCE
+    print(f"quad2 on a relay {switch:.3f} s (sim time) after its last direct command")
+    # the relay is taken because the uplink went stale, as soon as it did
+    assert UPLINK_TIMEOUT <= switch <= RELAY_SWITCH_BOUND
     # exactly one source at a time, and never without one during the outage
     during = ((quad.status.t > last_direct + UPLINK_TIMEOUT + STATUS_PERIOD)
               & (quad.status.t < restored))
@@ -95,10 +101,11 @@ def test_b_killed_station_is_covered_by_its_peer_and_handed_back(failover: Flown
     takeover = np.flatnonzero(covering_1 & (peer.t > last_beat))
     assert takeover.size, "station 2 never covered formation 1"
     delay = float(peer.t[takeover[0]]) - last_beat
-    print(f"station 2 took formation 1 over {delay:.3f} s after station 1's last heartbeat")
+    print(f"station 2 took formation 1 over {delay:.3f} s (sim time) after station 1's last "
+          "heartbeat")
     # the peer waits for the heartbeat timeout (no takeover of a live station)
-    # and takes over when it runs out
-    assert HEARTBEAT_TIMEOUT / 2 <= delay <= HEARTBEAT_TIMEOUT + SCHEDULING_ALLOWANCE
+    # and takes over as soon as it runs out
+    assert HEARTBEAT_TIMEOUT <= delay <= TAKEOVER_BOUND
     # station 1 came back and commands formation 1 again at the end
     assert 1 in own.covering[-1] and 1 not in peer.covering[-1]
     # formation 1 was commanded by one station at a time: on every uplink the
