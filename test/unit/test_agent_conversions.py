@@ -77,6 +77,7 @@ def test_relay_carries_the_command_unchanged_with_the_relayer_position() -> None
 
 
 def test_control_message_holds_the_control_vector_in_paper_order() -> None:
-    msg = cv.control_message(np.array([1.5, -0.1, 0.2, -0.3]), STAMP)
+    msg = cv.control_message(np.array([1.5, -0.1, 0.2, -0.3]), STAMP, 3)
+    assert msg.header.frame_id == "quad3/base_link"  # the plant it is meant for
     assert (msg.thrust, msg.tau_yaw, msg.tau_pitch, msg.tau_roll) == (1.5, -0.1, 0.2, -0.3)
     assert msg.header.stamp == STAMP

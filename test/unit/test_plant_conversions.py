@@ -49,9 +49,9 @@ def test_twist_is_in_the_body_frame() -> None:
 
 def test_control_round_trip_from_the_agent_to_the_plant() -> None:
     control = np.array([2.5, -0.2, 0.1, 0.3])
-    assert_allclose(cv.control_from_message(agent_cv.control_message(control, STAMP)), control)
+    assert_allclose(cv.control_from_message(agent_cv.control_message(control, STAMP, 1)), control)
 
 
 def test_non_finite_control_passes_through_for_the_plant_to_refuse() -> None:
-    msg = agent_cv.control_message(np.array([np.nan, 0.0, 0.0, 0.0]), STAMP)
+    msg = agent_cv.control_message(np.array([np.nan, 0.0, 0.0, 0.0]), STAMP, 1)
     assert not all_finite(cv.control_from_message(msg))

@@ -180,8 +180,8 @@ class AgentNode(Node):
             log.error(f"quad{agent}: control step refused: {period.refused}",
                       throttle_duration_sec=LOG_THROTTLE)
         if period.control is not None:
-            self._control_pub.publish(cv.control_message(period.control,
-                                                         self.get_clock().now().to_msg()))
+            self._control_pub.publish(cv.control_message(
+                period.control, self.get_clock().now().to_msg(), agent))
 
     def _publish_status(self) -> None:
         self._inputs.release()

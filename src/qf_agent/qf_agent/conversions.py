@@ -11,7 +11,7 @@ from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 
 from qf_common.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
-from qf_common.names import WORLD_FRAME
+from qf_common.names import WORLD_FRAME, body_frame
 from qf_common.signing import Claim, Signed, signed
 from qf_common.stamps import seconds
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
@@ -76,10 +76,12 @@ def relay_message(
     return msg
 
 
-def control_message(control: FloatArray, stamp: Time) -> ControlInput:
-    """ControlInput of Υ = [u − m g, τ_ψ, τ_θ, τ_φ]."""
+def control_message(control: FloatArray, stamp: Time, agent: int) -> ControlInput:
+    """ControlInput of Υ = [u − m g, τ_ψ, τ_θ, τ_φ], addressed to the plant of ``agent``
+    (``header.frame_id`` its body frame: a plant refuses a control meant for another)."""
     msg = ControlInput()
     msg.header.stamp = stamp
+    msg.header.frame_id = body_frame(agent)
     msg.thrust, msg.tau_yaw, msg.tau_pitch, msg.tau_roll = (float(u) for u in control)
     return msg
 

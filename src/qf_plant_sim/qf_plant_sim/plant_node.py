@@ -1,7 +1,8 @@
 """Plant node ``/formation{F}/quad{i}/plant``: one simulated quadcopter.
 
 It integrates eq. 2 (or its hover linearisation, ``model:=linear``) with fixed-step
-RK4, publishes ``odom`` at ``publish_rate`` and holds the latest ``control``.
+RK4, publishes ``odom`` at ``publish_rate`` and holds the latest ``control`` that
+:mod:`qf_plant_sim.control_gate` takes (refused: NaN, absurd, another quadcopter's).
 With no valid control for ``control_timeout`` (agent dead, link down, NaN), or
 once the state has left the mission's geofence, its own failsafe levels the
 attitude, descends at ``failsafe_descent_rate`` and cuts the motors on the
@@ -35,6 +36,7 @@ from qf_common.stamps import seconds
 from qf_interfaces.msg import ControlInput
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
+from .control_gate import ControlGate
 from .conversions import control_from_message, odometry_from_state
 from .simulator import DEFAULT_INTEGRATION_STEP, PlantSimulator, failsafe_control
 
@@ -84,10 +86,8 @@ class PlantNode(Node):
         self.control_timeout, self.descent_rate = s.control_timeout, s.failsafe_descent_rate
 
         if len(initial_position) != 3 or not all_finite(np.array(initial_position, dtype=float)):
-            raise ValueError(
-                f"plant quad{self.agent}: initial_position: expected 3 finite numbers [m], "
-                f"found {initial_position}"
-            )
+            raise ValueError(f"plant quad{self.agent}: initial_position: expected 3 finite "
+                             f"numbers [m], found {initial_position}")
         self.params = QuadcopterParameters(mass=float(mass))
         self.geofence = fence_from_parameters(s.geofence_shape, s.geofence_bounds,
                                               s.geofence_ceiling, self.params.ground_height)
@@ -97,6 +97,7 @@ class PlantNode(Node):
         state[PSI] = initial_yaw
         self.sim = PlantSimulator(self.params, state, model=str(model), step=float(step))
 
+        self._gate = ControlGate(self.agent, self.params)  # NaN, absurd, another quad's
         self._control = np.zeros(N_CONTROLS)
         self._control_time: float | None = None
         self._failsafe = True  # until the agent sends its first control
@@ -127,11 +128,10 @@ class PlantNode(Node):
 
     def _on_control(self, msg: ControlInput) -> None:
         control = control_from_message(msg)
-        if not all_finite(control):
-            self.get_logger().error(
-                f"quad{self.agent}: refused non-finite control {control.tolist()}",
-                throttle_duration_sec=1.0,
-            )
+        refusal = self._gate.check(control, msg.header.frame_id)
+        if refusal is not None:  # dropped: the last valid control (or the failsafe) goes on
+            self.get_logger().error(f"quad{self.agent}: refused control ({refusal.count} so "
+                                    f"far): {refusal.reason}", throttle_duration_sec=1.0)
             return
         if self._lockstep and nanoseconds(msg.header.stamp) < self._state_ns:
             # control(t_k) must be here before the step [t_k, t_k + h] is integrated
