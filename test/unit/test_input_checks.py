@@ -13,6 +13,7 @@ from qf_agent.input_checks import (
     MAX_POSITION,
     Refusals,
     command_problem,
+    neighbour_problem,
     position_problem,
     sender_problem,
     state_problem,
@@ -85,3 +86,23 @@ def test_refusals_are_counted_per_input_and_in_total() -> None:
     assert refusals.count("odom") == 2
     assert refusals.count("uplink") == 1
     assert (refusals.of("odom"), refusals.of("relay"), refusals.total) == (2, 0, 3)
+
+
+WATCHED = ("/formation1/quad2", "/formation1/quad3")
+
+
+def test_a_watched_neighbours_status_passes() -> None:
+    assert neighbour_problem(2, 1, [1.0, 2.0, 3.0], 1, WATCHED) is None
+
+
+@pytest.mark.parametrize("agent, formation, position, words", [
+    (2, 2, [0.0, 0.0, 1.0], "formation 2"),  # another formation's quadcopter
+    (7, 1, [0.0, 0.0, 1.0], "quad7"),  # a quadcopter it does not watch
+    (1, 1, [0.0, 0.0, 1.0], "quad1"),  # itself
+    (2, 1, [math.inf, 0.0, 1.0], "not finite"),
+    (3, 1, [0.0, -2 * MAX_POSITION, 1.0], "beyond"),
+])
+def test_a_bad_neighbour_status_is_refused(agent: int, formation: int, position: list[float],
+                                           words: str) -> None:
+    problem = neighbour_problem(agent, formation, position, 1, WATCHED)
+    assert problem is not None and words in problem

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import pytest
@@ -143,7 +144,7 @@ def test_a_station_without_peer_starts_when_its_agents_report_and_then_commands(
     assert first.gate is not None and first.gate.start_at is None and first.commands == ()
     assert c.heartbeat("formation1/ground_station", 0.0).phase == "waiting"
     for agent in (1, 2, 3):
-        c.on_agent(agent, (0.0, 0.0, 0.0))
+        c.on_agent(agent, 1, (0.0, 0.0, 0.0))
     started = c.period(0.05)
     assert started.gate is not None and started.gate.start_at == 0.0
     ((formation, plan, seq),) = started.commands
@@ -154,10 +155,24 @@ def test_a_station_without_peer_starts_when_its_agents_report_and_then_commands(
     assert c.period(0.1).commands[0][2] == 2
 
 
+def test_a_station_refuses_statuses_of_other_quadcopters_and_absurd_positions() -> None:
+    c = core(peer_formation=0)
+    assert "quad5 of formation 2" in (c.on_agent(5, 2, (0.0, 0.0, 0.0)) or "")
+    assert "quad7 of formation 1" in (c.on_agent(7, 1, (0.0, 0.0, 0.0)) or "")  # not its own
+    assert "formation 2" in (c.on_agent(1, 2, (0.0, 0.0, 0.0)) or "")  # own quad, wrong claim
+    assert "not finite" in (c.on_agent(1, 1, (math.inf, 0.0, 0.0)) or "")
+    assert "beyond" in (c.on_agent(2, 1, (0.0, 1e9, 0.0)) or "")
+    assert c.positions == {}
+    # none of them counts as an agent up: the mission does not start on them
+    assert c.period(0.0).gate.start_at is None  # type: ignore[union-attr]
+    # NaN is an agent up without odometry yet: taken
+    assert c.on_agent(3, 1, (math.nan, math.nan, math.nan)) is None
+
+
 def test_a_station_listens_for_its_peer_for_the_discovery_grace_before_commanding() -> None:
     c = core()
     for agent in (1, 2, 3):
-        c.on_agent(agent, (0.0, 0.0, 0.0))
+        c.on_agent(agent, 1, (0.0, 0.0, 0.0))
     ready = peer(StationPhase.READY).report
     started_at, kinds = None, []
     for k in range(80):  # 20 Hz command periods, the peer's heartbeat at 10 Hz

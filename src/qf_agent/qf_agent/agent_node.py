@@ -154,7 +154,7 @@ class AgentNode(Node):
         if not np.all(np.isfinite(position)):
             return  # NaN: the neighbour has no odometry yet (AgentStatus.position)
         problem = checks.neighbour_problem(int(msg.agent), int(msg.formation), position,
-                                           self.settings.formation)
+                                           self.settings.formation, self.settings.watched)
         if problem is not None:
             self._refuse("neighbour status", problem)
             return

@@ -5,7 +5,7 @@ message is dropped, counted (:class:`Refusals`, reported as
 ``AgentStatus.refused_inputs``) and logged, and nothing else happens. Refused are
 NaN and infinite values (also by the converters), magnitudes no quadcopter of the
 mission can have, and messages meant for another formation or from an agent that is
-not a configured neighbour. The bounds:
+not a configured neighbour (relays) or watched neighbour (statuses). The bounds:
 
 * positions: ``|x|, |y|, |z| ≤ MAX_POSITION`` [m; world];
 * velocities: ``|ẋ|, |ẏ|, |ż| ≤ MAX_SPEED`` [m/s];
@@ -23,11 +23,12 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike
 
+from qf_common.checks import MAX_POSITION, position_problem
+from qf_common.names import quad_namespace
 from qf_model import PHI, PHI_DOT, PSI, PSI_DOT, THETA, THETA_DOT, X_DOT, Y_DOT, Z_DOT, X, Y, Z
 
 from .failover.source_selection import Command
 
-MAX_POSITION: Final = 1.0e5  # [m]
 MAX_SPEED: Final = 100.0  # [m/s]
 MAX_ANGLE: Final = 2.0 * math.pi  # [rad]
 MAX_ANGULAR_RATE: Final = 100.0  # [rad/s]
@@ -39,16 +40,6 @@ _BOUNDS: Final = (
     ((PSI, THETA, PHI), MAX_ANGLE, "attitude [rad]"),
     ((PSI_DOT, THETA_DOT, PHI_DOT), MAX_ANGULAR_RATE, "angular rate [rad/s]"),
 )
-
-
-def position_problem(position: ArrayLike, name: str = "position") -> str | None:
-    """Why a position [m; world] is refused (non-finite or beyond MAX_POSITION), or None."""
-    p = np.asarray(position, dtype=float)
-    if not np.all(np.isfinite(p)):
-        return f"{name} {p.tolist()} is not finite"
-    if np.max(np.abs(p)) > MAX_POSITION:
-        return f"{name} {p.tolist()} m is beyond ±{MAX_POSITION:g} m"
-    return None
 
 
 def state_problem(state: ArrayLike) -> str | None:
@@ -128,10 +119,21 @@ def relay_problem(relayed_by: int, relayer: ArrayLike, command: Command, formati
             or command_problem(command, formation, own_formation))
 
 
-def neighbour_problem(agent: int, formation: int, position: ArrayLike,
-                      own_formation: int) -> str | None:
+def neighbour_problem(agent: int, formation: int, position: ArrayLike, own_formation: int,
+                      watched: Iterable[str]) -> str | None:
     """Why a watched neighbour's status is refused, or None (a NaN position is not checked:
-    it means the neighbour has no odometry yet, and the caller ignores it)."""
+    it means the neighbour has no odometry yet, and the caller ignores it).
+
+    :param agent: the quadcopter the status names (global number).
+    :param formation: the formation it names.
+    :param position: the position it reports [m; world].
+    :param own_formation: this agent's formation.
+    :param watched: the namespaces this agent watches (``/formation1/quad2``, ...): a
+        status naming any other quadcopter is refused, whatever topic it came on.
+    """
     if formation != own_formation:
         return f"status of quad{agent} of formation {formation}"
+    watched = sorted(watched)
+    if quad_namespace(formation, agent) not in watched:
+        return f"status naming quad{agent}, expected one of {watched or 'none'}"
     return position_problem(position, "neighbour position")

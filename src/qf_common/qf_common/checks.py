@@ -10,11 +10,25 @@ This module does not import rclpy.
 from __future__ import annotations
 
 import math
+from typing import Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 FloatArray = NDArray[np.float64]
+
+MAX_POSITION: Final = 1.0e5  # [m] beyond it no position of a quadcopter of a mission is real
+
+
+def position_problem(position: ArrayLike, name: str = "position") -> str | None:
+    """Why a received position [m; world] is refused (non-finite or beyond
+    :data:`MAX_POSITION` on an axis), or None."""
+    p = np.asarray(position, dtype=float)
+    if not np.all(np.isfinite(p)):
+        return f"{name} {p.tolist()} is not finite"
+    if np.max(np.abs(p)) > MAX_POSITION:
+        return f"{name} {p.tolist()} m is beyond ±{MAX_POSITION:g} m"
+    return None
 
 
 def is_finite_number(value: object) -> bool:

@@ -21,9 +21,11 @@ Times are seconds on the node clock; mission times are seconds of a mission.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass
 
+from qf_common.checks import position_problem
 from qf_common.vocabulary import StationPhase
 
 from .commander import FormationCommander, VirtualLeaderCommandPlan
@@ -303,10 +305,25 @@ class StationCore:
         self._peer: PeerReport | None = None
         self._seq = 0
 
-    def on_agent(self, agent: int, position: Vector3) -> None:
-        """A status of an own agent: it is up, and where it is [m; world]."""
+    def on_agent(self, agent: int, formation: int, position: Vector3) -> str | None:
+        """A status of an own agent: it is up, and where it is [m; world].
+
+        :param agent: the quadcopter the status names; :param formation: the formation
+            it names; :param position: its position [m; world], NaN before odometry.
+        :return: None when taken, else why it was refused (another formation's or an
+            unknown quadcopter, a position that is infinite or absurd).
+        """
+        own = self.mission.formation(self.formation).agent_ids
+        if formation != self.formation or agent not in own:
+            return (f"status naming quad{agent} of formation {formation}, expected one of "
+                    f"{sorted(own)} of formation {self.formation}")
+        if not all(math.isnan(v) for v in position):  # NaN: up, no odometry yet
+            problem = position_problem(position, f"quad{agent} position")
+            if problem is not None:
+                return problem
         self.gate.on_agent(agent)
         self.positions[agent] = position
+        return None
 
     def on_peer(self, status: PeerStatus, report: StationReport, now: float) -> None:
         """A heartbeat of the peer station, received at ``now`` [s]."""

@@ -119,7 +119,11 @@ class GroundStationNode(Node):
 
 
     def _on_agent_status(self, msg: AgentStatus, now: float) -> None:
-        self.core.on_agent(int(msg.agent), (msg.position.x, msg.position.y, msg.position.z))
+        p = msg.position
+        problem = self.core.on_agent(int(msg.agent), int(msg.formation), (p.x, p.y, p.z))
+        if problem is not None:
+            self.get_logger().error(f"{self.name}: refused agent status: {problem}",
+                                    throttle_duration_sec=LOG_THROTTLE)
 
     def _on_peer_status(self, msg: GroundStationStatus, now: float) -> None:
         gate = self._peer_gate
