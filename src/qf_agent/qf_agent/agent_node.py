@@ -151,7 +151,7 @@ class AgentNode(Node):
 
     def _on_neighbour_status(self, msg: AgentStatus, now: float) -> None:
         position = cv.position_of(msg.position)
-        if not np.all(np.isfinite(position)):
+        if np.all(np.isnan(position)):
             return  # NaN: the neighbour has no odometry yet (AgentStatus.position)
         problem = checks.neighbour_problem(int(msg.agent), int(msg.formation), position,
                                            self.settings.formation, self.settings.watched)
