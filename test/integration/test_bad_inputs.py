@@ -26,15 +26,13 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import rclpy
 from nav_msgs.msg import Odometry
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
 from .conftest import BEHAVIOUR_RUN, ROOT, free_domain_id
+from .domain_node import DomainNode
 from .flight_data import norm, run
 
 Q1 = "/formation1/quad1"
@@ -76,17 +74,11 @@ def nan_command() -> VirtualLeaderCommand:
     return msg
 
 
-class Injector:
+class Injector(DomainNode):
     """A node on the run's domain that publishes bad messages and watches quad1's status."""
 
     def __init__(self, domain: int) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("injector", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.status: AgentStatus | None = None
-        self.node.create_subscription(AgentStatus, f"{Q1}/status", self._on_status, STATUS_QOS)
+        super().__init__("injector", domain, f"{Q1}/status")
         pub = self.node.create_publisher
         self.control = pub(ControlInput, f"{Q1}/control", CONTROL_QOS)
         self.odom = pub(Odometry, f"{Q1}/odom", RELIABLE_ODOMETRY_QOS)
@@ -94,19 +86,9 @@ class Injector:
         self.relay = pub(CommandRelay, f"{Q2}/relay", COMMAND_QOS)
         self.uplink = pub(VirtualLeaderCommand, f"{Q1}/uplink", COMMAND_QOS)
 
-    def _on_status(self, msg: AgentStatus) -> None:
-        self.status = msg
-
     def sim_now(self) -> float:
         return 0.0 if self.status is None else self.status.header.stamp.sec + \
             self.status.header.stamp.nanosec * 1e-9
-
-    def wait_for(self, predicate: Callable[[], bool], what: str, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                raise AssertionError(f"timed out waiting for {what}; last status {self.status}")
-            self.executor.spin_once(timeout_sec=0.05)
 
     def until_counted(self, field: str, send: Callable[[], None]) -> None:
         """Publish until quad1's status counts one more refusal in ``field``."""
@@ -118,11 +100,6 @@ class Injector:
             end = time.monotonic() + 1.0
             while time.monotonic() < end and getattr(self.status, field) <= before:
                 self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def test_bad_values_on_every_input_are_refused_counted_and_survived(tmp_path: Path) -> None:

@@ -21,15 +21,13 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 
 from qf_bag.reader import read_messages
-from qf_common.qos import COMMAND_QOS, STATUS_QOS
+from qf_common.qos import COMMAND_QOS
 from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 
 from .conftest import ROOT, free_domain_id
+from .domain_node import DomainNode
 from .flight_data import norm, run
 
 UPLINK, STATUS = "/formation1/quad1/uplink", "/formation1/quad1/status"
@@ -44,38 +42,19 @@ REPLAY_AGE = 4.0  # [s] age of the old captured command: beyond the 2 s window
 SLOT_TOLERANCE = 1.0  # [m] run_mission's default --tolerance
 
 
-class Attacker:
+class Attacker(DomainNode):
     """A node on the run's domain: listens to quad1's uplink and status, publishes forgeries."""
 
     def __init__(self, domain: int) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("forger", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("forger", domain, STATUS)
         self.captured: list[tuple[float, VirtualLeaderCommand]] = []
-        self.status: AgentStatus | None = None
         self.node.create_subscription(VirtualLeaderCommand, UPLINK, self._on_command,
                                       COMMAND_QOS)
-        self.node.create_subscription(AgentStatus, STATUS, self._on_status, STATUS_QOS)
         self.publisher = self.node.create_publisher(VirtualLeaderCommand, UPLINK, COMMAND_QOS)
 
     def _on_command(self, msg: VirtualLeaderCommand) -> None:
         if msg.seq < FORGED_SEQ:  # a real one, not our own forgery
             self.captured.append((time.monotonic(), msg))
-
-    def _on_status(self, msg: AgentStatus) -> None:
-        self.status = msg
-
-    def wait_for(self, predicate: Callable[[], bool], what: str, timeout: float,
-                 fail: bool = True) -> None:
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if time.monotonic() > deadline:
-                if not fail:
-                    return
-                raise AssertionError(f"timed out waiting for {what}; last status {self.status}")
-            self.executor.spin_once(timeout_sec=0.1)
 
     def until_counted(self, reason: int, make: Callable[[], VirtualLeaderCommand]) -> None:
         """Publish ``make()`` until quad1 counts one more refusal of ``reason`` (an index of
@@ -100,11 +79,6 @@ class Attacker:
         msg.position.x, msg.position.y, msg.position.z = FORGED_POINT
         msg.signature = list(signature)
         return msg
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def _counts(status: AgentStatus | None) -> tuple[int, int, int, int]:
