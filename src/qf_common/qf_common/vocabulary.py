@@ -91,6 +91,30 @@ class FenceShape(StrEnum):
     """Vertical cylinder: ``[x_centre, y_centre, radius]`` [m; world]."""
 
 
+class PlantControl(StrEnum):
+    """Whose control a plant applies (its failsafe, ``qf_plant_sim.failsafe``)."""
+
+    AGENT = "agent"
+    """The agent's: valid control arrives."""
+    HOLD = "hold"
+    """The failsafe's: no valid control; hold the height and brake horizontally."""
+    LAND = "land"
+    """The failsafe's: held too long, or out of the geofence; brake, descend, motors off."""
+
+
+class KillTarget(StrEnum):
+    """What a ``kill`` fault kills (mission ``faults``, ``tools/qf_fault.py kill``)."""
+
+    AGENT = "agent"
+    """The agent node of one quadcopter (and every node of its process, when composed)."""
+    PLANT = "plant"
+    """The plant node of one quadcopter (and every node of its process, when composed)."""
+    STATION = "station"
+    """The ground station of one formation."""
+    RECORDER = "recorder"
+    """The recorder; restarted, it records the next split of the same bag."""
+
+
 class CommandSource(StrEnum):
     """Where an agent's command comes from (``AgentStatus.command_source``).
 

@@ -117,10 +117,9 @@ class GroundStationNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-
     def _on_agent_status(self, msg: AgentStatus, now: float) -> None:
         p = msg.position
-        problem = self.core.on_agent(int(msg.agent), int(msg.formation), (p.x, p.y, p.z))
+        problem = self.core.on_agent(int(msg.agent), int(msg.formation), (p.x, p.y, p.z), now)
         if problem is not None:
             self.get_logger().error(f"{self.name}: refused agent status: {problem}",
                                     throttle_duration_sec=LOG_THROTTLE)
@@ -152,6 +151,8 @@ class GroundStationNode(Node):
         for t in period.transitions:
             since = "" if t.mission_time is None else f" from mission time {t.mission_time:.2f} s"
             log.warning(f"{self.name}: {t.kind} formation{t.formation} ({t.reason}){since}")
+        for line in period.agent_lines:  # lost or heard again: one severity
+            log.warning(line)
         if period.gate is not None and period.gate.started_without:
             log.warning(f"{self.name}: starting without agents "
                         f"{list(period.gate.started_without)}")
@@ -188,7 +189,6 @@ class GroundStationNode(Node):
         msg = cv.status_message(report, self.get_clock().now().to_msg(), self.session,
                                 self._beats, self._peer_gate.refused)
         self._status_pub.publish(sign_message(msg, self._keys[self.settings.formation]))
-
 
 
 def main(args: list[str] | None = None) -> int:
