@@ -65,6 +65,21 @@ class FlownMission:
     bag: Path
 
 
+KEEP_BAGS = "QF_FAULT_BAGS"
+"""Environment variable: a folder where the fault tests leave their bags, one folder per
+test (``tools/fault_table.py`` builds docs/faults.md from them)."""
+
+
+def bag_folder(name: str, tmp: Path) -> Path:
+    """Where a fault test's run goes: ``$QF_FAULT_BAGS/<name>`` when set, else ``tmp``."""
+    kept = os.environ.get(KEEP_BAGS)
+    if not kept:
+        return tmp
+    folder = Path(kept) / name
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
 def fly(mission: str, tmp: Path, *extra: str, timeout: float = 600.0) -> FlownMission:
     """Run ``tools/run_mission.py`` on ``missions/<mission>`` into ``tmp``."""
     env = dict(os.environ)
@@ -92,12 +107,13 @@ BEHAVIOUR_RUN = ("--clock", "lockstep", "--layout", "per-formation")
 @pytest.fixture(scope="session")
 def two_formations(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
     """Both formations, no faults: the reference run for the failover tests too."""
-    return fly("test_two_formations.yaml", tmp_path_factory.mktemp("two_formations"),
+    return fly("test_two_formations.yaml",
+               bag_folder("two_formations", tmp_path_factory.mktemp("two_formations")),
                *BEHAVIOUR_RUN)
 
 
 @pytest.fixture(scope="session")
 def failover(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
     """The same plan with link cuts, a relay cut and a killed ground station."""
-    return fly("test_failover_short.yaml", tmp_path_factory.mktemp("failover"),
-               *BEHAVIOUR_RUN)
+    return fly("test_failover_short.yaml",
+               bag_folder("failover", tmp_path_factory.mktemp("failover")), *BEHAVIOUR_RUN)

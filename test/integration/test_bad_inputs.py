@@ -31,7 +31,7 @@ from nav_msgs.msg import Odometry
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
-from .conftest import BEHAVIOUR_RUN, ROOT, free_domain_id
+from .conftest import BEHAVIOUR_RUN, ROOT, bag_folder, free_domain_id
 from .domain_node import DomainNode
 from .flight_data import norm, run
 
@@ -103,6 +103,7 @@ class Injector(DomainNode):
 
 
 def test_bad_values_on_every_input_are_refused_counted_and_survived(tmp_path: Path) -> None:
+    tmp_path = bag_folder("bad_inputs", tmp_path)
     domain = free_domain_id()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     flight = subprocess.Popen(
@@ -149,11 +150,11 @@ def test_bad_values_on_every_input_are_refused_counted_and_survived(tmp_path: Pa
             flight.kill()
             stdout, stderr = flight.communicate()
     assert flight.returncode == 0, f"stdout:\n{stdout}\nstderr:\n{stderr}"
-    (bag,) = [p for p in tmp_path.iterdir() if (p / "metadata.yaml").is_file()]
+    bag = sorted(p for p in tmp_path.iterdir() if (p / "metadata.yaml").is_file())[-1]
     data = run(bag)
     for agent, quad in data.quads.items():
         assert norm(quad.status.formation_error[-1]) < SLOT_TOLERANCE, f"quad{agent}"
-    logs = next(tmp_path.glob(".*.logs"))
+    logs = tmp_path / f".{bag.name}.logs"
     plant_log = "".join(p.read_text() for p in logs.glob("*.log")
                         if "plant" in p.name or "container" in p.name)
     refused = re.findall(r"quad1: refused control \((\d+) so far\): (.*)", plant_log)

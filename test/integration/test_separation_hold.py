@@ -20,7 +20,7 @@ import pytest
 from qf_bag.reader import read_messages
 from qf_ground_station.planner import load_mission
 
-from .conftest import BEHAVIOUR_RUN, ROOT, FlownMission, fly
+from .conftest import BEHAVIOUR_RUN, ROOT, FlownMission, bag_folder, fly
 from .flight_data import norm, positions_on_grid, run
 
 MISSION_FILE = "test_separation_hold.yaml"
@@ -31,7 +31,8 @@ GRID_STEP = 0.01  # [s] one lockstep step: the odometry rate
 
 @pytest.fixture(scope="module")
 def flown(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
-    return fly(MISSION_FILE, tmp_path_factory.mktemp("separation"), *BEHAVIOUR_RUN)
+    return fly(MISSION_FILE, bag_folder("separation", tmp_path_factory.mktemp("separation")),
+               *BEHAVIOUR_RUN)
 
 
 def statuses(bag: Path, agent: int) -> list[object]:

@@ -1,0 +1,181 @@
+"""docs/faults.md: each fault, what is expected, and what the fault tests' bags measured.
+
+The graph tests leave their bags in ``$QF_FAULT_BAGS/<test>/`` when that variable
+is set (``test/integration/conftest.py``); :func:`fault_rows` reads the newest bag
+of each test folder it knows (:data:`EXPECTED`) and measures, in the bag's time
+base (sim time: the runs are lockstep) [s] and [m; world]:
+
+* ``failover``: switches of a cut-off agent to a relay and back
+  (:func:`~qf_analysis.metrics.all_switches`), the peer station's takeover after a
+  station kill (:func:`~qf_analysis.metrics.all_covering_changes`), and how long an
+  agent without any source holds before it lands;
+* ``separation``: where the separation hold engaged, and the closest two quadcopters;
+* ``bad_inputs``: what quad1 refused and counted, and the worst final formation error;
+* ``chaos``: the faults flown, the closest two quadcopters, the worst final error, and
+  the messages rosbags reads from the bag.
+
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+import yaml
+
+from qf_bag.reader import read_messages
+from qf_common.vocabulary import AgentMode
+
+from .data import RunData
+from .loading import load_run
+from .metrics import all_covering_changes, all_switches
+from .separation import min_pairwise_distance
+
+
+@dataclass(frozen=True)
+class FaultRow:
+    """One line of the table: the fault, what must happen, what was measured, the bag."""
+
+    fault: str
+    expected: str
+    measured: str
+    bag: str
+
+
+EXPECTED: Final[dict[str, list[tuple[str, str]]]] = {
+    "failover": [
+        ("uplink of quad2 cut for 8 s (test_failover_short)",
+         "a neighbour's relay within the uplink timeout (0.5 s) plus one status period "
+         "(0.1 s); back on the uplink after the 1 s hysteresis"),
+        ("ground station 1 killed (kill -9), restarted 6 s later",
+         "station 2 covers formation 1 once the heartbeat timeout (0.5 s) runs out, within "
+         "one command and one heartbeat period; hands it back when station 1 returns"),
+        ("quad6: uplink and both relay links cut for good",
+         "holds the last slot for the land timeout (5 s), then lands"),
+    ],
+    "separation": [
+        ("quad2 cut off and holding where quad1's slot leads (test_separation_hold)",
+         "quad1 holds once quad2 is closer than min_separation (5 m), reports "
+         "separation_hold; no two quadcopters closer than min_separation / 2 (2.5 m)"),
+    ],
+    "bad_inputs": [
+        ("NaN, inf, absurd and misaddressed controls, odometry, statuses, relays, uplinks",
+         "each refused and counted (status, plant log); nothing crashes; every quadcopter "
+         "ends within 1 m of its slot"),
+    ],
+    "chaos": [
+        ("seeded random cuts, agent, station and recorder kills with restarts, forgeries",
+         "no pair closer than min_separation / 2; no quadcopter lost; the bag complete and "
+         "readable; every formation ends in its slots"),
+    ],
+}
+
+
+def newest_bag(folder: Path) -> Path | None:
+    """The newest run folder (with ``metadata.yaml``) in ``folder``, or None."""
+    bags = sorted(p for p in folder.iterdir() if (p / "metadata.yaml").is_file())
+    return bags[-1] if bags else None
+
+
+def closest_pair(run: RunData) -> str:
+    """The closest two quadcopters of the run [m], as table text."""
+    tracks = {a: (q.odom.t, q.odom.position) for a, q in run.quads.items()}
+    md = min_pairwise_distance(tracks)
+    pair = f" (quad{md.agents[0]}, quad{md.agents[1]})" if md.agents else ""
+    return f"closest two {md.distance:.2f} m{pair}"
+
+
+def worst_final_error(run: RunData, agents: list[int] | None = None) -> float:
+    """The largest final formation error [m] of ``agents`` (default: every quadcopter)."""
+    chosen = sorted(run.quads) if agents is None else agents
+    return max(float(np.linalg.norm(run.quads[a].status.formation_error[-1])) for a in chosen)
+
+
+def _failover(run: RunData) -> list[str]:
+    switches = all_switches(run)
+    to_relay = [s for s in switches if s.agent == 2 and s.to_source.startswith("relay:")]
+    back = [s for s in switches if s.agent == 2 and s.from_source.startswith("relay:")
+            and s.to_source == "ground_station"]
+    relay = (f"quad2 on {to_relay[0].to_source} {to_relay[0].uplink_silence:.3f} s after its "
+             "last uplink command" if to_relay else "quad2 never switched to a relay")
+    if back:
+        relay += f"; back on the uplink {back[0].delay:.3f} s after the uplink returned"
+    takeovers = [c for c in all_covering_changes(run) if c.kind == "takeover"]
+    takeover = (f"station {takeovers[0].formation} covered formation "
+                f"{list(takeovers[0].formations)} {takeovers[0].peer_silence:.3f} s after the "
+                "last heartbeat" if takeovers else "no takeover")
+    own = run.stations.get(1)
+    if own is not None and len(own.covering) and 1 in own.covering[-1]:
+        takeover += "; station 1 commands formation 1 again at the end"
+    status = run.quads[6].status
+    holding, landing = status.t[status.mode == AgentMode.HOLDING], \
+        status.t[status.mode == AgentMode.LANDING]
+    hold = (f"held {float(landing.min() - holding.min()):.2f} s, then landed; final height "
+            f"{float(run.quads[6].odom.position[-1, 2]):.2f} m"
+            if holding.size and landing.size else "did not hold, then land")
+    return [relay, takeover, hold]
+
+
+def _separation(run: RunData) -> list[str]:
+    held = [m.message for m in read_messages(run.path, ["/formation1/quad1/status"])
+            if m.message.separation_hold]
+    if not held:
+        return [f"quad1 never held; {closest_pair(run)}"]
+    period = 0.1  # [s] status period
+    return [f"quad1 held {len(held) * period:.1f} s, engaged at "
+            f"{held[0].nearest_neighbour_distance:.2f} m from quad{held[0].nearest_neighbour}; "
+            f"{closest_pair(run)}"]
+
+
+def _bad_inputs(run: RunData) -> list[str]:
+    last = [m.message for m in read_messages(run.path, ["/formation1/quad1/status"])][-1]
+    return [f"quad1 refused {last.refused_inputs} inputs and {last.refused_unsigned} "
+            f"unsigned commands; worst final formation error {worst_final_error(run):.3f} m"]
+
+
+def _chaos(run: RunData) -> list[str]:
+    flown: dict[str, Any] = yaml.safe_load((run.path / "mission.yaml").read_text())
+    faults = flown.get("faults") or []
+    kinds = sorted({f"{f['kind']} {f.get('target', '')}".strip() for f in faults})
+    splits = len(list(run.path.glob("*.mcap")))
+    return [f"{len(faults)} faults ({', '.join(kinds)}) in {flown['mission']['name']}; "
+            f"{closest_pair(run)}; worst final formation error {worst_final_error(run):.3f} m;"
+            f" {sum(n for _, n in run.topic_counts.values())} messages in {splits} split(s)"]
+
+
+_MEASURE = {"failover": _failover, "separation": _separation, "bad_inputs": _bad_inputs,
+            "chaos": _chaos}
+
+
+def fault_rows(bags: Path) -> list[FaultRow]:
+    """The rows of every test folder of :data:`EXPECTED` under ``bags`` that has a bag."""
+    rows = []
+    for test, expected in EXPECTED.items():
+        folder = bags / test
+        bag = newest_bag(folder) if folder.is_dir() else None
+        if bag is None:
+            continue
+        measured = _MEASURE[test](load_run(bag))
+        rows += [FaultRow(fault, what, got, f"{test}/{bag.name}")
+                 for (fault, what), got in zip(expected, measured)]
+    return rows
+
+
+def fault_table(rows: list[FaultRow], command: str) -> str:
+    """docs/faults.md: the rows as a Markdown table, with how it was made."""
+    lines = ["# Faults: expected and measured behaviour", "",
+             f"Generated by `{command}` from the bags of the fault tests (lockstep runs, so",
+             "times are sim time and do not depend on the machine's load). Regenerate:",
+             "", "```sh",
+             "QF_FAULT_BAGS=/tmp/fault-bags python -m pytest test/integration/"
+             "test_failover_flight.py \\",
+             "  test/integration/test_separation_hold.py test/integration/test_bad_inputs.py"
+             " \\",
+             "  test/integration/test_chaos.py -q",
+             "python tools/fault_table.py /tmp/fault-bags --out docs/faults.md", "```", "",
+             "| fault | expected | measured | bag |", "| --- | --- | --- | --- |"]
+    lines += [f"| {r.fault} | {r.expected} | {r.measured} | `{r.bag}` |" for r in rows]
+    return "\n".join(lines) + "\n"
