@@ -102,7 +102,8 @@ def _failover(run: RunData) -> list[str]:
     relay = (f"quad2 on {to_relay[0].to_source} {to_relay[0].uplink_silence:.3f} s after its "
              "last uplink command" if to_relay else "quad2 never switched to a relay")
     if back:
-        relay += f"; back on the uplink {back[0].delay:.3f} s after the uplink returned"
+        relay += (f"; back on the uplink after the hysteresis, {back[0].delay:.3f} s after "
+                  "the last relayed command it used")
     takeovers = [c for c in all_covering_changes(run) if c.kind == "takeover"]
     takeover = (f"station {takeovers[0].formation} covered formation "
                 f"{list(takeovers[0].formations)} {takeovers[0].peer_silence:.3f} s after the "
@@ -133,7 +134,7 @@ def _separation(run: RunData) -> list[str]:
 def _bad_inputs(run: RunData) -> list[str]:
     last = [m.message for m in read_messages(run.path, ["/formation1/quad1/status"])][-1]
     return [f"quad1 refused {last.refused_inputs} inputs and {last.refused_unsigned} "
-            f"unsigned commands; worst final formation error {worst_final_error(run):.3f} m"]
+            f"unsigned commands; worst final formation error {worst_final_error(run):.2g} m"]
 
 
 def _chaos(run: RunData) -> list[str]:
@@ -142,7 +143,7 @@ def _chaos(run: RunData) -> list[str]:
     kinds = sorted({f"{f['kind']} {f.get('target', '')}".strip() for f in faults})
     splits = len(list(run.path.glob("*.mcap")))
     return [f"{len(faults)} faults ({', '.join(kinds)}) in {flown['mission']['name']}; "
-            f"{closest_pair(run)}; worst final formation error {worst_final_error(run):.3f} m;"
+            f"{closest_pair(run)}; worst final formation error {worst_final_error(run):.2g} m;"
             f" {sum(n for _, n in run.topic_counts.values())} messages in {splits} split(s)"]
 
 
