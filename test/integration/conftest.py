@@ -104,6 +104,21 @@ class FlownMission:
     bag: Path
 
 
+KEEP_BAGS = "QF_FAULT_BAGS"
+"""Environment variable: a folder where the fault tests leave their bags, one folder per
+test (``tools/fault_table.py`` builds docs/faults.md from them)."""
+
+
+def bag_folder(name: str, tmp: Path) -> Path:
+    """Where a fault test's run goes: ``$QF_FAULT_BAGS/<name>`` when set, else ``tmp``."""
+    kept = os.environ.get(KEEP_BAGS)
+    if not kept:
+        return tmp
+    folder = Path(kept) / name
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
 def fly(mission: str, tmp: Path, *extra: str, timeout: float = 600.0,
         tool: str = "run_mission.py") -> FlownMission:
     """Run ``tools/<tool>`` (default run_mission.py) on ``missions/<mission>`` into ``tmp``."""
@@ -121,13 +136,24 @@ def fly(mission: str, tmp: Path, *extra: str, timeout: float = 600.0,
     return FlownMission(result.returncode, result.stdout, result.stderr, bags[-1])
 
 
+# Behaviour, not speed, is what the flight tests check: they fly on lockstep sim
+# time, so what they measure does not depend on the machine's load, in the
+# composed layout (the plants and agents of a formation share a process; the
+# stations and the recorder run alone in every layout, so a killed station
+# takes no quadcopter with it).
+BEHAVIOUR_RUN = ("--clock", "lockstep", "--layout", "per-formation")
+
+
 @pytest.fixture(scope="session")
 def two_formations(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
     """Both formations, no faults: the reference run for the failover tests too."""
-    return fly("test_two_formations.yaml", tmp_path_factory.mktemp("two_formations"))
+    return fly("test_two_formations.yaml",
+               bag_folder("two_formations", tmp_path_factory.mktemp("two_formations")),
+               *BEHAVIOUR_RUN)
 
 
 @pytest.fixture(scope="session")
 def failover(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
     """The same plan with link cuts, a relay cut and a killed ground station."""
-    return fly("test_failover_short.yaml", tmp_path_factory.mktemp("failover"))
+    return fly("test_failover_short.yaml",
+               bag_folder("failover", tmp_path_factory.mktemp("failover")), *BEHAVIOUR_RUN)

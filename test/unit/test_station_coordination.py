@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -152,7 +153,7 @@ def test_a_station_without_peer_starts_when_its_agents_report_and_then_commands(
     assert first.gate is not None and first.gate.start_at is None and first.commands == ()
     assert c.heartbeat("formation1/ground_station", 0.0).phase == "waiting"
     for agent in (1, 2, 3):
-        c.on_agent(agent, (0.0, 0.0, 0.0), 0.0)
+        c.on_agent(agent, 1, (0.0, 0.0, 0.0), 0.0)
     started = c.period(0.05)
     assert started.gate is not None and started.gate.start_at == 0.0
     ((formation, plan, seq),) = started.commands
@@ -163,10 +164,24 @@ def test_a_station_without_peer_starts_when_its_agents_report_and_then_commands(
     assert c.period(0.1).commands[0][2] == 2
 
 
+def test_a_station_refuses_statuses_of_other_quadcopters_and_absurd_positions() -> None:
+    c = core(peer_formation=0)
+    assert "quad5 of formation 2" in (c.on_agent(5, 2, (0.0, 0.0, 0.0), 0.0) or "")
+    assert "quad7 of formation 1" in (c.on_agent(7, 1, (0.0, 0.0, 0.0), 0.0) or "")  # not its own
+    assert "formation 2" in (c.on_agent(1, 2, (0.0, 0.0, 0.0), 0.0) or "")  # own quad, wrong claim
+    assert "not finite" in (c.on_agent(1, 1, (math.inf, 0.0, 0.0), 0.0) or "")
+    assert "beyond" in (c.on_agent(2, 1, (0.0, 1e9, 0.0), 0.0) or "")
+    assert c.positions == {}
+    # none of them counts as an agent up: the mission does not start on them
+    assert c.period(0.0).gate.start_at is None  # type: ignore[union-attr]
+    # NaN is an agent up without odometry yet: taken
+    assert c.on_agent(3, 1, (math.nan, math.nan, math.nan), 0.0) is None
+
+
 def test_a_station_listens_for_its_peer_for_the_discovery_grace_before_commanding() -> None:
     c = core()
     for agent in (1, 2, 3):
-        c.on_agent(agent, (0.0, 0.0, 0.0), 0.0)
+        c.on_agent(agent, 1, (0.0, 0.0, 0.0), 0.0)
     ready = peer(StationPhase.READY).report
     started_at, kinds = None, []
     for k in range(80):  # 20 Hz command periods, the peer's heartbeat at 10 Hz
@@ -191,16 +206,16 @@ def test_a_formation_missing_from_the_mission_is_refused() -> None:
 def test_an_agent_silent_for_the_lost_timeout_is_reported_lost_until_heard_again() -> None:
     c = core(peer_formation=0)  # agent_lost_timeout: 1 s by default
     for agent in (1, 2, 3):
-        c.on_agent(agent, (0.0, 0.0, 0.0), 0.0)
+        c.on_agent(agent, 1, (0.0, 0.0, 0.0), 0.0)
     c.period(0.0)
-    c.on_agent(1, (0.0, 0.0, 0.0), 1.0)
-    c.on_agent(3, (0.0, 0.0, 0.0), 1.0)
+    c.on_agent(1, 1, (0.0, 0.0, 0.0), 1.0)
+    c.on_agent(3, 1, (0.0, 0.0, 0.0), 1.0)
     assert c.heartbeat("formation1/ground_station", 1.0).agents_lost == ()
     period = c.period(1.5)
     assert period.agent_lines == ("formation1: quad2 lost: no status for 1 s",)
     assert c.heartbeat("formation1/ground_station", 1.5).agents_lost == (2,)
     assert c.period(1.6).agent_lines == ()  # said once
-    c.on_agent(2, (0.0, 0.0, 0.0), 1.7)
+    c.on_agent(2, 1, (0.0, 0.0, 0.0), 1.7)
     assert c.period(1.7).agent_lines == ("formation1: quad2 heard again",)
     assert c.heartbeat("formation1/ground_station", 1.7).agents_lost == ()
 
@@ -210,7 +225,7 @@ def test_an_agent_silent_for_the_lost_timeout_is_reported_lost_until_heard_again
 def flying(peer_formation: int = 0) -> StationCore:
     c = core(peer_formation=peer_formation)
     for agent in (1, 2, 3):
-        c.on_agent(agent, (0.0, 0.0, 0.0), 0.0)
+        c.on_agent(agent, 1, (0.0, 0.0, 0.0), 0.0)
     c.period(0.0)
     return c
 
@@ -254,14 +269,14 @@ def test_a_quadcopter_joins_on_its_join_leg_and_leaves_by_landing() -> None:
     assert plan.offsets[3][2] == pytest.approx(-16.0)  # on the ground below its slot
     assert c.remove_member(8, 10.0).accepted  # during its join leg: it is aborted
     assert c.period(10.0).commands[0][1].members == (1, 2, 3)
-    assert c.on_agent(8, (0.0, 40.0, 0.0), 11.0, landed=True)
+    assert c.on_agent(8, 1, (0.0, 40.0, 0.0), 11.0) is None and c.on_landed(8)
     assert c.add_member(8, (0.0, 40.0, 0.0), (0.0, 40.0, 0.0), 11.0).accepted  # back in
     assert c.period(40.0).commands[0][1].offsets[3].tolist() == [0.0, 40.0, 0.0]  # type: ignore
     assert c.remove_member(8, 41.0).accepted
     assert c.period(41.0).commands[0][1].members == (1, 2, 3)
     assert c.recipients(1) == (1, 2, 3, 8)  # it still hears that it is released
-    assert not c.on_agent(8, (0.0, 40.0, 10.0), 41.0)
-    assert c.on_agent(8, (0.0, 40.0, 0.0), 42.0, landed=True)
+    assert c.on_agent(8, 1, (0.0, 40.0, 10.0), 41.0) is None  # flying: not dropped
+    assert c.on_agent(8, 1, (0.0, 40.0, 0.0), 42.0) is None and c.on_landed(8)
     assert c.recipients(1) == (1, 2, 3)
 
 

@@ -150,10 +150,10 @@ class AgentNode(HostClockNode):
 
     def _on_neighbour_status(self, msg: AgentStatus, now: float) -> None:
         position = cv.position_of(msg.position)
-        if not np.all(np.isfinite(position)):
+        if np.all(np.isnan(position)):
             return  # NaN: the neighbour has no odometry yet (AgentStatus.position)
         problem = checks.neighbour_problem(int(msg.agent), int(msg.formation), position,
-                                           self.settings.formation)
+                                           self.settings.formation, self.settings.watched)
         if problem is not None:
             self._refuse("neighbour status", problem)
             return
@@ -181,8 +181,8 @@ class AgentNode(HostClockNode):
             log.error(f"quad{agent}: control step refused: {period.refused}",
                       throttle_duration_sec=LOG_THROTTLE)
         if period.control is not None:
-            self._control_pub.publish(cv.control_message(period.control,
-                                                         self.get_clock().now().to_msg()))
+            self._control_pub.publish(cv.control_message(
+                period.control, self.get_clock().now().to_msg(), agent))
 
     def _publish_status(self) -> None:
         self._inputs.release()

@@ -21,11 +21,13 @@ Times are seconds on the node clock; mission times are seconds of a mission.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
+from qf_common.checks import position_problem
 from qf_common.vocabulary import StationPhase
 
 from .commander import FormationCommander, VirtualLeaderCommandPlan
@@ -332,21 +334,36 @@ class StationCore:
         self.changes = FormationChanges(mission, self.commanders[s.formation],
                                         s.join_duration)
 
-    def on_agent(self, agent: int, position: Vector3, now: float,
-                 landed: bool = False) -> bool:
+    def on_agent(self, agent: int, formation: int, position: Vector3,
+                 now: float) -> str | None:
         """A status of an own agent at ``now`` [s]: it is up, and where it is [m; world].
 
-        :param landed: it reports the mode ``landed``.
-        :return: True when it was leaving and is dropped now (its uplink goes).
+        :param agent: the quadcopter the status names; :param formation: the formation
+            it names; :param position: its position [m; world], NaN before odometry.
+        :return: None when taken, else why it was refused (another formation's or an
+            unknown quadcopter, a position that is infinite or absurd).
         """
+        own = self.recipients(self.formation)  # members now, and those leaving
+        if formation != self.formation or agent not in own:
+            return (f"status naming quad{agent} of formation {formation}, expected one of "
+                    f"{sorted(own)} of formation {self.formation}")
+        if not all(math.isnan(v) for v in position):  # NaN: up, no odometry yet
+            problem = position_problem(position, f"quad{agent} position")
+            if problem is not None:
+                return problem
         self.gate.on_agent(agent)
         self.positions[agent] = position
         self._heard[agent] = now
-        if landed and self.changes.landed(agent):
-            self.positions.pop(agent, None)
-            self._heard.pop(agent, None)  # dropped, so never reported lost
-            return True
-        return False
+        return None
+
+    def on_landed(self, agent: int) -> bool:
+        """An own agent reports ``landed``: True when it was leaving and is dropped now
+        (its uplink goes, and it is no longer reported lost)."""
+        if not self.changes.landed(agent):
+            return False
+        self.positions.pop(agent, None)
+        self._heard.pop(agent, None)
+        return True
 
     def agents_lost(self, now: float) -> tuple[int, ...]:
         """Own agents heard from before and silent for ``agent_lost_timeout`` at ``now`` [s]."""

@@ -98,12 +98,10 @@ class GroundStationNode(HostClockNode):
         else:
             self.get_logger().info(f"{self.name}: signing, session {self.session:016x}")
 
-    # -- parameters and inputs ------------------------------------------------
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
             if param.name == "cut_uplinks":
-                known = self.links.agents
-                unknown = unknown_agents(param.value, known)
+                unknown = unknown_agents(param.value, known := self.links.agents)
                 if unknown:
                     return SetParametersResult(
                         successful=False,
@@ -118,8 +116,12 @@ class GroundStationNode(HostClockNode):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_agent_status(self, msg: AgentStatus, now: float) -> None:
-        if self.core.on_agent(int(msg.agent), cv.triple(msg.position), now,
-                              msg.mode == AgentMode.LANDED):
+        p = msg.position
+        problem = self.core.on_agent(int(msg.agent), int(msg.formation), (p.x, p.y, p.z), now)
+        if problem is not None:
+            self.get_logger().error(f"{self.name}: refused agent status: {problem}",
+                                    throttle_duration_sec=LOG_THROTTLE)
+        elif msg.mode == AgentMode.LANDED and self.core.on_landed(int(msg.agent)):
             self.get_logger().info(f"{self.name}: quad{msg.agent} landed: dropped")
 
     def _on_peer_status(self, msg: GroundStationStatus, now: float) -> None:
@@ -142,7 +144,6 @@ class GroundStationNode(HostClockNode):
             self.get_logger().warning(f"{self.name}: refused {count} {refusal} heartbeat(s) "
                                       f"claiming to be from {station!r}")
 
-    # -- periodic work ----------------------------------------------------------
     def _send_commands(self) -> None:
         self._inputs.release()
         period = self.core.period(self._now())

@@ -1,7 +1,8 @@
 """Plant node ``/formation{F}/quad{i}/plant``: one simulated quadcopter.
 
 It integrates eq. 2 (or its hover linearisation, ``model:=linear``) with fixed-step
-RK4, publishes ``odom`` at ``publish_rate`` and holds the latest ``control``.
+RK4, publishes ``odom`` at ``publish_rate`` and holds the latest ``control`` that
+:mod:`qf_plant_sim.control_gate` takes (refused: NaN, absurd, another quadcopter's).
 With no valid control for ``control_timeout`` (agent dead, link down, NaN) its
 own failsafe (:mod:`qf_plant_sim.failsafe`) holds the height and brakes
 horizontally, and after ``failsafe_hold_time`` descends at
@@ -37,6 +38,7 @@ from qf_common.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
+from .control_gate import ControlGate
 from .conversions import control_from_message, odometry_from_state
 from .disturbance import Disturbances
 from .failsafe import PlantFailsafe
@@ -55,10 +57,8 @@ class PlantNode(HostClockNode):
         model, step, rate = s.model, s.integration_step, s.publish_rate
 
         if len(initial_position) != 3 or not all_finite(np.array(initial_position, dtype=float)):
-            raise ValueError(
-                f"plant quad{self.agent}: initial_position: expected 3 finite numbers [m], "
-                f"found {initial_position}"
-            )
+            raise ValueError(f"plant quad{self.agent}: initial_position: expected 3 finite "
+                             f"numbers [m], found {initial_position}")
         self.params = QuadcopterParameters(mass=float(mass))
         self.geofence = fence_from_parameters(s.geofence_shape, s.geofence_bounds,
                                               s.geofence_ceiling, self.params.ground_height)
@@ -70,6 +70,7 @@ class PlantNode(HostClockNode):
         self.sim = PlantSimulator(self.params, state, model=str(model), step=float(step))
         self.disturbances = Disturbances(s.disturbance(), 1.0 / float(rate), self.agent)
 
+        self._gate = ControlGate(self.agent, self.params)  # NaN, absurd, another quad's
         self._control = np.zeros(N_CONTROLS)
         self._last_tick = self._now()
         self._lockstep = s.lockstep
@@ -98,11 +99,10 @@ class PlantNode(HostClockNode):
 
     def _on_control(self, msg: ControlInput) -> None:
         control = control_from_message(msg)
-        if not all_finite(control):
-            self.get_logger().error(
-                f"quad{self.agent}: refused non-finite control {control.tolist()}",
-                throttle_duration_sec=1.0,
-            )
+        refusal = self._gate.check(control, msg.header.frame_id)
+        if refusal is not None:  # dropped: the last valid control (or the failsafe) goes on
+            self.get_logger().error(f"quad{self.agent}: refused control ({refusal.count} so "
+                                    f"far): {refusal.reason}", throttle_duration_sec=1.0)
             return
         if self._lockstep and nanoseconds(msg.header.stamp) < self._state_ns:
             # control(t_k) must be here before the step [t_k, t_k + h] is integrated
