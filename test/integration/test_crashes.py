@@ -66,8 +66,9 @@ class Flight:
 
 @pytest.fixture(scope="module")
 def crashes(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
+    # per-node: the kills take one node each (a composed layout takes the process's nodes)
     return fly("test_crashes.yaml", tmp_path_factory.mktemp("crashes"), "--clock", "lockstep",
-               "--settle", "3", timeout=900)
+               "--layout", "per-node", "--settle", "3", timeout=900)
 
 
 @pytest.fixture(scope="module")
