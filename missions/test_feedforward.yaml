@@ -1,6 +1,8 @@
 # Feed-forward test (about 43 s): both formations join for 15 s, then fly a
 # 3 m/s leg of 24 s side by side and hover. Command feed-forward is on (the
-# default), so every agent tracks its moving slot instead of trailing it.
+# default), so every agent tracks its moving slot instead of trailing it, and the
+# track legs ramp their speed over leader_blend (default 2 s) at both ends: a mean
+# of 3 m/s over the 24 s, a peak of 72 m / 22 s = 3.27 m/s.
 # The formations stay 60 m apart in y, so their footprints never overlap.
 # Format: docs/mission-format.md. Units: m, s, rad, kg; world frame ENU, z up.
 mission:

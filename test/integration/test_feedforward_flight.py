@@ -1,10 +1,12 @@
 """Command feed-forward on the nonlinear plant in a real graph (lockstep sim time).
 
 Both formations join, then fly a 3 m/s leg (``missions/test_feedforward.yaml``).
-With feed-forward on (the mission default) every agent tracks its moving slot: the
-steady formation error (from 8 s after the leg start, past the transient of the
-leader's speed step) stays under 0.3 m for both schemes, where the paper's law
-trails its slot by metres, and model following keeps 0 % overshoot on the join.
+With feed-forward on (the mission default) every agent tracks its moving slot, and
+the leader ramps its speed up and down at the leg's ends (``leader_blend``) instead
+of stepping it: the formation error RMS over the WHOLE moving leg, and the steady
+one (from 8 s after the leg start), stay under 0.3 m for both schemes (issue 11),
+where the paper's law trails its slot by metres, and model following keeps 0 %
+overshoot on the join.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from qf_analysis.metrics import run_metrics
 
 from .conftest import fly
 
-TARGET = 0.3  # [m] steady formation error RMS at 3 m/s (issue 11)
+TARGET = 0.3  # [m] formation error RMS while tracking at 3 m/s, whole leg and steady (issue 11)
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +45,10 @@ def test_feedforward_tracks_a_3_m_s_leader_within_the_target(
     row = tracking[formation]
     assert row["feedforward"] is True
     assert row["steady_samples"] > 100
+    assert row["samples"] > row["steady_samples"]
+    assert row["rms_m"] < TARGET, row  # the whole leg, speed ramps included
     assert row["steady_rms_m"] < TARGET, row
-    assert row["max_m"] < 3.0, row  # the speed-step transient, not a lag of 7 m
+    assert row["max_m"] < 1.5, row  # the ramp transient: no speed step, no lag of 7 m
 
 
 def test_model_following_keeps_zero_overshoot_on_the_join(

@@ -1,7 +1,8 @@
 """Behaviour of a station's formation commander: mission clock, legs and altitude guard.
 
-The plan: join 10 s at (0, 0, 10), then track to (30, 40, 10) at 5 m/s (10 s), then
-done. One agent at offset zero, so the footprint is the VL point and its z extent is 0.
+The plan: join 10 s at (0, 0, 10), then track to (30, 40, 10) at a constant 5 m/s (10 s,
+``feedforward: false``: the paper's law, no speed ramps), then done. One agent at
+offset zero, so the footprint is the VL point and its z extent is 0.
 With a peer at altitude p, a separation s = min_altitude_separation + margin and
 overlapping footprints, the forbidden band is (p - s, p + s). Tolerance 1e-9 (m, s).
 """
@@ -34,7 +35,7 @@ def plan(offsets: list[list[float]] | None = None) -> FormationPlan:
                     "min_altitude_separation": SEPARATION, "footprint_margin": 0.0,
                     "max_speed": 6.0},
         "formations": [{
-            "id": 1, "scheme": "servo", "mass": 2.0, "agents": agents,
+            "id": 1, "scheme": "servo", "mass": 2.0, "agents": agents, "feedforward": False,
             "plan": {"start": [0, 0, 10], "yaw": YAW, "legs": [
                 {"phase": "join", "duration": 10},
                 {"phase": "track", "to": [30, 40, 10], "speed": 5.0}]},

@@ -435,6 +435,32 @@ def test_track_faster_than_max_speed_is_refused() -> None:
     refuses(data, 'formations[0].plan.legs[1].speed', 'max_speed = 4 m/s, found 4.5')
 
 
+def test_feedforward_track_whose_blended_peak_exceeds_max_speed_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['speed'] = 3.9   # 36.06 m in 9.25 s, peak 4.98
+    error = refuses(data, 'formations[0].plan.legs[1].speed',
+                    r'peak VL speed \|to - start\| / \(duration - blend\) of at most '
+                    r'mission.max_speed = 4 m/s, found 36.0555 m / \(9.245 s - 2 s\) = '
+                    r'4.98 m/s')
+    assert 'mean speed 3.9 m/s' in error.detail and 'leader_blend' in error.detail
+    data['formations'][0]['feedforward'] = False            # constant speed: peak 3.9 m/s
+    assert parse_mission(data).formations[0].legs[1].peak_speed == pytest.approx(3.9)
+    data['formations'][0]['feedforward'] = True
+    data['formations'][0]['leader_blend'] = 0.5             # peak 36.06 / 8.74 = 4.12 m/s
+    refuses(data, 'formations[0].plan.legs[1].speed', r'0.5 s\) = 4.12 m/s')
+    data['formations'][0]['leader_blend'] = 0.2             # peak 4.0 - : accepted
+    leg = parse_mission(data).formations[0].legs[1]
+    assert (leg.blend, leg.peak_speed) == (0.2, pytest.approx(36.0555 / 9.04499, rel=1e-5))
+
+
+def test_leader_blend_must_be_a_nonnegative_number_with_feedforward() -> None:
+    data = valid()
+    data['formations'][0]['leader_blend'] = -1.0
+    refuses(data, 'formations[0].leader_blend', 'expected a finite number >= 0')
+    data['formations'][0].update(leader_blend=2.0, feedforward=False)
+    refuses(data, 'formations[0].leader_blend', 'only with feedforward: true')
+
+
 def test_sweep_whose_peak_speed_exceeds_max_speed_is_refused() -> None:
     data = valid()
     sweep = data['formations'][1]['plan']['legs'][1]

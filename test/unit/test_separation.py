@@ -28,8 +28,9 @@ MISSIONS = Path(__file__).resolve().parents[2] / 'missions'
 
 
 def two_single_agent_formations(f2_legs: list[dict[str, Any]], f2_start: list[float],
-                                **header: float) -> Mission:
-    """Formation 1: one agent hovering at (0, 0, 20). Formation 2: one agent flying ``f2_legs``."""
+                                feedforward: bool = True, **header: float) -> Mission:
+    """Formation 1: one agent hovering at (0, 0, 20). Formation 2: one agent flying ``f2_legs``
+    (with blended track legs if ``feedforward``, at constant speed otherwise)."""
     data = {
         'mission': {'name': 'sep', 'min_separation': 5.0, 'min_altitude_separation': 5.0,
                     'footprint_margin': 1.0, **header},
@@ -40,7 +41,8 @@ def two_single_agent_formations(f2_legs: list[dict[str, Any]], f2_start: list[fl
                       'legs': [{'phase': 'join', 'duration': 40}]}},
             {'id': 2, 'scheme': 'model_following', 'mass': 3.0,
              'agents': [{'id': 4, 'offset': [0, 0, 0], 'initial_position': [-20, 0, 0]}],
-             'plan': {'start': f2_start, 'yaw': 0.0, 'legs': f2_legs}},
+             'plan': {'start': f2_start, 'yaw': 0.0, 'legs': f2_legs},
+             'feedforward': feedforward},
         ],
     }
     return parse_mission(data)
@@ -140,11 +142,12 @@ def test_min_slot_distance_of_a_single_agent_is_infinite() -> None:
 
 def test_altitude_conflict_is_found_at_the_first_sampled_time() -> None:
     # Formation 2 climbs straight up under formation 1 (z = 20) from z = 5 at 1 m/s
-    # after a 10 s join: the gap 20 - z2 drops below 10 m just after t = 15 s.
+    # after a 10 s join (constant speed, the paper's law): the gap 20 - z2 drops below
+    # 10 m just after t = 15 s.
     mission = two_single_agent_formations(
         [{'phase': 'join', 'duration': 10},
          {'phase': 'track', 'to': [0, 0, 13], 'speed': 1.0}],
-        [0, 0, 5])
+        [0, 0, 5], feedforward=False)
     assert check_altitude_separation(mission) is None          # 7 m >= 5 m required
     conflict = check_altitude_separation(replace(mission, min_altitude_separation=10.0), 0.5)
     assert conflict is not None
@@ -152,6 +155,21 @@ def test_altitude_conflict_is_found_at_the_first_sampled_time() -> None:
     assert conflict.formations == (1, 2)
     assert conflict.vertical_gap == pytest.approx(9.5, abs=1e-9)
     assert conflict.required == 10.0
+
+
+def test_altitude_check_samples_the_blended_law_of_feedforward_track_legs() -> None:
+    # The same climb with feed-forward: 2 s ramps, 8 m in 8 s at a peak of 8 / 6 m/s;
+    # between the ramps z2 = 5 + 8 (tau - 1) / 6, so the gap is 10 m at tau = 4.75 s and
+    # the first sample below it is t = 15 s (constant speed: 15.5 s).
+    mission = two_single_agent_formations(
+        [{'phase': 'join', 'duration': 10},
+         {'phase': 'track', 'to': [0, 0, 13], 'speed': 1.0}],
+        [0, 0, 5])
+    assert mission.formations[1].legs[1].blend == 2.0
+    conflict = check_altitude_separation(replace(mission, min_altitude_separation=10.0), 0.5)
+    assert conflict is not None
+    assert conflict.time == pytest.approx(15.0, abs=1e-9)
+    assert conflict.vertical_gap == pytest.approx(15.0 - 8.0 * 4.0 / 6.0, abs=1e-9)
 
 
 def test_no_altitude_conflict_when_footprints_are_apart() -> None:
@@ -197,6 +215,7 @@ def test_altitude_conflict_is_found_between_every_pair_of_formations() -> None:
     }
     data['formations'][3]['plan']['legs'].append({'phase': 'track', 'to': [41.5, 0, 22],
                                                   'speed': 1.0})
+    data['formations'][3]['feedforward'] = False                  # constant speed
     mission = parse_mission(data)
     conflict = check_altitude_separation(replace(mission, min_altitude_separation=5.0), 0.5)
     assert conflict is not None and conflict.formations == (3, 4)

@@ -1,4 +1,5 @@
-"""Virtual leader: positions at known times, chaining, sweep amplitude and period, done."""
+"""Virtual leader: positions at known times, chaining, sweep amplitude and period, done;
+the blended track law of feed-forward formations (speed ramps at the leg ends)."""
 
 from __future__ import annotations
 
@@ -10,13 +11,15 @@ import numpy as np
 import pytest
 
 from qf_ground_station.planner import FormationPlan, VirtualLeaderTrajectory, parse_mission
+from qf_ground_station.planner.model import DEFAULT_LEADER_BLEND
 
 TOL = 1e-9
 
 
 def plan(legs: list[dict[str, Any]], start: list[float] | None = None,
-         yaw: float = 0.25) -> FormationPlan:
-    """One single-agent formation flying ``legs`` from ``start``."""
+         yaw: float = 0.25, **options: Any) -> FormationPlan:
+    """One single-agent formation flying ``legs`` from ``start``; ``options`` are added to
+    the formation (by default ``feedforward: false``, the paper's constant-speed law)."""
     data = {
         'mission': {'name': 'vl', 'min_separation': 1.0, 'min_altitude_separation': 1.0,
                     'footprint_margin': 0.0, 'max_speed': 6.0},
@@ -24,6 +27,7 @@ def plan(legs: list[dict[str, Any]], start: list[float] | None = None,
             'id': 1, 'scheme': 'servo', 'mass': 2.0,
             'agents': [{'id': 1, 'offset': [0, 0, 0], 'initial_position': [0, 0, 0]}],
             'plan': {'start': start or [0, 0, 10], 'yaw': yaw, 'legs': legs},
+            **({'feedforward': False} | options),
         }],
     }
     return parse_mission(data).formation(1)
@@ -168,3 +172,137 @@ def test_sweep_acceleration_is_the_derivative_of_its_velocity(
         assert np.allclose(hand.sample(t).acceleration, numeric, atol=1e-6)
     track = next(leg for leg in hand.plan.legs if leg.phase == 'track')
     assert np.all(hand.sample(track.start_time + 0.5).acceleration == 0.0)
+
+
+# --------------------------------------------------------------------------
+# Blended track legs (feedforward: true)
+# --------------------------------------------------------------------------
+
+# join 5 s; track 72 m in x at 3 m/s (24 s); track 30-40-0 back at 4 m/s (12.5 s); hover 4 s.
+BLENDED = [
+    {'phase': 'join', 'duration': 5},
+    {'phase': 'track', 'to': [72, 0, 10], 'speed': 3.0},
+    {'phase': 'track', 'to': [42, -40, 10], 'speed': 4.0},
+    {'phase': 'hover', 'duration': 4},
+]
+
+
+@pytest.fixture
+def blended() -> VirtualLeaderTrajectory:
+    return VirtualLeaderTrajectory(plan(BLENDED, feedforward=True, leader_blend=3.0))
+
+
+def test_feedforward_track_legs_keep_start_end_and_duration(
+        blended: VirtualLeaderTrajectory) -> None:
+    paper = VirtualLeaderTrajectory(plan(BLENDED))
+    assert [leg.blend for leg in blended.plan.legs] == [0.0, 3.0, 3.0, 0.0]
+    for mine, theirs in zip(blended.plan.legs, paper.plan.legs, strict=True):
+        assert (mine.start_time, mine.duration, mine.start, mine.end) == \
+            (theirs.start_time, theirs.duration, theirs.start, theirs.end)
+        np.testing.assert_allclose(blended.sample(mine.start_time).position, mine.start,
+                                   atol=TOL, rtol=0)
+        np.testing.assert_allclose(blended.sample(mine.end_time - 1e-12).position, mine.end,
+                                   atol=1e-9, rtol=0)
+    assert blended.duration == paper.duration == pytest.approx(45.5, abs=TOL)
+
+
+def test_blended_track_ramps_from_rest_to_the_peak_speed_and_back(
+        blended: VirtualLeaderTrajectory) -> None:
+    leg = blended.plan.legs[1]
+    peak = 72.0 / (24.0 - 3.0)
+    assert leg.peak_speed == pytest.approx(peak, abs=TOL)
+    for tau in (0.0, 24.0 - 1e-12):
+        sample = blended.sample(5.0 + tau)
+        np.testing.assert_allclose(sample.velocity, 0.0, atol=1e-9)
+        np.testing.assert_allclose(sample.acceleration, 0.0, atol=1e-9)
+    for tau in (3.0, 10.0, 21.0):                 # between the ramps: constant speed
+        sample = blended.sample(5.0 + tau)
+        np.testing.assert_allclose(sample.velocity, (peak, 0, 0), atol=TOL, rtol=0)
+        np.testing.assert_allclose(sample.acceleration, 0.0, atol=TOL)
+        np.testing.assert_allclose(sample.position[0], peak * (tau - 1.5), atol=TOL, rtol=0)
+    mid_ramp = blended.sample(5.0 + 1.5)          # sigma(1/2) = 1/2, sigma'(1/2) = 15/8
+    np.testing.assert_allclose(mid_ramp.velocity, (peak / 2, 0, 0), atol=TOL, rtol=0)
+    np.testing.assert_allclose(mid_ramp.acceleration, (1.875 * peak / 3.0, 0, 0),
+                               atol=TOL, rtol=0)
+    speeds = [float(np.linalg.norm(blended.sample(t).velocity))
+              for t in np.linspace(5.0, 28.999, 2001)]
+    assert max(speeds) == pytest.approx(peak, abs=1e-9)
+
+
+def test_blended_velocity_and_acceleration_are_the_exact_derivatives(
+        blended: VirtualLeaderTrajectory) -> None:
+    h = 1e-5
+    for leg in blended.plan.legs[1:3]:
+        for fraction in (0.01, 0.07, 0.125, 0.3, 0.5, 0.9, 0.96, 0.99):
+            t = leg.start_time + fraction * leg.duration
+            sample = blended.sample(t)
+            before, after = blended.sample(t - h), blended.sample(t + h)
+            np.testing.assert_allclose(sample.velocity,
+                                       (after.position - before.position) / (2 * h),
+                                       atol=1e-6, rtol=0)
+            np.testing.assert_allclose(sample.acceleration,
+                                       (after.velocity - before.velocity) / (2 * h),
+                                       atol=1e-5, rtol=0)
+
+
+def test_blended_state_is_continuous_across_every_leg_boundary(
+        blended: VirtualLeaderTrajectory) -> None:
+    for leg in blended.plan.legs[1:]:
+        before, after = blended.sample(leg.start_time - 1e-9), blended.sample(leg.start_time)
+        np.testing.assert_allclose(before.position, after.position, atol=1e-7, rtol=0)
+        np.testing.assert_allclose(before.velocity, after.velocity, atol=1e-7, rtol=0)
+        np.testing.assert_allclose(before.acceleration, after.acceleration, atol=1e-6, rtol=0)
+        np.testing.assert_allclose(after.velocity, 0.0, atol=TOL)   # rest at every boundary
+
+
+def test_sample_many_agrees_with_sample_on_blended_legs(
+        blended: VirtualLeaderTrajectory) -> None:
+    times = np.concatenate([np.linspace(0.0, 50.0, 1001),
+                            [leg.start_time for leg in blended.plan.legs]])
+    for t, row in zip(times, blended.sample_many(times), strict=True):
+        np.testing.assert_allclose(row, blended.sample(float(t)).position, atol=TOL, rtol=0)
+
+
+def test_a_track_leg_shorter_than_two_blends_ramps_over_half_of_it() -> None:
+    trajectory = VirtualLeaderTrajectory(plan([
+        {'phase': 'join', 'duration': 1},
+        {'phase': 'track', 'to': [10, 0, 10], 'speed': 2.0},      # 5 s
+    ], feedforward=True, leader_blend=4.0))
+    leg = trajectory.plan.legs[1]
+    assert leg.blend == pytest.approx(2.5)
+    assert leg.peak_speed == pytest.approx(4.0)                    # 2 x the mean speed
+    np.testing.assert_allclose(trajectory.sample(3.5).velocity, (4.0, 0, 0), atol=TOL, rtol=0)
+
+
+def test_the_default_blend_applies_to_feedforward_formations_only() -> None:
+    legs = BLENDED[:2]
+    assert plan(legs, feedforward=True).legs[1].blend == DEFAULT_LEADER_BLEND
+    assert plan(legs, feedforward=True, leader_blend=0.0).legs[1].blend == 0.0
+    assert plan(legs).legs[1].blend == 0.0
+
+
+def test_feedforward_false_flies_the_constant_speed_law_bit_for_bit() -> None:
+    trajectory = VirtualLeaderTrajectory(plan(HAND))
+    times = np.linspace(0.0, 50.0, 1001)
+    for t in times:
+        index = trajectory.leg_index(float(t))
+        if index == len(HAND):
+            continue
+        leg = trajectory.plan.legs[index]
+        if leg.phase != 'track':
+            continue
+        tau = float(t) - leg.start_time
+        start, end = np.asarray(leg.start, dtype=float), np.asarray(leg.end, dtype=float)
+        sample = trajectory.sample(float(t))
+        assert np.array_equal(sample.position,
+                              start + np.outer(np.array([tau]) / leg.duration, end - start)[0])
+        assert np.array_equal(sample.velocity, (end - start) / leg.duration)
+        assert np.array_equal(sample.acceleration, np.zeros(3))
+
+
+def test_a_blend_on_a_sweep_or_longer_than_half_the_leg_is_refused() -> None:
+    formation = plan(BLENDED, feedforward=True)
+    legs = list(formation.legs)
+    legs[1] = replace(legs[1], blend=legs[1].duration)
+    with pytest.raises(ValueError, match=r'legs\[1\]\.blend expected 0, or in \(0, duration'):
+        VirtualLeaderTrajectory(replace(formation, legs=tuple(legs)))

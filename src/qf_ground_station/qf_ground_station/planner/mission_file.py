@@ -62,6 +62,7 @@ from qf_common.vocabulary import (
 )
 from qf_ground_station.planner.checks import check_plan
 from qf_ground_station.planner.model import (
+    DEFAULT_LEADER_BLEND,
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,
     DEFAULT_SAMPLE_DT,
@@ -281,7 +282,7 @@ _FENCE_SHAPES = (str(FenceShape.BOX), str(FenceShape.CYLINDER))
 _MISSION_KEYS = ('name', 'min_separation', 'min_altitude_separation', 'footprint_margin')
 _MISSION_OPTIONAL = ('max_speed', 'min_sweep_period', 'sample_dt')
 _FORMATION_KEYS = ('id', 'scheme', 'mass', 'agents', 'plan')
-_FORMATION_OPTIONAL = ('relay_graph', 'feedforward')
+_FORMATION_OPTIONAL = ('relay_graph', 'feedforward', 'leader_blend')
 _AGENT_KEYS = ('id', 'offset', 'initial_position')
 _PLAN_KEYS = ('start', 'yaw', 'legs')
 _LEG_KEYS: dict[Phase, tuple[str, ...]] = {
@@ -477,12 +478,17 @@ def _parse_formation(raw: Any, path: str, limits: _Limits,
 
     relay_graph = _parse_relay_graph(entry.get('relay_graph', {}), f'{path}.relay_graph',
                                      tuple(agent.id for agent in agents), formation_id)
-    start, yaw, legs = _parse_plan(entry['plan'], f'{path}.plan', limits, agents)
     feedforward = entry.get('feedforward', True)
     if not isinstance(feedforward, bool):
         _fail(f'{path}.feedforward', f'expected true or false, found {_show(feedforward)}')
+    if 'leader_blend' in entry and not feedforward:
+        _fail(f'{path}.leader_blend', 'expected only with feedforward: true (the paper\'s law '
+                                      'flies its track legs at constant speed)')
+    blend = (_number(entry.get('leader_blend', DEFAULT_LEADER_BLEND), f'{path}.leader_blend',
+                     nonnegative=True) if feedforward else 0.0)
+    start, yaw, legs = _parse_plan(entry['plan'], f'{path}.plan', limits, agents, blend)
     return FormationPlan(formation_id, scheme, mass, tuple(agents), relay_graph,
-                         start, yaw, legs, feedforward)
+                         start, yaw, legs, feedforward, blend)
 
 
 def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],
@@ -517,8 +523,10 @@ def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],
     return tuple(sorted(graph))
 
 
-def _parse_plan(raw: Any, path: str, limits: _Limits, agents: Sequence[AgentSpec]
-                ) -> tuple[Vector3, float, tuple[Leg, ...]]:
+def _parse_plan(raw: Any, path: str, limits: _Limits, agents: Sequence[AgentSpec],
+                blend: float) -> tuple[Vector3, float, tuple[Leg, ...]]:
+    """The plan's start, yaw and legs; ``blend`` is the formation's ``leader_blend`` [s]
+    (0: constant-speed track legs)."""
     plan = _mapping(raw, path, 'a plan', _PLAN_KEYS)
     start = _vector3(plan['start'], f'{path}.start')
     yaw = _number(plan['yaw'], f'{path}.yaw')
@@ -531,7 +539,8 @@ def _parse_plan(raw: Any, path: str, limits: _Limits, agents: Sequence[AgentSpec
     time = 0.0
     for index, raw_leg in enumerate(raw_legs):
         leg_path = f'{path}.legs[{index}]'
-        leg = _parse_leg(raw_leg, leg_path, index, position, time, limits, offsets, ids)
+        leg = _parse_leg(raw_leg, leg_path, index, position, time, limits, offsets, ids,
+                         blend)
         legs.append(leg)
         position = leg.end
         time = leg.end_time
@@ -578,7 +587,8 @@ def _parse_reshape(entry: dict[str, Any], path: str, time: float, position: Vect
 
 
 def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
-               limits: _Limits, offsets: list[Vector3], ids: Sequence[int]) -> Leg:
+               limits: _Limits, offsets: list[Vector3], ids: Sequence[int],
+               blend: float = 0.0) -> Leg:
     if not isinstance(raw, dict):
         _fail(path, f'expected a leg (a mapping with a phase: {", ".join(FLIGHT_PHASES)}), found '
                     f'{_type_name(raw)} {_show(raw)}')
@@ -614,7 +624,19 @@ def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
         if speed > limits.max_speed:
             _fail(f'{path}.speed', f'expected at most mission.max_speed = '
                                    f'{limits.max_speed:g} m/s, found {speed:g} m/s')
-        return Leg(phase, time, duration, position, end, speed)
+        if blend == 0.0:
+            return Leg(phase, time, duration, position, end, speed)
+        leg = Leg(phase, time, duration, position, end, speed, blend=min(blend, 0.5 * duration))
+        if leg.peak_speed > limits.max_speed:
+            _fail(f'{path}.speed', f'expected a peak VL speed |to - start| / (duration - '
+                                   f'blend) of at most mission.max_speed = '
+                                   f'{limits.max_speed:g} m/s, found {length:.6g} m / '
+                                   f'({duration:.6g} s - {leg.blend:.6g} s) = '
+                                   f'{leg.peak_speed:.3g} m/s (the speed ramps of '
+                                   f'leader_blend at both ends of a feed-forward track leg '
+                                   f'raise the peak above the mean speed {speed:g} m/s); '
+                                   f'lower the speed or leader_blend')
+        return leg
 
     amplitude = _number(entry['amplitude'], f'{path}.amplitude', positive=True)
     period = _number(entry['period'], f'{path}.period', positive=True)

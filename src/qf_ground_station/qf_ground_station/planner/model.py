@@ -31,6 +31,23 @@ from qf_common.vocabulary import Phase, Scheme
 DEFAULT_MAX_SPEED = 4.0
 """Default bound on the peak virtual-leader speed of any leg [m/s]."""
 
+DEFAULT_LEADER_BLEND = 2.0
+"""Default speed-ramp time at each end of a track leg flown with feed-forward [s].
+
+A formation with ``feedforward: true`` is commanded the VL's velocity and
+acceleration and follows them closely only where the vehicle can: a velocity
+step (the constant-speed law at a leg boundary) cannot be followed and leaves a
+transient of 1.6-1.8 m at 3 m/s.  The ramp (``leader_blend``, see
+:mod:`~.virtual_leader`) raises the speed from rest over ``T_b``, with a peak
+acceleration of ``1.875 v / T_b``: 3.1 m/s² (a tilt of 17°, thrust 1.05 times
+hover, the limit being 2.5 times) for the 3.3 m/s peak of a 3 m/s leg of 24 s.
+2 s is long against the attitude response, and keeps the peak speed
+``|to - start| / (T - T_b)`` of the shortest shipped legs (30 m in 10 s: 3.75 m/s)
+under the default ``max_speed``; it halves the formation error RMS over a 3 m/s
+leg against the speed step (0.39 -> 0.20 m servo, 0.43 -> 0.20 m model following,
+nonlinear plant, one agent).  Longer ramps lower it further (0.13 m at 4 s) at the
+cost of a higher peak speed."""
+
 DEFAULT_MIN_SWEEP_PERIOD = 15.0
 """Default lower bound on a sweep's period [s] (closed-loop bandwidth, see docs)."""
 
@@ -100,8 +117,9 @@ class Leg:
     Times are mission time; the leg covers ``[start_time, end_time)``.
 
     :ivar phase: ``join`` or ``hover`` (hold ``start``), ``track`` (straight line at
-        constant speed) or ``sweep`` (straight line plus a sinusoid across it in X-Y);
-        one of :data:`~qf_common.vocabulary.FLIGHT_PHASES`.
+        constant speed, with speed ramps of ``blend`` at both ends) or ``sweep``
+        (straight line plus a sinusoid across it in X-Y); one of
+        :data:`~qf_common.vocabulary.FLIGHT_PHASES`.
     :ivar start_time: mission time the leg begins [s].
     :ivar duration: length of the leg in time [s], > 0. For track and sweep it is
         ``|end - start| / speed``.
@@ -109,8 +127,14 @@ class Leg:
     :ivar end: VL position at the end of the leg [m; world frame]; equal to ``start``
         for join and hover.
     :ivar speed: progress speed along ``start -> end`` [m/s]; 0 for join and hover.
+        For a track with a ``blend`` it is the mean speed ``|end - start| / duration``;
+        the peak is :attr:`peak_speed`.
     :ivar amplitude: sweep amplitude across the leg direction [m]; 0 unless sweep.
     :ivar period: sweep period [s]; ``None`` unless sweep.
+    :ivar blend: track only: the time of the speed ramp at each end of the leg, from
+        and to rest, at most ``duration / 2`` [s]; 0 (the default, and always for
+        ``feedforward: false``) is the paper's constant-speed law.  See
+        :mod:`~.virtual_leader`.
     :ivar shape: reshape only: the shape flown into (a
         :class:`~qf_common.vocabulary.SlotShape` value); empty otherwise.
     :ivar offsets: reshape only: the offsets flown into over the leg, one per agent in
@@ -128,6 +152,7 @@ class Leg:
     period: float | None = None
     shape: str = ''
     offsets: tuple[Vector3, ...] = ()
+    blend: float = 0.0
 
     @property
     def end_time(self) -> float:
@@ -139,8 +164,12 @@ class Leg:
         """Largest VL speed during the leg [m/s].
 
         For a sweep the along-leg and across-leg velocities are orthogonal, so the
-        peak is ``sqrt(speed**2 + (2*pi*amplitude/period)**2)``.
+        peak is ``sqrt(speed**2 + (2*pi*amplitude/period)**2)``; for a track with a
+        ``blend`` T_b it is ``|end - start| / (duration - T_b)``, reached between the
+        ramps.
         """
+        if self.blend > 0.0:
+            return math.dist(self.start, self.end) / (self.duration - self.blend)
         if self.period is None:
             return self.speed
         return math.hypot(self.speed, 2.0 * math.pi * self.amplitude / self.period)
@@ -161,7 +190,10 @@ class FormationPlan:
     :ivar yaw: commanded VL yaw for the whole plan [rad; about world z].
     :ivar legs: the resolved legs; the first is always ``join``.
     :ivar feedforward: the agents use command feed-forward (the default); False flies
-        the paper's law exactly.
+        the paper's law exactly.  With feed-forward the track legs have speed ramps
+        (:attr:`Leg.blend`).
+    :ivar leader_blend: the speed-ramp time asked for the track legs [s] (each leg's
+        :attr:`Leg.blend` is this, or half the leg if shorter); 0 without feed-forward.
     """
 
     id: int
@@ -173,6 +205,7 @@ class FormationPlan:
     yaw: float
     legs: tuple[Leg, ...]
     feedforward: bool = True
+    leader_blend: float = 0.0
 
     @property
     def duration(self) -> float:
