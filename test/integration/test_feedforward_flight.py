@@ -4,7 +4,7 @@ Both formations join, then fly a 3 m/s leg (``missions/test_feedforward.yaml``).
 With feed-forward on (the mission default) every agent tracks its moving slot, and
 the leader ramps its speed up and down at the leg's ends (``leader_blend``) instead
 of stepping it: the formation error RMS over the WHOLE moving leg, and the steady
-one (from 8 s after the leg start), stay under 0.3 m for both schemes (issue 11),
+one (from 8 s after the leg start to the final ramp), stay under 0.3 m for both schemes (issue 11),
 where the paper's law trails its slot by metres, and model following keeps 0 %
 overshoot on the join.
 """

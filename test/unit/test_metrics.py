@@ -42,12 +42,14 @@ from qf_analysis.data import RunData
 from qf_analysis.effort import control_energy, peak_norm
 from qf_analysis.failover import source_switches
 from qf_analysis.formation_error import error_stats, error_stats_by_phase
+from qf_analysis.legs import legs_from_plan
 from qf_analysis.loading import load_run
 from qf_analysis.metrics import run_metrics
 from qf_analysis.sampling import ALIGN_DT, resample
 from qf_analysis.separation import IN_FLIGHT_ALTITUDE, formations_overlap, min_pairwise_distance
 from qf_analysis.step_response import step_metrics
 from qf_bag.errors import BagError
+from qf_ground_station.planner import load_mission
 
 # --------------------------------------------------------------------------
 # The known run
@@ -429,3 +431,13 @@ def test_load_run_refuses_what_is_not_a_bag(tmp_path: Path) -> None:
         load_run(tmp_path / "missing")
     with pytest.raises(BagError, match="no metadata.yaml"):
         load_run(tmp_path)
+
+
+def test_legs_from_the_plan_carry_the_speed_ramps_of_feedforward_track_legs() -> None:
+    # The steady window of the tracking rows ends where the final ramp begins.
+    missions = Path(__file__).resolve().parents[2] / 'missions'
+    ramped = legs_from_plan(load_mission(missions / 'test_feedforward.yaml').formation(1))
+    assert [(leg.phase, leg.blend) for leg in ramped] == [('join', 0.0), ('track', 2.0),
+                                                          ('hover', 0.0)]
+    paper = legs_from_plan(load_mission(missions / 'paper_scenario.yaml').formation(1))
+    assert all(leg.blend == 0.0 for leg in paper)

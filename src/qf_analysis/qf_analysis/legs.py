@@ -32,6 +32,8 @@ class LegSpec:
     :ivar start: mission time the leg begins [s].
     :ivar end: mission time the leg ends [s].
     :ivar moves: per axis x, y, z: whether the command moves on that axis during the leg.
+    :ivar blend: the VL's speed ramp at each end of a track leg [s] (the planner's
+        ``Leg.blend``, feed-forward formations); 0 when the leg has none or is unknown.
     """
 
     index: int
@@ -39,6 +41,7 @@ class LegSpec:
     start: float
     end: float
     moves: tuple[bool, bool, bool]
+    blend: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -62,7 +65,8 @@ def legs_from_plan(plan: Any, eps: float = 1e-9) -> list[LegSpec]:
         if leg.phase == Phase.SWEEP:
             delta[:2] = True
         legs.append(LegSpec(index, leg.phase, float(leg.start_time), float(leg.end_time),
-                            (bool(delta[0]), bool(delta[1]), bool(delta[2]))))
+                            (bool(delta[0]), bool(delta[1]), bool(delta[2])),
+                            float(getattr(leg, "blend", 0.0))))
     return legs
 
 

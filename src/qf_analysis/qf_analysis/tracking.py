@@ -5,8 +5,9 @@ world frame]) in the moving legs (``track`` and ``sweep``):
 
 * ``rms_m`` and ``max_m``: over every sample of the moving legs;
 * ``steady_rms_m``: over the samples at least :data:`SETTLE` after the start of
-  their leg, i.e. without the transient of the leader's speed step at the leg
-  boundary (the planner's legs have no blend, docs/mission-format.md);
+  their leg and before the leader's final speed ramp (``LegSpec.blend``, track legs
+  of feed-forward formations, docs/mission-format.md), i.e. at constant leader
+  speed, without the transient of the speed step or ramp at the leg start;
 * ``join_overshoot_pct``: the largest overshoot of the formation's agents on the
   join, within the join leg only (the step-response rows of leg 0 run on into the
   next leg that moves the axis, so they also see the coupling of a track leg's speed
@@ -83,7 +84,8 @@ def formation_tracking(run: RunData, formation: int, steps: Sequence[dict[str, A
         for leg in moving:
             inside = keep & (mission_time >= leg.start) & (mission_time < leg.end)
             every.append(s.formation_error[inside])
-            steady.append(s.formation_error[inside & (mission_time >= leg.start + SETTLE)])
+            steady.append(s.formation_error[inside & (mission_time >= leg.start + SETTLE)
+                                            & (mission_time < leg.end - leg.blend)])
     whole = error_stats(np.concatenate(every) if every else np.zeros((0, 3)))
     settled = error_stats(np.concatenate(steady) if steady else np.zeros((0, 3)))
     join = _join_overshoots(run, formation, legs[0]) if legs else []
