@@ -4,7 +4,7 @@ MISSION ?= missions/paper_scenario.yaml
 DURATION ?=
 RUN_ARGS ?=
 
-.PHONY: setup run bench test test-unit test-integration test-fleet lint clean
+.PHONY: setup run bench test test-unit test-integration test-fleet test-long lint clean
 
 setup:
 	@tools/setup.sh
@@ -32,6 +32,10 @@ test-integration: setup
 # The 49-quadcopter lockstep fleet (opt-in: minutes of CPU, docs/performance.md).
 test-fleet: setup
 	@source tools/qf_env.sh && QF_FLEET_TEST=1 python -m pytest test/integration/test_fleet_lockstep.py -q -s
+
+# The opt-in graph tests too: the chaos run and the 49-quadcopter fleet (long on 2 cores).
+test-long: setup
+	@source tools/qf_env.sh && QF_CHAOS=1 QF_FLEET_TEST=1 python -m pytest test -q
 
 lint: setup
 	@source tools/qf_env.sh && ruff check src tools test && mypy

@@ -11,8 +11,10 @@ lockstep in the per-node layout (a killed agent takes only itself). After it:
 * every formation finishes in its slots (the schedule restarts everything it kills,
   so no command source is gone for good), and no forged command took a quadcopter.
 
-CI flies ``test_two_formations.yaml`` with seed 1 (about 50 s of sim time). For a
-longer run: ``QF_CHAOS_MISSION=missions/paper_scenario.yaml QF_CHAOS_SEED=N``.
+Opt-in (``QF_CHAOS=1``, or ``make test-long``): 17 processes per-node take several
+minutes of wall time for ``test_two_formations.yaml`` with seed 1 (about 50 s of sim
+time), too long for ``make test`` on 2 cores. For a longer run:
+``QF_CHAOS=1 QF_CHAOS_MISSION=missions/paper_scenario.yaml QF_CHAOS_SEED=N``.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
@@ -37,6 +40,9 @@ from qf_interfaces.msg import VirtualLeaderCommand
 from .conftest import ROOT, bag_folder, free_domain_id
 from .domain_node import DomainNode
 from .flight_data import norm, positions_on_grid, run
+
+pytestmark = pytest.mark.skipif(os.environ.get("QF_CHAOS") != "1",
+                                reason="chaos run: QF_CHAOS=1 or make test-long")
 
 MISSION_FILE = Path(os.environ.get("QF_CHAOS_MISSION", ROOT / "missions/test_two_formations.yaml"))
 SEED = int(os.environ.get("QF_CHAOS_SEED", "1"))
