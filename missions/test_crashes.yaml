@@ -14,6 +14,7 @@ mission:
 formations:
   - id: 1
     scheme: servo
+    feedforward: false  # the crash matrix is checked on the paper law (see README)
     mass: 2.0
     agents:
       - {id: 1, offset: [-10, 0, 0], initial_position: [-14, 3, 0]}

@@ -43,6 +43,7 @@ SIM_GAP = 1.2  # [s; sim] between two bad controls: the plant logs once a second
 RUN_TIMEOUT = 600.0  # [s; wall]
 SETTLE = 20.0  # [s; sim] of hover after the plan: room for the injections on a fast run
 SLOT_TOLERANCE = 1.0  # [m]
+PLANT_LOG_THROTTLE = 1.0  # [s; wall] throttle of the plant's refusal log line
 BAD_CONTROLS = [  # (thrust, tau_yaw, tau_pitch, tau_roll), frame_id, word of the reason
     ((math.nan, 0.0, 0.0, 0.0), "quad1/base_link", "not finite"),
     ((0.0, math.inf, 0.0, 0.0), "quad1/base_link", "not finite"),
@@ -136,6 +137,9 @@ def test_bad_values_on_every_input_are_refused_counted_and_survived(tmp_path: Pa
             after = injector.sim_now() + SIM_GAP
             injector.wait_for(lambda after=after: injector.sim_now() > after, "sim time",
                               CONDITION_TIMEOUT)
+            # the plant logs refusals throttled to one a second of wall time (rclpy's
+            # throttle clock): space them so every one is logged, however fast sim time runs
+            time.sleep(PLANT_LOG_THROTTLE + 0.2)
         status = injector.status
         assert status is not None
         print(f"quad1 refused {status.refused_inputs} inputs and {status.refused_unsigned} "
