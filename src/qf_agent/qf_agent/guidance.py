@@ -149,6 +149,7 @@ class SlotGuidance:
             self._held = slot
             self._landing = None
             return GuidanceOutput(slot, AgentMode.TRACKING, slot, self.rates(command, age))
+        slot = self.slot(command)  # not tracking: the last command as sent, not moved on
         held = self._held if self._held is not None else slot
         if mode == AgentMode.HOLDING:
             return GuidanceOutput(held, AgentMode.HOLDING, slot)
