@@ -141,6 +141,8 @@ def test_forged_and_replayed_commands_are_refused_and_counted(tmp_path: Path) ->
     # the refusals are in the bag too, on quad1's last status, and in its log
     last = list(read_messages(bag, [STATUS]))[-1].message
     assert _counts(last) >= counts
-    log = next(tmp_path.glob(".*.logs/formation1_quad1_agent.log")).read_text()
+    # the agent's own log (per-node) or its process's (a composed layout)
+    log = "".join(p.read_text() for p in tmp_path.glob(".*.logs/*.log")
+                  if "quad1_agent" in p.name or p.name.startswith("container"))
     assert re.search(r"refused \d+ unsigned command\(s\) on the uplink claiming to be from "
                      "'formation1/ground_station'", log)

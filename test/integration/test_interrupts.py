@@ -96,4 +96,6 @@ def test_interrupted_run_ends_cleanly(moment: str, signum: int, draw: float,
     else:
         (bag,) = bags
         assert (bag / "metadata.yaml").is_file(), f"bag not closed: {stderr}"
-        assert topics(bag), "the closed bag lists no topic"
+        # stopped before the recorder subscribed: a complete bag of no topic is right
+        assert topics(bag) or moment in ("start-up", "discovery"), \
+            "the closed bag lists no topic"
