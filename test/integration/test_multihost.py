@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from pathlib import Path
 
@@ -62,6 +63,9 @@ def stations_used(bag: Path) -> dict[int, list[str]]:
     return used
 
 
+@pytest.mark.skipif(os.environ.get("QF_LONG") != "1",
+                    reason="flies the mission twice (one host, then hosts): QF_LONG=1 or "
+                           "make test-long")
 def test_per_formation_hosts_end_where_one_host_ends(tmp_path: Path) -> None:
     lockstep = ("--clock", "lockstep", "--duration", END_STATE_DURATION)
     one = fly(MISSION, tmp_path / "one", "--layout", "per-formation", *lockstep,
