@@ -138,7 +138,10 @@ def test_c_agent_without_any_source_holds_then_lands(failover: FlownMission,
     holding = np.flatnonzero(status.mode == "holding")
     slot = status.commanded[holding]
     np.testing.assert_allclose(slot, np.broadcast_to(slot[0], slot.shape), atol=1e-9)
-    assert norm(status.position[holding[-1]] - slot[-1]) < 1.0
+    # it settles on the point it holds: the last tracked slot, which feed-forward had
+    # moved on by the leader's velocity times the command's age (<= 3 m/s x 0.5 s)
+    assert norm(status.position[holding[-1]] - status.reference[holding[-1]]) < 1.0
+    assert norm(status.reference[holding[-1]] - slot[-1]) < 1.6
     # the rest of formation 2 is unaffected
     for agent in (4, 5, 7):
         errors = []
