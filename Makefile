@@ -33,10 +33,12 @@ test-integration: setup
 test-fleet: setup
 	@source tools/qf_env.sh && QF_FLEET_TEST=1 python -m pytest test/integration/test_fleet_lockstep.py -q -s
 
-# The opt-in graph tests too (long on 2 cores): the chaos run, the 49-quadcopter fleet
-# and the multi-host end state against one host.
+# The opt-in graph tests too (long on 2 cores): the chaos run, the 49-quadcopter fleet,
+# the lockstep determinism runs, formation 1, live add/remove, the multi-host end state
+# and skew, and 20 interrupted runs.
 test-long: setup
-	@source tools/qf_env.sh && QF_CHAOS=1 QF_FLEET_TEST=1 QF_LONG=1 python -m pytest test -q
+	@source tools/qf_env.sh && QF_CHAOS=1 QF_FLEET_TEST=1 QF_LONG=1 QF_INTERRUPT_RUNS=20 \
+	  python -m pytest test -q
 
 lint: setup
 	@source tools/qf_env.sh && ruff check src tools test && mypy

@@ -104,6 +104,12 @@ class FlownMission:
     bag: Path
 
 
+long_test = pytest.mark.skipif(
+    os.environ.get("QF_LONG") != "1",
+    reason="a long graph test, opt-in to keep make test short on 2 cores: QF_LONG=1 or "
+           "make test-long")
+"""Marks a graph test that ``make test`` skips and ``make test-long`` runs."""
+
 KEEP_BAGS = "QF_FAULT_BAGS"
 """Environment variable: a folder where the fault tests leave their bags, one folder per
 test (``tools/fault_table.py`` builds docs/faults.md from them)."""

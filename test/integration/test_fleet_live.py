@@ -19,7 +19,16 @@ import yaml
 
 from qf_bag.reader import read_messages, topics
 
-from .conftest import ROOT, processes_in_domain, run_tool, start_live_run, wait_until
+from .conftest import (
+    ROOT,
+    long_test,
+    processes_in_domain,
+    run_tool,
+    start_live_run,
+    wait_until,
+)
+
+pytestmark = long_test
 
 TOOLS = ROOT / "tools"
 STARTUP_TIMEOUT = 180.0  # [s; wall] until the run says it flies (a loaded 2-core host)

@@ -17,7 +17,9 @@ from mcap.reader import make_reader
 from qf_bag.reader import read_messages, topics
 from qf_ground_station.planner import load_mission
 
-from .conftest import ROOT, FlownMission, fly
+from .conftest import ROOT, FlownMission, fly, long_test
+
+pytestmark = long_test
 
 MISSION = "test_formation1_short.yaml"
 SLOT_TOLERANCE = 0.5  # [m] final distance of every quadcopter from its slot

@@ -4,7 +4,8 @@ The moments: start-up (the node processes still import), the discovery wait
 (before the run says it flies), flying, right after a scripted fault was
 applied, and during the shutdown itself (a second signal). The delays are
 drawn from a seeded generator, so a failure names a reproducible moment.
-``QF_INTERRUPT_RUNS`` sets how many runs (default 10, two per moment).
+``QF_INTERRUPT_RUNS`` sets how many runs (default 5, one per moment; ``make test-long``
+flies 20).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from qf_bag.reader import topics
 from .conftest import ROOT, free_domain_id, processes_in_domain
 
 MOMENTS = ("start-up", "discovery", "flying", "fault", "shutdown")
-RUNS = int(os.environ.get("QF_INTERRUPT_RUNS", "10"))
+RUNS = int(os.environ.get("QF_INTERRUPT_RUNS", "5"))
 SEED = 20261214
 WAIT_TIMEOUT = 120.0  # [s] for the line that marks a moment
 STOP_TIMEOUT = 120.0  # [s] for the run to end once interrupted

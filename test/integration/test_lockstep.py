@@ -19,7 +19,9 @@ import pytest
 from qf_analysis.loading import load_run
 from qf_bag.columns import read_columns
 
-from .conftest import ROOT, FlownMission, fly
+from .conftest import ROOT, FlownMission, fly, long_test
+
+pytestmark = long_test
 
 SHORT = "test_formation1_short.yaml"
 SHORT_DURATION = "4"  # [s] of mission time

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from qf_bag.columns import read_columns
 from qf_bringup import netns
 
 from . import flight_data as fd
-from .conftest import FlownMission, fly
+from .conftest import FlownMission, fly, long_test
 
 REASON = netns.permitted()
 pytestmark = pytest.mark.skipif(REASON is not None, reason=f"needs ip netns: {REASON}")
@@ -63,9 +62,7 @@ def stations_used(bag: Path) -> dict[int, list[str]]:
     return used
 
 
-@pytest.mark.skipif(os.environ.get("QF_LONG") != "1",
-                    reason="flies the mission twice (one host, then hosts): QF_LONG=1 or "
-                           "make test-long")
+@long_test  # flies the mission twice: one host, then hosts
 def test_per_formation_hosts_end_where_one_host_ends(tmp_path: Path) -> None:
     lockstep = ("--clock", "lockstep", "--duration", END_STATE_DURATION)
     one = fly(MISSION, tmp_path / "one", "--layout", "per-formation", *lockstep,
@@ -97,6 +94,7 @@ def test_a_station_hosts_link_cut_hands_its_formation_to_the_peer_and_back(
     no_namespaces_of(flown)
 
 
+@long_test  # wall clock, so several minutes of a loaded 2-core machine
 def test_commands_of_skewed_hosts_are_taken_and_the_skewed_peer_takes_over(
         tmp_path: Path) -> None:
     # gs2's clock 2 s behind, formation 1's computer 2 s ahead: on stamps alone
