@@ -31,9 +31,11 @@ from nav_msgs.msg import Odometry
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
-from .conftest import BEHAVIOUR_RUN, ROOT, bag_folder, free_domain_id
+from .conftest import BEHAVIOUR_RUN, ROOT, bag_folder, free_domain_id, long_test
 from .domain_node import DomainNode
 from .flight_data import norm, run
+
+pytestmark = long_test
 
 Q1 = "/formation1/quad1"
 Q2 = "/formation1/quad2"

@@ -20,8 +20,10 @@ import pytest
 from qf_bag.reader import read_messages
 from qf_ground_station.planner import load_mission
 
-from .conftest import BEHAVIOUR_RUN, ROOT, FlownMission, bag_folder, fly
+from .conftest import BEHAVIOUR_RUN, ROOT, FlownMission, bag_folder, fly, long_test
 from .flight_data import norm, positions_on_grid, run
+
+pytestmark = long_test
 
 MISSION_FILE = "test_separation_hold.yaml"
 MISSION = load_mission(ROOT / "missions" / MISSION_FILE)

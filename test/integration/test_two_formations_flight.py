@@ -73,12 +73,16 @@ def test_servo_tracks_the_command_and_model_following_its_reference_model(
     # servomechanism: y_r = r, the reference is the commanded slot itself
     tracking = servo.mode == "tracking"
     np.testing.assert_allclose(servo.reference[tracking], servo.commanded[tracking], atol=1e-6)
-    # model following: the on-board reference model smooths the command, so
-    # during the track leg y_r trails the moving slot
+    # model following: the on-board reference model smooths the command (the join's
+    # step), and with command feed-forward (the mission's default) it follows the
+    # moving slot of the track leg without the paper's lag
     follower = data.quads[4].status
+    joining = (follower.phase == "join") & (follower.mode == "tracking")
+    smoothing = norm(follower.reference[joining] - follower.commanded[joining])
+    assert smoothing.max() > 0.5, "the reference model should smooth the join"
     moving = follower.phase == "track"
     lag = norm(follower.reference[moving] - follower.commanded[moving])
-    assert lag.max() > 0.5, "the reference model should trail a moving command"
+    assert lag.max() < 0.5, "with feed-forward the reference model follows the moving slot"
     assert all(data.quads[a].scheme == "servo" for a in (1, 2, 3))
     assert all(data.quads[a].scheme == "model_following" for a in (4, 5, 6, 7))
 

@@ -7,7 +7,7 @@ from collections.abc import Callable, Sequence
 from types import FrameType
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from .bootstrap import STOP_SIGNALS, exit_quietly_on_stop_signals
@@ -36,6 +36,17 @@ def leave_stop_signals_to_rclpy() -> None:
         signal.signal(signum, _leave_to_rclpy)
 
 
+class _Executor(SingleThreadedExecutor):
+    """rclpy's executor, safe to collect when a stop signal cut its constructor short.
+
+    A SIGTERM while ``Executor.__init__`` runs leaves an object without
+    ``_sigint_gc``, whose ``__del__`` then prints a traceback; the class default
+    gives it one to read.
+    """
+
+    _sigint_gc = None  # type: ignore[assignment]  # read by __del__ only
+
+
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
     """Init rclpy, build the node, spin until Ctrl-C or shutdown, clean up.
 
@@ -59,7 +70,7 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
         # rclpy.spin, as in ros2/examples: an executor shut down by hand in
         # ``finally`` can race rclpy's signal thread, which still triggers its
         # guard condition after Ctrl-C (a segfault in rcl_trigger_guard_condition)
-        rclpy.spin(node)
+        rclpy.spin(node, _Executor())
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
