@@ -87,6 +87,15 @@ def start_live_run(mission: str, tmp: Path, *extra: str, startup_timeout: float
     return run, env
 
 
+def finish(process: subprocess.Popen[str], timeout: float) -> tuple[str, str]:
+    """Wait for a started run to end by itself; kill it after ``timeout`` [s]. Its output."""
+    try:
+        return process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        return process.communicate()
+
+
 def wait_until(predicate: Callable[[], bool], what: str, timeout: float) -> None:
     """Return once ``predicate()`` holds; fail naming ``what`` after ``timeout`` [s; wall]."""
     deadline = time.monotonic() + timeout

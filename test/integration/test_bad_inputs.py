@@ -31,7 +31,7 @@ from nav_msgs.msg import Odometry
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
-from .conftest import BEHAVIOUR_RUN, ROOT, bag_folder, free_domain_id, long_test
+from .conftest import BEHAVIOUR_RUN, ROOT, bag_folder, finish, free_domain_id, long_test
 from .domain_node import DomainNode
 from .flight_data import norm, run
 
@@ -150,11 +150,7 @@ def test_bad_values_on_every_input_are_refused_counted_and_survived(tmp_path: Pa
         assert status.command_source == "ground_station"
     finally:
         injector.close()
-        try:
-            stdout, stderr = flight.communicate(timeout=RUN_TIMEOUT)
-        except subprocess.TimeoutExpired:
-            flight.kill()
-            stdout, stderr = flight.communicate()
+        stdout, stderr = finish(flight, RUN_TIMEOUT)
     assert flight.returncode == 0, f"stdout:\n{stdout}\nstderr:\n{stderr}"
     bag = sorted(p for p in tmp_path.iterdir() if (p / "metadata.yaml").is_file())[-1]
     data = run(bag)

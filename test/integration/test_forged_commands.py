@@ -26,7 +26,7 @@ from qf_bag.reader import read_messages
 from qf_common.qos import COMMAND_QOS
 from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 
-from .conftest import ROOT, free_domain_id
+from .conftest import ROOT, finish, free_domain_id
 from .domain_node import DomainNode
 from .flight_data import norm, run
 
@@ -121,11 +121,7 @@ def test_forged_and_replayed_commands_are_refused_and_counted(tmp_path: Path) ->
         assert attacker.status is not None and attacker.status.command_source == "ground_station"
     finally:
         attacker.close()
-        try:
-            stdout, stderr = flight.communicate(timeout=RUN_TIMEOUT)
-        except subprocess.TimeoutExpired:
-            flight.kill()
-            stdout, stderr = flight.communicate()
+        stdout, stderr = finish(flight, RUN_TIMEOUT)
     assert flight.returncode == 0, f"stdout:\n{stdout}\nstderr:\n{stderr}"
     (bag,) = [p for p in tmp_path.iterdir() if (p / "metadata.yaml").is_file()]
     quad = run(bag).quads[1]
