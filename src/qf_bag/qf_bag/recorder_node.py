@@ -19,9 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.subscription import Subscription
 
+from qf_common.lean_node import LeanNode
 from qf_common.lifecycle import run_node
 from qf_common.parameters import declare_settings, setting
 
@@ -49,7 +49,7 @@ class RecorderSettings:
         read_only=False)
 
 
-class Recorder(Node):
+class Recorder(LeanNode):
     """Record the graph's topics to ``bag_path``."""
 
     def __init__(self, **kwargs: Any) -> None:

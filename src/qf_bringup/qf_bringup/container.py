@@ -34,6 +34,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from qf_common.lifecycle import exit_quietly_on_stop_signals, leave_stop_signals_to_rclpy
+from qf_common.lockstep import ProcessLockstep
+from qf_common.node_clock import HostClockNode
 
 NODE_CLASSES: dict[str, str] = {
     "agent": "qf_agent.agent_node:AgentNode",
@@ -121,6 +123,16 @@ def make_executor(kind: str) -> Executor:
     return SingleThreadedExecutor()
 
 
+def spin(executor: Executor) -> None:
+    """Run callbacks until shutdown.
+
+    EventsExecutor.spin() of rclpy 7.1.6 runs no callback at all (and ignores
+    SIGTERM), while its spin_once() works, so both executors spin by spin_once.
+    """
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=0.5)
+
+
 def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int:
     """Build every node of ``spec`` on one executor and spin until shutdown.
 
@@ -133,11 +145,14 @@ def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int
     rclpy.init(args=list(args) if args is not None else None)
     nodes: list[Node] = []
     executor = make_executor(spec.executor)
+    shared = ProcessLockstep()  # one /clock, one step subscription, one ack per phase
     try:
         for cls, entry in zip(classes, spec.nodes):
             overrides = [Parameter(k, value=v) for k, v in entry.parameters.items()]
+            extra = ({"process_lockstep": shared}
+                     if isinstance(cls, type) and issubclass(cls, HostClockNode) else {})
             try:
-                node = cls(namespace=entry.namespace, parameter_overrides=overrides)
+                node = cls(namespace=entry.namespace, parameter_overrides=overrides, **extra)
             except ValueError as error:
                 rclpy.logging.get_logger("qf_container").fatal(
                     f"{entry.namespace.rstrip('/')}/{entry.kind}: {error}")
@@ -149,7 +164,7 @@ def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int
             nodes.append(node)
             executor.add_node(node)
         try:
-            executor.spin()
+            spin(executor)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except Exception:

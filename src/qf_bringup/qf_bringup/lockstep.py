@@ -149,11 +149,16 @@ def participants(nodes: Iterable[NodeSpec]) -> dict[str, str]:
     return {n.name: n.kind for n in nodes if n.kind in ("plant", "agent", "ground_station")}
 
 
-def expected_subscribers(nodes: list[NodeSpec]) -> dict[str, int]:
+def expected_subscribers(nodes: list[NodeSpec],
+                         processes: list[list[NodeSpec]] | None = None) -> dict[str, int]:
     """Topic -> how many subscribers it has once the graph is up (the recorder included).
 
     The clock starts only when every count is reached, so no first message of a
     step is lost to a subscriber that was not matched yet.
+
+    :param processes: the nodes of each process; a process subscribes to ``/clock``
+        and to the step topic once for all its nodes (:class:`qf_common.lockstep.ProcessLockstep`).
+        None: one process per node.
     """
     quads = [n for n in nodes if n.kind == "agent"]
 
@@ -161,8 +166,9 @@ def expected_subscribers(nodes: list[NodeSpec]) -> dict[str, int]:
         value = node.parameters.get(name, [])
         return list(value) if isinstance(value, list | tuple) else []
 
-    expected: dict[str, int] = {"/clock": len(nodes),
-                                STEP_TOPIC: sum(n.kind == "plant" for n in nodes)}
+    groups = processes if processes is not None else [[n] for n in nodes]
+    expected: dict[str, int] = {"/clock": len(groups),
+                                STEP_TOPIC: sum(any(n.kind == "plant" for n in g) for g in groups)}
     for a in quads:
         f, i = a.formation, a.agent
         expected[quad_topic(f, i, "odom")] = 2  # agent, recorder

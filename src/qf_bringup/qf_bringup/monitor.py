@@ -17,10 +17,10 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from qf_common.lean_node import LeanNode
 from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, STEP_TOPIC, nanoseconds, time_of
 from qf_common.names import (
     FAULT_REQUEST_TOPIC,
@@ -47,7 +47,7 @@ class Seen:
     at: float  # monotonic receive time [s] (tool-side bookkeeping, not mission logic)
 
 
-class MissionMonitor(Node):
+class MissionMonitor(LeanNode):
     """Subscribes to every agent status and station heartbeat of a mission."""
 
     def __init__(self, quads: list[tuple[int, int]], formations: list[int],
@@ -146,9 +146,11 @@ class MissionMonitor(Node):
     def _on_ack(self, msg: LockstepAck) -> None:
         assert self.barrier is not None
         self._handled += 1
-        event = self.barrier.on_ack(msg.node, nanoseconds(msg.stamp))
-        if event is not None:
-            self.events.append(event)
+        stamp_ns = nanoseconds(msg.stamp)
+        for node in (msg.node, *msg.nodes):  # a composed process acknowledges for all its nodes
+            event = self.barrier.on_ack(node, stamp_ns)
+            if event is not None:
+                self.events.append(event)
 
     def publish_step(self, stamp_ns: int) -> None:
         """``/lockstep/step``: the plants integrate up to ``stamp_ns`` [ns; sim time]."""

@@ -437,7 +437,7 @@ class LockstepClock:
     def __init__(self, run: Run, timeout: float, max_speed: float | None = None) -> None:
         self.barrier = Barrier(participants(run.nodes), timeout)
         self.run = run
-        self.expected = expected_subscribers(run.nodes)
+        self.expected = expected_subscribers(run.nodes, [p.nodes for p in run.processes])
         self.max_speed = max_speed
         self.now_ns = 0
         self._wall0: float | None = None

@@ -21,6 +21,34 @@ participant announces itself (its clock's stamp, 0) on a wall-clock timer once
 each of its inputs is matched with a publisher, so the clock never starts into
 a graph that would lose first messages (a writer matched with the recorder
 alone is not enough: the reader's side is what counts).
+
+Composed processes
+------------------
+
+In a lockstep run every node would otherwise subscribe to ``/clock`` (rclpy's
+time source), every plant to ``/lockstep/step``, and every participant would
+send its own acknowledgement: with 49 quadcopters that is 105 ``/clock``
+samples, 49 step samples and 105 acknowledgements per 10 ms step, each one a
+DDS delivery and a Python callback, and the monitor's share of it is serial.
+A container (:mod:`qf_bringup.container`) gives its nodes one
+:class:`ProcessLockstep` instead:
+
+- one ``/clock`` subscription drives the sim clock of every node of the process
+  (the first node's time source; the others' clocks are attached to it);
+- one ``/lockstep/step`` subscription calls each plant's step handler in the
+  order the plants were built, each after taking what waits on the plant's
+  inputs (its control): alone, a plant takes its control before the step
+  because rclpy handles one node's ready subscriptions in creation order, but
+  the shared subscription belongs to one node and rclpy's executor visits
+  nodes in no set order;
+- one acknowledgement per phase and process, sent when the last member of the
+  phase has acknowledged: it names the first member in ``node`` and the others
+  in ``nodes``. It still goes out after everything of the step was published.
+
+Nodes keep their names, parameters (``use_sim_time`` stays true) and topics;
+announcements before the first step stay per node. A node started alone (one
+process per node, ``ros2 run``) has no :class:`ProcessLockstep` and does all
+of this itself.
 """
 
 from __future__ import annotations
@@ -29,10 +57,12 @@ from collections.abc import Callable
 from typing import Any, Final
 
 from builtin_interfaces.msg import Time
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock, ClockType, ROSClock
 from rclpy.node import Node
+from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
+from rosgraph_msgs.msg import Clock as ClockMessage
 
 from qf_common.inbox import Handler, StepInbox
 from qf_interfaces.msg import LockstepAck
@@ -60,17 +90,44 @@ def time_of(ns: int) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def shared_lockstep(node: Node) -> ProcessLockstep | None:
+    """The :class:`ProcessLockstep` of ``node``'s process,
+    if a container gave it one (:class:`qf_common.node_clock.HostClockNode`)."""
+    return getattr(node, "process_lockstep", None)
+
+
+def subscribe_steps(node: Node, handler: Callable[[ClockMessage], None],
+                    inputs: list[Subscription]) -> None:
+    """Call ``handler`` with each ``/lockstep/step`` message (a plant integrates).
+
+    :param inputs: subscriptions whose waiting messages are handled before the step
+        (created before this call, so a node alone handles them first anyway).
+    """
+    shared = shared_lockstep(node)
+    if shared is not None:
+        shared.subscribe_steps(node, handler, inputs)
+    else:
+        node.create_subscription(ClockMessage, STEP_TOPIC, handler, LOCKSTEP_QOS)
+
+
 class LockstepParticipant:
     """Announce a node to the lockstep clock and acknowledge its steps.
 
     :param node: the participant.
     :param inputs: subscriptions that must be matched with a publisher before the
         node announces itself (the inputs whose first message it may not miss).
+    :param phase: ``step`` for a plant (it acknowledges ``/lockstep/step``), ``tick``
+        for agents and stations (``/clock``); in a composed process the phase's
+        acknowledgements go out as one (:class:`ProcessLockstep`).
     """
 
-    def __init__(self, node: Node, inputs: list[Subscription]) -> None:
+    def __init__(self, node: Node, inputs: list[Subscription], phase: str = "tick") -> None:
         self._node = node
         self._name = node.get_fully_qualified_name()
+        self._phase = phase
+        self._shared = shared_lockstep(node)
+        if self._shared is not None:
+            self._shared.join(node, phase)
         self._pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
         self._inputs = inputs
         self._acked = False
@@ -80,7 +137,10 @@ class LockstepParticipant:
 
     def ack(self, stamp: Time) -> None:
         """Step ``stamp`` is done: everything of it has been published."""
-        self._pub.publish(LockstepAck(node=self._name, stamp=stamp))
+        if self._shared is not None:
+            self._shared.ack(self._name, self._phase, stamp)
+        else:
+            self._pub.publish(LockstepAck(node=self._name, stamp=stamp))
         if not self._acked:
             self._acked = True
             self._announcer.cancel()
@@ -153,3 +213,70 @@ class NodeInputs:
     def _ack(self) -> None:
         assert self._participant is not None
         self._participant.ack(self._node.get_clock().now().to_msg())
+
+
+class ProcessLockstep:
+    """One ``/clock`` subscription, one step subscription and batched acknowledgements."""
+
+    def __init__(self) -> None:
+        self._clock_host: Node | None = None
+        self._step_sub: Subscription | None = None
+        self._step_handlers: list[tuple[Callable[[ClockMessage], None], list[Subscription]]] = []
+        self._ack_pub: Publisher | None = None
+        self._members: dict[str, list[str]] = {}  # phase -> participant names, in join order
+        self._pending: dict[tuple[str, int], set[str]] = {}  # (phase, stamp) -> acknowledged
+
+    def share_clock(self, node: Node) -> None:
+        """Drive ``node``'s sim clock from the process's one ``/clock`` subscription.
+
+        The first sim-time node keeps its time source's subscription; every later
+        one drops its own and has its clock attached to that time source (rclpy has
+        no public accessor for a node's time source, hence ``_time_source``).
+        """
+        if not node.get_parameter("use_sim_time").value:
+            return
+        if self._clock_host is None:
+            self._clock_host = node
+            return
+        node._time_source.detach_node()  # destroys its /clock subscription
+        clock = Node.get_clock(node)  # the node's own ROS clock, not a host's offset view
+        assert isinstance(clock, ROSClock)
+        self._clock_host._time_source.attach_clock(clock)
+
+    def subscribe_steps(self, node: Node, handler: Callable[[ClockMessage], None],
+                        inputs: list[Subscription]) -> None:
+        """Call ``handler`` with every ``/lockstep/step`` message, after earlier handlers
+        and after the callbacks of every message waiting on ``inputs``."""
+        self._step_handlers.append((handler, inputs))
+        if self._step_sub is None:
+            self._step_sub = node.create_subscription(ClockMessage, STEP_TOPIC, self._on_step,
+                                                      LOCKSTEP_QOS)
+
+    def join(self, node: Node, phase: str) -> None:
+        """``node`` acknowledges ``phase`` (``step`` or ``tick``) through :meth:`ack`."""
+        self._members.setdefault(phase, []).append(node.get_fully_qualified_name())
+        if self._ack_pub is None:
+            self._ack_pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
+
+    def ack(self, name: str, phase: str, stamp: Time) -> None:
+        """``name`` is done with ``phase`` of step ``stamp``; the last member sends for all."""
+        stamp_ns = nanoseconds(stamp)
+        done = self._pending.setdefault((phase, stamp_ns), set())
+        done.add(name)
+        members = self._members[phase]
+        if len(done) < len(members):
+            return
+        assert self._ack_pub is not None
+        first, *rest = members
+        self._ack_pub.publish(LockstepAck(node=first, nodes=rest, stamp=stamp))
+        # a repeated step (the clock resends) is acknowledged again by all members
+        for key in [k for k in self._pending if k[0] == phase and k[1] <= stamp_ns]:
+            del self._pending[key]
+
+    def _on_step(self, msg: ClockMessage) -> None:
+        for handler, inputs in self._step_handlers:
+            for sub in inputs:
+                with sub.handle:
+                    while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                        sub.callback(taken[0])
+            handler(msg)

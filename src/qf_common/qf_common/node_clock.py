@@ -14,10 +14,11 @@ from __future__ import annotations
 from typing import Any
 
 from rclpy.clock import Clock
-from rclpy.node import Node
 from rclpy.time import Time
 
 from .clock_offset import own_offset
+from .lean_node import LeanNode
+from .lockstep import ProcessLockstep
 
 
 class OffsetClock:
@@ -34,15 +35,22 @@ class OffsetClock:
         return getattr(self._clock, name)
 
 
-class HostClockNode(Node):
+class HostClockNode(LeanNode):
     """A node on the host's clock: the machine's, plus the host's offset when one is set.
 
+    :param process_lockstep: what the nodes of a composed process share in lockstep
+        (:class:`qf_common.lockstep.ProcessLockstep`): the node's sim clock follows the
+        process's one ``/clock`` subscription. None for a node alone in its process.
     :raises ValueError: when the offset variable is not a number of seconds in range.
     """
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, process_lockstep: ProcessLockstep | None = None,
+                 **kwargs: Any) -> None:
         offset = own_offset()  # a bad value is refused before the node exists
         super().__init__(*args, **kwargs)
+        self.process_lockstep = process_lockstep
+        if process_lockstep is not None:
+            process_lockstep.share_clock(self)
         self._host_clock = (OffsetClock(super().get_clock(), round(offset * 1e9))
                             if offset else None)
         if offset:

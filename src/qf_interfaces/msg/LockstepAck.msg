@@ -8,3 +8,6 @@
 string node
 # the step finished: its tick t_k [s; sim time, /clock]
 builtin_interfaces/Time stamp
+# further participants of the same process done with the same step: a composed
+# process acknowledges each phase once for all its nodes
+string[] nodes
