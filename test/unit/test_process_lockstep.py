@@ -1,0 +1,163 @@
+"""What the lockstep nodes of one composed process share (``qf_common.lockstep.ProcessLockstep``).
+
+Real rclpy nodes in a private ``Context`` on a private domain (:data:`DOMAIN_ID`,
+outside the range ``run_mission.py`` picks from); the tests wait on conditions
+with timeouts.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from qf_bringup import processes as proc
+from qf_bringup.lockstep import expected_subscribers
+from qf_ground_station.planner import load_mission
+
+ROOT = Path(__file__).resolve().parents[2]
+DOMAIN_ID = 103
+"""Private ROS domain of the test (run_mission.py picks 1-100)."""
+TIMEOUT = 15.0
+"""Longest wait for discovery or delivery [s]."""
+
+
+def test_a_composed_process_subscribes_to_the_clock_and_the_steps_once() -> None:
+    mission_file = ROOT / "missions" / "test_two_formations.yaml"
+    nodes = proc.mission_nodes(load_mission(mission_file), mission_file, Path("/tmp/bag"),
+                               lockstep=True)
+    groups = [p.nodes for p in proc.group_processes(nodes, "per-formation", 2)]
+    expected = expected_subscribers(nodes, groups)
+    # recorder, two stations, two containers of a formation's plants and agents
+    assert len(groups) == 5
+    assert expected["/clock"] == 5
+    assert expected["/lockstep/step"] == 2
+    assert expected_subscribers(nodes)["/clock"] == len(nodes)  # one process per node
+
+
+@pytest.fixture
+def graph() -> Iterator[dict[str, Any]]:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    executor = SingleThreadedExecutor(context=context)
+    made: list[Any] = []
+    try:
+        yield {"context": context, "executor": executor, "nodes": made}
+    finally:
+        for node in made:
+            node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+
+
+def node(graph: dict[str, Any], name: str, sim_time: bool = True, **kwargs: Any) -> Any:
+    from rclpy.parameter import Parameter
+
+    from qf_common.node_clock import HostClockNode
+
+    made = HostClockNode(name, context=graph["context"],
+                         parameter_overrides=[Parameter("use_sim_time", value=sim_time)],
+                         **kwargs)
+    graph["nodes"].append(made)
+    return made
+
+
+def spin_until(executor: Any, done: Callable[[], bool]) -> None:
+    deadline = time.monotonic() + TIMEOUT
+    while not done():
+        assert time.monotonic() < deadline, "timed out"
+        executor.spin_once(timeout_sec=0.05)
+
+
+def clock_subscriptions(n: Any) -> int:
+    return sum(s.topic_name == "/clock" for s in n.subscriptions)
+
+
+def test_one_clock_subscription_drives_every_node_of_the_process(graph: dict[str, Any]) -> None:
+    from rosgraph_msgs.msg import Clock
+
+    from qf_common.lockstep import LOCKSTEP_QOS, ProcessLockstep, time_of
+
+    shared = ProcessLockstep()
+    first, second = (node(graph, n, process_lockstep=shared) for n in ("first", "second"))
+    alone = node(graph, "alone")
+    assert (clock_subscriptions(first), clock_subscriptions(second)) == (1, 0)
+    assert clock_subscriptions(alone) == 1 and second.get_parameter("use_sim_time").value
+    clock = node(graph, "clock", sim_time=False)
+    pub = clock.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+    for n in graph["nodes"]:
+        graph["executor"].add_node(n)
+    spin_until(graph["executor"], lambda: pub.get_subscription_count() == 2)
+    stamp = 1_230_000_000
+
+    def arrived() -> bool:
+        pub.publish(Clock(clock=time_of(stamp)))
+        return all(n.get_clock().now().nanoseconds == stamp for n in (first, second, alone))
+
+    spin_until(graph["executor"], arrived)
+
+
+def test_a_phase_is_acknowledged_once_when_every_member_is_done(graph: dict[str, Any]) -> None:
+    from qf_common.lockstep import (
+        ACK_TOPIC,
+        LOCKSTEP_QOS,
+        LockstepParticipant,
+        ProcessLockstep,
+        time_of,
+    )
+    from qf_interfaces.msg import LockstepAck
+
+    shared = ProcessLockstep()
+    plants = [LockstepParticipant(node(graph, f"plant{i}", process_lockstep=shared), [],
+                                  phase="step") for i in (1, 2)]
+    agent = LockstepParticipant(node(graph, "agent", process_lockstep=shared), [])
+    heard: list[LockstepAck] = []
+    clock = node(graph, "clock", sim_time=False)
+    sub = clock.create_subscription(LockstepAck, ACK_TOPIC, heard.append, LOCKSTEP_QOS)
+    for n in graph["nodes"]:
+        graph["executor"].add_node(n)
+    # one publisher per participant for its announcements, one for the process
+    spin_until(graph["executor"], lambda: sub.get_publisher_count() == 4)
+    step = time_of(10_000_000)
+    plants[0].ack(step)
+    agent.ack(step)  # the tick phase has one member: done at once
+    plants[1].ack(step)  # the last plant sends for both
+    spin_until(graph["executor"], lambda: sum(m.stamp == step for m in heard) == 2)
+    acks = sorted((m.node, list(m.nodes)) for m in heard if m.stamp == step)
+    assert acks == [("/agent", []), ("/plant1", ["/plant2"])]
+
+
+def test_each_plant_takes_its_waiting_control_before_the_step(graph: dict[str, Any]) -> None:
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    from qf_common.lockstep import LOCKSTEP_QOS, STEP_TOPIC, ProcessLockstep, subscribe_steps
+
+    shared = ProcessLockstep()
+    seen: list[str] = []
+    plants = [node(graph, f"plant{i}", process_lockstep=shared) for i in (1, 2)]
+    for i, plant in enumerate(plants, start=1):
+        control = plant.create_subscription(String, f"/control{i}",
+                                            lambda m: seen.append(m.data), LOCKSTEP_QOS)
+        subscribe_steps(plant, lambda m, i=i: seen.append(f"step{i}"), [control])
+    talker = node(graph, "talker", sim_time=False)
+    controls = [talker.create_publisher(String, f"/control{i}", LOCKSTEP_QOS) for i in (1, 2)]
+    step = talker.create_publisher(Clock, STEP_TOPIC, LOCKSTEP_QOS)
+    spin_until(graph["executor"], lambda: all(
+        p.get_subscription_count() == 1 for p in (*controls, step)))
+    for i, pub in enumerate(controls, start=1):
+        pub.publish(String(data=f"control{i}"))
+    time.sleep(0.2)  # delivered to the readers' queues, not taken: nothing spins yet
+    step.publish(Clock())
+    # only the node that hosts the step subscription spins: the second plant's control
+    # is taken by the step itself, before its handler
+    graph["executor"].add_node(plants[0])
+    spin_until(graph["executor"], lambda: "step2" in seen)
+    assert seen == ["control1", "step1", "control2", "step2"]
