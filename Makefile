@@ -29,15 +29,15 @@ test-unit: setup
 test-integration: setup
 	@source tools/qf_env.sh && python -m pytest test/integration -q
 
-# The 49-quadcopter lockstep fleet (opt-in: minutes of CPU, docs/performance.md).
+# The 49-quadcopter lockstep fleet alone, printing its real-time factor (QF_LONG=1: whole plan).
 test-fleet: setup
-	@source tools/qf_env.sh && QF_FLEET_TEST=1 python -m pytest test/integration/test_fleet_lockstep.py -q -s
+	@source tools/qf_env.sh && python -m pytest test/integration/test_fleet_lockstep.py -q -s
 
-# The opt-in graph tests too (long on 2 cores): the chaos run, the 49-quadcopter fleet,
+# The opt-in graph tests too (long on 2 cores): the chaos run, the 49-quadcopter fleet's whole plan,
 # the lockstep determinism runs, formation 1, live add/remove, the multi-host end state
 # and skew, and 20 interrupted runs.
 test-long: setup
-	@source tools/qf_env.sh && QF_CHAOS=1 QF_FLEET_TEST=1 QF_LONG=1 QF_INTERRUPT_RUNS=20 \
+	@source tools/qf_env.sh && QF_CHAOS=1 QF_LONG=1 QF_INTERRUPT_RUNS=20 \
 	  python -m pytest test -q
 
 lint: setup

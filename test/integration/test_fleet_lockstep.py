@@ -1,14 +1,12 @@
 """A generated fleet of 49 quadcopters (7 formations of 7) flown in lockstep.
 
-The fleet Crazyswarm flew, from ``make_mission.py --plan short`` (join, one
-climbing leg, hover: 27 s of mission time), in the lockstep default layout
-(``--layout auto``: per-formation). Lockstep makes the outcome independent of
-the machine's load; the real-time factor is printed, not asserted.
-
-Opt-in (``QF_FLEET_TEST=1``, or ``make test-fleet``): 30 s of sim time for 49
-quadcopters costs roughly 7 times the paper scenario's 5 CPU seconds per sim
-second, several minutes on a quiet 2-core machine and far more on a shared one
-(docs/performance.md, "Large fleets in lockstep"), too long for ``make test``.
+The fleet Crazyswarm flew, from ``make_mission.py --plan short``, in the
+lockstep default layout (``--layout auto``: per-formation), for the plan's
+12 s join: every quadcopter flies from its start to its slot. Lockstep makes
+the outcome independent of the machine's load; the real-time factor is
+printed, not asserted (about 0.12 on a quiet 2-core machine: some 2 minutes of
+``make test``). ``QF_LONG=1`` flies the whole 27 s plan (join, a climbing leg,
+hover).
 """
 
 from __future__ import annotations
@@ -25,12 +23,9 @@ from qf_bringup.processes import DEFAULT_LAYOUTS
 
 from .conftest import ROOT, fly
 
-pytestmark = pytest.mark.skipif(os.environ.get("QF_FLEET_TEST") != "1",
-                                reason="49-quadcopter lockstep fleet: QF_FLEET_TEST=1 "
-                                       "(make test-fleet); minutes of CPU")
-
 FORMATIONS, AGENTS = 7, 7
-TOLERANCE = 0.5  # [m] from the slot at the end, after the 10 s hover
+TOLERANCE = 0.5  # [m] from the slot at the end: of the join (0.07 m measured), or the hover
+DURATION = None if os.environ.get("QF_LONG") == "1" else "12"  # [s] of mission: the join
 CONTROL_RATE = 100.0  # [Hz] one control per lockstep step
 
 
@@ -41,7 +36,7 @@ def test_a_generated_fleet_of_49_quadcopters_flies_in_lockstep(tmp_path: Path) -
                     "--name", "ci_fleet_7x7", "--out", str(mission)],
                    check=True, capture_output=True, timeout=120)
     run = fly(str(mission), tmp_path, "--clock", "lockstep", "--tolerance", str(TOLERANCE),
-              timeout=7200)
+              *(("--duration", DURATION) if DURATION else ()), timeout=3600)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert "declared dead" not in run.stdout, run.stdout[-3000:]
     data = json.loads((run.bag / "summary.json").read_text())
@@ -55,5 +50,6 @@ def test_a_generated_fleet_of_49_quadcopters_flies_in_lockstep(tmp_path: Path) -
         assert quad["missed_control_periods"] == 0, quad
     rtf = float(data["real_time_factor"])
     assert rtf > 0
-    print(f"\n49-quadcopter lockstep fleet: real-time factor x{rtf:.3f}, worst final "
+    print(f"\n49-quadcopter lockstep fleet ({DURATION or 'whole plan'} s): real-time factor "
+          f"x{rtf:.3f}, worst final "
           f"error {worst['final_formation_error']:.3f} m (quad{worst['agent']})")

@@ -3,7 +3,7 @@
 A lockstep run's trajectories depend on the mission only: not on the run, the
 process layout or the machine's load. A dead participant costs the run one
 ``--lockstep-timeout`` and never stalls it. The benchmark test prints the
-real-time factors (not asserted).
+real-time factors (not asserted). The killed-station run is opt-in (``QF_LONG=1``).
 """
 
 from __future__ import annotations
@@ -20,8 +20,6 @@ from qf_analysis.loading import load_run
 from qf_bag.columns import read_columns
 
 from .conftest import ROOT, FlownMission, fly, long_test
-
-pytestmark = long_test
 
 SHORT = "test_formation1_short.yaml"
 SHORT_DURATION = "4"  # [s] of mission time
@@ -117,6 +115,7 @@ def test_a_cpu_hog_beside_the_run_does_not_change_the_trajectories(
     assert worst <= SAME
 
 
+@long_test  # the crash tests cover a killed station in make test
 def test_a_killed_station_does_not_stall_the_run_and_its_peer_takes_over(
         tmp_path: Path) -> None:
     text = (ROOT / "missions" / "test_two_formations.yaml").read_text()
