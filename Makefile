@@ -34,7 +34,7 @@ test-fleet: setup
 	@source tools/qf_env.sh && python -m pytest test/integration/test_fleet_lockstep.py -q -s
 
 # The opt-in graph tests too (long on 2 cores): the chaos run, the 49-quadcopter fleet's whole plan,
-# the lockstep determinism runs, formation 1, live add/remove, the multi-host end state
+# the lockstep run with a killed station, formation 1, live add/remove, the multi-host end state
 # and skew, and 20 interrupted runs.
 test-long: setup
 	@source tools/qf_env.sh && QF_CHAOS=1 QF_LONG=1 QF_INTERRUPT_RUNS=20 \
