@@ -1,4 +1,6 @@
-"""What the lockstep nodes of one composed process share (``qf_common.lockstep.ProcessLockstep``).
+"""What the nodes of one composed process share: lockstep plumbing, timer phases.
+
+``qf_common.lockstep.ProcessLockstep`` and ``qf_bringup.container.align_timers``.
 
 Real rclpy nodes in a private ``Context`` on a private domain (:data:`DOMAIN_ID`,
 outside the range ``run_mission.py`` picks from); the tests wait on conditions
@@ -161,3 +163,22 @@ def test_each_plant_takes_its_waiting_control_before_the_step(graph: dict[str, A
     graph["executor"].add_node(plants[0])
     spin_until(graph["executor"], lambda: "step2" in seen)
     assert seen == ["control1", "step1", "control2", "step2"]
+
+
+def test_a_containers_timers_are_put_in_phase(graph: dict[str, Any]) -> None:
+    from qf_bringup.container import align_timers
+
+    first = node(graph, "early", sim_time=False)
+    early = first.create_timer(1.0, lambda: None)
+    time.sleep(0.3)  # the second node is built 0.3 s later
+    late = node(graph, "late", sim_time=False).create_timer(1.0, lambda: None)
+    cancelled = first.create_timer(1.0, lambda: None)
+    cancelled.cancel()
+
+    def gap() -> float:
+        return abs(early.time_until_next_call() - late.time_until_next_call()) * 1e-9
+
+    assert gap() > 0.25
+    align_timers(graph["nodes"])
+    assert gap() < 0.1  # [s] the restarts are microseconds apart; 0.1 s for a loaded machine
+    assert cancelled.is_canceled()  # a cancelled timer stays cancelled
