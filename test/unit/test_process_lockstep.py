@@ -110,6 +110,7 @@ def test_a_phase_is_acknowledged_once_when_every_member_is_done(graph: dict[str,
     from qf_common.lockstep import (
         ACK_TOPIC,
         LOCKSTEP_QOS,
+        STEP_PHASE,
         LockstepParticipant,
         ProcessLockstep,
         time_of,
@@ -118,7 +119,7 @@ def test_a_phase_is_acknowledged_once_when_every_member_is_done(graph: dict[str,
 
     shared = ProcessLockstep()
     plants = [LockstepParticipant(node(graph, f"plant{i}", process_lockstep=shared), [],
-                                  phase="step") for i in (1, 2)]
+                                  phase=STEP_PHASE) for i in (1, 2)]
     agent = LockstepParticipant(node(graph, "agent", process_lockstep=shared), [])
     heard: list[LockstepAck] = []
     clock = node(graph, "clock", sim_time=False)

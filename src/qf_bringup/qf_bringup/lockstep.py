@@ -30,13 +30,11 @@ from collections.abc import Collection, Iterable
 from dataclasses import dataclass, field
 from typing import Final
 
-from qf_common.lockstep import STEP_TOPIC
+from qf_common.lockstep import STEP_PHASE, STEP_TOPIC, TICK_PHASE
 from qf_common.names import quad_namespace, quad_topic, station_status_topic
 
 from .processes import NodeSpec
 
-STEP_PHASE: Final = "step"  # /lockstep/step: the plants integrate
-TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
 PHASE_KINDS: Final = {STEP_PHASE: ("plant",), TICK_PHASE: ("agent", "ground_station")}
 PACE_WINDOW: Final = 50  # phases whose wall time sets the pace
 PACE_FACTOR: Final = 50.0  # a live participant is dead after this many typical phases

@@ -72,6 +72,8 @@ STEP: Final = 0.01
 STEP_NS: Final = 10_000_000
 ACK_TOPIC: Final = "/lockstep/ack"
 STEP_TOPIC: Final = "/lockstep/step"
+STEP_PHASE: Final = "step"  # /lockstep/step: the plants integrate
+TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
 ANNOUNCE_PERIOD: Final = 0.2  # [s; wall] between two announcements before the first step
 UNMATCHED_WARN_AFTER: Final = 150  # periods (30 s) until unmatched inputs are logged
 LOCKSTEP_QOS: Final = QoSProfile(
@@ -116,12 +118,12 @@ class LockstepParticipant:
     :param node: the participant.
     :param inputs: subscriptions that must be matched with a publisher before the
         node announces itself (the inputs whose first message it may not miss).
-    :param phase: ``step`` for a plant (it acknowledges ``/lockstep/step``), ``tick``
-        for agents and stations (``/clock``); in a composed process the phase's
-        acknowledgements go out as one (:class:`ProcessLockstep`).
+    :param phase: :data:`STEP_PHASE` for a plant (it acknowledges ``/lockstep/step``),
+        :data:`TICK_PHASE` for agents and stations (``/clock``); in a composed process
+        the phase's acknowledgements go out as one (:class:`ProcessLockstep`).
     """
 
-    def __init__(self, node: Node, inputs: list[Subscription], phase: str = "tick") -> None:
+    def __init__(self, node: Node, inputs: list[Subscription], phase: str = TICK_PHASE) -> None:
         self._node = node
         self._name = node.get_fully_qualified_name()
         self._phase = phase
@@ -253,7 +255,8 @@ class ProcessLockstep:
                                                       LOCKSTEP_QOS)
 
     def join(self, node: Node, phase: str) -> None:
-        """``node`` acknowledges ``phase`` (``step`` or ``tick``) through :meth:`ack`."""
+        """``node`` acknowledges ``phase`` (:data:`STEP_PHASE` or :data:`TICK_PHASE`)
+        through :meth:`ack`."""
         self._members.setdefault(phase, []).append(node.get_fully_qualified_name())
         if self._ack_pub is None:
             self._ack_pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)

@@ -28,7 +28,7 @@ from rosgraph_msgs.msg import Clock
 from qf_common.checks import all_finite
 from qf_common.geofence import fence_from_parameters
 from qf_common.lifecycle import run_node
-from qf_common.lockstep import LockstepParticipant, nanoseconds, subscribe_steps
+from qf_common.lockstep import STEP_PHASE, LockstepParticipant, nanoseconds, subscribe_steps
 from qf_common.names import quad_topic
 from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
@@ -85,7 +85,7 @@ class PlantNode(HostClockNode):
         )
         if s.lockstep:
             self._state_ns = 0  # the model's time [ns; sim time]
-            self._participant = LockstepParticipant(self, [control_sub], phase="step")
+            self._participant = LockstepParticipant(self, [control_sub], phase=STEP_PHASE)
             subscribe_steps(self, self._on_step, [control_sub])
         else:
             self.create_timer(1.0 / float(rate), self._tick)
