@@ -7,6 +7,7 @@ starts and stops the nodes.
 
 from __future__ import annotations
 
+import atexit
 import json
 import math
 import os
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from qf_agent.settings import AgentSettings
+from qf_common.bootstrap import ignore_stop_signals
 from qf_common.lockstep import STEP_NS
 from qf_common.signing import write_run_keys
 from qf_common.stamps import seconds
@@ -54,6 +56,7 @@ class StopRequest:
     def install(self) -> None:
         for signum in (signal.SIGINT, signal.SIGTERM):
             signal.signal(signum, self._on_signal)
+        atexit.register(ignore_stop_signals)  # a late second Ctrl-C must not kill the exit
 
     def _on_signal(self, signum: int, frame: object) -> None:
         if self.signum is None:

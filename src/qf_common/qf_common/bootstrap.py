@@ -11,6 +11,7 @@ of with a KeyboardInterrupt traceback; once rclpy is up, the node's own
 
 from __future__ import annotations
 
+import atexit
 import runpy
 import signal
 import sys
@@ -31,9 +32,20 @@ def exit_quietly_on_stop_signals() -> None:
     python-control: seconds on a loaded machine) would otherwise print a
     KeyboardInterrupt traceback and end with code 1. This module imports
     nothing but the standard library, so it can run first.
+
+    At exit the signals are ignored: Python's finalization puts the default
+    actions back, so a second Ctrl-C in the last tenths of a second would kill
+    the exiting process (exit code -2, not 130) after it had stopped cleanly.
     """
     for signum in STOP_SIGNALS:
         signal.signal(signum, _exit_quietly)
+    atexit.register(ignore_stop_signals)
+
+
+def ignore_stop_signals() -> None:
+    """Ignore SIGINT and SIGTERM from now on: the process has stopped and only exits."""
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
 
 
 def main() -> None:
