@@ -4,7 +4,7 @@
 
 ``SPEC.json`` is written by ``run_mission.py`` for composed layouts::
 
-    {"executor": "single",
+    {"executor": "lean",
      "nodes": [{"kind": "plant", "namespace": "/formation1/quad1",
                 "parameters": {"formation": 1, "agent": 1, ...}}, ...]}
 
@@ -33,6 +33,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from qf_common.executor import LeanExecutor
 from qf_common.lifecycle import exit_quietly_on_stop_signals, leave_stop_signals_to_rclpy
 from qf_common.lockstep import ProcessLockstep
 from qf_common.node_clock import HostClockNode
@@ -45,8 +46,10 @@ NODE_CLASSES: dict[str, str] = {
 }
 """Node kind -> ``module:Class``; each class takes rclpy ``Node`` keyword arguments."""
 
-EXECUTORS = ("single", "events")
-"""``single``: rclpy's SingleThreadedExecutor; ``events``: rclpy.experimental.EventsExecutor."""
+EXECUTORS = ("lean", "single", "events")
+"""``lean``: :class:`qf_common.executor.LeanExecutor`, rclpy's single-threaded order without
+its per-wake Python overhead; ``single``: rclpy's SingleThreadedExecutor; ``events``:
+rclpy.experimental.EventsExecutor."""
 
 
 class SpecError(ValueError):
@@ -80,7 +83,7 @@ def parse_spec(raw: object) -> ContainerSpec:
     """
     if not isinstance(raw, dict):
         raise SpecError(f"spec: expected a mapping, found {type(raw).__name__}")
-    executor = raw.get("executor", "single")
+    executor = raw.get("executor", "lean")
     if executor not in EXECUTORS:
         raise SpecError(f"spec.executor: expected one of {', '.join(EXECUTORS)}, "
                         f"found {executor!r}")
@@ -120,6 +123,8 @@ def node_class(kind: str) -> NodeFactory:
 def make_executor(kind: str) -> Executor:
     if kind == "events":
         return EventsExecutor()
+    if kind == "lean":
+        return LeanExecutor()
     return SingleThreadedExecutor()
 
 

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.executors import SingleThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from qf_common.executor import LeanExecutor
 from qf_common.lean_node import LeanNode
 from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, STEP_TOPIC, nanoseconds, time_of
 from qf_common.names import (
@@ -66,7 +66,7 @@ class MissionMonitor(LeanNode):
         self._handled = 0  # callbacks run so far (drain() stops when none is ready)
         # one executor for the node's life: rclpy.spin_once adds and removes the node
         # at every call, which rebuilds the wait set (too slow for a clock's barrier)
-        self._executor = SingleThreadedExecutor()
+        self._executor = LeanExecutor()
         self._executor.add_node(self)
         if barrier is not None:
             self._clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)

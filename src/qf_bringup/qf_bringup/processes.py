@@ -101,7 +101,7 @@ class NodeProcess:
 
     label: str  # the node name, or container_<what it hosts>
     nodes: list[NodeSpec]
-    executor: str = "single"
+    executor: str = "lean"
     popen: subprocess.Popen[bytes] | None = field(default=None, repr=False)
     netns: str = ""  # the network namespace it runs in (:mod:`.netns`); "": this one
     host_env: dict[str, str] = field(default_factory=dict)  # set over the run's environment
@@ -285,7 +285,7 @@ def quad_nodes(mission: Mission, formation: int, agent: int, offset: Sequence[fl
 
 
 def group_processes(nodes: list[NodeSpec], layout: str, cores: int,
-                    executor: str = "single") -> list[NodeProcess]:
+                    executor: str = "lean") -> list[NodeProcess]:
     """Group ``nodes`` into processes by ``layout`` (see :data:`LAYOUTS`).
 
     The recorder comes first, so it is started first and stopped last.

@@ -81,13 +81,13 @@ class Run:
     :param bag: the run's bag folder (created by the recorder).
     :param domain: the run's ``ROS_DOMAIN_ID``.
     :param layout: one of :data:`qf_bringup.processes.LAYOUTS`.
-    :param executor: executor of composed processes (``single`` or ``events``).
+    :param executor: executor of composed processes, one of :data:`.container.EXECUTORS`.
     :param clock: one of :data:`CLOCKS`.
     :param respawn_limit: respawns per process that dies unexpectedly (:mod:`.crashes`).
     """
 
     def __init__(self, mission: Mission, mission_file: Path, bag: Path, domain: int,
-                 layout: str = "per-node", executor: str = "single",
+                 layout: str = "per-node", executor: str = "lean",
                  clock: str = "wall", respawn_limit: int = DEFAULT_RESPAWN_LIMIT) -> None:
         self.mission, self.bag, self.layout, self.clock = mission, bag, layout, clock
         self.log_dir = bag.parent / f".{bag.name}.logs"

@@ -31,6 +31,7 @@ from qf_bag.recovery import recover_bag
 from qf_ground_station.planner import Mission, MissionError, load_mission
 
 from . import processes as proc
+from .container import EXECUTORS
 from .crashes import DEFAULT_RESPAWN_LIMIT
 from .monitor import MissionMonitor
 from .run import CLOCKS, LockstepClock, Run, StopRequest
@@ -73,9 +74,10 @@ def run_parser(description: str, root: Path) -> argparse.ArgumentParser:
                              + ", ".join(f"{layout} on the {clock} clock"
                                          for clock, layout in proc.DEFAULT_LAYOUTS.items())
                              + ", the measured best)")
-    parser.add_argument("--executor", choices=("single", "events"), default="single",
-                        help="executor of composed processes: rclpy's SingleThreadedExecutor "
-                             "or the experimental EventsExecutor (default single)")
+    parser.add_argument("--executor", choices=EXECUTORS, default="lean",
+                        help="executor of composed processes: lean (rclpy's single-threaded "
+                             "order without its per-wake overhead, default), rclpy's "
+                             "SingleThreadedExecutor, or the experimental EventsExecutor")
     parser.add_argument("--clock", choices=CLOCKS, default="wall",
                         help="wall: real time (default, what a field deployment runs); "
                              "lockstep: sim time over /clock, stepped by this script")

@@ -7,10 +7,11 @@ from collections.abc import Callable, Sequence
 from types import FrameType
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from .bootstrap import STOP_SIGNALS, exit_quietly_on_stop_signals
+from .executor import LeanExecutor
 
 __all__ = ["exit_quietly_on_stop_signals", "leave_stop_signals_to_rclpy", "run_node"]
 
@@ -36,8 +37,8 @@ def leave_stop_signals_to_rclpy() -> None:
         signal.signal(signum, _leave_to_rclpy)
 
 
-class _Executor(SingleThreadedExecutor):
-    """rclpy's executor, safe to collect when a stop signal cut its constructor short.
+class _Executor(LeanExecutor):
+    """The lean executor, safe to collect when a stop signal cut its constructor short.
 
     A SIGTERM while ``Executor.__init__`` runs leaves an object without
     ``_sigint_gc``, whose ``__del__`` then prints a traceback; the class default

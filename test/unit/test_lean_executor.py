@@ -1,0 +1,134 @@
+"""qf_common.executor.LeanExecutor: rclpy's callback order, services, fallback and shutdown.
+
+Real rclpy nodes in a private ``Context`` on a private domain (:data:`DOMAIN_ID`,
+outside the range ``run_mission.py`` picks from); waits are on conditions with
+timeouts, nothing is timed.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+DOMAIN_ID = 105
+"""Private ROS domain of the test (run_mission.py picks 1-100)."""
+TIMEOUT = 15.0
+"""Longest wait for discovery or delivery [s]."""
+
+
+@pytest.fixture
+def context() -> Iterator[Any]:
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def _until(condition: Callable[[], bool], spin: Callable[[], None]) -> None:
+    deadline = time.monotonic() + TIMEOUT
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        spin()
+
+
+def _callback_order(context: Any, executor_class: type) -> list[str]:
+    """Two nodes, each with two timers and a subscription, all ready for one wait."""
+    from std_msgs.msg import Int32
+
+    from qf_common.lean_node import LeanNode
+
+    log: list[str] = []
+    executor = executor_class(context=context)
+    source = LeanNode("source", context=context)
+    nodes = []
+    for name in ("a", "b"):
+        node = LeanNode(name, context=context)
+        node.create_subscription(Int32, f"/order_{name}", lambda m, n=name: log.append(
+            f"{n}.sub{m.data}"), 10)
+        for k in (1, 2):
+            node.create_timer(0.05, lambda n=name, k=k: log.append(f"{n}.timer{k}"),
+                              autostart=False)
+        nodes.append(node)
+        executor.add_node(node)
+    publishers = [source.create_publisher(Int32, f"/order_{n}", 10) for n in ("a", "b")]
+    _until(lambda: all(p.get_subscription_count() for p in publishers), lambda: time.sleep(0.05))
+    for publisher in publishers:
+        publisher.publish(Int32(data=7))
+    time.sleep(0.3)  # both samples delivered into the readers' queues
+    for node in nodes:
+        for timer in node.timers:
+            timer.reset()
+    time.sleep(0.2)  # every timer over its period
+    _until(lambda: len(log) >= 6, lambda: executor.spin_once(timeout_sec=0.0))
+    for node in [*nodes, source]:
+        node.destroy_node()
+    executor.shutdown()
+    return log[:6]
+
+
+def test_runs_ready_callbacks_in_rclpy_order(context: Any) -> None:
+    from rclpy.executors import SingleThreadedExecutor
+
+    from qf_common.executor import LeanExecutor
+
+    # node by node (in the executor's node order, a set in rclpy), in each node its
+    # timers in creation order, then its subscriptions
+    by_node = {"a": ["a.timer1", "a.timer2", "a.sub7"], "b": ["b.timer1", "b.timer2", "b.sub7"]}
+    allowed = [by_node["a"] + by_node["b"], by_node["b"] + by_node["a"]]
+    assert _callback_order(context, SingleThreadedExecutor) in allowed
+    assert _callback_order(context, LeanExecutor) in allowed
+
+
+def test_serves_parameters_and_hands_clients_to_rclpy(context: Any) -> None:
+    """A node's parameter services answer, and a node with a client still gets its reply."""
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.node import Node
+
+    from qf_common.executor import LeanExecutor
+
+    server = Node("server", context=context)
+    server.declare_parameter("formation_offset_x", 2.5)
+    client_node = Node("asker", context=context)
+    client = client_node.create_client(GetParameters, "/server/get_parameters")
+    executor = LeanExecutor(context=context)
+    executor.add_node(server)
+    executor.add_node(client_node)
+    try:
+        _until(client.service_is_ready, lambda: executor.spin_once(timeout_sec=0.05))
+        future = client.call_async(GetParameters.Request(names=["formation_offset_x"]))
+        executor.spin_until_future_complete(future, timeout_sec=TIMEOUT)
+        assert future.done()
+        assert future.result().values[0].double_value == pytest.approx(2.5, abs=0.0)
+    finally:
+        server.destroy_node()
+        client_node.destroy_node()
+        executor.shutdown()
+
+
+def test_spin_ends_when_the_context_shuts_down(context: Any) -> None:
+    import rclpy
+
+    from qf_common.executor import LeanExecutor
+    from qf_common.lean_node import LeanNode
+
+    node = LeanNode("spinner", context=context)
+    ticks: list[int] = []
+    node.create_timer(0.01, lambda: ticks.append(1))
+    executor = LeanExecutor(context=context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner.start()
+    _until(lambda: len(ticks) >= 3, lambda: time.sleep(0.01))
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    spinner.join(TIMEOUT)
+    assert not spinner.is_alive(), "spin() went on after the context shut down"
