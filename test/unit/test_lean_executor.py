@@ -116,6 +116,7 @@ def test_serves_parameters_and_hands_clients_to_rclpy(context: Any) -> None:
 
 def test_spin_ends_when_the_context_shuts_down(context: Any) -> None:
     import rclpy
+    from rclpy.executors import ExternalShutdownException
 
     from qf_common.executor import LeanExecutor
     from qf_common.lean_node import LeanNode
@@ -125,10 +126,20 @@ def test_spin_ends_when_the_context_shuts_down(context: Any) -> None:
     node.create_timer(0.01, lambda: ticks.append(1))
     executor = LeanExecutor(context=context)
     executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
+    ended: list[str] = []
+
+    def spin() -> None:
+        try:
+            executor.spin()
+        except ExternalShutdownException:  # as rclpy's executors end on it
+            ended.append("external shutdown")
+
+    spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     _until(lambda: len(ticks) >= 3, lambda: time.sleep(0.01))
-    node.destroy_node()
     rclpy.try_shutdown(context=context)
     spinner.join(TIMEOUT)
     assert not spinner.is_alive(), "spin() went on after the context shut down"
+    assert ended == ["external shutdown"]
+    executor.shutdown()
+    node.destroy_node()

@@ -11,11 +11,14 @@ scenario in lockstep), more than the control laws and the plant together.
 :class:`LeanExecutor` runs the same callbacks in the same order: after one
 wait, node by node in the executor's order of its nodes (rclpy's, a set), the
 node's ready timers in creation order, then its ready subscriptions in
-creation order (one message each), then its ready services. Lockstep relies on that order
-(:mod:`qf_common.lockstep`), so trajectories are the same as with rclpy's
-executor. What it does not do itself (clients, waitables, guard conditions
-of a node, tasks, coroutine callbacks) it hands to rclpy's own
-``spin_once``, so nothing is lost, only not sped up.
+creation order (one message each), then its ready services. Lockstep relies
+on that order (:mod:`qf_common.lockstep`), so trajectories are the same as
+with rclpy's executor. Its wait set is built with a few C calls per entity and
+destroyed before the callbacks run, while the context is held: a wait set
+kept across calls outlived the context at exit and crashed the interpreter.
+What it does not do itself (clients, waitables, guard conditions of a node,
+tasks, coroutine callbacks) it hands to rclpy's own ``spin_once``, so
+nothing is lost, only not sped up.
 """
 
 from __future__ import annotations
@@ -37,14 +40,10 @@ class LeanExecutor(SingleThreadedExecutor):
     ``spin``, ``spin_once``, ``add_node`` and ``shutdown`` behave as in rclpy.
     """
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self._wait_set: Any = None
-        self._wait_set_size: tuple[int, int, int] = (-1, -1, -1)
-
     def spin_once(self, timeout_sec: float | None = None) -> None:
         nodes = self.get_nodes()
-        if self._tasks or not all(_lean(node) for node in nodes):
+        pending = any(not task.done() for task, _, _ in self._tasks)  # rclpy drops done ones late
+        if pending or not all(_lean(node) for node in nodes):
             super().spin_once(timeout_sec)  # what only rclpy's machinery can run
             return
         with contextlib.suppress(ShutdownException):  # shut down while waiting: as rclpy
@@ -58,33 +57,31 @@ class LeanExecutor(SingleThreadedExecutor):
         context = self._context.handle
         if context is None:  # the context was shut down: nothing more runs
             raise ShutdownException()
-        with context:  # kept alive while the wait set points into it
-            if size != self._wait_set_size:  # entities come and go rarely: reuse the wait set
-                self._wait_set = _rclpy.WaitSet(size[0], 2, size[1], 0, size[2], 0,
-                                                context)
-                self._wait_set_size = size
-            wait_set = self._wait_set
-            wait_set.clear_entities()
-            for group in subscriptions:
-                for sub in group:
-                    wait_set.add_subscription(sub.handle)
-            for group in timers:
-                for timer in group:
-                    wait_set.add_timer(timer.handle)
-            for group in services:
-                for srv in group:
-                    wait_set.add_service(srv.handle)
-            wait_set.add_guard_condition(self._guard.handle)
-            wait_set.add_guard_condition(self._sigint_gc.handle)
-            timeout_ns = -1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9)
-            wait_set.wait(timeout_ns)
-            if self._is_shutdown:
-                raise ShutdownException()
-            if not self._context.ok():
-                raise ExternalShutdownException()
-            timers_ready = set(wait_set.get_ready_entities("timer"))
-            subs_ready = set(wait_set.get_ready_entities("subscription"))
-            services_ready = set(wait_set.get_ready_entities("service"))
+        with context:  # the context outlives the wait set, which is destroyed here
+            wait_set = _rclpy.WaitSet(size[0], 2, size[1], 0, size[2], 0, context)
+            try:
+                for group in subscriptions:
+                    for sub in group:
+                        wait_set.add_subscription(sub.handle)
+                for group in timers:
+                    for timer in group:
+                        wait_set.add_timer(timer.handle)
+                for group in services:
+                    for srv in group:
+                        wait_set.add_service(srv.handle)
+                wait_set.add_guard_condition(self._guard.handle)
+                wait_set.add_guard_condition(self._sigint_gc.handle)
+                wait_set.wait(-1 if timeout_sec is None or timeout_sec < 0
+                              else int(timeout_sec * 1e9))
+                if self._is_shutdown:
+                    raise ShutdownException()
+                if not self._context.ok():
+                    raise ExternalShutdownException()
+                timers_ready = set(wait_set.get_ready_entities("timer"))
+                subs_ready = set(wait_set.get_ready_entities("subscription"))
+                services_ready = set(wait_set.get_ready_entities("service"))
+            finally:
+                wait_set.destroy_when_not_in_use()
         for node_timers, node_subs, node_services in zip(timers, subscriptions, services):
             for timer in node_timers:
                 if timer.handle.pointer in timers_ready:
