@@ -6,7 +6,9 @@ run of seven quadcopters records some 700,000 odometry, control and status
 messages. :func:`read_columns` instead keeps the serialized bytes of a topic and
 walks the message definition once for a whole batch of messages: every field is
 located by offset arithmetic on numpy arrays (one offset per message), and only
-the fields asked for are gathered, one numpy array each.
+the fields asked for are gathered, one numpy array each. The serialized bytes
+come from :mod:`.mcap_scan` (one pass over the splits) when the bag is closed
+MCAP, and from rosbags' reader otherwise.
 
 CDR as rmw writes ROS 2 messages (XCDR1): a 4-byte encapsulation header (byte 1
 is 1 for little endian), then the fields in order, each primitive aligned to its
@@ -31,11 +33,13 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import Nodetype
 from rosbags.typesys.store import Typestore
 
 from .errors import BagError, BagTypeError
+from .mcap_scan import Messages, ScanError, scan_messages
 
 Column = npt.NDArray[Any]
 """One field over a topic's messages: (N,) numbers or strings (object), (N, L) for a
@@ -130,17 +134,43 @@ def read_columns(path: Path, select: Selector) -> BagColumns:
             elif c.topic in batches and batches[c.topic].msgtype != c.msgtype:
                 raise BagTypeError(f"{c.topic}: recorded as {batches[c.topic].msgtype} and "
                                    f"{c.msgtype}; expected one type per topic")
-        wanted = [c for c in reader.connections if c.topic in batches]
-        sink = {c.id: batches[c.topic] for c in wanted}
-        messages = reader.messages(connections=wanted) if wanted else ()  # []: all, to rosbags
-        try:
-            for connection, timestamp, data in messages:
-                sink[connection.id].add(timestamp, data)
-        except BagError:
-            raise
-        except Exception as error:  # rosbags raises several kinds for a broken bag
-            raise BagError(f"{path}: cannot read the bag: {error}") from error
+        scanned = _scan(path, batches) if batches else None
+        if scanned is not None:
+            for topic, (times, data) in scanned.items():
+                batches[topic].extend(times, data)
+        else:  # not plain MCAP splits, or not closed: rosbags reads what it can
+            wanted = [c for c in reader.connections if c.topic in batches]
+            sink = {c.id: batches[c.topic] for c in wanted}
+            messages = reader.messages(connections=wanted) if wanted else ()  # []: all
+            try:
+                for connection, timestamp, one in messages:
+                    sink[connection.id].add(timestamp, one)
+            except BagError:
+                raise
+            except Exception as error:  # rosbags raises several kinds for a broken bag
+                raise BagError(f"{path}: cannot read the bag: {error}") from error
         return BagColumns(counts, {topic: b.finish() for topic, b in batches.items()})
+
+
+def _scan(path: Path, batches: dict[str, _TopicBatches]) -> Messages | None:
+    """The wanted topics' messages by :func:`.mcap_scan.scan_messages`, each topic in
+    log-time order as rosbags gives them; ``None`` when the bag is not one it reads."""
+    try:
+        info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        files = [path / Path(name).name for name in info["relative_file_paths"]]
+        plain = (info.get("storage_identifier") == "mcap"
+                 and str(info.get("compression_mode", "") or "").lower() in ("", "none"))
+        scanned = scan_messages(files, set(batches)) if plain else None
+    except (OSError, KeyError, TypeError, yaml.YAMLError, ScanError):
+        return None
+    if scanned is None:
+        return None
+    for topic, (times, data) in scanned.items():
+        stamps = np.asarray(times, dtype=np.int64)
+        if np.any(np.diff(stamps) < 0):  # splits or chunks that overlap in time
+            order = np.argsort(stamps, kind="stable")
+            scanned[topic] = ([times[k] for k in order], [data[k] for k in order])
+    return scanned
 
 
 class _TopicBatches:
@@ -160,6 +190,14 @@ class _TopicBatches:
         self.times.append(timestamp_ns)
         self.data.append(data)
         if len(self.data) >= BATCH:
+            self._flush()
+
+    def extend(self, times: list[int], data: list[bytes]) -> None:
+        if self.data:
+            self._flush()
+        self.times.extend(times)
+        for start in range(0, len(data), BATCH):
+            self.data = data[start:start + BATCH]
             self._flush()
 
     def _flush(self) -> None:
