@@ -109,6 +109,17 @@ def test_a_split_never_closed_is_left_to_rosbags(
     assert with_scan == _outcome(bag)  # what rosbags makes of it, either way
 
 
+def test_a_damaged_chunk_is_refused_not_crashed_on(tmp_path: Path) -> None:
+    bag = _write(tmp_path / "bag", "zstd", splits=1)
+    (split,) = split_files(bag)
+    damaged = bytearray(split.read_bytes())
+    at = len(damaged) // 4  # inside the data section's chunks
+    damaged[at:at + 64] = bytes(64)  # a damaged disk block
+    split.write_bytes(bytes(damaged))
+    with pytest.raises(ScanError):
+        scan_messages([split], set(TOPICS))
+
+
 def test_a_file_that_is_not_mcap_is_refused(tmp_path: Path) -> None:
     other = tmp_path / "x.mcap"
     other.write_bytes(b"SQLite format 3\x00" + bytes(100))

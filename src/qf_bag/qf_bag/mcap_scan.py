@@ -14,7 +14,8 @@ MCAP (https://mcap.dev/spec): after the 8-byte magic, records of ``opcode``
 (0x04: id uint16, schema id uint16, topic string, ...), Message (0x05: channel
 id uint16, sequence uint32, log time uint64 [ns], publish time uint64, data to
 the end of the record), Chunk (0x06: start and end time, uncompressed size
-uint64, CRC uint32, compression string, records byte array), Data End (0x0F).
+uint64, CRC-32 of the uncompressed records or 0, compression string, records
+byte array), Data End (0x0F).
 Strings are a uint32 length and UTF-8 bytes. A channel's id is only valid in
 its own file.
 """
@@ -22,6 +23,7 @@ its own file.
 from __future__ import annotations
 
 import struct
+import zlib
 from collections.abc import Collection, Sequence
 from pathlib import Path
 
@@ -55,7 +57,13 @@ def scan_messages(files: Sequence[Path], topics: Collection[str]) -> Messages:
     """
     out: Messages = {topic: ([], []) for topic in topics}
     for file in files:
-        _scan_file(file.read_bytes(), out, str(file))
+        try:
+            _scan_file(file.read_bytes(), out, str(file))
+        except ScanError:
+            raise
+        except (struct.error, UnicodeDecodeError, ValueError, RuntimeError,
+                zstandard.ZstdError) as error:  # damaged content inside a record
+            raise ScanError(f"{file}: {error}") from error
     return out
 
 
@@ -98,7 +106,7 @@ def _records(buf: bytes, pos: int, end: int, out: Messages,
 
 def _chunk(buf: bytes, pos: int, stop: int, name: str) -> tuple[bytes, int, int]:
     """(records, 0, their length) of the chunk whose content is buf[pos:stop]."""
-    _, _, size, _, compression_length = _CHUNK.unpack_from(buf, pos)
+    _, _, size, crc, compression_length = _CHUNK.unpack_from(buf, pos)
     at = pos + _CHUNK.size
     compression = buf[at:at + compression_length].decode()
     at += compression_length
@@ -117,4 +125,6 @@ def _chunk(buf: bytes, pos: int, stop: int, name: str) -> tuple[bytes, int, int]
         raise ScanError(f"{name}: chunk compression {compression!r} unknown")
     if len(data) != size:
         raise ScanError(f"{name}: chunk of {len(data)} bytes, {size} announced")
+    if crc and zlib.crc32(data) != crc:  # 0: the writer did not compute it
+        raise ScanError(f"{name}: chunk at byte {pos - 9} fails its CRC")
     return data, 0, len(data)
