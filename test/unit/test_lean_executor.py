@@ -143,3 +143,25 @@ def test_spin_ends_when_the_context_shuts_down(context: Any) -> None:
     assert ended == ["external shutdown"]
     executor.shutdown()
     node.destroy_node()
+
+
+def test_a_coroutine_callback_is_refused_before_its_body_runs(context: Any) -> None:
+    from qf_common.executor import LeanExecutor
+    from qf_common.lean_node import LeanNode
+
+    node = LeanNode("async_timer", context=context)
+    ran: list[int] = []
+
+    async def tick() -> None:
+        ran.append(1)
+
+    node.create_timer(0.01, tick)
+    executor = LeanExecutor(context=context)
+    executor.add_node(node)
+    try:
+        with pytest.raises(TypeError, match="plain callbacks only"):
+            _until(lambda: False, lambda: executor.spin_once(timeout_sec=0.05))
+        assert ran == []
+    finally:
+        node.destroy_node()
+        executor.shutdown()

@@ -31,7 +31,7 @@ from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-__all__ = ["LeanExecutor"]
+__all__ = ["LeanExecutor", "take_and_run"]
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -88,7 +88,7 @@ class LeanExecutor(SingleThreadedExecutor):
                     _run_timer(timer)
             for sub in node_subs:
                 if sub.handle.pointer in subs_ready:
-                    _run_subscription(sub)
+                    take_and_run(sub)
             for srv in node_services:
                 if srv.handle.pointer in services_ready:
                     _run_service(srv)
@@ -100,10 +100,16 @@ def _lean(node: Any) -> bool:
                 or any(True for _ in node.guards))
 
 
-def _plain(callback: Any) -> Any:
-    if inspect.iscoroutinefunction(callback):
+def _plain(result: Any, callback: Any) -> Any:
+    """``result`` of ``callback``, refused when it is a coroutine (whose body has not run).
+
+    Checking what came back is an isinstance test; asking ``inspect`` about the
+    callback before every call was a measurable share of a container's time.
+    """
+    if inspect.iscoroutine(result):
+        result.close()
         raise TypeError(f"LeanExecutor runs plain callbacks only, not {callback!r}")
-    return callback
+    return result
 
 
 def _run_timer(timer: Any) -> None:
@@ -114,22 +120,26 @@ def _run_timer(timer: Any) -> None:
             timer.handle.call_timer()
     except InvalidHandle:  # destroyed by an earlier callback of this wake-up
         return
-    _plain(timer.callback)()
+    _plain(timer.callback(), timer.callback)
 
 
-def _run_subscription(sub: Any) -> None:
+def take_and_run(sub: Any) -> bool:
+    """Take one waiting message of the subscription ``sub`` and run its callback.
+
+    :return: whether there was a message (False also when ``sub`` was destroyed).
+    """
     try:
         with sub.handle:
             taken = sub.handle.take_message(sub.msg_type, sub.raw)
     except InvalidHandle:
-        return
+        return False
     if taken is None:
-        return
-    callback = _plain(sub.callback)
+        return False
     if sub._callback_type is sub.CallbackType.MessageOnly:
-        callback(taken[0])
+        _plain(sub.callback(taken[0]), sub.callback)
     else:
-        callback(*taken)
+        _plain(sub.callback(*taken), sub.callback)
+    return True
 
 
 def _run_service(srv: Any) -> None:
@@ -140,5 +150,5 @@ def _run_service(srv: Any) -> None:
         return
     if header is None:
         return
-    response = _plain(srv.callback)(request, srv.srv_type.Response())
+    response = _plain(srv.callback(request, srv.srv_type.Response()), srv.callback)
     srv.send_response(response, header)

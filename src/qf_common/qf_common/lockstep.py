@@ -64,6 +64,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMessage
 
+from qf_common.executor import take_and_run
 from qf_common.inbox import Handler, StepInbox
 from qf_interfaces.msg import LockstepAck
 
@@ -279,7 +280,6 @@ class ProcessLockstep:
     def _on_step(self, msg: ClockMessage) -> None:
         for handler, inputs in self._step_handlers:
             for sub in inputs:
-                with sub.handle:
-                    while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-                        sub.callback(taken[0])
+                while take_and_run(sub):  # every waiting message, as an executor would
+                    pass
             handler(msg)
