@@ -40,3 +40,24 @@ def test_probe_sees_a_python_handler() -> None:
     """The probe itself can fail: a handler left in place is not SIG_IGN."""
     setup = "signal.signal(signal.SIGINT, lambda *_: None)"
     assert _disposition_at_exit(setup) == "False False"
+
+
+def test_a_stop_signal_before_rclpy_ends_the_process_even_inside_a_handler() -> None:
+    """No exception that code (or a C extension's init) could catch and turn into a traceback."""
+    script = """
+import os, signal, sys, time
+from qf_common.bootstrap import exit_quietly_on_stop_signals
+exit_quietly_on_stop_signals()
+print("started", flush=True)
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(5)
+except BaseException as error:  # what an import machinery does with an exception
+    print("caught", type(error).__name__, flush=True)
+    sys.exit(1)
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=60)
+    assert done.returncode == 130, done.stderr
+    assert done.stdout.split() == ["started"]
+    assert "Traceback" not in done.stderr

@@ -12,6 +12,8 @@ of with a KeyboardInterrupt traceback; once rclpy is up, the node's own
 from __future__ import annotations
 
 import atexit
+import contextlib
+import os
 import runpy
 import signal
 import sys
@@ -21,8 +23,17 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 def _exit_quietly(signum: int, frame: FrameType | None) -> None:
-    """Before rclpy is up: end the process at once, with no traceback (exit 128 + signal)."""
-    raise SystemExit(128 + signum)
+    """Before rclpy is up: end the process at once, with no traceback (exit 128 + signal).
+
+    ``os._exit``, not ``SystemExit``: an exception raised while a C extension
+    initialises (rclpy's ``_rclpy_pybind11`` runs Python code as it loads) comes
+    back as "ImportError: initialization failed" with two tracebacks. Nothing
+    is open yet that needs closing; the output so far is flushed.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(128 + signum)
 
 
 def exit_quietly_on_stop_signals() -> None:
