@@ -14,6 +14,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AgentStatus.msg"
   "msg/GroundStationStatus.msg"
   "msg/LockstepAck.msg"
+  "msg/LockstepSubscribers.msg"
   "srv/Reconfigure.srv"
   "srv/Membership.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

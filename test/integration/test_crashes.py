@@ -30,7 +30,8 @@ ODOMETRY_TIMEOUT = 0.5  # [s] the agent's odometry_timeout
 HOLD_HEIGHT = 0.5  # [m] the held quadcopter stays this close to the height it held
 HOLD_DRIFT = 6.0  # [m] and drifts at most this far horizontally while it brakes
 BRAKED_SPEED = 0.2  # [m/s] horizontal speed 5 s into the hold
-FIRST_CONTROL = 0.5  # [N, rad/s²] |Υ| of the respawned agent's first control (bumpless: 0)
+FIRST_CONTROL = 0.05  # [N, rad/s²] |Υ| of the respawned agent's first control (bumpless: 0;
+# one control lost by the recorder shows as about 0.2)
 
 
 def stamp(msg: Any) -> float:

@@ -183,3 +183,45 @@ def test_a_containers_timers_are_put_in_phase(graph: dict[str, Any]) -> None:
     align_timers(graph["nodes"])
     assert gap() < 0.1  # [s] the restarts are microseconds apart; 0.1 s for a loaded machine
     assert cancelled.is_canceled()  # a cancelled timer stays cancelled
+
+
+def test_a_participant_announces_only_once_its_publishers_have_the_tables_subscribers(
+        graph: dict[str, Any]) -> None:
+    from std_msgs.msg import Empty
+
+    from qf_common.lockstep import (
+        ACK_TOPIC,
+        ANNOUNCE_PERIOD,
+        LOCKSTEP_QOS,
+        SUBSCRIBERS_QOS,
+        SUBSCRIBERS_TOPIC,
+        LockstepParticipant,
+    )
+    from qf_interfaces.msg import LockstepAck, LockstepSubscribers
+
+    talker = node(graph, "talker")
+    talker.create_publisher(Empty, "/talk", 10)
+    participant = LockstepParticipant(talker, [])
+    clock = node(graph, "clock", sim_time=False)
+    heard: list[LockstepAck] = []
+    clock.create_subscription(LockstepAck, ACK_TOPIC, heard.append, LOCKSTEP_QOS)
+    table = clock.create_publisher(LockstepSubscribers, SUBSCRIBERS_TOPIC, SUBSCRIBERS_QOS)
+    for n in graph["nodes"]:
+        graph["executor"].add_node(n)
+    spin_until(graph["executor"], lambda: table.get_subscription_count() == 1)
+    assert participant.unmatched() == [f"{SUBSCRIBERS_TOPIC} (no table yet)"]
+    table.publish(LockstepSubscribers(topics=["/talk", "/other"], counts=[2, 5]))
+    spin_until(graph["executor"], lambda: "(no table yet)" not in str(participant.unmatched()))
+    assert participant.unmatched() == ["/talk (0 of 2 subscriptions)"]
+    listeners = [node(graph, f"listener{i}", sim_time=False) for i in (1, 2)]
+    listeners[0].create_subscription(Empty, "/talk", lambda _: None, 10)
+    graph["executor"].add_node(listeners[0])
+    spin_until(graph["executor"], lambda: participant.unmatched() == [
+        "/talk (1 of 2 subscriptions)"])
+    until = time.monotonic() + 3 * ANNOUNCE_PERIOD  # a few announcement periods pass
+    spin_until(graph["executor"], lambda: time.monotonic() > until)
+    assert not heard  # announcements wait for the second subscriber
+    listeners[1].create_subscription(Empty, "/talk", lambda _: None, 10)
+    graph["executor"].add_node(listeners[1])
+    spin_until(graph["executor"], lambda: any(m.node == "/talker" for m in heard))
+    assert participant.unmatched() == []

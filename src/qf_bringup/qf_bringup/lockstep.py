@@ -152,32 +152,43 @@ def expected_subscribers(nodes: list[NodeSpec],
     """Topic -> how many subscribers it has once the graph is up (the recorder included).
 
     The clock starts only when every count is reached, so no first message of a
-    step is lost to a subscriber that was not matched yet.
+    step is lost to a subscriber that was not matched yet; participants announce
+    themselves only once their publishers reach these counts (the table on
+    ``/lockstep/subscribers``). Only the given nodes count, and the run's monitor:
+    after a crash the table is made again from the nodes still alive, so a
+    restarted node does not wait for a subscriber that is gone.
 
     :param processes: the nodes of each process; a process subscribes to ``/clock``
         and to the step topic once for all its nodes (:class:`qf_common.lockstep.ProcessLockstep`).
         None: one process per node.
     """
     quads = [n for n in nodes if n.kind == "agent"]
+    kinds = {(n.kind, n.formation, n.agent) for n in nodes}
+    recorder = int(any(n.kind == "recorder" for n in nodes))
+    monitor = 1  # the run's monitor: agents' and stations' status
 
     def listed(node: NodeSpec, name: str) -> list[object]:
         value = node.parameters.get(name, [])
         return list(value) if isinstance(value, list | tuple) else []
 
+    def alive(kind: str, formation: int, agent: int = 0) -> int:
+        return int((kind, formation, agent) in kinds)
+
     groups = processes if processes is not None else [[n] for n in nodes]
     expected: dict[str, int] = {"/clock": len(groups),
                                 STEP_TOPIC: sum(any(n.kind == "plant" for n in g) for g in groups)}
-    for a in quads:
-        f, i = a.formation, a.agent
-        expected[quad_topic(f, i, "odom")] = 2  # agent, recorder
-        expected[quad_topic(f, i, "control")] = 2  # plant, recorder
-        expected[quad_topic(f, i, "uplink")] = 2  # agent, recorder
+    for f, i in sorted({(n.formation, n.agent) for n in nodes if n.kind in ("plant", "agent")}):
+        expected[quad_topic(f, i, "odom")] = alive("agent", f, i) + recorder
+        expected[quad_topic(f, i, "control")] = alive("plant", f, i) + recorder
+        expected[quad_topic(f, i, "uplink")] = alive("agent", f, i) + recorder
         watchers = sum(quad_namespace(f, i) in listed(b, "watch_namespaces") for b in quads)
-        expected[quad_topic(f, i, "status")] = 3 + watchers  # recorder, monitor, station
+        expected[quad_topic(f, i, "status")] = (recorder + monitor + alive("ground_station", f)
+                                                + watchers)
         listeners = sum(i in listed(b, "relay_neighbours") for b in quads if b.formation == f)
-        expected[quad_topic(f, i, "relay")] = 1 + listeners
-    stations = [n for n in nodes if n.kind == "ground_station"]
-    for st in stations:
+        expected[quad_topic(f, i, "relay")] = recorder + listeners
+    for st in (n for n in nodes if n.kind == "ground_station"):
         peer = int(st.parameters.get("peer_formation", 0))  # type: ignore[call-overload]
-        expected[station_status_topic(st.formation)] = 2 + (1 if peer else 0)
+        expected[station_status_topic(st.formation)] = (recorder + monitor
+                                                        + (alive("ground_station", peer)
+                                                           if peer else 0))
     return expected

@@ -21,7 +21,15 @@ from std_msgs.msg import String
 
 from qf_common.executor import LeanExecutor
 from qf_common.lean_node import LeanNode
-from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, STEP_TOPIC, nanoseconds, time_of
+from qf_common.lockstep import (
+    ACK_TOPIC,
+    LOCKSTEP_QOS,
+    STEP_TOPIC,
+    SUBSCRIBERS_QOS,
+    SUBSCRIBERS_TOPIC,
+    nanoseconds,
+    time_of,
+)
 from qf_common.names import (
     FAULT_REQUEST_TOPIC,
     FAULT_RESULT_TOPIC,
@@ -30,7 +38,7 @@ from qf_common.names import (
 )
 from qf_common.qos import COMMAND_QOS, STATUS_QOS
 from qf_common.stamps import seconds
-from qf_interfaces.msg import AgentStatus, GroundStationStatus, LockstepAck
+from qf_interfaces.msg import AgentStatus, GroundStationStatus, LockstepAck, LockstepSubscribers
 from qf_interfaces.srv import Membership
 
 from .lockstep import Barrier
@@ -71,6 +79,8 @@ class MissionMonitor(LeanNode):
         if barrier is not None:
             self._clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
             self._step_pub = self.create_publisher(Clock, STEP_TOPIC, LOCKSTEP_QOS)
+            self._subscribers_pub = self.create_publisher(LockstepSubscribers,
+                                                          SUBSCRIBERS_TOPIC, SUBSCRIBERS_QOS)
             self.create_subscription(LockstepAck, ACK_TOPIC, self._on_ack, LOCKSTEP_QOS)
         for formation, agent in quads:
             self.create_subscription(AgentStatus, quad_topic(formation, agent, "status"),
@@ -159,6 +169,11 @@ class MissionMonitor(LeanNode):
     def publish_clock(self, stamp_ns: int) -> None:
         """``/clock``: sim time is ``stamp_ns`` [ns]."""
         self._clock_pub.publish(Clock(clock=time_of(stamp_ns)))
+
+    def publish_subscribers(self, expected: dict[str, int]) -> None:
+        """``/lockstep/subscribers``: how many subscriptions each topic has (latched)."""
+        self._subscribers_pub.publish(LockstepSubscribers(
+            topics=list(expected), counts=list(expected.values())))
 
     def matched(self, expected: dict[str, int]) -> list[str]:
         """Topics with fewer subscribers than ``expected`` (topic -> count) says."""

@@ -476,6 +476,8 @@ class LockstepClock:
         assert self.monitor is not None
         if self._wall0 is None:
             self._wall0 = time.monotonic()
+        if restarted:
+            self.publish_subscribers()  # without the subscribers that are gone
         self.barrier.expect_rejoin(restarted or [])
         self._recorder_back = self._recorder_back or "/recorder" in (restarted or [])
         lines = self._await_rejoin()
@@ -488,6 +490,16 @@ class LockstepClock:
             if ahead > 0:
                 time.sleep(ahead)
         return lines
+
+    def publish_subscribers(self) -> None:
+        """Tell participants how many subscriptions each topic has, counted over the
+        processes alive now: a participant announces itself once its publishers have
+        that many (:class:`qf_common.lockstep.LockstepParticipant`)."""
+        assert self.monitor is not None
+        alive = [p.nodes for p in self.run.processes
+                 if p.popen is None or p.popen.poll() is None]
+        self.monitor.publish_subscribers(
+            expected_subscribers([n for g in alive for n in g], alive))
 
     def exited(self) -> set[str]:
         """Participants whose process has exited (killed, crashed): no waiting for them."""

@@ -187,6 +187,7 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
                              lockstep.barrier if lockstep else None, live_faults=True)
     if lockstep:
         lockstep.monitor, lockstep.stopping = monitor, lambda: stop.requested
+        lockstep.publish_subscribers()
     monitor.offer_start_quad(lambda request: run.start_quad(
         request, lockstep.barrier if lockstep else None))
     end_time = args.duration if args.duration else mission.duration + args.settle

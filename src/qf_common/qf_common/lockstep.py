@@ -18,9 +18,13 @@ of a step is in every reader's cache before the next step reaches it.
 
 Before the first step, and after a restart until its first acknowledgement, a
 participant announces itself (its clock's stamp, 0) on a wall-clock timer once
-each of its inputs is matched with a publisher, so the clock never starts into
-a graph that would lose first messages (a writer matched with the recorder
-alone is not enough: the reader's side is what counts).
+each of its inputs is matched with a publisher (a writer matched with the
+recorder alone is not enough: the reader's side is what counts) and each of its
+publishers is matched with as many subscriptions as the clock's table on
+``/lockstep/subscribers`` lists for its topic. So the clock never starts into a
+graph that would lose first messages, and a restarted node's first messages
+reach every subscriber, the recorder included (a restarted agent that announced
+before it had discovered the recorder left its first controls out of the bag).
 
 Composed processes
 ------------------
@@ -66,13 +70,14 @@ from rosgraph_msgs.msg import Clock as ClockMessage
 
 from qf_common.executor import take_and_run
 from qf_common.inbox import Handler, StepInbox
-from qf_interfaces.msg import LockstepAck
+from qf_interfaces.msg import LockstepAck, LockstepSubscribers
 
 STEP: Final = 0.01
 """h [s]: one lockstep step, the default odometry period and control period."""
 STEP_NS: Final = 10_000_000
 ACK_TOPIC: Final = "/lockstep/ack"
 STEP_TOPIC: Final = "/lockstep/step"
+SUBSCRIBERS_TOPIC: Final = "/lockstep/subscribers"  # the clock's table of subscription counts
 STEP_PHASE: Final = "step"  # /lockstep/step: the plants integrate
 TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
 ANNOUNCE_PERIOD: Final = 0.2  # [s; wall] between two announcements before the first step
@@ -81,6 +86,10 @@ LOCKSTEP_QOS: Final = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE)
 """Acknowledgements and steps: reliable, deep enough for every participant's ack."""
+SUBSCRIBERS_QOS: Final = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""The subscription table: latched, so a node started (or restarted) later still gets it."""
 
 
 def nanoseconds(stamp: Time) -> int:
@@ -133,6 +142,9 @@ class LockstepParticipant:
             self._shared.join(node, phase)
         self._pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
         self._inputs = inputs
+        self._subscribers: dict[str, int] | None = None  # the clock's table, once received
+        self._table_sub: Subscription | None = node.create_subscription(
+            LockstepSubscribers, SUBSCRIBERS_TOPIC, self._on_table, SUBSCRIBERS_QOS)
         self._acked = False
         self._silent = 0  # announcement periods with an input still unmatched
         self._announcer = node.create_timer(ANNOUNCE_PERIOD, self._announce,
@@ -147,20 +159,39 @@ class LockstepParticipant:
         if not self._acked:
             self._acked = True
             self._announcer.cancel()
+            if self._table_sub is not None:  # needed again only by a restarted node
+                self._node.destroy_subscription(self._table_sub)
+                self._table_sub = None
+
+    def _on_table(self, msg: LockstepSubscribers) -> None:
+        self._subscribers = dict(zip(msg.topics, (int(c) for c in msg.counts)))
+
+    def unmatched(self) -> list[str]:
+        """What keeps the node from announcing itself: inputs without a publisher,
+        publishers with fewer subscriptions than the clock's table lists, no clock."""
+        unmatched = [s.topic_name for s in self._inputs if s.get_publisher_count() == 0]
+        if self._pub.get_subscription_count() == 0:
+            unmatched.append(f"{ACK_TOPIC} (no clock listening)")
+        if self._subscribers is None:
+            return unmatched + [f"{SUBSCRIBERS_TOPIC} (no table yet)"]
+        for pub in self._node.publishers:
+            wanted = self._subscribers.get(pub.topic_name, 0)
+            if pub.get_subscription_count() < wanted:
+                unmatched.append(f"{pub.topic_name} ({pub.get_subscription_count()} of "
+                                 f"{wanted} subscriptions)")
+        return unmatched
 
     def _announce(self) -> None:
         if self._acked:
             return
-        unmatched = [s.topic_name for s in self._inputs if s.get_publisher_count() == 0]
-        if self._pub.get_subscription_count() == 0:
-            unmatched.append(f"{ACK_TOPIC} (no clock listening)")
+        unmatched = self.unmatched()
         if unmatched:
             self._silent += 1
             if self._silent == UNMATCHED_WARN_AFTER:  # one call site, always a warning
                 self._node.get_logger().warning(
                     f"{self._name}: not announced to the lockstep clock after "
-                    f"{UNMATCHED_WARN_AFTER * ANNOUNCE_PERIOD:g} s: no publisher matched yet "
-                    f"on {', '.join(unmatched)}")
+                    f"{UNMATCHED_WARN_AFTER * ANNOUNCE_PERIOD:g} s, not matched yet: "
+                    f"{', '.join(unmatched)}")
             return
         self._pub.publish(LockstepAck(node=self._name,
                                       stamp=self._node.get_clock().now().to_msg()))
