@@ -107,7 +107,9 @@ def test_a_plant_whose_agent_died_holds_its_height_and_brakes(flight: Flight) ->
 
 def test_a_respawned_agent_resumes_bumplessly_and_rejoins_the_lockstep_barrier(
         crashes: FlownMission, flight: Flight) -> None:
-    after = flight.during("/formation1/quad1/control", AGENT_KILL + 0.1, math.inf)
+    # by stamp: a sample resent after a late match comes later in the bag, not lost
+    after = sorted(flight.during("/formation1/quad1/control", AGENT_KILL + 0.1, math.inf),
+                   key=stamp)
     assert after, "the restarted agent sent no control"
     first = after[0]
     upsilon = np.array([first.thrust, first.tau_yaw, first.tau_pitch, first.tau_roll])
