@@ -80,6 +80,7 @@ def flight(crashes: FlownMission) -> Flight:
 def test_the_run_survives_every_crash_and_ends_with_the_survivors_in_their_slots(
         crashes: FlownMission) -> None:
     assert crashes.returncode == 0, crashes.stderr[-3000:]
+    assert "restarted but not back" not in crashes.stdout  # every restart rejoined the clock
     assert "lost to kills (not counted as arrivals): quad3" in crashes.stderr
     summary = json.loads((crashes.bag / "summary.json").read_text())
     final = {q["agent"]: q["final_formation_error"] for q in summary["quads"]}

@@ -8,7 +8,9 @@ the node is destroyed: normal end, Ctrl-C or SIGTERM. Killed instead, it loses
 at most the last chunk (:class:`qf_bag.writer.ChunkPolicy`) and
 ``tools/recover_bag.py`` rebuilds the rest; restarted with ``append`` set, it
 records the next split of the same bag. Topics are discovered on the wall
-clock: a lockstep run holds sim time until the recorder has subscribed.
+clock: a lockstep run holds sim time until the recorder has subscribed and, when
+restarted, until it announces on ``/lockstep/ack`` that its readers are matched
+and it has the time.
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ from rclpy.subscription import Subscription
 
 from qf_common.lean_node import LeanNode
 from qf_common.lifecycle import run_node
+from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, RECORDER_NODE
 from qf_common.parameters import declare_settings, setting
+from qf_interfaces.msg import LockstepAck
 
 from .conversions import bag_qos, message_class, subscription_qos
 from .errors import BagTypeError
@@ -63,6 +67,9 @@ class Recorder(LeanNode):
         self._wait_for_clock = s.append and bool(self.get_parameter("use_sim_time").value)
         self._recorded: dict[str, Subscription] = {}
         self._refused: set[str] = set()
+        # restarted into a lockstep run: it tells the clock, which holds for it, once it records
+        self._announce = (self.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
+                          if self._wait_for_clock else None)
         self._discover()
         self.create_timer(float(period), self._discover,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -92,6 +99,20 @@ class Recorder(LeanNode):
             self._recorded[topic] = self.create_subscription(
                 cls, topic, partial(self._on_message, topic), qos, raw=True
             )
+        self._announce_when_recording()
+
+    def _announce_when_recording(self) -> None:
+        """Restarted on sim time: once every recorded topic's reader is matched with a
+        publisher and a /clock has come, say so on the lockstep acknowledgements."""
+        if self._announce is None or self._announce.get_subscription_count() == 0:
+            return
+        now = self.get_clock().now()
+        if now.nanoseconds == 0 or not self._recorded or any(
+                sub.get_publisher_count() == 0 and self.count_publishers(topic) > 0
+                for topic, sub in self._recorded.items()):
+            return
+        self._announce.publish(LockstepAck(node=RECORDER_NODE, stamp=now.to_msg()))
+        self._announce = None
 
     def _on_message(self, topic: str, data: bytes) -> None:
         stamp = self.get_clock().now().nanoseconds

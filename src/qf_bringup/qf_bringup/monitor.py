@@ -24,6 +24,7 @@ from qf_common.lean_node import LeanNode
 from qf_common.lockstep import (
     ACK_TOPIC,
     LOCKSTEP_QOS,
+    RECORDER_NODE,
     STEP_TOPIC,
     SUBSCRIBERS_QOS,
     SUBSCRIBERS_TOPIC,
@@ -71,6 +72,7 @@ class MissionMonitor(LeanNode):
         self.stations: dict[int, Seen] = {}
         self.barrier = barrier
         self.events: list[str] = []  # barrier lines to print
+        self.recorder_ready = False  # a restarted recorder announced it records
         self._handled = 0  # callbacks run so far (drain() stops when none is ready)
         # one executor for the node's life: rclpy.spin_once adds and removes the node
         # at every call, which rebuilds the wait set (too slow for a clock's barrier)
@@ -157,6 +159,9 @@ class MissionMonitor(LeanNode):
         assert self.barrier is not None
         self._handled += 1
         stamp_ns = nanoseconds(msg.stamp)
+        if msg.node == RECORDER_NODE:  # a restarted recorder is ready: not a participant
+            self.recorder_ready = True
+            return
         for node in (msg.node, *msg.nodes):  # a composed process acknowledges for all its nodes
             event = self.barrier.on_ack(node, stamp_ns)
             if event is not None:
@@ -165,6 +170,10 @@ class MissionMonitor(LeanNode):
     def publish_step(self, stamp_ns: int) -> None:
         """``/lockstep/step``: the plants integrate up to ``stamp_ns`` [ns; sim time]."""
         self._step_pub.publish(Clock(clock=time_of(stamp_ns)))
+
+    def clock_readers(self) -> int:
+        """Subscriptions matched with the clock's ``/clock`` writer."""
+        return int(self._clock_pub.get_subscription_count())
 
     def publish_clock(self, stamp_ns: int) -> None:
         """``/clock``: sim time is ``stamp_ns`` [ns]."""

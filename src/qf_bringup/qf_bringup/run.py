@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from qf_agent.settings import AgentSettings
+from qf_bag.recorder_node import RecorderSettings
 from qf_common.bootstrap import ignore_stop_signals
-from qf_common.lockstep import STEP_NS
+from qf_common.lockstep import RECORDER_NODE, STEP_NS
 from qf_common.signing import write_run_keys
 from qf_common.stamps import seconds
 from qf_ground_station.planner import Mission, parse_live_fault, relay_neighbours
@@ -447,6 +448,7 @@ class LockstepClock:
         self.monitor: MissionMonitor | None = None
         self.stopping: Callable[[], bool] = lambda: False  # a stop request ends a hold
         self._recorder_back = False  # a restarted recorder is subscribing again
+        self.live_expected = self.expected  # counted over the processes alive (restarts)
 
     @property
     def now(self) -> float:
@@ -479,7 +481,8 @@ class LockstepClock:
         if restarted:
             self.publish_subscribers()  # without the subscribers that are gone
         self.barrier.expect_rejoin(restarted or [])
-        self._recorder_back = self._recorder_back or "/recorder" in (restarted or [])
+        if RECORDER_NODE in (restarted or []):
+            self._recorder_back, self.monitor.recorder_ready = True, False
         lines = self._await_rejoin()
         stamp = self.now_ns + STEP_NS
         lines += self._phase(STEP_PHASE, stamp, self.monitor.publish_step)
@@ -498,8 +501,8 @@ class LockstepClock:
         assert self.monitor is not None
         alive = [p.nodes for p in self.run.processes
                  if p.popen is None or p.popen.poll() is None]
-        self.monitor.publish_subscribers(
-            expected_subscribers([n for g in alive for n in g], alive))
+        self.live_expected = expected_subscribers([n for g in alive for n in g], alive)
+        self.monitor.publish_subscribers(self.live_expected)
 
     def exited(self) -> set[str]:
         """Participants whose process has exited (killed, crashed): no waiting for them."""
@@ -509,8 +512,14 @@ class LockstepClock:
         """Restarted participants not announced yet, and topics a restarted recorder lacks."""
         assert self.monitor is not None
         waiting = self.barrier.awaited()
-        if self._recorder_back:
-            missing = self.monitor.unrecorded(self.expected)
+        if self._recorder_back:  # not the topics it never records (the steps)
+            excluded = RecorderSettings().exclude_topics
+            missing = self.monitor.unrecorded(t for t in self.expected if t not in excluded)
+            # and /clock matched with its reader: without a clock it records nothing
+            if self.monitor.clock_readers() < self.live_expected.get("/clock", 0):
+                missing.append("/clock")
+            if not self.monitor.recorder_ready:  # its readers matched, its clock running
+                missing.append("(not announced)")
             self._recorder_back = bool(missing)
             waiting += [f"/recorder ({len(missing)} topics)"] if missing else []
         return waiting
@@ -521,7 +530,7 @@ class LockstepClock:
         assert self.monitor is not None
         if not self._awaited():
             return []
-        start = time.monotonic()
+        start = sent = time.monotonic()
         while (waiting := self._awaited()) and not self.stopping():
             if time.monotonic() - start > REJOIN_TIMEOUT:
                 self.barrier.rejoining.clear()
@@ -529,6 +538,13 @@ class LockstepClock:
                 return [f"[lockstep t={self.now:.2f} s] {', '.join(waiting)}: restarted but "
                         f"not back after {REJOIN_TIMEOUT:g} s; the clock goes on without it"]
             self.monitor.spin_once(0.02)
+            # the time so far, for a restarted recorder (it stamps from it); only once the
+            # participants are back: a node's first /clock fires its timers, and an
+            # acknowledgement sent before its writer matched the clock's reader is lost
+            if (self._recorder_back and not self.barrier.awaited()
+                    and time.monotonic() - sent > RESEND_PERIOD):
+                self.monitor.publish_clock(self.now_ns)
+                sent = time.monotonic()
         lines = [f"[lockstep t={self.now:.2f} s] clock held {time.monotonic() - start:.1f} s "
                  "for restarted nodes to rejoin"] + self.monitor.events
         self.monitor.events.clear()

@@ -78,6 +78,7 @@ STEP_NS: Final = 10_000_000
 ACK_TOPIC: Final = "/lockstep/ack"
 STEP_TOPIC: Final = "/lockstep/step"
 SUBSCRIBERS_TOPIC: Final = "/lockstep/subscribers"  # the clock's table of subscription counts
+RECORDER_NODE: Final = "/recorder"  # restarted, it announces on ACK_TOPIC once it records
 STEP_PHASE: Final = "step"  # /lockstep/step: the plants integrate
 TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
 ANNOUNCE_PERIOD: Final = 0.2  # [s; wall] between two announcements before the first step
