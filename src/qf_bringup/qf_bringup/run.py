@@ -37,6 +37,7 @@ LOST_AFTER = 1.0  # [s] an agent status older than this shows the agent LOST
 REJOIN_TIMEOUT = 60.0  # [s; wall] longest hold of the lockstep clock for a restarted node
 RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
 EXIT_CHECK_AFTER = 0.05  # [s; wall] a phase waits this long before it looks for exited processes
+NOT_RECORDED = frozenset(RecorderSettings().exclude_topics)  # the recorder's defaults
 CLOCKS: tuple[str, ...] = ("wall", "lockstep")
 """``run_mission.py --clock``: real time, or lockstep sim time over ``/clock``."""
 
@@ -513,15 +514,15 @@ class LockstepClock:
         assert self.monitor is not None
         waiting = self.barrier.awaited()
         if self._recorder_back:  # not the topics it never records (the steps)
-            excluded = RecorderSettings().exclude_topics
-            missing = self.monitor.unrecorded(t for t in self.expected if t not in excluded)
+            topics = self.monitor.unrecorded(t for t in self.expected if t not in NOT_RECORDED)
+            missing = [f"{len(topics)} topics"] if topics else []
             # and /clock matched with its reader: without a clock it records nothing
             if self.monitor.clock_readers() < self.live_expected.get("/clock", 0):
                 missing.append("/clock")
             if not self.monitor.recorder_ready:  # its readers matched, its clock running
-                missing.append("(not announced)")
+                missing.append("its announcement")
             self._recorder_back = bool(missing)
-            waiting += [f"/recorder ({len(missing)} topics)"] if missing else []
+            waiting += [f"/recorder ({', '.join(missing)})"] if missing else []
         return waiting
 
     def _await_rejoin(self) -> list[str]:
