@@ -34,6 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from qf_common.executor import LeanExecutor
+from qf_common.handoff import ProcessHandoff
 from qf_common.lifecycle import exit_quietly_on_stop_signals, leave_stop_signals_to_rclpy
 from qf_common.lockstep import ProcessLockstep
 from qf_common.node_clock import HostClockNode
@@ -71,9 +72,24 @@ class NodeSpec:
 
 
 @dataclass(frozen=True)
+class RecordSpec:
+    """The topics a container records itself (:func:`qf_bringup.processes.record_where_produced`).
+
+    :param bag: the run's bag folder.
+    :param part: the name of the container's part of the bag.
+    :param topics: the topics it records.
+    """
+
+    bag: str
+    part: str
+    topics: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class ContainerSpec:
     executor: str
     nodes: tuple[NodeSpec, ...]
+    record: RecordSpec | None = None
 
 
 def parse_spec(raw: object) -> ContainerSpec:
@@ -107,7 +123,22 @@ def parse_spec(raw: object) -> ContainerSpec:
         if not isinstance(parameters, dict):
             raise SpecError(f"{path}.parameters: expected a mapping, found {parameters!r}")
         nodes.append(NodeSpec(kind, namespace, dict(parameters)))
-    return ContainerSpec(executor, tuple(nodes))
+    return ContainerSpec(executor, tuple(nodes), _record_spec(raw.get("record")))
+
+
+def _record_spec(raw: object) -> RecordSpec | None:
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise SpecError(f"spec.record: expected a mapping, found {type(raw).__name__}")
+    bag, part, topics = raw.get("bag"), raw.get("part"), raw.get("topics")
+    if not isinstance(bag, str) or not bag:
+        raise SpecError(f"spec.record.bag: expected the bag folder, found {bag!r}")
+    if not isinstance(part, str) or not part or "/" in part:
+        raise SpecError(f"spec.record.part: expected a name without '/', found {part!r}")
+    if not isinstance(topics, list) or not all(isinstance(t, str) for t in topics):
+        raise SpecError(f"spec.record.topics: expected a list of topic names, found {topics!r}")
+    return RecordSpec(bag, part, tuple(topics))
 
 
 NodeFactory = Callable[..., Node]
@@ -120,11 +151,12 @@ def node_class(kind: str) -> NodeFactory:
     return cls
 
 
-def make_executor(kind: str) -> Executor:
+def make_executor(kind: str, handoff: ProcessHandoff | None = None) -> Executor:
+    """The executor ``kind``; only the lean one runs a local hand-off's queue."""
     if kind == "events":
         return EventsExecutor()
     if kind == "lean":
-        return LeanExecutor()
+        return LeanExecutor(handoff=handoff)
     return SingleThreadedExecutor()
 
 
@@ -167,13 +199,20 @@ def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int
     leave_stop_signals_to_rclpy()
     rclpy.init(args=list(args) if args is not None else None)
     nodes: list[Node] = []
-    executor = make_executor(spec.executor)
+    recording = None
+    if spec.record is not None:  # rosbags and mcap imported only where they are used
+        from qf_bag.produced import ProducedTopics
+        recording = ProducedTopics(Path(spec.record.bag), spec.record.part, spec.record.topics)
+    # messages between the process's nodes are handed over in the process (lean executor)
+    handoff = ProcessHandoff(recording) if spec.executor == "lean" else None
+    executor = make_executor(spec.executor, handoff)
     shared = ProcessLockstep()  # one /clock, one step subscription, one ack per phase
     try:
         for cls, entry in zip(classes, spec.nodes):
             overrides = [Parameter(k, value=v) for k, v in entry.parameters.items()]
-            extra = ({"process_lockstep": shared}
-                     if isinstance(cls, type) and issubclass(cls, HostClockNode) else {})
+            extra: dict[str, object] = (
+                {"process_lockstep": shared, "handoff": handoff}
+                if isinstance(cls, type) and issubclass(cls, HostClockNode) else {})
             try:
                 node = cls(namespace=entry.namespace, parameter_overrides=overrides, **extra)
             except ValueError as error:
@@ -197,6 +236,8 @@ def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int
     finally:
         for node in nodes:
             node.destroy_node()
+        if recording is not None:
+            recording.close()  # complete: the join at the end of the run copies it whole
         rclpy.try_shutdown()
     return 0
 

@@ -25,11 +25,14 @@ from __future__ import annotations
 
 import contextlib
 import inspect
+from collections.abc import Callable
 from typing import Any
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+from .handoff import ProcessHandoff
 
 __all__ = ["LeanExecutor", "take_and_run"]
 
@@ -38,13 +41,27 @@ class LeanExecutor(SingleThreadedExecutor):
     """rclpy's SingleThreadedExecutor, with the wait set built in a few C calls.
 
     ``spin``, ``spin_once``, ``add_node`` and ``shutdown`` behave as in rclpy.
+
+    :param handoff: the process's local hand-off (:mod:`qf_common.handoff`): what a
+        callback published to the process's own subscriptions runs right after it.
     """
+
+    def __init__(self, *args: Any, handoff: ProcessHandoff | None = None,
+                 **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.handoff = handoff
+        self._after: Callable[[], object] = (handoff.drain if handoff is not None
+                                            else _nothing)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         nodes = self.get_nodes()
+        if self.handoff is not None:
+            self.handoff.drain()  # what was published outside a callback
+            self.handoff.recount()
         pending = any(not task.done() for task, _, _ in self._tasks)  # rclpy drops done ones late
         if pending or not all(_lean(node) for node in nodes):
             super().spin_once(timeout_sec)  # what only rclpy's machinery can run
+            self._after()
             return
         with contextlib.suppress(ShutdownException):  # shut down while waiting: as rclpy
             self._wait_and_run(nodes, timeout_sec)
@@ -82,16 +99,24 @@ class LeanExecutor(SingleThreadedExecutor):
                 services_ready = set(wait_set.get_ready_entities("service"))
             finally:
                 wait_set.destroy_when_not_in_use()
+        after = self._after  # the hand-off: what a callback published locally runs next
         for node_timers, node_subs, node_services in zip(timers, subscriptions, services):
             for timer in node_timers:
                 if timer.handle.pointer in timers_ready:
                     _run_timer(timer)
+                    after()
             for sub in node_subs:
                 if sub.handle.pointer in subs_ready:
                     take_and_run(sub)
+                    after()
             for srv in node_services:
                 if srv.handle.pointer in services_ready:
                     _run_service(srv)
+                    after()
+
+
+def _nothing() -> None:
+    return None
 
 
 def _lean(node: Any) -> bool:

@@ -11,6 +11,11 @@ their QoS from :mod:`qf_common.qos`, so among qf nodes the warnings these
 handlers log cannot fire; a foreign subscriber with an incompatible profile
 (``ros2 topic echo --qos-reliability ...``) is still warned on its own side.
 Handlers passed explicitly (``event_callbacks=...``) are kept.
+
+In a composed process the node also takes part in the process's local hand-off
+(:class:`qf_common.handoff.ProcessHandoff`, given as ``handoff``): its
+publishers hand messages to the process's subscriptions, and its subscriptions
+are registered there.
 """
 
 from __future__ import annotations
@@ -22,16 +27,52 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 
+from .handoff import ProcessHandoff
+
 
 class LeanNode(Node):
-    """An rclpy node whose publishers and subscriptions carry no default event handlers."""
+    """An rclpy node whose publishers and subscriptions carry no default event handlers.
+
+    :param handoff: the process's local hand-off, or None (a node alone, or rclpy's
+        own executors, which do not run the hand-off's queue).
+    """
+
+    def __init__(self, *args: Any, handoff: ProcessHandoff | None = None,
+                 **kwargs: Any) -> None:
+        self._handoff = None  # rclpy's Node.__init__ creates publishers: plain ones
+        super().__init__(*args, **kwargs)
+        self._handoff = handoff
 
     def create_publisher(self, *args: Any, **kwargs: Any) -> Publisher:
         kwargs.setdefault("event_callbacks",
                           PublisherEventCallbacks(use_default_callbacks=False))
-        return super().create_publisher(*args, **kwargs)
+        publisher = super().create_publisher(*args, **kwargs)
+        handoff = getattr(self, "_handoff", None)
+        return publisher if handoff is None else handoff.wrap(self, publisher)
 
     def create_subscription(self, *args: Any, **kwargs: Any) -> Subscription:
         kwargs.setdefault("event_callbacks",
                           SubscriptionEventCallbacks(use_default_callbacks=False))
-        return super().create_subscription(*args, **kwargs)
+        subscription = super().create_subscription(*args, **kwargs)
+        handoff = getattr(self, "_handoff", None)
+        if (handoff is not None
+                and subscription._callback_type is Subscription.CallbackType.MessageOnly):
+            handoff.add_subscription(self, subscription, subscription.callback,
+                                     subscription.msg_type, subscription.raw)
+        return subscription
+
+    def destroy_publisher(self, publisher: Publisher) -> bool:
+        plain = getattr(publisher, "plain", publisher)  # a hand-off publisher: its rclpy one
+        if self._handoff is not None:
+            self._handoff.remove_publisher(plain)
+        return super().destroy_publisher(plain)
+
+    def destroy_subscription(self, subscription: Subscription) -> bool:
+        if self._handoff is not None:
+            self._handoff.remove_subscription(subscription)
+        return super().destroy_subscription(subscription)
+
+    def destroy_node(self) -> None:
+        if self._handoff is not None:
+            self._handoff.forget(self)
+        super().destroy_node()
