@@ -10,7 +10,7 @@ Pure numerics: no rclpy here.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -54,6 +54,12 @@ class StateSpaceMatrices(NamedTuple):
 
 #: Limited actuation (u [N], τ_ψ, τ_θ, τ_φ [rad/s²]): total thrust, not its deviation.
 Actuation = tuple[float, float, float, float]
+#: Translational accelerations (ẍ, ÿ, z̈) [m/s²; world ENU] at the tilt (θ, φ) [rad], for one
+#: actuation held: the only part of ẋ_q that differs between eq. (2) and its linearisation.
+Accelerations = Callable[[float, float], tuple[float, float, float]]
+#: A model's :data:`Accelerations` for an actuation (:func:`nonlinear_accelerations`,
+#: :func:`linear_accelerations`).
+AccelerationModel = Callable[[Actuation, QuadcopterParameters], Accelerations]
 
 
 def limited_actuation(control: Sequence[float] | FloatArray,
@@ -112,34 +118,40 @@ def saturate_control(control: FloatArray, params: QuadcopterParameters) -> Float
     return np.array([thrust - params.hover_thrust, tau_psi, tau_theta, tau_phi])
 
 
+def nonlinear_accelerations(actuation: Actuation, params: QuadcopterParameters) -> Accelerations:
+    """The translational part of eq. (2) for the limited actuation, held::
+
+        ẍ = −u sin θ / m,   ÿ = u cos θ sin φ / m,   z̈ = u cos θ cos φ / m − g   [m/s²]
+
+    :param actuation: from :func:`limited_actuation` (u [N] and the torques).
+    :param params: the quadcopter's parameters (m [kg], g [m/s²]).
+    :return: (θ, φ) [rad] -> (ẍ, ÿ, z̈) [m/s²; world ENU], in plain floats.
+    """
+    thrust = actuation[THRUST]
+    negative = -thrust
+    m, g = params.mass, params.gravity
+    sin, cos = math.sin, math.cos
+
+    def accelerations(theta: float, phi: float) -> tuple[float, float, float]:
+        thrust_cos_theta = thrust * cos(theta)
+        return (negative * sin(theta) / m, thrust_cos_theta * sin(phi) / m,
+                thrust_cos_theta * cos(phi) / m - g)
+    return accelerations
+
+
 def nonlinear_rates(state: Sequence[float], actuation: Actuation,
                     params: QuadcopterParameters) -> list[float]:
     """Eq. (2) in plain floats: ẋ_q for the limited actuation.
 
-    The form the simulator integrates: Python floats are cheaper than numpy
-    arrays of twelve entries, and give the same numbers.  Equations and units
-    as in :func:`nonlinear_derivative`; ``actuation`` comes from
-    :func:`limited_actuation`.
+    Python floats are cheaper than numpy arrays of twelve entries, and give the same
+    numbers.  The translational accelerations are :func:`nonlinear_accelerations`, the
+    rest is kinematic; equations and units as in :func:`nonlinear_derivative`;
+    ``actuation`` comes from :func:`limited_actuation`.
     """
-    thrust, tau_psi, tau_theta, tau_phi = actuation
-    m = params.mass
-    theta = state[THETA]
-    phi = state[PHI]
-    cos_theta = math.cos(theta)
-    return [
-        state[X_DOT],
-        -thrust * math.sin(theta) / m,
-        state[Y_DOT],
-        thrust * cos_theta * math.sin(phi) / m,
-        state[Z_DOT],
-        thrust * cos_theta * math.cos(phi) / m - params.gravity,
-        state[PSI_DOT],
-        tau_psi,
-        state[THETA_DOT],
-        tau_theta,
-        state[PHI_DOT],
-        tau_phi,
-    ]
+    _, tau_psi, tau_theta, tau_phi = actuation
+    ax, ay, az = nonlinear_accelerations(actuation, params)(state[THETA], state[PHI])
+    return [state[X_DOT], ax, state[Y_DOT], ay, state[Z_DOT], az,
+            state[PSI_DOT], tau_psi, state[THETA_DOT], tau_theta, state[PHI_DOT], tau_phi]
 
 
 def nonlinear_derivative(state: FloatArray, control: FloatArray,
@@ -157,8 +169,8 @@ def nonlinear_derivative(state: FloatArray, control: FloatArray,
 
     (the paper prints ``m ẋ`` in the first line; it is an acceleration like the
     other two).  Yaw does not enter the translational equations in this model.
-    The simulator integrates the same equations in plain floats,
-    :func:`nonlinear_rates`.
+    The simulator integrates the same equations in plain floats
+    (:func:`nonlinear_accelerations`, :func:`nonlinear_rates`).
 
     :param state: x_q = [x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇, φ, φ̇] [m, m/s, rad, rad/s; world ENU].
     :param control: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
@@ -215,6 +227,27 @@ def linear_model(params: QuadcopterParameters) -> StateSpaceMatrices:
     return _linear_model_cached(params)
 
 
+def linear_accelerations(actuation: Actuation, params: QuadcopterParameters) -> Accelerations:
+    """The translational part of the hover linearisation (:func:`linear_model`)::
+
+        ẍ = −g θ,   ÿ = g φ,   z̈ = (1/m) (u − m g)   [m/s²]
+
+    the same floating-point operations as the rows of ``A_q x_q + B_q sat(Υ)`` without
+    their zero terms, so the same numbers.
+
+    :param actuation: from :func:`limited_actuation` (u [N] and the torques).
+    :param params: the quadcopter's parameters (m [kg], g [m/s²]).
+    :return: (θ, φ) [rad] -> (ẍ, ÿ, z̈) [m/s²; world ENU], in plain floats.
+    """
+    g = params.gravity
+    negative_g = -g
+    vertical = (1.0 / params.mass) * (actuation[THRUST] - params.hover_thrust)
+
+    def accelerations(theta: float, phi: float) -> tuple[float, float, float]:
+        return negative_g * theta, g * phi, vertical
+    return accelerations
+
+
 def linear_rates(state: Sequence[float], actuation: Actuation,
                  params: QuadcopterParameters) -> list[float]:
     """``A_q x_q + B_q sat(Υ)`` of :func:`linear_model` in plain floats.
@@ -223,28 +256,15 @@ def linear_rates(state: Sequence[float], actuation: Actuation,
 
         ẍ = −g θ,   ÿ = g φ,   z̈ = (1/m) (u − m g),   ψ̈ = τ_ψ,   θ̈ = τ_θ,   φ̈ = τ_φ
 
-    the same floating-point operations as the matrix products, without their
-    zero terms, so the same numbers.  The same actuator limits as eq. (2) apply,
-    so the two models differ only in the rigid-body equations.  The form the
-    simulator integrates; units and order as in :func:`nonlinear_derivative`,
-    ``actuation`` from :func:`limited_actuation`.
+    (:func:`linear_accelerations` and the kinematic rows).  The same actuator limits as
+    eq. (2) apply, so the two models differ only in the rigid-body equations.  Units
+    and order as in :func:`nonlinear_derivative`, ``actuation`` from
+    :func:`limited_actuation`.
     """
-    thrust, tau_psi, tau_theta, tau_phi = actuation
-    g = params.gravity
-    return [
-        state[X_DOT],
-        -g * state[THETA],
-        state[Y_DOT],
-        g * state[PHI],
-        state[Z_DOT],
-        (1.0 / params.mass) * (thrust - params.hover_thrust),
-        state[PSI_DOT],
-        tau_psi,
-        state[THETA_DOT],
-        tau_theta,
-        state[PHI_DOT],
-        tau_phi,
-    ]
+    _, tau_psi, tau_theta, tau_phi = actuation
+    ax, ay, az = linear_accelerations(actuation, params)(state[THETA], state[PHI])
+    return [state[X_DOT], ax, state[Y_DOT], ay, state[Z_DOT], az,
+            state[PSI_DOT], tau_psi, state[THETA_DOT], tau_theta, state[PHI_DOT], tau_phi]
 
 
 def reference_state_matrices(params: QuadcopterParameters) -> tuple[FloatArray, FloatArray]:

@@ -30,6 +30,7 @@ and Gaussian on position [m] and velocity [m/s] (``noise_position``,
 from __future__ import annotations
 
 import math
+import operator
 from typing import Final
 
 import numpy as np
@@ -96,8 +97,10 @@ class DrydenGusts:
         self.airspeed = max(float(np.linalg.norm(mean_wind)), MIN_AIRSPEED)
         u_axis = (np.array([mean_wind[0], mean_wind[1], 0.0]) / speed if speed > 0.0
                   else np.array([1.0, 0.0, 0.0]))
-        self._axes = np.column_stack([u_axis, [-u_axis[1], u_axis[0], 0.0], [0.0, 0.0, 1.0]])
-        self._filters = []
+        axes = np.column_stack([u_axis, [-u_axis[1], u_axis[0], 0.0], [0.0, 0.0, 1.0]])
+        self._axes: list[list[float]] = axes.tolist()  # mean-wind axes -> world, by rows
+        # per filter (Φ rows, Γ √(π/Δt), C) in plain floats: a few entries each
+        self._filters: list[tuple[list[list[float]], list[float], list[float]]] = []
         for k in range(3):
             a, b, c = _forming_filter(float(sigma[k]), float(length[k]), self.airspeed, k == 0)
             n = a.shape[0]
@@ -105,8 +108,9 @@ class DrydenGusts:
             block[:n, :n], block[:n, n:] = a, b
             exponential = scipy.linalg.expm(block * step)
             phi, gamma = exponential[:n, :n], exponential[:n, n:]
-            self._filters.append((phi, gamma[:, 0] * math.sqrt(math.pi / step), c[0]))
-        self._states = [np.zeros(f[0].shape[0]) for f in self._filters]
+            self._filters.append((phi.tolist(), (gamma[:, 0] * math.sqrt(math.pi / step)).tolist(),
+                                  c[0].tolist()))
+        self._states = [[0.0] * len(gamma) for _, gamma, _ in self._filters]
         self._rng = rng
         self._gust = np.zeros(3)
 
@@ -116,14 +120,26 @@ class DrydenGusts:
         return self._gust.copy()
 
     def advance(self) -> FloatArray:
-        """Advance one step Δt and return w_g [m/s; world ENU]."""
-        noise = self._rng.standard_normal(3)
-        along = np.zeros(3)
+        """Advance one step Δt and return w_g [m/s; world ENU].
+
+        Per filter ``s ← Φ s + Γ n`` with its white-noise sample n and output ``C s``
+        along its axis (u, v, w), then ``w_g = [e_u, e_v, e_w] [C_u s_u, C_v s_v, C_w s_w]``
+        with the mean-wind axes e in the world frame; in plain floats (a few entries).
+        """
+        noise = self._rng.standard_normal(3).tolist()
+        along = []
         for k, (phi, gamma, c) in enumerate(self._filters):
-            self._states[k] = phi @ self._states[k] + gamma * noise[k]
-            along[k] = float(c @ self._states[k])
-        self._gust = self._axes @ along
+            state = self._states[k]
+            state = [_dot(row, state) + g * noise[k] for row, g in zip(phi, gamma)]
+            self._states[k] = state
+            along.append(_dot(c, state))
+        self._gust = np.array([_dot(row, along) for row in self._axes])
         return self._gust.copy()
+
+
+def _dot(a: list[float], b: list[float]) -> float:
+    """Σ a_i b_i of two short lists of floats."""
+    return sum(map(operator.mul, a, b))
 
 
 class Disturbances:
@@ -162,7 +178,10 @@ class Disturbances:
         if state.shape != (N_STATES,):
             raise DisturbanceError(f'state: expected ({N_STATES},) but found {state.shape}')
         out = state.copy()
-        noise = self._noise.standard_normal(6)
-        out[[X, Y, Z]] += self.config.noise_position * noise[:3]
-        out[[X_DOT, Y_DOT, Z_DOT]] += self.config.noise_velocity * noise[3:]
+        noise = self._noise.standard_normal(6).tolist()
+        position, velocity = self.config.noise_position, self.config.noise_velocity
+        for index, sample in zip((X, Y, Z), noise[:3]):
+            out[index] += position * sample
+        for index, sample in zip((X_DOT, Y_DOT, Z_DOT), noise[3:]):
+            out[index] += velocity * sample
         return out

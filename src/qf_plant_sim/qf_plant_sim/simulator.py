@@ -13,7 +13,6 @@ Pure numerics: no rclpy here.  The plant node only converts messages and calls
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
 from typing import Final
 
 import numpy as np
@@ -31,15 +30,18 @@ from qf_model import (
     X_DOT,
     Y_DOT,
     Z_DOT,
-    Actuation,
     PlantParameterError,
     QuadcopterParameters,
     Z,
     hover_state,
     limited_actuation,
-    linear_rates,
-    nonlinear_rates,
     saturate_control,
+)
+from qf_model.dynamics import (
+    AccelerationModel,
+    Accelerations,
+    linear_accelerations,
+    nonlinear_accelerations,
 )
 
 #: Default fixed integration step of :class:`PlantSimulator` [s].
@@ -50,17 +52,15 @@ class PlantInputError(ValueError):
     """A state or control vector given to the plant is malformed or not finite."""
 
 
-#: ẋ_q = f(x_q, actuation) in plain floats, as :func:`qf_model.nonlinear_rates`.
-Rates = Callable[[Sequence[float], Actuation, QuadcopterParameters], list[float]]
-
-#: Registry of plant models by name.
-MODELS: Final[dict[str, Rates]] = {
-    'nonlinear': nonlinear_rates,
-    'linear': linear_rates,
+#: Registry of plant models by name: each gives the translational accelerations of
+#: :func:`_rk4_steps` for an actuation (:data:`qf_model.dynamics.AccelerationModel`).
+MODELS: Final[dict[str, AccelerationModel]] = {
+    'nonlinear': nonlinear_accelerations,
+    'linear': linear_accelerations,
 }
 
 
-def _model_rates(model: str) -> Rates:
+def _model_accelerations(model: str) -> AccelerationModel:
     try:
         return MODELS[model]
     except KeyError:
@@ -68,41 +68,111 @@ def _model_rates(model: str) -> Rates:
             f'unknown plant model {model!r}; known models: {", ".join(sorted(MODELS))}') from None
 
 
-def _rk4(f: Rates, x: list[float], actuation: Actuation, dt: float,
-         params: QuadcopterParameters) -> list[float]:
-    """One classical fourth-order Runge-Kutta step of ``ẋ = f(x, Υ)`` with Υ held constant.
+def _floats(value: ArrayLike, length: int, name: str) -> list[float]:
+    """``value`` as ``length`` finite floats, or :class:`PlantInputError` saying what was found.
+
+    A float array of shape (length,) is checked by the sum of its entries (finite entries
+    have a finite sum; an overflow goes to the full check, which then passes); anything
+    else by :func:`qf_common.checks.finite_vector`.
+    """
+    if isinstance(value, np.ndarray) and value.shape == (length,) and value.dtype.kind == 'f':
+        values: list[float] = value.tolist()
+        if math.isfinite(sum(values)):
+            return values
+    result: list[float] = finite_vector(value, length, name, PlantInputError).tolist()
+    return result
+
+
+def _rk4_steps(state: list[float], n_steps: int, dt: float, accelerations: Accelerations,
+               torques: tuple[float, float, float], drag: tuple[float, float, float, float] | None,
+               ground: float, on_ground: bool) -> tuple[list[float], bool]:
+    """``n_steps`` classical RK4 steps of ``ẋ = f(x, Υ)``, Υ held, each followed by ground contact.
 
     ::
 
         k₁ = f(x, Υ),  k₂ = f(x + dt k₁/2, Υ),  k₃ = f(x + dt k₂/2, Υ),  k₄ = f(x + dt k₃, Υ)
         x(t + dt) ≈ x + dt (k₁ + 2 k₂ + 2 k₃ + k₄) / 6
 
-    Entry by entry in plain floats, in the order of operations numpy would use
-    on the vectors, so the result is the same to the last bit and costs less
-    than arrays of twelve entries.  No ground contact here;
-    :class:`PlantSimulator` applies it after each step.  ``x`` is x_q [m, m/s,
-    rad, rad/s; world ENU], ``actuation`` the limited Υ, ``dt`` the step [s].
+    with f of both models in the form::
+
+        d/dt [x, y, z] = [ẋ, ẏ, ż],   d/dt [ẋ, ẏ, ż] = a(θ, φ) + k (w − v)
+        d/dt [ψ, θ, φ] = [ψ̇, θ̇, φ̇],   d/dt [ψ̇, θ̇, φ̇] = [τ_ψ, τ_θ, τ_φ]
+
+    where only the translational accelerations a (``accelerations``, eq. 2 or its hover
+    linearisation) depend on the model, and the drag k (w − v) (k = c_d / m [1/s], w the
+    wind [m/s; world ENU]; ``drag`` = (k, w_x, w_y, w_z), None: none) acts while airborne.
+    The stages are written out entry by entry on Python floats, in the order of operations
+    numpy would use on the vectors (the same numbers, at the cost of twelve scalars rather
+    than arrays); the positions of the stages are not formed, as no rate depends on them.
+    After each step the rule of :func:`apply_ground_contact` holds the vehicle on the ground
+    plane (written out here too, on the floats).
+
+    :param state: x_q [m, m/s, rad, rad/s; world ENU] at the start.
+    :param n_steps: steps to take, >= 0.
+    :param dt: the step [s].
+    :param accelerations: a(θ, φ) [m/s²] for the limited actuation.
+    :param torques: (τ_ψ, τ_θ, τ_φ) [rad/s²] of the limited actuation.
+    :param ground: height of the ground plane [m; world z].
+    :param on_ground: whether the vehicle was on the ground before the first step.
+    :return: x_q after the steps, and whether ground contact held it at the last one.
     """
-    half = 0.5 * dt
-    k1 = f(x, actuation, params)
-    k2 = f([xi + half * ki for xi, ki in zip(x, k1)], actuation, params)
-    k3 = f([xi + half * ki for xi, ki in zip(x, k2)], actuation, params)
-    k4 = f([xi + dt * ki for xi, ki in zip(x, k3)], actuation, params)
-    sixth = dt / 6.0
-    return [xi + sixth * (a + 2.0 * b + 2.0 * c + d)
-            for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
-
-
-def _with_drag(f: Rates, wind: list[float], k: float) -> Rates:
-    """``f`` plus the drag acceleration k (w − v) on ẍ, ẏ, z̈ (k = c_d / m [1/s])."""
-    def rates(x: Sequence[float], actuation: Actuation,
-              params: QuadcopterParameters) -> list[float]:
-        out = f(x, actuation, params)
-        out[X_DOT] += k * (wind[0] - x[X_DOT])
-        out[Y_DOT] += k * (wind[1] - x[Y_DOT])
-        out[Z_DOT] += k * (wind[2] - x[Z_DOT])
-        return out
-    return rates
+    px, vx, py, vy, pz, vz, ps, ws, pt, wt, pf, wf = state
+    t_ps, t_th, t_ph = torques
+    half, sixth = 0.5 * dt, dt / 6.0
+    # the angular rates under constant torques: (τ + 2τ + 2τ + τ), as RK4 sums the stages
+    sum_ps = t_ps + 2.0 * t_ps + 2.0 * t_ps + t_ps
+    sum_th = t_th + 2.0 * t_th + 2.0 * t_th + t_th
+    sum_ph = t_ph + 2.0 * t_ph + 2.0 * t_ph + t_ph
+    k, wind_x, wind_y, wind_z = drag if drag is not None else (0.0, 0.0, 0.0, 0.0)
+    for _ in range(n_steps):
+        dragged = drag is not None and not on_ground
+        # stage 1 at x
+        ax1, ay1, az1 = accelerations(pt, pf)
+        if dragged:
+            ax1 += k * (wind_x - vx)
+            ay1 += k * (wind_y - vy)
+            az1 += k * (wind_z - vz)
+        # stage 2 at x + dt k₁ / 2
+        vx2, vy2, vz2 = vx + half * ax1, vy + half * ay1, vz + half * az1
+        ws2, wt2, wf2 = ws + half * t_ps, wt + half * t_th, wf + half * t_ph
+        ax2, ay2, az2 = accelerations(pt + half * wt, pf + half * wf)
+        if dragged:
+            ax2 += k * (wind_x - vx2)
+            ay2 += k * (wind_y - vy2)
+            az2 += k * (wind_z - vz2)
+        # stage 3 at x + dt k₂ / 2 (its angular rates are stage 2's: the torques are held)
+        vx3, vy3, vz3 = vx + half * ax2, vy + half * ay2, vz + half * az2
+        ax3, ay3, az3 = accelerations(pt + half * wt2, pf + half * wf2)
+        if dragged:
+            ax3 += k * (wind_x - vx3)
+            ay3 += k * (wind_y - vy3)
+            az3 += k * (wind_z - vz3)
+        # stage 4 at x + dt k₃
+        vx4, vy4, vz4 = vx + dt * ax3, vy + dt * ay3, vz + dt * az3
+        ws4, wt4, wf4 = ws + dt * t_ps, wt + dt * t_th, wf + dt * t_ph
+        ax4, ay4, az4 = accelerations(pt + dt * wt2, pf + dt * wf2)
+        if dragged:
+            ax4 += k * (wind_x - vx4)
+            ay4 += k * (wind_y - vy4)
+            az4 += k * (wind_z - vz4)
+        # x + dt (k₁ + 2 k₂ + 2 k₃ + k₄) / 6
+        px = px + sixth * (vx + 2.0 * vx2 + 2.0 * vx3 + vx4)
+        py = py + sixth * (vy + 2.0 * vy2 + 2.0 * vy3 + vy4)
+        pz = pz + sixth * (vz + 2.0 * vz2 + 2.0 * vz3 + vz4)
+        vx = vx + sixth * (ax1 + 2.0 * ax2 + 2.0 * ax3 + ax4)
+        vy = vy + sixth * (ay1 + 2.0 * ay2 + 2.0 * ay3 + ay4)
+        vz = vz + sixth * (az1 + 2.0 * az2 + 2.0 * az3 + az4)
+        ps = ps + sixth * (ws + 2.0 * ws2 + 2.0 * ws2 + ws4)
+        pt = pt + sixth * (wt + 2.0 * wt2 + 2.0 * wt2 + wt4)
+        pf = pf + sixth * (wf + 2.0 * wf2 + 2.0 * wf2 + wf4)
+        ws = ws + sixth * sum_ps
+        wt = wt + sixth * sum_th
+        wf = wf + sixth * sum_ph
+        # ground contact (apply_ground_contact)
+        on_ground = pz < ground or (pz == ground and vz <= 0.0)
+        if on_ground:
+            pz, vz, vx, vy = ground, 0.0, 0.0, 0.0
+    return [px, vx, py, vy, pz, vz, ps, ws, pt, wt, pf, wf], on_ground
 
 
 def apply_ground_contact(state: list[float],
@@ -148,13 +218,14 @@ class PlantSimulator:
 
     def __init__(self, params: QuadcopterParameters, initial_state: ArrayLike | None = None,
                  model: str = 'nonlinear', step: float = DEFAULT_INTEGRATION_STEP) -> None:
-        self._rates = _model_rates(model)
+        self._accelerations = _model_accelerations(model)
         self._step = positive_number(step, 'step', PlantParameterError)
         self._params = params
         self._model = model
         self._steps_done = 0
         self._pending = 0.0
-        self._state = [0.0] * N_STATES  # x_q as plain floats, see _rk4
+        self._state = [0.0] * N_STATES  # x_q as plain floats, see _rk4_steps
+        self._array = np.zeros(N_STATES)  # the same as an array, for state
         self._on_ground = False
         if initial_state is None:
             initial_state = hover_state((0.0, 0.0, params.ground_height))
@@ -183,7 +254,7 @@ class PlantSimulator:
     @property
     def state(self) -> FloatArray:
         """Copy of x_q [m, m/s, rad, rad/s; world ENU]."""
-        return np.array(self._state)
+        return self._array.copy()
 
     @property
     def on_ground(self) -> bool:
@@ -200,6 +271,7 @@ class PlantSimulator:
         vector = finite_vector(state, N_STATES, 'state', PlantInputError)
         finite_number(float(time), 'time', PlantParameterError)
         self._state, self._on_ground = apply_ground_contact(vector.tolist(), self._params)
+        self._array = np.array(self._state)
         self._steps_done = round(time / self._step)
         self._pending = 0.0
 
@@ -223,27 +295,26 @@ class PlantSimulator:
         :raises PlantInputError: If ``control`` is malformed, NaN or infinite, or ``duration`` is
             negative or not finite.
         """
-        u = finite_vector(control, N_CONTROLS, 'control', PlantInputError)
+        u = _floats(control, N_CONTROLS, 'control')
         duration = float(duration)
         if not math.isfinite(duration) or duration < 0.0:
             raise PlantInputError(f'duration must be finite and >= 0 but found {duration!r}')
         pending = self._pending + duration
         n_steps = math.floor(pending / self._step + 1e-9)
         self._pending = max(pending - n_steps * self._step, 0.0)
-        actuation = limited_actuation(u, self._params)  # Υ is held over the call
-        state = self._state
-        on_ground = self._on_ground
-        rates = self._rates if wind is None or drag <= 0.0 else _with_drag(
-            self._rates, finite_vector(wind, 3, 'wind', PlantInputError).tolist(),
-            float(drag) / self._params.mass)
-        for _ in range(n_steps):
-            state = _rk4(rates if not on_ground else self._rates, state, actuation, self._step,
-                         self._params)
-            state, on_ground = apply_ground_contact(state, self._params)
-        self._state = state
-        self._on_ground = on_ground
+        params = self._params
+        actuation = limited_actuation(u, params)  # Υ is held over the call
+        _, tau_psi, tau_theta, tau_phi = actuation
+        drag_terms = None
+        if wind is not None and drag > 0.0:
+            w_x, w_y, w_z = _floats(wind, 3, 'wind')
+            drag_terms = (float(drag) / params.mass, w_x, w_y, w_z)
+        self._state, self._on_ground = _rk4_steps(
+            self._state, n_steps, self._step, self._accelerations(actuation, params),
+            (tau_psi, tau_theta, tau_phi), drag_terms, params.ground_height, self._on_ground)
         self._steps_done += n_steps
-        return np.array(state)
+        self._array = np.array(self._state)
+        return self._array.copy()
 
 
 #: Default gains of :func:`failsafe_control`.
@@ -302,7 +373,7 @@ def failsafe_control(state: ArrayLike, params: QuadcopterParameters, descent_rat
     :param landed_tolerance: Height above ground below which the vehicle counts as landed [m].
     :return: Υ = [u − m g [N], τ_ψ, τ_θ, τ_φ [rad/s²]].
     """
-    x = finite_vector(state, N_STATES, 'state', PlantInputError)
+    x = _floats(state, N_STATES, 'state')
     positive_number(float(descent_rate), 'descent_rate', PlantParameterError)
     m = params.mass
     g = params.gravity
