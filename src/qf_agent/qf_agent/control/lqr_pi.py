@@ -79,6 +79,7 @@ Units: x_q as in :mod:`qf_model` ([x, ẋ, y, ẏ, z, ż, ψ, ψ̇, θ, θ̇,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final
@@ -93,6 +94,7 @@ from qf_common.vocabulary import Scheme
 from .reference_model import (
     ControlDesignError,
     ControllerInputError,
+    ReferenceGenerator,
     ReferenceModel,
     ReferenceModelError,
     check_hurwitz,
@@ -260,8 +262,11 @@ def check_controllability(a_q: ArrayLike, b_q: ArrayLike) -> int:
 
     :raises ControlDesignError: If the rank is below n_q; the message gives rank and n_q.
     """
-    a = _matrix(a_q, 'A_q')
-    b = _matrix(b_q, 'B_q')
+    return _controllability_rank(_matrix(a_q, 'A_q'), _matrix(b_q, 'B_q'))
+
+
+def _controllability_rank(a: FloatArray, b: FloatArray) -> int:
+    """:func:`check_controllability` of matrices already checked."""
     n = a.shape[0]
     blocks = [b]
     for _ in range(n - 1):
@@ -287,7 +292,11 @@ def check_servo_rank_condition(a_q: ArrayLike, b_q: ArrayLike, c_q: ArrayLike,
 
     :raises ControlDesignError: If the rank is below n_q + m_q; the message gives both.
     """
-    a, b, c, d = check_plant_matrices((a_q, b_q, c_q, d_q))
+    return _servo_rank(*check_plant_matrices((a_q, b_q, c_q, d_q)))
+
+
+def _servo_rank(a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray) -> int:
+    """:func:`check_servo_rank_condition` of matrices already checked."""
     required = a.shape[0] + b.shape[1]
     rank = int(np.linalg.matrix_rank(np.block([[a, b], [c, d]])))
     if rank != required:
@@ -352,13 +361,22 @@ def check_design(plant: PlantMatrices, reference_model: ReferenceModel, q_integr
     :raises ControlDesignError: At the first failing check, with what was expected and what was
         found.
     """
-    a, b, c, d = check_plant_matrices(plant)
+    return _check_design(check_plant_matrices(plant), reference_model, q_integral, q_plant,
+                         q_reference, r_control)
+
+
+def _check_design(plant: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+                  reference_model: ReferenceModel, q_integral: ArrayLike, q_plant: ArrayLike,
+                  q_reference: ArrayLike,
+                  r_control: ArrayLike) -> tuple[DesignReport, FloatArray, FloatArray]:
+    """:func:`check_design` of plant matrices already checked (:func:`check_plant_matrices`)."""
+    a, b, c, d = plant
     n_q, m_q, p_q = a.shape[0], b.shape[1], c.shape[0]
     q, r = check_weights(q_integral, q_plant, q_reference, r_control, n_outputs=p_q,
                          n_plant_states=n_q, n_reference_states=reference_model.n_states,
                          n_inputs=m_q)
-    controllability_rank = check_controllability(a, b)
-    servo_rank = check_servo_rank_condition(a, b, c, d)
+    controllability_rank = _controllability_rank(a, b)
+    servo_rank = _servo_rank(a, b, c, d)
     eigenvalues = check_reference_model(reference_model, p_q)
     report = DesignReport(n_q, m_q, p_q, reference_model.n_states, controllability_rank,
                           servo_rank, eigenvalues)
@@ -375,13 +393,23 @@ def augmented_system(plant: PlantMatrices,
         Ã = [[0_{p×p}, C], [0, A]],   B̃ = [[D], [B]]
 
     :return: Ã, shape (p + n_q + n_r,)², and B̃, shape (p + n_q + n_r, m).
+    :raises ControlDesignError: On malformed plant matrices, or a reference model whose output
+        count is not p (:class:`ReferenceModelError`).
     """
-    a_q, b_q, c_q, d_q = check_plant_matrices(plant)
-    n_q, m_q, p = a_q.shape[0], b_q.shape[1], c_q.shape[0]
-    n_r = reference_model.n_states
+    matrices = check_plant_matrices(plant)
+    p = matrices[2].shape[0]
     if reference_model.n_outputs != p:
         raise ReferenceModelError(
             f'reference model: expected {p} outputs but found {reference_model.n_outputs}')
+    return _augmented(matrices, reference_model)
+
+
+def _augmented(plant: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+               reference_model: ReferenceModel) -> tuple[FloatArray, FloatArray]:
+    """:func:`augmented_system` of a plant and reference model already checked."""
+    a_q, b_q, c_q, d_q = plant
+    n_q, m_q, p = a_q.shape[0], b_q.shape[1], c_q.shape[0]
+    n_r = reference_model.n_states
     size = p + n_q + n_r
     a_tilde = np.zeros((size, size))
     a_tilde[:p, p:p + n_q] = c_q
@@ -444,10 +472,18 @@ def design_lqr_pi(plant: PlantMatrices, reference_model: ReferenceModel, q_integ
     :raises ControlDesignError: Refused before solving if :func:`check_design` fails, or if the ARE
         has no stabilising solution.
     """
-    report, q, r = check_design(plant, reference_model, q_integral, q_plant, q_reference,
-                                r_control)
-    a_q, b_q, c_q, d_q = check_plant_matrices(plant)
-    a_tilde, b_tilde = augmented_system(plant, reference_model)
+    return _design(check_plant_matrices(plant), reference_model, q_integral, q_plant,
+                   q_reference, r_control)
+
+
+def _design(plant: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+            reference_model: ReferenceModel, q_integral: ArrayLike, q_plant: ArrayLike,
+            q_reference: ArrayLike, r_control: ArrayLike) -> LqrPiGains:
+    """:func:`design_lqr_pi` of plant matrices already checked: each check runs once."""
+    report, q, r = _check_design(plant, reference_model, q_integral, q_plant, q_reference,
+                                 r_control)
+    a_q, b_q, c_q, d_q = plant
+    a_tilde, b_tilde = _augmented(plant, reference_model)
     try:
         p_matrix = scipy.linalg.solve_continuous_are(a_tilde, b_tilde, q, r)
         k = np.linalg.solve(r, b_tilde.T @ p_matrix)
@@ -485,6 +521,24 @@ def _feedforward_matrices(feedforward: tuple[ArrayLike, ArrayLike], n_q: int, m_
     return m_x, m_u
 
 
+_FLOAT64: Final = np.dtype(np.float64)
+
+
+def _finite(value: ArrayLike, length: int, name: str) -> FloatArray:
+    """``value`` as a finite float vector of shape (length,), else :class:`ControllerInputError`.
+
+    A float64 array of that shape is returned as it is once the sum of its entries is
+    finite (finite entries have a finite sum; an overflow goes on to the full check,
+    which then passes): one sum per vector rather than numpy's shape, cast and isfinite
+    calls on each period.  Anything else goes through
+    :func:`qf_common.checks.finite_vector` and its message.
+    """
+    if (isinstance(value, np.ndarray) and value.dtype is _FLOAT64 and value.shape == (length,)
+            and math.isfinite(sum(value.tolist()))):
+        return value
+    return finite_vector(value, length, name, ControllerInputError)
+
+
 class LqrPiController:
     """LQR PI control law of eq. (19), for both schemes.
 
@@ -503,6 +557,27 @@ class LqrPiController:
     plant's actuator limits apply); with them Υ is clipped to the limits and
     e_y is integrated conditionally (anti-windup, module docstring).
 
+    One product per period.  Everything the law computes in a period is linear in
+    ``z = [e_y; x_r; x_q; u]`` (u = r for the paper's law, ``[r; ṙ; r̈]`` with
+    feed-forward, held over the period), so for n periods held (n T = T_n) it is one
+    matrix S_n, built once per design and n (:meth:`_law_map`)::
+
+        [Υ_v; y_r; C_q x_q; e_y'; x_r'] = S_n z,
+
+        S_n = [[F_e,  F_r,   F_x,     F_u ],      Υ_v = Υ before the limits
+               [0,    C_y,   0,       D_y ],      y_r at the start of the period
+               [0,    0,     C_q,     0   ],
+               [I,   −Ψ_x,   T_n C_q, −Ψ_u],      e_y + y_q T_n − ∫ y_r dt  (D_q = 0)
+               [0,    Φ,     0,       Γ   ]]      x_r(t + T_n)
+
+    with the hold (Φ, Γ, Ψ_x, Ψ_u) of :class:`ZeroOrderHold` over T_n and, for the
+    paper's law, ``F_e = −K_I``, ``F_r = −K_xr``, ``F_x = −K_xq``, ``F_u = 0``,
+    ``C_y = C_r``, ``D_y = D_r``; with feed-forward ``L = M_u + K_xq M_x``,
+    ``F_r = L C_g``, ``F_u = L D_g``, ``C_y, D_y`` the y_r rows of C_g, D_g (module
+    docstring).  A plant with feedthrough (D_q ≠ 0) adds ``T_n D_q Υ`` to e_y' after the
+    limits.  The state (e_y, x_r) lives in z between periods; inputs are checked once
+    per period by one sum (:func:`_finite`).
+
     :param gains: From :func:`design_lqr_pi`.
     :param period: Control period T [s], > 0 (0.01 s at 100 Hz).
     :param limits: (Υ_min, Υ_max), shape (m_q,) each, Υ_min < Υ_max, in the units of Υ
@@ -516,6 +591,7 @@ class LqrPiController:
         self._gains = gains
         m_q = gains.K_I.shape[0]
         self._limits: tuple[FloatArray, FloatArray] | None = None
+        self._bounds: list[tuple[float, float]] | None = None  # (Υ_min,i, Υ_max,i) per channel
         if limits is not None:
             lower = finite_vector(limits[0], m_q, 'lower control limit', ControllerInputError)
             upper = finite_vector(limits[1], m_q, 'upper control limit', ControllerInputError)
@@ -524,26 +600,68 @@ class LqrPiController:
                     f'control limits: expected lower < upper but found {lower.tolist()} '
                     f'and {upper.tolist()}')
             self._limits = (lower, upper)
+            self._bounds = list(zip(lower.tolist(), upper.tolist()))
         self._k_i_inverse = np.linalg.pinv(gains.K_I)
-        self._saturated = np.zeros(m_q, dtype=bool)
+        self._saturated: tuple[bool, ...] = (False,) * m_q
         a_q, _, c_q, d_q = gains.plant
         self._c_q = c_q
         self._d_q = d_q
+        self._feedthrough = bool(np.any(d_q))
         self._n_q = a_q.shape[0]
+        self._m = m_q
         self._model = gains.reference_model
-        self._p = c_q.shape[0]
+        self._p = p = c_q.shape[0]
         self._feedforward: tuple[FloatArray, FloatArray] | None = None
         self._generator = self._model.generator(feedforward is not None)
         if feedforward is None:
             self._hold = self._model.discretise(period)
+            self._held_model: ReferenceModel | ReferenceGenerator = self._model
         else:
-            self._feedforward = _feedforward_matrices(feedforward, self._n_q, m_q, self._p)
+            self._feedforward = _feedforward_matrices(feedforward, self._n_q, m_q, p)
             self._hold = self._generator.discretise(period)
-        self._e_y = np.zeros(self._p)
-        self._x_r = np.zeros(self._model.n_states)
-        self._y_r = np.zeros(self._p)
-        self._y_q = np.zeros(self._p)
+            self._held_model = self._generator
+        n_r, n_u = self._model.n_states, self._hold.gamma.shape[1]
+        # z = [e_y; x_r; x_q; u] (class docstring)
+        self._x_slice = slice(p + n_r, p + n_r + self._n_q)
+        self._r_slice = slice(self._x_slice.stop, self._x_slice.stop + p)
+        self._rates_slice = slice(self._r_slice.stop, self._x_slice.stop + n_u)
+        self._z = np.zeros(self._x_slice.stop + n_u)
+        self._state_rows = slice(m_q + 2 * p, m_q + 3 * p + n_r)  # e_y', x_r' in S_n z
+        self._maps: dict[int, FloatArray] = {1: self._law_map(1)}
+        self._y_r = np.zeros(p)
+        self._y_q = np.zeros(p)
         self._initialised = False
+
+    def _law_map(self, periods: int) -> FloatArray:
+        """S_n of the class docstring for ``periods`` = n periods held (built once per n)."""
+        hold = (self._hold if periods == 1
+                else self._held_model.discretise(periods * self._hold.period))
+        gains, p, m = self._gains, self._p, self._m
+        n_r = self._model.n_states
+        e, r = slice(0, p), slice(p, p + n_r)
+        x, u = self._x_slice, slice(self._r_slice.start, self._z.size)
+        if self._feedforward is None:
+            f_r = -gains.K_xr
+            f_u = np.zeros((m, u.stop - u.start))
+            c_y, d_y = self._model.C_r, self._model.D_r
+        else:
+            m_x, m_u = self._feedforward
+            lift = m_u + gains.K_xq @ m_x  # L = M_u + K_xq M_x
+            f_r, f_u = lift @ self._generator.C, lift @ self._generator.D
+            c_y, d_y = self._generator.C[:p], self._generator.D[:p]
+        rows_u, rows_y, rows_q = slice(0, m), slice(m, m + p), slice(m + p, m + 2 * p)
+        rows_e, rows_r = slice(m + 2 * p, m + 3 * p), slice(m + 3 * p, m + 3 * p + n_r)
+        law = np.zeros((m + 3 * p + n_r, self._z.size))
+        law[rows_u, e], law[rows_u, r], law[rows_u, x], law[rows_u, u] = (
+            -gains.K_I, f_r, -gains.K_xq, f_u)
+        law[rows_y, r], law[rows_y, u] = c_y, d_y
+        law[rows_q, x] = self._c_q
+        law[rows_e, e] = np.eye(p)
+        law[rows_e, r], law[rows_e, x], law[rows_e, u] = (
+            -hold.output_x, (periods * self._hold.period) * self._c_q, -hold.output_r)
+        law[rows_r, r], law[rows_r, u] = hold.phi, hold.gamma
+        law.flags.writeable = False
+        return law
 
     @property
     def gains(self) -> LqrPiGains:
@@ -574,7 +692,7 @@ class LqrPiController:
     @property
     def saturated(self) -> NDArray[np.bool_]:
         """Per control channel, whether the last update's Υ was held at a limit."""
-        return self._saturated.copy()
+        return np.array(self._saturated, dtype=bool)
 
     @property
     def initialised(self) -> bool:
@@ -584,22 +702,22 @@ class LqrPiController:
     @property
     def integrated_error(self) -> FloatArray:
         """e_y = ∫ (y_q − y_r) dt [m·s, m·s, m·s, rad·s]."""
-        return self._e_y.copy()
+        return self._z[:self._p].copy()
 
     @property
     def reference_state(self) -> FloatArray:
         """x_r, the reference-model state (empty for the servomechanism)."""
-        return self._x_r.copy()
+        return self._z[self._p:self._x_slice.start].copy()
 
     @property
     def reference_output(self) -> FloatArray:
         """y_r [m, m, m, rad] at the time of the last state given (reset or update)."""
-        return self._y_r.copy()
+        return np.array(self._y_r)
 
     @property
     def tracking_error(self) -> FloatArray:
         """Δy = y_q − y_r [m, m, m, rad] at the time of the last state given."""
-        return self._y_q - self._y_r
+        return np.asarray(self._y_q - self._y_r, dtype=float)
 
     def reset(self, x_q: ArrayLike, r: ArrayLike | None = None) -> None:
         """Bumpless start from the plant state x_q.
@@ -616,39 +734,38 @@ class LqrPiController:
         :raises ControllerInputError: If x_q or r is malformed or not finite.
         :raises ControlDesignError: If K_I is singular.
         """
-        x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
+        x = _finite(x_q, self._n_q, 'x_q')
         y_q = self._c_q @ x
-        command = y_q if r is None else finite_vector(r, self._p, 'r', ControllerInputError)
+        command = y_q if r is None else _finite(r, self._p, 'r')
         r0 = np.linalg.solve(self._model.dc_gain(), y_q)
-        self._x_r = self._model.steady_state(r0)
+        x_r = self._model.steady_state(r0)
         if self._feedforward is None:
-            rhs = -(self._gains.K_xq @ x + self._gains.K_xr @ self._x_r)
+            rhs = -(self._gains.K_xq @ x + self._gains.K_xr @ x_r)
         else:  # Υ = 0 with the reference at rest where it starts (ẏ_r = ÿ_r = 0)
-            outputs = self._generator.outputs(self._x_r, self._generator.inputs(command, None))
+            outputs = self._generator.outputs(x_r, self._generator.inputs(command, None))
             outputs[self._p:] = 0.0
             x_ref, u_ref = self._feedforward[0] @ outputs, self._feedforward[1] @ outputs
             rhs = u_ref - self._gains.K_xq @ (x - x_ref)
         k_i = self._gains.K_I
         if k_i.shape[0] == k_i.shape[1]:
             try:
-                self._e_y = np.asarray(np.linalg.solve(k_i, rhs), dtype=float)
+                e_y = np.linalg.solve(k_i, rhs)
             except np.linalg.LinAlgError as error:
                 raise ControlDesignError(f'K_I is singular, no bumpless start: {error}') from error
         else:
-            self._e_y = np.asarray(np.linalg.lstsq(k_i, rhs, rcond=None)[0], dtype=float)
+            e_y = np.linalg.lstsq(k_i, rhs, rcond=None)[0]
+        z = self._z
+        z[:self._p], z[self._p:self._x_slice.start], z[self._x_slice] = e_y, x_r, x
         self._y_q = y_q
-        self._y_r = self._model.output(self._x_r, command if self._model.is_passthrough else r0)
+        self._y_r = self._model.output(x_r, command if self._model.is_passthrough else r0)
         self._initialised = True
 
     def control(self, x_q: ArrayLike) -> FloatArray:
         """Υ = −K_I e_y − K_xq x_q − K_xr x_r for the present e_y, x_r (no advance)."""
-        x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
-        return self._control(x)
-
-    def _control(self, x: FloatArray) -> FloatArray:
-        gains = self._gains
-        return np.asarray(-(gains.K_I @ self._e_y + gains.K_xq @ x + gains.K_xr @ self._x_r),
-                          dtype=float)
+        x = _finite(x_q, self._n_q, 'x_q')
+        gains, z = self._gains, self._z
+        return np.asarray(-(gains.K_I @ z[:self._p] + gains.K_xq @ x
+                            + gains.K_xr @ z[self._p:self._x_slice.start]), dtype=float)
 
     def update(self, x_q: ArrayLike, r: ArrayLike, periods: int = 1,
                rates: ArrayLike | None = None) -> FloatArray:
@@ -658,7 +775,8 @@ class LqrPiController:
         from ``x_q`` (:meth:`reset`).  A loop that was late by whole periods
         (a starved process) passes how many periods went by since its last
         update, so that e_y and x_r follow the time that passed, with Υ, y_q and r
-        held over it (the same zero-order hold, applied ``periods`` times).
+        held over it (the zero-order hold over ``periods`` T, S_n of the class
+        docstring, built the first time n occurs).
 
         :param x_q: Plant state now [m, m/s, rad, rad/s; world ENU]. (shape (n_q,))
         :param r: Command [m, m, m, rad], held over the period. (shape (p_q,))
@@ -670,56 +788,57 @@ class LqrPiController:
         :raises ControllerInputError: If x_q or r is malformed or not finite, or ``periods`` is
             below 1.
         """
-        x = finite_vector(x_q, self._n_q, 'x_q', ControllerInputError)
-        command = finite_vector(r, self._p, 'r', ControllerInputError)
+        x = _finite(x_q, self._n_q, 'x_q')
+        command = _finite(r, self._p, 'r')
         if periods < 1:
             raise ControllerInputError(f'periods must be >= 1 but found {periods!r}')
         if not self._initialised:
             self.reset(x, command)
-        if self._feedforward is None:
-            upsilon, inputs = self._control(x), command
-            self._y_r = self._model.output(self._x_r, command)
+        z = self._z
+        z[self._x_slice] = x
+        z[self._r_slice] = command
+        if self._feedforward is not None:
+            z[self._rates_slice] = 0.0 if rates is None else _finite(
+                np.asarray(rates, dtype=float).reshape(-1), 2 * self._p, 'rates')
+        law = self._maps.get(periods)
+        if law is None:
+            law = self._maps[periods] = self._law_map(periods)
+        out = law @ z
+        m, p = self._m, self._p
+        self._y_r, self._y_q = out[m:m + p], out[m + p:m + 2 * p]
+        if self._bounds is None and not self._feedthrough:  # the paper's law
+            z[:self._x_slice.start] = out[self._state_rows]
+            return out[:m]
+        unlimited = out[:m].tolist()
+        if self._bounds is None:
+            upsilon = unlimited
         else:
-            inputs = self._generator.inputs(command, None if rates is None else finite_vector(
-                np.asarray(rates, dtype=float).reshape(-1), 2 * self._p, 'rates',
-                ControllerInputError))
-            upsilon = self._feedforward_control(x, self._generator.outputs(self._x_r, inputs))
-        if self._limits is not None:
-            unlimited = upsilon
-            upsilon = np.clip(unlimited, *self._limits)
-        y_q = self._c_q @ x + self._d_q @ upsilon
-        self._y_q = y_q
-        x_r, y_r_integral = self._x_r, np.zeros(self._p)
-        for _ in range(periods):
-            x_r, piece = self._hold.advance(x_r, inputs)
-            y_r_integral = y_r_integral + piece
-        increment = y_q * (periods * self._hold.period) - y_r_integral
-        if self._limits is not None:
-            increment = self._conditional_increment(unlimited, increment)
-        self._e_y = self._e_y + increment
-        self._x_r = x_r
-        return upsilon
+            upsilon = [min(max(v, low), high) for v, (low, high) in zip(unlimited, self._bounds)]
+        state = out[self._state_rows]
+        if self._feedthrough:  # y_q = C_q x_q + D_q Υ
+            held = self._d_q @ np.array(upsilon)
+            self._y_q = self._y_q + held
+            state[:p] += (periods * self._hold.period) * held
+        if self._bounds is not None:
+            self._saturated = tuple(v >= high or v <= low
+                                    for v, (low, high) in zip(unlimited, self._bounds))
+            if any(self._saturated):
+                kept = self._conditional_increment(unlimited, state[:p] - z[:p])
+                if kept is not None:
+                    state[:p] = z[:p] + kept
+        z[:self._x_slice.start] = state
+        return np.array(upsilon)
 
-    def _feedforward_control(self, x: FloatArray, outputs: FloatArray) -> FloatArray:
-        """Υ = u_ref − K_I e_y − K_xq (x_q − x_ref), x_ref = M_x Y, u_ref = M_u Y."""
-        assert self._feedforward is not None
-        m_x, m_u = self._feedforward
-        self._y_r = outputs[:self._p].copy()
-        return np.asarray(m_u @ outputs - self._gains.K_I @ self._e_y
-                          - self._gains.K_xq @ (x - m_x @ outputs), dtype=float)
-
-    def _conditional_increment(self, unlimited: FloatArray, increment: FloatArray) -> FloatArray:
-        """Δe without its part that drives a saturated channel further out (anti-windup)."""
-        assert self._limits is not None
-        lower, upper = self._limits
-        high, low = unlimited >= upper, unlimited <= lower
-        self._saturated = high | low
-        if not self._saturated.any():
-            return increment  # the paper's law, untouched
+    def _conditional_increment(self, unlimited: list[float],
+                               increment: FloatArray) -> FloatArray | None:
+        """Δe without its part that drives a saturated channel further out (anti-windup);
+        None when no part does (Δe stays as it is)."""
+        assert self._bounds is not None
         push = -(self._gains.K_I @ increment)  # ΔΥ_I
-        outward = (high & (push > 0.0)) | (low & (push < 0.0))
-        if not outward.any():
-            return increment
+        outward = [(v >= high and dv > 0.0) or (v <= low and dv < 0.0)
+                   for v, dv, (low, high) in zip(unlimited, push.tolist(), self._bounds)]
+        if not any(outward):
+            return None
         return np.asarray(-(self._k_i_inverse @ np.where(outward, 0.0, push)), dtype=float)
 
 
@@ -767,10 +886,10 @@ def make_controller(scheme: str, plant: PlantMatrices, *,
 
     :raises ControlDesignError: On an unknown scheme (listing the known ones) or a refused design.
     """
-    a_q, b_q, c_q, d_q = check_plant_matrices(plant)
-    model = reference_model_for(scheme, c_q.shape[0], reference_poles)
-    gains = design_lqr_pi(
-        (a_q, b_q, c_q, d_q), model,
+    matrices = check_plant_matrices(plant)  # the one check of the plant of this design
+    model = reference_model_for(scheme, matrices[2].shape[0], reference_poles)
+    gains = _design(
+        matrices, model,
         DEFAULT_Q_INTEGRAL if q_integral is None else q_integral,
         DEFAULT_Q_PLANT if q_plant is None else q_plant,
         DEFAULT_Q_REFERENCE if q_reference is None else q_reference,
