@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Final
+from typing import Final, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -54,7 +54,9 @@ MAX_STEP: Final = 0.1
 process: rcl skips the missed periods) or periods without odometry advance the law and
 the landing reference by the whole periods that went by, up to this; after a longer gap
 (a stalled process or plant) the law integrates only this much."""
-_POSITION: Final = list(POSITION_INDICES)  # fancy index (a tuple would index dimensions)
+_POSITION: Final = slice(POSITION_INDICES[0], POSITION_INDICES[-1] + 1,
+                         POSITION_INDICES[1] - POSITION_INDICES[0])
+"""[x, y, z] of x_q as a slice (POSITION_INDICES are evenly spaced): a view, not a copy."""
 _NAN3: Final[Vector3] = (math.nan, math.nan, math.nan)
 _ZERO3: Final[Vector3] = (0.0, 0.0, 0.0)
 
@@ -100,9 +102,9 @@ class AgentReport:
     odometry_lost: bool = False  #: no odometry for odometry_timeout: position is NaN
 
 
-@dataclass(frozen=True)
-class Period:
-    """What one control period decided, for the node to publish and log.
+class Period(NamedTuple):
+    """What one control period decided, for the node to publish and log (a named tuple:
+    one is built every period, cheaply).
 
     :param control: Υ to send, None to send nothing.
     :param switched: the change of command source made this period, if any.
@@ -216,7 +218,7 @@ class AgentCore:
     @property
     def position(self) -> FloatArray | None:
         """Latest measured position [m; world], None before the first odometry."""
-        return None if self._state is None else self._state[_POSITION]
+        return None if self._state is None else self._state[_POSITION].copy()
 
     def on_odometry(self, state: FloatArray, now: float) -> None:
         """Take a measured plant state x_q (finite, paper order); the next period uses it.
@@ -301,16 +303,17 @@ class AgentCore:
             self.separation_guard.reset()
             self._geofence_clamped = False
             return None
-        if mode in (AgentMode.TRACKING, AgentMode.HOLDING):
+        guard = self.separation_guard
+        if guard.enabled and mode in (AgentMode.TRACKING, AgentMode.HOLDING):
             nearest, _ = self.neighbours.nearest(position, now)
-            reference = self.separation_guard.update(
+            reference = guard.update(
                 reference, position, self.neighbours.position_of(nearest, now)).reference
-        else:
-            self.separation_guard.reset()
+        else:  # a guard that is off holds nothing (SeparationGuard.update)
+            guard.reset()
         if self.geofence is None:
             return reference
         clamped = self.geofence.clamp(reference[:3])
-        self._geofence_clamped = bool(np.any(clamped != reference[:3]))
+        self._geofence_clamped = clamped.tolist() != reference[:3].tolist()
         return np.array([*clamped, reference[3]]) if self._geofence_clamped else reference
 
     def _periods_since_last_step(self, now: float) -> int:

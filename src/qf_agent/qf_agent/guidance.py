@@ -23,7 +23,8 @@ motors off. The modes are those of :class:`qf_common.vocabulary.AgentMode`, as
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,9 +37,8 @@ from .failover.source_selection import Command
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class GuidanceOutput:
-    """What to track this control period.
+class GuidanceOutput(NamedTuple):
+    """What to track this control period (a named tuple: built every period, cheaply).
 
     :param reference: r = [x, y, z, psi] to track [m; world frame, rad about world z],
         shape (4,); None with the motors off (waiting, landed).
@@ -80,6 +80,8 @@ class SlotGuidance:
         max_extrapolation: float = 1.0,
     ) -> None:
         self.formation_offset = finite_vector(formation_offset, 3, "formation_offset")
+        dx, dy, dz = self.formation_offset.tolist()
+        self._offset = (dx, dy, dz)  # Δ_i as floats, for slot
         self.ground_height = ground_height
         self.landing_rate = positive_number(landing_rate, "landing_rate")
         self.landed_height = landed_height
@@ -99,24 +101,27 @@ class SlotGuidance:
         :param age: now minus the command's stamp [s]; clipped to [0, max_extrapolation].
         :return: [x, y, z, psi] [m; world frame, rad], shape (4,).
         """
-        offset = self.formation_offset if command.offset is None else np.asarray(command.offset)
-        position = np.asarray(command.position) + offset
-        if self.feedforward:
+        dx, dy, dz = self._offset if command.offset is None else command.offset
+        px, py, pz = command.position
+        x, y, z = px + dx, py + dy, pz + dz
+        if self.feedforward:  # p + v a + a_VL a² / 2, entry by entry
             a = self._age(age)
-            position = (position + np.asarray(command.velocity) * a
-                        + 0.5 * np.asarray(command.acceleration) * a * a)
-        return np.array([*position, command.yaw])
+            (vx, vy, vz), (ax, ay, az) = command.velocity, command.acceleration
+            x = x + vx * a + 0.5 * ax * a * a
+            y = y + vy * a + 0.5 * ay * a * a
+            z = z + vz * a + 0.5 * az * a * a
+        return np.array([x, y, z, command.yaw])
 
     def rates(self, command: Command, age: float = 0.0) -> FloatArray | None:
         """[ṙ; r̈] of the slot, shape (2, 4), with feed-forward; None without."""
         if not self.feedforward:
             return None
-        acceleration = np.asarray(command.acceleration)
-        velocity = np.asarray(command.velocity) + acceleration * self._age(age)
-        return np.array([[*velocity, 0.0], [*acceleration, 0.0]])
+        a = self._age(age)
+        (vx, vy, vz), (ax, ay, az) = command.velocity, command.acceleration
+        return np.array([[vx + ax * a, vy + ay * a, vz + az * a, 0.0], [ax, ay, az, 0.0]])
 
     def _age(self, age: float) -> float:
-        return min(max(float(age), 0.0), self.max_extrapolation) if np.isfinite(age) else 0.0
+        return min(max(float(age), 0.0), self.max_extrapolation) if math.isfinite(age) else 0.0
 
     def update(self, mode: str, command: Command | None, position: FloatArray,
                dt: float, age: float = 0.0) -> GuidanceOutput:

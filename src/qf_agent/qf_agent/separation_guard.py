@@ -23,7 +23,7 @@ Positions are [m; world ENU].
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,9 +33,8 @@ from qf_common.checks import finite_number
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class GuardOutput:
-    """What to track after the guard.
+class GuardOutput(NamedTuple):
+    """What to track after the guard (a named tuple: built every period, cheaply).
 
     :param reference: [x, y, z, ψ] to track [m; world, rad], shape (4,).
     :param holding: True while the guard is engaged.
@@ -93,15 +92,18 @@ class SeparationGuard:
         if not self.enabled or neighbour is None:
             self._hold = None
             return GuardOutput(reference, False)
-        distance = float(np.linalg.norm(position - neighbour))
+        here, there = position[:3].tolist(), neighbour[:3].tolist()
+        distance = math.dist(here, there)
         if self._hold is None and distance < self.min_separation:
-            self._hold = np.array([*position[:3], reference[3]], dtype=float)
+            self._hold = np.array([*here, reference[3]], dtype=float)
         elif self._hold is not None and distance > self.release_distance:
             self._hold = None
         if self._hold is None:
             return GuardOutput(reference, False)
-        slot_distance = float(np.linalg.norm(reference[:3] - neighbour))
-        heading_away = float(np.dot(reference[:3] - position[:3], position[:3] - neighbour)) > 0.0
+        slot = reference[:3].tolist()
+        slot_distance = math.dist(slot, there)
+        # (slot − p) · (p − p_neighbour) > 0: the slot lies away from the neighbour
+        heading_away = sum((s - h) * (h - t) for s, h, t in zip(slot, here, there)) > 0.0
         if slot_distance >= self.release_distance and heading_away:
             return GuardOutput(reference, True)  # the slot leads away: follow it
         held = self._hold.copy()

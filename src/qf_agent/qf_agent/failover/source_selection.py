@@ -61,6 +61,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -82,8 +83,11 @@ def _point(value: ArrayLike, name: str) -> NDArray[np.float64]:
     """Return ``value`` as a float array of shape (3,), or raise ValueError.
 
     Only the shape is checked: a NaN entry means "position unknown", and the metric
-    neighbour test (``||d||_2 < delta``) refuses it.
+    neighbour test (``||d||_2 < delta``) refuses it. A float array of shape (3,) is
+    returned as it is (the agent's own position, every control period).
     """
+    if isinstance(value, np.ndarray) and value.shape == (3,) and value.dtype.char == "d":
+        return value
     point = np.asarray(value, dtype=float)
     if point.shape != (3,):
         raise ValueError(f"{name}: expected shape (3,) but found {point.shape}")
@@ -239,9 +243,9 @@ class Transition:
     reason: str
 
 
-@dataclass(frozen=True)
-class Selection:
-    """What :meth:`SourceSelector.select` decided for this control period.
+class Selection(NamedTuple):
+    """What :meth:`SourceSelector.select` decided for this control period (a named tuple:
+    one is built every period, cheaply).
 
     :param source: ``ground_station``, ``relay:quadN`` or ``none``.
     :param command: the command in use: the source's latest command; while holding or
