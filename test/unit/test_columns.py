@@ -4,20 +4,30 @@ A bag with every qf message type (nested messages in the relays, sequences in th
 heartbeats, empty and not) is read twice: once by :func:`read_columns`, once by
 :func:`qf_bag.reader.read_messages` (rosbags ``deserialize``); every field of every
 message must be equal. Batches are made small so a topic spans several.
+
+Malformed messages (cut, flipped bytes, wrong lengths, random bodies) are decoded
+exactly when rosbags can deserialize them, to the same values; in a bag they are
+skipped and counted, and the rest of every topic reads as if they were not there.
 """
 
 from __future__ import annotations
 
+import random
+import struct
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from malformed_bags import with_malformed
+from rosbags.highlevel import AnyReader
+from rosbags.serde import SerdeError
 from synthetic_runs import MISSION_TEXT, SyntheticBag, build_plan_run
 
 from qf_bag import columns
 from qf_bag.columns import decode_batch, read_columns
-from qf_bag.errors import BagError, BagTypeError
+from qf_bag.errors import BagTypeError
+from qf_bag.mcap_scan import ScanError
 from qf_bag.reader import read_messages
 from qf_bag.typestore import qf_typestore
 
@@ -102,20 +112,113 @@ def test_a_field_not_in_the_type_is_refused_with_its_name(bag: Path) -> None:
                      if msgtype == "geometry_msgs/msg/PoseStamped" else ())
 
 
-def test_big_endian_or_truncated_messages_are_refused() -> None:
+def test_big_endian_truncated_or_padded_messages_are_skipped_with_the_reason() -> None:
     store = qf_typestore()
     point = store.types["geometry_msgs/msg/Point"](x=1.0, y=2.0, z=3.0)
     raw = bytes(store.serialize_cdr(point, "geometry_msgs/msg/Point"))
-    assert decode_batch(store, "geometry_msgs/msg/Point", [raw], ["z"])["z"].tolist() == [3.0]
     big_endian = raw[:1] + b"\x00" + raw[2:]
-    with pytest.raises(BagError, match="little-endian"):
-        decode_batch(store, "geometry_msgs/msg/Point", [big_endian], ["z"])
-    with pytest.raises(BagError, match="truncated"):
-        decode_batch(store, "geometry_msgs/msg/Point", [raw[:-4]], ["z"])
+    batch = decode_batch(store, "geometry_msgs/msg/Point",
+                         [raw, big_endian, raw[:-4], raw + bytes(4), b"\x00", raw], ["z"])
+    assert batch.decoded.tolist() == [True, False, False, False, False, True]
+    assert batch.fields["z"].tolist() == [3.0, 3.0]
+    for reason, expected in zip(batch.reasons, ["little-endian", "z: the message ends inside",
+                                                "bytes after the last field", "CDR header"]):
+        assert expected in reason
 
 
 def test_a_topic_without_messages_gives_empty_columns() -> None:
     store = qf_typestore()
     out = decode_batch(store, "qf_interfaces/msg/GroundStationStatus", [],
                        ["covering", "note", "mission_time"])
-    assert [len(c) for c in out.values()] == [0, 0, 0]
+    assert [len(c) for c in out.fields.values()] == [0, 0, 0] and not out.reasons
+
+
+def _mutations(raw: bytes, rng: random.Random) -> list[bytes]:
+    """Damaged copies of ``raw`` (its CDR header kept): cuts, flipped bytes, random
+    lengths written over aligned words, random bodies."""
+    out = [raw[:n] for n in range(4, len(raw), max(1, len(raw) // 40))]
+    for _ in range(60):
+        flipped = bytearray(raw)
+        for _ in range(rng.randrange(1, 4)):
+            flipped[rng.randrange(4, len(raw))] = rng.randrange(256)
+        out.append(bytes(flipped))
+        word = bytearray(raw)
+        at = 4 + 4 * rng.randrange((len(raw) - 8) // 4)
+        value = rng.choice([0, 1, 2, 3, 7, 100, 2**31, 2**32 - 1, rng.randrange(2**32)])
+        struct.pack_into("<I", word, at, value)
+        out.append(bytes(word))
+        out.append(raw[:4] + rng.randbytes(rng.randrange(len(raw))))
+    return out
+
+
+def test_a_message_is_decoded_exactly_when_rosbags_can_deserialize_it(bag: Path) -> None:
+    store = qf_typestore()
+    rng = random.Random(7)
+    samples: dict[str, list[bytes]] = {}
+    with AnyReader([bag]) as reader:
+        for connection, _, raw in reader.messages():
+            if connection.msgtype in EVERY_FIELD and len(samples.get(connection.msgtype, [])) < 3:
+                samples.setdefault(connection.msgtype, []).append(bytes(raw))
+    assert set(samples) == set(EVERY_FIELD)
+    for msgtype, good in samples.items():
+        messages = [m for raw in good for m in _mutations(raw, rng)] + good
+        batch = decode_batch(store, msgtype, messages, EVERY_FIELD[msgtype])
+        decoded = []
+        for raw in messages:
+            try:
+                decoded.append(store.deserialize_cdr(raw, msgtype))
+            except SerdeError:
+                decoded.append(None)
+        assert batch.decoded.tolist() == [m is not None for m in decoded], msgtype
+        assert 0 < batch.decoded.sum() < len(messages)  # both kinds were tried
+        kept = [m for m in decoded if m is not None]
+        for path, column in batch.fields.items():
+            for k, message in enumerate(kept):
+                np.testing.assert_array_equal(np.asarray(column[k]),
+                                              np.asarray(_field(message, path)),
+                                              err_msg=f"{msgtype} {path} #{k}")
+
+
+@pytest.fixture(scope="module")
+def malformed(bag: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, int]]:
+    """A copy of ``bag`` with malformed messages on six topics, and how many on each."""
+    topics = ["/formation1/quad1/odom", "/formation1/quad1/control", "/formation1/quad2/uplink",
+              "/formation2/quad5/status", "/formation1/ground_station/status",
+              "/formation1/quad3/relay"]
+    out = tmp_path_factory.mktemp("malformed") / "bag"
+    return out, with_malformed(bag, out, topics)
+
+
+@pytest.mark.parametrize("reader", ["scan", "rosbags"])
+def test_malformed_messages_are_skipped_counted_and_the_rest_read(
+        bag: Path, malformed: tuple[Path, dict[str, int]], monkeypatch: pytest.MonkeyPatch,
+        reader: str) -> None:
+    path, added = malformed
+    if reader == "rosbags":
+        monkeypatch.setattr(columns, "_scan", lambda _path, _batches: (None, ()))
+    monkeypatch.setattr(columns, "BATCH", 100)  # a malformed message in many batches
+    select = lambda _topic, msgtype: EVERY_FIELD.get(msgtype, ())  # noqa: E731
+    clean, read = read_columns(bag, select), read_columns(path, select)
+    assert read.skipped.counts == added
+    assert all(": " in why for _, why in read.skipped.first.values())
+    assert read.topics == {t: (kind, n + added.get(t, 0)) for t, (kind, n) in clean.topics.items()}
+    for topic, expected in clean.columns.items():
+        got = read.columns[topic]
+        assert got.timestamp_ns.tolist() == expected.timestamp_ns.tolist(), topic
+        for path, column in expected.fields.items():
+            if column.dtype == object and len(column) and isinstance(column[0], np.ndarray):
+                column, value = np.concatenate(column), np.concatenate(got.fields[path])
+            else:
+                value = got.fields[path]
+            np.testing.assert_array_equal(value, column, err_msg=f"{topic} {path}")
+
+
+def test_a_damaged_file_is_named_not_counted_as_malformed_messages(
+        bag: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(files: list[Path], _topics: object) -> object:
+        raise ScanError(f"{files[0]}: chunk at byte 1234 fails its CRC")
+
+    monkeypatch.setattr(columns, "scan_messages", refuse)
+    read = read_columns(bag, lambda _t, msgtype: EVERY_FIELD.get(msgtype, ()))
+    assert len(read.file_notes) == 1 and "fails its CRC; read with rosbags" in read.file_notes[0]
+    assert not read.skipped and sum(len(c) for c in read.columns.values()) > 0

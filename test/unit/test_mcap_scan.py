@@ -76,7 +76,7 @@ def test_read_columns_takes_the_scan_and_agrees_with_rosbags(
     bag = _write(tmp_path / "bag", "zstd")
     select = lambda topic, _type: ("point.x", "header.frame_id") if topic in TOPICS[:2] else ()  # noqa: E731
     fast = read_columns(bag, select)
-    monkeypatch.setattr(columns, "_scan", lambda _path, _batches: None)  # rosbags only
+    monkeypatch.setattr(columns, "_scan", lambda _path, _batches: (None, ()))  # rosbags only
     slow = read_columns(bag, select)
     assert fast.topics == slow.topics
     for topic in TOPICS[:2]:
@@ -103,9 +103,10 @@ def test_a_split_never_closed_is_left_to_rosbags(
     split.write_bytes(whole[:len(whole) * 2 // 3])  # a writer killed mid-run
     with pytest.raises(ScanError, match="truncated|data end"):
         scan_messages([split], set(TOPICS))
-    assert columns._scan(bag, dict.fromkeys(TOPICS[:2])) is None  # type: ignore[arg-type]
+    scanned, notes = columns._scan(bag, dict.fromkeys(TOPICS[:2]))  # type: ignore[arg-type]
+    assert scanned is None and "read with rosbags instead" in notes[0]
     with_scan = _outcome(bag)
-    monkeypatch.setattr(columns, "_scan", lambda _path, _batches: None)
+    monkeypatch.setattr(columns, "_scan", lambda _path, _batches: (None, ()))
     assert with_scan == _outcome(bag)  # what rosbags makes of it, either way
 
 
