@@ -11,9 +11,11 @@ scheme and per formation, figures embedded by relative path), ``metrics.json``
 (schema in ``qf_analysis.metrics.run_metrics``) and PNG figures after the paper's
 Section 4 (Figs. 8-14), plus ``fig_failover_timeline.png`` when the run had a
 command-source change or a station takeover. A figure whose phase is absent from
-the run is skipped and the report says so. The analysis itself is the package
-``qf_analysis``; this script parses the arguments and prints. Exit codes: 0
-written, 2 bad input (missing folder, not a bag, no qf topics).
+the run is skipped and the report says so. Messages that cannot be decoded (any
+process may publish any bytes on a recorded topic) are left out and counted per
+topic, in the report, ``metrics.json`` and the output here. The analysis itself
+is the package ``qf_analysis``; this script parses the arguments and prints.
+Exit codes: 0 written, 2 bad input (missing folder, not a bag, no qf topics).
 """
 
 from __future__ import annotations
@@ -41,13 +43,21 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out if args.out is not None else args.bag / ANALYSIS_DIR
     started = time.monotonic()
     try:
-        _, files = analyze(args.bag, out, args.compare)
+        metrics, files = analyze(args.bag, out, args.compare)
     except InputError as error:
         print(f"analyze_bag: {error}", file=sys.stderr)
         return 2
     print(f"analyze_bag: wrote {len(files)} files to {out} in {time.monotonic() - started:.1f} s")
     for path in files:
         print(f"  {path}")
+    skipped = metrics["skipped_messages"]
+    if skipped:
+        print(f"analyze_bag: skipped {sum(skipped.values())} messages that could not be decoded "
+              "(left out of the analysis):")
+        for topic, count in skipped.items():
+            print(f"  {topic}: {count} ({metrics['skipped_reasons'][topic]['reason']})")
+    for note in metrics["file_notes"]:
+        print(f"analyze_bag: bag file damaged: {note}", file=sys.stderr)
     return 0
 
 

@@ -5,6 +5,8 @@
 * The summary and the metrics agree on a run's formation errors: the final error
   is that of the last status the metrics read, and the largest error after the
   join is the largest per-phase maximum of the metrics.
+* Malformed messages are left out and counted alike by the summary and by the
+  message-by-message reading.
 """
 
 from __future__ import annotations
@@ -16,11 +18,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from malformed_bags import with_malformed
 from synthetic_runs import MISSION_TEXT, SyntheticBag, build_plan_run
 
 from qf_analysis.loading import load_run
 from qf_analysis.metrics import run_metrics
 from qf_analysis.summary import FORMATION_PHASES, QuadSummary, RunSummary, render, summarize
+from qf_bag.columns import SkippedMessages
 from qf_bag.reader import read_messages, topics
 
 AGENT_STATUS = "qf_interfaces/msg/AgentStatus"
@@ -39,7 +43,8 @@ def summary_by_message(bag: Path) -> dict[str, Any]:
     stamps: dict[int, list[float]] = {}
     wanted = [t for t, (kind, _) in topics(bag).items()
               if kind in (AGENT_STATUS, STATION_STATUS, CONTROL)]
-    for item in read_messages(bag, wanted):
+    skipped = SkippedMessages()
+    for item in read_messages(bag, wanted, skipped):
         msg = item.message
         if item.msgtype == CONTROL:
             agent = int(item.topic.split("/")[2].removeprefix("quad"))
@@ -76,7 +81,15 @@ def summary_by_message(bag: Path) -> dict[str, Any]:
                       "sources_used": sources[agent], **control_stats(stamps.get(agent, []))})
     return {"quads": quads, "min_distance": best if pair else math.nan,
             "min_distance_pair": pair, "stations": notes, "clock": "", "layout": "",
-            "real_time_factor": math.nan}
+            "real_time_factor": math.nan, "skipped_messages": dict(sorted(skipped.counts.items())),
+            "file_notes": []}
+
+
+def without_reasons(summary: RunSummary) -> dict[str, Any]:
+    """The summary as plain data, without the reasons (each reader words its own)."""
+    entries = summary.to_dict()
+    del entries["skipped_reasons"]
+    return entries
 
 
 def control_stats(stamps: list[float], period: float = 0.01) -> dict[str, Any]:
@@ -98,9 +111,25 @@ def mission_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_summary_equals_the_message_by_message_reading(mission_file: Path) -> None:
     bag = build_plan_run(mission_file.parent / "failover", mission_file)
     summary = summarize(bag)
-    assert summary.to_dict() == summary_by_message(bag)
+    assert without_reasons(summary) == summary_by_message(bag)
     assert [q.sources_used for q in summary.quads][1] == ["none", "ground_station", "relay:quad1"]
     assert list(summary.stations) == [1, 2]
+
+
+def test_malformed_messages_are_skipped_alike_by_the_summary_and_rosbags(
+        mission_file: Path) -> None:
+    bag = build_plan_run(mission_file.parent / "clean", mission_file, odom_hz=5.0,
+                         control_hz=5.0)
+    topics = ["/formation1/quad1/control", "/formation1/quad2/status",
+              "/formation2/ground_station/status"]
+    added = with_malformed(bag, mission_file.parent / "malformed", topics)
+    summary = summarize(mission_file.parent / "malformed")
+    assert summary.skipped_messages == dict(sorted(added.items()))
+    assert without_reasons(summary) == summary_by_message(mission_file.parent / "malformed")
+    assert render(summary).splitlines()[-4:] == [
+        f"skipped {sum(added.values())} messages that could not be decoded (left out of the "
+        "summary):"] + [f"  {t}: {added[t]} (first {summary.skipped_reasons[t]})"
+                        for t in sorted(topics)]
 
 
 def test_summary_and_metrics_agree_on_the_formation_errors(mission_file: Path) -> None:
@@ -125,7 +154,9 @@ def test_summary_json_keys(mission_file: Path, tmp_path: Path) -> None:
                          control_hz=5.0)
     data = json.loads(json.dumps(summarize(bag).to_dict(), default=float))
     assert list(data) == ["quads", "min_distance", "min_distance_pair", "stations", "clock",
-                          "layout", "real_time_factor"]
+                          "layout", "real_time_factor", "skipped_messages", "skipped_reasons",
+                          "file_notes"]
+    assert data["skipped_messages"] == {} and data["skipped_reasons"] == {}
     assert list(data["quads"][0]) == ["agent", "formation", "scheme", "final_formation_error",
                                       "max_formation_error_after_join", "final_mode",
                                       "final_source", "sources_used", "control_rate_hz",

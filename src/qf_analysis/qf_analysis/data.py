@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from qf_bag.columns import SkippedMessages
+
 FloatArray = npt.NDArray[np.float64]
 StrArray = npt.NDArray[np.object_]
 
@@ -247,6 +249,10 @@ class RunData:
     :ivar clocks: formation -> mission clock.
     :ivar mission: the mission copied into the bag folder, or ``None``.
     :ivar mission_note: why there is no mission ('' when there is one).
+    :ivar skipped: messages of the topics read that could not be decoded, left out of
+        every series.
+    :ivar file_notes: what the one-pass reader refused in the bag's files (damage);
+        rosbags read those files instead (:attr:`qf_bag.columns.BagColumns.file_notes`).
     """
 
     path: Path
@@ -260,6 +266,8 @@ class RunData:
     clocks: dict[int, MissionClock]
     mission: Any = None
     mission_note: str = ""
+    skipped: SkippedMessages = field(default_factory=SkippedMessages)
+    file_notes: tuple[str, ...] = ()
 
     @property
     def formations(self) -> list[int]:

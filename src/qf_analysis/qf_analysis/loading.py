@@ -17,7 +17,10 @@ stream       topic                                      type
 
 Relays and markers are never read (not needed, and a fifth of the messages). The
 mission is read from ``mission.yaml`` in the bag folder when present
-(``tools/run_mission.py`` copies it there).
+(``tools/run_mission.py`` copies it there). A message that cannot be decoded
+(any process may publish any bytes on a topic) is left out of its series and
+counted in :attr:`RunData.skipped <qf_analysis.data.RunData>`; the rest is read
+as usual.
 """
 
 from __future__ import annotations
@@ -124,6 +127,7 @@ def load_run(bag: Path, streams: Collection[Stream] = ALL_STREAMS) -> RunData:
     :param bag: the bag folder.
     :param streams: the streams to read (:data:`ALL_STREAMS`, or :data:`STATUS_STREAMS`
         for the summary); the others stay empty. Times count from the first message read.
+        Messages that cannot be decoded are skipped and counted (``RunData.skipped``).
     :raises BagError: when ``bag`` is not a readable rosbag2 bag.
     """
     bag = Path(bag)
@@ -176,7 +180,8 @@ def load_run(bag: Path, streams: Collection[Stream] = ALL_STREAMS) -> RunData:
                      for t, c in columns.items()},
         quads=dict(sorted(quads.items())), stations=dict(sorted(stations.items())),
         leaders=dict(sorted(leaders.items())), clocks=_mission_clocks(quads, stations),
-        mission=mission, mission_note=mission_note)
+        mission=mission, mission_note=mission_note, skipped=read.skipped,
+        file_notes=read.file_notes)
 
 
 # --------------------------------------------------------------------------

@@ -242,6 +242,9 @@ def run_metrics(run: RunData) -> dict[str, Any]:
     * ``schema``: 1; ``bag``; ``mission`` (name or null); ``mission_note``;
       ``duration_s``; ``start_time_ns``.
     * ``topics``: topic -> {type, count, rate_hz, max_gap_s} (rate and gap of the topics read).
+    * ``skipped_messages``: topic -> messages of the topics read that could not be decoded
+      (left out of every metric); ``skipped_reasons``: topic -> {t, reason} of the first;
+      ``file_notes``: damage found in the bag's files (read with rosbags instead).
     * ``formations``: "F" -> {scheme, agents, mission_clock_offset_s, mission_clock_spread_s,
       legs_from, legs: [{index, phase, start, end, moves}], phases: [{phase, start, end}]}.
     * ``step_response``: [{agent, formation, scheme, leg, phase, axis, t_step, t_end,
@@ -281,6 +284,10 @@ def run_metrics(run: RunData) -> dict[str, Any]:
                            "rate_hz": run.topic_stats.get(topic, nothing)[1],
                            "max_gap_s": run.topic_stats.get(topic, nothing)[2]}
                    for topic, (kind, count) in sorted(run.topic_counts.items())},
+        "skipped_messages": dict(sorted(run.skipped.counts.items())),
+        "skipped_reasons": {topic: {"t": (t_ns - run.start_ns) * 1e-9, "reason": why}
+                            for topic, (t_ns, why) in sorted(run.skipped.first.items())},
+        "file_notes": list(run.file_notes),
     }
     _formations_and_steps(run, out)
     out["tracking"] = [formation_tracking(run, f, out["step_response"],

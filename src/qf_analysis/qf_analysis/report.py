@@ -64,10 +64,24 @@ def _header(metrics: Metrics) -> list[str]:
 
 
 def _data(metrics: Metrics) -> list[str]:
-    return ["## Data", ""] + _table(
+    lines = ["## Data", ""] + _table(
         ["topic", "type", "messages", "rate [Hz]", "largest gap [s]"],
         [[f"`{t}`", i["type"].split("/")[-1], str(i["count"]), _f(i["rate_hz"], ".1f"),
           _f(i["max_gap_s"], ".3f")] for t, i in metrics["topics"].items()])
+    skipped = metrics.get("skipped_messages", {})
+    if skipped:
+        first = metrics.get("skipped_reasons", {})
+        lines += [f"Skipped {sum(skipped.values())} messages that could not be decoded (left out "
+                  "of every metric and figure; counted on the topics read):", ""]
+        for topic, count in skipped.items():
+            at = first.get(topic, {})
+            lines.append(f"- `{topic}`: {count} (first at {_f(at.get('t'), '.3f')} s: "
+                         f"{at.get('reason', '?')})")
+        lines.append("")
+    notes = metrics.get("file_notes", [])
+    if notes:
+        lines += [f"- bag file damaged: {note}" for note in notes] + [""]
+    return lines
 
 
 def _steps(metrics: Metrics) -> list[str]:

@@ -11,6 +11,10 @@ The numbers follow the messages in the order they were received: the final
 values are those of each agent's last status; the minimum distance is taken at
 every status, between the position it reports and the last position reported by
 every other agent [m; world frame].
+
+Messages that cannot be decoded are left out of every number and counted per
+topic (``skipped_messages``, with the reason of the first in ``skipped_reasons``);
+the summary is that of the messages that could be read.
 """
 
 from __future__ import annotations
@@ -76,6 +80,11 @@ class RunSummary:
     :ivar clock: ``wall`` or ``lockstep`` (``run_mission.py --clock``); '' unknown.
     :ivar layout: the process layout (``run_mission.py --layout``); '' unknown.
     :ivar real_time_factor: sim seconds per wall second over the flight; NaN unknown.
+    :ivar skipped_messages: topic -> messages read for the summary that could not be
+        decoded and were left out.
+    :ivar skipped_reasons: topic -> why the first of them could not be decoded, and when
+        (bag time [s]).
+    :ivar file_notes: damage the reader found in the bag's files (read with rosbags instead).
     """
 
     quads: list[QuadSummary]
@@ -85,6 +94,9 @@ class RunSummary:
     clock: str = ""
     layout: str = ""
     real_time_factor: float = math.nan
+    skipped_messages: dict[str, int] = field(default_factory=dict)
+    skipped_reasons: dict[str, str] = field(default_factory=dict)
+    file_notes: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, object]:
         """The summary as plain data (``summary.json``)."""
@@ -173,11 +185,17 @@ def summarize(bag: Path) -> RunSummary:
     for _, formation in heartbeats:
         notes = [str(n) for n in run.stations[formation].note if n]
         stations[formation] = [n for k, n in enumerate(notes) if k == 0 or n != notes[k - 1]]
-    return RunSummary([_quad_summary(run, a) for a in agents], distance, pair, stations)
+    skipped = run.skipped
+    reasons = {topic: f"at {(t_ns - run.start_ns) * 1e-9:.3f} s: {why}"
+               for topic, (t_ns, why) in sorted(skipped.first.items())}
+    return RunSummary([_quad_summary(run, a) for a in agents], distance, pair, stations,
+                      skipped_messages=dict(sorted(skipped.counts.items())),
+                      skipped_reasons=reasons, file_notes=list(run.file_notes))
 
 
 def render(summary: RunSummary) -> str:
-    """The summary as a table, one line per quadcopter, and the minimum distance."""
+    """The summary as a table, one line per quadcopter, the minimum distance, and the
+    messages skipped because they could not be decoded (one line per topic)."""
     lines = []
     if summary.clock:
         lines.append(f"clock {summary.clock}, layout {summary.layout or '?'}, "
@@ -195,4 +213,10 @@ def render(summary: RunSummary) -> str:
         a, b = summary.min_distance_pair
         lines.append(f"minimum distance between quadcopters: {summary.min_distance:.2f} m "
                      f"(quad{a}, quad{b})")
+    if summary.skipped_messages:
+        lines.append(f"skipped {sum(summary.skipped_messages.values())} messages that could not "
+                     "be decoded (left out of the summary):")
+        lines += [f"  {topic}: {count} (first {summary.skipped_reasons.get(topic, '?')})"
+                  for topic, count in summary.skipped_messages.items()]
+    lines += [f"bag file damaged: {note}" for note in summary.file_notes]
     return "\n".join(lines)
