@@ -8,8 +8,11 @@ Messages are republished as recorded (serialized CDR bytes, no re-encoding), eac
 at its receive time in the bag scaled by ``--rate``, on a publisher whose QoS
 follows what the recorded publishers offered (``qf_bag.playback.choose_qos``).
 With ``--clock``, ``rosgraph_msgs/Clock`` is published on ``/clock`` so nodes with
-``use_sim_time`` follow the recorded time. The timing is in ``qf_bag.playback``
-(pure, unit-tested); this script only opens the bag and publishes. The domain is
+``use_sim_time`` follow the recorded time. A recorded message that cannot be
+decoded (``qf_bag.columns``: any process may publish any bytes on a topic) is not
+published but counted per topic, and the count printed at the end. The timing is
+in ``qf_bag.playback`` (pure, unit-tested); this script only opens the bag and
+publishes. The domain is
 ``ROS_DOMAIN_ID`` as usual. Exit codes: 0 done (or Ctrl-C), 2 bad input.
 """
 
@@ -33,6 +36,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 
+from qf_bag.columns import SkippedMessages
 from qf_bag.conversions import message_class
 from qf_bag.errors import BagTypeError
 from qf_bag.playback import (
@@ -46,6 +50,7 @@ from qf_bag.playback import (
     select_topics,
     wait_time,
 )
+from qf_bag.reader import well_formed
 
 CLOCK_TOPIC = "/clock"
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -63,12 +68,14 @@ class PlaybackStats:
     :ivar clock_ticks: ``/clock`` messages sent.
     :ivar max_lag: largest delay of a send behind its due time [s] (the machine was busy).
     :ivar skipped: topics not played, with the reason.
+    :ivar undecodable: messages not published because they cannot be decoded (first loop).
     """
 
     published: dict[str, int] = field(default_factory=dict)
     clock_ticks: int = 0
     max_lag: float = 0.0
     skipped: dict[str, str] = field(default_factory=dict)
+    undecodable: SkippedMessages = field(default_factory=SkippedMessages)
 
     @property
     def total(self) -> int:
@@ -134,6 +141,7 @@ class BagPlayer:
                 if c.topic in self.publishers:
                     self.connections.append(c)
             self.clock = node.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS) if clock else None
+            self.reads = 0  # passes over the bag (one per loop)
         except BaseException:
             self.reader.close()
             raise
@@ -143,8 +151,12 @@ class BagPlayer:
         return max(int(self.reader.end_time) - 1, int(self.reader.start_time))
 
     def _messages(self) -> Iterator[tuple[int, tuple[str, bytes]]]:
-        for connection, t_ns, raw in self.reader.messages(connections=self.connections):
-            yield t_ns, (connection.topic, bytes(raw))
+        counted = self.stats.undecodable if not self.reads else None  # counted in loop 1 only
+        self.reads += 1
+        recorded = ((c.topic, c.msgtype, t_ns, bytes(raw))
+                    for c, t_ns, raw in self.reader.messages(connections=self.connections))
+        for topic, _, t_ns, raw in well_formed(self.reader.typestore, recorded, counted):
+            yield t_ns, (topic, raw)
 
     def play(self, stop: threading.Event | None = None, loops: int | None = None) -> PlaybackStats:
         """Replay until the end (or ``loops`` loops, or forever with ``loop``) or ``stop``."""
@@ -247,6 +259,10 @@ def main(argv: list[str] | None = None) -> int:
         if player is not None:
             print(f"\nplay_bag: stopped after {player.stats.total} messages", file=sys.stderr)
     finally:
+        if player is not None and player.stats.undecodable:
+            undecodable = player.stats.undecodable
+            print(f"play_bag: skipped {undecodable.total} messages that could not be decoded "
+                  f"(not published): {'; '.join(undecodable.lines(player.timing.bag_start_ns))}")
         if player is not None:
             player.close()
         node.destroy_node()

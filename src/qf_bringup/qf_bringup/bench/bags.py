@@ -2,7 +2,9 @@
 
 Only header stamps and the uplink's ``station`` and ``seq`` are read, column by
 column (:mod:`qf_bag.columns`); the receive time of a message is the
-recorder's, which stands in for the plant's receive time of a control.
+recorder's, which stands in for the plant's receive time of a control. A message
+that cannot be decoded is left out and counted per kind (:attr:`KindCounts.skipped`)
+and per topic (:attr:`BagStats.skipped`).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qf_bag.columns import TopicColumns, read_columns
+from qf_bag.columns import SkippedMessages, TopicColumns, read_columns
 
 from . import stats
 
@@ -31,12 +33,14 @@ class KindCounts:
     :ivar published: published count (exact, or expected from the stamps' periods).
     :ivar recorded: recorded count, over the same span.
     :ivar exact: True when ``published`` is known exactly (sequence numbers).
+    :ivar skipped: recorded messages that could not be decoded, not in ``recorded``.
     """
 
     kind: str
     published: int
     recorded: int
     exact: bool
+    skipped: int = 0
 
     @property
     def recorded_pct(self) -> float:
@@ -54,6 +58,7 @@ class BagStats:
     :ivar span_s: receive time from the first to the last odometry [s].
     :ivar quads: quadcopters with odometry in the bag.
     :ivar window_ns: the control window the periods and latencies are taken from [ns].
+    :ivar skipped: messages read that could not be decoded, per topic (left out).
     """
 
     control: stats.PeriodStats
@@ -63,6 +68,7 @@ class BagStats:
     span_s: float = 0.0
     quads: int = 0
     window_ns: tuple[int, int] = (0, 0)
+    skipped: SkippedMessages = field(default_factory=SkippedMessages)
 
 
 def _stamps(columns: TopicColumns) -> stats.IntArray:
@@ -127,11 +133,14 @@ def read_bag(bag: Path, window_ns: tuple[int, int] | None = None,
         streams.append(stamps[inside])
         if quad in odom:
             latencies.append(stats.pair_latency(odom[quad], stamps[inside], received[inside]))
-    kinds = [KindCounts("uplink", uplink_published, uplink_recorded, True)]
+    skipped = {kind: sum(n for topic, n in data.skipped.counts.items()
+                         if topic.endswith(f"/{kind}")) for kind in ("uplink", "odom", "control")}
+    kinds = [KindCounts("uplink", uplink_published, uplink_recorded, True, skipped["uplink"])]
     for kind, series in (("odom", list(odom.values())),
                          ("control", [s for s, _ in control.values()])):
         pooled = stats.pooled_period_stats(series, period_s)
-        kinds.append(KindCounts(kind, pooled.periods + len(series), pooled.samples, False))
+        kinds.append(KindCounts(kind, pooled.periods + len(series), pooled.samples, False,
+                                skipped[kind]))
     receive = [c.timestamp_ns for t, c in data.columns.items() if t.endswith("/odom") and len(c)]
     span = (max(int(r.max()) for r in receive) - min(int(r.min()) for r in receive)) * 1e-9 \
         if receive else 0.0
@@ -139,4 +148,4 @@ def read_bag(bag: Path, window_ns: tuple[int, int] | None = None,
         control=stats.pooled_period_stats(streams, period_s),
         latency_ns=np.concatenate(latencies) if latencies else np.zeros(0, dtype=np.int64),
         kinds=kinds, megabytes=bag_megabytes(bag), span_s=span, quads=len(odom),
-        window_ns=(start, end))
+        window_ns=(start, end), skipped=data.skipped)
