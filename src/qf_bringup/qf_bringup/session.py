@@ -16,7 +16,7 @@ import random
 import shutil
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -25,7 +25,7 @@ from typing import Any
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-from qf_analysis.summary import render, summarize
+from qf_analysis.summary import RunSummary, render, summarize
 from qf_bag.errors import BagError
 from qf_bag.recovery import recover_bag
 from qf_ground_station.planner import Mission, MissionError, load_mission
@@ -114,8 +114,8 @@ def recover_unclosed_bag(bag: Path) -> str:
         return "nothing was recorded (it stopped before it opened the bag)"
     try:
         report = recover_bag(bag)
-    except BagError as error:
-        return f"not recovered ({error})"
+    except Exception as error:  # a line about the bag, never a traceback
+        return f"not recovered ({_failure(error)})"
     if not report.readable:
         return "nothing readable was recorded"
     return f"recovered {sum(report.message_counts.values())} messages"
@@ -284,27 +284,86 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
               file=sys.stderr)
         if not (bag / "metadata.yaml").is_file():
             return stop.exit_code if stop.requested else 1
-    shutil.copyfile(args.mission, bag / "mission.yaml")
-    summary = summarize(bag)
-    summary.clock, summary.layout, summary.real_time_factor = args.clock, args.layout, rtf
-    entries = summary.to_dict()
-    if on_summary is not None:
-        on_summary(entries)
-    (bag / "summary.json").write_text(json.dumps(entries, indent=2, default=float))
-    print(render(summary))
+    summary = summarize_run(bag, args.mission, prog, clock=args.clock, layout=args.layout,
+                            real_time_factor=rtf, on_summary=on_summary)
     print(f"qf: bag {bag}")
     if stop.requested:
         return stop.exit_code
-    lost = run.lost_quads  # killed for good: they cannot arrive, and say so
+    return verdict(summary, prog, flown=result == 0, expected=[a for _, a in run.quads],
+                   lost=run.lost_quads, tolerance=args.tolerance)
+
+
+def _failure(error: Exception) -> str:
+    """What failed, in one line: a bag error says it all, anything else names its kind."""
+    return str(error) if isinstance(error, BagError) else f"{type(error).__name__}: {error}"
+
+
+def summarize_run(bag: Path, mission_file: Path, prog: str, *, clock: str, layout: str,
+                  real_time_factor: float,
+                  on_summary: Callable[[dict[str, Any]], None] | None = None
+                  ) -> RunSummary | None:
+    """After the flight: copy the mission into ``bag``, summarise the run, write
+    ``summary.json`` and print the summary.
+
+    Whatever the bag holds, this never raises: messages that cannot be decoded are
+    skipped and counted by the summary itself, and any other failure is one line on
+    stderr naming the bag and what failed. A failure after the summary was computed
+    (``summary.json``, the printout) still returns it, so the verdict is kept.
+
+    :param mission_file: the mission flown, copied into the bag folder for the analysis.
+    :param on_summary: may add entries to the summary before it is written.
+    :return: the summary, or None when the bag could not be summarised at all.
+    """
+    try:
+        shutil.copyfile(mission_file, bag / "mission.yaml")
+    except OSError as error:
+        print(f"{prog}: {bag}: mission not copied into the bag folder: {error}",
+              file=sys.stderr)
+    try:
+        summary = summarize(bag)
+    except Exception as error:  # the verdict must end the run, not a traceback
+        print(f"{prog}: {bag}: no summary, the bag could not be read: {_failure(error)}",
+              file=sys.stderr)
+        return None
+    summary.clock, summary.layout, summary.real_time_factor = clock, layout, real_time_factor
+    try:
+        entries = summary.to_dict()
+        if on_summary is not None:
+            on_summary(entries)
+        (bag / "summary.json").write_text(json.dumps(entries, indent=2, default=float))
+    except Exception as error:  # the summary is still printed and judged
+        print(f"{prog}: {bag}: summary.json not written: {_failure(error)}", file=sys.stderr)
+    try:
+        print(render(summary))
+    except Exception as error:  # the verdict still comes from the summary
+        print(f"{prog}: {bag}: summary not printed: {_failure(error)}", file=sys.stderr)
+    return summary
+
+
+def verdict(summary: RunSummary | None, prog: str, *, flown: bool, expected: Collection[int],
+            lost: Collection[int], tolerance: float) -> int:
+    """The exit code of a run: 0 when it flew to its end and every quadcopter it
+    flew, except those lost to kills, ended within ``tolerance`` [m] of its slot; else 1.
+
+    Says on stderr which quadcopters were lost, late, or had no status read.
+
+    :param summary: the run's summary; None (it could not be read) is 1.
+    :param flown: the flight reached its planned end (not given up on).
+    :param expected: the quadcopters flown.
+    :param lost: those killed for good (not counted as arrivals).
+    """
     if lost:
         print(f"{prog}: lost to kills (not counted as arrivals): "
               f"{', '.join(f'quad{a}' for a in sorted(lost))}", file=sys.stderr)
+    if summary is None:
+        return 1
     late = [f"quad{q.agent}" for q in summary.quads
-            if q.final_formation_error > args.tolerance and q.agent not in lost]
-    arrived = not late and len(summary.quads) >= len(run.quads)
-    if result == 0 and not arrived:
-        print(f"{prog}: not within {args.tolerance:g} m of the slot at the end: "
-              f"{', '.join(late)}",
+            if q.final_formation_error > tolerance and q.agent not in lost]
+    unread = sorted(set(expected) - {q.agent for q in summary.quads})
+    if flown and late:
+        print(f"{prog}: not within {tolerance:g} m of the slot at the end: {', '.join(late)}",
               file=sys.stderr)
-    return 0 if result == 0 and arrived else 1
-
+    if flown and unread:
+        print(f"{prog}: no status read from {', '.join(f'quad{a}' for a in unread)}",
+              file=sys.stderr)
+    return 0 if flown and not late and not unread else 1
