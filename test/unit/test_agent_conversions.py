@@ -7,11 +7,16 @@ import math
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
+from cdr_reference import zero_padding
 from geometry_msgs.msg import Point
+from nav_msgs.msg import Odometry
 from numpy.testing import assert_allclose
+from rclpy.serialization import deserialize_message, serialize_message
 
 from qf_agent import conversions as cv
 from qf_agent.agent_core import AgentReport
+from qf_common.cdr import CdrError
+from qf_common.lockstep import time_of
 from qf_common.vocabulary import AgentMode, CommandSource, Phase, Scheme, relay_source
 from qf_interfaces.msg import VirtualLeaderCommand
 
@@ -108,3 +113,48 @@ def test_the_leaders_rates_reach_the_agent_and_the_relay_unchanged() -> None:
     msg.acceleration.z = math.inf
     with pytest.raises(ValueError, match="acceleration"):
         cv.command_from_message(msg, 5)
+
+
+def random_odometry(rng: np.random.Generator, stamp_ns: int) -> Odometry:
+    """Odometry with a random unit quaternion, position and body-frame twist."""
+    msg = Odometry()
+    msg.header.stamp = time_of(stamp_ns)
+    msg.header.frame_id, msg.child_frame_id = "world", "quad5/base_link"
+    p, o, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    p.x, p.y, p.z = rng.uniform(-1e3, 1e3, 3).tolist()
+    q = rng.normal(size=4)
+    o.x, o.y, o.z, o.w = (q / np.linalg.norm(q)).tolist()
+    t.linear.x, t.linear.y, t.linear.z = rng.uniform(-20.0, 20.0, 3).tolist()
+    t.angular.x, t.angular.y, t.angular.z = rng.uniform(-5.0, 5.0, 3).tolist()
+    msg.pose.covariance = rng.normal(size=36).tolist()
+    return msg
+
+
+def test_state_from_odometry_bytes_equals_state_from_odometry_bit_for_bit() -> None:
+    rng = np.random.default_rng(11)
+    for k in range(500):
+        buf = serialize_message(random_odometry(rng, k * 10_000_000 + 3))
+        state, stamp_ns = cv.state_from_odometry_bytes(buf)
+        assert state.tobytes() == cv.state_from_odometry(
+            deserialize_message(buf, Odometry)).tobytes()
+        assert stamp_ns == k * 10_000_000 + 3
+
+
+def test_state_from_odometry_bytes_refuses_bad_bytes_with_cdr_error() -> None:
+    buf = serialize_message(random_odometry(np.random.default_rng(1), 0))
+    with pytest.raises(CdrError, match="odometry"):
+        cv.state_from_odometry_bytes(buf[:100])
+    with pytest.raises(CdrError, match="not CDR little endian"):
+        cv.state_from_odometry_bytes(b"\x00\x00" + buf[2:])
+
+
+def test_control_writer_gives_the_bytes_of_control_message() -> None:
+    rng = np.random.default_rng(12)
+    for agent in (1, 7, 10):
+        writer = cv.ControlWriter(agent)
+        for k in range(100):
+            control = rng.normal(0.0, 5.0, 4)
+            control[k % 4] = (np.nan, np.inf, -0.0, 1e300)[k % 4]
+            stamp = k * 10_000_000 - 5
+            expected = serialize_message(cv.control_message(control, time_of(stamp), agent))
+            assert writer.encode(control, stamp) == zero_padding(expected, 1)

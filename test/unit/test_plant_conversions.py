@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from builtin_interfaces.msg import Time
+from cdr_reference import zero_padding
 from numpy.testing import assert_allclose
+from rclpy.serialization import serialize_message
 
 import qf_model as dyn
 from qf_agent import conversions as agent_cv
+from qf_common.cdr import CdrError
 from qf_common.checks import all_finite
+from qf_common.lockstep import nanoseconds, time_of
 from qf_plant_sim import conversions as cv
 
 STAMP = Time(sec=3, nanosec=500)
@@ -55,3 +60,46 @@ def test_control_round_trip_from_the_agent_to_the_plant() -> None:
 def test_non_finite_control_passes_through_for_the_plant_to_refuse() -> None:
     msg = agent_cv.control_message(np.array([np.nan, 0.0, 0.0, 0.0]), STAMP, 1)
     assert not all_finite(cv.control_from_message(msg))
+
+
+def random_states(count: int, seed: int) -> np.ndarray:
+    """States x_q of every sign and scale; pitch inside ±1.5 rad (no gimbal lock)."""
+    rng = np.random.default_rng(seed)
+    states = rng.uniform(-1.0, 1.0, (count, dyn.N_STATES)) * 10.0 ** rng.integers(
+        -3, 4, (count, dyn.N_STATES))
+    states[:, [dyn.PSI, dyn.PHI]] = rng.uniform(-np.pi, np.pi, (count, 2))
+    states[:, dyn.THETA] = rng.uniform(-1.5, 1.5, count)
+    return states
+
+
+def test_odometry_writer_gives_the_bytes_of_odometry_from_state() -> None:
+    for agent in (1, 5, 10, 123):
+        writer = cv.OdometryWriter(agent)
+        for k, state in enumerate(random_states(300, agent)):
+            stamp = k * 10_000_000 + agent * 7
+            expected = serialize_message(cv.odometry_from_state(state, time_of(stamp), agent))
+            assert writer.encode(state, stamp) == zero_padding(expected, 2)
+
+
+def test_odometry_writer_passes_a_non_finite_state_through_as_odometry_from_state() -> None:
+    state = flying_state()
+    state[dyn.Y], state[dyn.PSI_DOT] = np.nan, np.inf
+    expected = serialize_message(cv.odometry_from_state(state, STAMP, 3))
+    assert cv.OdometryWriter(3).encode(state, nanoseconds(STAMP)) == zero_padding(expected, 2)
+
+
+def test_control_from_bytes_reads_what_control_from_message_reads() -> None:
+    rng = np.random.default_rng(4)
+    for agent in (1, 10):
+        for k in range(100):
+            msg = agent_cv.control_message(rng.normal(0.0, 5.0, 4), time_of(k * 3_333_333), agent)
+            control, frame_id, stamp_ns = cv.control_from_bytes(serialize_message(msg))
+            assert control.tobytes() == cv.control_from_message(msg).tobytes()
+            assert (frame_id, stamp_ns) == (msg.header.frame_id, k * 3_333_333)
+
+
+def test_control_from_bytes_passes_nan_through_and_refuses_bad_bytes() -> None:
+    buf = serialize_message(agent_cv.control_message(np.array([np.nan, 0.0, 0.0, 0.0]), STAMP, 1))
+    assert not all_finite(cv.control_from_bytes(buf)[0])
+    with pytest.raises(CdrError, match="control: 67 bytes end before the control"):
+        cv.control_from_bytes(buf[:-1])

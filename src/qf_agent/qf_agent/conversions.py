@@ -10,6 +10,7 @@ from geometry_msgs.msg import Point, Vector3
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 
+from qf_common.cdr import ControlEncoder, decode_odometry_motion
 from qf_common.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
 from qf_common.names import WORLD_FRAME, body_frame
 from qf_common.signing import Claim, Signed, signed
@@ -38,6 +39,22 @@ def state_from_odometry(msg: Odometry) -> FloatArray:
     return np.array(
         [p.x, vx, p.y, vy, p.z, vz, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate], dtype=float
     )
+
+
+def state_from_odometry_bytes(buf: bytes) -> tuple[FloatArray, int]:
+    """x_q (paper order) and header.stamp [ns] of a serialized Odometry (a raw
+    subscription's bytes): the fast path of :func:`state_from_odometry`, same formulas.
+
+    :raises qf_common.cdr.CdrError: on bytes that are not an Odometry.
+    """
+    o = decode_odometry_motion(buf)
+    x, y, z = o.position
+    yaw, pitch, roll = euler_from_quaternion(*o.orientation)
+    vx, vy, vz = body_to_world(yaw, pitch, roll, o.linear)
+    yaw_rate, pitch_rate, roll_rate = euler_rates_from_body_rates(o.angular, pitch, roll)
+    return np.array(
+        [x, vx, y, vy, z, vz, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate], dtype=float
+    ), o.stamp_ns
 
 
 def command_from_message(msg: VirtualLeaderCommand, agent: int) -> Command:
@@ -99,6 +116,29 @@ def control_message(control: FloatArray, stamp: Time, agent: int) -> ControlInpu
     msg.header.frame_id = body_frame(agent)
     msg.thrust, msg.tau_yaw, msg.tau_pitch, msg.tau_roll = (float(u) for u in control)
     return msg
+
+
+class ControlWriter:
+    """Serialized ControlInput for the plant of one quadcopter: the fast path of
+    :func:`control_message`, for ``Publisher.publish(bytes)``.
+
+    The bytes equal ``serialize_message(control_message(control, time_of(stamp_ns),
+    agent))`` but for padding, which is zeros here.
+
+    :param agent: the quadcopter, whose body frame is ``header.frame_id``.
+    """
+
+    def __init__(self, agent: int) -> None:
+        self._encoder = ControlEncoder(body_frame(agent))
+
+    def encode(self, control: FloatArray, stamp_ns: int) -> bytes:
+        """CDR of Υ = [u − m g, τ_ψ, τ_θ, τ_φ] stamped ``stamp_ns`` [ns].
+
+        :raises ValueError: on a control of another length than 4.
+        :raises qf_common.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
+        """
+        thrust, tau_yaw, tau_pitch, tau_roll = control.tolist()
+        return self._encoder.encode(stamp_ns, thrust, tau_yaw, tau_pitch, tau_roll)
 
 
 def status_message(report: AgentReport, stamp: Time) -> AgentStatus:

@@ -6,6 +6,7 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 
+from qf_common.cdr import OdometryEncoder, decode_control
 from qf_common.checks import FloatArray
 from qf_common.frames import body_rates_from_euler_rates, quaternion_from_euler, world_to_body
 from qf_common.names import WORLD_FRAME, body_frame
@@ -36,3 +37,42 @@ def odometry_from_state(state: FloatArray, stamp: Time, agent: int) -> Odometry:
     twist.angular.x, twist.angular.y, twist.angular.z = body_rates_from_euler_rates(
         yaw_rate, pitch_rate, roll_rate, pitch, roll)
     return msg
+
+
+class OdometryWriter:
+    """Serialized Odometry of x_q for one quadcopter: the fast path of
+    :func:`odometry_from_state`, for ``Publisher.publish(bytes)``.
+
+    Same frames and formulas (pose in ``world``, twist in ``quad{i}/base_link``,
+    REP 105); the bytes equal ``serialize_message(odometry_from_state(state,
+    time_of(stamp_ns), agent))`` but for padding, which is zeros here.
+
+    :param agent: the quadcopter, whose body frame is the ``child_frame_id``.
+    """
+
+    def __init__(self, agent: int) -> None:
+        self._encoder = OdometryEncoder(WORLD_FRAME, body_frame(agent))
+
+    def encode(self, state: FloatArray, stamp_ns: int) -> bytes:
+        """CDR of the Odometry of ``state`` (x_q, paper order), stamped ``stamp_ns`` [ns].
+
+        :raises qf_common.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
+        """
+        (x, vx, y, vy, z, vz, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate) = state.tolist()
+        return self._encoder.encode(
+            stamp_ns, (x, y, z), quaternion_from_euler(yaw, pitch, roll),
+            world_to_body(yaw, pitch, roll, (vx, vy, vz)),
+            body_rates_from_euler_rates(yaw_rate, pitch_rate, roll_rate, pitch, roll))
+
+
+def control_from_bytes(buf: bytes) -> tuple[FloatArray, str, int]:
+    """Υ = [u − m g, τ_ψ, τ_θ, τ_φ] (eq. 3), ``header.frame_id`` and stamp [ns]
+    of a serialized ControlInput (a raw subscription's bytes); NaN passes through.
+
+    The fast path of :func:`control_from_message` with ``msg.header``.
+
+    :raises qf_common.cdr.CdrError: on bytes that are not a ControlInput.
+    """
+    c = decode_control(buf)
+    return (np.array([c.thrust, c.tau_yaw, c.tau_pitch, c.tau_roll], dtype=float), c.frame_id,
+            c.stamp_ns)
