@@ -27,6 +27,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from .errors import SplitIncompleteError
+from .mcap_write import MAGIC
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9
@@ -36,8 +37,6 @@ QOS_KEY = "offered_qos_profiles"
 """Channel metadata key of the publishers' QoS (YAML text), as rosbag2 writes it."""
 TYPE_HASH_KEY = "topic_type_hash"
 """Channel metadata key of the type's RIHS01 hash, as rosbag2 writes it."""
-MAGIC = b"\x89MCAP0\r\n"
-"""First and last bytes of an MCAP file."""
 
 
 @dataclass(frozen=True)

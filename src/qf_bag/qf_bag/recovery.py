@@ -17,8 +17,12 @@ cut short (a power loss mid-write) it keeps the complete messages of the part th
 is on disk, which no CRC vouches for. It stops at the first record that is cut or
 is no MCAP record; from there on is the dropped tail. The records kept are written
 to a new, complete MCAP (summary, chunk and message indexes) beside the original,
-then the original is kept as ``<file>.damaged`` (a hard link, so at every moment
-one name holds it) and the rebuilt file takes its name atomically.
+with the original's schema and channel ids (a part keeps the ids it claimed, so
+the join still copies its chunks unchanged, :mod:`qf_bag.join`); then the
+original is kept as ``<file>.damaged`` (a hard link, so at every moment one name
+holds it) and the rebuilt file takes its name atomically. Parts
+(``parts/<name>_<k>.mcap``) are rebuilt the same way, by :func:`recover_split`
+when the join finds them cut short.
 
 A bag folder is complete when every split has a summary and ``metadata.yaml``
 lists them all with the counts of their summaries; a complete folder is left
@@ -42,10 +46,23 @@ from typing import BinaryIO, TypeAlias
 import lz4.frame
 import zstandard
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
-from mcap.writer import CompressionType
-from mcap.writer import Writer as McapWriter
 
 from .errors import BagInUseError, NotABagError, SplitIncompleteError
+from .mcap_write import (
+    OP_ATTACHMENT,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_METADATA,
+    OP_SCHEMA,
+    RECORD_HEADER,
+    ChunkError,
+    McapOut,
+    decompress,
+)
 from .metadata import (
     MAGIC,
     METADATA_FILE,
@@ -54,21 +71,17 @@ from .metadata import (
     read_split,
     write_metadata,
 )
-from .splits import MCAP_SUFFIX, check_not_in_use, split_files, split_in_use
+from .splits import MCAP_SUFFIX, check_not_in_use, split_files, split_in_use, sync_folder
 
 DAMAGED_SUFFIX = ".damaged"
 """Appended to the name of an original kept aside: ``<split>.mcap.damaged``."""
 REBUILDING_SUFFIX = ".recovering"
 """Appended to the name of a rebuilt split until it replaces the original."""
-RECORD_HEADER = 9
-"""Bytes before a record's body: opcode (u8) and length (u64)."""
 REBUILT_CHUNK_BYTES = 1 << 20
 """Uncompressed chunk size of a rebuilt split [bytes]; nothing is being recorded then.
 Rebuilt chunks are zstd-compressed whatever the original used: it pays on every run
 measured (about 4.7 times smaller)."""
-
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE = 0x01, 0x02, 0x03, 0x04, 0x05
-OP_CHUNK, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 0x06, 0x09, 0x0C, 0x0F
+REBUILT_COMPRESSION = "zstd"
 LAST_SPEC_OPCODE = 0x0F
 FIRST_PRIVATE_OPCODE = 0x80
 """Opcodes from here on are private to an application and skipped, as the spec says."""
@@ -296,15 +309,9 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes:
     :raises _Cut: on an unknown compression or data that does not decode.
     """
     try:
-        if compression == "":
-            return data
-        if compression == "zstd":
-            return bytes(zstandard.ZstdDecompressor().decompress(data, max_output_size=size))
-        if compression == "lz4":
-            return bytes(lz4.frame.decompress(data))
-    except (zstandard.ZstdError, RuntimeError, ValueError) as error:
-        raise _Cut(f"{compression} chunk does not decode: {error}") from error
-    raise _Cut(f"unknown chunk compression {compression!r}")
+        return decompress(compression, data, size)
+    except ChunkError as error:
+        raise _Cut(str(error)) from error
 
 
 @dataclass
@@ -408,45 +415,50 @@ class McapScan:
 
 @dataclass
 class _Rebuild:
-    """Writes the records of a scan to a new MCAP, with ids of its own."""
+    """Writes the records of a scan to a new MCAP, with the ids they had."""
 
-    writer: McapWriter
-    schemas: dict[int, int] = field(default_factory=dict)
-    channels: dict[int, int] = field(default_factory=dict)
+    stream: BinaryIO
+    out: McapOut | None = None
     topics: dict[int, str] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
     start_ns: int | None = None
     end_ns: int | None = None
     orphans: int = 0
 
+    def start(self, profile: str, library: str) -> None:
+        self.out = McapOut(self.stream, profile=profile, library=_rebuilt_library(library),
+                           compression=REBUILT_COMPRESSION)
+
     def add(self, record: Record) -> None:
+        out = self.out
+        assert out is not None, "start() before add()"
         if isinstance(record, Message):
-            self._message(record)
+            self._message(out, record)
         elif isinstance(record, Schema):
-            if record.id not in self.schemas:
-                self.schemas[record.id] = self.writer.register_schema(
-                    record.name, record.encoding, record.data)
+            if record.id not in out.schemas:
+                out.schema(record)
         elif isinstance(record, Channel):
-            if record.id not in self.channels:
-                self.channels[record.id] = self.writer.register_channel(
-                    record.topic, record.message_encoding,
-                    self.schemas.get(record.schema_id, 0), record.metadata)
+            if record.id not in out.channels:
+                schema_id = record.schema_id if record.schema_id in out.schemas else 0
+                out.channel(Channel(id=record.id, schema_id=schema_id, topic=record.topic,
+                                    message_encoding=record.message_encoding,
+                                    metadata=record.metadata))
                 self.topics[record.id] = record.topic
                 self.counts.setdefault(record.topic, 0)
         elif isinstance(record, Metadata):
-            self.writer.add_metadata(record.name, record.metadata)
+            out.metadata(record.name, record.metadata)
         else:
-            self.writer.add_attachment(record.create_time, record.log_time, record.name,
-                                       record.media_type, record.data)
+            out.attachment(record)
 
-    def _message(self, message: Message) -> None:
-        channel = self.channels.get(message.channel_id)
-        if channel is None:
+    def _message(self, out: McapOut, message: Message) -> None:
+        topic = self.topics.get(message.channel_id)
+        if topic is None:
             self.orphans += 1
             return
-        self.writer.add_message(channel, message.log_time, message.data,
-                                message.publish_time, message.sequence)
-        topic = self.topics[message.channel_id]
+        out.message(message.channel_id, message.log_time, message.data,
+                    message.publish_time, message.sequence)
+        if out.chunk_size >= REBUILT_CHUNK_BYTES:
+            out.end_chunk()
         self.counts[topic] += 1
         stamp = message.log_time
         self.start_ns = stamp if self.start_ns is None else min(self.start_ns, stamp)
@@ -482,16 +494,13 @@ def recover_split(file: Path) -> SplitReport:
     with file.open("rb") as source:
         scan = McapScan(source, size)
         with tmp.open("wb") as out:
-            rebuild = _Rebuild(McapWriter(out, chunk_size=REBUILT_CHUNK_BYTES,
-                                          compression=CompressionType.ZSTD))
-            started = False
+            rebuild = _Rebuild(out)
             for record in scan.records():
-                if not started:
-                    rebuild.writer.start(scan.profile, _rebuilt_library(scan.library))
-                    started = True
+                if rebuild.out is None:
+                    rebuild.start(scan.profile, scan.library)
                 rebuild.add(record)
-            if started:
-                rebuild.writer.finish()
+            if rebuild.out is not None:
+                rebuild.out.finish()
             out.flush()
             os.fsync(out.fileno())
     dropped = size - scan.end
@@ -503,7 +512,7 @@ def recover_split(file: Path) -> SplitReport:
     kept = _free_name(file.with_name(file.name + DAMAGED_SUFFIX))
     _keep_original(file, kept)
     tmp.replace(file)
-    _sync_folder(file.parent)
+    sync_folder(file.parent)
     return SplitReport(file, SplitStatus.REBUILT, dict(rebuild.counts), rebuild.start_ns,
                        rebuild.end_ns, size, dropped_bytes=dropped, salvaged=scan.salvaged,
                        orphans=rebuild.orphans, kept_as=kept, reason=reason)
@@ -528,14 +537,6 @@ def _keep_original(file: Path, kept: Path) -> None:
         os.link(file, kept)
     except OSError:
         shutil.copy2(file, kept)
-
-
-def _sync_folder(folder: Path) -> None:
-    descriptor = os.open(folder, os.O_RDONLY)
-    try:
-        os.fsync(descriptor)
-    finally:
-        os.close(descriptor)
 
 
 # --------------------------------------------------------------------------
@@ -567,7 +568,7 @@ def recover_bag(path: Path) -> BagReport:
     reports = [recover_split(file) for file in files]
     if not any(r.status is not SplitStatus.UNREADABLE for r in reports):
         return BagReport(path, tuple(reports))
-    reports = [_move_aside(r) if r.status is SplitStatus.UNREADABLE else r for r in reports]
+    reports = [move_aside(r) if r.status is SplitStatus.UNREADABLE else r for r in reports]
     infos = [read_split(r.file) for r in reports if r.status is not SplitStatus.UNREADABLE]
     written = not metadata_is_current(path, infos)
     if written:
@@ -575,7 +576,9 @@ def recover_bag(path: Path) -> BagReport:
     return BagReport(path, tuple(reports), metadata_written=written)
 
 
-def _move_aside(report: SplitReport) -> SplitReport:
+def move_aside(report: SplitReport) -> SplitReport:
+    """Rename the split of an :attr:`SplitStatus.UNREADABLE` report to ``<file>.damaged``
+    (or ``.damaged.N``), out of the way of readers; the report says where it went."""
     kept = _free_name(report.file.with_name(report.file.name + DAMAGED_SUFFIX))
     report.file.rename(kept)
     return SplitReport(report.file, report.status, {}, None, None, report.size,
