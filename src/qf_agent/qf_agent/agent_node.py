@@ -13,9 +13,10 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
+from qf_common.cdr import CdrError
 from qf_common.lifecycle import run_node
 from qf_common.links import change_cuts
-from qf_common.lockstep import NodeInputs, nanoseconds
+from qf_common.lockstep import NodeInputs
 from qf_common.names import quad_topic
 from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
@@ -44,7 +45,8 @@ class AgentNode(HostClockNode):
 
         f, i = s.formation, s.agent
         self._control_pub = self.create_publisher(ControlInput, quad_topic(f, i, "control"),
-                                                  CONTROL_QOS)
+                                                  CONTROL_QOS)  # CDR bytes of self._control
+        self._control = cv.ControlWriter(i)
         self._status_pub = self.create_publisher(AgentStatus, quad_topic(f, i, "status"),
                                                  STATUS_QOS)
         self._relay_pub = self.create_publisher(CommandRelay, quad_topic(f, i, "relay"),
@@ -61,9 +63,9 @@ class AgentNode(HostClockNode):
                                             self._inputs.callback(2, self._on_neighbour_status),
                                             STATUS_QOS)
                    for namespace in s.watched]
-        inputs.append(self.create_subscription(
+        inputs.append(self.create_subscription(  # CDR bytes, decoded by qf_common.cdr
             Odometry, quad_topic(f, i, "odom"), self._on_odometry,
-            RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS))
+            RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS, raw=True))
         self.create_timer(self.core.period, self._control_step)
         self.create_timer(1.0 / s.status_rate, self._publish_status)
         self._inputs.take_part(inputs)  # last: acknowledges after the other timers
@@ -73,7 +75,6 @@ class AgentNode(HostClockNode):
         if key is None:
             self.get_logger().warning(f"quad{i}: signing:=false: accepting UNSIGNED commands")
 
-    # -- inputs ---------------------------------------------------------------
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         for param in params:
             if param.name == "cut_relays_from":
@@ -92,14 +93,15 @@ class AgentNode(HostClockNode):
         self.get_logger().error(f"quad{self.settings.agent}: refused {kind} ({count} so far): "
                                 f"{reason}", throttle_duration_sec=LOG_THROTTLE)
 
-    def _on_odometry(self, msg: Odometry) -> None:
-        state = cv.state_from_odometry(msg)
-        problem = checks.state_problem(state)
-        if problem is not None:
-            self._refuse("odom", problem)
-            return
+    def _on_odometry(self, data: bytes) -> None:
+        try:
+            state, stamp_ns = cv.state_from_odometry_bytes(data)
+        except CdrError as error:
+            return self._refuse("odom", f"malformed bytes: {error}")
+        if (problem := checks.state_problem(state)) is not None:
+            return self._refuse("odom", problem)
         self.core.on_odometry(state, self._now())
-        self._odometry_ns = nanoseconds(msg.header.stamp)
+        self._odometry_ns = stamp_ns
 
     def _admitted(self, msg: VirtualLeaderCommand, now: float, channel: object) -> bool:
         """Whether the signature gate lets ``msg`` through; a refusal is counted and logged."""
@@ -159,7 +161,6 @@ class AgentNode(HostClockNode):
             return
         self.core.neighbours.heard(int(msg.agent), position, now)
 
-    # -- periodic work --------------------------------------------------------
     def _control_step(self) -> None:
         self._inputs.release()
         now_ns = self.get_clock().now().nanoseconds
@@ -181,8 +182,7 @@ class AgentNode(HostClockNode):
             log.error(f"quad{agent}: control step refused: {period.refused}",
                       throttle_duration_sec=LOG_THROTTLE)
         if period.control is not None:
-            self._control_pub.publish(cv.control_message(
-                period.control, self.get_clock().now().to_msg(), agent))
+            self._control_pub.publish(self._control.encode(period.control, now_ns))
 
     def _publish_status(self) -> None:
         self._inputs.release()

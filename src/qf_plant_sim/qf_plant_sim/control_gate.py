@@ -35,7 +35,7 @@ class Refusal:
     """One refused control.
 
     :param reason: what was wrong, with the value found and the bound.
-    :param kind: ``not finite``, ``absurd`` or ``wrong agent``.
+    :param kind: ``not finite``, ``absurd``, ``wrong agent`` or ``malformed``.
     :param count: refusals of any kind so far, this one included.
     """
 
@@ -74,6 +74,11 @@ class ControlGate:
             return None
         self.counts[kind] += 1
         return Refusal(reason, kind, self.total)
+
+    def malformed(self, reason: str) -> Refusal:
+        """Count bytes on ``control`` that are no ControlInput (a ``CdrError``)."""
+        self.counts["malformed"] += 1
+        return Refusal(f"malformed bytes: {reason}", "malformed", self.total)
 
     def _problem(self, u: np.ndarray, frame_id: str) -> tuple[str | None, str]:
         if frame_id != self.frame:

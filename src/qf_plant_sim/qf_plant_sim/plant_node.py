@@ -25,6 +25,7 @@ import numpy as np
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 
+from qf_common.cdr import CdrError
 from qf_common.checks import all_finite
 from qf_common.geofence import fence_from_parameters
 from qf_common.lifecycle import run_node
@@ -33,13 +34,12 @@ from qf_common.names import quad_topic
 from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS
-from qf_common.stamps import seconds
 from qf_common.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
-from .control_gate import ControlGate
-from .conversions import control_from_message, odometry_from_state
+from .control_gate import ControlGate, Refusal
+from .conversions import OdometryWriter, control_from_bytes
 from .disturbance import Disturbances
 from .failsafe import PlantFailsafe
 from .settings import PlantSettings
@@ -79,9 +79,10 @@ class PlantNode(HostClockNode):
             Odometry, quad_topic(self.formation, self.agent, "odom"),
             RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS,
         )
+        self._odometry = OdometryWriter(self.agent)  # published as CDR bytes (qf_common.cdr)
         control_sub = self.create_subscription(
             ControlInput, quad_topic(self.formation, self.agent, "control"), self._on_control,
-            CONTROL_QOS,
+            CONTROL_QOS, raw=True,
         )
         if s.lockstep:
             self._state_ns = 0  # the model's time [ns; sim time]
@@ -97,23 +98,27 @@ class PlantNode(HostClockNode):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _on_control(self, msg: ControlInput) -> None:
-        control = control_from_message(msg)
-        refusal = self._gate.check(control, msg.header.frame_id)
+    def _on_control(self, data: bytes) -> None:
+        try:
+            control, frame_id, stamp_ns = control_from_bytes(data)
+        except CdrError as error:
+            refusal: Refusal | None = self._gate.malformed(str(error))
+        else:
+            refusal = self._gate.check(control, frame_id)
         if refusal is not None:  # dropped: the last valid control (or the failsafe) goes on
             self.get_logger().error(f"quad{self.agent}: refused control ({refusal.count} so "
                                     f"far): {refusal.reason}", throttle_duration_sec=1.0)
             return
-        if self._lockstep and nanoseconds(msg.header.stamp) < self._state_ns:
+        if self._lockstep and stamp_ns < self._state_ns:
             # control(t_k) must be here before the step [t_k, t_k + h] is integrated
             self.get_logger().error(
-                f"quad{self.agent}: lockstep: control stamped {nanoseconds(msg.header.stamp)} "
+                f"quad{self.agent}: lockstep: control stamped {stamp_ns} "
                 f"ns arrived after its step (plant at {self._state_ns} ns)",
                 throttle_duration_sec=1.0)
         self._control = control
         # in lockstep the stamp is the agent's tick: the plant's own clock may not
         # have taken that tick yet when the control arrives
-        self.failsafe.on_control(seconds(msg.header.stamp) if self._lockstep else self._now())
+        self.failsafe.on_control(stamp_ns * 1e-9 if self._lockstep else self._now())
 
     def _tick(self) -> None:
         now = self._now()
@@ -122,9 +127,8 @@ class PlantNode(HostClockNode):
         if elapsed <= 0.0:
             return  # sim clock paused or jumped back
         self._advance(now, elapsed)
-        self._odom_pub.publish(odometry_from_state(
-            self.disturbances.measured(self.sim.state), self.get_clock().now().to_msg(),
-            self.agent))
+        self._odom_pub.publish(self._odometry.encode(
+            self.disturbances.measured(self.sim.state), self.get_clock().now().nanoseconds))
 
     def _on_step(self, msg: Clock) -> None:
         """Lockstep: integrate [t_k, t_k + h], publish odometry(t_k + h), acknowledge."""
@@ -132,8 +136,8 @@ class PlantNode(HostClockNode):
         if end > self._state_ns:  # a repeated step (the clock resends) is only acknowledged
             self._advance(self._state_ns * 1e-9, (end - self._state_ns) * 1e-9)
             self._state_ns = end
-            self._odom_pub.publish(odometry_from_state(
-                self.disturbances.measured(self.sim.state), msg.clock, self.agent))
+            self._odom_pub.publish(self._odometry.encode(
+                self.disturbances.measured(self.sim.state), end))
         self._participant.ack(msg.clock)
 
     def _advance(self, now: float, elapsed: float) -> None:
