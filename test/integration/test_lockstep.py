@@ -53,6 +53,27 @@ def largest_difference(a: FlownMission, b: FlownMission) -> tuple[float, int]:
     return worst, common
 
 
+def produced_messages(bag: Path) -> dict[str, list[bytes]]:
+    """Odometry and control topic -> every recorded message's bytes, in stamp order."""
+    from mcap.reader import make_reader
+
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    for split in sorted(bag.glob("*.mcap")):
+        with split.open("rb") as stream:
+            for _, channel, message in make_reader(stream).iter_messages():
+                if channel.topic.endswith(("/odom", "/control")):
+                    out.setdefault(channel.topic, []).append((stamp_of(message.data),
+                                                              message.data))
+    return {topic: [data for _, data in sorted(items)] for topic, items in out.items()}
+
+
+def stamp_of(data: bytes) -> int:
+    """``header.stamp`` [ns] of a message's CDR (the header's stamp follows the 4-byte
+    encapsulation header)."""
+    return (int.from_bytes(data[4:8], "little") * 10**9
+            + int.from_bytes(data[8:12], "little"))
+
+
 def summary(run: FlownMission) -> dict[str, object]:
     data: dict[str, object] = json.loads((run.bag / "summary.json").read_text())
     return data
@@ -98,6 +119,16 @@ def test_per_formation_and_per_node_layouts_give_identical_trajectories(
     worst, common = largest_difference(reference, composed)
     assert common > 500
     assert worst <= SAME
+    # per-node: the recorder took every message over DDS; per-formation: each container
+    # handed them over in the process and recorded them itself. The same bytes, none lost.
+    separate, produced = produced_messages(reference.bag), produced_messages(composed.bag)
+    assert set(separate) == set(produced) and len(separate) == 6
+    for topic, messages in separate.items():
+        assert len(messages) >= int(float(SHORT_DURATION) / 0.01), topic
+        assert produced[topic] == messages, topic
+    for topic, messages in produced.items():  # one per step, none missing
+        if topic.endswith("/odom"):
+            assert np.all(np.diff([stamp_of(m) for m in messages]) == 10_000_000), topic
 
 
 def test_a_cpu_hog_beside_the_run_does_not_change_the_trajectories(

@@ -124,3 +124,45 @@ def test_an_unknown_layout_or_clock_is_refused_by_name() -> None:
         resolve_layout("per-planet", "wall")
     with pytest.raises(ValueError, match="clock: expected one of wall, lockstep, found 'sun'"):
         resolve_layout("auto", "sun")
+
+
+def test_a_composed_process_records_its_quadcopters_odometry_and_control_itself(
+        tmp_path: Path) -> None:
+    import json
+
+    from qf_bringup.lockstep import expected_subscribers
+    from qf_bringup.processes import record_where_produced
+
+    nodes = _nodes()
+    processes = group_processes(nodes, "per-formation", cores=2)
+    recorded = record_where_produced(processes)
+    assert len(recorded) == 2 * 7  # odometry and control of the paper's 7 quadcopters
+    recorder = processes[0].nodes[0]
+    excluded = recorder.parameters["exclude_topics"]
+    assert isinstance(excluded, list) and set(recorded) <= set(excluded)
+    assert "/rosout" in excluded  # the recorder's own exclusions are kept
+    formation2 = next(p for p in processes if p.label == "container_formation2")
+    assert formation2.recorded == tuple(f"/formation2/quad{i}/{t}" for i in (4, 5, 6, 7)
+                                        for t in ("odom", "control"))
+    spec = parse_spec(json.loads(Path(formation2.command(tmp_path)[-1]).read_text()))
+    assert spec.record is not None and spec.record.part == "container_formation2"
+    assert spec.record.topics == formation2.recorded and spec.record.bag == "/tmp/bag"
+    # the clock waits for no recorder subscription on those topics
+    counts = expected_subscribers(nodes, [p.nodes for p in processes], recorded)
+    assert counts["/formation2/quad5/odom"] == 1 and counts["/formation2/quad5/status"] >= 2
+
+
+def test_nodes_alone_in_their_processes_leave_every_topic_to_the_recorder() -> None:
+    from qf_bringup.processes import record_where_produced
+
+    processes = group_processes(_nodes(), "per-node", cores=2)
+    assert record_where_produced(processes) == ()
+    assert all(not p.recorded for p in processes)
+    assert "exclude_topics" not in processes[0].nodes[0].parameters
+
+
+def test_a_record_block_that_names_no_bag_is_refused_with_its_field() -> None:
+    spec = {"nodes": [{"kind": "plant", "namespace": "/formation1/quad1"}],
+            "record": {"bag": "", "part": "p", "topics": []}}
+    with pytest.raises(SpecError, match=r"spec\.record\.bag"):
+        parse_spec(spec)

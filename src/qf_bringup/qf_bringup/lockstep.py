@@ -148,7 +148,8 @@ def participants(nodes: Iterable[NodeSpec]) -> dict[str, str]:
 
 
 def expected_subscribers(nodes: list[NodeSpec],
-                         processes: list[list[NodeSpec]] | None = None) -> dict[str, int]:
+                         processes: list[list[NodeSpec]] | None = None,
+                         recorded_where_produced: Collection[str] = ()) -> dict[str, int]:
     """Topic -> how many subscribers it has once the graph is up (the recorder included).
 
     The clock starts only when every count is reached, so no first message of a
@@ -161,6 +162,9 @@ def expected_subscribers(nodes: list[NodeSpec],
     :param processes: the nodes of each process; a process subscribes to ``/clock``
         and to the step topic once for all its nodes (:class:`qf_common.lockstep.ProcessLockstep`).
         None: one process per node.
+    :param recorded_where_produced: topics their producing process records itself
+        (:func:`qf_bringup.processes.record_where_produced`): the recorder does not
+        subscribe to them.
     """
     quads = [n for n in nodes if n.kind == "agent"]
     kinds = {(n.kind, n.formation, n.agent) for n in nodes}
@@ -178,8 +182,10 @@ def expected_subscribers(nodes: list[NodeSpec],
     expected: dict[str, int] = {"/clock": len(groups),
                                 STEP_TOPIC: sum(any(n.kind == "plant" for n in g) for g in groups)}
     for f, i in sorted({(n.formation, n.agent) for n in nodes if n.kind in ("plant", "agent")}):
-        expected[quad_topic(f, i, "odom")] = alive("agent", f, i) + recorder
-        expected[quad_topic(f, i, "control")] = alive("plant", f, i) + recorder
+        for name, reader in (("odom", "agent"), ("control", "plant")):
+            topic = quad_topic(f, i, name)
+            expected[topic] = (alive(reader, f, i)
+                               + (0 if topic in recorded_where_produced else recorder))
         expected[quad_topic(f, i, "uplink")] = alive("agent", f, i) + recorder
         watchers = sum(quad_namespace(f, i) in listed(b, "watch_namespaces") for b in quads)
         expected[quad_topic(f, i, "status")] = (recorder + monitor + alive("ground_station", f)

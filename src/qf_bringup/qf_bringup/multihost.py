@@ -116,6 +116,10 @@ class MultihostRun(Run):
         unknown host, or the layout puts nodes of two hosts into one process.
     """
 
+    RECORD_WHERE_PRODUCED = False
+    """The recorder keeps the ground-side recording (docs/deployment.md): a
+    quadcopter's computer is not where the bag is."""
+
     def __init__(self, mission: Mission, mission_file: Path, bag: Path, domain: int,
                  layout: str, executor: str, clock: str, hosts: str, discovery: str,
                  links: list[LinkFault], offsets: dict[str, float],

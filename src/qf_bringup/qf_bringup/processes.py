@@ -22,8 +22,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qf_bag.recorder_node import RecorderSettings
 from qf_common.geofence import NO_FENCE_PARAMETERS
-from qf_common.names import formation_namespace, quad_namespace
+from qf_common.names import formation_namespace, quad_namespace, quad_topic
 from qf_ground_station.planner import Mission
 
 from .netns import enter
@@ -105,6 +106,8 @@ class NodeProcess:
     popen: subprocess.Popen[bytes] | None = field(default=None, repr=False)
     netns: str = ""  # the network namespace it runs in (:mod:`.netns`); "": this one
     host_env: dict[str, str] = field(default_factory=dict)  # set over the run's environment
+    recorded: tuple[str, ...] = ()  # topics it records itself (:func:`record_where_produced`)
+    bag: str = ""  # the run's bag folder, where it records them
 
     @property
     def name(self) -> str:
@@ -117,9 +120,12 @@ class NodeProcess:
     def command(self, spec_dir: Path) -> list[str]:
         if len(self.nodes) == 1:
             return self.nodes[0].command()
-        spec = {"executor": self.executor, "nodes": [
+        spec: dict[str, object] = {"executor": self.executor, "nodes": [
             {"kind": n.kind, "namespace": n.namespace, "parameters": n.parameters}
             for n in self.nodes]}
+        if self.recorded:
+            spec["record"] = {"bag": self.bag, "part": self.label.strip("/").replace("/", "_"),
+                              "topics": list(self.recorded)}
         path = spec_dir / f"{self.label.strip('/').replace('/', '_')}.json"
         path.write_text(json.dumps(spec, indent=1))
         return [sys.executable, "-m", "qf_common.bootstrap", "qf_bringup.container", str(path)]
@@ -313,6 +319,41 @@ def group_processes(nodes: list[NodeSpec], layout: str, cores: int,
         groups.setdefault(key, []).append(n)
     return processes + [NodeProcess(f"container{key.replace('/', '_')}", members, executor)
                         for key, members in groups.items()]
+
+
+PRODUCED_TOPICS: tuple[str, ...] = ("odom", "control")
+"""The 100 Hz topics of a quadcopter, recorded by the process that produces them."""
+
+
+def record_where_produced(processes: list[NodeProcess]) -> tuple[str, ...]:
+    """Have each composed process record the 100 Hz topics of its quadcopters itself.
+
+    A container (lean executor) hands odometry and control between its plants and
+    agents in the process (:mod:`qf_common.handoff`); recorded by the run's recorder
+    instead, every one of those messages would still go through DDS to another
+    process. So the container writes them to its own part of the bag
+    (:mod:`qf_bag.join`), the recorder leaves them out (``exclude_topics``), and the
+    parts are joined into the bag at the end of the run.
+
+    :return: every topic now recorded where it is produced.
+    """
+    recorder = next((n for p in processes for n in p.nodes if n.kind == "recorder"), None)
+    if recorder is None:
+        return ()
+    bag = str(recorder.parameters.get("bag_path", ""))
+    recorded: list[str] = []
+    for process in processes:
+        if len(process.nodes) < 2 or process.executor != "lean":
+            continue  # a node alone, or an executor that does not run the hand-off
+        quads = sorted({(n.formation, n.agent) for n in process.nodes
+                        if n.kind in ("plant", "agent")})
+        process.recorded = tuple(quad_topic(f, i, name) for f, i in quads
+                                 for name in PRODUCED_TOPICS)
+        process.bag = bag
+        recorded += process.recorded
+    if recorded:
+        recorder.parameters["exclude_topics"] = [*RecorderSettings().exclude_topics, *recorded]
+    return tuple(recorded)
 
 
 def run_environment(domain_id: int) -> dict[str, str]:

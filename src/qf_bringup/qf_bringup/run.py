@@ -88,6 +88,9 @@ class Run:
     :param respawn_limit: respawns per process that dies unexpectedly (:mod:`.crashes`).
     """
 
+    RECORD_WHERE_PRODUCED = True
+    """Composed processes record their 100 Hz topics themselves (one host: one disk)."""
+
     def __init__(self, mission: Mission, mission_file: Path, bag: Path, domain: int,
                  layout: str = "per-node", executor: str = "lean",
                  clock: str = "wall", respawn_limit: int = DEFAULT_RESPAWN_LIMIT) -> None:
@@ -111,6 +114,8 @@ class Run:
         self.nodes = proc.mission_nodes(mission, mission_file, bag,
                                         lockstep=clock == "lockstep", keys=keys)
         self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
+        self.recorded_where_produced = (proc.record_where_produced(self.processes)
+                                        if self.RECORD_WHERE_PRODUCED else ())
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
         self.faults = sorted(mission.faults, key=lambda f: f.at)
         self.pending: list[tuple[float, str, object]] = []
@@ -442,7 +447,8 @@ class LockstepClock:
     def __init__(self, run: Run, timeout: float, max_speed: float | None = None) -> None:
         self.barrier = Barrier(participants(run.nodes), timeout)
         self.run = run
-        self.expected = expected_subscribers(run.nodes, [p.nodes for p in run.processes])
+        self.expected = expected_subscribers(run.nodes, [p.nodes for p in run.processes],
+                                             run.recorded_where_produced)
         self.max_speed = max_speed
         self.now_ns = 0
         self._wall0: float | None = None
@@ -502,7 +508,8 @@ class LockstepClock:
         assert self.monitor is not None
         alive = [p.nodes for p in self.run.processes
                  if p.popen is None or p.popen.poll() is None]
-        self.live_expected = expected_subscribers([n for g in alive for n in g], alive)
+        self.live_expected = expected_subscribers([n for g in alive for n in g], alive,
+                                                  self.run.recorded_where_produced)
         self.monitor.publish_subscribers(self.live_expected)
 
     def exited(self) -> set[str]:

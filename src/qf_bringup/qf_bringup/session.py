@@ -27,7 +27,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from qf_analysis.summary import RunSummary, render, summarize
 from qf_bag.errors import BagError
-from qf_bag.recovery import recover_bag
+from qf_bag.join import join_bag, join_pending
+from qf_bag.recovery import SplitStatus, recover_bag
 from qf_ground_station.planner import Mission, MissionError, load_mission
 
 from . import processes as proc
@@ -119,6 +120,27 @@ def recover_unclosed_bag(bag: Path) -> str:
     if not report.readable:
         return "nothing readable was recorded"
     return f"recovered {sum(report.message_counts.values())} messages"
+
+
+def join_produced(bag: Path) -> str | None:
+    """Join the parts the composed processes recorded into the bag (:func:`qf_bag.join.join_bag`).
+
+    :return: None when all went as it should (nothing to join, or joined with nothing
+        to say), else one line on what was repaired or what failed; never a traceback.
+    """
+    if not bag.is_dir() or not join_pending(bag):
+        return None
+    try:
+        report = join_bag(bag)
+    except Exception as error:  # a line about the bag, never a traceback
+        return f"{bag}: the recorded parts were not joined ({_failure(error)})"
+    if not report.readable:
+        return f"{bag}: the recorded parts held nothing readable"
+    notes = [f"{r.file.name} was cut short ({r.reason}): rebuilt"
+             for r in report.recovery if r.status is not SplitStatus.COMPLETE]
+    if report.chunks_rewritten:
+        notes.append(f"{report.chunks_rewritten} chunks renumbered")
+    return f"{bag}: joined its parts; {'; '.join(notes)}" if notes else None
 
 
 @dataclass
@@ -282,8 +304,11 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         recovered = recover_unclosed_bag(bag)
         print(f"{prog}: the recorder did not close {bag}: {recovered}; see {run.log_dir}",
               file=sys.stderr)
-        if not (bag / "metadata.yaml").is_file():
-            return stop.exit_code if stop.requested else 1
+    joined = join_produced(bag)
+    if joined is not None:
+        print(f"{prog}: {joined}", file=sys.stderr)
+    if not (bag / "metadata.yaml").is_file():
+        return stop.exit_code if stop.requested else 1
     summary = summarize_run(bag, args.mission, prog, clock=args.clock, layout=args.layout,
                             real_time_factor=rtf, on_summary=on_summary)
     print(f"qf: bag {bag}")

@@ -1,0 +1,51 @@
+"""The topics a composed process records itself, into its part of the run's bag.
+
+A container hands odometry and control between its plants and agents in the
+process (:mod:`qf_common.handoff`); :class:`ProducedTopics` writes those
+messages, as the serialized bytes they were published as, to the process's
+part (:class:`qf_bag.writer.PartWriter`), which :func:`qf_bag.join.join_bag`
+joins into the bag at the end of the run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from rclpy.publisher import Publisher
+
+from .conversions import bag_qos
+from .typestore import qf_typestore
+from .writer import PartWriter
+
+
+def type_name(msg_type: Any) -> str:
+    """``pkg/msg/Type`` of an rclpy message class."""
+    return f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
+
+
+class ProducedTopics:
+    """``topics`` of a process, recorded in its own part of the bag at ``bag``.
+
+    :param bag: the run's bag folder.
+    :param part: the part's name (the process's label).
+    :param topics: the topics this process records.
+    """
+
+    def __init__(self, bag: Path, part: str, topics: Iterable[str]) -> None:
+        self.topics = frozenset(topics)
+        self.writer = PartWriter(bag, part, qf_typestore())
+
+    def open(self, publisher: Publisher) -> bool:
+        if publisher.topic_name not in self.topics:
+            return False
+        self.writer.add_topic(publisher.topic_name, type_name(publisher.msg_type),
+                              (bag_qos(publisher.qos_profile),))
+        return True
+
+    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        self.writer.write(topic, log_time_ns, data)
+
+    def close(self) -> None:
+        self.writer.close()
