@@ -136,15 +136,29 @@ class Command:
 
     def __post_init__(self) -> None:
         for name in ("position", "velocity", "acceleration"):
-            x, y, z = finite_vector(getattr(self, name), 3, f"Command.{name}").tolist()
-            object.__setattr__(self, name, (x, y, z))
+            object.__setattr__(self, name, _triple(getattr(self, name), f"Command.{name}"))
         if self.offset is not None:
-            dx, dy, dz = finite_vector(self.offset, 3, "Command.offset").tolist()
-            object.__setattr__(self, "offset", (dx, dy, dz))
+            object.__setattr__(self, "offset", _triple(self.offset, "Command.offset"))
         if self.seq < 0:
             raise ValueError(f"Command.seq: expected an integer >= 0 but found {self.seq!r}")
         for name in ("mission_time", "yaw", "stamp"):
             finite_number(getattr(self, name), f"Command.{name}")
+
+
+def _triple(value: ArrayLike, name: str) -> tuple[float, float, float]:
+    """``value`` as three finite floats, or ValueError naming ``name``.
+
+    A tuple of three floats with a finite sum (what the message conversion and
+    ``dataclasses.replace`` give) is taken as it is; anything else goes through
+    :func:`qf_common.checks.finite_vector` and its message.
+    """
+    if type(value) is tuple and len(value) == 3:
+        x, y, z = value
+        if (type(x) is float and type(y) is float and type(z) is float
+                and math.isfinite(x + y + z)):
+            return value
+    fx, fy, fz = finite_vector(value, 3, name).tolist()
+    return fx, fy, fz
 
 
 def _same_session(a: Command, b: Command) -> bool:
