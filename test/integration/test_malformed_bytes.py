@@ -11,10 +11,9 @@ a node subscribes to. The recorder stores them as they came.
 No process may die, the mission must complete with the verdict 0, the summary
 must print how many undecodable messages it skipped and ``summary.json`` count
 them per topic; ``analyze_bag.py`` on the bag must exit 0 and show the counts of
-the topics it reads (it never reads relays). Odometry and control may be recorded
-by the composed process that produces them rather than by the recorder
-(``qf_bringup.processes.record_where_produced``); a foreign publisher's bytes on
-them then never reach the bag, so their counts are only bounded.
+the topics it reads (it never reads relays). Odometry and control are recorded by
+the composed process that produces them (``qf_bringup.processes.record_where_produced``),
+which records a foreign publisher's bytes on them as it receives them.
 """
 
 from __future__ import annotations
@@ -54,12 +53,11 @@ TOPICS: dict[str, tuple[Any, Any]] = {  # topic -> (message type, QoS its subscr
     STATION: (GroundStationStatus, STATUS_QOS),
 }
 PRODUCED = (f"{Q1}/odom", f"{Q1}/control")
-"""Recorded by the recorder, or by the composed process that produces them (then a
-foreign publisher's messages on them are not in the bag): not counted on for sure."""
-SUMMARY_READS = (f"{Q2}/status", STATION)
+"""Recorded by the composed process that produces them, not by the recorder."""
+SUMMARY_READS = (f"{Q2}/status", STATION, f"{Q1}/control")
 """Topics above that the run summary reads (status, heartbeats; control too) and the
 recorder records in every layout."""
-ANALYSIS_READS = (f"{Q1}/uplink", f"{Q2}/status", STATION)
+ANALYSIS_READS = (f"{Q1}/uplink", f"{Q2}/status", STATION, *PRODUCED)
 """Likewise for the analysis (it reads odometry too, and never relays)."""
 ROUNDS = 4  # bursts of malformed messages, one sim step apart at least
 STARTUP_TIMEOUT = 150.0  # [s; wall] until quad1 tracks on its uplink (a loaded machine)
@@ -130,9 +128,8 @@ def test_malformed_bytes_on_every_input_are_survived_skipped_and_counted(tmp_pat
 
     skipped = json.loads((bag / "summary.json").read_text())["skipped_messages"]
     print(f"published {prober.sent}; the summary skipped {skipped}")
-    assert set(SUMMARY_READS) <= set(skipped) <= {*SUMMARY_READS, f"{Q1}/control"}, output
+    assert set(SUMMARY_READS) == set(skipped), output
     assert all(0 < skipped[t] <= prober.sent[t] for t in SUMMARY_READS), skipped
-    assert skipped.get(f"{Q1}/control", 0) <= prober.sent[f"{Q1}/control"], skipped
     assert (f"skipped {sum(skipped.values())} messages that could not be decoded" in stdout
             ), output
     for topic, count in skipped.items():
@@ -142,9 +139,8 @@ def test_malformed_bytes_on_every_input_are_survived_skipped_and_counted(tmp_pat
     assert analysis.returncode == 0, analysis.stderr
     counted = json.loads((bag / "analysis" / "metrics.json").read_text())["skipped_messages"]
     print(f"the analysis skipped {counted}")
-    assert set(ANALYSIS_READS) <= set(counted) <= {*ANALYSIS_READS, *PRODUCED}, counted
+    assert set(ANALYSIS_READS) == set(counted), counted
     assert all(0 < counted[t] <= prober.sent[t] for t in ANALYSIS_READS), counted
-    assert all(counted.get(t, 0) <= prober.sent[t] for t in PRODUCED), counted
     assert {t: counted[t] for t in skipped} == skipped
     assert f"skipped {sum(counted.values())} messages that could not be decoded" in analysis.stdout
     for topic, count in counted.items():

@@ -44,6 +44,9 @@ class _Recording:
     def open(self, publisher: Any) -> bool:
         return publisher.topic_name in self.topics
 
+    def records(self, topic: str) -> bool:
+        return topic in self.topics
+
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         self.written.append((topic, data))
 
@@ -172,3 +175,28 @@ def test_a_destroyed_node_receives_nothing_more(contexts: Any) -> None:
     pub.publish(Int32(data=2))
     handoff.drain()
     assert got == [] and handoff.local_readers("/gone") == 0
+
+
+def test_what_an_outside_publisher_sends_on_a_recorded_topic_is_recorded_on_receipt(
+        contexts: Any) -> None:
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Int32
+
+    inside, outside = contexts
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    recording = _Recording({"/probe"})
+    handoff, executor, source, sink = _process(inside, recording)
+    got: list[bytes] = []
+    sink.create_subscription(Int32, "/probe", got.append, qos, raw=True)
+    own = source.create_publisher(Int32, "/probe", qos)
+    foreign = Node("foreign", context=outside).create_publisher(Int32, "/probe", qos)
+    _until(lambda: foreign.get_subscription_count() == 1,
+           lambda: executor.spin_once(timeout_sec=0.02))
+    own.publish(Int32(data=1))  # handed over, recorded at publish
+    foreign.publish(b"\x00\x01\x00\x00\x07")  # malformed: recorded as it came
+    _until(lambda: len(got) == 2, lambda: executor.spin_once(timeout_sec=0.02))
+    assert sorted(data for _, data in recording.written) == sorted(
+        [serialize_message(Int32(data=1)), b"\x00\x01\x00\x00\x07"])
+    assert handoff.sent == 0

@@ -44,8 +44,12 @@ class ProducedTopics:
                               (bag_qos(publisher.qos_profile),))
         return True
 
+    def records(self, topic: str) -> bool:
+        return topic in self.topics
+
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
-        self.writer.write(topic, log_time_ns, data)
+        if self.writer.has_topic(topic):  # registered with its publisher (:meth:`open`)
+            self.writer.write(topic, log_time_ns, data)
 
     def close(self) -> None:
         self.writer.close()

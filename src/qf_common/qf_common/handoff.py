@@ -21,6 +21,10 @@ keeps one per process, and a publisher of a node of that process
   publish;
 - gives its serialized bytes to the process's recording
   (:class:`TopicRecording`) when the topic is recorded where it is produced.
+  What reaches such a topic by DDS instead (a publisher outside the process, or
+  this process's own while an outside reader is matched) is recorded by the
+  topic's first subscription in the process as it takes it, so the part holds
+  what a recorder of its own would have held.
 
 The graph is unchanged: every node keeps its publishers and subscriptions, so
 ``ros2 topic info`` counts them and ``ros2 topic echo`` sees every message of
@@ -57,6 +61,10 @@ class TopicRecording(Protocol):
         recorder); if so, the topic is registered with the publisher's type and QoS."""
         ...
 
+    def records(self, topic: str) -> bool:
+        """Whether ``topic`` is recorded here."""
+        ...
+
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
         """Append one serialized message, received at ``log_time_ns`` [ns; node clock]."""
         ...
@@ -76,6 +84,20 @@ class _Reader:
 @dataclass
 class _Topic:
     readers: list[_Reader] = field(default_factory=list)
+    recording_reader: Subscription | None = None  #: records what arrives by DDS
+
+
+def _recording_on_receipt(recording: TopicRecording, topic: str,
+                          callback: Callable[[Any], None], raw: bool,
+                          owner: object) -> Callable[[Any], None]:
+    """``callback``, after writing what the subscription took from DDS to ``recording``."""
+    clock = owner.get_clock() if hasattr(owner, "get_clock") else None
+
+    def on_message(message: Any) -> None:
+        data = message if raw else serialize_message(message)
+        recording.write(topic, clock.now().nanoseconds if clock is not None else 0, data)
+        callback(message)
+    return on_message
 
 
 class ProcessHandoff:
@@ -105,6 +127,13 @@ class ProcessHandoff:
         topic = self._topics.setdefault(subscription.topic_name, _Topic())
         topic.readers.append(_Reader(subscription, callback, msg_type, raw, owner))
         self._counted_at = -RECOUNT_PERIOD  # recount at the next occasion
+        if (topic.recording_reader is None and self.recording is not None
+                and self.recording.records(subscription.topic_name)):
+            # what reaches the topic over DDS (an outside publisher, or this process's
+            # own while an outside reader is matched) is recorded as it is received
+            topic.recording_reader = subscription
+            subscription.callback = _recording_on_receipt(
+                self.recording, subscription.topic_name, callback, raw, owner)
 
     def remove_subscription(self, subscription: Subscription) -> None:
         topic = self._topics.get(subscription.topic_name)
@@ -132,6 +161,11 @@ class ProcessHandoff:
             topic.readers = [r for r in topic.readers if r.owner is not owner]
         self._publishers = [p for p in self._publishers if p.owner is not owner]
         self._queue = deque(item for item in self._queue if item[0].owner is not owner)
+
+    def records_on_receipt(self, topic: str) -> bool:
+        """Whether what reaches ``topic`` by DDS is recorded by a subscription here."""
+        entry = self._topics.get(topic)
+        return entry is not None and entry.recording_reader is not None
 
     def local_readers(self, topic: str) -> int:
         entry = self._topics.get(topic)
@@ -202,6 +236,8 @@ class HandoffPublisher:
         if self._outside:
             self._publisher.publish(msg)  # the process's readers take it from DDS too
             self._handoff.sent += 1
+            if self._handoff.records_on_receipt(self.topic):
+                return  # recorded where it is received, as an outside publisher's is
         else:
             self._handoff.deliver(self.topic, msg)
         if self._recording is not None:
