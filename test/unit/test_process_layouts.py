@@ -136,14 +136,14 @@ def test_a_composed_process_records_its_quadcopters_odometry_and_control_itself(
     nodes = _nodes()
     processes = group_processes(nodes, "per-formation", cores=2)
     recorded = record_where_produced(processes)
-    assert len(recorded) == 2 * 7  # odometry and control of the paper's 7 quadcopters
+    assert len(recorded) == 3 * 7  # odometry, control and relays of the paper's 7 quadcopters
     recorder = processes[0].nodes[0]
     excluded = recorder.parameters["exclude_topics"]
     assert isinstance(excluded, list) and set(recorded) <= set(excluded)
     assert "/rosout" in excluded  # the recorder's own exclusions are kept
     formation2 = next(p for p in processes if p.label == "container_formation2")
     assert formation2.recorded == tuple(f"/formation2/quad{i}/{t}" for i in (4, 5, 6, 7)
-                                        for t in ("odom", "control"))
+                                        for t in ("odom", "control", "relay"))
     spec = parse_spec(json.loads(Path(formation2.command(tmp_path)[-1]).read_text()))
     assert spec.record is not None and spec.record.part == "container_formation2"
     assert spec.record.topics == formation2.recorded and spec.record.bag == "/tmp/bag"

@@ -191,7 +191,8 @@ def expected_subscribers(nodes: list[NodeSpec],
         expected[quad_topic(f, i, "status")] = (recorder + monitor + alive("ground_station", f)
                                                 + watchers)
         listeners = sum(i in listed(b, "relay_neighbours") for b in quads if b.formation == f)
-        expected[quad_topic(f, i, "relay")] = recorder + listeners
+        relay = quad_topic(f, i, "relay")
+        expected[relay] = (0 if relay in recorded_where_produced else recorder) + listeners
     for st in (n for n in nodes if n.kind == "ground_station"):
         peer = int(st.parameters.get("peer_formation", 0))  # type: ignore[call-overload]
         expected[station_status_topic(st.formation)] = (recorder + monitor

@@ -321,12 +321,14 @@ def group_processes(nodes: list[NodeSpec], layout: str, cores: int,
                         for key, members in groups.items()]
 
 
-PRODUCED_TOPICS: tuple[str, ...] = ("odom", "control")
-"""The 100 Hz topics of a quadcopter, recorded by the process that produces them."""
+PRODUCED_TOPICS: tuple[str, ...] = ("odom", "control", "relay")
+"""A quadcopter's topics that only the quadcopters of its formation read: recorded by
+the process that produces them (odometry and control at 100 Hz; relays too, which only
+its neighbours take, so that they need not cross DDS to the recorder either)."""
 
 
 def record_where_produced(processes: list[NodeProcess]) -> tuple[str, ...]:
-    """Have each composed process record the 100 Hz topics of its quadcopters itself.
+    """Have each composed process record :data:`PRODUCED_TOPICS` of its quadcopters itself.
 
     A container (lean executor) hands odometry and control between its plants and
     agents in the process (:mod:`qf_common.handoff`); recorded by the run's recorder

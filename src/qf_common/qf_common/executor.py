@@ -16,6 +16,12 @@ on that order (:mod:`qf_common.lockstep`), so trajectories are the same as
 with rclpy's executor. Its wait set is built with a few C calls per entity and
 destroyed before the callbacks run, while the context is held: a wait set
 kept across calls outlived the context at exit and crashed the interpreter.
+What it waits on (the entities' handles, in that order) is kept between waits
+and made again only when a node's entities change (``entities_version``,
+:class:`qf_common.lean_node.LeanNode`); services are waited on every
+:data:`SERVICE_PERIOD` only. With 8 nodes of 6 subscriptions each, one wake-up
+cost about 380 µs of CPU before, 160 µs of it in ``rcl_wait`` over the 56
+parameter services.
 What it does not do itself (clients, waitables, guard conditions of a node,
 tasks, coroutine callbacks) it hands to rclpy's own ``spin_once``, so
 nothing is lost, only not sped up.
@@ -25,8 +31,9 @@ from __future__ import annotations
 
 import contextlib
 import inspect
+import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Final
 
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
@@ -34,7 +41,10 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from .handoff import ProcessHandoff
 
-__all__ = ["LeanExecutor", "take_and_run"]
+__all__ = ["SERVICE_PERIOD", "LeanExecutor", "take_and_run"]
+
+SERVICE_PERIOD: Final = 0.05
+"""[s; wall] between two waits that include the nodes' services."""
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -59,60 +69,111 @@ class LeanExecutor(SingleThreadedExecutor):
             self.handoff.drain()  # what was published outside a callback
             self.handoff.recount()
         pending = any(not task.done() for task, _, _ in self._tasks)  # rclpy drops done ones late
-        if pending or not all(_lean(node) for node in nodes):
+        plan = None if pending else self._plan_for(nodes)
+        if plan is None:
             super().spin_once(timeout_sec)  # what only rclpy's machinery can run
             self._after()
             return
         with contextlib.suppress(ShutdownException):  # shut down while waiting: as rclpy
-            self._wait_and_run(nodes, timeout_sec)
+            self._wait_and_run(plan, timeout_sec)
 
-    def _wait_and_run(self, nodes: list[Any], timeout_sec: float | None) -> None:
-        timers = [list(node.timers) for node in nodes]
-        subscriptions = [list(node.subscriptions) for node in nodes]
-        services = [list(node.services) for node in nodes]
-        size = (sum(map(len, subscriptions)), sum(map(len, timers)), sum(map(len, services)))
+    def _plan_for(self, nodes: list[Any]) -> _Plan | None:
+        """The wait plan of ``nodes``, made again only when their entities changed;
+        None when a node has an entity only rclpy's machinery runs."""
+        key = tuple((id(node), getattr(node, "entities_version", None)) for node in nodes)
+        if self.handoff is not None:  # what only the hand-off reaches is not waited on
+            key += ((0, self.handoff.version),)
+        plan = getattr(self, "_plan", None)
+        if plan is not None and plan.key == key and None not in (v for _, v in key):
+            return plan
+        if not all(_lean(node) for node in nodes):
+            return None
+        quiet = self.handoff.quiet if self.handoff is not None else frozenset()
+        self._plan = _Plan(key, nodes, quiet)
+        return self._plan
+
+    def _wait_and_run(self, plan: _Plan, timeout_sec: float | None) -> None:
+        # Services (7 parameter services per node: most of a container's entities) are
+        # waited on every SERVICE_PERIOD only; rcl_wait's cost grows with the entities
+        # in it, and a parameter call may wait 50 ms where a control step may not.
+        now = time.monotonic()
+        with_services = now - self._services_at >= SERVICE_PERIOD
+        if with_services:
+            self._services_at = now
+        wait_ns = -1 if timeout_sec is None or timeout_sec < 0 else int(timeout_sec * 1e9)
+        if not with_services and plan.services:
+            until_services = self._services_at + SERVICE_PERIOD - now
+            wait_ns = int(until_services * 1e9) if wait_ns < 0 else min(
+                wait_ns, int(until_services * 1e9))
         context = self._context.handle
         if context is None:  # the context was shut down: nothing more runs
             raise ShutdownException()
         with context:  # the context outlives the wait set, which is destroyed here
-            wait_set = _rclpy.WaitSet(size[0], 2, size[1], 0, size[2], 0, context)
+            services = plan.services if with_services else ()
+            wait_set = _rclpy.WaitSet(len(plan.subscriptions), 2, len(plan.timers), 0,
+                                      len(services), 0, context)
             try:
-                for group in subscriptions:
-                    for sub in group:
-                        wait_set.add_subscription(sub.handle)
-                for group in timers:
-                    for timer in group:
-                        wait_set.add_timer(timer.handle)
-                for group in services:
-                    for srv in group:
-                        wait_set.add_service(srv.handle)
+                add = wait_set.add_subscription
+                for handle in plan.subscriptions:
+                    add(handle)
+                add = wait_set.add_timer
+                for handle in plan.timers:
+                    add(handle)
+                add = wait_set.add_service
+                for handle in services:
+                    add(handle)
                 wait_set.add_guard_condition(self._guard.handle)
                 wait_set.add_guard_condition(self._sigint_gc.handle)
-                wait_set.wait(-1 if timeout_sec is None or timeout_sec < 0
-                              else int(timeout_sec * 1e9))
+                wait_set.wait(wait_ns)
                 if self._is_shutdown:
                     raise ShutdownException()
                 if not self._context.ok():
                     raise ExternalShutdownException()
-                timers_ready = set(wait_set.get_ready_entities("timer"))
-                subs_ready = set(wait_set.get_ready_entities("subscription"))
-                services_ready = set(wait_set.get_ready_entities("service"))
+                index = plan.index
+                ready = [index[p] for p in wait_set.get_ready_entities("timer")]
+                ready += [index[p] for p in wait_set.get_ready_entities("subscription")]
+                if services:
+                    ready += [index[p] for p in wait_set.get_ready_entities("service")]
             finally:
                 wait_set.destroy_when_not_in_use()
+        ready.sort(key=_position)
         after = self._after  # the hand-off: what a callback published locally runs next
-        for node_timers, node_subs, node_services in zip(timers, subscriptions, services):
-            for timer in node_timers:
-                if timer.handle.pointer in timers_ready:
-                    _run_timer(timer)
-                    after()
-            for sub in node_subs:
-                if sub.handle.pointer in subs_ready:
-                    take_and_run(sub)
-                    after()
-            for srv in node_services:
-                if srv.handle.pointer in services_ready:
-                    _run_service(srv)
-                    after()
+        for _, run, entity in ready:
+            run(entity)
+            after()
+
+    _services_at = -SERVICE_PERIOD
+
+
+class _Plan:
+    """What one wait waits on, in the order callbacks run: node by node, its timers,
+    then its subscriptions, then its services, each in creation order.
+
+    :ivar index: entity pointer -> (position in that order, how to run it, the entity).
+    :param quiet: subscriptions not to wait on (:attr:`qf_common.handoff.ProcessHandoff.quiet`).
+    """
+
+    def __init__(self, key: tuple[tuple[int, int | None], ...], nodes: list[Any],
+                 quiet: frozenset[int] = frozenset()) -> None:
+        self.key = key
+        self.timers: list[Any] = []
+        self.subscriptions: list[Any] = []
+        self.services: list[Any] = []
+        self.index: dict[int, tuple[int, Callable[[Any], object], Any]] = {}
+        for node in nodes:
+            for entities, handles, run in ((node.timers, self.timers, _run_timer),
+                                           (node.subscriptions, self.subscriptions,
+                                            take_and_run),
+                                           (node.services, self.services, _run_service)):
+                for entity in entities:
+                    pointer = entity.handle.pointer
+                    if pointer not in quiet:  # quiet: only the hand-off reaches it
+                        handles.append(entity.handle)
+                    self.index[pointer] = (len(self.index), run, entity)
+
+
+def _position(item: tuple[int, Callable[[Any], object], Any]) -> int:
+    return item[0]
 
 
 def _nothing() -> None:

@@ -26,6 +26,13 @@ keeps one per process, and a publisher of a node of that process
   topic's first subscription in the process as it takes it, so the part holds
   what a recorder of its own would have held.
 
+A subscription that only the hand-off can reach (no publisher outside the
+process, and every publisher of its topic here handing over locally) is left
+out of the executor's wait (:attr:`ProcessHandoff.quiet`): ``rcl_wait`` costs
+grow with every entity it waits on. Within :data:`RECOUNT_PERIOD` of an outside
+publisher appearing it is waited on again, and what came meanwhile waits in
+its queue.
+
 The graph is unchanged: every node keeps its publishers and subscriptions, so
 ``ros2 topic info`` counts them and ``ros2 topic echo`` sees every message of
 a topic as soon as it has matched. Messages published as serialized bytes
@@ -39,7 +46,7 @@ from __future__ import annotations
 
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, Final, Protocol
 
@@ -115,6 +122,10 @@ class ProcessHandoff:
         self._queue: deque[tuple[_Reader, Any]] = deque()
         self._clock = clock
         self._counted_at = -RECOUNT_PERIOD
+        self.quiet: frozenset[int] = frozenset()
+        """Subscriptions (handle pointers) an executor need not wait on: only the
+        hand-off reaches them (:meth:`recount`)."""
+        self.version = 0  #: changes when :attr:`quiet` does
         self.handed = 0  #: messages handed over locally
         self.sent = 0  #: messages published to DDS by hand-off publishers
 
@@ -204,6 +215,24 @@ class ProcessHandoff:
         self._counted_at = now
         for publisher in self._publishers:
             publisher.recount()
+        quiet = frozenset(self._quiet_subscriptions())
+        if quiet != self.quiet:
+            self.quiet = quiet
+            self.version += 1
+
+    def _quiet_subscriptions(self) -> Iterator[int]:
+        """Handles (pointers) of subscriptions that nothing can reach by DDS now: no
+        publisher outside the process, and every publisher here hands over locally."""
+        local: dict[str, list[HandoffPublisher]] = {}
+        for publisher in self._publishers:
+            local.setdefault(publisher.topic, []).append(publisher)
+        for topic, entry in self._topics.items():
+            publishers = local.get(topic, [])
+            if any(p.outside_readers for p in publishers):
+                continue
+            for reader in entry.readers:
+                if reader.subscription.get_publisher_count() <= len(publishers):
+                    yield reader.subscription.handle.pointer
 
 
 class HandoffPublisher:

@@ -37,11 +37,59 @@ class LeanNode(Node):
         own executors, which do not run the hand-off's queue).
     """
 
+    entities_version = 0
+    """Changes whenever a timer, subscription, service, client, guard condition or
+    waitable is created or destroyed: :class:`qf_common.executor.LeanExecutor` keeps
+    what it waits on until then."""
+
     def __init__(self, *args: Any, handoff: ProcessHandoff | None = None,
                  **kwargs: Any) -> None:
         self._handoff = None  # rclpy's Node.__init__ creates publishers: plain ones
         super().__init__(*args, **kwargs)
         self._handoff = handoff
+
+    def _changed(self) -> None:
+        self.entities_version += 1
+
+    def create_timer(self, *args: Any, **kwargs: Any) -> Any:
+        self._changed()
+        return super().create_timer(*args, **kwargs)
+
+    def create_service(self, *args: Any, **kwargs: Any) -> Any:
+        self._changed()
+        return super().create_service(*args, **kwargs)
+
+    def create_client(self, *args: Any, **kwargs: Any) -> Any:
+        self._changed()
+        return super().create_client(*args, **kwargs)
+
+    def create_guard_condition(self, *args: Any, **kwargs: Any) -> Any:
+        self._changed()
+        return super().create_guard_condition(*args, **kwargs)
+
+    def add_waitable(self, waitable: Any) -> None:
+        self._changed()
+        super().add_waitable(waitable)
+
+    def remove_waitable(self, waitable: Any) -> None:
+        self._changed()
+        super().remove_waitable(waitable)
+
+    def destroy_timer(self, timer: Any) -> bool:
+        self._changed()
+        return super().destroy_timer(timer)
+
+    def destroy_service(self, service: Any) -> bool:
+        self._changed()
+        return super().destroy_service(service)
+
+    def destroy_client(self, client: Any) -> bool:
+        self._changed()
+        return super().destroy_client(client)
+
+    def destroy_guard_condition(self, guard: Any) -> bool:
+        self._changed()
+        return super().destroy_guard_condition(guard)
 
     def create_publisher(self, *args: Any, **kwargs: Any) -> Publisher:
         kwargs.setdefault("event_callbacks",
@@ -53,6 +101,7 @@ class LeanNode(Node):
     def create_subscription(self, *args: Any, **kwargs: Any) -> Subscription:
         kwargs.setdefault("event_callbacks",
                           SubscriptionEventCallbacks(use_default_callbacks=False))
+        self._changed()
         subscription = super().create_subscription(*args, **kwargs)
         handoff = getattr(self, "_handoff", None)
         if (handoff is not None
@@ -68,11 +117,13 @@ class LeanNode(Node):
         return super().destroy_publisher(plain)
 
     def destroy_subscription(self, subscription: Subscription) -> bool:
+        self._changed()
         if self._handoff is not None:
             self._handoff.remove_subscription(subscription)
         return super().destroy_subscription(subscription)
 
     def destroy_node(self) -> None:
+        self._changed()
         if self._handoff is not None:
             self._handoff.forget(self)
         super().destroy_node()
