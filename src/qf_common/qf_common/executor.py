@@ -43,6 +43,8 @@ from .handoff import ProcessHandoff
 
 __all__ = ["SERVICE_PERIOD", "LeanExecutor", "take_and_run"]
 
+RCLError = _rclpy.RCLError
+
 SERVICE_PERIOD: Final = 0.05
 """[s; wall] between two waits that include the nodes' services."""
 
@@ -113,15 +115,19 @@ class LeanExecutor(SingleThreadedExecutor):
             wait_set = _rclpy.WaitSet(len(plan.subscriptions), 2, len(plan.timers), 0,
                                       len(services), 0, context)
             try:
-                add = wait_set.add_subscription
-                for handle in plan.subscriptions:
-                    add(handle)
-                add = wait_set.add_timer
-                for handle in plan.timers:
-                    add(handle)
-                add = wait_set.add_service
-                for handle in services:
-                    add(handle)
+                try:
+                    add = wait_set.add_subscription
+                    for handle in plan.subscriptions:
+                        add(handle)
+                    add = wait_set.add_timer
+                    for handle in plan.timers:
+                        add(handle)
+                    add = wait_set.add_service
+                    for handle in services:
+                        add(handle)
+                except (InvalidHandle, RCLError):  # an entity destroyed behind its node's back
+                    self._plan = None  # made again, from the nodes as they are, next time
+                    return
                 wait_set.add_guard_condition(self._guard.handle)
                 wait_set.add_guard_condition(self._sigint_gc.handle)
                 wait_set.wait(wait_ns)
@@ -166,7 +172,10 @@ class _Plan:
                                             take_and_run),
                                            (node.services, self.services, _run_service)):
                 for entity in entities:
-                    pointer = entity.handle.pointer
+                    try:
+                        pointer = entity.handle.pointer
+                    except InvalidHandle:  # destroyed, still listed by its node
+                        continue
                     if pointer not in quiet:  # quiet: only the hand-off reaches it
                         handles.append(entity.handle)
                     self.index[pointer] = (len(self.index), run, entity)
