@@ -9,7 +9,7 @@ joins into the bag at the end of the run.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
@@ -33,9 +33,12 @@ class ProducedTopics:
     :param topics: the topics this process records.
     """
 
-    def __init__(self, bag: Path, part: str, topics: Iterable[str]) -> None:
+    def __init__(self, bag: Path, part: str, topics: Iterable[str],
+                 log: Callable[[str], None] = print) -> None:
         self.topics = frozenset(topics)
         self.writer = PartWriter(bag, part, qf_typestore())
+        self.failure: OSError | None = None  #: why recording stopped (a full disk), if it did
+        self._log = log
 
     def open(self, publisher: Publisher) -> bool:
         if publisher.topic_name not in self.topics:
@@ -48,8 +51,24 @@ class ProducedTopics:
         return topic in self.topics
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
-        if self.writer.has_topic(topic):  # registered with its publisher (:meth:`open`)
+        """Record one message; a write that fails (a full disk) ends the recording,
+        never the flight: recording is not flight-critical."""
+        if self.failure is not None or not self.writer.has_topic(topic):
+            return  # stopped, or not registered with its publisher yet (:meth:`open`)
+        try:
             self.writer.write(topic, log_time_ns, data)
+        except OSError as error:
+            self._stop(error)
+
+    def _stop(self, error: OSError) -> None:
+        self.failure = error
+        self._log(f"recording of {self.writer.file.name} stopped: {error}; "
+                  f"{self.writer.message_count} messages kept up to the last finished chunk "
+                  "(the join at the end of the run recovers them)")
 
     def close(self) -> None:
-        self.writer.close()
+        try:
+            self.writer.close()
+        except OSError as error:  # the part stays cut short: the join recovers it
+            if self.failure is None:
+                self._stop(error)

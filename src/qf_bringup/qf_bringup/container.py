@@ -202,7 +202,8 @@ def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int
     recording = None
     if spec.record is not None:  # rosbags and mcap imported only where they are used
         from qf_bag.produced import ProducedTopics
-        recording = ProducedTopics(Path(spec.record.bag), spec.record.part, spec.record.topics)
+        recording = ProducedTopics(Path(spec.record.bag), spec.record.part, spec.record.topics,
+                                   rclpy.logging.get_logger("qf_container").error)
     # messages between the process's nodes are handed over in the process (lean executor)
     handoff = ProcessHandoff(recording) if spec.executor == "lean" else None
     executor = make_executor(spec.executor, handoff)
