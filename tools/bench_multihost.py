@@ -29,8 +29,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def fly(mission: Path, hosts: str, duration: float, bag_dir: Path) -> Path:
     before = set(bag_dir.glob("*/summary.json")) if bag_dir.exists() else set()
     subprocess.run([sys.executable, str(ROOT / "tools" / "run_multihost.py"), "--mission",
-                    str(mission), "--hosts", hosts, "--layout", "per-formation", "--duration",
-                    str(duration), "--bag-dir", str(bag_dir), "--quiet"], check=False)
+                    str(mission), "--hosts", hosts, "--layout", "per-formation", "--clock",
+                    "wall", "--duration", str(duration), "--bag-dir", str(bag_dir), "--quiet"],
+                   check=False)
     new = sorted(set(bag_dir.glob("*/summary.json")) - before)
     if not new:
         raise SystemExit(f"bench_multihost: the {hosts} run wrote no summary")

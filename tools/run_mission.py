@@ -3,7 +3,7 @@
 
     python tools/run_mission.py --mission missions/paper_scenario.yaml [--duration S] \
         [--bag-dir DIR]
-        [--clock wall|lockstep] [--max-speed X] [--layout L]
+        [--clock auto|wall|lockstep] [--max-speed X] [--layout L]
 
 The mission file is validated before anything starts (exit code 2 on a bad
 file, with the field named). The script starts the recorder, the ground
@@ -12,6 +12,14 @@ up, shows progress, applies the mission's scripted faults, and at the end (or
 on Ctrl-C) stops every node cleanly, recorder last, so the bag is complete.
 It prints a summary computed from the bag and exits 0 when every quadcopter
 finished within --tolerance of its slot, 1 otherwise, 130 on Ctrl-C.
+
+``--clock auto`` (the default) first measures this machine for about a second
+(the per-quadcopter maths and the cost of a message, against its free cores) and
+flies the wall clock where it holds the mission's control rates, lockstep where it
+does not, and says which and why (``summary.json``: ``clock``, ``clock_reason``).
+``--clock wall`` forces real time, with a warning when the measurement says the
+rates will not hold; the agents then go into overrun below the rate their design is
+stable at (hold, then land).
 
 ``--clock lockstep`` runs the whole graph on sim time stepped by this script
 (``/clock``, :mod:`qf_common.lockstep`): trajectories no longer depend on the
@@ -44,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         return prepared
     run = Run(prepared.mission, args.mission, prepared.bag, prepared.domain, args.layout,
               args.executor, args.clock, args.respawn_limit)
-    return fly(args, run, prepared.domain, PROG)
+    return fly(args, run, prepared.domain, PROG, clock_choice=prepared.clock)
 
 
 if __name__ == "__main__":

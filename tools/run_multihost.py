@@ -4,7 +4,7 @@
     python tools/run_multihost.py --mission missions/paper_scenario.yaml [--duration S] \
         [--hosts per-formation|per-quadcopter|single] [--bag-dir DIR]
         [--discovery multicast|static-peers] [--link-down HOST@AT[+DURATION]]...
-        [--clock-offset HOST=SECONDS]... [--clock wall|lockstep] [--layout L]
+        [--clock-offset HOST=SECONDS]... [--clock auto|wall|lockstep] [--layout L]
 
 Every ground station is a host of its own (``gs1``, ``gs2``), the quadcopters are
 one host per formation (``f1``, ...) or one per quadcopter (``q1``, ...), and the
@@ -27,6 +27,7 @@ from qf_common.bootstrap import exit_quietly_on_stop_signals
 exit_quietly_on_stop_signals()
 
 from qf_bringup import netns  # noqa: E402
+from qf_bringup.clock_choice import RunClock  # noqa: E402
 from qf_bringup.multihost import DISCOVERY, GROUND, HOSTS, MultihostRun, clock_offset, link_fault  # noqa: E402,E501
 from qf_bringup.session import Prepared, fly, prepare, run_parser  # noqa: E402
 
@@ -56,11 +57,15 @@ def main(argv: list[str] | None = None) -> int:
     if refused is not None:
         print(f"{PROG}: {refused}", file=sys.stderr)
         return 2
-    if args.clock_offset and args.clock == "lockstep":
+    if args.clock_offset and args.clock == RunClock.LOCKSTEP:
         print(f"{PROG}: --clock-offset needs --clock wall (lockstep sim time is one clock "
               "for every host)", file=sys.stderr)
         return 2
-    prepared = prepare(args, PROG)
+    if args.clock_offset and args.clock == RunClock.AUTO:
+        print("qf: --clock-offset needs the wall clock: flying --clock wall", flush=True)
+        args.clock = RunClock.WALL
+    # rclpy must not start before this process enters its ground host (on_ground_host)
+    prepared = prepare(args, PROG, measure_messages=False)
     if not isinstance(prepared, Prepared):
         return prepared
     for name in netns.remove_stale():
@@ -82,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         for host in run.network.hosts.values():
             print(f"qf: host {host.name:<7} {host.address:<11} netns {host.netns}", flush=True)
         return fly(args, run, prepared.domain, PROG, on_ground_host,
-                   lambda entries: entries.update(multihost=run.describe()))
+                   lambda entries: entries.update(multihost=run.describe()), prepared.clock)
     except netns.NetnsError as error:
         print(f"{PROG}: {error}", file=sys.stderr)
         return 1

@@ -95,8 +95,8 @@ def test_forged_and_replayed_commands_are_refused_and_counted(tmp_path: Path) ->
     flight = subprocess.Popen(
         [sys.executable, str(ROOT / "tools" / "run_mission.py"), "--mission",
          str(ROOT / "missions" / "test_formation1_short.yaml"), "--bag-dir", str(tmp_path),
-         "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-        cwd=ROOT)
+         "--quiet", "--clock", "wall"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, env=env, cwd=ROOT)
     attacker = Attacker(domain)
     try:
         attacker.wait_for(lambda: attacker.status is not None

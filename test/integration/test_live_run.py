@@ -41,7 +41,7 @@ def _wait_for(predicate, what: str) -> None:  # type: ignore[no-untyped-def]
 
 def test_echo_live_faults_and_interrupt(tmp_path: Path) -> None:
     run, env = start_live_run("test_formation1_short.yaml", tmp_path, "--duration", "600",
-                              startup_timeout=STARTUP_TIMEOUT)
+                              "--clock", "wall", startup_timeout=STARTUP_TIMEOUT)
     try:
 
         # ros2-echo YAML: header first, every AgentStatus field, units as floats

@@ -133,7 +133,8 @@ class SyntheticBag:
                mode: str, station: str, phase: str, command_age: float,
                commanded: Iterable[float], position: Iterable[float],
                formation_error: Iterable[float] | None = None,
-               reference: Iterable[float] | None = None) -> None:
+               reference: Iterable[float] | None = None, control_rate: float = 100.0,
+               min_stable_rate: float = 17.2) -> None:
         commanded, position = list(commanded), list(position)
         error = (list(formation_error) if formation_error is not None
                  else [p - c for p, c in zip(position, commanded)])
@@ -146,7 +147,8 @@ class SyntheticBag:
             formation_error=self.vector(error), control_effort=0.0, nearest_neighbour=0,
             nearest_neighbour_distance=math.nan, geofence_clamped=False,
             separation_hold=False, refused_inputs=0, refused_unsigned=0, refused_bad_signature=0,
-            refused_replayed=0, refused_out_of_window=0, odometry_age=0.0, odometry_lost=False)
+            refused_replayed=0, refused_out_of_window=0, odometry_age=0.0, odometry_lost=False,
+            control_rate=control_rate, min_stable_rate=min_stable_rate, law_period=0.01)
         self.add(f"/formation{formation}/quad{agent}/status", "qf_interfaces/msg/AgentStatus",
                  t, msg)
 

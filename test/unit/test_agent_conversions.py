@@ -158,3 +158,12 @@ def test_control_writer_gives_the_bytes_of_control_message() -> None:
             stamp = k * 10_000_000 - 5
             expected = serialize_message(cv.control_message(control, time_of(stamp), agent))
             assert writer.encode(control, stamp) == zero_padding(expected, 1)
+
+
+def test_status_carries_the_rates_and_the_overrun_mode() -> None:
+    original = report(mode=AgentMode.OVERRUN, control_rate=12.5, min_stable_rate=17.2,
+                      law_period=0.08)
+    msg = cv.status_message(original, STAMP)
+    assert (msg.mode, msg.control_rate, msg.min_stable_rate, msg.law_period) == (
+        "overrun", 12.5, 17.2, 0.08)
+    assert cv.report_from_status(msg) == original

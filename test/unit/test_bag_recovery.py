@@ -106,7 +106,8 @@ def _status(value: float) -> bytes:
         nearest_neighbour=2, nearest_neighbour_distance=20.0, geofence_clamped=False,
         separation_hold=False, refused_inputs=0, refused_unsigned=0,
         refused_bad_signature=0, refused_replayed=0, refused_out_of_window=0,
-        odometry_age=0.01, odometry_lost=False,
+        odometry_age=0.01, odometry_lost=False, control_rate=100.0, min_stable_rate=17.2,
+        law_period=0.01,
     )
     return bytes(STORE.serialize_cdr(msg, STATUS_TYPE))
 

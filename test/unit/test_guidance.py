@@ -163,3 +163,14 @@ def test_a_released_agent_lands_where_it_is_without_a_slot() -> None:
     assert_allclose(out.reference[:3], [11.0, 18.0, 5.5 - RATE * DT], atol=TOL)
     landed = g.update(AgentMode.TRACKING, released, np.array([11.0, 18.0, 0.01]), DT)
     assert landed.mode == AgentMode.LANDED and landed.reference is None
+
+
+def test_hold_here_holds_where_the_vehicle_is_until_it_tracks_again() -> None:
+    g = guidance()
+    cmd = command()
+    g.update("tracking", cmd, np.zeros(3), 0.01)
+    g.hold_here(np.array([1.0, 2.0, 3.0]), 0.5)
+    out = g.update("holding", cmd, np.array([1.1, 2.0, 3.0]), 0.01)
+    assert out.reference is not None and out.reference.tolist() == [1.0, 2.0, 3.0, 0.5]
+    again = g.update("tracking", cmd, np.zeros(3), 0.01)
+    assert again.reference is not None and again.reference.tolist() == g.slot(cmd).tolist()

@@ -323,6 +323,29 @@ def test_a_late_update_advances_the_law_by_the_whole_periods_that_went_by() -> N
         controller.update(start, command, periods=0)
 
 
+@pytest.mark.parametrize('scheme', SCHEMES)
+def test_a_retimed_law_holds_its_new_period_as_the_old_law_holds_whole_periods(
+        scheme: str) -> None:
+    params = dyn.QuadcopterParameters(mass=3.0)
+    retimed, late = (make_controller(scheme, dyn.linear_model(params), period=0.01,
+                                     feedforward=dyn.reference_state_matrices(params))
+                     for _ in range(2))
+    start, command = hover_at((1.0, 2.0, 10.0)), np.array([5.0, -1.0, 12.0, 0.3])
+    rates = np.array([[1.0, 0.0, 0.5, 0.0], [0.1, 0.0, 0.0, 0.0]])
+    for law in (retimed, late):
+        law.reset(start)
+        law.update(start, command, rates=rates)  # the state (e_y, x_r) moves off its start
+    retimed.retime(0.03)
+    assert retimed.period == 0.03
+    assert_allclose(retimed.integrated_error, late.integrated_error, atol=0)  # no bump
+    for _ in range(3):
+        assert_allclose(retimed.update(start, command, rates=rates),
+                        late.update(start, command, periods=3, rates=rates), atol=1e-12)
+        assert_allclose(retimed.integrated_error, late.integrated_error, atol=1e-12)
+        assert_allclose(retimed.reference_state, late.reference_state, atol=1e-12)
+    assert_allclose(retimed.sampled_law(0.01), late.sampled_law(0.01), atol=0)
+
+
 STEPS = ((10.0, -10.0, 5.0, 1.0), (-10.0, 10.0, -5.0, -1.0))  # [m, m, m, rad]
 
 

@@ -41,10 +41,13 @@ def summary_by_message(bag: Path) -> dict[str, Any]:
     notes: dict[int, list[str]] = {}
     best, pair = math.inf, None
     stamps: dict[int, list[float]] = {}
+    statuses: dict[int, list[tuple[float, str, float]]] = {}  # (stamp, mode, control_rate)
     wanted = [t for t, (kind, _) in topics(bag).items()
               if kind in (AGENT_STATUS, STATION_STATUS, CONTROL)]
     skipped = SkippedMessages()
+    start = math.nan  # the summary's times count from the first message it reads
     for item in read_messages(bag, wanted, skipped):
+        start = item.timestamp_ns * 1e-9 if math.isnan(start) else start
         msg = item.message
         if item.msgtype == CONTROL:
             agent = int(item.topic.split("/")[2].removeprefix("quad"))
@@ -58,6 +61,8 @@ def summary_by_message(bag: Path) -> dict[str, Any]:
             continue
         agent = int(msg.agent)
         last[agent] = msg
+        statuses.setdefault(agent, []).append(
+            (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, msg.mode, msg.control_rate))
         if msg.command_source not in sources.setdefault(agent, []):
             sources[agent].append(msg.command_source)
         e = msg.formation_error
@@ -78,11 +83,28 @@ def summary_by_message(bag: Path) -> dict[str, Any]:
                       "final_formation_error": math.sqrt(e.x**2 + e.y**2 + e.z**2),
                       "max_formation_error_after_join": worst.get(agent, math.nan),
                       "final_mode": msg.mode, "final_source": msg.command_source,
-                      "sources_used": sources[agent], **control_stats(stamps.get(agent, []))})
+                      "sources_used": sources[agent], **control_stats(stamps.get(agent, [])),
+                      "min_stable_rate_hz": msg.min_stable_rate,
+                      **rate_stats(statuses[agent], start)})
     return {"quads": quads, "min_distance": best if pair else math.nan,
             "min_distance_pair": pair, "stations": notes, "clock": "", "layout": "",
             "real_time_factor": math.nan, "skipped_messages": dict(sorted(skipped.counts.items())),
-            "file_notes": []}
+            "file_notes": [], "clock_requested": "", "clock_reason": "", "clock_measurement": {}}
+
+
+def rate_stats(statuses: list[tuple[float, str, float]], start: float) -> dict[str, Any]:
+    """Lowest reported rate and the overrun of one agent's statuses, one at a time."""
+    statuses = sorted(statuses)
+    gaps = [b[0] - a[0] for a, b in zip(statuses, statuses[1:])]
+    rates = [r for _, _, r in statuses if math.isfinite(r)]
+    seconds, first = 0.0, math.nan
+    for k, (t, mode, _) in enumerate(statuses):
+        if mode == "overrun":
+            seconds += gaps[k] if k < len(gaps) else float(np.median(gaps))
+            first = t - start if math.isnan(first) else first
+    return {"lowest_control_rate_hz": min(rates) if rates else math.nan,
+            "overrun_seconds": pytest.approx(seconds),
+            "first_overrun_s": pytest.approx(first, nan_ok=True)}
 
 
 def without_reasons(summary: RunSummary) -> dict[str, Any]:
@@ -155,12 +177,14 @@ def test_summary_json_keys(mission_file: Path, tmp_path: Path) -> None:
     data = json.loads(json.dumps(summarize(bag).to_dict(), default=float))
     assert list(data) == ["quads", "min_distance", "min_distance_pair", "stations", "clock",
                           "layout", "real_time_factor", "skipped_messages", "skipped_reasons",
-                          "file_notes"]
+                          "file_notes", "clock_requested", "clock_reason", "clock_measurement"]
     assert data["skipped_messages"] == {} and data["skipped_reasons"] == {}
     assert list(data["quads"][0]) == ["agent", "formation", "scheme", "final_formation_error",
                                       "max_formation_error_after_join", "final_mode",
                                       "final_source", "sources_used", "control_rate_hz",
-                                      "missed_control_periods"]
+                                      "missed_control_periods", "min_stable_rate_hz",
+                                      "lowest_control_rate_hz", "overrun_seconds",
+                                      "first_overrun_s"]
     assert data["quads"][0]["control_rate_hz"] == pytest.approx(5.0, rel=0.05)
     a, b = data["min_distance_pair"]
     assert a < b and data["min_distance"] > 0 and data["stations"] == {"1": [], "2": []}
@@ -201,3 +225,62 @@ def test_control_periods_count_rate_and_missed_periods() -> None:
     assert rate == pytest.approx(4 / 0.06)
     assert missed == 2
     assert control_periods(np.array([1.0]), 0.01)[1] == 0
+
+
+def test_an_overrun_is_counted_from_its_statuses_and_named_in_the_table(tmp_path: Path) -> None:
+    b = SyntheticBag()
+    for k in range(50):  # 10 Hz for 5 s; overrun from 2.0 s to 3.4 s, the rate down to 9 Hz
+        t = 0.1 * k
+        over = 20 <= k < 35
+        b.status(1, 1, t, scheme="servo", source="ground_station",
+                 mode="overrun" if over else "tracking", station="formation1/ground_station",
+                 phase="track", command_age=0.05, commanded=(0, 0, 10), position=(0, 0, 10),
+                 control_rate=9.0 + 0.1 * (k - 20) if over else 100.0)
+        b.status(1, 2, t, scheme="servo", source="ground_station", mode="tracking",
+                 station="formation1/ground_station", phase="track", command_age=0.05,
+                 commanded=(10, 0, 10), position=(10, 0, 10))
+    summary = summarize(b.write(tmp_path / "bag"))
+    over, steady = summary.quads
+    assert over.overrun_seconds == pytest.approx(1.5)
+    assert over.first_overrun_s == pytest.approx(2.0)
+    assert over.lowest_control_rate_hz == pytest.approx(9.0)
+    assert over.min_stable_rate_hz == pytest.approx(17.2)
+    assert steady.overrun_seconds == 0.0 and math.isnan(steady.first_overrun_s)
+    assert ("OVERRUN quad1: 1.5 s below its minimum stable control rate 17.2 Hz from 2.0 s "
+            "(bag time), down to 9.0 Hz; it ended tracking") in render(summary).splitlines()
+    assert not any("quad2" in line for line in render(summary).splitlines()
+                   if line.startswith("OVERRUN"))
+
+
+def test_a_bag_recorded_before_the_rate_fields_reads_them_as_nan(tmp_path: Path) -> None:
+    from qf_bag.typestore import qf_msg_dir, qf_typestore
+
+    old = tmp_path / "msg"
+    old.mkdir()
+    for path in qf_msg_dir().glob("*.msg"):
+        text = path.read_text()
+        if path.stem == "AgentStatus":  # as it was before control_rate came
+            text = text[:text.index("# control rate achieved")]
+        (old / path.name).write_text(text)
+    b = SyntheticBag()
+    b.store = qf_typestore(old)
+    b.types = b.store.types
+    T = b.types
+    for k in range(5):
+        msg = T[AGENT_STATUS](
+            header=b.header(0.1 * k), agent=1, formation=1, scheme="servo",
+            command_source="ground_station", mode="tracking", station="", phase="track",
+            command_age=0.0, commanded_position=b.point((0, 0, 10)),
+            reference=b.point((0, 0, 10)), position=b.point((0, 0, 10)), yaw=0.0,
+            tracking_error=b.vector((0, 0, 0)), formation_error=b.vector((0, 0, 0)),
+            control_effort=0.0, nearest_neighbour=0, nearest_neighbour_distance=math.nan,
+            geofence_clamped=False, separation_hold=False, refused_inputs=0,
+            refused_unsigned=0, refused_bad_signature=0, refused_replayed=0,
+            refused_out_of_window=0, odometry_age=0.0, odometry_lost=False)
+        b.add("/formation1/quad1/status", AGENT_STATUS, 0.1 * k, msg)
+    bag = b.write(tmp_path / "bag")
+    run = load_run(bag)
+    assert np.all(np.isnan(run.quads[1].status.control_rate))
+    (quad,) = summarize(bag).quads
+    assert math.isnan(quad.min_stable_rate_hz) and math.isnan(quad.lowest_control_rate_hz)
+    assert quad.overrun_seconds == 0.0

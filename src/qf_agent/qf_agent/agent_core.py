@@ -7,6 +7,13 @@ r = [p_VL + Δ_i, ψ_VL] (or holds, lands, stops) and the LQR PI law gives Υ wi
 bumpless restarts (:class:`~qf_agent.control.restart.RestartingController`). The
 core also decides when a direct command is relayed and assembles the status.
 Times are seconds on the node clock, passed in.
+
+It also knows its rate (:mod:`qf_agent.rate_guard`): the lowest control rate its
+design is stable at, sampled (:func:`~qf_agent.control.sampled_stability.stability_bound`,
+``min_stable_rate``), the rate it achieves over a moving window of its steps, the
+period the law is discretised for (the achieved one once it drifts from the design
+period: :meth:`LqrPiController.retime`), and overrun below the stable rate: mode
+``overrun``, holding position, then landing (the guidance's own hold and landing).
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ from numpy.typing import NDArray
 
 from qf_common.geofence import fence_from_parameters
 from qf_common.signing import Gate
+from qf_common.state_machine import Change
 from qf_common.vocabulary import AgentMode, CommandSource, Refusal, Scheme
 from qf_model import (
     POSITION_INDICES,
@@ -32,6 +40,7 @@ from qf_model import (
 
 from .control import lqr_pi
 from .control.restart import RestartingController
+from .control.sampled_stability import StabilityBound, stability_bound
 from .failover.source_selection import (
     Command,
     SourceSelectionConfig,
@@ -41,6 +50,7 @@ from .failover.source_selection import (
 from .guidance import SlotGuidance
 from .input_checks import Refusals
 from .neighbours import NearestNeighbour
+from .rate_guard import OverrunGuard, RateState, RateWindow, law_period
 from .separation_guard import SeparationGuard
 from .settings import AgentSettings
 
@@ -53,10 +63,14 @@ MAX_STEP: Final = 0.1
 """Longest time one control period integrates [s]. A timer that fell behind (a starved
 process: rcl skips the missed periods) or periods without odometry advance the law and
 the landing reference by the whole periods that went by, up to this; after a longer gap
-(a stalled process or plant) the law integrates only this much."""
+(a stalled process or plant) the law integrates only this much. A law discretised for
+an achieved period longer than this (:func:`~qf_agent.rate_guard.law_period`)
+integrates one such period."""
 _POSITION: Final = slice(POSITION_INDICES[0], POSITION_INDICES[-1] + 1,
                          POSITION_INDICES[1] - POSITION_INDICES[0])
 """[x, y, z] of x_q as a slice (POSITION_INDICES are evenly spaced): a view, not a copy."""
+_AIRBORNE: Final = frozenset({AgentMode.TRACKING, AgentMode.HOLDING, AgentMode.LANDING})
+"""Modes in which guidance gives the law a reference to fly."""
 _NAN3: Final[Vector3] = (math.nan, math.nan, math.nan)
 _ZERO3: Final[Vector3] = (0.0, 0.0, 0.0)
 
@@ -100,6 +114,9 @@ class AgentReport:
     refused_out_of_window: int = 0
     odometry_age: float = math.nan  #: [s] since the latest odometry; NaN before the first
     odometry_lost: bool = False  #: no odometry for odometry_timeout: position is NaN
+    control_rate: float = math.nan  #: [Hz] achieved over the rate window; NaN before
+    min_stable_rate: float = math.nan  #: [Hz] the lowest rate the design is stable at
+    law_period: float = math.nan  #: [s] the period the law is discretised for now
 
 
 class Period(NamedTuple):
@@ -110,12 +127,14 @@ class Period(NamedTuple):
     :param switched: the change of command source made this period, if any.
     :param mode_change: (before, after) when the flight mode changed this period.
     :param refused: why the law refused this period (it restarts at the next), or None.
+    :param rate_change: the change of overrun state made this period, if any.
     """
 
     control: FloatArray | None
     switched: Transition | None
     mode_change: tuple[str, str] | None
     refused: str | None
+    rate_change: Change[RateState] | None = None
 
     def log_lines(self, agent: int) -> tuple[list[str], list[str]]:
         """(warnings, notes) to log for quadcopter ``agent``: a switch to no source warns."""
@@ -127,6 +146,14 @@ class Period(NamedTuple):
             (warnings if t.to_source == CommandSource.NONE else notes).append(text)
         if self.mode_change is not None:
             notes.append(f"quad{agent}: mode {self.mode_change[0]} -> {self.mode_change[1]}")
+        if self.rate_change is not None:
+            c = self.rate_change
+            if c.after == RateState.HOLDING:
+                warnings.append(f"quad{agent}: OVERRUN: {c.reason}: holding position")
+            elif c.after == RateState.LANDING:
+                warnings.append(f"quad{agent}: overrun: {c.reason}: landing")
+            else:
+                notes.append(f"quad{agent}: overrun over: {c.reason}")
         return warnings, notes
 
 
@@ -162,6 +189,10 @@ class AgentCore:
             limits=control_bounds(quad) if s.actuator_guard else None,
             feedforward=reference_state_matrices(quad) if s.feedforward else None)
         self.controller = RestartingController(law, [-quad.mass * quad.gravity, 0.0, 0.0, 0.0])
+        self.stability: StabilityBound = stability_bound(law)  # refuses a law unstable at T
+        self.rate = RateWindow(s.rate_window)
+        self.overrun = OverrunGuard(self.stability.min_stable_rate, s.overrun_land_timeout)
+        self._flown: AgentMode = AgentMode.WAITING  # what guidance flew last period
         self.guidance = SlotGuidance(s.formation_offset, quad.ground_height, s.landing_rate,
                                      feedforward=s.feedforward,
                                      max_extrapolation=s.relay_command_max_age)
@@ -179,7 +210,6 @@ class AgentCore:
         self._odometry_timeout = s.odometry_timeout
         self._odometry_reported_lost = False  # what the last warning line said
         self._last_step: float | None = None
-        self._max_periods = max(1, round(MAX_STEP / self.period))
         self._last_relay: float | None = None
         self._mode: str = AgentMode.WAITING
         self._source: str = CommandSource.NONE  # what the selector starts with
@@ -212,8 +242,10 @@ class AgentCore:
 
     @property
     def design_summary(self) -> str:
-        """One line on the checks the design passed (:meth:`DesignReport.summary`)."""
-        return self.controller.controller.gains.report.summary()
+        """One line on the checks the design passed (:meth:`DesignReport.summary`) and the
+        rates it is stable at (:meth:`StabilityBound.summary`)."""
+        return (f"{self.controller.controller.gains.report.summary()}; "
+                f"{self.stability.summary()}")
 
     @property
     def position(self) -> FloatArray | None:
@@ -230,6 +262,7 @@ class AgentCore:
         """
         if self.odometry_lost(now):
             self.controller.stop()
+            self.rate.reset()  # the loop stopped for want of odometry, not for want of CPU
         self._state, self._state_new, self._odometry_at = state, True, now
 
     def local(self, command: Command) -> Command:
@@ -272,25 +305,38 @@ class AgentCore:
         if state is None or not self._state_new:
             return None
         self._state_new = False
-        periods = self._periods_since_last_step(now)
+        self.rate.add(now)
+        rate, law = self.rate.rate, self.controller.controller
+        law.retime(law_period(rate, self.period, law.period))
+        periods = self._periods_since_last_step(now, law.period)
         position = state[_POSITION]
         selection = self.selector.select(now, position)
-        guidance = self.guidance.update(selection.mode, selection.command, position,
-                                        periods * self.period, selection.command_age)
-        before = self._mode
-        self._mode, self._source = guidance.mode, selection.source
-        self._command_age, self._slot = selection.command_age, guidance.commanded_slot
+        airborne = self._flown in _AIRBORNE  # the law flew a reference last period
+        rate_change = self.overrun.update(rate, airborne, now)
+        if airborne and rate_change is not None and rate_change.after == RateState.HOLDING:
+            self.guidance.hold_here(position, float(state[PSI]))  # stop where it is
+        flown = self.overrun.mode(selection.mode, on_ground=self._flown == AgentMode.WAITING)
+        guidance = self.guidance.update(flown, selection.command, position,
+                                        periods * law.period, selection.command_age)
+        before, self._flown = self._mode, guidance.mode
+        overrun = self.overrun.overrun and guidance.mode != AgentMode.LANDED
+        self._mode = AgentMode.OVERRUN if overrun else guidance.mode
+        self._source = selection.source
+        slot = guidance.commanded_slot
+        if slot is None and flown != selection.mode and selection.command is not None:
+            slot = self.guidance.slot(selection.command)  # kept on the ground: still its slot
+        self._command_age, self._slot = selection.command_age, slot
         self._command = selection.command
-        mode_change = (before, guidance.mode) if guidance.mode != before else None
+        mode_change = (before, self._mode) if self._mode != before else None
         reference = self._guarded(guidance.reference, guidance.mode, position, now)
         rates = guidance.rates if reference is guidance.reference else None  # guard: at rest
         try:
             control = self.controller.step(state, reference, guidance.mode, periods, rates)
         except ValueError as error:
-            return Period(None, selection.switched, mode_change, str(error))
+            return Period(None, selection.switched, mode_change, str(error), rate_change)
         if control is not None:
             self._control = control
-        return Period(control, selection.switched, mode_change, None)
+        return Period(control, selection.switched, mode_change, None, rate_change)
 
     def _guarded(self, reference: FloatArray | None, mode: str, position: FloatArray,
                  now: float) -> FloatArray | None:
@@ -316,12 +362,13 @@ class AgentCore:
         self._geofence_clamped = clamped.tolist() != reference[:3].tolist()
         return np.array([*clamped, reference[3]]) if self._geofence_clamped else reference
 
-    def _periods_since_last_step(self, now: float) -> int:
-        """Whole control periods since the previous step: 1 on time, at most MAX_STEP."""
+    def _periods_since_last_step(self, now: float, period: float) -> int:
+        """Whole law periods ``period`` [s] since the previous step: 1 on time, at most
+        MAX_STEP (at least one period)."""
         last, self._last_step = self._last_step, now
         if last is None:
             return 1
-        return max(1, min(round((now - last) / self.period), self._max_periods))
+        return max(1, min(round((now - last) / period), round(MAX_STEP / period)))
 
     def report(self, now: float) -> AgentReport:
         """The status at ``now`` [s], from the latest period and odometry."""
@@ -357,4 +404,6 @@ class AgentCore:
             refused_replayed=self.gate.counts[Refusal.REPLAYED],
             refused_out_of_window=self.gate.counts[Refusal.OUT_OF_WINDOW],
             odometry_age=math.nan if self._odometry_at is None else now - self._odometry_at,
-            odometry_lost=lost)
+            odometry_lost=lost, control_rate=self.rate.rate,
+            min_stable_rate=self.stability.min_stable_rate,
+            law_period=self.controller.controller.period)

@@ -167,6 +167,8 @@ def status_message(report: AgentReport, stamp: Time) -> AgentStatus:
     msg.refused_replayed = report.refused_replayed
     msg.refused_out_of_window = report.refused_out_of_window
     msg.odometry_age, msg.odometry_lost = report.odometry_age, report.odometry_lost
+    msg.control_rate, msg.min_stable_rate = report.control_rate, report.min_stable_rate
+    msg.law_period = report.law_period
     return msg
 
 
@@ -188,7 +190,9 @@ def report_from_status(msg: AgentStatus) -> AgentReport:
         refused_bad_signature=int(msg.refused_bad_signature),
         refused_replayed=int(msg.refused_replayed),
         refused_out_of_window=int(msg.refused_out_of_window),
-        odometry_age=float(msg.odometry_age), odometry_lost=bool(msg.odometry_lost))
+        odometry_age=float(msg.odometry_age), odometry_lost=bool(msg.odometry_lost),
+        control_rate=float(msg.control_rate), min_stable_rate=float(msg.min_stable_rate),
+        law_period=float(msg.law_period))
 
 
 def point(values: Sequence[float] | FloatArray) -> Point:

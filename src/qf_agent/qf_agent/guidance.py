@@ -123,6 +123,12 @@ class SlotGuidance:
     def _age(self, age: float) -> float:
         return min(max(float(age), 0.0), self.max_extrapolation) if math.isfinite(age) else 0.0
 
+    def hold_here(self, position: FloatArray, yaw: float) -> None:
+        """Hold ``position`` [m; world frame] at ``yaw`` [rad] from now on, instead of the
+        last slot tracked: where the vehicle is when it must stop (an overrun,
+        :mod:`qf_agent.rate_guard`), until it tracks a slot again or lands."""
+        self._held = np.array([position[0], position[1], position[2], yaw], dtype=float)
+
     def update(self, mode: str, command: Command | None, position: FloatArray,
                dt: float, age: float = 0.0) -> GuidanceOutput:
         """Reference for this control period.

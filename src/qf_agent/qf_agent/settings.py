@@ -89,6 +89,12 @@ class AgentSettings:
         read_only=False)
     landing_rate: float = setting(
         0.5, "descent speed when landing [m/s]", range=(0.05, 5.0), read_only=False)
+    rate_window: float = setting(
+        1.0, "the achieved control rate is measured over this moving window [s; node clock]",
+        range=(0.1, 60.0))
+    overrun_land_timeout: float = setting(
+        5.0, "in overrun (control rate below the minimum stable rate) the agent holds "
+        "position, and lands once airborne this long in overrun [s]", range=(0.1, 600.0))
     odometry_timeout: float = setting(
         0.5, "odometry lost after this long without a valid one (plant dead or link down): "
         "no control, no relays, status odometry_lost [s]", range=_TIMEOUT)

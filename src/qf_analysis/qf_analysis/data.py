@@ -86,7 +86,7 @@ class StatusSeries:
     """``AgentStatus`` of one agent, sorted by ``t``; string fields are object arrays.
 
     :ivar t: header stamp [s since bag start], shape (K,).
-    :ivar mode: ``waiting|tracking|holding|landing|landed``
+    :ivar mode: ``waiting|tracking|holding|landing|landed|overrun``
         (:class:`qf_common.vocabulary.AgentMode`).
     :ivar source: ``command_source``: ``ground_station``, ``relay:quadN``, ``none``.
     :ivar station: station named in the command in use ('' when none).
@@ -101,6 +101,9 @@ class StatusSeries:
     :ivar nearest_distance: distance to the nearest heard neighbour [m] (NaN: none), (K,).
     :ivar receive_t: receive time in the bag [s since bag start], (K,).
     :ivar scheme: control scheme the agent reports, object array.
+    :ivar control_rate: the control rate the agent achieved over its rate window [Hz]
+        (NaN: not measured yet, or a bag recorded before the field), (K,).
+    :ivar min_stable_rate: the lowest control rate its design is stable at [Hz], (K,).
     """
 
     t: FloatArray = field(default_factory=empty)
@@ -118,6 +121,8 @@ class StatusSeries:
     nearest_distance: FloatArray = field(default_factory=empty)
     receive_t: FloatArray = field(default_factory=empty)
     scheme: StrArray = field(default_factory=strings)
+    control_rate: FloatArray = field(default_factory=empty)
+    min_stable_rate: FloatArray = field(default_factory=empty)
 
 
 @dataclass

@@ -98,13 +98,15 @@ _FIELDS: Final[dict[Stream, tuple[str, ...]]] = {
     Stream.STATUS: (*_STAMP, "scheme", "mode", "command_source", "station", "phase", "command_age",
                     *_xyz("commanded_position"), *_xyz("reference"), *_xyz("position"),
                     *_xyz("tracking_error"), *_xyz("formation_error"), "control_effort",
-                    "nearest_neighbour_distance"),
+                    "nearest_neighbour_distance", "control_rate", "min_stable_rate"),
     Stream.UPLINK: (*_STAMP, "mission_time", "seq", "phase", "station", *_xyz("position")),
     Stream.STATION: ("station", "covering", "covering_mission_time", "phase", "mission_time",
                      "commanded_altitude", "altitude_hold", "note"),
     Stream.LEADER: _xyz("pose.position"),
 }
 """The fields read from each stream's messages."""
+_ADDED: Final = frozenset({"control_rate", "min_stable_rate"})
+"""Fields bags recorded before they were added lack (``AgentStatus`` since issue 18): NaN."""
 
 
 def stream_of(topic: str) -> tuple[Stream, int, int] | None:
@@ -139,7 +141,7 @@ def load_run(bag: Path, streams: Collection[Stream] = ALL_STREAMS) -> RunData:
         kind = stream_of(topic)
         return _FIELDS[kind[0]] if kind is not None and kind[0] in wanted else ()
 
-    read = read_columns(bag, select)
+    read = read_columns(bag, select, _ADDED)
     columns = {t: c for t, c in read.columns.items() if len(c)}  # a topic may have none
     start_ns = min((int(c.timestamp_ns[0]) for c in columns.values()), default=0)
     end_ns = max((int(c.timestamp_ns[-1]) for c in columns.values()), default=start_ns)
@@ -225,8 +227,15 @@ def _status(cols: TopicColumns, start_ns: int) -> tuple[StatusSeries, str]:
         _stack(cols, *_xyz("reference"))[o], _stack(cols, *_xyz("position"))[o],
         _stack(cols, *_xyz("tracking_error"))[o], _stack(cols, *_xyz("formation_error"))[o],
         f["control_effort"][o].astype(float), f["nearest_neighbour_distance"][o].astype(float),
-        _seconds(cols.timestamp_ns, start_ns)[o], f["scheme"][o])
+        _seconds(cols.timestamp_ns, start_ns)[o], f["scheme"][o],
+        _floats_or_nan(cols, "control_rate")[o], _floats_or_nan(cols, "min_stable_rate")[o])
     return series, str(reported[-1]) if reported else ""
+
+
+def _floats_or_nan(cols: TopicColumns, name: str) -> FloatArray:
+    """The field ``name`` as floats; NaN for a bag recorded before it existed (:data:`_ADDED`)."""
+    column = cols.fields.get(name)
+    return np.full(len(cols), math.nan) if column is None else column.astype(float)
 
 
 def _uplink(cols: TopicColumns, start_ns: int) -> UplinkSeries:

@@ -3,7 +3,9 @@
 Only the agents' status, the stations' heartbeats and the control messages are
 read (:data:`qf_analysis.loading.SUMMARY_STREAMS`, no odometry), so the summary
 is ready seconds after a run. The control rate and the missed control periods
-come from the control stamps against the agent's control period. :func:`summarize` gives a
+come from the control stamps against the agent's control period; the overrun (an
+agent below the control rate its design is stable at, ``AgentStatus.mode``
+``overrun``) and the lowest rate achieved from the agents' own status. :func:`summarize` gives a
 :class:`RunSummary` (written as ``summary.json`` with :meth:`RunSummary.to_dict`),
 :func:`render` the table.
 
@@ -28,7 +30,7 @@ import numpy as np
 
 from qf_common.vocabulary import AgentMode, Phase
 
-from .data import FloatArray, RunData
+from .data import FloatArray, RunData, StrArray
 from .loading import SUMMARY_STREAMS, load_run
 
 FORMATION_PHASES: Final = (Phase.TRACK, Phase.SWEEP, Phase.HOVER, Phase.DONE)
@@ -54,6 +56,14 @@ class QuadSummary:
         NaN with fewer than two.
     :ivar missed_control_periods: control periods between the first and the last
         control without a control message (stamp gaps of more than one period).
+    :ivar min_stable_rate_hz: the lowest control rate its design is stable at, as it
+        reports it [Hz]; NaN when it does not (a bag recorded before the field).
+    :ivar lowest_control_rate_hz: the lowest control rate it reported achieving over its
+        rate window [Hz]; NaN when it reported none.
+    :ivar overrun_seconds: time its status said ``overrun`` [s]: each such status counts
+        until the next one (the last one a typical status period).
+    :ivar first_overrun_s: stamp of its first ``overrun`` status [s since the bag's first
+        message]; NaN when it was never in overrun.
     """
 
     agent: int
@@ -66,6 +76,10 @@ class QuadSummary:
     sources_used: list[str] = field(default_factory=list)
     control_rate_hz: float = math.nan
     missed_control_periods: int = 0
+    min_stable_rate_hz: float = math.nan
+    lowest_control_rate_hz: float = math.nan
+    overrun_seconds: float = 0.0
+    first_overrun_s: float = math.nan
 
 
 @dataclass
@@ -77,7 +91,8 @@ class RunSummary:
         (NaN with fewer than two).
     :ivar min_distance_pair: the two quadcopters, lower number first (None when NaN).
     :ivar stations: formation -> the notes of its station's changes, in order.
-    :ivar clock: ``wall`` or ``lockstep`` (``run_mission.py --clock``); '' unknown.
+    :ivar clock: ``wall`` or ``lockstep``, the clock flown (``run_mission.py --clock``);
+        '' unknown.
     :ivar layout: the process layout (``run_mission.py --layout``); '' unknown.
     :ivar real_time_factor: sim seconds per wall second over the flight; NaN unknown.
     :ivar skipped_messages: topic -> messages read for the summary that could not be
@@ -85,6 +100,10 @@ class RunSummary:
     :ivar skipped_reasons: topic -> why the first of them could not be decoded, and when
         (bag time [s]).
     :ivar file_notes: damage the reader found in the bag's files (read with rosbags instead).
+    :ivar clock_requested: ``auto``, ``wall`` or ``lockstep`` as asked; '' unknown.
+    :ivar clock_reason: why this clock (for ``auto``: what was measured against what).
+    :ivar clock_measurement: the figures of the start-up measurement
+        (:meth:`qf_bringup.clock_choice.ClockChoice.measurement`); empty without one.
     """
 
     quads: list[QuadSummary]
@@ -97,6 +116,9 @@ class RunSummary:
     skipped_messages: dict[str, int] = field(default_factory=dict)
     skipped_reasons: dict[str, str] = field(default_factory=dict)
     file_notes: list[str] = field(default_factory=list)
+    clock_requested: str = ""
+    clock_reason: str = ""
+    clock_measurement: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, object]:
         """The summary as plain data (``summary.json``)."""
@@ -122,6 +144,27 @@ def control_periods(stamps: FloatArray, period: float = CONTROL_PERIOD) -> tuple
     return float((len(t) - 1) / (t[-1] - t[0])), int(np.sum(np.maximum(gaps - 1, 0)))
 
 
+def overrun_time(t: FloatArray, mode: StrArray) -> tuple[float, float]:
+    """Time in ``overrun`` and when it began, from statuses stamped ``t`` [s] (sorted).
+
+    :return: (seconds in overrun: each overrun status until the next status, the last
+        one the median status period; the stamp of the first overrun status, NaN when
+        none).
+    """
+    over = np.asarray(mode == AgentMode.OVERRUN, dtype=bool)
+    if not over.any():
+        return 0.0, math.nan
+    gaps = np.diff(t)
+    last = float(np.median(gaps)) if len(gaps) else 0.0
+    held = np.append(gaps, last)
+    return float(np.sum(held[over])), float(t[over][0])
+
+
+def _lowest(values: FloatArray) -> float:
+    finite = values[np.isfinite(values)]
+    return float(np.min(finite)) if len(finite) else math.nan
+
+
 def _quad_summary(run: RunData, agent: int) -> QuadSummary:
     q = run.quads[agent]
     s = q.status
@@ -134,13 +177,16 @@ def _quad_summary(run: RunData, agent: int) -> QuadSummary:
         errors = errors[~np.isnan(errors)]  # a NaN error does not count
         worst = max(0.0, float(np.max(errors))) if len(errors) else 0.0
     rate, missed = control_periods(q.control.stamp)
+    overrun, first_overrun = overrun_time(s.t, s.mode)
     return QuadSummary(
         agent=agent, formation=q.formation, scheme=str(s.scheme[last]),
         final_formation_error=float(_norm(s.formation_error[last:last + 1])[0]),
         max_formation_error_after_join=worst, final_mode=str(s.mode[last]),
         final_source=str(s.source[last]),
         sources_used=[str(x) for x in dict.fromkeys(s.source[r])],
-        control_rate_hz=rate, missed_control_periods=missed)
+        control_rate_hz=rate, missed_control_periods=missed,
+        min_stable_rate_hz=float(s.min_stable_rate[last]), lowest_control_rate_hz=_lowest(
+            s.control_rate), overrun_seconds=overrun, first_overrun_s=first_overrun)
 
 
 def _min_distance(run: RunData, agents: list[int]) -> tuple[float, tuple[int, int] | None]:
@@ -200,6 +246,8 @@ def render(summary: RunSummary) -> str:
     if summary.clock:
         lines.append(f"clock {summary.clock}, layout {summary.layout or '?'}, "
                      f"real-time factor {summary.real_time_factor:.2f}")
+    if summary.clock_reason:
+        lines.append(f"clock {summary.clock_requested or '?'}: {summary.clock_reason}")
     lines.append("quad  formation  scheme           final error [m]  max error after join [m]  "
                  "mode      control [Hz]  missed  sources")
     for q in summary.quads:
@@ -209,6 +257,10 @@ def render(summary: RunSummary) -> str:
             f"{q.max_formation_error_after_join:24.3f}  {q.final_mode:<9s} "
             f"{q.control_rate_hz:12.1f}  {q.missed_control_periods:6d}  "
             f"{', '.join(q.sources_used)}")
+    lines += [f"OVERRUN quad{q.agent}: {q.overrun_seconds:.1f} s below its minimum stable "
+              f"control rate {q.min_stable_rate_hz:.1f} Hz from {q.first_overrun_s:.1f} s "
+              f"(bag time), down to {q.lowest_control_rate_hz:.1f} Hz; it ended {q.final_mode}"
+              for q in summary.quads if q.overrun_seconds > 0.0]
     if summary.min_distance_pair:
         a, b = summary.min_distance_pair
         lines.append(f"minimum distance between quadcopters: {summary.min_distance:.2f} m "

@@ -45,7 +45,7 @@ and read by rosbags, whose own errors stay errors (:class:`~.errors.BagError`).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -192,7 +192,7 @@ def open_bag(path: Path) -> Iterator[AnyReader]:
         reader.close()
 
 
-def read_columns(path: Path, select: Selector) -> BagColumns:
+def read_columns(path: Path, select: Selector, optional: Collection[str] = ()) -> BagColumns:
     """Read the fields ``select`` names from the bag folder ``path``, in one pass.
 
     A message that cannot be decoded is skipped and counted (see the module
@@ -200,6 +200,9 @@ def read_columns(path: Path, select: Selector) -> BagColumns:
 
     :param path: the bag folder.
     :param select: (topic, type) -> field paths; topics with none are not read.
+    :param optional: field paths a recorded type may lack (fields added to a message
+        after older bags were recorded): where the bag's definition has no such field
+        it is left out of the topic's columns instead of refused.
     :return: counts of every topic, the columns of the topics read, the messages skipped.
     :raises BagError: when the bag (a file of it) cannot be read.
     :raises BagTypeError: when a field is not in the type or not decodable column-wise.
@@ -211,7 +214,8 @@ def read_columns(path: Path, select: Selector) -> BagColumns:
         for c in reader.connections:
             _, before = counts.get(c.topic, (c.msgtype, 0))
             counts[c.topic] = (c.msgtype, before + int(c.msgcount))
-            paths = tuple(select(c.topic, c.msgtype))
+            paths = tuple(p for p in select(c.topic, c.msgtype)
+                          if p not in optional or has_field(reader.typestore, c.msgtype, p))
             if paths and c.topic not in batches:
                 batches[c.topic] = _TopicBatches(c.topic, c.msgtype, paths, reader.typestore,
                                                  skipped)
@@ -307,6 +311,16 @@ class _TopicBatches:
             self._flush()
         fields = {p: np.concatenate([d[p] for d in self.decoded]) for p in self.paths}
         return TopicColumns(self.topic, self.msgtype, np.concatenate(self.kept), fields)
+
+
+def has_field(typestore: Typestore, msgtype: str, path: str) -> bool:
+    """Whether the definition of ``msgtype`` in ``typestore`` has the dotted field ``path``."""
+    fields = typestore.fielddefs.get(msgtype, ((), ()))[1]
+    head, _, rest = path.partition(".")
+    for name, desc in fields:
+        if name == head:
+            return not rest or (desc[0] == Nodetype.NAME and has_field(typestore, desc[1], rest))
+    return False
 
 
 def decode_batch(typestore: Typestore, msgtype: str, messages: Sequence[bytes],

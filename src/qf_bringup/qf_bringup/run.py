@@ -24,9 +24,11 @@ from qf_common.bootstrap import ignore_stop_signals
 from qf_common.lockstep import RECORDER_NODE, STEP_NS
 from qf_common.signing import write_run_keys
 from qf_common.stamps import seconds
+from qf_common.vocabulary import AgentMode
 from qf_ground_station.planner import Mission, parse_live_fault, relay_neighbours
 
 from . import processes as proc
+from .clock_choice import RunClock
 from .crashes import DEFAULT_RESPAWN_LIMIT, CrashBook
 from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
 from .monitor import MissionMonitor, Seen, fmt
@@ -38,8 +40,9 @@ REJOIN_TIMEOUT = 60.0  # [s; wall] longest hold of the lockstep clock for a rest
 RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
 EXIT_CHECK_AFTER = 0.05  # [s; wall] a phase waits this long before it looks for exited processes
 NOT_RECORDED = frozenset(RecorderSettings().exclude_topics)  # the recorder's defaults
-CLOCKS: tuple[str, ...] = ("wall", "lockstep")
-"""``run_mission.py --clock``: real time, or lockstep sim time over ``/clock``."""
+CLOCKS: tuple[str, ...] = tuple(RunClock)
+"""``run_mission.py --clock``: ``auto`` (measure, then one of the others), real time, or
+lockstep sim time over ``/clock`` (:class:`~.clock_choice.RunClock`)."""
 
 
 class StopRequest:
@@ -84,7 +87,7 @@ class Run:
     :param domain: the run's ``ROS_DOMAIN_ID``.
     :param layout: one of :data:`qf_bringup.processes.LAYOUTS`.
     :param executor: executor of composed processes, one of :data:`.container.EXECUTORS`.
-    :param clock: one of :data:`CLOCKS`.
+    :param clock: ``wall`` or ``lockstep`` (``auto`` is settled before: :func:`.session.prepare`).
     :param respawn_limit: respawns per process that dies unexpectedly (:mod:`.crashes`).
     """
 
@@ -426,6 +429,9 @@ class Run:
                 continue
             if status.odometry_lost:
                 parts.append(f"q{agent}:NO-ODOM")
+                continue
+            if status.mode == AgentMode.OVERRUN:  # below its stable rate: holding or landing
+                parts.append(f"q{agent}:OVERRUN@{status.control_rate:.0f}Hz")
                 continue
             e = status.formation_error
             err = (e.x**2 + e.y**2 + e.z**2) ** 0.5

@@ -5,6 +5,11 @@ run's processes, waits until the graph is up, flies (wall clock or lockstep),
 applies the scripted faults, stops every node (the recorder last) and writes
 ``summary.json`` next to the bag. The entry scripts only build the :class:`Run`
 (one host, or several network hosts: :mod:`qf_bringup.multihost`).
+
+:func:`prepare` also settles the clock: ``--clock auto`` (the default) measures the
+machine first (:mod:`qf_bringup.calibration`) and flies ``wall`` where it holds the
+mission's rates, else ``lockstep`` (:mod:`qf_bringup.clock_choice`), and says which and
+why; a forced ``--clock wall`` is measured too, and warned about when it cannot hold.
 """
 
 from __future__ import annotations
@@ -25,13 +30,16 @@ from typing import Any
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from qf_agent.settings import AgentSettings
 from qf_analysis.summary import RunSummary, render, summarize
 from qf_bag.errors import BagError
 from qf_bag.join import join_bag, join_pending
 from qf_bag.recovery import SplitStatus, recover_bag
 from qf_ground_station.planner import Mission, MissionError, load_mission
 
+from . import calibration
 from . import processes as proc
+from .clock_choice import ClockChoice, FleetLoad, RunClock, choose_clock, wall_warning
 from .container import EXECUTORS
 from .crashes import DEFAULT_RESPAWN_LIMIT
 from .monitor import MissionMonitor
@@ -79,8 +87,10 @@ def run_parser(description: str, root: Path) -> argparse.ArgumentParser:
                         help="executor of composed processes: lean (rclpy's single-threaded "
                              "order without its per-wake overhead, default), rclpy's "
                              "SingleThreadedExecutor, or the experimental EventsExecutor")
-    parser.add_argument("--clock", choices=CLOCKS, default="wall",
-                        help="wall: real time (default, what a field deployment runs); "
+    parser.add_argument("--clock", choices=CLOCKS, default=RunClock.AUTO,
+                        help="auto (default): measure this machine first and fly wall where "
+                             "it holds the mission's control rates, else lockstep, saying "
+                             "which and why; wall: real time (what a field deployment runs); "
                              "lockstep: sim time over /clock, stepped by this script")
     parser.add_argument("--max-speed", type=positive_float,
                         help="lockstep: at most this many times real time (default: as fast "
@@ -145,15 +155,56 @@ def join_produced(bag: Path) -> str | None:
 
 @dataclass
 class Prepared:
-    """A mission checked and its bag folder named, before anything starts."""
+    """A mission checked, its clock chosen and its bag folder named, before anything starts."""
 
     mission: Mission
     bag: Path
     domain: int
+    clock: ClockChoice | None = None
 
 
-def prepare(args: argparse.Namespace, prog: str) -> Prepared | int:
-    """Load and check the mission, name the bag; the exit code 2 (said why) when refused."""
+def choose_run_clock(args: argparse.Namespace, mission: Mission, domain: int, prog: str,
+                     measure_messages: bool = True) -> ClockChoice:
+    """The clock for ``--clock`` (module docstring); prints the choice of ``auto`` and the
+    warning for a ``wall`` the machine cannot hold.
+
+    ``lockstep`` is not measured; ``auto`` with ``--max-speed`` is lockstep (a cap on sim
+    time); a measurement that fails makes ``auto`` lockstep, saying why.
+
+    :param measure_messages: time rclpy messages here (:func:`calibration.measure`).
+    """
+    requested = RunClock(args.clock)
+    if requested == RunClock.LOCKSTEP:
+        return choose_clock(requested, None, None)
+    if requested == RunClock.AUTO and args.max_speed is not None:
+        choice = ClockChoice(requested, RunClock.LOCKSTEP, "lockstep: --max-speed caps sim time")
+    else:
+        load = FleetLoad(sum(len(f.agents) for f in mission.formations),
+                         AgentSettings().control_rate,
+                         proc.resolve_layout(args.layout, RunClock.WALL))
+        try:
+            figures = calibration.measure(mission, domain, measure_messages)
+            choice = choose_clock(requested, figures, load)
+        except Exception as error:  # the run goes on: say why it was not measured
+            fallback = RunClock.LOCKSTEP if requested == RunClock.AUTO else requested
+            choice = ClockChoice(requested, fallback, f"{fallback}: the machine could not be "
+                                 f"measured ({type(error).__name__}: {error})")
+    if requested == RunClock.AUTO:
+        print(f"qf: clock auto -> {choice.reason}", flush=True)
+    warning = wall_warning(choice)
+    if warning is not None:
+        print(f"{prog}: {warning}", file=sys.stderr, flush=True)
+    return choice
+
+
+def prepare(args: argparse.Namespace, prog: str,
+            measure_messages: bool = True) -> Prepared | int:
+    """Load and check the mission, choose the clock (``args.clock`` is then ``wall`` or
+    ``lockstep``), name the bag; the exit code 2 (said why) when refused.
+
+    :param measure_messages: False where no rclpy may start before the run
+        (:func:`choose_run_clock`).
+    """
     try:
         mission = load_mission(args.mission)
     except (MissionError, OSError) as error:
@@ -165,27 +216,31 @@ def prepare(args: argparse.Namespace, prog: str) -> Prepared | int:
     if bag.exists():
         print(f"{prog}: {bag} exists already", file=sys.stderr)
         return 2
-    if args.max_speed is not None and args.clock != "lockstep":
+    if args.max_speed is not None and args.clock == RunClock.WALL:
         print(f"{prog}: --max-speed needs --clock lockstep", file=sys.stderr)
         return 2
     if args.respawn_limit < 0:
         print(f"{prog}: --respawn-limit: expected an integer >= 0, found "
               f"{args.respawn_limit}", file=sys.stderr)
         return 2
+    choice = choose_run_clock(args, mission, domain, prog, measure_messages)
+    args.clock = str(choice.clock)
     args.layout = proc.resolve_layout(args.layout, args.clock)
     if args.startup_timeout is None:
         args.startup_timeout = 60.0 + 2.0 * sum(len(f.agents) for f in mission.formations)
-    return Prepared(mission, bag, domain)
+    return Prepared(mission, bag, domain, choice)
 
 
 def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         before_init: Callable[[], None] | None = None,
-        on_summary: Callable[[dict[str, Any]], None] | None = None) -> int:
+        on_summary: Callable[[dict[str, Any]], None] | None = None,
+        clock_choice: ClockChoice | None = None) -> int:
     """Fly ``run`` to its end or a stop signal; write ``summary.json``; return the exit code.
 
     :param before_init: called just before rclpy is initialised (e.g. to move this
         process onto the run's ground host, :func:`qf_bringup.netns.enter`).
     :param on_summary: may add entries to the summary before it is written.
+    :param clock_choice: how the clock was chosen (:attr:`Prepared.clock`), for the summary.
     :return: 0 when every quadcopter ended within ``--tolerance`` of its slot, 1
         otherwise, 128 + the signal on a stop signal.
     """
@@ -310,7 +365,8 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
     if not (bag / "metadata.yaml").is_file():
         return stop.exit_code if stop.requested else 1
     summary = summarize_run(bag, args.mission, prog, clock=args.clock, layout=args.layout,
-                            real_time_factor=rtf, on_summary=on_summary)
+                            real_time_factor=rtf, on_summary=on_summary,
+                            clock_choice=clock_choice)
     print(f"qf: bag {bag}")
     if stop.requested:
         return stop.exit_code
@@ -325,8 +381,8 @@ def _failure(error: Exception) -> str:
 
 def summarize_run(bag: Path, mission_file: Path, prog: str, *, clock: str, layout: str,
                   real_time_factor: float,
-                  on_summary: Callable[[dict[str, Any]], None] | None = None
-                  ) -> RunSummary | None:
+                  on_summary: Callable[[dict[str, Any]], None] | None = None,
+                  clock_choice: ClockChoice | None = None) -> RunSummary | None:
     """After the flight: copy the mission into ``bag``, summarise the run, write
     ``summary.json`` and print the summary.
 
@@ -337,6 +393,8 @@ def summarize_run(bag: Path, mission_file: Path, prog: str, *, clock: str, layou
 
     :param mission_file: the mission flown, copied into the bag folder for the analysis.
     :param on_summary: may add entries to the summary before it is written.
+    :param clock_choice: how the clock was chosen: ``clock_requested``, ``clock_reason``
+        and ``clock_measurement`` of the summary.
     :return: the summary, or None when the bag could not be summarised at all.
     """
     try:
@@ -351,6 +409,10 @@ def summarize_run(bag: Path, mission_file: Path, prog: str, *, clock: str, layou
               file=sys.stderr)
         return None
     summary.clock, summary.layout, summary.real_time_factor = clock, layout, real_time_factor
+    if clock_choice is not None:
+        summary.clock_requested, summary.clock_reason = (str(clock_choice.requested),
+                                                         clock_choice.reason)
+        summary.clock_measurement = clock_choice.measurement()
     try:
         entries = summary.to_dict()
         if on_summary is not None:

@@ -112,6 +112,9 @@ class AgentMode(StrEnum):
     """No source for ``land_timeout``: descending."""
     LANDED = "landed"
     """On the ground after a landing."""
+    OVERRUN = "overrun"
+    """The control rate it achieves is below the rate its design is stable at
+    (``AgentStatus.min_stable_rate``): holding position, then landing."""
 
 
 class FenceShape(StrEnum):

@@ -11,7 +11,8 @@ string scheme
 # where the tracked command comes from: ground_station, relay:quadN, none
 string command_source
 # flight mode: waiting (no command yet), tracking, holding (no source; hover
-# at the last commanded point), landing, landed
+# at the last commanded point), landing, landed, overrun (control_rate below
+# min_stable_rate: holding position, then landing)
 string mode
 # station named in the command in use (empty when none)
 string station
@@ -64,3 +65,12 @@ float64 odometry_age
 # true while no odometry has arrived for odometry_timeout (the plant is dead or its
 # link is down): no control is sent, no command is relayed, position is NaN
 bool odometry_lost
+# control rate achieved over the last rate_window seconds of control steps, on the
+# agent clock [Hz]; NaN until the steps span half the window
+float64 control_rate
+# the lowest control rate the design is stable at: the sampled loop with one period of
+# delay reaches spectral radius 1 at half this rate [Hz]
+float64 min_stable_rate
+# the control period the law is discretised for now: 1 / the control_rate parameter, or
+# the achieved period once that drifts by more than 10 percent [s]
+float64 law_period

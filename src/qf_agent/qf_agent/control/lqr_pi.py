@@ -82,7 +82,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Final
+from typing import Final, NamedTuple
 
 import numpy as np
 import scipy.linalg  # type: ignore[import-untyped]
@@ -97,6 +97,7 @@ from .reference_model import (
     ReferenceGenerator,
     ReferenceModel,
     ReferenceModelError,
+    ZeroOrderHold,
     check_hurwitz,
 )
 
@@ -110,6 +111,7 @@ __all__ = [
     'ControlDesignError',
     'ControllerInputError',
     'DesignReport',
+    'LawLayout',
     'LqrPiController',
     'LqrPiGains',
     'PlantMatrices',
@@ -539,6 +541,24 @@ def _finite(value: ArrayLike, length: int, name: str) -> FloatArray:
     return finite_vector(value, length, name, ControllerInputError)
 
 
+class LawLayout(NamedTuple):
+    """Where the parts of ``z = [e_y; x_r; x_q; u]`` and of ``S z`` are (:class:`LqrPiController`).
+
+    :param control: rows of Υ_v (before the limits) in S z.
+    :param state_rows: rows of the law's next state [e_y'; x_r'] in S z.
+    :param state: columns of the law's state [e_y; x_r] in z.
+    :param plant: columns of x_q in z.
+    :param inputs: columns of the held input u (the command r, with feed-forward
+        ``[r; ṙ; r̈]``) in z.
+    """
+
+    control: slice
+    state_rows: slice
+    state: slice
+    plant: slice
+    inputs: slice
+
+
 class LqrPiController:
     """LQR PI control law of eq. (19), for both schemes.
 
@@ -634,8 +654,11 @@ class LqrPiController:
 
     def _law_map(self, periods: int) -> FloatArray:
         """S_n of the class docstring for ``periods`` = n periods held (built once per n)."""
-        hold = (self._hold if periods == 1
-                else self._held_model.discretise(periods * self._hold.period))
+        return self._law_for(self._hold if periods == 1
+                             else self._held_model.discretise(periods * self._hold.period))
+
+    def _law_for(self, hold: ZeroOrderHold) -> FloatArray:
+        """S of the class docstring for the hold ``hold`` (over T_n = ``hold.period``)."""
         gains, p, m = self._gains, self._p, self._m
         n_r = self._model.n_states
         e, r = slice(0, p), slice(p, p + n_r)
@@ -658,10 +681,45 @@ class LqrPiController:
         law[rows_q, x] = self._c_q
         law[rows_e, e] = np.eye(p)
         law[rows_e, r], law[rows_e, x], law[rows_e, u] = (
-            -hold.output_x, (periods * self._hold.period) * self._c_q, -hold.output_r)
+            -hold.output_x, hold.period * self._c_q, -hold.output_r)
         law[rows_r, r], law[rows_r, u] = hold.phi, hold.gamma
         law.flags.writeable = False
         return law
+
+    @property
+    def layout(self) -> LawLayout:
+        """Where the parts of z and of S z are (:class:`LawLayout`)."""
+        m, p, n_r = self._m, self._p, self._model.n_states
+        return LawLayout(control=slice(0, m), state_rows=self._state_rows,
+                         state=slice(0, p + n_r), plant=self._x_slice,
+                         inputs=slice(self._r_slice.start, self._z.size))
+
+    def sampled_law(self, period: float) -> FloatArray:
+        """S of the class docstring for a hold of ``period`` [s], any period > 0 (not only
+        whole multiples of T); its rows and columns are those of :attr:`layout`.
+
+        Built afresh on each call (one ``expm``), for analyses of the law at other
+        periods (:mod:`.sampled_stability`); :meth:`update` keeps its own maps.
+
+        :raises ControllerInputError: if ``period`` is not finite and > 0.
+        """
+        return self._law_for(self._held_model.discretise(period))
+
+    def retime(self, period: float) -> None:
+        """Run the law at the control period ``period`` [s] from the next :meth:`update` on.
+
+        The hold (Φ, Γ, Ψ_x, Ψ_u) and the maps S_n are built again for the new T (n T
+        held after a late period); the gains and the state (e_y, x_r) are kept, so the
+        law goes on without a bump. For a loop whose achieved period is not the one it
+        was built for (a loaded machine): its integrator and reference model then follow
+        the time that really passes. Nothing is done when ``period`` is T already.
+
+        :raises ControllerInputError: if ``period`` is not finite and > 0.
+        """
+        if period == self._hold.period:
+            return
+        self._hold = self._held_model.discretise(period)
+        self._maps = {1: self._law_map(1)}
 
     @property
     def gains(self) -> LqrPiGains:

@@ -397,7 +397,8 @@ def run_suite(root: Path, options: Options, work: Path, say: Say) -> dict[str, A
         duration = options.reference_duration if is_reference else options.duration
         say(f"wall clock: {quads} quadcopters, {layout}, {count} processes, {duration:g} s")
         outcome = run_mission(root, mission_for(root, quads, work), bag_dir, layout,
-                              duration + 3600, timeout=300 + 3 * duration, flight=duration)
+                              duration + 3600, extra=("--clock", "wall"),
+                              timeout=300 + 3 * duration, flight=duration)
         row = wall_row(layout, quads, outcome, duration, reference, base_jitter)
         row["flight_s"] = duration
         rows[layout, quads] = row
