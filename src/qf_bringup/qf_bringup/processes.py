@@ -368,4 +368,8 @@ def run_environment(domain_id: int) -> dict[str, str]:
     # hundreds of milliseconds with 17 processes on 2 cores. Asynchronous
     # publishing hands the sample to the middleware's sender thread.
     env.setdefault("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS")
+    # A node's matrices are 12x12 to 20x20: OpenBLAS's threads only contend for the
+    # cores the run's processes need (a 20x20 matrix exponential took 8 ms instead of
+    # 0.03 ms on a loaded 2-core machine).
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
     return env

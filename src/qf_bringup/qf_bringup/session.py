@@ -143,7 +143,9 @@ def join_produced(bag: Path) -> str | None:
     try:
         report = join_bag(bag)
     except Exception as error:  # a line about the bag, never a traceback
-        return f"{bag}: the recorded parts were not joined ({_failure(error)})"
+        return (f"{bag}: the parts its processes recorded were not joined "
+                f"({_failure(error)}); they are kept in {bag / 'parts'}: "
+                f"python tools/recover_bag.py {bag} joins them")
     if not report.readable:
         return f"{bag}: the recorded parts held nothing readable"
     notes = [f"{r.file.name} was cut short ({r.reason}): rebuilt"

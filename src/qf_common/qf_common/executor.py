@@ -85,14 +85,14 @@ class LeanExecutor(SingleThreadedExecutor):
         key = tuple((id(node), getattr(node, "entities_version", None)) for node in nodes)
         if self.handoff is not None:  # what only the hand-off reaches is not waited on
             key += ((0, self.handoff.version),)
-        plan = getattr(self, "_plan", None)
+        plan: _Plan | None = getattr(self, "_plan", None)
         if plan is not None and plan.key == key and None not in (v for _, v in key):
             return plan
         if not all(_lean(node) for node in nodes):
             return None
         quiet = self.handoff.quiet if self.handoff is not None else frozenset()
-        self._plan = _Plan(key, nodes, quiet)
-        return self._plan
+        plan = self._plan = _Plan(key, nodes, quiet)
+        return plan
 
     def _wait_and_run(self, plan: _Plan, timeout_sec: float | None) -> None:
         # Services (7 parameter services per node: most of a container's entities) are
@@ -149,6 +149,7 @@ class LeanExecutor(SingleThreadedExecutor):
             after()
 
     _services_at = -SERVICE_PERIOD
+    _plan: _Plan | None = None
 
 
 class _Plan:

@@ -25,6 +25,7 @@ import os
 import platform
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -99,8 +100,9 @@ def main(argv: list[str] | None = None) -> int:
                 return ProducedTopics(Path(scratch) / "bag", f"part{time.monotonic_ns()}",
                                       ["/bench/odom"])
 
-            ways = {"DDS": lambda: None, "hand-off": ProcessHandoff,
-                    "hand-off + recording": lambda: ProcessHandoff(recorded())}
+            ways: dict[str, Callable[[], ProcessHandoff | None]] = {
+                "DDS": lambda: None, "hand-off": ProcessHandoff,
+                "hand-off + recording": lambda: ProcessHandoff(recorded())}
             print(f"# carrying one odometry message in a process [µs CPU per message], "
                   f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
                   f"load {os.getloadavg()[0]:.2f}")
