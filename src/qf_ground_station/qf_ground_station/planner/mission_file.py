@@ -12,9 +12,18 @@ field path
 (``formations[0].agents[2].offset: expected 3 finite numbers, found [1, 'a', 3]``)
 for:
 
+* the file: not UTF-8, not YAML, a key repeated in a mapping, a list or mapping
+  as a key, nesting deeper than :data:`MAX_NESTING`, a value its YAML tag cannot
+  build (``!!int ''``, the date ``2001-13-45``, an integer of more than 4300
+  digits); these name ``(file)`` with the line and column;
 * structure: unknown keys (the message lists the allowed ones), missing keys,
-  wrong types, NaN/inf, non-positive durations, speeds, periods and masses,
-  unknown phases, schemes and fault kinds;
+  wrong types, NaN/inf (and integers beyond the floats), non-positive durations,
+  speeds, periods and masses, unknown phases, schemes and fault kinds;
+* bounds: ids beyond the messages' ``uint32`` (:data:`MAX_ID`), coordinates,
+  offsets and lengths beyond :data:`MAX_LENGTH`, a plan or a cut that reaches past
+  :data:`MAX_MISSION_TIME`, a plan the checks would sample more than
+  :data:`MAX_PLAN_SAMPLES` times, a reshape leg longer than 600 s
+  (:data:`MAX_RESHAPE_SAMPLES`), a name longer than :data:`MAX_NAME_LENGTH`;
 * identity: duplicate agent ids, an agent id used in two formations, duplicate
   formation ids, a relay graph naming agents outside the formation;
 * legs and offsets: two offsets of one formation closer than
@@ -41,6 +50,8 @@ from __future__ import annotations
 
 import math
 import re
+import reprlib
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -86,6 +97,23 @@ from qf_ground_station.planner.reshape import (
 
 _HALF_PERIOD_TOLERANCE = 1e-6
 """How far from a whole number of half periods a sweep may end [half periods]."""
+MAX_ID = 2**32 - 1
+"""The largest quadcopter or formation number: the messages carry them as ``uint32``."""
+MAX_LENGTH = 1e6
+"""[m] bound on every position coordinate, offset and length of a mission (1000 km):
+beyond it a file describes no formation flight, and the plan checks' squared
+distances would leave the floats."""
+MAX_MISSION_TIME = 86_400.0
+"""[s] the latest mission time a plan or a cut may reach (a day): mission times
+become timers and ROS times (int64 nanoseconds) on the nodes."""
+MAX_PLAN_SAMPLES = 100_000
+"""Most times the plan checks sample (mission duration / ``mission.sample_dt``)."""
+MAX_RESHAPE_SAMPLES = 12_000
+"""Most times the check of one reshape leg samples (its duration / 0.05 s: 600 s)."""
+MAX_NAME_LENGTH = 128
+"""Most characters of ``mission.name`` (it is part of the bag folder's name)."""
+MAX_NESTING = 32
+"""Deepest nesting of lists and mappings in a mission file (the format's is 8)."""
 
 
 # --------------------------------------------------------------------------
@@ -93,7 +121,36 @@ _HALF_PERIOD_TOLERANCE = 1e-6
 # --------------------------------------------------------------------------
 
 class _StrictLoader(yaml.SafeLoader):
-    """Safe YAML loader that refuses duplicate keys in a mapping."""
+    """Safe YAML loader that refuses duplicate and unhashable keys in a mapping and
+    nesting deeper than :data:`MAX_NESTING`, and turns a value its constructor cannot
+    build (``!!int ''``, the date ``2001-13-45``, an integer of more than 4300 digits)
+    into a :class:`yaml.constructor.ConstructorError` at that value."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: int) -> yaml.Node | None:
+        self._depth += 1
+        try:
+            if self._depth > MAX_NESTING:
+                raise yaml.composer.ComposerError(
+                    None, None, f'expected lists and mappings nested at most {MAX_NESTING} '
+                    f'deep, found deeper nesting', self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep=deep)
+        except yaml.YAMLError:
+            raise
+        except (ArithmeticError, AttributeError, LookupError, TypeError, ValueError) as error:
+            found = f' {_show(node.value)}' if isinstance(node, yaml.ScalarNode) else ''
+            raise yaml.constructor.ConstructorError(
+                None, None, f'expected a value of {node.tag}, found{found} ({error})',
+                node.start_mark) from None
 
 
 def _construct_mapping_without_duplicates(loader: _StrictLoader, node: yaml.MappingNode,
@@ -104,12 +161,16 @@ def _construct_mapping_without_duplicates(loader: _StrictLoader, node: yaml.Mapp
         key = loader.construct_object(key_node, deep=deep)
         try:
             duplicate = key in seen
-        except TypeError:  # unhashable key; let SafeLoader report it
-            duplicate = False
+        except TypeError:  # a list or a mapping
+            raise yaml.constructor.ConstructorError(
+                'while constructing a mapping', node.start_mark,
+                f'expected a key that is a number or a word, found a '
+                f'{"list" if isinstance(key_node, yaml.SequenceNode) else "mapping"}',
+                key_node.start_mark) from None
         if duplicate:
             raise yaml.constructor.ConstructorError(
                 'while constructing a mapping', node.start_mark,
-                f'found duplicate key {key!r}', key_node.start_mark)
+                f'found duplicate key {_show(key)}', key_node.start_mark)
         seen[key] = loader.construct_object(value_node, deep=deep)
     return seen
 
@@ -135,18 +196,24 @@ def load_mission(path: str | Path) -> Mission:
         data = yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as error:
         raise MissionError(source, '(file)', f'expected a YAML document, found a YAML error '
-                                             f'{_describe_yaml_error(error)}') from error
+                                             f'{_describe_yaml_error(error, text)}') from error
     return parse_mission(data, source=source)
 
 
-def _describe_yaml_error(error: yaml.YAMLError) -> str:
-    """``at line L, column C: problem (context)`` for a PyYAML error."""
+def _describe_yaml_error(error: yaml.YAMLError, text: str) -> str:
+    """``at line L, column C: problem (context)`` for a PyYAML error in ``text``."""
     if isinstance(error, yaml.MarkedYAMLError):
         mark = error.problem_mark or error.context_mark
         where = f'at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
         problem = error.problem or 'invalid YAML'
         context = f' ({error.context})' if error.context else ''
         return f'{where}: {problem}{context}'
+    if isinstance(error, yaml.reader.ReaderError) and isinstance(error.position, int):
+        line = text.count('\n', 0, error.position) + 1
+        column = error.position - (text.rfind('\n', 0, error.position) + 1) + 1
+        return (f'at line {line}, column {column}: unacceptable character '
+                f'#x{error.character:04x} (not printable)'
+                if isinstance(error.character, int) else f'at line {line}, column {column}')
     return ': ' + ' '.join(str(error).split())
 
 
@@ -184,10 +251,45 @@ def parse_mission(data: Any, source: str = '<mission>') -> Mission:
 # Field helpers
 # --------------------------------------------------------------------------
 
+class _ShortRepr(reprlib.Repr):
+    """``repr`` bounded in work and length: a few levels and entries of a structure
+    (YAML aliases may share and nest one list without end), dicts in their order, and
+    an integer beyond ~4300 digits (which ``repr`` refuses) by its size."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.maxlevel, self.maxlist, self.maxdict = 3, 8, 8
+        self.maxstring, self.maxlong, self.maxother = 80, 80, 80
+
+    def repr_int(self, x: int, level: int) -> str:
+        if x.bit_length() > 1000:
+            return f'<an integer of {x.bit_length()} bits>'
+        return super().repr_int(x, level)
+
+    def repr_dict(self, x: dict[Any, Any], level: int) -> str:
+        if not x:
+            return '{}'
+        if level <= 0:
+            return '{...}'
+        pieces = [f'{self.repr1(key, level - 1)}: {self.repr1(value, level - 1)}'
+                  for key, value in list(x.items())[:self.maxdict]]
+        return '{' + ', '.join(pieces + ['...'] * (len(x) > self.maxdict)) + '}'
+
+
+_SHORT_REPR = _ShortRepr()
+
+
 def _show(value: Any) -> str:
     """Short repr of a found value for error messages."""
-    text = repr(value)
+    text = _SHORT_REPR.repr(value)
     return text if len(text) <= 80 else text[:77] + '...'
+
+
+def _finite(value: Any) -> bool:
+    """:func:`is_finite_number`, False (not OverflowError) for an int beyond the floats."""
+    if isinstance(value, int) and not -sys.float_info.max <= value <= sys.float_info.max:
+        return False
+    return is_finite_number(value)
 
 
 def _type_name(value: Any) -> str:
@@ -217,35 +319,55 @@ def _join(path: str, key: Any) -> str:
         path = ''
     if isinstance(key, str) and re.fullmatch(r'[A-Za-z_][A-Za-z0-9_]*', key):
         return f'{path}.{key}' if path else key
-    return f'{path}[{key!r}]' if path else repr(key)
+    return f'{path}[{_show(key)}]' if path else _show(key)
 
 
 def _number(value: Any, path: str, *, positive: bool = False,
-            nonnegative: bool = False) -> float:
-    """A finite real number (not bool), optionally > 0 or >= 0."""
+            nonnegative: bool = False, at_most: float = math.inf, unit: str = '') -> float:
+    """A finite real number (not bool), optionally > 0 or >= 0, and <= ``at_most``."""
     bound = ' > 0' if positive else ' >= 0' if nonnegative else ''
-    if not is_finite_number(value):
+    if not _finite(value):
         _fail(path, f'expected a finite number{bound}, found {_type_name(value)} {_show(value)}')
     number = float(value)
     if positive and number <= 0.0:
         _fail(path, f'expected a finite number > 0, found {_show(value)}')
     if nonnegative and number < 0.0:
         _fail(path, f'expected a finite number >= 0, found {_show(value)}')
+    if number > at_most:
+        _fail(path, f'expected at most {at_most:g}{unit}, found {_show(value)}')
     return number
+
+
+def _length(value: Any, path: str, *, positive: bool = False,
+            nonnegative: bool = False) -> float:
+    """A length [m] of at most :data:`MAX_LENGTH`."""
+    return _number(value, path, positive=positive, nonnegative=nonnegative,
+                   at_most=MAX_LENGTH, unit=' m')
 
 
 def _vector3(value: Any, path: str) -> Vector3:
     """Exactly three finite numbers."""
     if (not isinstance(value, (list, tuple)) or len(value) != 3
-            or not all(is_finite_number(v) for v in value)):
+            or not all(_finite(v) for v in value)):
         _fail(path, f'expected 3 finite numbers, found {_show(value)}')
     return (float(value[0]), float(value[1]), float(value[2]))
 
 
+def _position(value: Any, path: str) -> Vector3:
+    """A position or offset [m; world]: three finite numbers within +-:data:`MAX_LENGTH`."""
+    vector = _vector3(value, path)
+    if max(abs(v) for v in vector) > MAX_LENGTH:
+        _fail(path, f'expected 3 finite numbers within +-{MAX_LENGTH:g} m, found '
+                    f'{_show(value)}')
+    return vector
+
+
 def _identifier(value: Any, path: str, what: str) -> int:
-    """A positive integer id (not bool)."""
-    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-        _fail(path, f'expected {what} (an integer >= 1), found {_type_name(value)} {_show(value)}')
+    """A positive integer id (not bool) that fits the messages' uint32."""
+    if (not isinstance(value, int) or isinstance(value, bool)
+            or not 1 <= value <= MAX_ID):
+        _fail(path, f'expected {what} (an integer >= 1 and <= {MAX_ID}, the messages\' '
+                    f'uint32), found {_type_name(value)} {_show(value)}')
     return int(value)
 
 
@@ -324,13 +446,14 @@ def _parse(data: Any, source: str) -> Mission:
                       _MISSION_KEYS, _MISSION_OPTIONAL)
 
     name = header['name']
-    if not isinstance(name, str) or not MISSION_NAME_PATTERN.fullmatch(name):
-        _fail('mission.name', 'expected a name of letters, digits, _ . - (not starting '
-                              f'with . or -), found {_show(name)}')
-    min_separation = _number(header['min_separation'], 'mission.min_separation', positive=True)
-    min_altitude_separation = _number(header['min_altitude_separation'],
+    if (not isinstance(name, str) or not MISSION_NAME_PATTERN.fullmatch(name)
+            or len(name) > MAX_NAME_LENGTH):
+        _fail('mission.name', f'expected a name of at most {MAX_NAME_LENGTH} letters, digits, '
+                              f'_ . - (not starting with . or -), found {_show(name)}')
+    min_separation = _length(header['min_separation'], 'mission.min_separation', positive=True)
+    min_altitude_separation = _length(header['min_altitude_separation'],
                                       'mission.min_altitude_separation', positive=True)
-    footprint_margin = _number(header['footprint_margin'], 'mission.footprint_margin',
+    footprint_margin = _length(header['footprint_margin'], 'mission.footprint_margin',
                                nonnegative=True)
     max_speed = _number(header.get('max_speed', DEFAULT_MAX_SPEED), 'mission.max_speed',
                         positive=True)
@@ -368,17 +491,33 @@ def _parse(data: Any, source: str) -> Mission:
         disturbance=(_parse_disturbance(top['disturbance']) if 'disturbance' in top
                      else None),
     )
+    _check_plan_samples(mission)
     check_plan(mission)
     faults = _parse_faults(top.get('faults', []), mission)
     return replace(mission, faults=faults)
 
 
+def _check_plan_samples(mission: Mission) -> None:
+    """The plan checks sample at most :data:`MAX_PLAN_SAMPLES` times."""
+    samples = mission.duration / mission.sample_dt
+    if samples > MAX_PLAN_SAMPLES:
+        longest = max(range(len(mission.formations)),
+                      key=lambda i: mission.formations[i].duration)
+        path = ('mission.sample_dt' if mission.duration / DEFAULT_SAMPLE_DT <= MAX_PLAN_SAMPLES
+                else f'formations[{longest}].plan')
+        _fail(path, f'expected a plan the checks sample at most {MAX_PLAN_SAMPLES} times '
+                    f'(duration / mission.sample_dt), found {mission.duration:.6g} s / '
+                    f'{mission.sample_dt:g} s = {samples:.3g}; shorten the plan or raise '
+                    f'mission.sample_dt')
+
+
 def _interval(value: Any, path: str) -> tuple[float, float]:
     """[min, max], two finite numbers with min < max."""
     if (not isinstance(value, (list, tuple)) or len(value) != 2
-            or not all(is_finite_number(v) for v in value) or not value[0] < value[1]):
-        _fail(path, f'expected [min, max], two finite numbers with min < max, found '
-                    f'{_show(value)}')
+            or not all(_finite(v) and abs(v) <= MAX_LENGTH for v in value)
+            or not value[0] < value[1]):
+        _fail(path, f'expected [min, max], two finite numbers within +-{MAX_LENGTH:g} m with '
+                    f'min < max, found {_show(value)}')
     return float(value[0]), float(value[1])
 
 
@@ -426,7 +565,7 @@ def _parse_geofence(raw: Any) -> Geofence:
     if len(shapes) != 1:
         _fail(path, f'expected exactly one of {", ".join(_FENCE_SHAPES)}, found '
                     f'{", ".join(shapes) or "none"}')
-    ceiling = _number(fence['ceiling'], f'{path}.ceiling', positive=True)
+    ceiling = _length(fence['ceiling'], f'{path}.ceiling', positive=True)
     shape = FenceShape(shapes[0])
     shape_path = f'{path}.{shape}'
     if shape == FenceShape.BOX:
@@ -437,10 +576,10 @@ def _parse_geofence(raw: Any) -> Geofence:
         cylinder = _mapping(fence[shape], shape_path, 'a cylinder', ('centre', 'radius'))
         centre = cylinder['centre']
         if (not isinstance(centre, (list, tuple)) or len(centre) != 2
-                or not all(is_finite_number(v) for v in centre)):
-            _fail(f'{shape_path}.centre', f'expected 2 finite numbers [x, y], found '
-                                          f'{_show(centre)}')
-        radius = _number(cylinder['radius'], f'{shape_path}.radius', positive=True)
+                or not all(_finite(v) and abs(v) <= MAX_LENGTH for v in centre)):
+            _fail(f'{shape_path}.centre', f'expected 2 finite numbers [x, y] within '
+                                          f'+-{MAX_LENGTH:g} m, found {_show(centre)}')
+        radius = _length(cylinder['radius'], f'{shape_path}.radius', positive=True)
         bounds = (float(centre[0]), float(centre[1]), radius)
     try:
         return Geofence(shape, bounds, ceiling)
@@ -464,8 +603,8 @@ def _parse_formation(raw: Any, path: str, limits: _Limits,
             _fail(f'{agent_path}.id', f'quadcopter {agent_id} is already used by '
                                       f'{agent_paths[agent_id]}; numbers are global')
         agent_paths[agent_id] = agent_path
-        offset = _vector3(agent_entry['offset'], f'{agent_path}.offset')
-        initial = _vector3(agent_entry['initial_position'], f'{agent_path}.initial_position')
+        offset = _position(agent_entry['offset'], f'{agent_path}.offset')
+        initial = _position(agent_entry['initial_position'], f'{agent_path}.initial_position')
         for other_index, other in enumerate(agents):
             gap = math.dist(offset, other.offset)
             if gap < limits.min_separation:
@@ -501,7 +640,7 @@ def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],
     members = f'the agents of formation {formation_id}: {", ".join(map(str, agent_ids))}'
     graph: list[tuple[int, tuple[int, ...]]] = []
     for key, value in raw.items():
-        key_path = f'{path}[{key!r}]'
+        key_path = f'{path}[{_show(key)}]'
         if not isinstance(key, int) or isinstance(key, bool) or key not in agent_ids:
             _fail(key_path, f'expected a key among {members}; found {_show(key)}')
         if not isinstance(value, list):
@@ -528,7 +667,7 @@ def _parse_plan(raw: Any, path: str, limits: _Limits, agents: Sequence[AgentSpec
     """The plan's start, yaw and legs; ``blend`` is the formation's ``leader_blend`` [s]
     (0: constant-speed track legs)."""
     plan = _mapping(raw, path, 'a plan', _PLAN_KEYS)
-    start = _vector3(plan['start'], f'{path}.start')
+    start = _position(plan['start'], f'{path}.start')
     yaw = _number(plan['yaw'], f'{path}.yaw')
     raw_legs = _list(plan['legs'], f'{path}.legs', 'legs')
 
@@ -541,6 +680,9 @@ def _parse_plan(raw: Any, path: str, limits: _Limits, agents: Sequence[AgentSpec
         leg_path = f'{path}.legs[{index}]'
         leg = _parse_leg(raw_leg, leg_path, index, position, time, limits, offsets, ids,
                          blend)
+        if not leg.end_time <= MAX_MISSION_TIME:
+            _fail(leg_path, f'expected the plan to end by t = {MAX_MISSION_TIME:g} s, found this '
+                            f'{leg.phase} leg ending at t = {leg.end_time:.6g} s')
         legs.append(leg)
         position = leg.end
         time = leg.end_time
@@ -554,7 +696,9 @@ def _parse_reshape(entry: dict[str, Any], path: str, time: float, position: Vect
     ``offsets`` (the formation's offsets before the leg, of the agents ``ids``)
     become those after it.
     """
-    duration = _number(entry['duration'], f'{path}.duration', positive=True)
+    duration = _number(entry['duration'], f'{path}.duration', positive=True,
+                       at_most=MAX_RESHAPE_SAMPLES * _RESHAPE_DT, unit=' s (the transition '
+                       f'check samples a reshape every {_RESHAPE_DT:g} s)')
     if ('shape' in entry) == ('offsets' in entry):
         _fail(path, 'expected exactly one of shape (with spacing) or offsets (one per agent)')
     shape = ''
@@ -564,10 +708,10 @@ def _parse_reshape(entry: dict[str, Any], path: str, time: float, position: Vect
         shape = _choice(entry['shape'], f'{path}.shape', NAMED_SHAPES, 'a shape')
         if 'spacing' not in entry:
             _fail(f'{path}.spacing', f'missing; a {shape} needs a spacing [m]')
-        spacing = _number(entry['spacing'], f'{path}.spacing', positive=True)
+        spacing = _length(entry['spacing'], f'{path}.spacing', positive=True)
     else:
         raw = _list(entry['offsets'], f'{path}.offsets', 'offsets')
-        explicit = [_vector3(v, f'{path}.offsets[{k}]') for k, v in enumerate(raw)]
+        explicit = [_position(v, f'{path}.offsets[{k}]') for k, v in enumerate(raw)]
     try:
         target, name = requested_offsets(shape, explicit, spacing, ids,
                                          np.array(offsets, dtype=float))
@@ -612,13 +756,17 @@ def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
     if phase == Phase.RESHAPE:
         return _parse_reshape(entry, path, time, position, offsets, limits, ids)
 
-    end = _vector3(entry['to'], f'{path}.to')
+    end = _position(entry['to'], f'{path}.to')
     speed = _number(entry['speed'], f'{path}.speed', positive=True)
     length = math.dist(position, end)
     if length == 0.0:
         _fail(f'{path}.to', f'expected a point other than the leg start {list(position)} '
                             f'(the end of the previous leg); use hover to hold a point')
     duration = length / speed
+    if not 0.0 < duration <= MAX_MISSION_TIME:
+        _fail(f'{path}.speed', f'expected a leg of a duration |to - start| / speed in (0, '
+                               f'{MAX_MISSION_TIME:g}] s, found {length:.6g} m / {speed:g} m/s '
+                               f'= {duration:.6g} s')
 
     if phase == Phase.TRACK:
         if speed > limits.max_speed:
@@ -638,7 +786,7 @@ def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
                                    f'lower the speed or leader_blend')
         return leg
 
-    amplitude = _number(entry['amplitude'], f'{path}.amplitude', positive=True)
+    amplitude = _length(entry['amplitude'], f'{path}.amplitude', positive=True)
     period = _number(entry['period'], f'{path}.period', positive=True)
     if math.hypot(end[0] - position[0], end[1] - position[1]) == 0.0:
         _fail(f'{path}.to', f'expected a horizontal displacement from the leg start '
@@ -648,7 +796,10 @@ def _parse_leg(raw: Any, path: str, index: int, position: Vector3, time: float,
         _fail(f'{path}.period', f'expected at least mission.min_sweep_period = '
                                 f'{limits.min_sweep_period:g} s (the sweep must stay within '
                                 f'the closed-loop bandwidth), found {period:g} s')
-    half_periods = duration / (period / 2.0)
+    half_periods = 2.0 * duration / period
+    if not math.isfinite(half_periods):
+        _fail(f'{path}.period', f'expected a period that divides the sweep of {duration:.6g} s '
+                                f'into a finite number of half periods, found {period:g} s')
     whole = round(half_periods)
     if whole < 1 or abs(half_periods - whole) > _HALF_PERIOD_TOLERANCE:
         suggestions = sorted({max(1, math.floor(half_periods)), max(1, math.ceil(half_periods))})
@@ -698,7 +849,8 @@ def _parse_faults(raw: Any, mission: Mission) -> tuple[Fault, ...]:
         if at > mission.duration:
             _fail(f'{path}.at', f'expected a mission time within the mission (0 to '
                                 f'{mission.duration:.6g} s), found {at:g} s')
-        duration = (_number(entry['duration'], f'{path}.duration', positive=True)
+        duration = (_number(entry['duration'], f'{path}.duration', positive=True,
+                            at_most=MAX_MISSION_TIME, unit=' s')
                     if 'duration' in entry else None)
 
         if kind == FaultKind.CUT_UPLINK:
