@@ -100,14 +100,15 @@ values = st.recursive(
     max_leaves=8)
 vectors = st.lists(numbers, min_size=0, max_size=4)
 
-# optional sections the shipped missions rarely have, with mutated values
+# optional sections the shipped missions rarely have, with mutated values (each draw a
+# fresh object: later mutations change the tree in place)
 sections: dict[str, Any] = {
     'geofence': st.one_of(
         st.fixed_dictionaries({'box': st.fixed_dictionaries({'x': vectors, 'y': vectors}),
                                'ceiling': numbers}),
         st.fixed_dictionaries({'cylinder': st.fixed_dictionaries(
             {'centre': vectors, 'radius': numbers}), 'ceiling': numbers}),
-        st.fixed_dictionaries({'box': st.just({'x': [-1e3, 1e3], 'y': [-1e3, 1e3]}),
+        st.fixed_dictionaries({'box': st.builds(lambda: {'x': [-1e3, 1e3], 'y': [-1e3, 1e3]}),
                                'ceiling': numbers})),
     'disturbance': st.fixed_dictionaries({}, optional={
         'wind': vectors, 'gust_intensity': numbers, 'turbulence_altitude': numbers,
