@@ -196,17 +196,25 @@ def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int
     """
     exit_quietly_on_stop_signals()  # quiet while the node classes import
     classes = [node_class(n.kind) for n in spec.nodes]  # import before init: no half-built graph
+    recording = None
+    if spec.record is not None:  # rosbags and mcap imported only where they are used, and
+        from qf_bag.produced import ProducedTopics  # before rclpy: a stop now is quiet
+
+        recording = ProducedTopics(Path(spec.record.bag), spec.record.part, spec.record.topics,
+                                   rclpy.logging.get_logger("qf_container").error)
     leave_stop_signals_to_rclpy()
     rclpy.init(args=list(args) if args is not None else None)
     nodes: list[Node] = []
-    recording = None
-    if spec.record is not None:  # rosbags and mcap imported only where they are used
-        from qf_bag.produced import ProducedTopics
-        recording = ProducedTopics(Path(spec.record.bag), spec.record.part, spec.record.topics,
-                                   rclpy.logging.get_logger("qf_container").error)
     # messages between the process's nodes are handed over in the process (lean executor)
     handoff = ProcessHandoff(recording) if spec.executor == "lean" else None
-    executor = make_executor(spec.executor, handoff)
+    try:
+        executor = make_executor(spec.executor, handoff)
+    except Exception:
+        if rclpy.ok():
+            raise
+        if recording is not None:
+            recording.close()
+        return 0  # stopped before the executor was built
     shared = ProcessLockstep()  # one /clock, one step subscription, one ack per phase
     try:
         for cls, entry in zip(classes, spec.nodes):

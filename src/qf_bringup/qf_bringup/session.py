@@ -146,8 +146,8 @@ def join_produced(bag: Path) -> str | None:
         return (f"{bag}: the parts its processes recorded were not joined "
                 f"({_failure(error)}); they are kept in {bag / 'parts'}: "
                 f"python tools/recover_bag.py {bag} joins them")
-    if not report.readable:
-        return f"{bag}: the recorded parts held nothing readable"
+    if not report.readable:  # stopped before anything was written (the words of recovery)
+        return f"{bag}: nothing readable was recorded in the parts its processes began"
     notes = [f"{r.file.name} was cut short ({r.reason}): rebuilt"
              for r in report.recovery if r.status is not SplitStatus.COMPLETE]
     if report.chunks_rewritten:

@@ -150,6 +150,7 @@ class LeanExecutor(SingleThreadedExecutor):
 
     _services_at = -SERVICE_PERIOD
     _plan: _Plan | None = None
+    _sigint_gc: Any = None  # read by __del__ when a stop cut __init__ short
 
 
 class _Plan:
