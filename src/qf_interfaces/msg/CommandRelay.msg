@@ -10,3 +10,8 @@ uint32 relayed_by
 geometry_msgs/Point relayer_position
 # the command exactly as the relaying agent received it on its uplink
 VirtualLeaderCommand command
+# Ed25519 signature by the relaying quadcopter's own private key over the
+# canonical encoding of every other field, header and the whole command (with
+# its station signature) included (qf_common.signing, docs/security.md); all
+# zero: unsigned
+uint8[64] relayer_signature

@@ -39,6 +39,7 @@ uint32 refused_heartbeats
 uint64 session
 # heartbeat sequence number within the session, from 1
 uint64 seq
-# HMAC-SHA256 with the station's own formation key (its peer holds it) over the
-# canonical encoding of every other field (qf_common.signing); all zero: unsigned
-uint8[32] signature
+# Ed25519 signature by the station's private key (its peer holds the public key)
+# over the canonical encoding of every other field (qf_common.signing); all
+# zero: unsigned
+uint8[64] signature

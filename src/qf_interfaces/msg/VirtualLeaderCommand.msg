@@ -38,6 +38,7 @@ uint32[] members
 # session of the issuing station: random per station start (never 0 when signed),
 # so that a restarted station, whose seq counts from 1 again, is told from a replay
 uint64 session
-# HMAC-SHA256 with the formation's key over the canonical encoding of every other
-# field, header included (qf_common.signing, docs/security.md); all zero: unsigned
-uint8[32] signature
+# Ed25519 signature by the issuing station's private key over the canonical
+# encoding of every other field, header included (qf_common.signing,
+# docs/security.md); all zero: unsigned
+uint8[64] signature
