@@ -57,11 +57,21 @@ build_stamp="$root/install/.qf-build"
 sources="$(find src -type f \( -name '*.msg' -o -name '*.srv' -o -name 'CMakeLists.txt' -o -name '*.cmake' \
   -o -name 'package.xml' -o -name 'setup.py' -o -name 'setup.cfg' \) -print0 | sort -z \
   | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
+# src/tf2_msgs vendors ROS's TFMessage for the wheels; a sourced ROS install has its own
+skip=()
+if $ros_sourced; then
+  IFS=: read -ra prefixes <<< "$AMENT_PREFIX_PATH"
+  for prefix in "${prefixes[@]}"; do
+    if [[ -d "$prefix/share/tf2_msgs" && "$prefix" != "$root/install"* ]]; then
+      skip=(--packages-skip tf2_msgs)
+    fi
+  done
+fi
 if [[ ! -f "$build_stamp" || "$(cat "$build_stamp")" != "$sources" ]]; then
   echo "qf setup: building src/ with colcon"
   mkdir -p "$root/log"
   colcon --log-base "$root/log" build --base-paths src --build-base "$root/build" \
-    --install-base "$root/install" --symlink-install \
+    --install-base "$root/install" --symlink-install "${skip[@]}" \
     --event-handlers console_cohesion- console_stderr- \
     --cmake-args -DPython3_EXECUTABLE="$venv/bin/python" -DBUILD_TESTING=OFF \
     > "$root/log/qf-build.txt" 2>&1 || {
