@@ -765,3 +765,111 @@ def test_a_reshape_leg_whose_slots_cross_is_refused_with_the_pair_and_the_time()
 def test_a_reshape_leg_that_cannot_be_flown_is_refused(leg: dict[str, Any],
                                                        detail: str) -> None:
     refuses(_with_reshape(**leg), 'formations[0].plan.legs[1]', detail)
+
+
+# --------------------------------------------------------------------------
+# Repeated plans (plan.repeat)
+# --------------------------------------------------------------------------
+
+def _looping(repeat: Any) -> dict[str, Any]:
+    """``valid()`` with formation 1's legs after the join closed into a loop (back to
+    plan.start) and flown ``repeat`` times."""
+    data = valid()
+    plan = data['formations'][0]['plan']
+    plan['legs'].append({'phase': 'track', 'to': plan['start'], 'speed': 2.5})
+    plan['repeat'] = repeat
+    return data
+
+
+def test_repeat_flies_the_legs_after_the_join_again_from_where_the_last_repetition_ended(
+        ) -> None:
+    once = parse_mission(_looping(1)).formation(1).legs
+    thrice = parse_mission(_looping(3)).formation(1).legs
+    period = once[-1].end_time - once[1].start_time
+    assert [leg.phase for leg in thrice] == ['join'] + ['track', 'hover', 'track'] * 3
+    for k in range(3):
+        for first, again in zip(once[1:], thrice[1 + 3 * k:4 + 3 * k]):
+            assert (again.start, again.end, again.duration) == (first.start, first.end,
+                                                                first.duration)
+            assert again.start_time == pytest.approx(first.start_time + k * period, abs=1e-9)
+    assert all(b.start == a.end and b.start_time == a.end_time
+               for a, b in zip(thrice, thrice[1:]))
+
+
+def test_a_repeated_plan_is_the_plan_with_its_legs_written_out() -> None:
+    written = _looping(1)
+    legs = written['formations'][0]['plan']['legs']
+    legs += copy.deepcopy(legs[1:]) * 2
+    assert parse_mission(_looping(3)) == parse_mission(written)
+
+
+def _drifting_loops(repeat: int) -> dict[str, Any]:
+    """Formation 1 passes over formation 2 every 80 s; formation 2 climbs to 25 m (within
+    8 m of formation 1's 30 m) every 90 s, while formation 1 is away in its first three
+    repetitions, and under it in its fourth."""
+    data = valid()
+    one, two = data['formations']
+    one['plan'] = {'start': [0, 60, 30], 'yaw': 0.0, 'repeat': repeat, 'legs': [
+        {'phase': 'join', 'duration': 15},
+        {'phase': 'track', 'to': [0, 0, 30], 'speed': 3.0},
+        {'phase': 'hover', 'duration': 10},
+        {'phase': 'track', 'to': [0, 60, 30], 'speed': 3.0},
+        {'phase': 'hover', 'duration': 30}]}
+    two['plan'] = {'start': [0, 0, 10], 'yaw': 0.0, 'repeat': repeat, 'legs': [
+        {'phase': 'join', 'duration': 15},
+        {'phase': 'hover', 'duration': 50},
+        {'phase': 'track', 'to': [0, 0, 25], 'speed': 1.0},
+        {'phase': 'track', 'to': [0, 0, 10], 'speed': 1.0},
+        {'phase': 'hover', 'duration': 10}]}
+    return data
+
+
+def test_a_conflict_of_a_later_repetition_only_is_refused_with_its_time() -> None:
+    parse_mission(_drifting_loops(3))
+    error = refuses(_drifting_loops(4), 'formations[0].plan, formations[1].plan',
+                    'min_altitude_separation')
+    time = float(re.search(r'at t = ([\d.]+) s', error.detail)[1])  # type: ignore[index]
+    assert time > 15 + 3 * 80  # in formation 1's fourth repetition
+
+
+def test_repeated_legs_that_do_not_end_at_the_start_are_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['repeat'] = 2
+    refuses(data, 'formations[0].plan.repeat',
+            r'to end at plan.start \[0.0, 60.0, 10.0\].*found them ending at '
+            r'\[30.0, 60.0, 30.0\]; add a leg back to plan.start')
+
+
+@pytest.mark.parametrize('count', [0, -1, 1.5, True, 'twice', None, [2]])
+def test_a_repeat_that_is_no_count_is_refused(count: Any) -> None:
+    refuses(_looping(count), 'formations[0].plan.repeat', 'an integer >= 1')
+
+
+def test_a_repeat_of_only_the_join_is_refused() -> None:
+    data = _looping(2)
+    del data['formations'][0]['plan']['legs'][1:]
+    refuses(data, 'formations[0].plan.repeat', 'legs after the join to repeat')
+
+
+@pytest.mark.parametrize(('count', 'detail'), [
+    (10_000, r'end by t = 86400 s, found 15 s of join \+ 10000 x 33.84'),
+    (10**400, 'at most 100000 legs'),
+])
+def test_a_repeat_beyond_the_bounds_is_refused_before_it_is_flown_out(
+        count: int, detail: str) -> None:
+    refuses(_looping(count), 'formations[0].plan.repeat', detail)
+
+
+def test_the_soak_loops_the_papers_plan_for_more_than_two_hours() -> None:
+    paper, soak = load_mission(MISSIONS / 'paper_scenario.yaml'), load_mission(
+        MISSIONS / 'soak.yaml')
+    assert soak.duration >= 7200.0
+    for formation in soak.formations:
+        flown = paper.formation(formation.id).legs
+        loop = len(flown) - 1 + {1: 3, 2: 1}[formation.id]  # the paper's legs, the way back
+        assert (len(formation.legs) - 1) % loop == 0
+        for k in range(1, len(formation.legs), loop):
+            legs = formation.legs[k:k + loop]
+            assert [(leg.phase, leg.start, leg.end) for leg in legs[:len(flown) - 1]] == [
+                (leg.phase, leg.start, leg.end) for leg in flown[1:]]
+            assert legs[-1].end == formation.start

@@ -28,7 +28,10 @@ for:
   formation ids, a relay graph naming agents outside the formation;
 * legs and offsets: two offsets of one formation closer than
   ``min_separation``; a leg faster than ``max_speed``; a sweep faster than the
-  bandwidth bound ``min_sweep_period`` or ending off its line;
+  bandwidth bound ``min_sweep_period`` or ending off its line; a ``plan.repeat``
+  that is no integer >= 1, or whose repeated legs (those after the join) do not end
+  at ``plan.start`` where they begin (the legs of every repetition are parsed and
+  checked again, so the plan checks below see the plan flown out in full);
 * the plan as a whole, by :func:`~.checks.check_plan` once the formations are
   built: start positions, slots above the ground, slot separation between
   every pair of slots and altitude separation between every pair of formations
@@ -407,6 +410,7 @@ _FORMATION_KEYS = ('id', 'scheme', 'mass', 'agents', 'plan')
 _FORMATION_OPTIONAL = ('relay_graph', 'feedforward', 'leader_blend')
 _AGENT_KEYS = ('id', 'offset', 'initial_position')
 _PLAN_KEYS = ('start', 'yaw', 'legs')
+_PLAN_OPTIONAL = ('repeat',)
 _LEG_KEYS: dict[Phase, tuple[str, ...]] = {
     Phase.JOIN: ('phase', 'duration'),
     Phase.HOVER: ('phase', 'duration'),
@@ -665,28 +669,78 @@ def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],
 def _parse_plan(raw: Any, path: str, limits: _Limits, agents: Sequence[AgentSpec],
                 blend: float) -> tuple[Vector3, float, tuple[Leg, ...]]:
     """The plan's start, yaw and legs; ``blend`` is the formation's ``leader_blend`` [s]
-    (0: constant-speed track legs)."""
-    plan = _mapping(raw, path, 'a plan', _PLAN_KEYS)
+    (0: constant-speed track legs).
+
+    With ``repeat: N`` the legs after the join are flown N times, the legs of every
+    repetition parsed and checked again from where the previous one ended (its
+    position, time and offsets), so the result is the plan written out in full and
+    every check of the loader and of :func:`~.checks.check_plan` sees every
+    repetition.  The repeated legs must end at ``start``, where they begin: a
+    repetition is the same flight again, never one that drifts.
+    """
+    plan = _mapping(raw, path, 'a plan', _PLAN_KEYS, _PLAN_OPTIONAL)
     start = _position(plan['start'], f'{path}.start')
     yaw = _number(plan['yaw'], f'{path}.yaw')
     raw_legs = _list(plan['legs'], f'{path}.legs', 'legs')
+    repeat = (_repeat_count(plan['repeat'], f'{path}.repeat') if 'repeat' in plan else 1)
 
-    legs: list[Leg] = []
     offsets = [agent.offset for agent in agents]  # as reshape legs leave them
     ids = [agent.id for agent in agents]
-    position = start
-    time = 0.0
-    for index, raw_leg in enumerate(raw_legs):
-        leg_path = f'{path}.legs[{index}]'
-        leg = _parse_leg(raw_leg, leg_path, index, position, time, limits, offsets, ids,
-                         blend)
-        if not leg.end_time <= MAX_MISSION_TIME:
-            _fail(leg_path, f'expected the plan to end by t = {MAX_MISSION_TIME:g} s, found this '
-                            f'{leg.phase} leg ending at t = {leg.end_time:.6g} s')
-        legs.append(leg)
-        position = leg.end
-        time = leg.end_time
+    legs: list[Leg] = []
+
+    def fly(indices: range, repetition: str) -> None:
+        position, time = (legs[-1].end, legs[-1].end_time) if legs else (start, 0.0)
+        for index in indices:
+            leg_path = f'{path}.legs[{index}]'
+            try:
+                leg = _parse_leg(raw_legs[index], leg_path, index, position, time, limits,
+                                 offsets, ids, blend)
+            except _FieldError as error:
+                raise _FieldError(error.path, repetition + error.detail) from None
+            if not leg.end_time <= MAX_MISSION_TIME:
+                _fail(leg_path, f'{repetition}expected the plan to end by t = '
+                                f'{MAX_MISSION_TIME:g} s, found this {leg.phase} leg ending at '
+                                f't = {leg.end_time:.6g} s')
+            legs.append(leg)
+            position, time = leg.end, leg.end_time
+
+    fly(range(len(raw_legs)), '')
+    if repeat > 1:
+        _check_repeatable(legs, start, repeat, f'{path}.repeat')
+        for k in range(2, repeat + 1):
+            fly(range(1, len(raw_legs)), f'in repetition {k} of {repeat} (plan.repeat): ')
     return start, yaw, tuple(legs)
+
+
+def _repeat_count(value: Any, path: str) -> int:
+    """``plan.repeat``: how many times the legs after the join are flown, an integer >= 1."""
+    if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+        _fail(path, f'expected how many times the legs after the join are flown (an integer '
+                    f'>= 1), found {_type_name(value)} {_show(value)}')
+    return value
+
+
+def _check_repeatable(legs: Sequence[Leg], start: Vector3, repeat: int, path: str) -> None:
+    """The legs after the join, parsed once, can be flown ``repeat`` times: they exist,
+    end at ``start`` where they begin, and ``repeat`` of them keep the plan within
+    :data:`MAX_MISSION_TIME` and :data:`MAX_PLAN_SAMPLES` legs (each leg is a boundary
+    the plan checks sample)."""
+    loop = legs[1:]
+    if not loop:
+        _fail(path, 'expected legs after the join to repeat, found only the join')
+    if loop[-1].end != start:
+        _fail(path, f'expected the repeated legs (legs[1] to legs[{len(loop)}]) to end at '
+                    f'plan.start {list(start)}, where they begin, so that every repetition '
+                    f'starts where the previous one ended; found them ending at '
+                    f'{list(loop[-1].end)}; add a leg back to plan.start')
+    period = loop[-1].end_time - loop[0].start_time  # [s] of one repetition
+    if repeat * len(loop) > MAX_PLAN_SAMPLES:
+        _fail(path, f'expected at most {MAX_PLAN_SAMPLES} legs in the repeated plan, found '
+                    f'{repeat} x {len(loop)} legs')
+    if repeat > (MAX_MISSION_TIME - loop[0].start_time) / period:
+        _fail(path, f'expected the plan to end by t = {MAX_MISSION_TIME:g} s, found '
+                    f'{loop[0].start_time:.6g} s of join + {repeat} x {period:.6g} s of '
+                    f'repeated legs')
 
 
 def _parse_reshape(entry: dict[str, Any], path: str, time: float, position: Vector3,
