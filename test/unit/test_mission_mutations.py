@@ -167,7 +167,12 @@ def retyped(value: Any, kind: str) -> Any:
     if kind == 'int':
         return int(value) if isinstance(value, float) and math.isfinite(value) else 1
     if kind == 'float':
-        return float(value) if isinstance(value, int) else 1.5
+        if not isinstance(value, int):
+            return 1.5
+        try:
+            return float(value)
+        except OverflowError:  # an int beyond the floats
+            return math.copysign(math.inf, value)
     if kind == 'bool':
         return bool(value)
     if kind == 'list':
