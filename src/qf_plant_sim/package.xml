@@ -10,6 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>qf_interfaces</exec_depend>
   <exec_depend>qf_common</exec_depend>
   <exec_depend>qf_model</exec_depend>

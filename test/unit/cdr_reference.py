@@ -14,10 +14,11 @@ from __future__ import annotations
 HEADER = 4
 
 
-def zero_padding(buf: bytes, strings: int) -> bytes:
-    """``buf`` with the padding bytes after its ``strings`` strings set to 0."""
+def zero_padding(buf: bytes, strings: int, first: int = HEADER + 8) -> bytes:
+    """``buf`` with the padding bytes after its ``strings`` strings, the first at byte
+    ``first`` (after the stamp; after a sequence count too in a TFMessage), set to 0."""
     out = bytearray(buf)
-    at = HEADER + 8
+    at = first
     for i in range(strings):
         if i:
             while (at - HEADER) % 4:

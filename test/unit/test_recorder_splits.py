@@ -10,12 +10,11 @@ read as one, in time order, with every message recorded.
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 import yaml
+from spinning import spin_until
 
 from qf_bag.errors import BagExistsError
 from qf_bag.reader import read_messages, topics
@@ -54,19 +53,13 @@ def test_a_restarted_recorder_with_append_writes_the_next_split(tmp_path: Path) 
     talker.create_timer(0.02, publish)
     executor.add_node(talker)
 
-    def spin_until(done: Callable[[], bool]) -> None:
-        deadline = time.monotonic() + TIMEOUT
-        while not done():
-            assert time.monotonic() < deadline, "timed out"
-            executor.spin_once(timeout_sec=0.05)
-
     def record(append: bool) -> int:
         recorder = Recorder(context=context, parameter_overrides=[
             Parameter("bag_path", value=str(bag)), Parameter("append", value=append),
             Parameter("exclude_topics", value=["/rosout", "/parameter_events"])])
         executor.add_node(recorder)
         try:
-            spin_until(lambda: recorder.bag.message_count >= WANTED)
+            spin_until(executor, lambda: recorder.bag.message_count >= WANTED, TIMEOUT)
         finally:
             executor.remove_node(recorder)
             recorder.destroy_node()

@@ -1,4 +1,5 @@
-"""CDR codecs of the two hot messages, with ``struct``: Odometry and ControlInput.
+"""CDR codecs of the two hot messages, with ``struct``: Odometry and ControlInput
+(and an encoder of the plants' ``/tf``, a TFMessage of one transform).
 
 ``rclpy.serialization.serialize_message`` and ``deserialize_message`` cost tens of
 µs per message; these codecs write and read the same bytes in about a µs, for
@@ -25,6 +26,10 @@ then the bytes and the NUL.
 
 ``qf_interfaces/ControlInput``: the same header, then (aligned to 8) float64
 thrust, tau_yaw, tau_pitch, tau_roll.
+
+``tf2_msgs/TFMessage`` of one ``geometry_msgs/TransformStamped``: uint32 1 (the
+sequence's count), the header as above from offset 4, string child_frame_id,
+then (aligned to 8) float64 translation x y z, rotation x y z w.
 
 Padding bytes are written as zeros (rmw_fastrtps leaves them uninitialised, so
 its bytes differ from these in padding only; no reader looks at padding).
@@ -401,6 +406,50 @@ class ControlEncoder:
                                      thrust, tau_yaw, tau_pitch, tau_roll)
         except struct.error as error:
             raise CdrError(f"control: {error}") from None
+
+
+class TransformEncoder:
+    """CDR of a ``tf2_msgs/TFMessage`` holding one transform between fixed frames.
+
+    What one TF broadcaster of one body sends: ``frame_id`` -> ``child_frame_id``,
+    packed by one precompiled ``struct.Struct`` like :class:`ControlEncoder`.
+
+    :param frame_id: the parent frame (``world``).
+    :param child_frame_id: the frame it places (a body, a virtual leader).
+    :raises CdrError: on a frame id holding a NUL.
+    """
+
+    def __init__(self, frame_id: str, child_frame_id: str) -> None:
+        strings = (_string_bytes(frame_id, "frame_id"),
+                   _string_bytes(child_frame_id, "child_frame_id"))
+        layout, end = _string_layout(strings)
+        end += 4  # the sequence count before the stamp: alignment to 4 is the same
+        pad = _align(end, 8) - end
+        self._struct = struct.Struct(f"<4sIiI{layout}{pad}x7d")
+        self._strings = (len(strings[0]), strings[0], len(strings[1]), strings[1])
+
+    @property
+    def size(self) -> int:
+        """Length of every message of this encoder [bytes]."""
+        return self._struct.size
+
+    def encode(self, stamp_ns: int, translation: Sequence[float],
+               rotation: Sequence[float]) -> bytes:
+        """The CDR bytes of the TFMessage, as ``serialize_message`` gives them.
+
+        :param stamp_ns: header.stamp [ns]; sec = stamp_ns // 10**9 must fit int32.
+        :param translation: the child frame's origin (x, y, z) [m; frame_id].
+        :param rotation: (x, y, z, w), child frame to frame_id.
+        :raises CdrError: on a stamp outside builtin_interfaces/Time, or vectors of the
+            wrong length or with entries that are not numbers.
+        """
+        sec, nanosec = _stamp(stamp_ns)
+        try:
+            return self._struct.pack(ENCAPSULATION, 1, sec, nanosec, *self._strings,
+                                     *translation, *rotation)
+        except struct.error as error:
+            raise CdrError(f"transform: {error} (expected translation 3, rotation 4 "
+                           "floats)") from None
 
 
 def encode_control(stamp_ns: int, frame_id: str, thrust: float, tau_yaw: float,

@@ -8,6 +8,8 @@ absolute, so a node can be started in any namespace and still meet the others.
 from __future__ import annotations
 
 WORLD_FRAME = "world"
+TF_TOPIC = "/tf"
+"""``tf2_msgs/msg/TFMessage``: plants' bodies and stations' virtual leaders, in ``world``."""
 FAULT_REQUEST_TOPIC = "/qf/fault_request"
 """``std_msgs/String``, JSON ``{"id": ..., "fault": {...}}``: a live fault for run_mission
 (``tools/qf_fault.py kill``); the fault mapping as in a mission's ``faults:``, without ``at``."""
@@ -53,6 +55,18 @@ def formation_markers_topic(formation: int) -> str:
 def body_frame(agent: int) -> str:
     """Body frame of a quadcopter, the ``child_frame_id`` of its odometry."""
     return f"quad{agent}/base_link"
+
+
+def tf_body_frame(formation: int, agent: int) -> str:
+    """``formation{F}/quad{i}/base_link``: a quadcopter's body in the TF tree, under ``world``.
+
+    Not the odometry's ``child_frame_id`` (:func:`body_frame`, recorded in every bag)."""
+    return f"formation{formation}/quad{agent}/base_link"
+
+
+def virtual_leader_frame(formation: int) -> str:
+    """``formation{F}/virtual_leader``: a formation's virtual leader in the TF tree."""
+    return f"formation{formation}/virtual_leader"
 
 
 def reconfigure_service(formation: int) -> str:

@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any, Final
 
-from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
@@ -27,7 +26,6 @@ from qf_common.names import (
     formation_markers_topic,
     station_name,
     station_status_topic,
-    virtual_leader_topic,
 )
 from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
@@ -38,6 +36,7 @@ from qf_interfaces.msg import AgentStatus, GroundStationStatus
 
 from . import conversions as cv
 from . import coordination as co
+from .leader_broadcast import LeaderBroadcast
 from .planner import load_mission
 from .settings import StationSettings
 from .station_services import StationLinks, StationServices
@@ -68,8 +67,7 @@ class GroundStationNode(HostClockNode):
         self._peer_gate = Gate(self._keys.get(peer), s.signature_window)
         self.session, self._beats = new_session(), 0
 
-        self._vl_pubs = {g: self.create_publisher(PoseStamped, virtual_leader_topic(g),
-                                                  STATUS_QOS) for g in commanders}
+        self._leaders = LeaderBroadcast(self, commanders)  # pose and /tf
         self._marker_pubs = {g: self.create_publisher(MarkerArray, formation_markers_topic(g),
                                                       STATUS_QOS) for g in commanders}
         self._status_pub = self.create_publisher(GroundStationStatus, station_status_topic(f),
@@ -169,7 +167,7 @@ class GroundStationNode(HostClockNode):
             for agent in self.core.recipients(formation):
                 if agent not in self._cut:
                     self.links.uplink(formation, agent).publish(command)
-            self._vl_pubs[formation].publish(cv.virtual_leader_pose(plan, stamp))
+            self._leaders.publish(formation, plan, stamp)
 
     def _publish_markers(self) -> None:
         self._inputs.release()

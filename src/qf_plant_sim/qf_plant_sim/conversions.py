@@ -6,10 +6,10 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 
-from qf_common.cdr import OdometryEncoder, decode_control
+from qf_common.cdr import OdometryEncoder, TransformEncoder, decode_control
 from qf_common.checks import FloatArray
 from qf_common.frames import body_rates_from_euler_rates, quaternion_from_euler, world_to_body
-from qf_common.names import WORLD_FRAME, body_frame
+from qf_common.names import WORLD_FRAME, body_frame, tf_body_frame
 from qf_interfaces.msg import ControlInput
 
 
@@ -63,6 +63,26 @@ class OdometryWriter:
             stamp_ns, (x, y, z), quaternion_from_euler(yaw, pitch, roll),
             world_to_body(yaw, pitch, roll, (vx, vy, vz)),
             body_rates_from_euler_rates(yaw_rate, pitch_rate, roll_rate, pitch, roll))
+
+
+class TransformWriter:
+    """Serialized ``/tf`` of one quadcopter: ``world`` -> ``formation{F}/quad{i}/base_link``,
+    the pose of its odometry (position [m; world ENU], R = Rz(ψ) Ry(θ) Rx(φ)).
+
+    :param formation: the quadcopter's formation.
+    :param agent: the quadcopter.
+    """
+
+    def __init__(self, formation: int, agent: int) -> None:
+        self._encoder = TransformEncoder(WORLD_FRAME, tf_body_frame(formation, agent))
+
+    def encode(self, state: FloatArray, stamp_ns: int) -> bytes:
+        """CDR of the TFMessage of ``state`` (x_q, paper order), stamped ``stamp_ns`` [ns].
+
+        :raises qf_common.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
+        """
+        (x, _, y, _, z, _, yaw, _, pitch, _, roll, _) = state.tolist()
+        return self._encoder.encode(stamp_ns, (x, y, z), quaternion_from_euler(yaw, pitch, roll))
 
 
 def control_from_bytes(buf: bytes) -> tuple[FloatArray, str, int]:

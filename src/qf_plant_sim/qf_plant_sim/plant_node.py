@@ -1,7 +1,8 @@
 """Plant node ``/formation{F}/quad{i}/plant``: one simulated quadcopter.
 
 It integrates eq. 2 (or its hover linearisation, ``model:=linear``) with fixed-step
-RK4, publishes ``odom`` at ``publish_rate`` and holds the latest ``control`` that
+RK4, publishes ``odom`` at ``publish_rate`` (and its pose on ``/tf`` every
+``tf_every()``-th time, about ``tf_rate``) and holds the latest ``control`` that
 :mod:`qf_plant_sim.control_gate` takes (refused: NaN, absurd, another quadcopter's).
 With no valid control for ``control_timeout`` (agent dead, link down, NaN) its
 own failsafe (:mod:`qf_plant_sim.failsafe`) holds the height and brakes
@@ -24,22 +25,23 @@ from typing import Any
 import numpy as np
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
+from tf2_msgs.msg import TFMessage
 
 from qf_common.cdr import CdrError
 from qf_common.checks import all_finite
 from qf_common.geofence import fence_from_parameters
 from qf_common.lifecycle import run_node
 from qf_common.lockstep import STEP_PHASE, LockstepParticipant, nanoseconds, subscribe_steps
-from qf_common.names import quad_topic
+from qf_common.names import TF_TOPIC, quad_topic
 from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
-from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS
+from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, TF_QOS
 from qf_common.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
 from .control_gate import ControlGate, Refusal
-from .conversions import OdometryWriter, control_from_bytes
+from .conversions import OdometryWriter, TransformWriter, control_from_bytes
 from .disturbance import Disturbances
 from .failsafe import PlantFailsafe
 from .settings import PlantSettings
@@ -80,6 +82,10 @@ class PlantNode(HostClockNode):
             RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS,
         )
         self._odometry = OdometryWriter(self.agent)  # published as CDR bytes (qf_common.cdr)
+        self._tf_every, self._published = s.tf_every(), 0
+        self._tf = TransformWriter(self.formation, self.agent)
+        self._tf_pub = (self.create_publisher(TFMessage, TF_TOPIC, TF_QOS)
+                        if self._tf_every else None)
         control_sub = self.create_subscription(
             ControlInput, quad_topic(self.formation, self.agent, "control"), self._on_control,
             CONTROL_QOS, raw=True,
@@ -127,8 +133,7 @@ class PlantNode(HostClockNode):
         if elapsed <= 0.0:
             return  # sim clock paused or jumped back
         self._advance(now, elapsed)
-        self._odom_pub.publish(self._odometry.encode(
-            self.disturbances.measured(self.sim.state), self.get_clock().now().nanoseconds))
+        self._publish(self.get_clock().now().nanoseconds)
 
     def _on_step(self, msg: Clock) -> None:
         """Lockstep: integrate [t_k, t_k + h], publish odometry(t_k + h), acknowledge."""
@@ -136,9 +141,17 @@ class PlantNode(HostClockNode):
         if end > self._state_ns:  # a repeated step (the clock resends) is only acknowledged
             self._advance(self._state_ns * 1e-9, (end - self._state_ns) * 1e-9)
             self._state_ns = end
-            self._odom_pub.publish(self._odometry.encode(
-                self.disturbances.measured(self.sim.state), end))
+            self._publish(end)
         self._participant.ack(msg.clock)
+
+    def _publish(self, stamp_ns: int) -> None:
+        """Odometry of the state stamped ``stamp_ns`` [ns], and every ``tf_every``-th time
+        the same measured pose on ``/tf`` (a viewer needs no 100 Hz)."""
+        measured = self.disturbances.measured(self.sim.state)
+        self._odom_pub.publish(self._odometry.encode(measured, stamp_ns))
+        self._published += 1
+        if self._tf_pub is not None and self._published % self._tf_every == 0:
+            self._tf_pub.publish(self._tf.encode(measured, stamp_ns))
 
     def _advance(self, now: float, elapsed: float) -> None:
         """Integrate ``elapsed`` [s] from ``now`` [s] with the agent's or the failsafe control."""

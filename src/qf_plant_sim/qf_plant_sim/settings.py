@@ -32,6 +32,9 @@ class PlantSettings:
                                       range=(1e-4, 0.01))
     publish_rate: float = setting(
         100.0, "odometry rate, also the integration tick [Hz]", range=(1.0, 1000.0))
+    tf_rate: float = setting(
+        20.0, "/tf broadcast rate [Hz]: every round(publish_rate / tf_rate)-th odometry "
+        "(cost: docs/performance.md); 0: no /tf", range=(0.0, 1000.0))
     control_timeout: float = setting(
         0.5, "no valid control for this long engages the failsafe [s]", range=(0.01, 10.0),
         read_only=False)
@@ -65,6 +68,13 @@ class PlantSettings:
     disturbance_seed: int = setting(
         0, "seed of the gusts and the noise (with the quadcopter number)",
         range=(0, 2**31 - 1))
+
+    def tf_every(self) -> int:
+        """Odometry messages per ``/tf`` broadcast (the nearest decimation of
+        ``publish_rate`` to ``tf_rate``, at least 1); 0 when ``tf_rate`` is 0."""
+        if self.tf_rate <= 0.0:
+            return 0
+        return max(1, round(self.publish_rate / self.tf_rate))
 
     def disturbance(self) -> DisturbanceConfig:
         """The disturbance options of these parameters.
