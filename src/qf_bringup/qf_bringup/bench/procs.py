@@ -3,7 +3,8 @@
 A run's processes are those whose environment holds its ``ROS_DOMAIN_ID`` and
 that descend from the process the benchmark started (another developer's run
 on the same domain is not counted). CPU is user + system time from
-``/proc/PID/stat``, memory the resident set from ``/proc/PID/statm``.
+``/proc/PID/stat``, memory the resident set from ``/proc/PID/statm``, open file
+descriptors the entries of ``/proc/PID/fd``, the name the command line.
 """
 
 from __future__ import annotations
@@ -26,11 +27,14 @@ class Snapshot:
     :ivar time: when [s, ``time.time()``].
     :ivar cpu_s: pid -> user + system CPU time so far [s].
     :ivar rss_bytes: pid -> resident set [bytes].
+    :ivar fds: pid -> open file descriptors (left out for a process gone while it was
+        read).
     """
 
     time: float
     cpu_s: dict[int, float]
     rss_bytes: dict[int, int]
+    fds: dict[int, int] = field(default_factory=dict)
 
 
 def _stat(pid: int) -> tuple[int, float] | None:
@@ -48,6 +52,21 @@ def _rss(pid: int) -> int:
         return int((PROC / str(pid) / "statm").read_text().split()[1]) * PAGE_BYTES
     except (OSError, IndexError, ValueError):
         return 0
+
+
+def _fds(pid: int) -> int | None:
+    try:
+        return len(os.listdir(PROC / str(pid) / "fd"))
+    except OSError:
+        return None
+
+
+def _name(pid: int) -> str:
+    """The command line of ``pid``, its arguments joined by spaces ('' when gone)."""
+    try:
+        return (PROC / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
+    except OSError:
+        return ""
 
 
 def domains_in_use() -> set[int]:
@@ -78,6 +97,8 @@ class RunProcesses:
     domain: int
     root: int
     snapshots: list[Snapshot] = field(default_factory=list)
+    names: dict[int, str] = field(default_factory=dict)
+    """pid -> command line, read when the process is first seen."""
     _match: dict[int, bool] = field(default_factory=dict)
 
     def _in_domain(self, pid: int) -> bool:
@@ -97,8 +118,12 @@ class RunProcesses:
             if entry.name.isdigit() and (stat := _stat(int(entry.name))) is not None:
                 parents[int(entry.name)], cpu[int(entry.name)] = stat
         members = [pid for pid in cpu if self._descends(pid, parents) and self._in_domain(pid)]
+        fds = {p: n for p in members if (n := _fds(p)) is not None}
         snap = Snapshot(time.time(), {p: cpu[p] for p in members},
-                        {p: _rss(p) for p in members})
+                        {p: _rss(p) for p in members}, fds)
+        for pid in members:
+            if pid not in self.names:
+                self.names[pid] = _name(pid)
         self.snapshots.append(snap)
         return snap
 
