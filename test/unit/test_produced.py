@@ -6,13 +6,9 @@ CI), so the disk is really full: no fake writer.
 
 from __future__ import annotations
 
-import os
 import shutil
-import subprocess
-from collections.abc import Iterator
+from collections.abc import Callable
 from pathlib import Path
-
-import pytest
 
 from qf_bag.join import join_bag
 from qf_bag.produced import ProducedTopics
@@ -33,26 +29,13 @@ class _Publisher:
         self.qos_profile = qos_profile_sensor_data
 
 
-@pytest.fixture
-def small_disk(tmp_path: Path) -> Iterator[Path]:
-    disk = tmp_path / "disk"
-    disk.mkdir()
-    if os.geteuid() != 0 or subprocess.run(
-            ["mount", "-t", "tmpfs", "-o", "size=384k", "tmpfs", str(disk)],
-            capture_output=True).returncode != 0:
-        pytest.skip("mounting a tmpfs needs root")
-    try:
-        yield disk
-    finally:
-        subprocess.run(["umount", "-l", str(disk)], check=False)
-
-
 def test_a_full_disk_stops_the_recording_with_a_line_and_keeps_what_was_finished(
-        small_disk: Path, tmp_path: Path) -> None:
+        tmpfs: Callable[[str], Path], tmp_path: Path) -> None:
     import numpy as np
 
     from qf_plant_sim.conversions import OdometryWriter
 
+    small_disk = tmpfs("384k")
     lines: list[str] = []
     recording = ProducedTopics(small_disk / "bag", "container_formation1", [TOPIC],
                                lines.append)

@@ -50,11 +50,21 @@ there) and the inputs that a joined ``<bag>_0.mcap`` lists (by name and size);
 a bag with one split and no parts is left to :func:`qf_bag.recovery.recover_bag`,
 which leaves a complete bag untouched. Originals kept by recovery
 (``.damaged``) are kept.
+
+No room. The joined file needs about as much room again as its inputs; the join
+checks that the file system has it before it moves or writes anything, and raises
+:class:`~qf_bag.errors.DiskFullError` when not (a join cut short by a full disk
+all the same deletes its ``.joining`` file and raises it too). :func:`keep_unjoined`
+then makes the bag readable without copying a byte: every complete input becomes a
+split of the folder by a rename (``<bag>_<k>.mcap``), and ``metadata.yaml`` lists
+them, a few KiB; every rosbag2 reader reads such a bag as one (as the splits of a
+restarted recorder), and :func:`join_bag` joins it later where there is room.
 """
 
 from __future__ import annotations
 
 import enum
+import errno
 import heapq
 import json
 import os
@@ -72,7 +82,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, Channel, ChunkIndex, Metadata, Schema
 
-from .errors import BagError, NotABagError
+from .errors import BagError, DiskFullError, NotABagError, SplitIncompleteError
 from .mcap_write import (
     MESSAGE_FIXED,
     OP_CHANNEL,
@@ -88,12 +98,20 @@ from .mcap_write import (
     same_channel,
     same_schema,
 )
-from .metadata import METADATA_FILE, metadata_is_current, read_split, write_metadata
+from .metadata import (
+    METADATA_FILE,
+    SplitInfo,
+    metadata_is_current,
+    read_split,
+    write_metadata,
+)
 from .recovery import SplitReport, SplitStatus, move_aside, recover_bag, recover_split
 from .splits import (
     IDS_DIR,
     check_not_in_use,
     check_parts_not_in_use,
+    drop_stale_reserves,
+    next_split,
     part_files,
     parts_folder,
     split_files,
@@ -112,6 +130,9 @@ PROFILE = "ros2"
 LIBRARY = "qf_bag.join"
 MAX_ID = 0xFFFF
 """Largest schema or channel id (u16)."""
+JOIN_ROOM_MARGIN = 64 << 10
+"""Room the join wants beyond the size of its inputs [bytes]: ``metadata.yaml``; the joined
+file is smaller than its inputs together (one header and summary instead of several)."""
 
 _RECORD = struct.Struct("<BQ")
 _U16 = struct.Struct("<H")
@@ -145,6 +166,9 @@ class JoinStatus(enum.Enum):
     """One split and no parts: nothing to join; recovered if it was cut short."""
     UNREADABLE = "unreadable"
     """Not one input had a readable message; left as it was."""
+    UNJOINED = "unjoined"
+    """No room to join: the complete inputs were made splits of the bag by renaming
+    (:func:`keep_unjoined`); those cut short that could not be rebuilt stay in parts/."""
 
 
 @dataclass(frozen=True)
@@ -230,6 +254,7 @@ def join_bag(bag: Path) -> JoinReport:
         raise NotABagError(f"{bag}: no such bag folder")
     check_not_in_use(bag)
     check_parts_not_in_use(bag)
+    drop_stale_reserves(bag)
     output = split_path(bag, 0)
     output.with_name(output.name + JOINING_SUFFIX).unlink(missing_ok=True)
     removed = _finish_earlier_join(bag, output)
@@ -250,6 +275,7 @@ def join_bag(bag: Path) -> JoinReport:
         return JoinReport(bag, JoinStatus.UNREADABLE, output, recovery=tuple(recovery),
                           removed=removed)
     recovery = [move_aside(r) if r.status is SplitStatus.UNREADABLE else r for r in recovery]
+    _check_room(bag, [r.file for r in recovery if r.status is not SplitStatus.UNREADABLE])
     files = [_out_of_sight(bag, output, r.file) for r in recovery
              if r.status is not SplitStatus.UNREADABLE]
     inputs = [_Input.read(bag, file) for file in files]
@@ -323,6 +349,77 @@ class _Input:
             chunks=sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset),
             message_count=int(summary.statistics.message_count),
             metadata=[m for m in metadata if m.name != JOIN_RECORD], attachments=attachments)
+
+
+def _check_room(bag: Path, inputs: list[Path]) -> None:
+    """Refuse a join the file system has no room for (see the module docstring).
+
+    :raises DiskFullError: naming what it needs and what is free.
+    """
+    needed = sum(f.stat().st_size for f in inputs) + JOIN_ROOM_MARGIN
+    free = shutil.disk_usage(bag).free
+    if free < needed:
+        raise DiskFullError(errno.ENOSPC, f"{bag}: no room to join its {len(inputs)} files: "
+                            f"{needed >> 10} KiB needed, {free >> 10} KiB free")
+
+
+def keep_unjoined(bag: Path) -> JoinReport:
+    """The bag readable as it is, where there is no room to join it: every complete
+    split and part a split of the folder, listed in ``metadata.yaml``.
+
+    Inputs cut short are rebuilt where there is room for it; one that cannot be stays
+    where it is, unlisted (``recover_bag.py`` rebuilds it on a disk with room). Parts
+    become ``<bag>_<k>.mcap`` for the next free k, in name order; recorder splits moved
+    into ``parts/`` by an interrupted join go back to their names.
+
+    :raises NotABagError: when ``bag`` is not a bag folder.
+    :raises BagInUseError: when a split or part is still being written.
+    :raises DiskFullError: when not even ``metadata.yaml`` can be written (the old one
+        stays).
+    """
+    if not bag.is_dir():
+        raise NotABagError(f"{bag}: no such bag folder")
+    check_not_in_use(bag)
+    check_parts_not_in_use(bag)
+    drop_stale_reserves(bag)
+    recovery = []
+    for file in split_files(bag) + part_files(bag):
+        try:
+            recovery.append(recover_split(file))
+        except DiskFullError:
+            continue  # cut short, and no room to rebuild it: it waits where it is
+    for report in recovery:
+        if report.status is SplitStatus.UNREADABLE or report.file.parent == bag:
+            continue
+        moved = report.file.name.removeprefix(MOVED_SPLIT_PREFIX)
+        if moved != report.file.name and not (bag / moved).exists():
+            report.file.rename(bag / moved)
+        else:
+            report.file.rename(split_path(bag, next_split(bag)))
+    sync_folder(bag)
+    infos = [info for f in split_files(bag) if (info := _summary_of(f)) is not None]
+    written = not metadata_is_current(bag, infos)
+    if written:
+        write_metadata(bag, infos)
+    _tidy_parts(bag)
+    counts: dict[str, int] = {}
+    for info in infos:
+        for topic in info.topics:
+            counts[topic.name] = counts.get(topic.name, 0) + topic.message_count
+    has = [i for i in infos if i.message_count]
+    return JoinReport(bag, JoinStatus.UNJOINED, split_path(bag, 0), recovery=tuple(recovery),
+                      message_counts=counts,
+                      start_ns=min((i.start_ns for i in has), default=None),
+                      end_ns=max((i.end_ns for i in has), default=None),
+                      metadata_written=written)
+
+
+def _summary_of(file: Path) -> SplitInfo | None:
+    """What the summary of ``file`` says; None when it has none (cut short)."""
+    try:
+        return read_split(file)
+    except SplitIncompleteError:
+        return None
 
 
 def _out_of_sight(bag: Path, output: Path, file: Path) -> Path:

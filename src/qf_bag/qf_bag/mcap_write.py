@@ -283,6 +283,30 @@ class McapOut:
     def chunk_count(self) -> int:
         return len(self._chunk_indexes)
 
+    @property
+    def position(self) -> int:
+        """Bytes written so far, whole records only: where the file may be cut back to
+        when a write fails half-way (a full disk) [bytes]."""
+        return self._pos
+
+    def summary_bound(self) -> int:
+        """An upper bound of what :meth:`finish` writes after the data written so far
+        (the chunk in progress not included) [bytes].
+
+        Schemas and channels are written again, and per chunk a Chunk Index of 58
+        bytes, its compression's name and 10 bytes per channel it holds.
+        """
+        fixed = 1024  # Data End, Statistics' fixed fields, Summary Offsets, Footer, magic
+        schemas = sum(len(s.name) + len(s.data) + len(s.encoding) + 24
+                      for s in self.schemas.values())
+        channels = sum(len(c.topic) + len(c.message_encoding) + 24
+                       + sum(len(k) + len(v) + 8 for k, v in c.metadata.items())
+                       for c in self.channels.values())
+        per_chunk = 80 + 10 * len(self.channels) + len(self.compression)
+        return (fixed + schemas + channels + 10 * len(self.channels)
+                + per_chunk * len(self._chunk_indexes)
+                + 64 * (len(self._metadata_indexes) + len(self._attachment_indexes)))
+
     def schema(self, schema: Schema) -> None:
         """Write ``schema`` (once; an identical repeat is ignored).
 
@@ -349,6 +373,12 @@ class McapOut:
                                    chunk.end_ns, self.compression)
         self.copy_chunk(index, data)
         return True
+
+    def drop_chunk(self) -> int:
+        """Forget the chunk in progress (its writer stopped); the messages dropped."""
+        dropped = sum(len(e) // 2 for e in self._chunk.indexes.values())
+        self._chunk = _Chunk(bytearray(), {})
+        return dropped
 
     def copy_chunk(self, index: ChunkIndex, data: bytes) -> None:
         """Write a whole chunk as it is: ``data`` is the Chunk record and its Message

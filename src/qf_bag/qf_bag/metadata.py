@@ -181,10 +181,15 @@ def write_metadata(bag: Path, splits: Sequence[SplitInfo]) -> Path:
     """
     path = bag / METADATA_FILE
     tmp = path.with_suffix(".yaml.tmp")
-    with tmp.open("w", encoding="utf-8") as stream:
-        yaml.safe_dump(bag_metadata(splits), stream, default_flow_style=False, sort_keys=False)
-        stream.flush()
-        os.fsync(stream.fileno())
+    try:
+        with tmp.open("w", encoding="utf-8") as stream:
+            yaml.safe_dump(bag_metadata(splits), stream, default_flow_style=False,
+                           sort_keys=False)
+            stream.flush()
+            os.fsync(stream.fileno())
+    except BaseException:  # a full disk: the old metadata.yaml (if any) stays, no .tmp
+        tmp.unlink(missing_ok=True)
+        raise
     tmp.replace(path)
     return path
 

@@ -61,14 +61,22 @@ class ProducedTopics:
             self._stop(error)
 
     def _stop(self, error: OSError) -> None:
+        """End the part where it is: finished in its reserve, readable up to its last
+        whole chunk (:meth:`qf_bag.writer.TopicWriter.stop`)."""
         self.failure = error
-        self._log(f"recording of {self.writer.file.name} stopped: {error}; "
-                  f"{self.writer.message_count} messages kept up to the last finished chunk "
-                  "(the join at the end of the run recovers them)")
+        try:
+            self.writer.stop(error)
+            closed = "closed"
+        except OSError as again:  # not even room for its end: the join recovers it
+            closed = f"left cut short after its last whole chunk ({again})"
+        messages, size = self.writer.kept
+        self._log(f"recording of {self.writer.file.name} stopped: {error}; {messages} messages "
+                  f"({size} bytes) kept, {closed}; the flight goes on")
 
     def close(self) -> None:
+        if self.failure is not None:
+            return  # ended by :meth:`_stop`
         try:
             self.writer.close()
         except OSError as error:  # the part stays cut short: the join recovers it
-            if self.failure is None:
-                self._stop(error)
+            self._stop(error)

@@ -7,7 +7,10 @@ as they arrive, stamped with the recorder's clock (sim time when
 the node is destroyed: normal end, Ctrl-C or SIGTERM. Killed instead, it loses
 at most the last chunk (:class:`qf_bag.writer.ChunkPolicy`) and
 ``tools/recover_bag.py`` rebuilds the rest; restarted with ``append`` set, it
-records the next split of the same bag. Topics are discovered on the wall
+records the next split of the same bag. On a full disk it stops recording, closes
+its split in the room its writer kept for that (:mod:`qf_bag.writer`), logs what it
+kept and exits with :data:`~qf_bag.errors.DISK_FULL_EXIT`, which the run does not
+respawn: recording is not flight-critical. Topics are discovered on the wall
 clock: a lockstep run holds sim time until the recorder has subscribed and, when
 restarted, until it announces on ``/lockstep/ack`` that its readers are matched
 and it has the time.
@@ -30,7 +33,7 @@ from qf_common.parameters import declare_settings, setting
 from qf_interfaces.msg import LockstepAck
 
 from .conversions import bag_qos, message_class, subscription_qos
-from .errors import BagTypeError
+from .errors import DISK_FULL_EXIT, BagTypeError, DiskFullError, is_disk_full
 from .typestore import qf_typestore
 from .writer import BagWriter
 
@@ -62,11 +65,16 @@ class Recorder(LeanNode):
         bag_path, period, self._exclude = s.bag_path, s.discovery_period, set(s.exclude_topics)
         if not bag_path:
             raise ValueError("recorder: parameter bag_path is required (the bag folder to create)")
-        self._bag = BagWriter(Path(bag_path), qf_typestore(), append=s.append)
+        try:
+            self._bag = BagWriter(Path(bag_path), qf_typestore(), append=s.append)
+        except DiskFullError as error:  # refused like a bad parameter: nothing recorded
+            raise ValueError(f"recorder: {error}") from error
         # a recorder restarted into a running sim-time run records from its first /clock
         self._wait_for_clock = s.append and bool(self.get_parameter("use_sim_time").value)
         self._recorded: dict[str, Subscription] = {}
         self._refused: set[str] = set()
+        self._stopped = False  # by a full disk
+        self.exit_status = 0  #: the process's (:func:`qf_common.lifecycle.run_node`)
         # restarted into a lockstep run: it tells the clock, which holds for it, once it records
         self._announce = (self.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
                           if self._wait_for_clock else None)
@@ -80,6 +88,8 @@ class Recorder(LeanNode):
         return self._bag
 
     def _discover(self) -> None:
+        if self._stopped:
+            return
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded or topic in self._exclude or topic in self._refused:
                 continue
@@ -96,6 +106,9 @@ class Recorder(LeanNode):
                 self._refused.add(topic)
                 self.get_logger().warning(f"not recording {topic}: {error}")
                 continue
+            except OSError as error:
+                self._stop(error)
+                return
             self._recorded[topic] = self.create_subscription(
                 cls, topic, partial(self._on_message, topic), qos, raw=True
             )
@@ -116,10 +129,34 @@ class Recorder(LeanNode):
 
     def _on_message(self, topic: str, data: bytes) -> None:
         stamp = self.get_clock().now().nanoseconds
-        if stamp == 0 and self._wait_for_clock:
-            return  # appended on sim time: no /clock yet, a 0 stamp would go back in time
+        if self._stopped or (stamp == 0 and self._wait_for_clock):
+            return  # stopped, or appended on sim time with no /clock yet (0 goes back in time)
         self._wait_for_clock = False
-        self._bag.write(topic, stamp, data)
+        try:
+            self._bag.write(topic, stamp, data)
+        except OSError as error:
+            self._stop(error)
+
+    def _stop(self, error: OSError) -> None:
+        """A write failed: on a full disk, close what was kept and end the process with
+        :data:`DISK_FULL_EXIT`; any other error is a fault of its own."""
+        if not is_disk_full(error):
+            raise error
+        self._stopped = True
+        try:
+            self._bag.stop(error)
+            closed = "closed, readable up to there"
+        except OSError as again:
+            closed = (f"cut short after its last whole chunk ({again}); tools/recover_bag.py "
+                      "rebuilds it on a disk with room")
+        messages, size = self._bag.kept
+        end = (self._bag.end_ns or 0) * 1e-9
+        self.get_logger().error(
+            f"disk full at {self._bag.split}: recording stopped ({error}); kept {messages} "
+            f"messages ({size} bytes) up to t = {end:.2f} s of its clock, the split {closed}; "
+            f"exiting with status {DISK_FULL_EXIT} (stopped: disk full, not respawned)")
+        self.exit_status = DISK_FULL_EXIT
+        self.context.try_shutdown()
 
     def destroy_node(self) -> None:
         self._bag.close()

@@ -47,7 +47,13 @@ import lz4.frame
 import zstandard
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
 
-from .errors import BagInUseError, NotABagError, SplitIncompleteError
+from .errors import (
+    BagInUseError,
+    DiskFullError,
+    NotABagError,
+    SplitIncompleteError,
+    is_disk_full,
+)
 from .mcap_write import (
     OP_ATTACHMENT,
     OP_CHANNEL,
@@ -71,7 +77,14 @@ from .metadata import (
     read_split,
     write_metadata,
 )
-from .splits import MCAP_SUFFIX, check_not_in_use, split_files, split_in_use, sync_folder
+from .splits import (
+    MCAP_SUFFIX,
+    check_not_in_use,
+    drop_stale_reserves,
+    split_files,
+    split_in_use,
+    sync_folder,
+)
 
 DAMAGED_SUFFIX = ".damaged"
 """Appended to the name of an original kept aside: ``<split>.mcap.damaged``."""
@@ -491,18 +504,25 @@ def recover_split(file: Path) -> SplitReport:
         cause = str(error)
     size = file.stat().st_size
     tmp = file.with_name(file.name + REBUILDING_SUFFIX)
-    with file.open("rb") as source:
-        scan = McapScan(source, size)
-        with tmp.open("wb") as out:
-            rebuild = _Rebuild(out)
-            for record in scan.records():
-                if rebuild.out is None:
-                    rebuild.start(scan.profile, scan.library)
-                rebuild.add(record)
-            if rebuild.out is not None:
-                rebuild.out.finish()
-            out.flush()
-            os.fsync(out.fileno())
+    try:
+        with file.open("rb") as source:
+            scan = McapScan(source, size)
+            with tmp.open("wb") as out:
+                rebuild = _Rebuild(out)
+                for record in scan.records():
+                    if rebuild.out is None:
+                        rebuild.start(scan.profile, scan.library)
+                    rebuild.add(record)
+                if rebuild.out is not None:
+                    rebuild.out.finish()
+                out.flush()
+                os.fsync(out.fileno())
+    except BaseException as error:  # nothing half-written stays behind
+        tmp.unlink(missing_ok=True)
+        if is_disk_full(error):
+            raise DiskFullError(error.errno, f"{file}: no room to rebuild it beside "  # type: ignore[attr-defined]
+                                f"itself ({size >> 10} KiB); it is left as it was") from error
+        raise
     dropped = size - scan.end
     reason = f"{cause.removeprefix(f'{file}: ')}; {scan.reason}"
     if not any(rebuild.counts.values()):
@@ -565,6 +585,7 @@ def recover_bag(path: Path) -> BagReport:
     if not files and not (path / METADATA_FILE).is_file():
         raise NotABagError(f"{path}: not a bag folder (no {METADATA_FILE}, no {MCAP_SUFFIX} file)")
     check_not_in_use(path)
+    drop_stale_reserves(path)  # room a killed writer kept: the rebuilt files may need it
     reports = [recover_split(file) for file in files]
     if not any(r.status is not SplitStatus.UNREADABLE for r in reports):
         return BagReport(path, tuple(reports))

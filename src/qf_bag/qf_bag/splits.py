@@ -42,6 +42,8 @@ from .errors import BagInUseError
 MCAP_SUFFIX = ".mcap"
 """Suffix of an MCAP split; files kept aside (``.mcap.damaged``) do not end in it."""
 
+RESERVE_SUFFIX = ".reserve"
+"""Of a writer's reserve, ``.<file>.reserve`` (:func:`reserve_path`)."""
 PARTS_DIR = "parts"
 """Sub-folder of a bag folder holding the parts, until they are joined."""
 IDS_DIR = "ids"
@@ -124,6 +126,29 @@ def check_not_in_use(bag: Path) -> None:
             f"{bag}: {', '.join(busy)} is being recorded by a running recorder; "
             "try again when it has stopped"
         )
+
+
+def reserve_path(file: Path) -> Path:
+    """Where the writer of ``file`` keeps room to finish it on a full disk
+    (:class:`qf_bag.writer.Reserve`): ``.<name>.reserve`` beside it."""
+    return file.with_name(f".{file.name}{RESERVE_SUFFIX}")
+
+
+def drop_stale_reserves(bag: Path) -> int:
+    """Delete the reserves of the bag folder ``bag`` (and of its parts) whose writer is
+    gone (killed: it never gave its room back); the bytes freed."""
+    freed = 0
+    for folder in (bag, parts_folder(bag)):
+        for reserve in folder.glob(f".*{MCAP_SUFFIX}{RESERVE_SUFFIX}"):
+            owner = reserve.with_name(reserve.name[1:].removesuffix(RESERVE_SUFFIX))
+            if not split_in_use(owner):
+                try:
+                    size = reserve.stat().st_size
+                    reserve.unlink()
+                except FileNotFoundError:  # its writer gave it back meanwhile
+                    continue
+                freed += size
+    return freed
 
 
 def sync_folder(folder: Path) -> None:

@@ -32,6 +32,18 @@ policy has it done by a worker thread (:attr:`ChunkPolicy.background_sync`, a
 part's default: the producing process's step then never waits for the disk).
 Not thread-safe: one thread writes.
 
+A full disk. Each writer keeps room on the file system to finish its file: a
+reserve file beside it (:class:`Reserve`, ``.<file>.reserve``), allocated when the
+file is opened and grown as the summary that closing writes grows (twice
+:meth:`TopicWriter.room_needed`). A write that fails for want of room (ENOSPC,
+EDQUOT) is taken back by :meth:`TopicWriter.stop`: the file is cut back to its last
+whole record (the chunk that did not fit is lost), the reserve is given back to the
+file system, and the file is finished in its room, so it stays complete and readable
+up to there; a Metadata record :data:`STOPPED_RECORD` says why it ends early. Files
+are written without a user-space buffer (:class:`WholeWrites`): a failed write
+leaves nothing behind that a later flush could put at the wrong place. A file that
+cannot be opened with its reserve raises :class:`~qf_bag.errors.DiskFullError`.
+
 Splits. A writer appending to an existing bag folder writes its next split
 (:func:`qf_bag.splits.next_split`), as rosbag2 names them; on close,
 :func:`qf_bag.recovery.recover_bag` rebuilds earlier splits cut short and writes
@@ -54,7 +66,7 @@ from rosbags.interfaces import Qos
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.typesys.store import Typestore
 
-from .errors import BagExistsError, BagTypeError
+from .errors import BagExistsError, BagTypeError, DiskFullError, is_disk_full
 from .mcap_write import COMPRESSIONS, McapOut
 from .metadata import QOS_KEY, TYPE_HASH_KEY
 from .recovery import BagReport, recover_bag
@@ -68,6 +80,7 @@ from .splits import (
     next_split,
     part_path,
     parts_folder,
+    reserve_path,
     split_ids,
     split_path,
     sync_folder,
@@ -80,6 +93,55 @@ IDL_MARKER = "=" * 80 + "\nIDL: "
 """Start of a definition in IDL rather than ``.msg`` text (rosbag2's convention)."""
 LIBRARY = "qf_bag.writer"
 """The Header's library of the files written here (a part adds its name)."""
+STOPPED_RECORD = "qf_bag.stopped"
+"""Metadata record of a file whose writer stopped early (:meth:`TopicWriter.stop`); keys
+``reason`` (the error), ``messages`` (kept), ``end_ns`` (the last kept log time)."""
+
+class WholeWrites(io.FileIO):
+    """A file written without a user-space buffer, each write whole or raising.
+
+    ``FileIO.write`` may write part of its bytes (a disk filling up); this one writes
+    the rest until all are written, so a write that fails has left at most a tail that
+    :meth:`TopicWriter.stop` cuts off.
+    """
+
+    def write(self, data: bytes | bytearray | memoryview) -> int:  # type: ignore[override]
+        view = memoryview(data).cast("B")
+        while view:
+            written = super().write(view)
+            if written is None:  # only for non-blocking files, which these are not
+                raise BlockingIOError("write would block")
+            view = view[written:]
+        return len(data)
+
+
+class Reserve:
+    """Room kept on the file system for finishing one file when the disk fills.
+
+    :param path: the reserve file (:func:`reserve_path`).
+    :param size: bytes to allocate now (0: none).
+    :raises OSError: when they cannot be allocated (ENOSPC: no room).
+    """
+
+    def __init__(self, path: Path, size: int) -> None:
+        self.path = path
+        self.size = 0
+        if size > 0:
+            self.grow(size)
+
+    def grow(self, size: int) -> None:
+        """Allocate ``size`` bytes in all [bytes] (``posix_fallocate``: real blocks)."""
+        descriptor = os.open(self.path, os.O_CREAT | os.O_WRONLY, 0o644)
+        try:
+            os.posix_fallocate(descriptor, 0, size)
+        finally:
+            os.close(descriptor)
+        self.size = size
+
+    def release(self) -> None:
+        """Give the room back to the file system. Safe to call twice."""
+        self.path.unlink(missing_ok=True)
+        self.size = 0
 
 
 @dataclass(frozen=True)
@@ -96,6 +158,8 @@ class ChunkPolicy:
         not wait for the disk (about 5 ms a chunk). A killed process still loses only
         the chunk in memory, the kernel holding every chunk written; a power loss
         may cost the chunk before it too.
+    :ivar reserve_bytes: room kept from the start to finish the file on a full disk
+        [bytes]; it grows with the file's summary; 0: none (scratch bags).
     """
 
     period_ns: int = 500_000_000
@@ -103,8 +167,12 @@ class ChunkPolicy:
     compression: str = "zstd"
     sync: bool = True
     background_sync: bool = False
+    reserve_bytes: int = 128 << 10
 
     def __post_init__(self) -> None:
+        if self.reserve_bytes < 0:
+            raise ValueError(f"chunk policy: expected a reserve >= 0 bytes, found "
+                             f"{self.reserve_bytes}")
         if self.period_ns <= 0 or self.max_bytes <= 0:
             raise ValueError(
                 f"chunk policy: expected a positive period and size, found "
@@ -149,31 +217,40 @@ class TopicWriter:
     :param ids: where its schema and channel ids come from.
     :param library: the MCAP Header's library field.
     :raises BagInUseError: when another writer holds ``file``.
+    :raises DiskFullError: when there is no room for the file and its reserve.
     """
 
-    def __init__(self, file: Path, stream: io.BufferedWriter, typestore: Typestore,
+    def __init__(self, file: Path, stream: WholeWrites, typestore: Typestore,
                  policy: ChunkPolicy, ids: IdSource, library: str) -> None:
         self.file = file
         self.policy = policy
         self.message_count = 0
+        self.failure: OSError | None = None  #: why :meth:`stop` ended the file early
         self._typestore = typestore
         self._ids = ids
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._period_ns, self._max_bytes = policy.period_ns, policy.max_bytes
-        self._stream: io.BufferedWriter | None = stream
+        self._stream: WholeWrites | None = stream
         self._syncer: ThreadPoolExecutor | None = None
         self._synced: Future[None] | None = None
+        self._reserve = Reserve(reserve_path(file), 0)
         try:
             lock_split(stream)
             self._out = McapOut(stream, profile=PROFILE, library=library,
                                 compression=policy.compression)
-            stream.flush()
+            if policy.reserve_bytes:
+                self._reserve.grow(policy.reserve_bytes)
             if policy.sync:
                 sync_folder(file.parent)  # the new file's name is durable too
-        except BaseException:
+        except BaseException as error:
             stream.close()
             file.unlink()  # nothing recorded in it yet
+            self._reserve.release()
+            if is_disk_full(error):
+                raise DiskFullError(
+                    error.errno, f"{file.parent}: no room to record {file.name} "  # type: ignore[attr-defined]
+                    f"({error}; it needs {policy.reserve_bytes >> 10} KiB to start)") from error
             raise
 
     def add_topic(self, topic: str, msgtype: str, qos: tuple[Qos, ...] = ()) -> None:
@@ -211,6 +288,7 @@ class TopicWriter:
         Finishes the chunk, and forces it to disk, when the policy says so.
 
         :raises KeyError: when ``topic`` was not added.
+        :raises OSError: when the chunk cannot be written (ENOSPC: :meth:`stop`).
         """
         out = self._out
         out.message(self._channels[topic], log_time_ns, data)
@@ -227,7 +305,8 @@ class TopicWriter:
         if self._stream is None:
             return
         wrote = self._out.end_chunk()
-        self._stream.flush()
+        if wrote and self._reserve.size and 2 * self.room_needed() > self._reserve.size:
+            self._reserve.grow(4 * self.room_needed())  # a summary that outgrew half of it
         if not (wrote and self.policy.sync):
             return
         if self.policy.background_sync:
@@ -246,22 +325,70 @@ class TopicWriter:
             self._syncer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="qf_bag-fsync")
         self._synced = self._syncer.submit(os.fsync, descriptor)
 
+    def room_needed(self) -> int:
+        """What closing writes, at most, after the data written so far [bytes]."""
+        return self._out.summary_bound()
+
+    @property
+    def kept(self) -> tuple[int, int]:
+        """(messages, bytes) in the file as written so far; the chunk in progress not
+        counted."""
+        return self._out.message_count, self._out.position
+
+    @property
+    def end_ns(self) -> int | None:
+        """Log time of the last message written [ns]; None before the first chunk."""
+        return self._out.end_ns if self._out.message_count else None
+
+    def stop(self, error: OSError) -> None:
+        """End the file early after ``error`` (a write that found the disk full): cut it
+        back to its last whole record, give the reserve back and finish it there, with
+        :data:`STOPPED_RECORD`. Without room even then, it stays cut after its last
+        whole chunk, for :mod:`qf_bag.recovery`. Safe to call twice.
+
+        :raises OSError: when even the file's end could not be written (it is closed).
+        """
+        if self._stream is None:
+            return
+        self.failure = error
+        self._out.drop_chunk()  # what did not fit is lost
+        self._cut_back(self._stream, self._out.position)
+        self._out.metadata(STOPPED_RECORD, {"reason": str(error),
+                                            "messages": str(self._out.message_count),
+                                            "end_ns": str(self.end_ns or 0)})
+        self.close()
+
     def close(self) -> object:
-        """Finish the file (summary, index) and force it to disk. Safe to call twice."""
+        """Finish the file (summary, index) and force it to disk. Safe to call twice.
+
+        The reserve is given back first: it is the room to finish in. On a full disk the
+        file is cut back to its last whole record, and the error raised.
+        """
         if self._stream is None:
             return None
         stream, self._stream = self._stream, None
+        whole = self._out.position
+        self._reserve.release()
         try:
             if self._syncer is not None:
                 self._syncer.shutdown(wait=True)  # before the descriptor goes
             self._out.finish()
-            stream.flush()
             os.fsync(stream.fileno())
+        except OSError as error:
+            if is_disk_full(error):
+                self._cut_back(stream, whole)
+            raise
         finally:
             stream.close()  # releases the lock
         if self._synced is not None:
             self._synced.result()
         return None
+
+    @staticmethod
+    def _cut_back(stream: WholeWrites, size: int) -> None:
+        """Drop what a failed write left after ``size`` bytes, and write on from there."""
+        os.ftruncate(stream.fileno(), size)
+        stream.seek(size)
 
     def __enter__(self) -> TopicWriter:
         return self
@@ -306,7 +433,7 @@ class BagWriter(TopicWriter):
         self.split = split_path(path, index)
         self.report: BagReport | None = None
         try:
-            stream = self.split.open("xb")
+            stream = WholeWrites(self.split, "xb")
         except FileExistsError as error:
             raise BagExistsError(f"{self.split} exists already") from error
         owner = self.split.name
@@ -324,6 +451,10 @@ class BagWriter(TopicWriter):
         super().close()
         self.report = recover_bag(self.path)
         return self.report
+
+    def room_needed(self) -> int:
+        """The split's summary and ``metadata.yaml`` (about 1 KiB a topic) [bytes]."""
+        return super().room_needed() + 4096 + 1024 * len(self._channels)
 
     def __enter__(self) -> BagWriter:
         return self
@@ -360,7 +491,7 @@ class PartWriter(TopicWriter):
         while True:
             file = part_path(bag_folder, name, next_part(bag_folder, name))
             try:
-                stream = file.open("xb")
+                stream = WholeWrites(file, "xb")
                 break
             except FileExistsError:
                 continue  # the same name started twice at once: take the next index

@@ -53,7 +53,8 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
 
     A node whose parameters are refused raises ``ValueError`` from its
     constructor; the message is logged and the process exits with code 2
-    before anything flies.
+    before anything flies. A node that ends its own spin (shutting its context
+    down) exits with its ``exit_status`` attribute, if it has one.
     """
     leave_stop_signals_to_rclpy()
     rclpy.init(args=list(args) if args is not None else None)
@@ -82,4 +83,4 @@ def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> 
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return int(getattr(node, "exit_status", 0))  # a node that stopped itself says why
