@@ -46,3 +46,12 @@ def test_bad_respawn_settings_are_refused() -> None:
         CrashBook(limit=-1)
     with pytest.raises(ValueError, match="respawn backoff"):
         CrashBook(first_backoff=4.0, max_backoff=2.0)
+
+
+def test_a_process_that_stopped_for_good_is_not_respawned_whatever_the_limit() -> None:
+    book = CrashBook(limit=3)
+    death = book.on_exit("/recorder", 3, 5.0, stopped_for="disk full")
+    assert death.respawn_at is None
+    assert death.line == "[respawn] /recorder stopped: disk full (exit code 3); not respawned"
+    assert book.stopped == {"/recorder": "disk full"} and book.expected_dead("/recorder")
+    assert book.due_now(1e9) == [] and "/recorder" not in book.given_up

@@ -11,7 +11,10 @@ every death of the same process,
 
 [s; wall clock of the entry script, since a process restart takes wall time in
 either clock], and at most ``limit`` times per process; after that it stays dead
-and the run says so.
+and the run says so. A process that exits saying it stopped for good (the
+recorder on a full disk, :data:`qf_bag.errors.DISK_FULL_EXIT`: a respawn would
+only lose more) is not respawned either; the run tells :meth:`CrashBook.on_exit`
+why, and it is kept in :attr:`CrashBook.stopped`.
 
 No rclpy and no processes here: :class:`qf_bringup.run.Run` feeds it what it
 sees and acts on its answers.
@@ -59,6 +62,7 @@ class CrashBook:
     respawns: dict[str, int] = field(default_factory=dict)  #: label -> respawns so far
     due: dict[str, float] = field(default_factory=dict)  #: label -> respawn wall time [s]
     given_up: set[str] = field(default_factory=set)  #: died more than ``limit`` times
+    stopped: dict[str, str] = field(default_factory=dict)  #: label -> why it stopped for good
 
     def __post_init__(self) -> None:
         if self.limit < 0:
@@ -79,14 +83,22 @@ class CrashBook:
 
     def expected_dead(self, label: str) -> bool:
         """Whether ``label`` is dead on purpose, or its death is known already."""
-        return label in self.killed or label in self.due or label in self.given_up
+        return (label in self.killed or label in self.due or label in self.given_up
+                or label in self.stopped)
 
-    def on_exit(self, label: str, code: int | None, now: float) -> Death:
+    def on_exit(self, label: str, code: int | None, now: float,
+                stopped_for: str | None = None) -> Death:
         """``label`` was found dead at ``now`` [s; wall] and nobody killed it.
 
         :param code: its exit code (negative: the signal that ended it).
+        :param stopped_for: why it stopped for good, when its exit code says so (the
+            run knows which codes of which process do): it is not respawned.
         """
         how = f"exit code {code}" if code is not None and code >= 0 else f"signal {-(code or 0)}"
+        if stopped_for is not None:
+            self.stopped[label] = stopped_for
+            return Death(label, None, f"[respawn] {label} stopped: {stopped_for} ({how}); "
+                                      "not respawned")
         done = self.respawns.get(label, 0)
         if done >= self.limit:
             self.given_up.add(label)

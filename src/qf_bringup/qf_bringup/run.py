@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from qf_agent.settings import AgentSettings
+from qf_bag.errors import DISK_FULL_EXIT
 from qf_bag.recorder_node import RecorderSettings
 from qf_common.bootstrap import ignore_stop_signals
 from qf_common.lockstep import RECORDER_NODE, STEP_NS
@@ -40,6 +41,9 @@ REJOIN_TIMEOUT = 60.0  # [s; wall] longest hold of the lockstep clock for a rest
 RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
 EXIT_CHECK_AFTER = 0.05  # [s; wall] a phase waits this long before it looks for exited processes
 NOT_RECORDED = frozenset(RecorderSettings().exclude_topics)  # the recorder's defaults
+RECORDER_STOPS: dict[int, str] = {DISK_FULL_EXIT: "disk full"}
+"""Exit statuses of the recorder that mean it stopped for good (no respawn), and why."""
+DISK_FULL = RECORDER_STOPS[DISK_FULL_EXIT]
 CLOCKS: tuple[str, ...] = tuple(RunClock)
 """``run_mission.py --clock``: ``auto`` (measure, then one of the others), real time, or
 lockstep sim time over ``/clock`` (:class:`~.clock_choice.RunClock`)."""
@@ -164,7 +168,8 @@ class Run:
             killed_by_fault = p.label in self.crashes.killed and code == -signal.SIGKILL
             # 128 + signal: stopped before rclpy was up (qf_common.bootstrap), also clean
             stopped_early = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
-            if code != 0 and not killed_by_fault and not stopped_early:
+            stopped = p.label in self.crashes.stopped  # said why, when it exited (supervise)
+            if code != 0 and not killed_by_fault and not stopped_early and not stopped:
                 unclean.append(f"{p.name} (exit code {code})")
         return unclean
 
@@ -356,13 +361,20 @@ class Run:
         for p in self.processes:
             if (p.popen is not None and not p.running
                     and not self.crashes.expected_dead(p.label)):
-                lines.append(self.crashes.on_exit(p.label, p.popen.returncode, wall).line
+                code = p.popen.returncode
+                why = RECORDER_STOPS.get(code) if p.kind == "recorder" else None
+                lines.append(self.crashes.on_exit(p.label, code, wall, why).line
                              + self.hosted(p))
         for label in self.crashes.due_now(wall):
             p = next(q for q in self.processes if q.label == label)
             self.restart(p, monitor)
             lines.append(f"[respawn] {label} started again")
         return lines
+
+    @property
+    def disk_full(self) -> bool:
+        """Whether the recorder stopped because the bag's disk is full."""
+        return self.crashes.stopped.get(self.process("recorder").label) == DISK_FULL
 
     def quad_process_dead(self, kind: str, formation: int, agent: int) -> bool:
         """Whether the process hosting that quadcopter's node has died."""
@@ -462,6 +474,7 @@ class LockstepClock:
         self.stopping: Callable[[], bool] = lambda: False  # a stop request ends a hold
         self._recorder_back = False  # a restarted recorder is subscribing again
         self.live_expected = self.expected  # counted over the processes alive (restarts)
+        self._counted: frozenset[str] = frozenset()  # the processes that table counts
 
     @property
     def now(self) -> float:
@@ -491,7 +504,7 @@ class LockstepClock:
         assert self.monitor is not None
         if self._wall0 is None:
             self._wall0 = time.monotonic()
-        if restarted:
+        if restarted or self._alive() != self._counted:
             self.publish_subscribers()  # without the subscribers that are gone
         self.barrier.expect_rejoin(restarted or [])
         if RECORDER_NODE in (restarted or []):
@@ -512,11 +525,17 @@ class LockstepClock:
         processes alive now: a participant announces itself once its publishers have
         that many (:class:`qf_common.lockstep.LockstepParticipant`)."""
         assert self.monitor is not None
-        alive = [p.nodes for p in self.run.processes
-                 if p.popen is None or p.popen.poll() is None]
+        self._counted = self._alive()
+        alive = [p.nodes for p in self.run.processes if p.label in self._counted]
         self.live_expected = expected_subscribers([n for g in alive for n in g], alive,
                                                   self.run.recorded_where_produced)
         self.monitor.publish_subscribers(self.live_expected)
+
+    def _alive(self) -> frozenset[str]:
+        """The processes not found exited (not started yet counts as alive): a process
+        that exits, a recorder stopped by a full disk, is no longer counted."""
+        return frozenset(p.label for p in self.run.processes
+                         if p.popen is None or p.popen.poll() is None)
 
     def exited(self) -> set[str]:
         """Participants whose process has exited (killed, crashed): no waiting for them."""

@@ -10,6 +10,10 @@ applies the scripted faults, stops every node (the recorder last) and writes
 machine first (:mod:`qf_bringup.calibration`) and flies ``wall`` where it holds the
 mission's rates, else ``lockstep`` (:mod:`qf_bringup.clock_choice`), and says which and
 why; a forced ``--clock wall`` is measured too, and warned about when it cannot hold.
+
+A full disk (:mod:`qf_bringup.full_disk`): refused at the start (exit 2) without room
+to record; filled during the run, the bag is kept readable as far as it got, the
+run says so and exits :data:`~qf_bag.errors.DISK_FULL_EXIT` when the flight went well.
 """
 
 from __future__ import annotations
@@ -32,12 +36,12 @@ from rclpy.signals import SignalHandlerOptions
 
 from qf_agent.settings import AgentSettings
 from qf_analysis.summary import RunSummary, render, summarize
-from qf_bag.errors import BagError
-from qf_bag.join import join_bag, join_pending
+from qf_bag.errors import BagError, is_disk_full
+from qf_bag.join import join_bag, join_pending, keep_unjoined
 from qf_bag.recovery import SplitStatus, recover_bag
 from qf_ground_station.planner import Mission, MissionError, load_mission
 
-from . import calibration
+from . import calibration, full_disk
 from . import processes as proc
 from .clock_choice import ClockChoice, FleetLoad, RunClock, choose_clock, wall_warning
 from .container import EXECUTORS
@@ -119,21 +123,30 @@ def choose_domain(args: argparse.Namespace, prog: str) -> int:
     return domain
 
 
-def recover_unclosed_bag(bag: Path) -> str:
+@dataclass(frozen=True)
+class BagNote:
+    """What the end of a run did to its bag, in one line; whether the disk was full."""
+
+    line: str
+    disk_full: bool = False
+
+
+def recover_unclosed_bag(bag: Path) -> BagNote:
     """Rebuild what a recorder that died left behind (``qf_bag.recovery``); say what came of it."""
     if not bag.exists():
-        return "nothing was recorded (it stopped before it opened the bag)"
+        return BagNote("nothing was recorded (it stopped before it opened the bag)")
     try:
         report = recover_bag(bag)
     except Exception as error:  # a line about the bag, never a traceback
-        return f"not recovered ({_failure(error)})"
+        return BagNote(f"not recovered ({_failure(error)})", is_disk_full(error))
     if not report.readable:
-        return "nothing readable was recorded"
-    return f"recovered {sum(report.message_counts.values())} messages"
+        return BagNote("nothing readable was recorded")
+    return BagNote(f"recovered {sum(report.message_counts.values())} messages")
 
 
-def join_produced(bag: Path) -> str | None:
-    """Join the parts the composed processes recorded into the bag (:func:`qf_bag.join.join_bag`).
+def join_produced(bag: Path) -> BagNote | None:
+    """Join the parts the composed processes recorded into the bag (:func:`qf_bag.join.join_bag`);
+    without room for that, keep them as splits of the bag (:func:`qf_bag.join.keep_unjoined`).
 
     :return: None when all went as it should (nothing to join, or joined with nothing
         to say), else one line on what was repaired or what failed; never a traceback.
@@ -143,16 +156,31 @@ def join_produced(bag: Path) -> str | None:
     try:
         report = join_bag(bag)
     except Exception as error:  # a line about the bag, never a traceback
-        return (f"{bag}: the parts its processes recorded were not joined "
-                f"({_failure(error)}); they are kept in {bag / 'parts'}: "
-                f"python tools/recover_bag.py {bag} joins them")
+        if is_disk_full(error):
+            return BagNote(_keep_unjoined(bag, error), disk_full=True)
+        return BagNote(f"{bag}: the parts its processes recorded were not joined "
+                       f"({_failure(error)}); they are kept in {bag / 'parts'}: "
+                       f"python tools/recover_bag.py {bag} joins them")
     if not report.readable:  # stopped before anything was written (the words of recovery)
-        return f"{bag}: nothing readable was recorded in the parts its processes began"
+        return BagNote(f"{bag}: nothing readable was recorded in the parts its processes began")
     notes = [f"{r.file.name} was cut short ({r.reason}): rebuilt"
              for r in report.recovery if r.status is not SplitStatus.COMPLETE]
     if report.chunks_rewritten:
         notes.append(f"{report.chunks_rewritten} chunks renumbered")
-    return f"{bag}: joined its parts; {'; '.join(notes)}" if notes else None
+    return BagNote(f"{bag}: joined its parts; {'; '.join(notes)}") if notes else None
+
+
+def _keep_unjoined(bag: Path, why: Exception) -> str:
+    """No room to join: the bag's complete files made its splits; what came of it."""
+    try:
+        report = keep_unjoined(bag)
+    except Exception as error:  # a line about the bag, never a traceback
+        return (f"{bag}: not joined ({_failure(why)}), and not listed either "
+                f"({_failure(error)}); python tools/recover_bag.py {bag} on a disk with room")
+    waiting = [r.file.name for r in report.recovery if r.status is SplitStatus.UNREADABLE]
+    left = f"; left in parts/, unreadable here: {', '.join(waiting)}" if waiting else ""
+    return (f"{bag}: not joined ({_failure(why)}); its files are kept as "
+            f"{len(list(bag.glob('*.mcap')))} splits of the bag, read as one{left}")
 
 
 @dataclass
@@ -217,6 +245,10 @@ def prepare(args: argparse.Namespace, prog: str,
     bag = (args.bag_dir / f"{stamp}_{mission.name}").resolve()
     if bag.exists():
         print(f"{prog}: {bag} exists already", file=sys.stderr)
+        return 2
+    no_room = full_disk.room_to_record(args.bag_dir, 1 + len(mission.formations))
+    if no_room is not None:  # the recorder and a part per formation's process
+        print(f"{prog}: {no_room}", file=sys.stderr)
         return 2
     if args.max_speed is not None and args.clock == RunClock.WALL:
         print(f"{prog}: --max-speed needs --clock lockstep", file=sys.stderr)
@@ -357,23 +389,53 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         print(f"{prog}: nodes that did not end cleanly: {', '.join(unclean)} "
               f"(logs in {run.log_dir})",
               file=sys.stderr)
+    disk_full = run.disk_full
     if not (bag / "metadata.yaml").is_file():
         recovered = recover_unclosed_bag(bag)
-        print(f"{prog}: the recorder did not close {bag}: {recovered}; see {run.log_dir}",
+        disk_full |= recovered.disk_full
+        print(f"{prog}: the recorder did not close {bag}: {recovered.line}; see {run.log_dir}",
               file=sys.stderr)
     joined = join_produced(bag)
     if joined is not None:
-        print(f"{prog}: {joined}", file=sys.stderr)
-    if not (bag / "metadata.yaml").is_file():
+        disk_full |= joined.disk_full
+        print(f"{prog}: {joined.line}", file=sys.stderr)
+    live = full_disk.live_errors(monitor.agents)
+    if disk_full:
+        on_summary = _with_disk_full(bag, live, on_summary)
+    summary = None
+    if (bag / "metadata.yaml").is_file():
+        summary = summarize_run(bag, args.mission, prog, clock=args.clock, layout=args.layout,
+                                real_time_factor=rtf, on_summary=on_summary,
+                                clock_choice=clock_choice)
+        print(f"qf: bag {bag}")
+    if disk_full:
+        code = full_disk.live_verdict(live, prog, flown=result == 0,
+                                      expected=[a for _, a in run.quads], lost=run.lost_quads,
+                                      tolerance=args.tolerance)
+        print(full_disk.disk_full_line(bag), flush=True)
+        return stop.exit_code if stop.requested else code
+    if summary is None and not (bag / "metadata.yaml").is_file():
         return stop.exit_code if stop.requested else 1
-    summary = summarize_run(bag, args.mission, prog, clock=args.clock, layout=args.layout,
-                            real_time_factor=rtf, on_summary=on_summary,
-                            clock_choice=clock_choice)
-    print(f"qf: bag {bag}")
     if stop.requested:
         return stop.exit_code
     return verdict(summary, prog, flown=result == 0, expected=[a for _, a in run.quads],
                    lost=run.lost_quads, tolerance=args.tolerance)
+
+
+def _with_disk_full(bag: Path, live: dict[int, float],
+                    then: Callable[[dict[str, Any]], None] | None
+                    ) -> Callable[[dict[str, Any]], None]:
+    """``summary.json`` of a run cut short by a full disk also says so: what the bag
+    holds (``recording_stopped``) and the final errors of the live status."""
+    def add(entries: dict[str, Any]) -> None:
+        held = full_disk.recorded(bag)
+        entries["recording_stopped"] = {
+            "reason": "disk full", "messages": held.messages if held else 0,
+            "until_s": held.until_s if held else float("nan")}
+        entries["live_final_formation_error"] = {f"quad{a}": e for a, e in live.items()}
+        if then is not None:
+            then(entries)
+    return add
 
 
 def _failure(error: Exception) -> str:
