@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter
 from qf_agent.agent_node import AgentNode
 from qf_common.names import quad_topic
 from qf_common.qos import COMMAND_QOS, STATUS_QOS
-from qf_common.signing import read_key, sign_message, write_run_keys
+from qf_common.signing import read_signer, sign_message, write_run_keys
 from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 from qf_plant_sim.plant_node import PlantNode
 
@@ -33,8 +33,9 @@ LEADER = (0.0, 0.0, 3.0)  # [m] virtual leader held still
 
 
 def test_plant_and_agent_in_one_process_reach_the_slot(tmp_path: Path) -> None:
-    key_file = write_run_keys(tmp_path / "keys", (1,))[1]
-    key = read_key(key_file)
+    # the agent trusts its formation's station: the test signs as it, with its key
+    keys = write_run_keys(tmp_path / "keys", ("formation1/ground_station", "quad1"))
+    key = read_signer(keys.private("formation1/ground_station"))
     context = Context()
     rclpy.init(context=context, domain_id=free_domain_id())
     executor = SingleThreadedExecutor(context=context)
@@ -44,7 +45,8 @@ def test_plant_and_agent_in_one_process_reach_the_slot(tmp_path: Path) -> None:
             *common, Parameter("initial_position", value=[-11.0, 1.0, 0.0])])
         agent = AgentNode(context=context, parameter_overrides=[
             *common, Parameter("formation_offset", value=list(OFFSET)),
-            Parameter("key_file", value=str(key_file))])
+            Parameter("key_file", value=str(keys.private("quad1"))),
+            Parameter("public_keys", value=str(keys.public))])
         station = rclpy.create_node("test_station", context=context)
         uplink = station.create_publisher(VirtualLeaderCommand, quad_topic(1, 1, "uplink"),
                                           COMMAND_QOS)
@@ -56,8 +58,8 @@ def test_plant_and_agent_in_one_process_reach_the_slot(tmp_path: Path) -> None:
         def command() -> None:
             nonlocal seq
             seq += 1
-            msg = VirtualLeaderCommand(formation=1, station="test_station", seq=seq, phase="join",
-                                       session=1)
+            msg = VirtualLeaderCommand(formation=1, station="formation1/ground_station",
+                                       seq=seq, phase="join", session=1)
             msg.header.stamp = station.get_clock().now().to_msg()
             msg.position.x, msg.position.y, msg.position.z = LEADER
             uplink.publish(sign_message(msg, key))

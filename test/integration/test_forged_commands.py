@@ -4,7 +4,10 @@ While ``test_formation1_short.yaml`` flies, a node of this test on the run's
 domain publishes on ``/formation1/quad1/uplink`` what any process there can:
 commands naming the real station with a huge ``seq``, a current stamp and a far
 away position, unsigned or with a wrong signature, and replays of real commands
-it captured (one just heard, one several seconds old). quad1 must refuse them
+it captured (one just heard, one several seconds old). Then it captures quad2:
+holding quad2's private key (read from the run's key folder) it signs commands
+naming the station, and relays on quad2's relay topic, as quad2 carrying such a
+command and as quad3, another relayer, carrying a real one. quad1 must refuse them
 all, count them per reason on its status, stay on the ground-station source and
 on its slot, and the run must end with every quadcopter within tolerance.
 """
@@ -22,15 +25,19 @@ from pathlib import Path
 
 import numpy as np
 
+from qf_agent.conversions import relay_message
 from qf_bag.reader import read_messages
 from qf_common.qos import COMMAND_QOS
-from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
+from qf_common.signing import SIGNATURE_BYTES, Signer, read_signer, sign_message
+from qf_interfaces.msg import AgentStatus, CommandRelay, VirtualLeaderCommand
 
 from .conftest import ROOT, finish, free_domain_id
 from .domain_node import DomainNode
 from .flight_data import norm, run
 
 UPLINK, STATUS = "/formation1/quad1/uplink", "/formation1/quad1/status"
+CAPTURED_RELAY = "/formation1/quad2/relay"  # quad1 takes relays from quad2 and quad3
+BAD_SIGNATURE = 1  # the index of refused_bad_signature in _counts
 STARTUP_TIMEOUT = 150.0  # [s] until quad1 tracks on its uplink
 CONDITION_TIMEOUT = 30.0  # [s] for each awaited condition
 ATTEMPT_TIMEOUT = 1.0  # [s] before a forgery not yet counted is published again
@@ -51,21 +58,29 @@ class Attacker(DomainNode):
         self.node.create_subscription(VirtualLeaderCommand, UPLINK, self._on_command,
                                       COMMAND_QOS)
         self.publisher = self.node.create_publisher(VirtualLeaderCommand, UPLINK, COMMAND_QOS)
+        self.relay_publisher = self.node.create_publisher(CommandRelay, CAPTURED_RELAY,
+                                                          COMMAND_QOS)
 
     def _on_command(self, msg: VirtualLeaderCommand) -> None:
         if msg.seq < FORGED_SEQ:  # a real one, not our own forgery
             self.captured.append((time.monotonic(), msg))
 
-    def until_counted(self, reason: int, make: Callable[[], VirtualLeaderCommand]) -> None:
-        """Publish ``make()`` until quad1 counts one more refusal of ``reason`` (an index of
-        :func:`_counts`): a starved agent's reader keeps only the newest commands of its
-        depth, so a sample may be displaced before the agent takes it."""
+    def until_counted(self, reason: int,
+                      make: Callable[[], VirtualLeaderCommand | CommandRelay]) -> None:
+        """Publish ``make()`` (on the uplink, or a relay on quad2's relay topic) until quad1
+        counts one more refusal of ``reason`` (an index of :func:`_counts`): a starved
+        agent's reader keeps only the newest commands of its depth, so a sample may be
+        displaced before the agent takes it."""
         before = _counts(self.status)[reason]
         deadline = time.monotonic() + CONDITION_TIMEOUT
         while _counts(self.status)[reason] <= before:
             if time.monotonic() > deadline:
                 raise AssertionError(f"quad1 never counted refusal {reason}: {self.status}")
-            self.publisher.publish(make())
+            msg = make()
+            if isinstance(msg, CommandRelay):
+                self.relay_publisher.publish(msg)
+            else:
+                self.publisher.publish(msg)
             self.wait_for(lambda: _counts(self.status)[reason] > before, "a count",
                           ATTEMPT_TIMEOUT, fail=False)
 
@@ -79,6 +94,13 @@ class Attacker(DomainNode):
         msg.position.x, msg.position.y, msg.position.z = FORGED_POINT
         msg.signature = list(signature)
         return msg
+
+    def relay(self, command: VirtualLeaderCommand, relayed_by: int,
+              key: Signer) -> CommandRelay:
+        """A relay of ``command`` naming ``relayed_by``, signed with ``key``, from beside
+        quad1 (the signatures are checked before the δ test)."""
+        return relay_message(command, relayed_by, np.array([-10.0, 5.0, 10.0]),
+                             self.node.get_clock().now().to_msg(), key)
 
 
 def _counts(status: AgentStatus | None) -> tuple[int, int, int, int]:
@@ -108,8 +130,8 @@ def test_forged_and_replayed_commands_are_refused_and_counted(tmp_path: Path) ->
                    if time.monotonic() - t > REPLAY_AGE)
         latest = attacker.captured[-1][1]
         attacks: list[tuple[int, Callable[[], VirtualLeaderCommand]]] = [
-            (0, lambda: attacker.forge(bytes(32))),  # unsigned
-            (1, lambda: attacker.forge(secrets.token_bytes(32))),  # wrongly signed
+            (0, lambda: attacker.forge(bytes(SIGNATURE_BYTES))),  # unsigned
+            (1, lambda: attacker.forge(secrets.token_bytes(SIGNATURE_BYTES))),  # wrongly signed
             (2, lambda: latest),  # a replay of a command quad1 has seen
             (3, lambda: old)]  # a replay from before the window
         for reason, make in attacks:
@@ -118,6 +140,23 @@ def test_forged_and_replayed_commands_are_refused_and_counted(tmp_path: Path) ->
         counts = _counts(attacker.status)
         print(f"quad1 refused (unsigned, bad signature, replayed, out of window): {counts}")
         assert all(c >= FORGED_EACH for c in counts)
+        # quad2 captured: its own private key, the one file of the run's key folder it holds
+        (key_dir,) = tmp_path.glob(".*.keys")
+        quad2 = read_signer(key_dir / "quad2.key")
+
+        def as_station() -> VirtualLeaderCommand:  # a command naming the station, quad2's key
+            return sign_message(attacker.forge(bytes(SIGNATURE_BYTES)), quad2)
+
+        captured: list[Callable[[], VirtualLeaderCommand | CommandRelay]] = [
+            as_station,  # on the uplink
+            lambda: attacker.relay(as_station(), 2, quad2),  # relayed as itself
+            lambda: attacker.relay(attacker.captured[-1][1], 3, quad2)]  # as quad3
+        for make_captured in captured:
+            for _ in range(FORGED_EACH):
+                attacker.until_counted(BAD_SIGNATURE, make_captured)
+        bad = _counts(attacker.status)[BAD_SIGNATURE]
+        print(f"quad1 refused {bad - counts[BAD_SIGNATURE]} messages signed with quad2's key")
+        assert bad - counts[BAD_SIGNATURE] >= len(captured) * FORGED_EACH
         assert attacker.status is not None and attacker.status.command_source == "ground_station"
     finally:
         attacker.close()
@@ -140,5 +179,8 @@ def test_forged_and_replayed_commands_are_refused_and_counted(tmp_path: Path) ->
     # the agent's own log (per-node) or its process's (a composed layout)
     log = "".join(p.read_text() for p in tmp_path.glob(".*.logs/*.log")
                   if "quad1_agent" in p.name or p.name.startswith("container"))
-    assert re.search(r"refused \d+ unsigned command\(s\) on the uplink claiming to be from "
+    assert re.search(r"refused \d+ unsigned message\(s\) on the uplink claiming to be from "
                      "'formation1/ground_station'", log)
+    # the latest refusal of a line names its channel (the relayer named) and its claim
+    assert re.search(r"refused \d+ bad_signature message\(s\) on the relay from quad[23] "
+                     "claiming to be from '(quad3|formation1/ground_station)'", log)

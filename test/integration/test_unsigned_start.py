@@ -1,4 +1,4 @@
-"""A station or agent without a signing key refuses to start, unless told to run unsigned."""
+"""A station or agent without its keys refuses to start, unless told to run unsigned."""
 
 from __future__ import annotations
 
@@ -28,24 +28,27 @@ def test_an_agent_without_a_key_exits_2_and_says_why() -> None:
     node = _node("qf_agent.agent_node", "agent:=1")
     out, _ = node.communicate(timeout=START_TIMEOUT)
     assert node.returncode == 2, out
-    assert "quad1: no key file given, and commands are signed by default" in out
+    assert "quad1: no key_file given, and messages are signed by default" in out
     assert "signing:=false" in out
 
 
-def test_a_station_without_its_peers_key_exits_2_and_says_why(tmp_path: Path) -> None:
-    keys = write_run_keys(tmp_path / "keys", (1,))
+def test_a_station_without_its_peers_public_key_exits_2_and_says_why(tmp_path: Path) -> None:
+    keys = write_run_keys(tmp_path / "keys", ("formation1/ground_station",))
     mission = str(ROOT / "missions" / "test_two_formations.yaml")
     node = _node("qf_ground_station.ground_station_node", f"mission_file:={mission}",
-                 "peer_formation:=2", f"key_files:=['{keys[1]}']")
+                 "peer_formation:=2",
+                 f"key_file:={keys.private('formation1/ground_station')}",
+                 f"public_keys:={keys.public}")
     out, _ = node.communicate(timeout=START_TIMEOUT)
     assert node.returncode == 2, out
-    assert "formation1/ground_station (peer key): no key file given" in out
+    assert "public key file" in out and "formation2_ground_station.pub: cannot be read" in out
 
 
 def test_a_key_file_others_can_read_is_refused(tmp_path: Path) -> None:
-    keys = write_run_keys(tmp_path / "keys", (1,))
-    keys[1].chmod(0o644)
-    node = _node("qf_agent.agent_node", "agent:=1", f"key_file:={keys[1]}")
+    keys = write_run_keys(tmp_path / "keys", ("quad1", "formation1/ground_station"))
+    keys.private("quad1").chmod(0o644)
+    node = _node("qf_agent.agent_node", "agent:=1", f"key_file:={keys.private('quad1')}",
+                 f"public_keys:={keys.public}")
     out, _ = node.communicate(timeout=START_TIMEOUT)
     assert node.returncode == 2, out
     assert "expected mode 0600 (owner only) but found 0644" in out

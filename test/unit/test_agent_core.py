@@ -189,16 +189,20 @@ def test_status_names_the_nearest_watched_agent() -> None:
 
 
 def test_the_status_counts_refused_commands_per_reason() -> None:
-    from qf_common.signing import UNSIGNED, Claim, Signed, sign
+    from qf_common.signing import UNSIGNED, Claim, Keyring, Signed, Signer
 
-    key = bytes(range(32))
-    core = AgentCore(AgentSettings(), key)
+    station, signer = "formation1/ground_station", Signer(bytes(range(32)))
+    core = AgentCore(AgentSettings(), (Signer(bytes(32)), Keyring({station: signer.public_key})))
     fields = {"seq": 1}
-    claim = Claim("formation1/ground_station", 5, 1, 100.0)
-    assert core.gate.admit(Signed("K", fields, sign(key, "K", fields), claim), 100.0, "u") is None
-    core.gate.admit(Signed("K", fields, UNSIGNED, claim), 100.0, "u")
-    core.gate.admit(Signed("K", fields, sign(key, "K", fields), claim), 100.0, "u")
-    core.gate.admit(Signed("K", fields, bytes(32 * [1]), claim), 100.0, "u")
+    claim = Claim(station, 5, 1, 100.0)
+
+    def signed(signature: bytes) -> Signed:
+        return Signed(station, "K", fields, signature, claim)
+
+    assert core.gate.admit(signed(signer.sign("K", fields)), 100.0, "u") is None
+    core.gate.admit(signed(UNSIGNED), 100.0, "u")
+    core.gate.admit(signed(signer.sign("K", fields)), 100.0, "u")
+    core.gate.admit(signed(bytes(64 * [1])), 100.0, "u")
     report = core.report(100.0)
     assert (report.refused_unsigned, report.refused_bad_signature, report.refused_replayed,
             report.refused_out_of_window) == (1, 1, 1, 0)

@@ -5,11 +5,12 @@ from __future__ import annotations
 import pytest
 
 from qf_common.clock_offset import CLOCK_OFFSET_ENV, ClockOffsets, own_offset
-from qf_common.signing import KEY_BYTES, Claim, Gate, Signed, sign
+from qf_common.signing import KEY_BYTES, Claim, Gate, Keyring, Signed, Signer
 from qf_common.vocabulary import Refusal
 
 STATION = "formation1/ground_station"
-KEY = bytes(range(KEY_BYTES))
+SIGNER = Signer(bytes(range(KEY_BYTES)))
+KEYRING = Keyring({STATION: SIGNER.public_key})
 FIELDS = {"seq": 1}
 DELAY = 0.003  # [s] the fastest delivery
 PERIOD = 0.05  # [s] 20 Hz commands
@@ -61,13 +62,13 @@ def test_the_own_offset_comes_from_the_environment_and_is_checked() -> None:
 
 
 def _command(seq: int, stamp: float, station: str = STATION) -> Signed:
-    return Signed("K", FIELDS, sign(KEY, "K", FIELDS), Claim(station, 1, seq, stamp))
+    return Signed(station, "K", FIELDS, SIGNER.sign("K", FIELDS), Claim(station, 1, seq, stamp))
 
 
 @pytest.mark.parametrize("skew", [-2.0, 2.0])
 def test_the_gate_admits_fresh_commands_of_a_skewed_station_and_refuses_a_late_replay(
         skew: float) -> None:
-    gate = Gate(KEY, 2.0)
+    gate = Gate(KEYRING, 2.0)
     for seq in range(1, 41):  # 2 s of commands from a station whose clock is skewed
         stamp = 100.0 + seq * PERIOD
         assert gate.admit(_command(seq, stamp + skew), stamp + DELAY, "uplink") is None

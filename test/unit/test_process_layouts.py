@@ -81,33 +81,48 @@ def test_stations_back_each_other_up_in_pairs() -> None:
     assert standby_peers((1, 2, 3, 4, 5)) == {1: 2, 2: 1, 3: 4, 4: 3, 5: 0}
 
 
-def test_agents_get_their_formation_key_and_stations_their_own_and_the_peers() -> None:
-    keys = {1: Path("/run/keys/formation1.key"), 2: Path("/run/keys/formation2.key")}
+def test_each_node_gets_its_own_private_key_only_and_the_public_folder() -> None:
+    from qf_common.signing import RunKeys
+
+    keys = RunKeys(Path("/run/keys"))
     nodes = mission_nodes(MISSION, ROOT / "missions" / "paper_scenario.yaml", Path("/tmp/bag"),
                           keys=keys)
     for node in nodes:
         if node.kind == "agent":
-            assert node.parameters["key_file"] == str(keys[node.formation])
+            assert node.parameters["key_file"] == f"/run/keys/quad{node.agent}.key"
+            assert node.parameters["peer_formation"] == (2 if node.formation == 1 else 1)
         elif node.kind == "ground_station":
-            peer = 2 if node.formation == 1 else 1
-            assert node.parameters["key_files"] == [str(keys[node.formation]), str(keys[peer])]
+            assert node.parameters["key_file"] \
+                == f"/run/keys/formation{node.formation}_ground_station.key"
         else:  # the recorder and the plants never see a key
-            assert not {"key_file", "key_files"} & set(node.parameters)
+            assert not {"key_file", "public_keys"} & set(node.parameters)
+            continue
+        assert node.parameters["public_keys"] == "/run/keys/public"
+    # no station private key reaches a process of quadcopters (a quadcopter host)
+    for process in group_processes(nodes, "per-formation", 2):
+        files = {str(n.parameters.get("key_file", "")) for n in process.nodes}
+        if any(n.kind == "agent" for n in process.nodes):
+            assert not any("ground_station" in f for f in files), process.name
 
 
-def test_a_run_writes_one_owner_only_key_per_formation_beside_the_bag(tmp_path: Path) -> None:
+def test_a_run_writes_one_owner_only_key_pair_per_station_and_agent_beside_the_bag(
+        tmp_path: Path) -> None:
     from qf_bringup.run import Run
-    from qf_common.signing import read_key
+    from qf_common.signing import read_public_key, read_signer
 
     bag = tmp_path / "bags" / "20260101T000000Z_paper"
     run = Run(MISSION, ROOT / "missions" / "paper_scenario.yaml", bag, domain=7)
     assert run.key_dir.parent == bag.parent and not bag.exists()  # the recorder makes the bag
     assert oct(run.key_dir.stat().st_mode & 0o777) == "0o700"
-    files = sorted(run.key_dir.iterdir())
-    assert [f.name for f in files] == ["formation1.key", "formation2.key"]
-    assert all(len(read_key(f)) == 32 for f in files)
+    files = sorted(f.name for f in run.key_dir.iterdir() if f.is_file())
+    assert files == sorted(["formation1_ground_station.key", "formation2_ground_station.key",
+                            *(f"quad{i}.key" for i in range(1, 8))])
+    assert all(oct(f.stat().st_mode & 0o777) == "0o600"
+               for f in run.key_dir.iterdir() if f.is_file())
     agent = run.node("agent", 1, 1)
-    assert agent.parameters["key_file"] == str(run.key_dir / "formation1.key")
+    assert agent.parameters["key_file"] == str(run.key_dir / "quad1.key")
+    assert read_signer(agent.parameters["key_file"]).public_key \
+        == read_public_key(run.keys.public_key("quad1"))
 
 
 def test_auto_is_the_measured_default_of_each_clock_and_a_named_layout_is_kept() -> None:

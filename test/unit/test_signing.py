@@ -1,4 +1,5 @@
-"""The pure signing core: encoding, HMAC, keys, replay window (qf_common.signing)."""
+"""The pure signing core: encoding, Ed25519 keys and key files, replay window
+(qf_common.signing)."""
 
 from __future__ import annotations
 
@@ -9,29 +10,34 @@ import pytest
 
 from qf_common.signing import (
     KEY_BYTES,
+    SIGNATURE_BYTES,
     UNSIGNED,
     Claim,
     Gate,
     KeyFileError,
+    Keyring,
     ReplayWindow,
     Signed,
+    Signer,
+    agent_holder,
     canonical_bytes,
-    check_signature,
-    new_key,
     new_session,
-    read_key,
-    sign,
-    write_key,
+    node_keys,
+    read_public_key,
+    read_signer,
+    write_key_pair,
     write_run_keys,
 )
 from qf_common.vocabulary import Refusal
 
-KEY = bytes(range(KEY_BYTES))
+STATION = "formation1/ground_station"
+SIGNER = Signer(bytes(range(KEY_BYTES)))
+AGENT = Signer(bytes(range(1, KEY_BYTES + 1)))
+KEYRING = Keyring({STATION: SIGNER.public_key, "quad2": AGENT.public_key})
 FIELDS = {"header": {"stamp": {"sec": 100, "nanosec": 5}, "frame_id": "world"},
           "formation": 1, "station": "formation1/ground_station", "seq": 7, "phase": "track",
           "mission_time": 12.5, "position": {"x": 1.0, "y": -2.0, "z": 10.0}, "yaw": 0.25,
           "session": 2**63 + 5, "flag": True}
-STATION = "formation1/ground_station"
 WINDOW = 2.0
 
 
@@ -57,31 +63,49 @@ def _changed(tree: dict, path: tuple[str, ...]) -> dict:
     return out
 
 
-def test_a_signed_tree_verifies_with_its_key() -> None:
-    signature = sign(KEY, "VirtualLeaderCommand", FIELDS)
-    assert len(signature) == 32
-    assert check_signature(KEY, "VirtualLeaderCommand", FIELDS, signature) is None
+def test_a_signed_tree_verifies_with_the_signer_public_key() -> None:
+    signature = SIGNER.sign("VirtualLeaderCommand", FIELDS)
+    assert len(signature) == SIGNATURE_BYTES == 64
+    assert KEYRING.check(STATION, "VirtualLeaderCommand", FIELDS, signature) is None
+    assert KEYRING.holders == {STATION, "quad2"}
 
 
 @pytest.mark.parametrize("path", _leaves(FIELDS), ids=".".join)
 def test_changing_any_field_breaks_the_signature(path: tuple[str, ...]) -> None:
-    signature = sign(KEY, "VirtualLeaderCommand", FIELDS)
+    signature = SIGNER.sign("VirtualLeaderCommand", FIELDS)
     tampered = _changed(FIELDS, path)
-    assert check_signature(KEY, "VirtualLeaderCommand", tampered, signature) \
+    assert KEYRING.check(STATION, "VirtualLeaderCommand", tampered, signature) \
         == Refusal.BAD_SIGNATURE
 
 
-def test_a_wrong_key_or_another_message_type_does_not_verify() -> None:
-    signature = sign(KEY, "VirtualLeaderCommand", FIELDS)
-    other = bytes(reversed(KEY))
-    assert check_signature(other, "VirtualLeaderCommand", FIELDS, signature) \
+def test_a_wrong_key_another_holder_or_message_type_does_not_verify() -> None:
+    signature = SIGNER.sign("VirtualLeaderCommand", FIELDS)
+    wrong = Keyring({STATION: AGENT.public_key})
+    assert wrong.check(STATION, "VirtualLeaderCommand", FIELDS, signature) \
         == Refusal.BAD_SIGNATURE
-    assert check_signature(KEY, "GroundStationStatus", FIELDS, signature) \
+    assert KEYRING.check("quad2", "VirtualLeaderCommand", FIELDS, signature) \
         == Refusal.BAD_SIGNATURE
+    assert KEYRING.check(STATION, "GroundStationStatus", FIELDS, signature) \
+        == Refusal.BAD_SIGNATURE
+    assert KEYRING.check(STATION, "VirtualLeaderCommand", FIELDS, signature[:32]) \
+        == Refusal.BAD_SIGNATURE  # a signature of the HMAC's length
+
+
+def test_an_agent_key_cannot_sign_as_the_station() -> None:
+    signature = AGENT.sign("VirtualLeaderCommand", FIELDS)  # FIELDS name the station
+    assert KEYRING.check(STATION, "VirtualLeaderCommand", FIELDS, signature) \
+        == Refusal.BAD_SIGNATURE
+    assert KEYRING.check("quad2", "VirtualLeaderCommand", FIELDS, signature) is None
+
+
+def test_a_holder_the_keyring_does_not_know_is_refused() -> None:
+    signature = SIGNER.sign("VirtualLeaderCommand", FIELDS)
+    assert KEYRING.check("formation9/ground_station", "VirtualLeaderCommand", FIELDS,
+                         signature) == Refusal.BAD_SIGNATURE
 
 
 def test_an_all_zero_signature_counts_as_unsigned() -> None:
-    assert check_signature(KEY, "VirtualLeaderCommand", FIELDS, UNSIGNED) == Refusal.UNSIGNED
+    assert KEYRING.check(STATION, "VirtualLeaderCommand", FIELDS, UNSIGNED) == Refusal.UNSIGNED
 
 
 def test_encoding_tells_types_and_boundaries_apart() -> None:
@@ -91,29 +115,62 @@ def test_encoding_tells_types_and_boundaries_apart() -> None:
     assert canonical_bytes("K", {"a": [1, 2]}) != canonical_bytes("K", {"a": [[1], 2]})
 
 
-def test_key_files_round_trip_owner_only_and_refuse_wrong_modes(tmp_path: Path) -> None:
-    files = write_run_keys(tmp_path / "keys", (1, 2))
-    assert stat.S_IMODE((tmp_path / "keys").stat().st_mode) == 0o700
-    assert sorted(files) == [1, 2] and files[1].name == "formation1.key"
-    assert stat.S_IMODE(files[1].stat().st_mode) == 0o600
-    assert read_key(files[1]) != read_key(files[2])
-    files[2].chmod(0o644)
+def _mode(path: Path) -> int:
+    return stat.S_IMODE(path.stat().st_mode)
+
+
+def test_key_files_one_private_file_per_holder_owner_only(tmp_path: Path) -> None:
+    keys = write_run_keys(tmp_path / "keys", (STATION, agent_holder(2)))
+    assert _mode(keys.folder) == 0o700
+    private = keys.private(STATION)
+    assert private.name == "formation1_ground_station.key" and _mode(private) == 0o600
+    assert keys.private("quad2").name == "quad2.key" and _mode(keys.private("quad2")) == 0o600
+    assert sorted(p.name for p in keys.public.iterdir()) \
+        == ["formation1_ground_station.pub", "quad2.pub"]
+    assert _mode(keys.public_key("quad2")) == 0o644
+    assert sorted(p.name for p in keys.folder.iterdir() if p.is_file()) \
+        == ["formation1_ground_station.key", "quad2.key"]  # no private key outside them
+    signer = read_signer(private)
+    assert signer.public_key == read_public_key(keys.public_key(STATION))
+    assert signer.public_key != read_signer(keys.private("quad2")).public_key
+    with pytest.raises(FileExistsError):
+        write_key_pair(keys, "quad2")
+    with pytest.raises(FileExistsError):
+        write_run_keys(tmp_path / "keys", (STATION,))
+    write_key_pair(keys, "quad9")  # a quadcopter taken in during the run
+    assert _mode(keys.private("quad9")) == 0o600
+
+
+def test_key_files_too_open_missing_or_short_are_refused(tmp_path: Path) -> None:
+    keys = write_run_keys(tmp_path / "keys", (STATION,))
+    keys.private(STATION).chmod(0o640)
     with pytest.raises(KeyFileError, match="expected mode 0600"):
-        read_key(files[2])
+        read_signer(keys.private(STATION))
+    keys.public_key(STATION).chmod(0o666)  # anyone could put their own key there
+    with pytest.raises(KeyFileError, match="public key file .* expected mode 0644"):
+        read_public_key(keys.public_key(STATION))
     with pytest.raises(KeyFileError, match="cannot be read"):
-        read_key(tmp_path / "missing.key")
-    with pytest.raises(FileExistsError):
-        write_key(files[1], new_key())
-    with pytest.raises(FileExistsError):
-        write_run_keys(tmp_path / "keys", (1,))
-
-
-def test_a_short_key_file_is_refused(tmp_path: Path) -> None:
+        read_signer(tmp_path / "missing.key")
     path = tmp_path / "short.key"
     path.write_text("abcd\n")
     path.chmod(0o600)
     with pytest.raises(KeyFileError, match="expected 32 bytes"):
-        read_key(path)
+        read_signer(path)
+
+
+def test_a_node_reads_its_own_key_and_only_the_public_keys_it_trusts(tmp_path: Path) -> None:
+    keys = write_run_keys(tmp_path / "keys", (STATION, "quad1", "quad2", "quad3"))
+    loaded = node_keys(str(keys.private("quad1")), str(keys.public), (STATION, "quad2"),
+                       True, "quad1")
+    assert loaded is not None
+    signer, keyring = loaded
+    assert signer.public_key == read_public_key(keys.public_key("quad1"))
+    assert keyring.holders == {STATION, "quad2"}
+    assert node_keys("", "", (), False, "quad1") is None
+    with pytest.raises(KeyFileError, match="quad1: no public_keys given"):
+        node_keys(str(keys.private("quad1")), "", (), True, "quad1")
+    with pytest.raises(KeyFileError, match="quad7.pub: cannot be read"):
+        node_keys(str(keys.private("quad1")), str(keys.public), ("quad7",), True, "quad1")
 
 
 def test_sessions_are_random_and_never_zero() -> None:
@@ -161,18 +218,18 @@ def test_stations_have_their_own_sessions() -> None:
 
 
 def _message(signature: bytes, claim: Claim) -> Signed:
-    return Signed("K", FIELDS, signature, claim)
+    return Signed(claim.station, "K", FIELDS, signature, claim)
 
 
 def test_the_gate_counts_each_reason_and_keeps_channels_apart() -> None:
-    gate = Gate(KEY, WINDOW)
-    signature = sign(KEY, "K", FIELDS)
+    gate = Gate(KEYRING, WINDOW)
+    signature = SIGNER.sign("K", FIELDS)
     claim = Claim(STATION, 1, 7, 100.0)
     assert gate.admit(_message(signature, claim), 100.0, "uplink") is None
     assert gate.admit(_message(signature, claim), 100.0, 2) is None  # the same, relayed
     assert gate.admit(_message(signature, claim), 100.0, "uplink") == Refusal.REPLAYED
     assert gate.admit(_message(UNSIGNED, claim), 100.0, "uplink") == Refusal.UNSIGNED
-    assert gate.admit(_message(bytes(31) + b"\x01", claim), 100, 2) == Refusal.BAD_SIGNATURE
+    assert gate.admit(_message(bytes(63) + b"\x01", claim), 100, 2) == Refusal.BAD_SIGNATURE
     late = Claim(STATION, 1, 8, 90.0)
     assert gate.admit(_message(signature, late), 100.0, 2) == Refusal.OUT_OF_WINDOW
     assert gate.counts == {Refusal.UNSIGNED: 1, Refusal.BAD_SIGNATURE: 1,
@@ -181,7 +238,7 @@ def test_the_gate_counts_each_reason_and_keeps_channels_apart() -> None:
 
 
 def test_the_gate_logs_each_reason_at_most_once_a_second() -> None:
-    gate = Gate(KEY, WINDOW)
+    gate = Gate(KEYRING, WINDOW)
     claim = Claim(STATION, 1, 7, 100.0)
     for _ in range(3):
         gate.admit(_message(UNSIGNED, claim), 100.0, "uplink")
@@ -199,7 +256,7 @@ def test_a_gate_without_key_lets_everything_through() -> None:
 
 
 def test_refusals_after_a_line_are_reported_a_period_later_with_the_claimed_station() -> None:
-    gate = Gate(KEY, WINDOW)
+    gate = Gate(KEYRING, WINDOW)
     claim = Claim(STATION, 1, 7, 100.0)
     gate.admit(_message(UNSIGNED, claim), 100.0, "uplink")
     assert gate.due(100.0) == [(Refusal.UNSIGNED, 1, STATION, "uplink")]

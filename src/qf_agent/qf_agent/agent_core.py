@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from qf_common.geofence import fence_from_parameters
-from qf_common.signing import Gate
+from qf_common.signing import Gate, Keyring, Signer
 from qf_common.state_machine import Change
 from qf_common.vocabulary import AgentMode, CommandSource, Refusal, Scheme
 from qf_model import (
@@ -165,15 +165,19 @@ class AgentCore:
     """Source selection, guidance and control of one quadcopter, fed by the node.
 
     :param settings: the agent's parameters.
-    :param key: the formation key commands must be signed with (:attr:`gate`); None:
-        signing is off.
+    :param keys: the agent's own private key, which signs its relays (:attr:`signer`),
+        and the public keys commands and relays must be signed with (:attr:`gate`,
+        :attr:`AgentSettings.trusted`); None: signing is off.
     :raises ValueError: on a refused design or configuration (the reason is in the
         message: rank tests, Q/R, Hurwitz, timeouts, offset).
     """
 
-    def __init__(self, settings: AgentSettings, key: bytes | None = None) -> None:
+    def __init__(self, settings: AgentSettings,
+                 keys: tuple[Signer, Keyring] | None = None) -> None:
         s = settings
-        self.gate = Gate(key, s.signature_window)  # the node admits every command through it
+        self.signer: Signer | None = None if keys is None else keys[0]  # signs the relays
+        keyring = None if keys is None else keys[1]
+        self.gate = Gate(keyring, s.signature_window)  # the node admits every command through it
         self.agent, self.formation, self.scheme = s.agent, s.formation, s.scheme
         self.selector = SourceSelector(SourceSelectionConfig(
             uplink_timeout=s.uplink_timeout, relay_timeout=s.relay_timeout,
@@ -235,7 +239,7 @@ class AgentCore:
             lines.append(f"quad{self.agent}: odometry lost: none for "
                          f"{self._odometry_timeout:g} s (plant dead or link down); no control, "
                          "no relays" if lost else f"quad{self.agent}: odometry back")
-        return lines + [f"quad{self.agent}: refused {count} {refusal} command(s) on the "
+        return lines + [f"quad{self.agent}: refused {count} {refusal} message(s) on the "
                 f"{'uplink' if channel == UPLINK else f'relay from quad{channel}'} "
                 f"claiming to be from {station!r}"
                 for refusal, count, station, channel in self.gate.due(now)]

@@ -21,7 +21,7 @@ from qf_common.names import quad_topic
 from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
 from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
-from qf_common.signing import node_key
+from qf_common.signing import Sealed, node_keys
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
 from . import conversions as cv
@@ -40,9 +40,8 @@ class AgentNode(HostClockNode):
         s = self.settings = declare_settings(self, AgentSettings)
         self._cut_relays: frozenset[int] = frozenset()
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        key = node_key(s.key_file, s.signing, f"quad{s.agent}")  # no key: refuse to start
-        self.core = AgentCore(s, key)  # refuses a bad design with the reason
-
+        keys = node_keys(s.key_file, s.public_keys, s.trusted, s.signing, f"quad{s.agent}")
+        self.core = AgentCore(s, keys)  # refuses a bad design with the reason
         f, i = s.formation, s.agent
         self._control_pub = self.create_publisher(ControlInput, quad_topic(f, i, "control"),
                                                   CONTROL_QOS)  # CDR bytes of self._control
@@ -72,7 +71,7 @@ class AgentNode(HostClockNode):
         self.get_logger().info(f"quad{i}: {s.scheme}, offset {list(s.formation_offset)} m, "
                                f"relays from {sorted(s.neighbours) or 'nobody'}, "
                                f"design: {self.core.design_summary}")
-        if key is None:
+        if keys is None:
             self.get_logger().warning(f"quad{i}: signing:=false: accepting UNSIGNED commands")
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
@@ -103,9 +102,10 @@ class AgentNode(HostClockNode):
         self.core.on_odometry(state, self._now())
         self._odometry_ns = stamp_ns
 
-    def _admitted(self, msg: VirtualLeaderCommand, now: float, channel: object) -> bool:
-        """Whether the signature gate lets ``msg`` through; a refusal is counted and logged."""
-        if self.core.gate.admit(cv.signed_command(msg), now, channel) is None:
+    def _admitted(self, msg: VirtualLeaderCommand, now: float, channel: object,
+                  relay: Sealed | None = None) -> bool:
+        """Whether the gate lets ``msg`` (and its relay) through; refusals: counted, logged."""
+        if self.core.gate.admit(cv.signed_command(msg), now, channel, relay) is None:
             return True
         self._log_refusals(now)
         return False
@@ -128,14 +128,14 @@ class AgentNode(HostClockNode):
             return
         position = self.core.on_uplink(command, now)
         if position is not None:
-            self._relay_pub.publish(cv.relay_message(msg, self.settings.agent, position,
-                                                     self.get_clock().now().to_msg()))
+            self._relay_pub.publish(cv.relay_message(
+                msg, self.core.agent, position, self.get_clock().now().to_msg(), self.core.signer))
 
     def _on_relay(self, msg: CommandRelay, now: float) -> None:
         if msg.relayed_by in self._cut_relays:
             return  # the link drops it: it never reaches source selection
-        if not self._admitted(msg.command, now, int(msg.relayed_by)):
-            return  # the station's own signature: a relayer cannot alter the command
+        if not self._admitted(msg.command, now, int(msg.relayed_by), cv.sealed_relay(msg)):
+            return  # the relayer's and the station's signatures: neither can be altered
         try:
             command = self.core.local(cv.command_from_message(msg.command, self.settings.agent))
         except ValueError as error:

@@ -13,7 +13,17 @@ from numpy.typing import NDArray
 from qf_common.cdr import ControlEncoder, decode_odometry_motion
 from qf_common.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
 from qf_common.names import WORLD_FRAME, body_frame
-from qf_common.signing import Claim, Signed, signed
+from qf_common.signing import (
+    RELAYER_SIGNATURE_FIELD,
+    Claim,
+    Sealed,
+    Signed,
+    Signer,
+    agent_holder,
+    sealed,
+    sign_message,
+    signed,
+)
 from qf_common.stamps import seconds
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
 
@@ -96,16 +106,23 @@ def signed_command(msg: VirtualLeaderCommand) -> Signed:
 
 
 def relay_message(
-    command: VirtualLeaderCommand, agent: int, position: FloatArray, stamp: Time
+    command: VirtualLeaderCommand, agent: int, position: FloatArray, stamp: Time,
+    signer: Signer | None
 ) -> CommandRelay:
-    """A CommandRelay carrying ``command`` exactly as it was received."""
+    """A CommandRelay carrying ``command`` exactly as it was received, signed by the
+    relaying agent's own key (``relayer_signature``; None: unsigned)."""
     msg = CommandRelay()
     msg.header.stamp = stamp
     msg.header.frame_id = WORLD_FRAME
     msg.relayed_by = agent
     msg.relayer_position = point(position)
     msg.command = command
-    return msg
+    return sign_message(msg, signer, RELAYER_SIGNATURE_FIELD)  # type: ignore[no-any-return]
+
+
+def sealed_relay(msg: CommandRelay) -> Sealed:
+    """What the signature gate checks of a relay's own fields: signed by ``relayed_by``."""
+    return sealed(msg, agent_holder(int(msg.relayed_by)), RELAYER_SIGNATURE_FIELD)
 
 
 def control_message(control: FloatArray, stamp: Time, agent: int) -> ControlInput:

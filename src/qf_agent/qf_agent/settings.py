@@ -10,7 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from qf_common.names import station_name
 from qf_common.parameters import setting
+from qf_common.signing import agent_holder
 
 from .control.lqr_pi import (
     DEFAULT_Q_INTEGRAL,
@@ -121,11 +123,17 @@ class AgentSettings:
         range=(0.0, 100.0))
 
     key_file: str = setting(
-        "", "file of the formation's signing key (docs/security.md); commands on the "
-        "uplink and in relays must be signed with it")
+        "", "file of the agent's own Ed25519 private key (docs/security.md): it signs "
+        "the agent's relays")
+    public_keys: str = setting(
+        "", "folder of the run's public keys (docs/security.md): commands must be signed "
+        "by the own station or its peer, relays by the relay neighbour named")
+    peer_formation: int = setting(
+        0, "formation of the hot-standby peer station, whose commands are accepted while "
+        "it covers this formation (0: none)", range=(0, 1000))
     signing: bool = setting(
-        True, "check command signatures; false: accept unsigned commands (a warning "
-        "at start-up says so)")
+        True, "check command and relay signatures and sign relays; false: accept "
+        "unsigned messages and relay unsigned (a warning at start-up says so)")
     signature_window: float = setting(
         2.0, "a command stamped further than this from the agent's clock is refused [s]",
         range=(0.05, 60.0))
@@ -134,6 +142,13 @@ class AgentSettings:
     def neighbours(self) -> frozenset[int]:
         """Agents whose relays are accepted (``relay_neighbours`` without the 0s)."""
         return frozenset(n for n in self.relay_neighbours if n > 0)
+
+    @property
+    def trusted(self) -> tuple[str, ...]:
+        """Whose signatures are accepted: the own station, the peer station, the relay
+        neighbours (:func:`qf_common.signing.agent_holder`)."""
+        stations = [station_name(f) for f in (self.formation, self.peer_formation) if f]
+        return (*stations, *(agent_holder(n) for n in sorted(self.neighbours)))
 
     @property
     def watched(self) -> tuple[str, ...]:

@@ -24,7 +24,8 @@ from pathlib import Path
 
 from qf_bag.recorder_node import RecorderSettings
 from qf_common.geofence import NO_FENCE_PARAMETERS
-from qf_common.names import formation_namespace, quad_namespace, quad_topic
+from qf_common.names import formation_namespace, quad_namespace, quad_topic, station_name
+from qf_common.signing import RunKeys, agent_holder
 from qf_ground_station.planner import Mission
 
 from .netns import enter
@@ -211,20 +212,25 @@ def standby_peers(formations: tuple[int, ...]) -> dict[int, int]:
     return peers
 
 
+def key_holders(mission: Mission) -> list[str]:
+    """Who gets a key pair of the run (:func:`qf_common.signing.write_run_keys`): every
+    ground station and every agent."""
+    return [*(station_name(f) for f in mission.formation_ids),
+            *(agent_holder(a.id) for f in mission.formations for a in f.agents)]
+
+
 def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
                   use_sim_time: bool = False, lockstep: bool = False,
-                  keys: Mapping[int, Path] | None = None) -> list[NodeSpec]:
+                  keys: RunKeys | None = None) -> list[NodeSpec]:
     """Recorder, then per formation its ground station, plants and agents.
 
     :param lockstep: every node on sim time, the stations, plants and agents
         taking part in the lockstep barrier (:mod:`qf_common.lockstep`).
-    :param keys: formation -> its signing key file (:func:`qf_common.signing.write_run_keys`):
-        the agents of a formation get its key, a station its own and its peer's. Without
-        keys the stations and agents are given none and refuse to start.
+    :param keys: the run's keys (:func:`qf_common.signing.write_run_keys`, for
+        :func:`key_holders`): each station and agent is given the file of its own
+        private key, none of another's, and the public folder. Without keys they are
+        given none and refuse to start.
     """
-    def key_files(*formations: int) -> dict[str, object]:
-        return _key_files(keys, *formations)
-
     nodes = [NodeSpec("/recorder", "qf_bag.recorder_node", "/", "recorder",
                       {"use_sim_time": use_sim_time or lockstep, "bag_path": str(bag_path)},
                       "recorder")]
@@ -238,7 +244,8 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
         nodes.append(NodeSpec(
             f"{ns}/ground_station", "qf_ground_station.ground_station_node", ns, "ground_station",
             {**common, "mission_file": str(mission_file.resolve()), "formation": plan.id,
-             "peer_formation": peer, **key_files(plan.id, peer)}, "ground_station", plan.id))
+             "peer_formation": peer, **_key_files(keys, station_name(plan.id))},
+            "ground_station", plan.id))
         for agent in plan.agents:
             nodes += quad_nodes(mission, plan.id, agent.id, agent.offset,
                                 agent.initial_position, plan.relay_sources(agent.id),
@@ -246,17 +253,17 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
     return nodes
 
 
-def _key_files(keys: Mapping[int, Path] | None, *formations: int) -> dict[str, object]:
+def _key_files(keys: RunKeys | None, holder: str) -> dict[str, object]:
+    """The key parameters of ``holder``'s node: its own private key, the public folder."""
     if keys is None:
         return {}
-    files = [str(keys[f]) for f in formations if f]
-    return {"key_files": files} if len(formations) > 1 else {"key_file": files[0]}
+    return {"key_file": str(keys.private(holder)), "public_keys": str(keys.public)}
 
 
 def quad_nodes(mission: Mission, formation: int, agent: int, offset: Sequence[float],
                initial_position: Sequence[float], relay_neighbours: Sequence[int],
                members: Sequence[int], common: Mapping[str, object],
-               keys: Mapping[int, Path] | None) -> list[NodeSpec]:
+               keys: RunKeys | None) -> list[NodeSpec]:
     """The plant and the agent of one quadcopter of ``formation``.
 
     :param offset: its formation offset Δ [m; world].
@@ -266,6 +273,8 @@ def quad_nodes(mission: Mission, formation: int, agent: int, offset: Sequence[fl
         for the separation guard; the other formation is kept apart in height by the
         stations).
     :param common: ``use_sim_time`` and ``lockstep``, as for every node of the run.
+    :param keys: the run's keys; the agent is given its own private key (and trusts
+        its station, the station's hot-standby peer and its relay neighbours).
     """
     plan = mission.formation(formation)
     fence = (NO_FENCE_PARAMETERS if mission.geofence is None
@@ -286,7 +295,8 @@ def quad_nodes(mission: Mission, formation: int, agent: int, offset: Sequence[fl
                   "watch_namespaces": [quad_namespace(formation, a) for a in members
                                        if a != agent],
                   "min_separation": mission.min_separation, **fence,
-                  **_key_files(keys, formation)},
+                  "peer_formation": standby_peers(mission.formation_ids)[formation],
+                  **_key_files(keys, agent_holder(agent))},
                  "agent", formation, agent)]
 
 

@@ -23,7 +23,7 @@ from qf_bag.errors import DISK_FULL_EXIT
 from qf_bag.recorder_node import RecorderSettings
 from qf_common.bootstrap import ignore_stop_signals
 from qf_common.lockstep import RECORDER_NODE, STEP_NS
-from qf_common.signing import write_run_keys
+from qf_common.signing import agent_holder, write_key_pair, write_run_keys
 from qf_common.stamps import seconds
 from qf_common.vocabulary import AgentMode
 from qf_ground_station.planner import Mission, parse_live_fault, relay_neighbours
@@ -111,10 +111,10 @@ class Run:
             # the step before its agent's control). In lockstep a slow publish only
             # slows the run down, it changes nothing.
             self.env["RMW_FASTRTPS_PUBLICATION_MODE"] = "SYNCHRONOUS"
-        # one key per formation, owner-only, next to the bag and never in it
+        # one key pair per station and agent, owner-only, next to the bag and never in it
         self.key_dir = bag.parent / f".{bag.name}.keys"
         bag.parent.mkdir(parents=True, exist_ok=True)
-        keys = self.keys = write_run_keys(self.key_dir, mission.formation_ids)
+        keys = self.keys = write_run_keys(self.key_dir, proc.key_holders(mission))
         self.common: dict[str, object] = {"use_sim_time": clock == "lockstep"}
         if clock == "lockstep":
             self.common["lockstep"] = True
@@ -198,6 +198,8 @@ class Run:
         ids = [*plan.agent_ids, agent]
         graph = relay_neighbours([*(a.offset for a in plan.agents), offset], ids, delta)
         members = [a for f, a in self.quads if f == formation] + [agent]
+        if not self.keys.private(agent_holder(agent)).exists():  # taken in again: its own pair
+            write_key_pair(self.keys, agent_holder(agent))
         nodes = proc.quad_nodes(self.mission, formation, agent, offset, start,
                                 graph.get(agent, []), members, self.common, self.keys)
         process = proc.NodeProcess(f"container_formation{formation}_quad{agent}", nodes)

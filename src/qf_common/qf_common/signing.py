@@ -1,22 +1,32 @@
-"""Authenticated commands and heartbeats: keys, canonical encoding, HMAC, replay window.
+"""Authenticated commands, heartbeats and relays: Ed25519 keys, canonical encoding, replay window.
 
 DDS security (SROS2) is not available with the Fast DDS of the PyPI wheels, so
 qf signs at the application level, as MAVLink 2 message signing does
 (docs/security.md has the threat model):
 
 Keys
-    One secret key per formation and run, :data:`KEY_BYTES` random bytes, written
-    by the run's set-up as hexadecimal into a file of mode 0600 in a folder of
-    mode 0700 (:func:`write_run_keys`). The agents of formation F hold key F; the
-    station of formation F holds key F and its hot-standby peer's key.
+    One Ed25519 key pair per *holder* and run: each ground station
+    (``formation{F}/ground_station``) and each agent (``quad{i}``). The run's set-up
+    (:func:`write_run_keys`) writes every private key, 32 bytes of seed as
+    hexadecimal, into a file of its own of mode 0600 in a folder of mode 0700, and
+    every public key into the folder's ``public/`` (:class:`RunKeys`). A node is
+    given the path of its own private key and the public folder, and reads from it
+    only the public keys of those it trusts (:func:`node_keys`): an agent its
+    station's, its hot-standby peer station's and its relay neighbours'; a station
+    its peer's. Nobody holds a private key but its owner, so a captured agent signs
+    as itself only.
 Signature
-    ``HMAC-SHA256(key, encoding)`` where the encoding (:func:`canonical_bytes`) is
-    a domain tag (:data:`DOMAIN`, the message type's name) followed by every field
-    of the message but ``signature`` itself, in the order of the ``.msg``, each as
-    its name and a typed, length-prefixed value. The fields are read from the
-    message type (:func:`message_tree`, rosidl's ``get_fields_and_field_types``),
-    so a field added to the ``.msg`` later is signed without anyone remembering to.
-    A signature of all zero bytes means *unsigned*.
+    Ed25519 (RFC 8032, libsodium through PyNaCl) over the encoding
+    :func:`canonical_bytes`: a domain tag (:data:`DOMAIN`), the message type's name,
+    then every field of the message but the signature being made, in the order of
+    the ``.msg``, each as its name and a typed, length-prefixed value. The fields are
+    read from the message type (:func:`message_tree`, rosidl's
+    ``get_fields_and_field_types``), so a field added to the ``.msg`` later is signed
+    without anyone remembering to. A signature of all zero bytes means *unsigned*.
+    A relay carries the station's command verbatim, its station signature
+    included, and the relayer's own signature (``relayer_signature``) over every
+    other field of the relay: ``relayed_by`` and ``relayer_position`` are the
+    relayer's word, bound to the command it passes on.
 Replay window
     :class:`ReplayWindow`, one per channel (an agent's uplink, each relayer, a
     station's peer): a message is refused when its stamp, mapped to the
@@ -28,13 +38,13 @@ Replay window
     random one) is accepted when it is stamped after the newest accepted message of
     that station, so a ``seq`` counted before the restart cannot lock it out.
 
-This module does not import rclpy. Times are seconds on the receiver's clock.
+The signature algorithm was chosen by its measured cost
+(``python -m qf_bringup.bench.signing``, docs/performance.md). This module does not
+import rclpy. Times are seconds on the receiver's clock.
 """
 
 from __future__ import annotations
 
-import hashlib
-import hmac
 import math
 import os
 import secrets
@@ -44,46 +54,59 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, TypeAlias
 
+from nacl.exceptions import BadSignatureError
+from nacl.signing import SigningKey, VerifyKey
+
 from .clock_offset import ClockOffsets
 from .vocabulary import Refusal
 
 __all__ = [
     "DOMAIN",
     "KEY_BYTES",
+    "PUBLIC_FOLDER",
+    "RELAYER_SIGNATURE_FIELD",
     "SIGNATURE_BYTES",
     "SIGNATURE_FIELD",
     "Claim",
     "Gate",
     "KeyFileError",
+    "Keyring",
     "ReplayWindow",
+    "RunKeys",
+    "Sealed",
     "Signed",
+    "Signer",
     "Tree",
     "UNSIGNED",
+    "agent_holder",
     "canonical_bytes",
-    "check_signature",
-    "key_file_name",
     "message_tree",
-    "new_key",
     "new_session",
-    "node_key",
-    "read_key",
-    "sign",
+    "node_keys",
+    "read_public_key",
+    "read_signer",
+    "sealed",
     "sign_message",
     "signed",
-    "write_key",
+    "write_key_pair",
     "write_run_keys",
 ]
 
 KEY_BYTES: Final = 32
-"""Length of a formation key [bytes] (the HMAC-SHA256 block is 64, the digest 32)."""
-SIGNATURE_BYTES: Final = 32
-"""Length of a signature [bytes]: an HMAC-SHA256 digest."""
+"""Length of an Ed25519 private key's seed and of a public key [bytes]."""
+SIGNATURE_BYTES: Final = 64
+"""Length of an Ed25519 signature [bytes]."""
 SIGNATURE_FIELD: Final = "signature"
-"""The one field a signed message leaves out of its encoding."""
-DOMAIN: Final = b"qf-signing-v1\x00"
-"""First bytes of every encoding: a signature of another scheme or version never verifies."""
+"""The field of a station's signature (commands, heartbeats)."""
+RELAYER_SIGNATURE_FIELD: Final = "relayer_signature"
+"""The field of a relayer's signature (CommandRelay)."""
+DOMAIN: Final = b"qf-signing-v2\x00"
+"""First bytes of every encoding: a signature of another scheme or version never verifies
+(v1 was the HMAC of one formation key)."""
 UNSIGNED: Final = bytes(SIGNATURE_BYTES)
 """The signature of an unsigned message: all zero."""
+PUBLIC_FOLDER: Final = "public"
+"""Sub-folder of a run's key folder with every holder's public key."""
 LOG_PERIOD: Final = 1.0
 """[s] at most one log line per refusal reason and period (:meth:`Gate.should_log`)."""
 
@@ -164,32 +187,74 @@ def canonical_bytes(kind: str, fields: Mapping[str, Tree]) -> bytes:
     return b"".join(out)
 
 
-def sign(key: bytes, kind: str, fields: Mapping[str, Tree]) -> bytes:
-    """HMAC-SHA256 of :func:`canonical_bytes` with ``key`` (:data:`SIGNATURE_BYTES`)."""
-    return hmac.new(key, canonical_bytes(kind, fields), hashlib.sha256).digest()
+class Signer:
+    """The private key of one holder: signs what it sends.
 
-
-def check_signature(key: bytes, kind: str, fields: Mapping[str, Tree],
-                    signature: bytes) -> Refusal | None:
-    """None when ``signature`` is the one of ``fields`` under ``key``, else why not.
-
-    :return: :attr:`Refusal.UNSIGNED` for an all-zero signature,
-        :attr:`Refusal.BAD_SIGNATURE` for any other mismatch (compared in constant time).
+    :param seed: the Ed25519 private key's seed, :data:`KEY_BYTES` bytes.
+    :raises KeyFileError: when ``seed`` is not :data:`KEY_BYTES` bytes.
     """
-    signature = bytes(signature)
-    if signature == UNSIGNED:
-        return Refusal.UNSIGNED
-    if not hmac.compare_digest(signature, sign(key, kind, fields)):
-        return Refusal.BAD_SIGNATURE
-    return None
+
+    def __init__(self, seed: bytes) -> None:
+        if len(seed) != KEY_BYTES:
+            raise KeyFileError(f"private key: expected {KEY_BYTES} bytes but found {len(seed)}")
+        self._key = SigningKey(seed)
+        self.public_key = bytes(self._key.verify_key)
+        """The matching public key, :data:`KEY_BYTES` bytes."""
+
+    @classmethod
+    def generate(cls) -> Signer:
+        """A fresh random key (seed from :mod:`secrets`)."""
+        return cls(secrets.token_bytes(KEY_BYTES))
+
+    def sign(self, kind: str, fields: Mapping[str, Tree]) -> bytes:
+        """The Ed25519 signature of :func:`canonical_bytes` (:data:`SIGNATURE_BYTES`)."""
+        return self._key.sign(canonical_bytes(kind, fields)).signature
+
+
+class Keyring:
+    """The public keys a receiver trusts, by holder name; checks signatures with them.
+
+    :param keys: holder (``formation1/ground_station``, ``quad3``) -> public key.
+    :raises KeyFileError: naming the holder whose key is not :data:`KEY_BYTES` bytes.
+    """
+
+    def __init__(self, keys: Mapping[str, bytes]) -> None:
+        self._keys: dict[str, VerifyKey] = {}
+        for holder, key in keys.items():
+            if len(key) != KEY_BYTES:
+                raise KeyFileError(f"public key of {holder}: expected {KEY_BYTES} bytes but "
+                                   f"found {len(key)}")
+            self._keys[holder] = VerifyKey(key)
+
+    @property
+    def holders(self) -> frozenset[str]:
+        """Whose signatures this keyring can check."""
+        return frozenset(self._keys)
+
+    def check(self, signer: str, kind: str, fields: Mapping[str, Tree],
+              signature: bytes) -> Refusal | None:
+        """None when ``signature`` is ``signer``'s over ``fields``, else why not.
+
+        :param signer: who must have signed: the station the message claims, or
+            ``quad{n}`` for a relay by n.
+        :return: :attr:`Refusal.UNSIGNED` for an all-zero signature,
+            :attr:`Refusal.BAD_SIGNATURE` when it does not verify with ``signer``'s
+            public key, or the keyring has none for ``signer`` (who is then not trusted).
+        """
+        signature = bytes(signature)
+        if signature == UNSIGNED:
+            return Refusal.UNSIGNED
+        key = self._keys.get(signer)
+        if key is None or len(signature) != SIGNATURE_BYTES:
+            return Refusal.BAD_SIGNATURE
+        try:
+            key.verify(canonical_bytes(kind, fields), signature)
+        except BadSignatureError:
+            return Refusal.BAD_SIGNATURE
+        return None
 
 
 # -- keys and sessions -------------------------------------------------------------------
-
-
-def new_key() -> bytes:
-    """A fresh random formation key (:data:`KEY_BYTES` bytes from :mod:`secrets`)."""
-    return secrets.token_bytes(KEY_BYTES)
 
 
 def new_session() -> int:
@@ -197,60 +262,111 @@ def new_session() -> int:
     return secrets.randbits(64) or 1
 
 
-def key_file_name(formation: int) -> str:
-    """``formation{F}.key``."""
-    return f"formation{formation}.key"
+def agent_holder(agent: int) -> str:
+    """The holder name of quadcopter ``agent``'s key pair: ``quad{i}``."""
+    return f"quad{agent}"
 
 
-def write_key(path: Path, key: bytes) -> None:
-    """Write ``key`` as hexadecimal into a new file of mode 0600.
+def _stem(holder: str) -> str:
+    # a station's holder name is its node name, formation1/ground_station
+    return holder.replace("/", "_")
 
-    :raises FileExistsError: when ``path`` exists (a key is never overwritten).
-    """
-    if len(key) != KEY_BYTES:
-        raise KeyFileError(f"key: expected {KEY_BYTES} bytes but found {len(key)}")
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+
+def _write_hex(path: Path, data: bytes, mode: int) -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, mode)
     with os.fdopen(fd, "w", encoding="ascii") as out:
-        out.write(key.hex() + "\n")
+        out.write(data.hex() + "\n")
 
 
-def write_run_keys(folder: Path, formations: Iterable[int]) -> dict[int, Path]:
-    """Create ``folder`` (mode 0700) with a new key per formation; return formation -> file.
+@dataclass(frozen=True)
+class RunKeys:
+    """Where a run's keys are: ``folder/<holder>.key`` (private, 0600) and
+    ``folder/public/<holder>.pub``; ``/`` of a holder's name is written ``_``.
 
+    :param folder: the run's key folder (mode 0700).
+    """
+
+    folder: Path
+
+    def private(self, holder: str) -> Path:
+        """The private key file of ``holder``: only that holder's node is given it."""
+        return self.folder / f"{_stem(holder)}.key"
+
+    @property
+    def public(self) -> Path:
+        """The folder of every holder's public key, given to every node."""
+        return self.folder / PUBLIC_FOLDER
+
+    def public_key(self, holder: str) -> Path:
+        """The public key file of ``holder``."""
+        return self.public / f"{_stem(holder)}.pub"
+
+
+def write_key_pair(keys: RunKeys, holder: str) -> Path:
+    """A new key pair for ``holder`` into ``keys``; return the private key's file.
+
+    Also for a quadcopter taken into a running mission (``qf_fleet.py add-quad``).
+
+    :raises FileExistsError: when ``holder`` has a key already (a key is never overwritten).
+    """
+    seed = secrets.token_bytes(KEY_BYTES)
+    private = keys.private(holder)
+    _write_hex(private, seed, 0o600)
+    _write_hex(keys.public_key(holder), Signer(seed).public_key, 0o644)
+    return private
+
+
+def write_run_keys(folder: Path, holders: Iterable[str]) -> RunKeys:
+    """Create ``folder`` (mode 0700) with a new key pair per holder.
+
+    :param holders: station node names and ``quad{i}`` (:func:`agent_holder`).
     :raises FileExistsError: when ``folder`` exists already (keys belong to one run).
     """
     folder.mkdir(mode=0o700, parents=False, exist_ok=False)
     folder.chmod(0o700)  # mkdir's mode is masked by the umask
-    files = {}
-    for formation in formations:
-        files[formation] = folder / key_file_name(formation)
-        write_key(files[formation], new_key())
-    return files
+    keys = RunKeys(folder)
+    keys.public.mkdir(mode=0o755)
+    keys.public.chmod(0o755)
+    for holder in holders:
+        write_key_pair(keys, holder)
+    return keys
 
 
-def read_key(path: str | Path) -> bytes:
-    """The key in a file written by :func:`write_key`.
-
-    :raises KeyFileError: naming the file when it is missing or unreadable, readable by
-        group or others, or not :data:`KEY_BYTES` bytes of hexadecimal.
-    """
-    path = Path(path)
+def _read_hex(path: Path, what: str, forbidden: int, allowed: str) -> bytes:
     try:
         mode = path.stat().st_mode
         text = path.read_text(encoding="ascii").strip()
     except (OSError, UnicodeDecodeError) as error:
-        raise KeyFileError(f"key file {path}: cannot be read ({error})") from None
-    if mode & 0o077:
-        raise KeyFileError(f"key file {path}: expected mode 0600 (owner only) but found "
-                        f"{mode & 0o777:04o}")
+        raise KeyFileError(f"{what} {path}: cannot be read ({error})") from None
+    if mode & forbidden:
+        raise KeyFileError(f"{what} {path}: expected mode {allowed} but found "
+                           f"{mode & 0o777:04o}")
     try:
-        key = bytes.fromhex(text)
+        data = bytes.fromhex(text)
     except ValueError:
         raise KeyFileError(
-            f"key file {path}: expected {2 * KEY_BYTES} hexadecimal digits") from None
-    if len(key) != KEY_BYTES:
-        raise KeyFileError(f"key file {path}: expected {KEY_BYTES} bytes but found {len(key)}")
-    return key
+            f"{what} {path}: expected {2 * KEY_BYTES} hexadecimal digits") from None
+    if len(data) != KEY_BYTES:
+        raise KeyFileError(f"{what} {path}: expected {KEY_BYTES} bytes but found {len(data)}")
+    return data
+
+
+def read_signer(path: str | Path) -> Signer:
+    """The private key in a file written by :func:`write_key_pair`.
+
+    :raises KeyFileError: naming the file when it is missing or unreadable, readable or
+        writable by group or others, or not :data:`KEY_BYTES` bytes of hexadecimal.
+    """
+    return Signer(_read_hex(Path(path), "private key file", 0o077, "0600 (owner only)"))
+
+
+def read_public_key(path: str | Path) -> bytes:
+    """The public key in a file written by :func:`write_key_pair`.
+
+    :raises KeyFileError: naming the file when it is missing or unreadable, writable by
+        group or others (anyone could put their own key there), or not a key.
+    """
+    return _read_hex(Path(path), "public key file", 0o022, "0644 (owner writes)")
 
 
 # -- replay window -----------------------------------------------------------------------
@@ -320,55 +436,82 @@ class ReplayWindow:
 
 
 @dataclass(frozen=True)
-class Signed:
-    """A received message, ready for :meth:`Gate.admit`.
+class Sealed:
+    """A received message's signature and what it covers, for :meth:`Gate.verify`.
 
+    :param signer: who must have signed it (a station's node name, ``quad{n}``).
     :param kind: its type's name (see :func:`canonical_bytes`).
     :param fields: every field but the signature (:func:`message_tree`).
     :param signature: the signature it carries.
-    :param claim: its origin and order.
     """
 
+    signer: str
     kind: str
     fields: Mapping[str, Tree]
     signature: bytes
+
+
+@dataclass(frozen=True)
+class Signed(Sealed):
+    """A received station message, ready for :meth:`Gate.admit`: signed by the station
+    its claim names.
+
+    :param claim: its origin and order.
+    """
+
     claim: Claim
 
 
+def sealed(message: Any, signer: str, signature_field: str = SIGNATURE_FIELD) -> Sealed:
+    """The :class:`Sealed` view of a ROS message signed in ``signature_field`` by ``signer``."""
+    signature = _value(getattr(message, signature_field))
+    return Sealed(signer, type(message).__name__, message_tree(message, (signature_field,)),
+                  bytes(signature))  # type: ignore[arg-type]
+
+
 def signed(message: Any, claim: Claim) -> Signed:
-    """The :class:`Signed` view of a ROS message with a ``signature`` field."""
-    signature = _value(getattr(message, SIGNATURE_FIELD))
-    return Signed(type(message).__name__, message_tree(message),
-                  bytes(signature), claim)  # type: ignore[arg-type]
+    """The :class:`Signed` view of a station's ROS message with a ``signature`` field."""
+    seal = sealed(message, claim.station)
+    return Signed(seal.signer, seal.kind, seal.fields, seal.signature, claim)
 
 
-def sign_message(message: Any, key: bytes | None) -> Any:
-    """Set the ``signature`` of ``message`` (in place) under ``key``; return it.
+def sign_message(message: Any, signer: Signer | None,
+                 signature_field: str = SIGNATURE_FIELD) -> Any:
+    """Set ``signature_field`` of ``message`` (in place) with ``signer``'s key; return it.
 
-    With ``key`` None (signing off) the signature stays all zero: unsigned.
+    The signature covers every other field, nested messages and their own signatures
+    included. With ``signer`` None (signing off) it stays all zero: unsigned.
     """
-    if key is not None:
-        setattr(message, SIGNATURE_FIELD,
-                list(sign(key, type(message).__name__, message_tree(message))))
+    if signer is not None:
+        setattr(message, signature_field, list(signer.sign(
+            type(message).__name__, message_tree(message, (signature_field,)))))
     return message
 
 
-def node_key(key_file: str, enabled: bool, who: str) -> bytes | None:
-    """The key a node signs or checks with; None when signing is off.
+def node_keys(key_file: str, public_keys: str, trusted: Iterable[str], enabled: bool,
+              who: str) -> tuple[Signer, Keyring] | None:
+    """The private key a node signs with and the public keys it checks with; None when
+    signing is off.
 
-    :param key_file: the node's key file parameter.
+    :param key_file: the node's own private key file (parameter ``key_file``).
+    :param public_keys: the run's public key folder (parameter ``public_keys``).
+    :param trusted: the holders whose messages the node accepts.
     :param enabled: the node's ``signing`` parameter.
     :param who: the node, for the message.
-    :raises KeyFileError: when signing is on and no key file is given or it cannot be
-        read; the message names the parameters that fix it.
+    :raises KeyFileError: when signing is on and a file is not given or cannot be read;
+        the message names the parameter or the file that fixes it.
     """
     if not enabled:
         return None
-    if not key_file:
-        raise KeyFileError(
-            f"{who}: no key file given, and commands are signed by default: pass the "
-            "formation key (run_mission.py does), or signing:=false to run unsigned")
-    return read_key(key_file)
+    for name, value in (("key_file", key_file), ("public_keys", public_keys)):
+        if not value:
+            raise KeyFileError(
+                f"{who}: no {name} given, and messages are signed by default: pass its "
+                "own private key file and the run's public key folder (run_mission.py "
+                "does), or signing:=false to run unsigned")
+    folder = Path(public_keys)
+    return read_signer(key_file), Keyring(
+        {holder: read_public_key(folder / f"{_stem(holder)}.pub") for holder in trusted})
 
 
 MAX_CLOCK_OFFSET: Final = 5.0
@@ -385,13 +528,13 @@ class Gate:
     then judges its stamp mapped to the receiver's clock, and so should every
     other check of the message's age (:meth:`local`).
 
-    :param key: the key messages must be signed with; None: signing is off and every
-        message is let through unchecked (``signing: false``).
+    :param keyring: the public keys of those whose messages are accepted; None: signing
+        is off and every message is let through unchecked (``signing: false``).
     :param window: the replay window [s] (:class:`ReplayWindow`).
     """
 
-    def __init__(self, key: bytes | None, window: float) -> None:
-        self.key, self.window = key, window
+    def __init__(self, keyring: Keyring | None, window: float) -> None:
+        self.keyring, self.window = keyring, window
         self.clocks = ClockOffsets(MAX_CLOCK_OFFSET, OFFSET_HORIZON)
         ReplayWindow(window)  # checks the window now, not at the first message
         self._channels: dict[object, ReplayWindow] = {}
@@ -403,23 +546,42 @@ class Gate:
     @property
     def enabled(self) -> bool:
         """True when messages are checked."""
-        return self.key is not None
+        return self.keyring is not None
 
-    def admit(self, message: Signed, now: float, channel: object) -> Refusal | None:
+    def verify(self, message: Sealed, channel: object) -> Refusal | None:
+        """Check a signature only (a relay's own, by its relayer); count it when refused.
+
+        :param channel: where it came from, for the log line (a relayer's number).
+        :return: None when it verifies (or signing is off), else the reason.
+        """
+        if self.keyring is None:
+            return None
+        refusal = self.keyring.check(message.signer, message.kind, message.fields,
+                                     message.signature)
+        if refusal is not None:
+            self._count(refusal, message.signer, channel)
+        return refusal
+
+    def admit(self, message: Signed, now: float, channel: object,
+              relay: Sealed | None = None) -> Refusal | None:
         """Check one message; count it when refused.
 
         :param message: the received message.
         :param now: arrival time [s; receiver's clock].
         :param channel: where it came from (uplink, a relayer, a peer): each channel
             has its own replay window, since one command arrives on several.
+        :param relay: the relay ``message`` came in: its relayer's own signature is
+            checked first (:meth:`verify`).
         :return: None when accepted, else the reason.
         """
+        if relay is not None and (refusal := self.verify(relay, channel)) is not None:
+            return refusal
         claim = message.claim
-        refusal = (None if self.key is None else
-                   check_signature(self.key, message.kind, message.fields, message.signature))
+        refusal = (None if self.keyring is None else self.keyring.check(
+            claim.station, message.kind, message.fields, message.signature))
         if refusal is None:
             self.clocks.hear(claim.station, claim.stamp, now)
-            if self.key is None:
+            if self.keyring is None:
                 return None
             window = self._channels.get(channel)
             if window is None:
@@ -427,10 +589,13 @@ class Gate:
             stamp = self.local(claim.station, claim.stamp)
             refusal = window.admit(Claim(claim.station, claim.session, claim.seq, stamp), now)
         if refusal is not None:
-            self.counts[refusal] += 1
-            self._unlogged[refusal] += 1
-            self._claimed[refusal] = (message.claim.station, channel)
+            self._count(refusal, claim.station, channel)
         return refusal
+
+    def _count(self, refusal: Refusal, station: str, channel: object) -> None:
+        self.counts[refusal] += 1
+        self._unlogged[refusal] += 1
+        self._claimed[refusal] = (station, channel)
 
     def local(self, station: str, stamp: float) -> float:
         """``stamp`` of ``station`` on the receiver's clock [s]: plus its estimated offset."""

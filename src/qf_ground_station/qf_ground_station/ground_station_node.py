@@ -30,7 +30,7 @@ from qf_common.names import (
 from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
 from qf_common.qos import STATUS_QOS
-from qf_common.signing import Gate, new_session, node_key, sign_message
+from qf_common.signing import Gate, new_session, node_keys, sign_message
 from qf_common.vocabulary import AgentMode
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
 
@@ -60,11 +60,10 @@ class GroundStationNode(HostClockNode):
         self.core = co.StationCore(self.mission, s, self._now())
         f, peer, commanders = s.formation, self.core.peer, self.core.commanders
         self.name = station_name(f)
-        files = (*s.key_files, "", "")
-        self._keys = {f: node_key(files[0], s.signing, self.name)}  # no key: refuse to start
-        if peer:
-            self._keys[peer] = node_key(files[1], s.signing, f"{self.name} (peer key)")
-        self._peer_gate = Gate(self._keys.get(peer), s.signature_window)
+        keys = node_keys(s.key_file, s.public_keys, [station_name(peer)] if peer else [],
+                         s.signing, self.name)  # signing on and no key given: refuse to start
+        self._signer = None if keys is None else keys[0]
+        self._peer_gate = Gate(None if keys is None else keys[1], s.signature_window)
         self.session, self._beats = new_session(), 0
 
         self._leaders = LeaderBroadcast(self, commanders)  # pose and /tf
@@ -163,7 +162,7 @@ class GroundStationNode(HostClockNode):
                             f"{plan.position[2]:.2f} m ({plan.reason})",
                             throttle_duration_sec=HOLD_LOG_THROTTLE)
             command = sign_message(cv.command_message(plan, formation, self.name, seq, stamp,
-                                                      self.session), self._keys[formation])
+                                                      self.session), self._signer)
             for agent in self.core.recipients(formation):
                 if agent not in self._cut:
                     self.links.uplink(formation, agent).publish(command)
@@ -186,7 +185,7 @@ class GroundStationNode(HostClockNode):
         self._beats += 1
         msg = cv.status_message(report, self.get_clock().now().to_msg(), self.session,
                                 self._beats, self._peer_gate.refused)
-        self._status_pub.publish(sign_message(msg, self._keys[self.settings.formation]))
+        self._status_pub.publish(sign_message(msg, self._signer))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -43,10 +43,13 @@ class StationSettings:
     join_duration: float = setting(
         20.0, "join leg of a quadcopter taken into the running formation: its slot flies "
         "from where it is to its offset over this long [s]", range=(1.0, 600.0))
-    key_files: tuple[str, ...] = setting(
-        ("",), "signing key files (docs/security.md): the own formation's, then the "
-        "peer's (to command the peer's formation while covering it and to check the "
-        "peer's heartbeats)")
+    key_file: str = setting(
+        "", "file of the station's own Ed25519 private key (docs/security.md): it signs "
+        "the station's commands, to its own formation and to the peer's while covering "
+        "it, and its heartbeats")
+    public_keys: str = setting(
+        "", "folder of the run's public keys (docs/security.md): the peer's heartbeats "
+        "must be signed by the peer station")
     signing: bool = setting(
         True, "sign commands and heartbeats and check the peer's; false: run unsigned "
         "(a warning at start-up says so)")

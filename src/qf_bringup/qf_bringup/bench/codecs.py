@@ -144,12 +144,13 @@ def table(timings: list[Timing]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m qf_bringup.bench.codecs",
-        description="µs per call of rclpy's (de)serialization and the struct codecs")
-    parser.add_argument("--number", type=int, default=20000,
-                        help="calls per run (default 20000)")
+def micro_main(argv: list[str] | None, module: str, description: str, number: int,
+               report: Callable[[int, int], str]) -> int:
+    """The command line of a micro-benchmark: ``--number``, ``--repeat``, then the
+    machine line and ``report(number, repeat)``, the table."""
+    parser = argparse.ArgumentParser(prog=f"python -m {module}", description=description)
+    parser.add_argument("--number", type=int, default=number,
+                        help=f"calls per run (default {number})")
     parser.add_argument("--repeat", type=int, default=7,
                         help="runs per operation; the best is printed (default 7)")
     args = parser.parse_args(argv)
@@ -158,8 +159,14 @@ def main(argv: list[str] | None = None) -> int:
                     if line.startswith("model name")), "?")
     print(f"cpu: {cpu}; cores: {os.cpu_count()}; python {platform.python_version()}; "
           f"load {os.getloadavg()[0]:.2f}; best of {args.repeat} runs of {args.number} calls")
-    print(table(measure(args.number, args.repeat)))
+    print(report(args.number, args.repeat))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return micro_main(argv, "qf_bringup.bench.codecs",
+                      "µs per call of rclpy's (de)serialization and the struct codecs", 20000,
+                      lambda number, repeat: table(measure(number, repeat)))
 
 
 if __name__ == "__main__":
