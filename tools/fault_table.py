@@ -6,7 +6,8 @@
 
 Each test leaves its runs in ``BAGS/<test>/``; the newest bag of each is measured
 by ``qf_analysis.fault_table`` (switch times, distances, refusals). Without
-``--out`` the table is printed. Exit codes: 0 written, 1 no bag of any fault test
+``--out`` the table is printed; with it, the rows already in that file of the tests
+without a bag in BAGS are kept. Exit codes: 0 written, 1 no bag of any fault test
 found, 2 BAGS is not a folder.
 """
 
@@ -16,7 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from qf_analysis.fault_table import fault_rows, fault_table
+from qf_analysis.fault_table import fault_rows, fault_table, merge_rows, table_rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,8 +31,11 @@ def main(argv: list[str] | None = None) -> int:
     rows = fault_rows(args.bags)
     if not rows:
         print(f"fault_table: no bag of a fault test under {args.bags} (expected sub-folders "
-              "failover, separation, bad_inputs, chaos)", file=sys.stderr)
+              "failover, separation, bad_inputs, chaos, malformed_bytes, overrun, disk_full)",
+              file=sys.stderr)
         return 1
+    if args.out is not None and args.out.is_file():
+        rows = merge_rows(rows, table_rows(args.out.read_text()))
     text = fault_table(rows, "python tools/fault_table.py BAGS --out docs/faults.md")
     if args.out is None:
         print(text, end="")

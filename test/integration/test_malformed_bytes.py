@@ -39,7 +39,7 @@ from qf_interfaces.msg import (
     VirtualLeaderCommand,
 )
 
-from .conftest import BEHAVIOUR_RUN, ROOT, finish, free_domain_id, run_tool
+from .conftest import BEHAVIOUR_RUN, ROOT, bag_folder, finish, free_domain_id, run_tool
 from .domain_node import DomainNode
 
 Q1, Q2 = "/formation1/quad1", "/formation1/quad2"
@@ -99,6 +99,7 @@ class Prober(DomainNode):
 
 
 def test_malformed_bytes_on_every_input_are_survived_skipped_and_counted(tmp_path: Path) -> None:
+    tmp_path = bag_folder("malformed_bytes", tmp_path)  # kept for docs/faults.md when asked
     domain = free_domain_id()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     flight = subprocess.Popen(

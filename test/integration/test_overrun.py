@@ -31,7 +31,7 @@ from qf_analysis.loading import SUMMARY_STREAMS, load_run
 from qf_bag.columns import read_columns
 from qf_common.vocabulary import AgentMode
 
-from .conftest import ROOT, free_domain_id
+from .conftest import ROOT, bag_folder, free_domain_id
 
 MISSION = ROOT / "missions" / "test_formation1_short.yaml"
 MAX_BODY_RATE = 10.0  # [rad/s] a tumbling vehicle spins far faster (> 100 rad/s seen)
@@ -88,6 +88,7 @@ def least_distance(tracks: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]])
 
 def test_a_starved_wall_clock_run_ends_every_quadcopter_in_its_slot_or_landed_upright(
         tmp_path: Path, hog: None) -> None:
+    tmp_path = bag_folder("overrun", tmp_path)  # kept for docs/faults.md when asked
     env = dict(os.environ, ROS_DOMAIN_ID=str(free_domain_id()),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     result = subprocess.run(

@@ -6,7 +6,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from qf_analysis.fault_table import EXPECTED, FaultRow, fault_rows, fault_table
+from qf_analysis.fault_table import (
+    EXPECTED,
+    FaultRow,
+    fault_rows,
+    fault_table,
+    merge_rows,
+    table_rows,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -33,3 +40,12 @@ def test_the_tool_refuses_a_missing_folder_and_an_empty_one(tmp_path: Path) -> N
     assert missing.returncode == 2 and "is not a folder" in missing.stderr
     empty = subprocess.run([*tool, str(tmp_path)], capture_output=True, text=True)
     assert empty.returncode == 1 and "no bag of a fault test" in empty.stderr
+
+
+def test_regenerating_keeps_the_rows_of_tests_whose_bags_are_gone() -> None:
+    old = [FaultRow("a cut", "a relay", "0.550 s", "failover/run1"),
+           FaultRow("a full disk", "exit 3", "12 messages", "disk_full/run0")]
+    new = [FaultRow("a full disk", "exit 3", "34 messages", "disk_full/run2")]
+    written = table_rows(fault_table(old, "python tools/fault_table.py BAGS"))
+    assert written == old
+    assert merge_rows(new, written) == [old[0], new[0]]

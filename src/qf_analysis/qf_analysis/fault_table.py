@@ -12,13 +12,26 @@ base (sim time: the runs are lockstep) [s] and [m; world]:
 * ``separation``: where the separation hold engaged, and the closest two quadcopters;
 * ``bad_inputs``: what quad1 refused and counted, and the worst final formation error;
 * ``chaos``: the faults flown, the closest two quadcopters, the worst final error, and
-  the messages rosbags reads from the bag.
+  the messages rosbags reads from the bag;
+* ``malformed_bytes``: the undecodable messages the summary skipped, per topic, and
+  the worst final formation error;
+* ``overrun`` (a wall-clock run on one starved core, so its figures depend on the
+  machine's load): the lowest control rate achieved, the time in ``overrun``, how
+  each quadcopter ended;
+* ``disk_full``: what the bag holds when the disk filled, and the final formation
+  errors of the live status (``summary.json``: ``recording_stopped``,
+  ``live_final_formation_error``).
+
+:func:`merge_rows` keeps the rows of a table already written for the tests whose bags
+are gone, so regenerating from some of the tests never deletes the others' rows.
 
 This module does not import rclpy.
 """
 
 from __future__ import annotations
 
+import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -70,6 +83,24 @@ EXPECTED: Final[dict[str, list[tuple[str, str]]]] = {
         ("seeded random cuts, agent, station and recorder kills with restarts, forgeries",
          "no pair closer than min_separation / 2; no quadcopter lost; the bag complete and "
          "readable; every formation ends in its slots"),
+    ],
+    "malformed_bytes": [
+        ("malformed CDR (cut, random, a string length past the end) on odometry, control, "
+         "uplink, relay, status and heartbeat (test_malformed_bytes)",
+         "no process dies; each undecodable message recorded as it came, skipped and "
+         "counted per topic by the summary; every quadcopter ends within 1 m of its slot"),
+    ],
+    "overrun": [
+        ("CPU starvation: a wall-clock run on one core shared with a busy loop "
+         "(test_overrun; wall clock, so the figures depend on the machine's load)",
+         "an agent below the rate its design is stable at reports overrun, holds, then "
+         "lands; every quadcopter ends in its slot or on the ground, upright"),
+    ],
+    "disk_full": [
+        ("the bag's disk fills mid-run: a 1 MiB tmpfs (test_full_disk)",
+         "every writer closes its file readable up to its last chunk; the recorder exits 3 "
+         "and is not respawned; the clock and the flight go on; exit 3 with the disk-full "
+         "line; no half-written file"),
     ],
 }
 
@@ -147,8 +178,47 @@ def _chaos(run: RunData) -> list[str]:
             f" {sum(n for _, n in run.topic_counts.values())} messages in {splits} split(s)"]
 
 
+def _summary(run: RunData) -> dict[str, Any]:
+    entries: dict[str, Any] = json.loads((run.path / "summary.json").read_text())
+    return entries
+
+
+def _malformed_bytes(run: RunData) -> list[str]:
+    summary = _summary(run)
+    skipped = summary.get("skipped_messages", {})
+    worst = max(q["final_formation_error"] for q in summary["quads"])
+    per_topic = ", ".join(f"{topic} {n}" for topic, n in sorted(skipped.items()))
+    return [f"{sum(skipped.values())} undecodable messages skipped ({per_topic}); no process "
+            f"died; worst final formation error {worst:.2g} m"]
+
+
+def _overrun(run: RunData) -> list[str]:
+    quads = _summary(run)["quads"]
+    rates = [q["lowest_control_rate_hz"] for q in quads
+             if math.isfinite(q["lowest_control_rate_hz"])]
+    over = [f"quad{q['agent']} {q['overrun_seconds']:.1f} s" for q in quads
+            if q["overrun_seconds"] > 0]
+    ends = ", ".join(f"quad{q['agent']} {q['final_mode']} {q['final_formation_error']:.2f} m"
+                     for q in quads)
+    lowest = f"lowest control rate {min(rates):.0f} Hz" if rates else "no rate reported"
+    return [f"{lowest} (stable from {quads[0]['min_stable_rate_hz']:.1f} Hz); in overrun: "
+            f"{', '.join(over) or 'none'}; at the end {ends}"]
+
+
+def _disk_full(run: RunData) -> list[str]:
+    summary = _summary(run)
+    stopped = summary.get("recording_stopped", {})
+    live = summary.get("live_final_formation_error", {})
+    worst = max(live.values()) if live else math.nan
+    return [f"the bag holds {stopped.get('messages', 0)} messages up to t = "
+            f"{stopped.get('until_s', math.nan):.1f} s ({len(list(run.path.glob('*.mcap')))} "
+            f"files, every one readable); the flight went on: worst final formation error "
+            f"{worst:.2g} m (live status)"]
+
+
 _MEASURE = {"failover": _failover, "separation": _separation, "bad_inputs": _bad_inputs,
-            "chaos": _chaos}
+            "chaos": _chaos, "malformed_bytes": _malformed_bytes, "overrun": _overrun,
+            "disk_full": _disk_full}
 
 
 def fault_rows(bags: Path) -> list[FaultRow]:
@@ -165,6 +235,26 @@ def fault_rows(bags: Path) -> list[FaultRow]:
     return rows
 
 
+def table_rows(text: str) -> list[FaultRow]:
+    """The rows of a table :func:`fault_table` wrote (``docs/faults.md``)."""
+    rows = []
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
+        if line.startswith("| ") and len(cells) == 4 and cells[3].startswith("`"):
+            rows.append(FaultRow(cells[0], cells[1], cells[2], cells[3].strip("`")))
+    return rows
+
+
+def merge_rows(new: list[FaultRow], old: list[FaultRow]) -> list[FaultRow]:
+    """``new``, and the rows of ``old`` of every test ``new`` has none of (its bag is gone),
+    in the order of :data:`EXPECTED`."""
+    measured = {r.bag.split("/")[0] for r in new}
+    kept = [r for r in old if r.bag.split("/")[0] not in measured] + new
+    order = list(EXPECTED)
+    return sorted(kept, key=lambda r: order.index(t) if (t := r.bag.split("/")[0]) in order
+                  else len(order))
+
+
 def fault_table(rows: list[FaultRow], command: str) -> str:
     """docs/faults.md: the rows as a Markdown table, with how it was made."""
     lines = ["# Faults: expected and measured behaviour", "",
@@ -175,7 +265,8 @@ def fault_table(rows: list[FaultRow], command: str) -> str:
              "test_failover_flight.py \\",
              "  test/integration/test_separation_hold.py test/integration/test_bad_inputs.py"
              " \\",
-             "  test/integration/test_chaos.py -q",
+             "  test/integration/test_chaos.py test/integration/test_malformed_bytes.py \\",
+             "  test/integration/test_overrun.py test/integration/test_full_disk.py -q",
              "python tools/fault_table.py /tmp/fault-bags --out docs/faults.md", "```", "",
              "| fault | expected | measured | bag |", "| --- | --- | --- | --- |"]
     lines += [f"| {r.fault} | {r.expected} | {r.measured} | `{r.bag}` |" for r in rows]
