@@ -128,11 +128,12 @@ def test_forged_and_replayed_commands_are_refused_and_counted(tmp_path: Path) ->
                           "quad1 on its uplink", STARTUP_TIMEOUT)
         old = next(m for t, m in reversed(attacker.captured)
                    if time.monotonic() - t > REPLAY_AGE)
-        latest = attacker.captured[-1][1]
         attacks: list[tuple[int, Callable[[], VirtualLeaderCommand]]] = [
             (0, lambda: attacker.forge(bytes(SIGNATURE_BYTES))),  # unsigned
             (1, lambda: attacker.forge(secrets.token_bytes(SIGNATURE_BYTES))),  # wrongly signed
-            (2, lambda: latest),  # a replay of a command quad1 has seen
+            # a replay of the newest real command: quad1 refuses whichever copy comes second
+            # (a fixed capture ages out of the window while a loaded machine counts the rest)
+            (2, lambda: attacker.captured[-1][1]),
             (3, lambda: old)]  # a replay from before the window
         for reason, make in attacks:
             for _ in range(FORGED_EACH):
