@@ -165,3 +165,72 @@ def test_a_coroutine_callback_is_refused_before_its_body_runs(context: Any) -> N
     finally:
         node.destroy_node()
         executor.shutdown()
+
+
+def test_wall_timers_started_apart_share_one_wake_up_per_period(context: Any) -> None:
+    """Six nodes' 100 Hz timers and two 10 Hz ones, started milliseconds apart: once
+    aligned they run in one wake-up per period, and each still runs at its own rate."""
+    from qf_common.executor import LeanExecutor
+    from qf_common.lean_node import LeanNode
+
+    executor = LeanExecutor(context=context)
+    calls: dict[str, int] = {}
+    wakes = [0]
+    for k in range(6):
+        node = LeanNode(f"timed{k}", context=context)
+        for period in (0.01, 0.1) if k < 2 else (0.01,):
+            name = f"{k}@{period}"
+            calls[name] = 0
+            node.create_timer(period, lambda n=name: calls.__setitem__(n, calls[n] + 1))
+        executor.add_node(node)
+        time.sleep(0.0017)  # apart by more than the slack (1 ms)
+    run = executor._wait_and_run
+
+    def counted(*args: Any, **kwargs: Any) -> None:
+        wakes[0] += 1
+        run(*args, **kwargs)
+
+    executor._wait_and_run = counted  # type: ignore[method-assign]
+    settle = time.monotonic() + 0.3
+    while time.monotonic() < settle:
+        executor.spin_once(0.1)
+    before, wakes[0] = dict(calls), 0
+    start = time.monotonic()
+    while time.monotonic() - start < 1.0:
+        executor.spin_once(0.1)
+    elapsed = time.monotonic() - start
+    ran = {name: calls[name] - before[name] for name in calls}
+    for name, count in ran.items():
+        rate = 1.0 / float(name.split("@")[1])
+        # late wakes skip periods (rcl), early ones never double one
+        assert count <= rate * elapsed + 1.5, (name, count)
+        assert count >= 0.5 * rate * elapsed, (name, count)
+    assert wakes[0] <= 1.5 * 100 * elapsed, (wakes[0], ran)  # not one per timer (~600)
+    for node in executor.get_nodes():
+        node.destroy_node()
+
+
+def test_sim_time_timers_never_run_early(context: Any) -> None:
+    """A timer on sim time is run only when its time has come on /clock."""
+    from rclpy.clock import ROSClock
+    from rclpy.parameter import Parameter
+    from rclpy.time import Time
+
+    from qf_common.executor import LeanExecutor
+    from qf_common.lean_node import LeanNode
+
+    executor = LeanExecutor(context=context)
+    node = LeanNode("sim_timed", context=context,
+                    parameter_overrides=[Parameter("use_sim_time", value=True)])
+    clock = node.get_clock()
+    assert isinstance(clock, ROSClock)
+    assert clock.ros_time_is_active
+    clock.set_ros_time_override(Time(nanoseconds=1))
+    ran: list[int] = []
+    node.create_timer(0.01, lambda: ran.append(clock.now().nanoseconds))
+    executor.add_node(node)
+    for sim_ns in (9_500_001, 10_000_001, 19_500_001, 20_000_001):  # 0.5 ms before, due
+        clock.set_ros_time_override(Time(nanoseconds=sim_ns))
+        executor.spin_once(0.05)
+    assert ran == [10_000_001, 20_000_001]
+    node.destroy_node()

@@ -13,7 +13,13 @@ wait, node by node in the executor's order of its nodes (rclpy's, a set), the
 node's ready timers in creation order, then its ready subscriptions in
 creation order (one message each), then its ready services. Lockstep relies
 on that order (:mod:`qf_common.lockstep`), so trajectories are the same as
-with rclpy's executor. Its wait set is built with a few C calls per entity and
+with rclpy's executor. A timer of the wall clock (steady, system, or ROS time
+without sim time) that is due within :data:`TIMER_SLACK` of a wake-up is run in
+that wake-up, as if it were ready: the 100 Hz timers of a container's plants and
+agents, started milliseconds apart, then share one wake-up per period instead of
+one each (rcl keeps a timer's phase when it is called early: its next call is its
+last due time plus its period). Timers of sim time are never run early, so
+lockstep keeps its order. Its wait set is built with a few C calls per entity and
 destroyed before the callbacks run, while the context is held: a wait set
 kept across calls outlived the context at exit and crashed the interpreter.
 What it waits on (the entities' handles, in that order) is kept between waits
@@ -35,18 +41,23 @@ import time
 from collections.abc import Callable
 from typing import Any, Final
 
+from rclpy.clock_type import ClockType
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from .handoff import ProcessHandoff
 
-__all__ = ["SERVICE_PERIOD", "LeanExecutor", "take_and_run"]
+__all__ = ["SERVICE_PERIOD", "TIMER_SLACK", "LeanExecutor", "take_and_run"]
 
 RCLError = _rclpy.RCLError
 
 SERVICE_PERIOD: Final = 0.05
 """[s; wall] between two waits that include the nodes' services."""
+
+TIMER_SLACK: Final = 0.001
+"""[s] a wall-clock timer due within this of a wake-up runs in it (:class:`LeanExecutor`)."""
+_TIMER_SLACK_NS: Final = int(TIMER_SLACK * 1e9)
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -62,6 +73,7 @@ class LeanExecutor(SingleThreadedExecutor):
                  **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.handoff = handoff
+        self._aligned: set[int] = set()  # wall timers in phase (_WallTimers)
         self._after: Callable[[], object] = (handoff.drain if handoff is not None
                                             else _nothing)
 
@@ -91,7 +103,7 @@ class LeanExecutor(SingleThreadedExecutor):
         if not all(_lean(node) for node in nodes):
             return None
         quiet = self.handoff.quiet if self.handoff is not None else frozenset()
-        plan = self._plan = _Plan(key, nodes, quiet)
+        plan = self._plan = _Plan(key, nodes, quiet, self._aligned)
         return plan
 
     def _wait_and_run(self, plan: _Plan, timeout_sec: float | None) -> None:
@@ -136,7 +148,10 @@ class LeanExecutor(SingleThreadedExecutor):
                 if not self._context.ok():
                     raise ExternalShutdownException()
                 index = plan.index
-                ready = [index[p] for p in wait_set.get_ready_entities("timer")]
+                ready_timers = wait_set.get_ready_entities("timer")
+                ready = [index[p] for p in ready_timers]
+                if plan.wall_timers.timers:
+                    ready += plan.wall_timers.due(ready_timers, index)
                 ready += [index[p] for p in wait_set.get_ready_entities("subscription")]
                 if services:
                     ready += [index[p] for p in wait_set.get_ready_entities("service")]
@@ -147,10 +162,87 @@ class LeanExecutor(SingleThreadedExecutor):
         for _, run, entity in ready:
             run(entity)
             after()
+        plan.wall_timers.align()
 
     _services_at = -SERVICE_PERIOD
     _plan: _Plan | None = None
     _sigint_gc: Any = None  # read by __del__ when a stop cut __init__ short
+
+
+class _WallTimers:
+    """The wall-clock timers of a plan: phase-aligned, and run early within the slack.
+
+    Timers started milliseconds apart (one per node, as the nodes are built) would
+    each need a wake-up of their own. When a wake-up finds a timer not aligned yet
+    whose period is a multiple of a period due now, it resets that timer and every
+    timer it ran, together, after their callbacks: rcl makes each due one period
+    later, from the same instant. A timer called early keeps its phase (rcl: its
+    next call is its last due time plus its period), so the group stays one
+    wake-up per period.
+
+    :param aligned: pointers of the timers already aligned, kept by the executor.
+    """
+
+    def __init__(self, timers: list[Any], aligned: set[int]) -> None:
+        self.timers = [(timer, timer.handle.pointer, timer.timer_period_ns)
+                       for timer in timers]
+        self.aligned = aligned
+        self._reset: list[Any] = []
+
+    def due(self, ready: list[int], index: dict[int, _Entry]) -> list[_Entry]:
+        """The timers to run in this wake-up besides ``ready``: those due within
+        :data:`TIMER_SLACK`. Notes what :meth:`align` resets after the callbacks."""
+        ready_periods = [period for _, pointer, period in self.timers if pointer in ready]
+        due: list[_Entry] = []
+        ran: list[Any] = []
+        joining: list[Any] = []
+        for timer, pointer, period in self.timers:
+            if pointer in ready:
+                ran.append(timer)
+                continue
+            try:
+                with timer.handle:
+                    if timer.handle.is_timer_canceled():
+                        continue
+                    if pointer not in self.aligned:
+                        if any(period % every == 0 for every in ready_periods):
+                            joining.append(timer)
+                        continue
+                    if timer.handle.time_until_next_call() > _TIMER_SLACK_NS:
+                        continue
+            except InvalidHandle:
+                continue
+            ran.append(timer)
+            position, _, entity = index[pointer]
+            due.append((position, _run_early, entity))
+        if joining:
+            self._reset = ran + joining
+        return due
+
+    def align(self) -> None:
+        """Reset the timers :meth:`due` noted, from one instant: they are in phase."""
+        for timer in self._reset:
+            try:
+                with timer.handle:
+                    timer.handle.reset_timer()
+                    self.aligned.add(timer.handle.pointer)
+            except InvalidHandle:
+                continue
+        self._reset = []
+
+
+def _run_early(timer: Any) -> None:
+    """Call ``timer`` ahead of its due time (:data:`TIMER_SLACK`); rcl keeps its phase."""
+    try:
+        with timer.handle:
+            timer.handle.call_timer()
+    except InvalidHandle:
+        return
+    _plain(timer.callback(), timer.callback)
+
+
+_Entry = tuple[int, Callable[[Any], object], Any]
+"""(position in the order callbacks run, how to run it, the entity)."""
 
 
 class _Plan:
@@ -158,15 +250,20 @@ class _Plan:
     then its subscriptions, then its services, each in creation order.
 
     :ivar index: entity pointer -> (position in that order, how to run it, the entity).
+    :ivar wall_timers: the timers not on sim time, aligned and run early (:data:`TIMER_SLACK`).
     :param quiet: subscriptions not to wait on (:attr:`qf_common.handoff.ProcessHandoff.quiet`).
     """
 
     def __init__(self, key: tuple[tuple[int, int | None], ...], nodes: list[Any],
-                 quiet: frozenset[int] = frozenset()) -> None:
+                 quiet: frozenset[int] = frozenset(), aligned: set[int] | None = None
+                 ) -> None:
+        aligned = set() if aligned is None else aligned
         self.key = key
         self.timers: list[Any] = []
         self.subscriptions: list[Any] = []
         self.services: list[Any] = []
+        self.wall_timers = _WallTimers([timer for node in nodes for timer in node.timers
+                                        if not _on_sim_time(timer)], aligned)
         self.index: dict[int, tuple[int, Callable[[Any], object], Any]] = {}
         for node in nodes:
             for entities, handles, run in ((node.timers, self.timers, _run_timer),
@@ -181,6 +278,15 @@ class _Plan:
                     if pointer not in quiet:  # quiet: only the hand-off reaches it
                         handles.append(entity.handle)
                     self.index[pointer] = (len(self.index), run, entity)
+
+
+def _on_sim_time(timer: Any) -> bool:
+    """Whether ``timer`` runs on a ROS clock whose time is overridden by /clock now."""
+    try:
+        return bool(timer.clock.clock_type == ClockType.ROS_TIME
+                    and timer.clock.ros_time_is_active)
+    except (AttributeError, InvalidHandle):
+        return True  # unknown: never run it early
 
 
 def _position(item: tuple[int, Callable[[Any], object], Any]) -> int:
