@@ -21,6 +21,8 @@ from qf_common.signing import (
     Signer,
     agent_holder,
     canonical_bytes,
+    message_encoding,
+    message_tree,
     new_session,
     node_keys,
     read_public_key,
@@ -265,3 +267,58 @@ def test_refusals_after_a_line_are_reported_a_period_later_with_the_claimed_stat
     assert gate.due(100.5) == []
     assert gate.due(101.0) == [(Refusal.UNSIGNED, 2, STATION, 2)]
     assert gate.due(102.5) == []
+
+
+def _random_messages(seed: int) -> list[tuple[object, tuple[str, ...]]]:
+    """The three signed message types with random contents, and the field each excludes."""
+    import random
+
+    from geometry_msgs.msg import Point
+
+    from qf_interfaces.msg import CommandRelay, GroundStationStatus, VirtualLeaderCommand
+
+    rng = random.Random(seed)
+
+    def text() -> str:
+        return "".join(rng.choice("abcé/_ 1\u00fc") for _ in range(rng.randrange(12)))
+
+    def number() -> float:
+        return rng.choice([0.0, -0.0, 1e300, -1e-300, float("nan"), float("inf"),
+                           rng.uniform(-1e3, 1e3)])
+
+    def points() -> list[Point]:
+        return [Point(x=number(), y=number(), z=number()) for _ in range(rng.randrange(5))]
+
+    command = VirtualLeaderCommand(
+        formation=rng.randrange(2**32), station=text(), seq=rng.randrange(2**64),
+        phase=text(), mission_time=number(), yaw=number(), shape=text(), offsets=points(),
+        members=[rng.randrange(2**32) for _ in range(rng.randrange(6))],
+        session=rng.randrange(2**64))
+    command.header.stamp.sec = rng.randrange(-2**31, 2**31)
+    command.header.frame_id = text()
+    command.position.x, command.velocity.y, command.acceleration.z = number(), number(), number()
+    command.signature = [rng.randrange(256) for _ in range(SIGNATURE_BYTES)]
+    relay = CommandRelay(relayed_by=rng.randrange(2**32), command=command)
+    relay.relayer_position.z = number()
+    heartbeat = GroundStationStatus(
+        station=text(), covering=[rng.randrange(9) for _ in range(rng.randrange(3))],
+        covering_mission_time=[number() for _ in range(rng.randrange(3))],
+        altitude_hold=rng.random() < 0.5, note=text(), offsets=points(),
+        seq=rng.randrange(2**64))
+    return [(command, ("signature",)), (command, ()), (relay, ("relayer_signature",)),
+            (heartbeat, ("signature",))]
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_compiled_encoding_is_the_tree_encoding_byte_for_byte(seed: int) -> None:
+    """What nodes sign (message_encoding) is what the reference (message_tree) encodes."""
+    for message, exclude in _random_messages(seed):
+        assert (canonical_bytes("K", message_encoding(message, exclude))
+                == canonical_bytes("K", message_tree(message, exclude))), (message, exclude)
+
+
+def test_a_signature_over_the_compiled_encoding_verifies_over_the_tree() -> None:
+    message, exclude = _random_messages(0)[0]
+    signature = SIGNER.sign("VirtualLeaderCommand", message_encoding(message, exclude))
+    assert KEYRING.check(STATION, "VirtualLeaderCommand", message_tree(message, exclude),
+                         signature) is None

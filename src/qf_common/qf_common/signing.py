@@ -49,7 +49,7 @@ import math
 import os
 import secrets
 import struct
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final, TypeAlias
@@ -62,6 +62,7 @@ from .vocabulary import Refusal
 
 __all__ = [
     "DOMAIN",
+    "Encoding",
     "KEY_BYTES",
     "PUBLIC_FOLDER",
     "RELAYER_SIGNATURE_FIELD",
@@ -80,6 +81,7 @@ __all__ = [
     "UNSIGNED",
     "agent_holder",
     "canonical_bytes",
+    "message_encoding",
     "message_tree",
     "new_session",
     "node_keys",
@@ -171,7 +173,7 @@ def _encode(value: Tree, out: list[bytes]) -> None:
             _encode(item, out)
 
 
-def canonical_bytes(kind: str, fields: Mapping[str, Tree]) -> bytes:
+def canonical_bytes(kind: str, fields: Mapping[str, Tree] | Encoding) -> bytes:
     """The bytes a signature covers: :data:`DOMAIN`, ``kind``, then ``fields``.
 
     Every value is tagged with its type and strings, byte strings and collections
@@ -179,12 +181,129 @@ def canonical_bytes(kind: str, fields: Mapping[str, Tree]) -> bytes:
 
     :param kind: the message type's name (``VirtualLeaderCommand``), so that the
         signature of one type is never valid for another.
-    :param fields: the message as :func:`message_tree` gives it.
+    :param fields: the message as :func:`message_tree` gives it, or already encoded
+        (:func:`message_encoding`).
     """
     out = [DOMAIN]
     _encode(kind, out)
-    _encode(fields, out)
+    if isinstance(fields, Encoding):
+        out.append(fields)
+    else:
+        _encode(fields, out)
     return b"".join(out)
+
+
+class Encoding(bytes):
+    """A message's fields already encoded as :func:`_encode` encodes their mapping:
+    what :func:`message_encoding` gives, accepted by :func:`canonical_bytes` as is."""
+
+
+def message_encoding(message: Any, exclude: Iterable[str] = (SIGNATURE_FIELD,)) -> Encoding:
+    """``message_tree(message, exclude)`` encoded, byte for byte, without building the tree.
+
+    The signed messages are encoded on every send and receive; walking them field by
+    field through :func:`message_tree` cost about 170 µs per command (bench/signing).
+    Here each message type's fields are compiled once into encoders of their declared
+    types (:func:`_fields_encoder`), a field type it does not know falling back to
+    :func:`_value` and :func:`_encode`. ``test_signing`` checks the bytes are equal.
+    """
+    out: list[bytes] = []
+    _fields_encoder(type(message), tuple(exclude))(message, out)
+    return Encoding(b"".join(out))
+
+
+_PACK_I = struct.Struct(">I").pack
+_PACK_D = struct.Struct(">d").pack
+_INTEGERS: Final = frozenset({"int8", "uint8", "int16", "uint16", "int32", "uint32",
+                              "int64", "uint64", "char"})
+_FLOATS: Final = frozenset({"float", "double", "float32", "float64", "long double"})
+_SMALL_INTS: Final = tuple(b"i" + n.to_bytes(9, "big", signed=True) for n in range(256))
+_Put: TypeAlias = "Callable[[Any, list[bytes]], None]"
+_COMPILED: dict[tuple[type, tuple[str, ...]], _Put] = {}
+
+
+def _fields_encoder(message_type: type, exclude: tuple[str, ...]) -> _Put:
+    """The encoder of ``message_type``'s fields but ``exclude``, as a mapping (cached)."""
+    key = (message_type, exclude)
+    put = _COMPILED.get(key)
+    if put is None:
+        fields = [(name, b"s" + _PACK_I(len(name.encode())) + name.encode(), _typed(kind))
+                  for name, kind in message_type.get_fields_and_field_types().items()  # type: ignore[attr-defined]
+                  if name not in exclude]
+        head = b"m" + _PACK_I(len(fields))
+
+        def put(message: Any, out: list[bytes]) -> None:
+            out.append(head)
+            for name, label, value in fields:
+                out.append(label)
+                value(getattr(message, name), out)
+
+        _COMPILED[key] = put
+    return put
+
+
+def _typed(kind: str) -> _Put:
+    """The encoder of a field declared ``kind`` (rosidl's ``get_fields_and_field_types``)."""
+    element = kind[len("sequence<"):-1].split(",")[0] if kind.startswith("sequence<") else (
+        kind[:kind.index("[")] if kind.endswith("]") else None)
+    if element is None:
+        return _scalar(kind)
+    if element == "uint8":
+        return _bytes_like
+    one = _scalar(element)
+
+    def many(value: Any, out: list[bytes]) -> None:
+        items = value.tolist() if hasattr(value, "tolist") else list(value)
+        out.append(b"l" + _PACK_I(len(items)))
+        for item in items:
+            one(item, out)
+
+    return many
+
+
+def _scalar(kind: str) -> _Put:
+    if kind in _INTEGERS:
+        return _integer
+    if kind in _FLOATS:
+        return _real
+    if kind == "boolean":
+        return _boolean
+    if kind.startswith("string") or kind.startswith("wstring"):
+        return _text
+    if "/" in kind:
+        return _nested
+    return _any
+
+
+def _integer(value: int, out: list[bytes]) -> None:
+    out.append(b"i" + value.to_bytes(9, "big", signed=True))
+
+
+def _real(value: float, out: list[bytes]) -> None:
+    out.append(b"d" + _PACK_D(value))
+
+
+def _boolean(value: bool, out: list[bytes]) -> None:
+    out.append(b"?\x01" if value else b"?\x00")
+
+
+def _text(value: str, out: list[bytes]) -> None:
+    data = value.encode("utf-8")
+    out.append(b"s" + _PACK_I(len(data)) + data)
+
+
+def _bytes_like(value: Any, out: list[bytes]) -> None:  # uint8 arrays: signatures
+    items = value.tolist() if hasattr(value, "tolist") else list(value)
+    out.append(b"l" + _PACK_I(len(items)))
+    out.extend(map(_SMALL_INTS.__getitem__, items))
+
+
+def _nested(value: Any, out: list[bytes]) -> None:
+    _fields_encoder(type(value), ())(value, out)
+
+
+def _any(value: Any, out: list[bytes]) -> None:
+    _encode(_value(value), out)
 
 
 class Signer:
@@ -206,7 +325,7 @@ class Signer:
         """A fresh random key (seed from :mod:`secrets`)."""
         return cls(secrets.token_bytes(KEY_BYTES))
 
-    def sign(self, kind: str, fields: Mapping[str, Tree]) -> bytes:
+    def sign(self, kind: str, fields: Mapping[str, Tree] | Encoding) -> bytes:
         """The Ed25519 signature of :func:`canonical_bytes` (:data:`SIGNATURE_BYTES`)."""
         return self._key.sign(canonical_bytes(kind, fields)).signature
 
@@ -231,7 +350,7 @@ class Keyring:
         """Whose signatures this keyring can check."""
         return frozenset(self._keys)
 
-    def check(self, signer: str, kind: str, fields: Mapping[str, Tree],
+    def check(self, signer: str, kind: str, fields: Mapping[str, Tree] | Encoding,
               signature: bytes) -> Refusal | None:
         """None when ``signature`` is ``signer``'s over ``fields``, else why not.
 
@@ -447,7 +566,7 @@ class Sealed:
 
     signer: str
     kind: str
-    fields: Mapping[str, Tree]
+    fields: Mapping[str, Tree] | Encoding
     signature: bytes
 
 
@@ -465,7 +584,7 @@ class Signed(Sealed):
 def sealed(message: Any, signer: str, signature_field: str = SIGNATURE_FIELD) -> Sealed:
     """The :class:`Sealed` view of a ROS message signed in ``signature_field`` by ``signer``."""
     signature = _value(getattr(message, signature_field))
-    return Sealed(signer, type(message).__name__, message_tree(message, (signature_field,)),
+    return Sealed(signer, type(message).__name__, message_encoding(message, (signature_field,)),
                   bytes(signature))  # type: ignore[arg-type]
 
 
@@ -484,7 +603,7 @@ def sign_message(message: Any, signer: Signer | None,
     """
     if signer is not None:
         setattr(message, signature_field, list(signer.sign(
-            type(message).__name__, message_tree(message, (signature_field,)))))
+            type(message).__name__, message_encoding(message, (signature_field,)))))
     return message
 
 

@@ -3,8 +3,10 @@
 ``python -m qf_bringup.bench.signing [--number N] [--repeat R]`` prints the time per
 message [µs] of:
 
-* the **encoding** every scheme signs (:func:`qf_common.signing.message_tree` and
-  :func:`~qf_common.signing.canonical_bytes`), for the three signed messages: a
+* the **encoding** every scheme signs (:func:`qf_common.signing.message_encoding` and
+  :func:`~qf_common.signing.canonical_bytes`; the same bytes by way of
+  :func:`~qf_common.signing.message_tree`, the reference, for comparison), for the
+  three signed messages: a
   station's ``VirtualLeaderCommand`` (20 Hz per quadcopter), its
   ``GroundStationStatus`` heartbeat, and an agent's ``CommandRelay``;
 * **sign** and **verify** of those bytes with HMAC-SHA256 (the shared formation key
@@ -40,6 +42,7 @@ from qf_common.signing import (
     Keyring,
     Signer,
     canonical_bytes,
+    message_encoding,
     message_tree,
     sign_message,
 )
@@ -151,17 +154,24 @@ def measure(number: int, repeat: int) -> list[Row]:
 
     command = sign_message(_command(), Signer(SEED))
     relay = agent_cv.relay_message(command, RELAYER, np.zeros(3), command.header.stamp, None)
-    messages: list[tuple[str, Callable[[], bytes]]] = [
-        ("VirtualLeaderCommand",
-         lambda: canonical_bytes("VirtualLeaderCommand", message_tree(command))),
-        ("GroundStationStatus", lambda: canonical_bytes(
-            "GroundStationStatus", message_tree(_heartbeat()))),
-        ("CommandRelay", lambda: canonical_bytes(
-            "CommandRelay", message_tree(relay, (RELAYER_SIGNATURE_FIELD,))))]
+    heartbeat = _heartbeat()
+    messages: list[tuple[str, object, tuple[str, ...]]] = [
+        ("VirtualLeaderCommand", command, ("signature",)),
+        ("GroundStationStatus", heartbeat, ("signature",)),
+        ("CommandRelay", relay, (RELAYER_SIGNATURE_FIELD,))]
     rows = []
-    for name, encode in messages:
+    for name, message, exclude in messages:
+        def encode(name: str = name, message: object = message,
+                   exclude: tuple[str, ...] = exclude) -> bytes:
+            return canonical_bytes(name, message_encoding(message, exclude))
+
+        def by_tree(name: str = name, message: object = message,
+                    exclude: tuple[str, ...] = exclude) -> bytes:
+            return canonical_bytes(name, message_tree(message, exclude))
+
         data = encode()
         rows.append(Row(f"{name}: encode ({len(data)} bytes)", time(encode)))
+        rows.append(Row(f"{name}: encode by message_tree", time(by_tree)))
         rows += _signing_rows(name, data, time)
     return rows + _agent_rows(time)
 
