@@ -171,3 +171,48 @@ def test_planned_footprint_is_the_slot_hull_at_the_planned_vl_position():
     assert sorted(fp.hull) == [(12.0, 16.0), (14.0, 16.0)]
     assert (fp.z_low, fp.z_high, fp.margin) == (-1.0, 0.0, 0.0)
     assert c.planned_footprint(-1.0) == c.footprint(np.array([0.0, 0.0, 10.0]))
+
+
+# -- an operator's hold and land ------------------------------------------------------
+
+def held_on_the_track_leg() -> tuple[FormationCommander, Any]:
+    """A commander held at mission time 12 s (on the track leg, 5 m/s), and its last
+    command before the hold."""
+    c = commander()
+    c.start(now=100.0)
+    before = c.command(112.0, None, None)
+    c.hold_here(Phase.HOLD, 112.0)
+    return c, before
+
+
+def test_hold_stops_the_leader_at_rest_where_it_was_and_stops_the_mission_clock():
+    c, before = held_on_the_track_leg()
+    later = c.command(130.0, None, None)
+    assert later.phase == Phase.HOLD
+    assert_allclose(later.position, before.position, atol=TOL)
+    assert later.yaw == pytest.approx(YAW, abs=TOL)
+    assert_allclose(later.velocity, np.zeros(3), atol=TOL)
+    assert c.mission_time(130.0) == pytest.approx(12.0, abs=TOL)
+
+
+def test_land_after_a_hold_runs_the_mission_clock_on_from_the_held_time():
+    c, _ = held_on_the_track_leg()
+    held = c.command(130.0, None, None)
+    c.hold_here(Phase.LAND, 130.0)
+    landing = c.command(131.0, None, None)
+    assert landing.phase == Phase.LAND
+    assert_allclose(landing.position, held.position, atol=TOL)
+    assert c.mission_time(131.0) == pytest.approx(13.0, abs=TOL)
+
+
+def test_a_held_formation_taken_over_is_held_at_the_plan_of_its_reported_time():
+    held = commander()
+    held.start(now=0.0)
+    held.command(12.0, None, None)
+    held.hold_here(Phase.HOLD, 12.0)
+    report = held.command(20.0, None, None)
+    other = commander()
+    other.start(now=50.0, mission_time=12.0)
+    position, yaw = other.held_where(12.0, float(report.position[2]))
+    other.hold_at(Phase.HOLD, 12.0, position, yaw, 50.0)
+    assert_allclose(other.command(60.0, None, None).position, report.position, atol=TOL)

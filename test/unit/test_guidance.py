@@ -17,7 +17,7 @@ from numpy.testing import assert_allclose
 
 from qf_agent.failover.source_selection import Command
 from qf_agent.guidance import SlotGuidance
-from qf_common.vocabulary import AgentMode
+from qf_common.vocabulary import AgentMode, Phase
 
 TOL = 1e-12
 OFFSET = (1.0, -2.0, 0.5)  # Delta_i [m; world frame]
@@ -163,6 +163,20 @@ def test_a_released_agent_lands_where_it_is_without_a_slot() -> None:
     assert_allclose(out.reference[:3], [11.0, 18.0, 5.5 - RATE * DT], atol=TOL)
     landed = g.update(AgentMode.TRACKING, released, np.array([11.0, 18.0, 0.01]), DT)
     assert landed.mode == AgentMode.LANDED and landed.reference is None
+
+
+def test_a_land_command_lands_the_agent_where_it_is_keeping_its_slot() -> None:
+    g = guidance()
+    landing = dataclasses.replace(command(seq=1), phase=Phase.LAND)
+    out = g.update(AgentMode.TRACKING, landing, np.array([12.0, 17.0, 5.0]), DT)
+    assert out.mode == AgentMode.LANDING and out.reference is not None
+    assert_allclose(out.reference[:3], [12.0, 17.0, 5.0 - RATE * DT], atol=TOL)
+    assert_allclose(out.commanded_slot, [11.0, 18.0, 5.5, 0.0], atol=TOL)
+    landed = g.update(AgentMode.TRACKING, landing, np.array([12.0, 17.0, 0.01]), DT)
+    assert landed.mode == AgentMode.LANDED and landed.reference is None
+    hold = dataclasses.replace(command(seq=2), phase=Phase.HOLD)  # a hold is tracked
+    assert guidance().update(AgentMode.TRACKING, hold, np.zeros(3), DT).mode \
+        == AgentMode.TRACKING
 
 
 def test_hold_here_holds_where_the_vehicle_is_until_it_tracks_again() -> None:

@@ -292,3 +292,50 @@ def test_a_standby_station_taking_over_keeps_the_peer_s_shape() -> None:
     assert taken is not None
     assert c.commanders[2].slots.shape == "grid"
     assert c.commanders[2].slots.at(10.0).tolist() == [list(o) for o in table]
+
+
+# -- the operator's hold and land --------------------------------------------------------
+
+def test_a_hold_is_refused_before_the_start_and_then_holds_and_refuses_reshapes() -> None:
+    c = core(peer_formation=0)
+    refused = c.hold(0.0)
+    assert not refused.accepted and "not commanded by this station" in refused.reason
+    c = flying()
+    moving = c.period(20.0).commands[0][1]
+    held = c.hold(20.0)
+    assert held.accepted and "held at" in held.reason, held.reason
+    later = c.period(30.0).commands[0][1]
+    assert later.phase == Phase.HOLD and later.position.tolist() == moving.position.tolist()
+    assert c.hold(31.0).accepted  # held already: said so, still a success
+    reshape = c.reconfigure(ReshapeRequest("triangle", (), 15.0, 4.0), 31.0)
+    assert not reshape.accepted and "an operator's hold" in reshape.reason
+    assert c.remove_member(3, 31.0).accepted  # one quadcopter may still land
+    assert c.heartbeat("formation1/ground_station", 32.0).phase == Phase.HOLD
+
+
+def test_the_land_order_lands_what_the_station_commands_and_starts_nothing_more() -> None:
+    c = flying()
+    assert "landing formations [1]" in c.land_all(5.0)
+    assert c.period(6.0).commands[0][1].phase == Phase.LAND
+    refused = c.hold(7.0)
+    assert not refused.accepted and "in land already" in refused.reason
+    waiting = core(peer_formation=0)
+    for agent in (1, 2, 3):
+        waiting.on_agent(agent, 1, (0.0, 0.0, 0.0), 0.0)
+    assert "it will start none" in waiting.land_all(0.0)
+    assert waiting.period(1.0).commands == () and not waiting.commanders[1].started
+
+
+def test_a_formation_the_peer_held_is_held_after_a_takeover() -> None:
+    c = core()
+    report = dataclasses.replace(peer(Phase.HOLD, 10.0).report, commanded_altitude=7.5)
+    apply_decision(
+        Decision((1, 2), OwnState.ACTIVE, False, "",
+                 (Transition(TransitionKind.TAKEOVER, 2, 0.0, 10.4, "peer silent"),)),
+        c.commanders, 1, 0.0, PeerReport(report, 0.0))
+    taken = c.commanders[2]
+    assert taken.hold is not None and taken.hold.phase == Phase.HOLD
+    assert taken.mission_time(50.0) == 10.0
+    plan = taken.command(50.0, None, None)
+    assert plan.phase == Phase.HOLD and plan.position[2] == 7.5
+    assert plan.position[:2].tolist() == taken.trajectory.sample(10.0).position[:2].tolist()

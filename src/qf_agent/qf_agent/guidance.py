@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from qf_common.checks import finite_vector, positive_number
-from qf_common.vocabulary import AgentMode
+from qf_common.vocabulary import AgentMode, Phase
 
 from .failover.source_selection import Command
 
@@ -137,7 +137,9 @@ class SlotGuidance:
         * ``tracking``: the slot of ``command``; it becomes the slot to hold.
         * ``holding``: the last slot tracked (the slot of ``command`` when none was).
         * a command that releases the agent (:attr:`Command.released`) lands it, as
-          ``landing`` does, with no commanded slot (it is no longer in the formation).
+          ``landing`` does, with no commanded slot (it is no longer in the formation);
+          so does a command of phase ``land`` (the station lands the formation), the
+          slot kept.
         * ``landing``: from the position where the landing began, at the held yaw,
           the reference height descends ``z <- max(ground_height, z - landing_rate *
           dt)`` each period; once ``position_z - ground_height <= landed_height`` the
@@ -154,8 +156,9 @@ class SlotGuidance:
         if mode == AgentMode.WAITING or command is None:
             return GuidanceOutput(None, AgentMode.WAITING, None)
         slot = self.slot(command, age)
-        if command.released and mode in (AgentMode.TRACKING, AgentMode.HOLDING):
-            mode = AgentMode.LANDING  # released from the formation: land where it is
+        if ((command.released or command.phase == Phase.LAND)
+                and mode in (AgentMode.TRACKING, AgentMode.HOLDING)):
+            mode = AgentMode.LANDING  # released, or the formation lands: land where it is
         if mode == AgentMode.TRACKING:
             self._held = slot
             self._landing = None

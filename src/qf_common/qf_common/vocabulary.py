@@ -78,6 +78,12 @@ class Phase(StrEnum):
     """The virtual leader holds its position while the slots fly into a new shape."""
     DONE = "done"
     """The plan is over; the virtual leader holds its last position."""
+    HOLD = "hold"
+    """An operator's hold (service ``hold``): the virtual leader stops where it is and
+    the mission clock stops with it; the slots stay."""
+    LAND = "land"
+    """An operator's land (``/qf/land_all``): the virtual leader stops where it is and
+    every agent lands from where it is (:mod:`qf_agent.guidance`)."""
 
 
 FLIGHT_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.TRACK, Phase.SWEEP, Phase.HOVER,

@@ -17,10 +17,18 @@ altitude guard is that of the slots in force. A ``reshape`` leg of the plan
 clock reaches it, from the slots where they are then; it is skipped, and said
 so in :attr:`VirtualLeaderCommandPlan.reason`, when the members have changed
 since the mission file (the leg's offsets are for its agents).
+
+An operator's hold or land (:class:`LeaderHold`) stops the virtual leader where it
+was last commanded, at rest, under the same altitude guard. A hold also stops the
+mission clock, so the heartbeat's mission time names the held point of the plan
+and a station that takes the formation over holds it there too; a land lets the
+clock run (the run's end and its scripted faults come on time), the agents land
+from where they are.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -70,6 +78,27 @@ class VirtualLeaderCommandPlan:
     acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+CONTINUITY: float = 0.5
+"""[s] of mission time: the last command is where the virtual leader is, when it is
+this recent; older (a formation just taken over), the plan is."""
+
+
+@dataclass(frozen=True)
+class LeaderHold:
+    """Where an operator stopped the virtual leader.
+
+    :ivar phase: :attr:`Phase.HOLD` or :attr:`Phase.LAND`.
+    :ivar mission_time: the mission time it was stopped at [s].
+    :ivar position: the virtual leader there [m; world ENU], shape (3,).
+    :ivar yaw: [rad].
+    """
+
+    phase: Phase
+    mission_time: float
+    position: np.ndarray
+    yaw: float
+
+
 class FormationCommander:
     """Drives one formation's virtual leader on the station's clock.
 
@@ -87,6 +116,7 @@ class FormationCommander:
         self.min_altitude_separation = min_altitude_separation
         self.footprint_margin = footprint_margin
         self.epoch: float | None = None
+        self.hold: LeaderHold | None = None
         self._last_safe_altitude: float | None = None
         self.last: VirtualLeaderCommandPlan | None = None
         self.slots = SlotTable.fixed(plan.agent_ids, plan.offsets, SlotShape.MISSION)
@@ -117,7 +147,45 @@ class FormationCommander:
 
         :param now: node time [s].
         """
+        if self.hold is not None and self.hold.phase == Phase.HOLD:
+            return self.hold.mission_time  # the clock stops while held
         return 0.0 if self.epoch is None else max(0.0, now - self.epoch)
+
+    def hold_here(self, phase: Phase, now: float) -> None:
+        """Stop the virtual leader where it is at ``now`` [s; node clock] (module docstring).
+
+        Where it is: the last command when it is recent, else the plan at the mission
+        time now (its altitude the guard's last). A land after a hold runs the mission
+        clock on from the held time.
+        """
+        t = self.mission_time(now)
+        last = self.last
+        if last is not None and abs(last.mission_time - t) <= CONTINUITY:
+            position, yaw = last.position.copy(), last.yaw
+        else:
+            sample = self.trajectory.sample(t)
+            position, yaw = np.array(sample.position, dtype=float), float(sample.yaw)
+            if self._last_safe_altitude is not None:
+                position[2] = self._last_safe_altitude
+        self.hold_at(phase, t, position, yaw, now)
+
+    def hold_at(self, phase: Phase, mission_time: float, position: np.ndarray, yaw: float,
+                now: float) -> None:
+        """Stop the virtual leader at ``position`` [m; world] and ``yaw`` [rad], the plan's
+        ``mission_time`` [s] (another station's hold, taken over)."""
+        if phase == Phase.LAND and self.epoch is not None:
+            self.epoch = now - mission_time  # the clock runs on from here
+        self.hold = LeaderHold(phase, mission_time, np.asarray(position, dtype=float).copy(),
+                               yaw)
+
+    def held_where(self, mission_time: float, altitude: float) -> tuple[np.ndarray, float]:
+        """The plan's virtual leader at ``mission_time`` [s] at ``altitude`` [m; world z],
+        and its yaw [rad]: where a formation held at that mission time is."""
+        sample = self.trajectory.sample(mission_time)
+        position = np.array(sample.position, dtype=float)
+        if math.isfinite(altitude):
+            position[2] = altitude
+        return position, float(sample.yaw)
 
     def altitude(self, now: float) -> float:
         """VL altitude commanded last, or planned now before the first command.
@@ -171,18 +239,22 @@ class FormationCommander:
         skipped = self._start_reshape_legs(t)
         sample = self.trajectory.sample(t)
         position = np.array(sample.position, dtype=float)
+        yaw, phase = float(sample.yaw), str(sample.phase)
+        velocity = np.array(sample.velocity, dtype=float)
+        acceleration = np.array(sample.acceleration, dtype=float)
+        if self.hold is not None:  # at rest where the operator stopped it
+            position, yaw, phase = self.hold.position.copy(), self.hold.yaw, self.hold.phase
+            velocity, acceleration = np.zeros(3), np.zeros(3)
         decision = safe_altitude(
             float(position[2]), self.footprint(position, t), other_altitude, other_footprint,
             self.min_altitude_separation, last_safe_altitude=self._last_safe_altitude,
             margin=margin, prefer_above=prefer_above,
         )
-        velocity = np.array(sample.velocity, dtype=float)
-        acceleration = np.array(sample.acceleration, dtype=float)
         if decision.held or decision.altitude != position[2]:
             velocity[2] = acceleration[2] = 0.0  # the commanded altitude does not follow the plan
         position[2] = decision.altitude
         self._last_safe_altitude = decision.altitude
-        self.last = VirtualLeaderCommandPlan(t, position, float(sample.yaw), sample.phase,
+        self.last = VirtualLeaderCommandPlan(t, position, yaw, phase,
                                              decision.held, decision.reason or skipped,
                                              self.slots.shape, self.slots.members,
                                              self.slots.at(t), velocity, acceleration)

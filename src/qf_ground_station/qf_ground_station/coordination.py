@@ -14,7 +14,7 @@
   footprint of the formation the height separation is kept against.
 * The heartbeat (:func:`heartbeat`), as :class:`StationReport`.
 * :class:`StationCore` puts them together for the node: what to command each
-  command period, and the heartbeat.
+  command period, the operator's hold and land, and the heartbeat.
 
 Times are seconds on the node clock; mission times are seconds of a mission.
 """
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qf_common.checks import position_problem
-from qf_common.vocabulary import StationPhase
+from qf_common.vocabulary import Phase, StationPhase
 
 from .commander import FormationCommander, VirtualLeaderCommandPlan
 from .formation_changes import FormationChanges, ReshapeRequest, in_use_by
@@ -220,6 +220,8 @@ def apply_decision(decision: Decision, commanders: Mapping[int, FormationCommand
                 commander.adopt(SlotTable.fixed(peer.report.members,
                                                 np.array(peer.report.offsets),
                                                 peer.report.shape), t.mission_time)
+            if t.formation != own and peer is not None:
+                adopt_hold(commander, peer.report, now)
         elif t.kind in (TransitionKind.HANDBACK, TransitionKind.YIELD,
                         TransitionKind.SUSPEND) and t.formation != own:
             commander.stop()
@@ -227,6 +229,17 @@ def apply_decision(decision: Decision, commanders: Mapping[int, FormationCommand
     if decision.own_state == OwnState.STANDBY:
         note = decision.note
     return note
+
+
+def adopt_hold(commander: FormationCommander, report: StationReport, now: float) -> None:
+    """Hold or land a formation taken over as the peer did (its heartbeat's phase).
+
+    The peer's clock stood still while it held, so its reported mission time names
+    the held point of the plan; the altitude is the one it commanded.
+    """
+    if report.phase in (Phase.HOLD, Phase.LAND):
+        position, yaw = commander.held_where(report.mission_time, report.commanded_altitude)
+        commander.hold_at(Phase(report.phase), report.mission_time, position, yaw, now)
 
 
 def other_formation_report(formation: int, formation_ids: Iterable[int],
@@ -333,6 +346,7 @@ class StationCore:
         self._lost: tuple[int, ...] = ()  # as last logged
         self.changes = FormationChanges(mission, self.commanders[s.formation],
                                         s.join_duration)
+        self.land_ordered = False  # /qf/land_all heard: land all it commands, start none
 
     def on_agent(self, agent: int, formation: int, position: Vector3,
                  now: float) -> str | None:
@@ -428,6 +442,44 @@ class StationCore:
         """Release ``agent`` from the own formation (:meth:`FormationChanges.remove`)."""
         return self.changes.remove(agent, now)
 
+    def hold(self, now: float) -> TransitionCheck:
+        """The operator's hold of the own formation at ``now`` [s] (service ``hold``)."""
+        f, c = self.formation, self.commanders[self.formation]
+        if f not in self.commanding or not c.started:
+            return TransitionCheck(False, f"formation {f} is not commanded by this station "
+                                          "now (mission not started, or in standby)")
+        if c.hold is not None:
+            return TransitionCheck(c.hold.phase == Phase.HOLD,
+                                   f"formation {f} is in {c.hold.phase} already, since mission "
+                                   f"time {c.hold.mission_time:.2f} s")
+        c.hold_here(Phase.HOLD, now)
+        assert c.hold is not None
+        x, y, z = (float(v) for v in c.hold.position)
+        return TransitionCheck(True, f"formation {f} held at ({x:.2f}, {y:.2f}, {z:.2f}) m, "
+                                     f"mission time {c.mission_time(now):.2f} s")
+
+    def land_all(self, now: float) -> str:
+        """The land order (``/qf/land_all``) at ``now`` [s]: every formation it commands
+        lands from where it is, now and after any takeover; its own does not start.
+
+        :return: what it did, for the log.
+        """
+        self.land_ordered = True
+        landing = self._land(now)
+        self.note = "land ordered"
+        if landing:
+            return f"landing formations {landing}"
+        return "land ordered: commanding no formation in flight (it will start none)"
+
+    def _land(self, now: float) -> list[int]:
+        landing = []
+        for f in self.commanding:
+            c = self.commanders[f]
+            if c.started and (c.hold is None or c.hold.phase != Phase.LAND):
+                c.hold_here(Phase.LAND, now)
+                landing.append(f)
+        return landing
+
     def on_peer(self, status: PeerStatus, report: StationReport, now: float) -> None:
         """A heartbeat of the peer station, received at ``now`` [s]."""
         if self.arbiter is not None and self.arbiter.on_peer_status(status, now):
@@ -448,7 +500,9 @@ class StationCore:
             self.commanding = decision.commands
         own = self.commanders[self.formation]
         gate = None
-        if self.formation in self.commanding and not own.started:
+        if self.land_ordered:
+            self._land(now)  # a formation taken over since the order lands too
+        elif self.formation in self.commanding and not own.started:
             gate = self._start(now)
         commands = []
         top = max(self.mission.formation_ids)

@@ -15,7 +15,8 @@ after :func:`~.planner.reshape.check_transition` has passed on the change:
   lands (:mod:`qf_agent.guidance`), and the station keeps its uplink until it
   reports ``landed``, then drops it.
 
-One change at a time: a request while a transition runs is refused. The
+One change at a time: a request while a transition runs is refused, and so is a
+reshape or join while an operator's hold or land stops the virtual leader. The
 refusals name the check, the agents and the time. Positions are metres in the
 ``world`` frame (ENU), times seconds of mission time.
 """
@@ -80,6 +81,9 @@ class FormationChanges:
         if not c.started:
             return refuse(f"formation {c.plan.id} is not commanded by this station now "
                           "(mission not started, or in standby)")
+        if c.hold is not None:  # a transition would never end on a stopped clock
+            return refuse(f"formation {c.plan.id} is in {c.hold.phase} (an operator's "
+                          f"{c.hold.phase} since mission time {c.hold.mission_time:.2f} s)")
         t = c.mission_time(now)
         if c.slots.reshaping(t):
             end = c.slots.start_time + c.slots.duration
