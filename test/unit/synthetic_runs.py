@@ -100,6 +100,12 @@ class SyntheticBag:
         self.items.append((self._ns(t_receive), topic, msgtype, msg))
         self.qos.setdefault(topic, qos or offered_qos())
 
+    def signature(self, msgtype: str, name: str = "signature") -> Any:
+        """Zeros the length of ``msgtype``'s signature field ``name``, as the definition in
+        the store has it."""
+        fields = dict(self.store.fielddefs[msgtype][1])
+        return np.zeros(int(fields[name][1][1]), dtype=np.uint8)
+
     def pose(self, position: Iterable[float]) -> Any:
         T = self.types
         return T["geometry_msgs/msg/Pose"](
@@ -167,7 +173,7 @@ class SyntheticBag:
             shape="", offsets=[], members=np.zeros(0, dtype=np.uint32),
             velocity=self.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
             acceleration=self.types["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
-            session=1, signature=np.zeros(32, dtype=np.uint8))
+            session=1, signature=self.signature("qf_interfaces/msg/VirtualLeaderCommand"))
 
     def heartbeat(self, formation: int, t: float, *, covering: Iterable[int], phase: str,
                   mission_time: float, altitude: float, note: str = "") -> None:
@@ -181,7 +187,7 @@ class SyntheticBag:
             altitude_hold=False, note=note, agents_lost=np.array([], dtype=np.uint32),
             shape="", members=np.zeros(0, dtype=np.uint32),
             offsets=[], refused_heartbeats=0, session=1, seq=1,
-            signature=np.zeros(32, dtype=np.uint8))
+            signature=self.signature("qf_interfaces/msg/GroundStationStatus"))
         self.add(f"/formation{formation}/ground_station/status",
                  "qf_interfaces/msg/GroundStationStatus", t, msg)
 
@@ -336,7 +342,9 @@ def build_plan_run(path: Path, mission_file: Path, *, odom_hz: float = 20.0,
                         header=b.header(sent), relayed_by=agent.id,
                         relayer_position=b.point((0, 0, 0)),
                         command=b.command(formation.id, sent, mission_time=float(tau),
-                                          phase="track", position=(0, 0, 0), station=s1, seq=0))
+                                          phase="track", position=(0, 0, 0), station=s1, seq=0),
+                        relayer_signature=b.signature("qf_interfaces/msg/CommandRelay",
+                                                      "relayer_signature"))
                     b.add(f"/formation{formation.id}/quad{agent.id}/relay",
                           "qf_interfaces/msg/CommandRelay", sent + 0.004, relay)
             for tau in np.arange(0.0, end, 1.0 / control_hz):

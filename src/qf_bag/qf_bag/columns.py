@@ -192,7 +192,8 @@ def open_bag(path: Path) -> Iterator[AnyReader]:
         reader.close()
 
 
-def read_columns(path: Path, select: Selector, optional: Collection[str] = ()) -> BagColumns:
+def read_columns(path: Path, select: Selector, optional: Collection[str] = (),
+                 reader: AnyReader | None = None) -> BagColumns:
     """Read the fields ``select`` names from the bag folder ``path``, in one pass.
 
     A message that cannot be decoded is skipped and counted (see the module
@@ -203,42 +204,46 @@ def read_columns(path: Path, select: Selector, optional: Collection[str] = ()) -
     :param optional: field paths a recorded type may lack (fields added to a message
         after older bags were recorded): where the bag's definition has no such field
         it is left out of the topic's columns instead of refused.
+    :param reader: the bag already open (:func:`open_bag`), for a caller that reads it in
+        several passes: opening one parses its metadata, seconds for a long run.
     :return: counts of every topic, the columns of the topics read, the messages skipped.
     :raises BagError: when the bag (a file of it) cannot be read.
     :raises BagTypeError: when a field is not in the type or not decodable column-wise.
     """
-    with open_bag(path) as reader:
-        counts: dict[str, tuple[str, int]] = {}
-        batches: dict[str, _TopicBatches] = {}
-        skipped = SkippedMessages()
-        for c in reader.connections:
-            _, before = counts.get(c.topic, (c.msgtype, 0))
-            counts[c.topic] = (c.msgtype, before + int(c.msgcount))
-            paths = tuple(p for p in select(c.topic, c.msgtype)
-                          if p not in optional or has_field(reader.typestore, c.msgtype, p))
-            if paths and c.topic not in batches:
-                batches[c.topic] = _TopicBatches(c.topic, c.msgtype, paths, reader.typestore,
-                                                 skipped)
-            elif c.topic in batches and batches[c.topic].msgtype != c.msgtype:
-                raise BagTypeError(f"{c.topic}: recorded as {batches[c.topic].msgtype} and "
-                                   f"{c.msgtype}; expected one type per topic")
-        scanned, notes = _scan(path, batches) if batches else (None, ())
-        if scanned is not None:
-            for topic, (times, data) in scanned.items():
-                batches[topic].extend(times, data)
-        else:  # not plain MCAP splits, or not closed: rosbags reads what it can
-            wanted = [c for c in reader.connections if c.topic in batches]
-            sink = {c.id: batches[c.topic] for c in wanted}
-            messages = reader.messages(connections=wanted) if wanted else ()  # []: all
-            try:
-                for connection, timestamp, one in messages:
-                    sink[connection.id].add(timestamp, one)
-            except BagError:
-                raise
-            except Exception as error:  # rosbags raises several kinds for a broken bag
-                raise BagError(f"{path}: cannot read the bag: {error}") from error
-        return BagColumns(counts, {topic: b.finish() for topic, b in batches.items()}, skipped,
-                          notes)
+    if reader is None:
+        with open_bag(path) as opened:
+            return read_columns(path, select, optional, opened)
+    counts: dict[str, tuple[str, int]] = {}
+    batches: dict[str, _TopicBatches] = {}
+    skipped = SkippedMessages()
+    for c in reader.connections:
+        _, before = counts.get(c.topic, (c.msgtype, 0))
+        counts[c.topic] = (c.msgtype, before + int(c.msgcount))
+        paths = tuple(p for p in select(c.topic, c.msgtype)
+                      if p not in optional or has_field(reader.typestore, c.msgtype, p))
+        if paths and c.topic not in batches:
+            batches[c.topic] = _TopicBatches(c.topic, c.msgtype, paths, reader.typestore,
+                                             skipped)
+        elif c.topic in batches and batches[c.topic].msgtype != c.msgtype:
+            raise BagTypeError(f"{c.topic}: recorded as {batches[c.topic].msgtype} and "
+                               f"{c.msgtype}; expected one type per topic")
+    scanned, notes = _scan(path, batches) if batches else (None, ())
+    if scanned is not None:
+        for topic, (times, data) in scanned.items():
+            batches[topic].extend(times, data)
+    else:  # not plain MCAP splits, or not closed: rosbags reads what it can
+        wanted = [c for c in reader.connections if c.topic in batches]
+        sink = {c.id: batches[c.topic] for c in wanted}
+        messages = reader.messages(connections=wanted) if wanted else ()  # []: all
+        try:
+            for connection, timestamp, one in messages:
+                sink[connection.id].add(timestamp, one)
+        except BagError:
+            raise
+        except Exception as error:  # rosbags raises several kinds for a broken bag
+            raise BagError(f"{path}: cannot read the bag: {error}") from error
+    return BagColumns(counts, {topic: b.finish() for topic, b in batches.items()}, skipped,
+                      notes)
 
 
 def _scan(path: Path,
