@@ -9,6 +9,8 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>qf_common</exec_depend>
   <exec_depend>qf_agent</exec_depend>
   <exec_depend>qf_plant_sim</exec_depend>

@@ -46,6 +46,7 @@ from . import processes as proc
 from .clock_choice import ClockChoice, FleetLoad, RunClock, choose_clock, wall_warning
 from .container import EXECUTORS
 from .crashes import DEFAULT_RESPAWN_LIMIT
+from .land_all import offer_land_all
 from .monitor import MissionMonitor
 from .run import CLOCKS, LockstepClock, Run, StopRequest
 
@@ -301,6 +302,7 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         lockstep.publish_subscribers()
     monitor.offer_start_quad(lambda request: run.start_quad(
         request, lockstep.barrier if lockstep else None))
+    offer_land_all(monitor)
     end_time = args.duration if args.duration else mission.duration + args.settle
     result = 1
     rtf = float("nan")

@@ -77,3 +77,20 @@ def reconfigure_service(formation: int) -> str:
 def membership_service(formation: int) -> str:
     """``/formation{F}/ground_station/membership`` (``qf_interfaces/srv/Membership``)."""
     return f"/{station_name(formation)}/membership"
+
+
+def hold_service(formation: int) -> str:
+    """``/formation{F}/ground_station/hold`` (``std_srvs/srv/Trigger``)."""
+    return f"/{station_name(formation)}/hold"
+
+
+def agent_land_service(formation: int, agent: int) -> str:
+    """``/formation{F}/quad{i}/agent/land`` (``std_srvs/srv/Trigger``), served by the
+    station of formation F: the land reaches the agent as a signed command."""
+    return f"{quad_namespace(formation, agent)}/agent/land"
+
+
+LAND_ALL_SERVICE = "/qf/land_all"
+"""``std_srvs/srv/Trigger``, served by the run's monitor: it publishes the land order."""
+LAND_ORDER_TOPIC = "/qf/land_order"
+"""``std_msgs/msg/Empty``, latched: every station that hears it lands what it commands."""

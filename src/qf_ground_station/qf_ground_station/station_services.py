@@ -6,6 +6,13 @@ reshapes the station's own formation in flight; ``.../membership``
 ask the station's core (:mod:`.formation_changes`), which checks the change
 before it flies it, and answer ``accepted`` and ``reason``; an accepted change
 is logged as information, a refused one as a warning, with the reason.
+
+The operator's commands (``std_srvs/srv/Trigger``, ``success`` and ``message``):
+``.../hold`` stops the formation's virtual leader where it is;
+``/formation{F}/quad{i}/agent/land``, served here for each member, releases that
+quadcopter (as ``membership`` ``remove``), so it lands where it is; the land order
+of ``/qf/land_all`` (topic ``/qf/land_order``, latched) lands everything the station
+commands. Each reaches the agents only as the station's signed commands.
 """
 
 from __future__ import annotations
@@ -15,10 +22,20 @@ from typing import Any
 
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.service import Service
 from rclpy.subscription import Subscription
+from std_msgs.msg import Empty
+from std_srvs.srv import Trigger
 
-from qf_common.names import membership_service, quad_topic, reconfigure_service
-from qf_common.qos import COMMAND_QOS, STATUS_QOS
+from qf_common.names import (
+    LAND_ORDER_TOPIC,
+    agent_land_service,
+    hold_service,
+    membership_service,
+    quad_topic,
+    reconfigure_service,
+)
+from qf_common.qos import COMMAND_QOS, LATCHED_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 from qf_interfaces.srv import Membership, Reconfigure
 
@@ -71,7 +88,7 @@ class StationLinks:
 
 
 class StationServices:
-    """The two services of one station.
+    """The services of one station, and its land order.
 
     :param node: the station node.
     :param core: its core.
@@ -87,13 +104,45 @@ class StationServices:
         self.name = f"formation{f}/ground_station"
         node.create_service(Reconfigure, reconfigure_service(f), self._on_reconfigure)
         node.create_service(Membership, membership_service(f), self._on_membership)
+        node.create_service(Trigger, hold_service(f), self._on_hold)
+        node.create_subscription(Empty, LAND_ORDER_TOPIC, self._on_land_order, LATCHED_QOS)
+        self._agent_land: dict[int, Service] = {}
+        for agent in core.commanders[f].slots.members:
+            self._serve_agent_land(agent)
 
-    def _answer(self, what: str, check: TransitionCheck, response: object) -> object:
+    def _serve_agent_land(self, agent: int) -> None:
+        if agent not in self._agent_land:
+            self._agent_land[agent] = self._node.create_service(
+                Trigger, agent_land_service(self._core.formation, agent),
+                lambda request, response: self._on_agent_land(agent, response))
+
+    def _trigger(self, what: str, check: TransitionCheck,
+                 response: Trigger.Response) -> Trigger.Response:
+        self._log(what, check)
+        response.success, response.message = check.accepted, check.reason
+        return response
+
+    def _on_hold(self, request: Trigger.Request,
+                 response: Trigger.Response) -> Trigger.Response:
+        return self._trigger("hold", self._core.hold(self._now()), response)
+
+    def _on_agent_land(self, agent: int, response: Trigger.Response) -> Trigger.Response:
+        check = self._core.remove_member(agent, self._now())
+        return self._trigger(f"land quadcopter {agent}", check, response)
+
+    def _on_land_order(self, msg: Empty) -> None:
+        line = self._core.land_all(self._now())
+        self._node.get_logger().warning(f"{self.name}: land order (/qf/land_all): {line}")
+
+    def _log(self, what: str, check: TransitionCheck) -> None:
         log = self._node.get_logger()
         if check.accepted:
             log.info(f"{self.name}: {what} accepted: {check.reason}")
         else:
             log.warning(f"{self.name}: {what} refused: {check.reason}")
+
+    def _answer(self, what: str, check: TransitionCheck, response: object) -> object:
+        self._log(what, check)
         response.accepted, response.reason = check.accepted, check.reason  # type: ignore
         return response
 
@@ -113,6 +162,7 @@ class StationServices:
                                           cv.triple(request.start), now)
             if check.accepted:
                 self._on_member(agent)
+                self._serve_agent_land(agent)
         elif request.action == REMOVE:
             check = self._core.remove_member(agent, now)
         else:
