@@ -6,13 +6,18 @@
     python tools/qf_fleet.py reshape --formation F --offsets X Y Z [X Y Z ...] --duration S
     python tools/qf_fleet.py add-quad --formation F --id N [--offset X Y Z]
     python tools/qf_fleet.py remove-quad N
+    python tools/qf_fleet.py hold --formation F   # the virtual leader stops where it is
+    python tools/qf_fleet.py land-quad N          # quadN leaves its formation and lands
+    python tools/qf_fleet.py land-all             # every station lands its formation now
 
 ``reshape`` calls ``/formation{F}/ground_station/reconfigure``; the station's
 planner checks the transition and answers accepted or the reason (the check,
 the pair of agents, the time). ``add-quad`` has ``run_mission.py`` start the
 agent and the plant of quadcopter N on the ground below its slot (the run's
 keys and clock), then the station takes it in with a join leg; ``remove-quad``
-lands it and the station drops it. Exit codes: 0 accepted, 1 refused, 2 bad
+lands it and the station drops it. ``hold``, ``land-quad`` and ``land-all`` call
+``/formation{F}/ground_station/hold``, ``/formation{F}/quad{N}/agent/land`` and
+``/qf/land_all`` (``std_srvs/srv/Trigger``). Exit codes: 0 accepted, 1 refused, 2 bad
 input or no running mission. Use the run's ROS_DOMAIN_ID. On a ROS install,
 ``ros2 service call /formation1/ground_station/reconfigure
 qf_interfaces/srv/Reconfigure "{shape: triangle, spacing: 20.0, duration: 8.0}"``
@@ -28,6 +33,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from qf_bringup import fleet
+from qf_common.names import LAND_ALL_SERVICE, agent_land_service, hold_service
 from qf_ground_station.planner.reshape import NAMED_SHAPES
 
 TIMEOUT = 30.0  # [s] for discovery and each answer (discovery is slow on a loaded host)
@@ -50,6 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     p_add.add_argument("--offset", type=float, nargs=3, metavar=("X", "Y", "Z"))
     p_remove = sub.add_parser("remove-quad", help="land a quadcopter and drop it")
     p_remove.add_argument("agent", type=int, metavar="N")
+    sub.add_parser("hold", help="hold a formation where it is").add_argument(
+        "--formation", type=int, required=True)
+    sub.add_parser("land-quad", help="one quadcopter leaves and lands").add_argument(
+        "agent", type=int, metavar="N")
+    sub.add_parser("land-all", help="every station lands its formation now")
     parser.add_argument("--timeout", type=float, default=TIMEOUT, help="[s]")
     args = parser.parse_args(argv)
     if args.verb == "reshape" and args.shape and args.spacing <= 0.0:
@@ -63,6 +74,14 @@ def main(argv: list[str] | None = None) -> int:
             request = fleet.reconfigure_request(args.shape or "", args.spacing, args.duration,
                                                 args.offsets or [])
             accepted, reason = fleet.reshape(node, args.formation, request, args.timeout)
+        elif args.verb == "hold":
+            accepted, reason = fleet.trigger(node, hold_service(args.formation), args.timeout)
+        elif args.verb == "land-all":
+            accepted, reason = fleet.trigger(node, LAND_ALL_SERVICE, args.timeout)
+        elif args.verb == "land-quad":
+            formation = fleet.formation_of(node, args.agent, args.timeout)
+            accepted, reason = fleet.trigger(node, agent_land_service(formation, args.agent),
+                                             args.timeout)
         elif args.verb == "add-quad":
             accepted, reason = fleet.add_quad(node, args.formation, args.agent, args.offset,
                                               args.timeout)

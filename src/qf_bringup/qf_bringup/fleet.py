@@ -6,6 +6,8 @@ calls the services (the same calls ``ros2 service call`` makes on a ROS install)
 * ``/formation{F}/ground_station/reconfigure`` (``qf_interfaces/srv/Reconfigure``);
 * ``/formation{F}/ground_station/membership`` (``qf_interfaces/srv/Membership``,
   ``add`` / ``remove``);
+* ``/formation{F}/ground_station/hold``, ``/formation{F}/quad{i}/agent/land`` and
+  ``/qf/land_all`` (``std_srvs/srv/Trigger``);
 * ``/qf_monitor/start_quad`` (``Membership``, ``start``): ``run_mission.py``
   starts the agent and the plant of a new quadcopter with the run's keys and
   clock, records it, and stops it with the run.
@@ -26,6 +28,7 @@ from typing import Any
 
 from geometry_msgs.msg import Point, PoseStamped
 from rclpy.node import Node
+from std_srvs.srv import Trigger
 
 from qf_common.names import (
     membership_service,
@@ -150,6 +153,12 @@ def remove_quad(node: Node, formation: int, agent: int, timeout: float) -> tuple
     answer = call(node, Membership, membership_service(formation), Membership.Request(
         action="remove", formation=formation, agent=agent), timeout)
     return bool(answer.accepted), str(answer.reason)
+
+
+def trigger(node: Node, name: str, timeout: float) -> tuple[bool, str]:
+    """Call the ``std_srvs/srv/Trigger`` service ``name`` (hold, agent/land, land_all)."""
+    answer = call(node, Trigger, name, Trigger.Request(), timeout)
+    return bool(answer.success), str(answer.message)
 
 
 def default_offset(offsets: Sequence[Sequence[float]]) -> tuple[float, float, float]:
