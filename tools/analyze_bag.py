@@ -33,7 +33,6 @@ from pathlib import Path
 
 from qf_analysis.errors import InputError
 from qf_analysis.export import export_bag, parse_format
-from qf_analysis.report import ANALYSIS_DIR, analyze
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -41,7 +40,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("bag", type=Path, help="bag folder of a run (bags/<UTC>_<mission>)")
     parser.add_argument("compare", type=Path, nargs="*",
                         help="other runs whose tracking the report shows beside this one")
-    parser.add_argument("--out", type=Path, help=f"output folder (default: BAG/{ANALYSIS_DIR})")
+    parser.add_argument("--out", type=Path, help="output folder (default: BAG/analysis)")
     parser.add_argument("--export", nargs=2, metavar=("FORMAT", "DIR"),
                         help="write one flat table per topic (FORMAT csv or parquet) into DIR "
                              "instead of the analysis")
@@ -76,6 +75,9 @@ def main(argv: list[str] | None = None) -> int:
             print("analyze_bag: --export takes one run and no --out", file=sys.stderr)
             return 2
         return export(args.bag, args.export[0], Path(args.export[1]))
+    # the analysis and its figures (matplotlib) are imported only for it: 150 MB, seconds
+    from qf_analysis.report import ANALYSIS_DIR, analyze
+
     out = args.out if args.out is not None else args.bag / ANALYSIS_DIR
     started = time.monotonic()
     try:
