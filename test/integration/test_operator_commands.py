@@ -10,7 +10,8 @@ on the run's domain, std_srvs/srv/Trigger clients):
 3. ``/formation2/ground_station/hold``: the virtual leader stops and its mission clock
    with it; the formation overshoots the stop from 1 m/s as one body (every quadcopter
    by the same distance, so its shape is kept) and settles in its slots;
-4. ``/qf/land_all``: every quadcopter lands; a hold after it is refused, with the reason.
+4. ``/qf/land_all``, called by ``tools/qf_fleet.py land-all`` as a user types it: every
+   quadcopter lands; a hold after it is refused, with the reason.
 
 Waits are on conditions (sim-time statuses), never on fixed sleeps.
 """
@@ -41,7 +42,7 @@ from qf_common.names import (
 from qf_common.qos import STATUS_QOS
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
 
-from .conftest import processes_in_domain, start_live_run
+from .conftest import ROOT, processes_in_domain, run_tool, start_live_run
 
 STARTUP_TIMEOUT = 180.0  # [s; wall] until the run says it flies (a loaded 2-core host)
 CONDITION_TIMEOUT = 90.0  # [s; wall] for each awaited condition
@@ -156,10 +157,10 @@ def test_hold_one_quadcopter_s_land_and_land_all_on_a_live_lockstep_run(tmp_path
         stop = [kept[a] for a in FORMATIONS[2]]  # the stop from 1 m/s: one overshoot for all
         assert max(stop) < STOP_OVERSHOOT and max(stop) - min(stop) < SAME_SHAPE, kept
 
-        landing = op.call(LAND_ALL_SERVICE)
-        assert landing.success, landing.message
-        assert "formation1/ground_station" in landing.message
-        assert "formation2/ground_station" in landing.message
+        landing = run_tool(env, str(ROOT / "tools" / "qf_fleet.py"), "land-all")  # as typed
+        assert landing.returncode == 0, landing.stdout + landing.stderr
+        assert "formation1/ground_station" in landing.stdout
+        assert "formation2/ground_station" in landing.stdout
         op.wait_for(lambda: all(op.mode(a) == "landed" for agents in FORMATIONS.values()
                                 for a in agents), "every quadcopter to land")
         refused = op.call(hold_service(1))
