@@ -24,6 +24,8 @@ FOXGLOVE = ROOT / "docs" / "foxglove" / "qf.json"
 RVIZ = ROOT / "docs" / "rviz" / "qf.rviz"
 QUADS = {1: (1, 2, 3), 2: (4, 5, 6, 7)}
 """The quadcopters of both formations, in the paper's numbering."""
+JAZZY_TFMESSAGE_HASH = "RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087"
+"""ROS 2 Jazzy's own tf2_msgs/msg/TFMessage (test/unit/test_tf_broadcast.py checks the build)."""
 _TOPIC = re.compile(r"^(/[A-Za-z0-9_/]+?)(?:\.|$)")
 
 
@@ -81,6 +83,11 @@ def test_a_run_records_the_tf_tree_of_every_quadcopter_and_virtual_leader(
     expected = {f"formation{f}/quad{i}/base_link" for f, ids in QUADS.items() for i in ids} | {
         f"formation{f}/virtual_leader" for f in QUADS}
     assert set(frames) == expected
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    (tf,) = [t["topic_metadata"] for t in meta["topics_with_message_count"]
+             if t["topic_metadata"]["name"] == "/tf"]
+    assert tf["type_description_hash"] == JAZZY_TFMESSAGE_HASH  # what ros2 bag play matches on
+    assert {q["reliability"] for q in tf["offered_qos_profiles"]} == {"reliable"}
     odometry = topics(bag)["/formation1/quad1/odom"][1]
     # 20 Hz of the 100 Hz odometry: a fifth, give or take the first and last
     assert abs(frames["formation1/quad1/base_link"] - odometry / 5) <= 2
