@@ -31,6 +31,11 @@ def test_growth_is_measured_from_the_last_warm_up_sample_to_the_largest_after_it
     assert two.rss_growth == 0.0
     assert two.fds_after == (30, 31) and not two.fds_constant
     assert '+4.00 %' in one.describe() and 'fds 30 -> [30, 31]' in two.describe()
+    # 104 MiB at 300 s, 102 MiB at 400 s: falling at 2 MiB per 100 s of sim time
+    assert one.rss_slope == pytest.approx(-2 * MIB / 100.0)
+    assert two.rss_slope == pytest.approx(MIB / 100.0)
+    assert two.projected_growth(3600.0) == pytest.approx(0.36)
+    assert '+36.00 MiB per sim hour' in two.describe()
     assert result.started_after == () and result.ended_after == ()
 
 

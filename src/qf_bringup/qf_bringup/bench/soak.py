@@ -11,6 +11,9 @@ of warm-up, compared with its last warm-up sample:
 * RSS growth ``(largest RSS after warm-up - RSS at the end of warm-up) / RSS at the
   end of warm-up``: a leak grows it with the hours, a steady process stays within
   the allocator's noise;
+* the rate of that growth, the least-squares slope of RSS over sim time after
+  warm-up [bytes per sim second]: what a short soak says of a long one (a writer
+  that keeps an index entry per chunk grows with the length of the run);
 * the open file descriptors (``/proc/PID/fd``): a steady process keeps the same
   count; every count seen after warm-up is kept.
 
@@ -38,6 +41,8 @@ class ProcessDrift:
     :ivar fds_warm: open file descriptors at the last warm-up sample.
     :ivar fds_after: every count of open file descriptors seen after warm-up, sorted.
     :ivar samples: samples of the process after warm-up.
+    :ivar rss_slope: least-squares slope of its RSS over sim time after warm-up
+        [bytes per sim second]; 0 with fewer than two samples.
     """
 
     pid: int
@@ -47,6 +52,7 @@ class ProcessDrift:
     fds_warm: int
     fds_after: tuple[int, ...]
     samples: int
+    rss_slope: float = 0.0
 
     @property
     def rss_growth(self) -> float:
@@ -58,10 +64,15 @@ class ProcessDrift:
         """The descriptor count after warm-up never differs from the warm-up's last."""
         return self.fds_after == (self.fds_warm,)
 
+    def projected_growth(self, sim_seconds: float) -> float:
+        """The growth [1] after ``sim_seconds`` of sim time past warm-up at :attr:`rss_slope`."""
+        return self.rss_slope * sim_seconds / self.rss_warm_bytes
+
     def describe(self) -> str:
-        """One line: pid, RSS from and to, growth, descriptors, the command line."""
+        """One line: pid, RSS from and to, growth and its rate, descriptors, the command."""
         return (f"pid {self.pid}: RSS {self.rss_warm_bytes / 2**20:.1f} -> "
-                f"{self.rss_peak_bytes / 2**20:.1f} MiB ({100 * self.rss_growth:+.2f} %), "
+                f"{self.rss_peak_bytes / 2**20:.1f} MiB ({100 * self.rss_growth:+.2f} %, "
+                f"{self.rss_slope * 3600 / 2**20:+.2f} MiB per sim hour), "
                 f"fds {self.fds_warm} -> {list(self.fds_after)}, {self.samples} samples: "
                 f"{self.name[:100]}")
 
@@ -98,11 +109,24 @@ def soak_resources(samples: Sequence[tuple[float, Snapshot]], warm_up_end: float
     last = warm[-1]
     drifts = []
     for pid in sorted(pid for pid, rss in last.rss_bytes.items() if rss > 0):
-        rss = [snap.rss_bytes[pid] for snap in after if snap.rss_bytes.get(pid)]
+        timed = [(sim, snap.rss_bytes[pid]) for sim, snap in samples
+                 if sim > warm_up_end and snap.rss_bytes.get(pid)]
+        rss = [value for _, value in timed]
         fds = sorted({snap.fds[pid] for snap in after if pid in snap.fds})
         drifts.append(ProcessDrift(pid, names.get(pid, ""), last.rss_bytes[pid],
                                    max(rss, default=last.rss_bytes[pid]),
-                                   last.fds.get(pid, 0), tuple(fds), len(rss)))
+                                   last.fds.get(pid, 0), tuple(fds), len(rss), _slope(timed)))
     seen_after = {pid for snap in after for pid in snap.rss_bytes}
     return SoakResources(tuple(drifts), tuple(sorted(seen_after - set(last.rss_bytes))),
                          tuple(sorted(set(last.rss_bytes) - set(after[-1].rss_bytes))))
+
+
+def _slope(points: Sequence[tuple[float, int]]) -> float:
+    """Least-squares slope of (x, y) points [y per x]; 0 with fewer than two distinct x."""
+    if len({x for x, _ in points}) < 2:
+        return 0.0
+    n = len(points)
+    mean_x = sum(x for x, _ in points) / n
+    mean_y = sum(y for _, y in points) / n
+    return (sum((x - mean_x) * (y - mean_y) for x, y in points)
+            / sum((x - mean_x) ** 2 for x, _ in points))
