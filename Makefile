@@ -4,7 +4,7 @@ MISSION ?= missions/paper_scenario.yaml
 DURATION ?=
 RUN_ARGS ?=
 
-.PHONY: setup run bench test test-unit test-integration test-fleet test-long lint clean
+.PHONY: setup run bench test test-unit test-integration test-fleet test-soak test-long lint clean
 
 setup:
 	@tools/setup.sh
@@ -32,6 +32,10 @@ test-integration: setup
 # The 49-quadcopter lockstep fleet alone, printing its real-time factor (QF_LONG=1: whole plan).
 test-fleet: setup
 	@source tools/qf_env.sh && python -m pytest test/integration/test_fleet_lockstep.py -q -s
+
+# The soak alone, its figures shown (QF_SOAK=1: two hours of sim time; QF_SOAK_MINUTES=M).
+test-soak: setup
+	@source tools/qf_env.sh && python -m pytest test/integration/test_soak.py -q -s
 
 # The opt-in graph tests too (long on 2 cores): the chaos run, the 49-quadcopter fleet's whole plan,
 # the lockstep run with a killed station, formation 1, live add/remove, the multi-host end state

@@ -172,3 +172,16 @@ def failover(tmp_path_factory: pytest.TempPathFactory) -> FlownMission:
     """The same plan with link cuts, a relay cut and a killed ground station."""
     return fly("test_failover_short.yaml",
                bag_folder("failover", tmp_path_factory.mktemp("failover")), *BEHAVIOUR_RUN)
+
+
+SUMMARY_PROPERTY = "summary_line"
+"""A test's ``record_property`` name for a line ``make test`` prints at its end (the
+soak's wall time and real-time factor), visible without ``-s``."""
+
+
+def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
+    for reports in terminalreporter.stats.values():
+        for report in reports:
+            for name, value in getattr(report, "user_properties", ()):
+                if name == SUMMARY_PROPERTY and getattr(report, "when", "") == "call":
+                    terminalreporter.write_line(str(value))
