@@ -262,7 +262,10 @@ class McapOut:
         self._stream = stream
         self._pos = 0
         self._counts: dict[int, int] = {}
-        self._chunk_indexes: list[ChunkIndex] = []
+        # Chunk Index records, encoded as they are made: a ChunkIndex object kept to the
+        # end cost about 2 KiB a chunk (two chunks a second), which a soak saw as a
+        # steady growth of every writer's memory; its bytes are about 100
+        self._chunk_indexes: list[bytes] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
         self._chunk = _Chunk(bytearray(), {})
@@ -395,7 +398,7 @@ class McapOut:
         counts = message_counts(data[index.chunk_length:])
         shift = self._pos - index.chunk_start_offset
         self._write(data)
-        self._chunk_indexes.append(ChunkIndex(
+        self._chunk_indexes.append(encode(ChunkIndex(
             message_start_time=index.message_start_time,
             message_end_time=index.message_end_time,
             chunk_start_offset=index.chunk_start_offset + shift,
@@ -404,7 +407,7 @@ class McapOut:
             message_index_length=index.message_index_length,
             compression=index.compression,
             compressed_size=index.compressed_size,
-            uncompressed_size=index.uncompressed_size))
+            uncompressed_size=index.uncompressed_size)))
         added = sum(counts.values())
         if not added:
             return
@@ -445,13 +448,13 @@ class McapOut:
             metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
             message_start_time=self.start_ns, message_end_time=self.end_ns,
             channel_message_counts=dict(self._counts))
-        groups: list[tuple[int, list[McapRecord]]] = [
-            (OP_SCHEMA, list(self.schemas.values())),
-            (OP_CHANNEL, list(self.channels.values())),
-            (OP_STATISTICS, [statistics]),
-            (OP_CHUNK_INDEX, list(self._chunk_indexes)),
-            (OP_ATTACHMENT_INDEX, list(self._attachment_indexes)),
-            (OP_METADATA_INDEX, list(self._metadata_indexes)),
+        groups: list[tuple[int, list[bytes]]] = [
+            (OP_SCHEMA, [encode(r) for r in self.schemas.values()]),
+            (OP_CHANNEL, [encode(r) for r in self.channels.values()]),
+            (OP_STATISTICS, [encode(statistics)]),
+            (OP_CHUNK_INDEX, self._chunk_indexes),
+            (OP_ATTACHMENT_INDEX, [encode(r) for r in self._attachment_indexes]),
+            (OP_METADATA_INDEX, [encode(r) for r in self._metadata_indexes]),
         ]
         summary = bytearray()
         offsets: list[SummaryOffset] = []
@@ -460,7 +463,7 @@ class McapOut:
                 continue
             start = len(summary)
             for record in records:
-                summary += encode(record)
+                summary += record
             offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + start,
                                          group_length=len(summary) - start))
         summary_offset_start = summary_start + len(summary)
