@@ -34,8 +34,8 @@ from qf_interfaces.msg import LockstepAck
 
 from .conversions import bag_qos, message_class, subscription_qos
 from .errors import DISK_FULL_EXIT, BagTypeError, DiskFullError, is_disk_full
+from .rolling import RollingBag
 from .typestore import qf_typestore
-from .writer import BagWriter
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,10 @@ class RecorderSettings:
         ("/rosout", "/parameter_events", "/lockstep/ack", "/lockstep/step"),
         "topics never recorded (the lockstep barrier's traffic is not flight data)",
         read_only=False)
+    max_bag_duration: float = setting(
+        600.0, "log time one split of the bag spans before the next begins, as rosbag2's "
+        "--max-bag-duration (bounds each file and what its writer holds) [s; the "
+        "recorder's clock]; 0: one split", range=(0.0, 1e9))
     discovery_period: float = setting(
         0.25, "how often the graph is scanned for new topics [s; wall clock]",
         read_only=False)
@@ -66,7 +70,8 @@ class Recorder(LeanNode):
         if not bag_path:
             raise ValueError("recorder: parameter bag_path is required (the bag folder to create)")
         try:
-            self._bag = BagWriter(Path(bag_path), qf_typestore(), append=s.append)
+            self._bag = RollingBag(Path(bag_path), qf_typestore(), append=s.append,
+                                   max_duration_ns=round(s.max_bag_duration * 1e9))
         except DiskFullError as error:  # refused like a bad parameter: nothing recorded
             raise ValueError(f"recorder: {error}") from error
         # a recorder restarted into a running sim-time run records from its first /clock
@@ -81,10 +86,11 @@ class Recorder(LeanNode):
         self._discover()
         self.create_timer(float(period), self._discover,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f"recording to {self._bag.split}")
+        self.get_logger().info(f"recording to {self._bag.writer.split}")
 
     @property
-    def bag(self) -> BagWriter:
+    def bag(self) -> RollingBag:
+        """The bag being written (its split in progress: ``bag.writer``)."""
         return self._bag
 
     def _discover(self) -> None:
@@ -144,15 +150,15 @@ class Recorder(LeanNode):
             raise error
         self._stopped = True
         try:
-            self._bag.stop(error)
+            self._bag.writer.stop(error)
             closed = "closed, readable up to there"
         except OSError as again:
             closed = (f"cut short after its last whole chunk ({again}); tools/recover_bag.py "
                       "rebuilds it on a disk with room")
-        messages, size = self._bag.kept
-        end = (self._bag.end_ns or 0) * 1e-9
+        messages, size = self._bag.writer.kept
+        end = (self._bag.writer.end_ns or 0) * 1e-9
         self.get_logger().error(
-            f"disk full at {self._bag.split}: recording stopped ({error}); kept {messages} "
+            f"disk full at {self._bag.writer.split}: recording stopped ({error}); kept {messages} "
             f"messages ({size} bytes) up to t = {end:.2f} s of its clock, the split {closed}; "
             f"exiting with status {DISK_FULL_EXIT} (stopped: disk full, not respawned)")
         self.exit_status = DISK_FULL_EXIT
@@ -162,7 +168,7 @@ class Recorder(LeanNode):
         self._bag.close()
         self.get_logger().info(
             f"bag closed: {self._bag.path} ({self._bag.message_count} messages, "
-            f"{len(self._recorded)} topics)"
+            f"{len(self._recorded)} topics, {self._bag.splits} split(s) this time)"
         )
         super().destroy_node()
 
