@@ -12,9 +12,10 @@ does (:mod:`qf_bag.recorder_node`), with each executor in turn:
 
 The recorder stays on the lean executor although events is cheaper here (about
 27 % less CPU per message, load 5-7, 2026-12-22): run as the recorder's executor in
-rclpy 7.1.6 it never subscribed to the topics it discovered after spinning began (its
-discovery timer and the subscriptions it creates in it), so a lockstep run waited for
-the recorder until its start-up timeout.
+rclpy 7.1.6 (``rclpy.spin``) it never subscribed to a topic, so a lockstep run waited
+for the recorder until its start-up timeout: its ``spin()`` runs no callback at all
+(docs/performance.md, "EventsExecutor"), only ``spin_once()`` does, which is how this
+benchmark drives it.
 
 The figure is this process's CPU (every thread: DDS receive threads too) per message
 received, the least of ``repeat`` windows of ``seconds`` each, the executors
