@@ -89,7 +89,7 @@ def test_non_finite_uplink_command_is_refused() -> None:
 
 
 def test_relay_carries_the_command_unchanged_with_the_relayer_position() -> None:
-    msg = cv.relay_message(uplink(), 4, np.array([1.0, 2.0, 3.0]), STAMP)
+    msg = cv.relay_message(uplink(), 4, np.array([1.0, 2.0, 3.0]), STAMP, None)
     assert msg.relayed_by == 4 and msg.header.frame_id == "world"
     assert_allclose(cv.position_of(msg.relayer_position), [1.0, 2.0, 3.0])
     assert cv.command_from_message(msg.command, 5) == cv.command_from_message(uplink(), 5)
@@ -108,7 +108,7 @@ def test_the_leaders_rates_reach_the_agent_and_the_relay_unchanged() -> None:
     msg.acceleration.y = 0.25
     command = cv.command_from_message(msg, 5)
     assert command.velocity == (3.0, -0.5, 0.0) and command.acceleration == (0.0, 0.25, 0.0)
-    relayed = cv.relay_message(msg, 4, np.array([1.0, 2.0, 3.0]), STAMP).command
+    relayed = cv.relay_message(msg, 4, np.array([1.0, 2.0, 3.0]), STAMP, None).command
     assert cv.command_from_message(relayed, 5) == command
     msg.acceleration.z = math.inf
     with pytest.raises(ValueError, match="acceleration"):

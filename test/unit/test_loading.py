@@ -47,7 +47,8 @@ def small_run(path: Path) -> Path:
         relay = b.types["qf_interfaces/msg/CommandRelay"](
             header=b.header(t), relayed_by=3, relayer_position=b.point((0, 0, 0)),
             command=b.command(1, t, mission_time=t, phase="track", position=(0, 0, 0),
-                              station=S1, seq=k))
+                              station=S1, seq=k),
+            relayer_signature=b.signature("qf_interfaces/msg/CommandRelay", "relayer_signature"))
         b.add("/formation1/quad2/relay", "qf_interfaces/msg/CommandRelay", t, relay)
     return b.write(path)
 
