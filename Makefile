@@ -35,13 +35,15 @@ test-fleet: setup
 
 # The soak alone, its figures shown (QF_SOAK=1: two hours of sim time; QF_SOAK_MINUTES=M).
 test-soak: setup
-	@source tools/qf_env.sh && python -m pytest test/integration/test_soak.py -q -s
+	@source tools/qf_env.sh && QF_SOAK_MINUTES=$${QF_SOAK_MINUTES:-10} \
+	  python -m pytest test/integration/test_soak.py -q -s
 
 # The opt-in graph tests too (long on 2 cores): the chaos run, the 49-quadcopter fleet's whole plan,
 # the lockstep run with a killed station, formation 1, live add/remove, the multi-host end state
 # and skew, and 20 interrupted runs.
 test-long: setup
 	@source tools/qf_env.sh && QF_CHAOS=1 QF_LONG=1 QF_INTERRUPT_RUNS=20 \
+	  QF_SOAK_MINUTES=$${QF_SOAK_MINUTES:-10} \
 	  python -m pytest test -q
 
 lint: setup

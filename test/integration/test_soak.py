@@ -1,10 +1,12 @@
 """Soak: the paper's scenario in a loop (``missions/soak.yaml``) on lockstep sim time.
 
-``make test`` flies 10 minutes of sim time (``QF_SOAK_MINUTES`` changes it);
-``QF_SOAK=1`` flies 120 (the issue's two hours). The run's processes are sampled
-from ``/proc`` at each progress line of ``run_mission.py`` (every 5 wall seconds),
-tagged with the sim time of that line. Warm-up is the first loop of both
-formations (226 s of sim time); after it, in every process of the run:
+Opt-in: ``make test-soak`` (and ``make test-long``) fly 10 minutes of sim time
+(``QF_SOAK_MINUTES=M`` flies M), ``QF_SOAK=1`` flies 120 (two hours). It is not in
+``make test``: its 10 minutes take 8.5 minutes of wall time on 2 cores with the
+machine to itself, and the rest of the suite about 15, beyond CI's 20-minute budget.
+The run's processes are sampled from ``/proc`` at each progress line of
+``run_mission.py`` (every 5 wall seconds), tagged with the sim time of that line.
+Warm-up is the first loop of both formations (226 s of sim time); after it, in every process of the run:
 
 * the resident set grows by less than 5 % over its value at the end of warm-up;
 * the open file descriptors stay at their count at the end of warm-up. The recorder
@@ -44,9 +46,10 @@ from qf_ground_station.planner import Mission, load_mission
 from .conftest import BEHAVIOUR_RUN, ROOT, SUMMARY_PROPERTY, free_domain_id
 
 MISSION = ROOT / "missions" / "soak.yaml"
-MINUTES = float(os.environ.get("QF_SOAK_MINUTES", "120" if os.environ.get("QF_SOAK") == "1"
-                               else "10"))
-"""Sim minutes flown: 10 in ``make test``, 120 with ``QF_SOAK=1``."""
+SOAK_ENV = ("120" if os.environ.get("QF_SOAK") == "1"
+            else os.environ.get("QF_SOAK_MINUTES") or None)
+MINUTES = float(SOAK_ENV or "10")
+"""Sim minutes flown: 120 with ``QF_SOAK=1``, else ``QF_SOAK_MINUTES``."""
 RSS_GROWTH = 0.05
 """Largest RSS growth after warm-up, of any process [1]."""
 SLOT_TOLERANCE = 1.0
@@ -177,6 +180,8 @@ def check_slots(bag: Path, mission: Mission, duration: float) -> None:
     print(f"soak: largest formation error at the end of a hover {worst:.4f} m")
 
 
+@pytest.mark.skipif(SOAK_ENV is None, reason="the soak is opt-in, beyond CI's budget on 2 "
+                    "cores: make test-soak (10 sim minutes), QF_SOAK=1 (2 hours)")
 def test_a_soak_keeps_memory_descriptors_messages_and_slots_steady(
         tmp_path: Path, record_property: Callable[[str, object], None]) -> None:
     mission = load_mission(MISSION)
