@@ -6,7 +6,8 @@ Opt-in: ``make test-soak`` (and ``make test-long``) fly 10 minutes of sim time
 machine to itself, and the rest of the suite about 15, beyond CI's 20-minute budget.
 The run's processes are sampled from ``/proc`` at each progress line of
 ``run_mission.py`` (every 5 wall seconds), tagged with the sim time of that line.
-Warm-up is the first loop of both formations (226 s of sim time); after it, in every process of the run:
+Warm-up is the first loop of both formations (226 s of sim time); after it, in every
+process of the run:
 
 * the resident set grows by less than 5 % over its value at the end of warm-up;
 * the open file descriptors stay at their count at the end of warm-up. The recorder
