@@ -192,12 +192,13 @@ class _WallTimers:
     def due(self, ready: list[int], index: dict[int, _Entry]) -> list[_Entry]:
         """The timers to run in this wake-up besides ``ready``: those due within
         :data:`TIMER_SLACK`. Notes what :meth:`align` resets after the callbacks."""
-        ready_periods = [period for _, pointer, period in self.timers if pointer in ready]
+        ready_set = set(ready)
+        ready_periods = [period for _, pointer, period in self.timers if pointer in ready_set]
         due: list[_Entry] = []
         ran: list[Any] = []
         joining: list[Any] = []
         for timer, pointer, period in self.timers:
-            if pointer in ready:
+            if pointer in ready_set:
                 ran.append(timer)
                 continue
             try:
@@ -231,16 +232,6 @@ class _WallTimers:
         self._reset = []
 
 
-def _run_early(timer: Any) -> None:
-    """Call ``timer`` ahead of its due time (:data:`TIMER_SLACK`); rcl keeps its phase."""
-    try:
-        with timer.handle:
-            timer.handle.call_timer()
-    except InvalidHandle:
-        return
-    _plain(timer.callback(), timer.callback)
-
-
 _Entry = tuple[int, Callable[[Any], object], Any]
 """(position in the order callbacks run, how to run it, the entity)."""
 
@@ -252,12 +243,11 @@ class _Plan:
     :ivar index: entity pointer -> (position in that order, how to run it, the entity).
     :ivar wall_timers: the timers not on sim time, aligned and run early (:data:`TIMER_SLACK`).
     :param quiet: subscriptions not to wait on (:attr:`qf_common.handoff.ProcessHandoff.quiet`).
+    :param aligned: the executor's wall timers already in phase (:class:`_WallTimers`).
     """
 
     def __init__(self, key: tuple[tuple[int, int | None], ...], nodes: list[Any],
-                 quiet: frozenset[int] = frozenset(), aligned: set[int] | None = None
-                 ) -> None:
-        aligned = set() if aligned is None else aligned
+                 quiet: frozenset[int], aligned: set[int]) -> None:
         self.key = key
         self.timers: list[Any] = []
         self.subscriptions: list[Any] = []
@@ -315,15 +305,24 @@ def _plain(result: Any, callback: Any) -> Any:
     return result
 
 
-def _run_timer(timer: Any) -> None:
+def _fire(timer: Any, when_ready: bool) -> None:
     try:
         with timer.handle:
-            if not timer.handle.is_timer_ready():  # a timer cancelled since the wait
+            if when_ready and not timer.handle.is_timer_ready():  # cancelled since the wait
                 return
             timer.handle.call_timer()
     except InvalidHandle:  # destroyed by an earlier callback of this wake-up
         return
     _plain(timer.callback(), timer.callback)
+
+
+def _run_timer(timer: Any) -> None:
+    _fire(timer, when_ready=True)
+
+
+def _run_early(timer: Any) -> None:
+    """Call ``timer`` ahead of its due time (:data:`TIMER_SLACK`); rcl keeps its phase."""
+    _fire(timer, when_ready=False)
 
 
 def take_and_run(sub: Any) -> bool:
