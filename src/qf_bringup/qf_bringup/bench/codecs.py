@@ -25,8 +25,6 @@ printed, never asserted.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import timeit
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -47,6 +45,8 @@ from qf_common.lockstep import time_of
 from qf_common.names import WORLD_FRAME, body_frame
 from qf_interfaces.msg import ControlInput
 from qf_plant_sim import conversions as plant_cv
+
+from .procs import machine_line
 
 AGENT = 5
 STAMP_NS = 1_734_000_000_123_456_789
@@ -154,11 +154,7 @@ def micro_main(argv: list[str] | None, module: str, description: str, number: in
     parser.add_argument("--repeat", type=int, default=7,
                         help="runs per operation; the best is printed (default 7)")
     args = parser.parse_args(argv)
-    with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
-        cpu = next((line.split(":", 1)[1].strip() for line in cpuinfo
-                    if line.startswith("model name")), "?")
-    print(f"cpu: {cpu}; cores: {os.cpu_count()}; python {platform.python_version()}; "
-          f"load {os.getloadavg()[0]:.2f}; best of {args.repeat} runs of {args.number} calls")
+    print(f"{machine_line()}; best of {args.repeat} runs of {args.number} calls")
     print(report(args.number, args.repeat))
     return 0
 

@@ -26,11 +26,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import platform
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +40,8 @@ from qf_common.vocabulary import PlantControl, Scheme
 from qf_plant_sim.disturbance import Disturbances
 from qf_plant_sim.failsafe import PlantFailsafe
 from qf_plant_sim.simulator import PlantSimulator
+
+from .procs import machine_line
 
 PERIOD = 0.01
 """Control period and plant tick [s]."""
@@ -149,11 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeat", type=int, default=5,
                         help="runs per case; the best is printed (default 5)")
     args = parser.parse_args(argv)
-    cpu = next((line.split(":", 1)[1].strip()
-                for line in Path("/proc/cpuinfo").read_text().splitlines()
-                if line.startswith("model name")), "?")
-    print(f"cpu: {cpu}; cores: {os.cpu_count()}; python {platform.python_version()}; "
-          f"load {os.getloadavg()[0]:.2f}; best of {args.repeat} runs of {args.steps} steps")
+    print(f"{machine_line()}; best of {args.repeat} runs of {args.steps} steps")
     print(table(measure(args.steps, args.repeat)))
     return 0
 

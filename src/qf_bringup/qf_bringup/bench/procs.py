@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import platform
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -153,3 +154,12 @@ def usage(snapshots: list[Snapshot], start: float, end: float) -> tuple[float, i
     cpu_s = sum(last[pid] - before.get(pid, 0.0) for pid in last)
     peak = max(sum(s.rss_bytes.values()) for s in inside)
     return cpu_s, peak, max(len(s.cpu_s) for s in inside)
+
+
+def machine_line() -> str:
+    """``cpu: MODEL; cores: N; python X.Y.Z; load L``: what a micro-benchmark ran on."""
+    with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
+        cpu = next((line.split(":", 1)[1].strip() for line in cpuinfo
+                    if line.startswith("model name")), "?")
+    return (f"cpu: {cpu}; cores: {os.cpu_count()}; python {platform.python_version()}; "
+            f"load {os.getloadavg()[0]:.2f}")

@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import signal
 import subprocess
 import sys
 import time
 from typing import Any
+
+from .procs import machine_line
 
 DOMAIN_ID = 107
 """Private ROS domain of the benchmark (run_mission.py picks 1-100)."""
@@ -148,9 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, lambda *_: os._exit(0))  # ended by measure()
         publish(args.topics, args.rate)
         return 0
-    print(f"{platform.processor() or platform.machine()}; cores: {os.cpu_count()}; "
-          f"python {platform.python_version()}; load {os.getloadavg()[0]:.2f}; "
-          f"{args.topics} topics, {args.rate:g} msg/s, best of {args.repeat} x "
+    print(f"{machine_line()}; {args.topics} topics, {args.rate:g} msg/s, best of {args.repeat} x "
           f"{args.seconds:g} s")
     print(table(measure(args.topics, args.rate, args.seconds, args.repeat)))
     return 0
