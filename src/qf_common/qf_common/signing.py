@@ -149,28 +149,48 @@ def _value(value: Any) -> Tree:
     return [_value(v) for v in value]
 
 
+_PACK_I = struct.Struct(">I").pack
+_PACK_D = struct.Struct(">d").pack
+
+
 def _encode(value: Tree, out: list[bytes]) -> None:
     if isinstance(value, bool):  # before int: bool is an int
-        out.append(b"?" + (b"\x01" if value else b"\x00"))
+        _boolean(value, out)
     elif isinstance(value, int):
-        out.append(b"i" + value.to_bytes(9, "big", signed=True))  # uint64 and int64
+        _integer(value, out)  # uint64 and int64
     elif isinstance(value, float):
-        out.append(b"d" + struct.pack(">d", value))
+        _real(value, out)
     elif isinstance(value, str):
-        data = value.encode("utf-8")
-        out.append(b"s" + struct.pack(">I", len(data)) + data)
+        _text(value, out)
     elif isinstance(value, bytes):
-        out.append(b"b" + struct.pack(">I", len(value)) + value)
+        out.append(b"b" + _PACK_I(len(value)) + value)
     elif isinstance(value, Mapping):
-        out.append(b"m" + struct.pack(">I", len(value)))
+        out.append(b"m" + _PACK_I(len(value)))
         for name, item in value.items():
-            _encode(str(name), out)
+            _text(str(name), out)
             _encode(item, out)
     else:
         items = list(value)
-        out.append(b"l" + struct.pack(">I", len(items)))
+        out.append(b"l" + _PACK_I(len(items)))
         for item in items:
             _encode(item, out)
+
+
+def _integer(value: int, out: list[bytes]) -> None:
+    out.append(b"i" + value.to_bytes(9, "big", signed=True))
+
+
+def _real(value: float, out: list[bytes]) -> None:
+    out.append(b"d" + _PACK_D(value))
+
+
+def _boolean(value: bool, out: list[bytes]) -> None:
+    out.append(b"?\x01" if value else b"?\x00")
+
+
+def _text(value: str, out: list[bytes]) -> None:
+    data = value.encode("utf-8")
+    out.append(b"s" + _PACK_I(len(data)) + data)
 
 
 def canonical_bytes(kind: str, fields: Mapping[str, Tree] | Encoding) -> bytes:
@@ -202,7 +222,7 @@ def message_encoding(message: Any, exclude: Iterable[str] = (SIGNATURE_FIELD,)) 
     """``message_tree(message, exclude)`` encoded, byte for byte, without building the tree.
 
     The signed messages are encoded on every send and receive; walking them field by
-    field through :func:`message_tree` cost about 170 µs per command (bench/signing).
+    field through :func:`message_tree` cost 85-144 µs per message (bench/signing).
     Here each message type's fields are compiled once into encoders of their declared
     types (:func:`_fields_encoder`), a field type it does not know falling back to
     :func:`_value` and :func:`_encode`. ``test_signing`` checks the bytes are equal.
@@ -212,8 +232,6 @@ def message_encoding(message: Any, exclude: Iterable[str] = (SIGNATURE_FIELD,)) 
     return Encoding(b"".join(out))
 
 
-_PACK_I = struct.Struct(">I").pack
-_PACK_D = struct.Struct(">d").pack
 _INTEGERS: Final = frozenset({"int8", "uint8", "int16", "uint16", "int32", "uint32",
                               "int64", "uint64", "char"})
 _FLOATS: Final = frozenset({"float", "double", "float32", "float64", "long double"})
@@ -227,7 +245,7 @@ def _fields_encoder(message_type: type, exclude: tuple[str, ...]) -> _Put:
     key = (message_type, exclude)
     put = _COMPILED.get(key)
     if put is None:
-        fields = [(name, b"s" + _PACK_I(len(name.encode())) + name.encode(), _typed(kind))
+        fields = [(name, _label(name), _typed(kind))
                   for name, kind in message_type.get_fields_and_field_types().items()  # type: ignore[attr-defined]
                   if name not in exclude]
         head = b"m" + _PACK_I(len(fields))
@@ -240,6 +258,13 @@ def _fields_encoder(message_type: type, exclude: tuple[str, ...]) -> _Put:
 
         _COMPILED[key] = put
     return put
+
+
+def _label(name: str) -> bytes:
+    """A field's name as :func:`_encode` writes a mapping's key."""
+    out: list[bytes] = []
+    _text(name, out)
+    return out[0]
 
 
 def _typed(kind: str) -> _Put:
@@ -273,23 +298,6 @@ def _scalar(kind: str) -> _Put:
     if "/" in kind:
         return _nested
     return _any
-
-
-def _integer(value: int, out: list[bytes]) -> None:
-    out.append(b"i" + value.to_bytes(9, "big", signed=True))
-
-
-def _real(value: float, out: list[bytes]) -> None:
-    out.append(b"d" + _PACK_D(value))
-
-
-def _boolean(value: bool, out: list[bytes]) -> None:
-    out.append(b"?\x01" if value else b"?\x00")
-
-
-def _text(value: str, out: list[bytes]) -> None:
-    data = value.encode("utf-8")
-    out.append(b"s" + _PACK_I(len(data)) + data)
 
 
 def _bytes_like(value: Any, out: list[bytes]) -> None:  # uint8 arrays: signatures
