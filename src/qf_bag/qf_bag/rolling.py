@@ -69,9 +69,11 @@ class RollingBag:
         self.writer.write(topic, log_time_ns, data)
 
     def _next_split(self, start_ns: int) -> None:
-        self._closed_messages += self.writer.message_count
         self.writer.close()
-        self.writer = BagWriter(self.path, self._typestore, append=True, policy=self._policy)
+        following = BagWriter(self.path, self._typestore, append=True, policy=self._policy)
+        # counted once the next split is open: a full disk leaves the closed one in place
+        self._closed_messages += self.writer.message_count
+        self.writer = following
         for topic, (msgtype, qos) in self._topics.items():
             self.writer.add_topic(topic, msgtype, qos)
         self._start_ns = start_ns
