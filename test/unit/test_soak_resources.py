@@ -56,13 +56,15 @@ def test_a_soak_without_samples_on_both_sides_of_warm_up_is_refused(warm_up_end:
 
 def test_the_sampler_counts_the_descriptors_a_process_opens() -> None:
     child = subprocess.Popen(
-        [sys.executable, '-c', 'import sys\nsys.stdin.readline()\n'
+        [sys.executable, '-c', 'import sys\nprint("ready", flush=True)\nsys.stdin.readline()\n'
          'files = [open("/dev/null") for _ in range(5)]\nprint("open", flush=True)\n'
          'sys.stdin.readline()'],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
         env=dict(os.environ, ROS_DOMAIN_ID='101'))  # beyond the domains runs take
     assert child.stdin is not None and child.stdout is not None
     try:
+        # sampled once the interpreter has started: it opens and closes files as it does
+        assert child.stdout.readline() == 'ready\n'
         procs = RunProcesses(101, child.pid)
         before = procs.sample()
         child.stdin.write('\n')
