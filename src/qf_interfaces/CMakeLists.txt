@@ -6,6 +6,7 @@ find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(geometry_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/VirtualLeaderCommand.msg"
@@ -17,7 +18,11 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/LockstepSubscribers.msg"
   "srv/Reconfigure.srv"
   "srv/Membership.srv"
-  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
+  "action/Takeoff.action"
+  "action/GoTo.action"
+  "action/FollowPath.action"
+  "action/Land.action"
+  DEPENDENCIES builtin_interfaces std_msgs geometry_msgs action_msgs
 )
 
 include(cmake/relocate_imported_includes.cmake)

@@ -53,6 +53,7 @@ def _heartbeat() -> GroundStationStatus:
     msg.header.stamp.sec, msg.header.frame_id = 1000, "world"
     msg.station, msg.formation, msg.covering = "formation2/ground_station", 2, [2, 1]
     msg.covering_mission_time, msg.covering_altitude = [3.0, 4.0], [20.0, 10.0]
+    msg.covering_position = [Point(x=5.0, y=6.0, z=20.0), Point(x=7.0, y=8.0, z=10.0)]
     msg.phase, msg.mission_time, msg.commanded_altitude = "track", 3.0, 20.0
     msg.altitude_hold, msg.note, msg.session, msg.seq = False, "covering", 5, 11
     msg.refused_heartbeats = 2
@@ -111,7 +112,8 @@ def test_the_walk_sees_every_field_the_messages_have_today() -> None:
     assert len(COMMAND_PATHS) == 22 and ("session",) in COMMAND_PATHS
     assert {("shape",), ("offsets",), ("members",)} <= set(COMMAND_PATHS)  # reshapes signed
     assert ("velocity", "x") in COMMAND_PATHS and ("acceleration", "z") in COMMAND_PATHS
-    assert len(HEARTBEAT_PATHS) == 20 and ("refused_heartbeats",) in HEARTBEAT_PATHS
+    assert len(HEARTBEAT_PATHS) == 21 and ("refused_heartbeats",) in HEARTBEAT_PATHS
+    assert ("covering_position",) in HEARTBEAT_PATHS  # where a taken-over formation is
     assert ("agents_lost",) in HEARTBEAT_PATHS  # signed like every other field
     assert {("relayed_by",), ("relayer_position", "x"), ("command", "signature")} \
         <= set(RELAY_PATHS) and len(RELAY_PATHS) == 3 + 1 + 3 + len(COMMAND_PATHS) + 1

@@ -90,6 +90,13 @@ def agent_land_service(formation: int, agent: int) -> str:
     return f"{quad_namespace(formation, agent)}/agent/land"
 
 
+def station_action(formation: int, action: str) -> str:
+    """``/formation{F}/ground_station/{action}``: an action of the station of formation F
+    (``action`` a :class:`~qf_common.vocabulary.StationAction`; types in
+    ``qf_interfaces/action``)."""
+    return f"/{station_name(formation)}/{action}"
+
+
 LAND_ALL_SERVICE = "/qf/land_all"
 """``std_srvs/srv/Trigger``, served by the run's monitor: it publishes the land order."""
 LAND_ORDER_TOPIC = "/qf/land_order"

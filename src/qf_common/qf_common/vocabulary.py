@@ -94,6 +94,19 @@ HOLD_PHASES: Final[tuple[Phase, ...]] = (Phase.JOIN, Phase.HOVER, Phase.RESHAPE)
 """The legs in which the virtual leader holds its position."""
 
 
+class StationAction(StrEnum):
+    """The actions of a ground station (``/formation{F}/ground_station/<name>``)."""
+
+    TAKEOFF = "takeoff"
+    """``qf_interfaces/action/Takeoff``: climb to a height and take the slots."""
+    GO_TO = "go_to"
+    """``qf_interfaces/action/GoTo``: a straight leg to a point, then hover there."""
+    FOLLOW_PATH = "follow_path"
+    """``qf_interfaces/action/FollowPath``: straight legs through waypoints."""
+    LAND = "land"
+    """``qf_interfaces/action/Land``: every quadcopter lands where it is."""
+
+
 class StationPhase(StrEnum):
     """Phases a ground station reports before or instead of commanding."""
 

@@ -12,6 +12,10 @@ uint32[] covering
 float64[] covering_mission_time
 # commanded virtual-leader altitude of each covered formation [m; world z]
 float64[] covering_altitude
+# commanded virtual-leader position of each covered formation [m; world frame], so
+# that a station taking over a formation flown by goals (plan: interactive) holds it
+# where it is
+geometry_msgs/Point[] covering_position
 # phase of its own formation's mission
 string phase
 # mission time of its own formation [s]
