@@ -185,7 +185,8 @@ def test_only_sequences_of_messages_or_strings_are_read_message_by_message() -> 
     assert odom.nested == () and odom.columnar[:3] == (
         "header.stamp.sec", "header.stamp.nanosec", "header.frame_id")
     assert "pose.covariance" in odom.columnar
-    assert flat_paths(store, "qf_interfaces/msg/GroundStationStatus").nested == ("offsets",)
+    assert flat_paths(store, "qf_interfaces/msg/GroundStationStatus").nested == (
+        "covering_position", "offsets")
 
 
 def test_a_topic_read_only_message_by_message_skips_what_rosbags_cannot_read(

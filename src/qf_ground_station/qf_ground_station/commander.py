@@ -18,6 +18,10 @@ clock reaches it, from the slots where they are then; it is skipped, and said
 so in :attr:`VirtualLeaderCommandPlan.reason`, when the members have changed
 since the mission file (the leg's offsets are for its agents).
 
+An operator's goal (:meth:`FormationCommander.fly`, :mod:`.planner.goals`) replaces
+the rest of the plan by its own legs from the mission time it arrives at; a formation
+with ``plan: interactive`` flies goals only, and is not started before its first.
+
 An operator's hold or land (:class:`LeaderHold`) stops the virtual leader where it
 was last commanded, at rest, under the same altitude guard. A hold also stops the
 mission clock, so the heartbeat's mission time names the held point of the plan
@@ -43,6 +47,7 @@ from .planner import (
     formation_footprint,
     safe_altitude,
 )
+from .planner.goals import Goal
 from .planner.reshape import SlotTable
 
 
@@ -121,6 +126,7 @@ class FormationCommander:
         self.last: VirtualLeaderCommandPlan | None = None
         self.slots = SlotTable.fixed(plan.agent_ids, plan.offsets, SlotShape.MISSION)
         self._reshapes = [leg for leg in plan.legs if leg.phase == Phase.RESHAPE]
+        self.goal: Goal | None = None  # the operator's goal flown last, if any
 
     @property
     def started(self) -> bool:
@@ -150,6 +156,32 @@ class FormationCommander:
         if self.hold is not None and self.hold.phase == Phase.HOLD:
             return self.hold.mission_time  # the clock stops while held
         return 0.0 if self.epoch is None else max(0.0, now - self.epoch)
+
+    def fly(self, goal: Goal, now: float) -> None:
+        """Fly an operator's ``goal`` (:mod:`.planner.goals`) from ``now`` [s; node clock]:
+        its legs replace the rest of the plan (reshape legs included); a hold or land ends
+        and the mission clock runs on from where it stood (0 before the first goal)."""
+        t = self.mission_time(now)
+        self.epoch = now - t
+        self.hold = None
+        self.trajectory = goal.trajectory
+        self._reshapes = []
+        self.goal = goal
+
+    @property
+    def on_ground(self) -> bool:
+        """True before the first command and after an operator's land (the formation is
+        on the ground, or going down to it)."""
+        return not self.started or (self.hold is not None and self.hold.phase == Phase.LAND)
+
+    def leader(self, now: float) -> tuple[np.ndarray, float]:
+        """Where the virtual leader is at ``now`` [s]: the last command, or the plan (the
+        ground point of an interactive formation before its first goal) [m; world], and
+        its yaw [rad]."""
+        if self.last is not None and self.started:
+            return self.last.position.copy(), float(self.last.yaw)
+        sample = self.trajectory.sample(self.mission_time(now))
+        return np.array(sample.position, dtype=float), float(sample.yaw)
 
     def hold_here(self, phase: Phase, now: float) -> None:
         """Stop the virtual leader where it is at ``now`` [s; node clock] (module docstring).

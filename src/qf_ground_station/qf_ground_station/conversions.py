@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -76,6 +77,7 @@ def status_message(report: StationReport, stamp: Time, session: int = 0, seq: in
     msg.covering = list(report.covering)
     msg.covering_mission_time = list(report.covering_mission_time)
     msg.covering_altitude = list(report.covering_altitude)
+    msg.covering_position = [_point(p) for p in report.covering_position]
     msg.phase = str(report.phase)
     msg.mission_time = report.mission_time
     msg.commanded_altitude = report.commanded_altitude
@@ -100,7 +102,8 @@ def station_report(msg: GroundStationStatus) -> StationReport:
         altitude_hold=bool(msg.altitude_hold), note=msg.note,
         agents_lost=tuple(int(a) for a in msg.agents_lost), shape=msg.shape,
         members=tuple(int(m) for m in msg.members),
-        offsets=tuple((float(p.x), float(p.y), float(p.z)) for p in msg.offsets))
+        offsets=tuple((float(p.x), float(p.y), float(p.z)) for p in msg.offsets),
+        covering_position=tuple(triple(p) for p in msg.covering_position))
 
 
 def signed_heartbeat(msg: GroundStationStatus) -> Signed:
@@ -117,6 +120,11 @@ def peer_status(msg: GroundStationStatus) -> PeerStatus:
     if len(msg.members) != len(msg.offsets):
         raise ValueError(f"members and offsets differ in length: {len(msg.members)} members, "
                          f"{len(msg.offsets)} offsets")
+    if msg.covering_position and len(msg.covering_position) != len(msg.covering):
+        raise ValueError(f"covering_position: expected {len(msg.covering)} positions (one per "
+                         f"covered formation) or none, found {len(msg.covering_position)}")
+    if not all(math.isfinite(v) for p in msg.covering_position for v in triple(p)):
+        raise ValueError("covering_position: expected finite positions, found NaN or inf")
     return PeerStatus(
         station=msg.station,
         formation=int(msg.formation),
@@ -189,8 +197,12 @@ def formation_markers(formation: FormationPlan, plan: VirtualLeaderCommandPlan,
     return MarkerArray(markers=[leader, slots, quads, edges, label])
 
 
-def _point(values: Sequence[float] | Any) -> Point:
+def point(values: Sequence[float] | Any) -> Point:
+    """A ``geometry_msgs/Point`` of three numbers [m]."""
     return Point(x=float(values[0]), y=float(values[1]), z=float(values[2]))
+
+
+_point = point
 
 
 def _vector(values: Sequence[float] | Any) -> Vector3:

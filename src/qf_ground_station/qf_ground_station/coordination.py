@@ -32,6 +32,7 @@ from qf_common.vocabulary import Phase, StationPhase
 
 from .commander import FormationCommander, VirtualLeaderCommandPlan
 from .formation_changes import FormationChanges, ReshapeRequest, in_use_by
+from .goal_runner import GoalLimits, GoalRunner
 from .planner import Mission
 from .planner.reshape import OtherFormation, SlotTable, TransitionCheck
 from .planner.separation import Footprint
@@ -67,6 +68,8 @@ class StationReport:
     :param members: its own formation's quadcopters, in agent order.
     :param offsets: their offsets now (mid-way through a running reshape, so that a
         station taking over holds the slots where they are, never jumps) [m; world].
+    :param covering_position: commanded VL position of each covered formation [m; world]
+        (a formation flown by goals is taken over where it is).
     """
 
     station: str
@@ -83,6 +86,7 @@ class StationReport:
     shape: str = ""
     members: tuple[int, ...] = ()
     offsets: tuple[Vector3, ...] = ()
+    covering_position: tuple[Vector3, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -222,6 +226,8 @@ def apply_decision(decision: Decision, commanders: Mapping[int, FormationCommand
                                                 peer.report.shape), t.mission_time)
             if t.formation != own and peer is not None:
                 adopt_hold(commander, peer.report, now)
+            elif commander.plan.interactive and peer is not None:  # resumed from the peer
+                adopt_goal_flight(commander, peer.report, t.formation, now)
         elif t.kind in (TransitionKind.HANDBACK, TransitionKind.YIELD,
                         TransitionKind.SUSPEND) and t.formation != own:
             commander.stop()
@@ -237,9 +243,34 @@ def adopt_hold(commander: FormationCommander, report: StationReport, now: float)
     The peer's clock stood still while it held, so its reported mission time names
     the held point of the plan; the altitude is the one it commanded.
     """
-    if report.phase in (Phase.HOLD, Phase.LAND):
+    if commander.plan.interactive:
+        adopt_goal_flight(commander, report, commander.plan.id, now)
+    elif report.phase in (Phase.HOLD, Phase.LAND):
         position, yaw = commander.held_where(report.mission_time, report.commanded_altitude)
         commander.hold_at(Phase(report.phase), report.mission_time, position, yaw, now)
+
+
+def adopt_goal_flight(commander: FormationCommander, report: StationReport, formation: int,
+                      now: float) -> None:
+    """Take over a formation flown by goals (``plan: interactive``) as ``report`` has it.
+
+    The goal the other station flew is not known here: the formation holds where that
+    station's VL was (lands, when it was landing) until the next goal; one still on the
+    ground is not started, and waits for its takeoff.
+    """
+    for f, t, position in zip(report.covering, report.covering_mission_time,
+                              report.covering_position):
+        if f != formation:
+            continue
+        phase = report.phase if f == report.formation else Phase.HOLD
+        if (phase in (StationPhase.WAITING, StationPhase.READY, StationPhase.STANDBY)
+                or not position[2] > 0.0):  # a VL on the ground: never taken off
+            commander.stop()  # it waits for a takeoff goal
+            return
+        commander.hold_at(Phase.LAND if phase == Phase.LAND else Phase.HOLD, t,
+                          np.asarray(position, dtype=float), commander.leader(now)[1], now)
+        return
+    commander.stop()  # the peer did not say where it is: nothing to continue
 
 
 def other_formation_report(formation: int, formation_ids: Iterable[int],
@@ -265,11 +296,24 @@ def other_formation_report(formation: int, formation_ids: Iterable[int],
         return None, None
     age = now - peer.received_at
     report = peer.report
+    if commanders[other].plan.interactive:  # flown by goals this station does not know
+        held = reported_position(report, other)
+        if held is None:
+            return None, None
+        return float(held[2]), commanders[other].footprint(held)
     for f, t, altitude in zip(report.covering, report.covering_mission_time,
                               report.covering_altitude):
         if f == other:
             return float(altitude), commanders[other].planned_footprint(t + age)
     return None, None
+
+
+def reported_position(report: StationReport, formation: int) -> np.ndarray | None:
+    """The VL position [m; world] a heartbeat gives for ``formation``, None if none."""
+    for f, position in zip(report.covering, report.covering_position):
+        if f == formation:
+            return np.asarray(position, dtype=float)
+    return None
 
 
 def heartbeat(station: str, formation: int, commanders: Mapping[int, FormationCommander],
@@ -292,6 +336,7 @@ def heartbeat(station: str, formation: int, commanders: Mapping[int, FormationCo
         station=station, formation=formation, covering=covering,
         covering_mission_time=tuple(commanders[f].mission_time(now) for f in covering),
         covering_altitude=tuple(commanders[f].altitude(now) for f in covering),
+        covering_position=tuple(_vector(commanders[f].leader(now)[0]) for f in covering),
         phase=phase, mission_time=own.mission_time(now),
         commanded_altitude=own.altitude(now),
         altitude_hold=bool(own.last is not None and own.last.altitude_held), note=note,
@@ -299,6 +344,10 @@ def heartbeat(station: str, formation: int, commanders: Mapping[int, FormationCo
         shape=own.slots.shape, members=own.slots.members,
         offsets=tuple((float(x), float(y), float(z))
                       for x, y, z in own.slots.at(own.mission_time(now))))
+
+
+def _vector(p: np.ndarray) -> Vector3:
+    return (float(p[0]), float(p[1]), float(p[2]))
 
 
 @dataclass(frozen=True)
@@ -347,13 +396,21 @@ class StationCore:
         self.changes = FormationChanges(mission, self.commanders[s.formation],
                                         s.join_duration)
         self.land_ordered = False  # /qf/land_all heard: land all it commands, start none
+        self.modes: dict[int, str] = {}  # own agent -> its latest mode (AgentMode)
+        self.goals = GoalRunner(
+            mission, self.commanders,
+            GoalLimits(s.goal_speed, s.takeoff_duration, s.goal_tolerance,
+                       s.goal_settle_timeout),
+            lambda: self.commanding, self.other_path, self.positions, self.modes,
+            s.formation)
 
     def on_agent(self, agent: int, formation: int, position: Vector3,
-                 now: float) -> str | None:
+                 now: float, mode: str = "") -> str | None:
         """A status of an own agent at ``now`` [s]: it is up, and where it is [m; world].
 
         :param agent: the quadcopter the status names; :param formation: the formation
-            it names; :param position: its position [m; world], NaN before odometry.
+            it names; :param position: its position [m; world], NaN before odometry;
+            :param mode: its mode (:class:`~qf_common.vocabulary.AgentMode`).
         :return: None when taken, else why it was refused (another formation's or an
             unknown quadcopter, a position that is infinite or absurd).
         """
@@ -367,6 +424,7 @@ class StationCore:
                 return problem
         self.gate.on_agent(agent)
         self.positions[agent] = position
+        self.modes[agent] = mode
         self._heard[agent] = now
         return None
 
@@ -420,6 +478,14 @@ class StationCore:
         if start is None:
             return None
         t0 = start
+        if commander.plan.interactive and other not in self.commanding:
+            assert other is not None
+            held = (reported_position(self._peer.report, other) if self._peer is not None
+                    else None)  # its goals are not known here: where it is, held
+            if held is None:
+                return None
+            place = (float(held[2]), commander.footprint(held))
+            return lambda tau: place
 
         def at(tau: float) -> tuple[float, Footprint]:
             position = commander.trajectory.sample(t0 + tau).position
@@ -503,7 +569,7 @@ class StationCore:
         if self.land_ordered:
             self._land(now)  # a formation taken over since the order lands too
         elif self.formation in self.commanding and not own.started:
-            gate = self._start(now)
+            gate = self._start(now)  # an interactive formation: ready, waits for takeoff
         commands = []
         top = max(self.mission.formation_ids)
         for formation in self.commanding:
@@ -522,6 +588,9 @@ class StationCore:
     def _start(self, now: float) -> GateDecision:
         fresh = self.arbiter is not None and self.arbiter.peer_fresh(now)
         gate = self.gate.decide(now, self._peer if fresh else None)
+        if gate.start_at is not None and self.commanders[self.formation].plan.interactive:
+            gate = GateDecision(None, "ready: waiting on the ground for a takeoff goal",
+                                gate.started_without)
         if gate.start_at is None:
             self.note = gate.note if gate.note is not None else self.note
         else:

@@ -39,6 +39,7 @@ from . import coordination as co
 from .leader_broadcast import LeaderBroadcast
 from .planner import load_mission
 from .settings import StationSettings
+from .station_actions import StationActions
 from .station_services import StationLinks, StationServices
 
 MARKER_PERIOD: Final = 0.5  # [s] visualisation markers: slow, they are for people
@@ -85,6 +86,8 @@ class GroundStationNode(HostClockNode):
         self.create_timer(1.0 / s.status_rate, self._heartbeat)
         self.create_timer(MARKER_PERIOD, self._publish_markers)
         StationServices(self, self.core, self._now, self.links.take_in)
+        self._actions = StationActions(self, self.core, self._now, self.name)
+        self.create_timer(1.0 / s.feedback_rate, self._update_actions)
         self._inputs.take_part(inputs)  # last: acknowledges after the other timers
         own = self.mission.formation(f)
         self.get_logger().info(
@@ -114,7 +117,8 @@ class GroundStationNode(HostClockNode):
 
     def _on_agent_status(self, msg: AgentStatus, now: float) -> None:
         p = msg.position
-        problem = self.core.on_agent(int(msg.agent), int(msg.formation), (p.x, p.y, p.z), now)
+        problem = self.core.on_agent(int(msg.agent), int(msg.formation), (p.x, p.y, p.z), now,
+                                     msg.mode)
         if problem is not None:
             self.get_logger().error(f"{self.name}: refused agent status: {problem}",
                                     throttle_duration_sec=LOG_THROTTLE)
@@ -167,6 +171,10 @@ class GroundStationNode(HostClockNode):
                 if agent not in self._cut:
                     self.links.uplink(formation, agent).publish(command)
             self._leaders.publish(formation, plan, stamp)
+
+    def _update_actions(self) -> None:
+        self._inputs.release()
+        self._actions.update()
 
     def _publish_markers(self) -> None:
         self._inputs.release()

@@ -43,6 +43,18 @@ class StationSettings:
     join_duration: float = setting(
         20.0, "join leg of a quadcopter taken into the running formation: its slot flies "
         "from where it is to its offset over this long [s]", range=(1.0, 600.0))
+    goal_speed: float = setting(
+        2.0, "cruise speed of a go_to or follow_path goal that gives none (speed 0) [m/s]",
+        range=(0.1, 50.0))
+    takeoff_duration: float = setting(
+        20.0, "climb of a takeoff goal that gives none (duration 0) [s]", range=(1.0, 600.0))
+    goal_tolerance: float = setting(
+        1.0, "a goal has arrived once the leader has and the formation's RMS slot error is "
+        "within this [m]", range=(0.01, 100.0))
+    goal_settle_timeout: float = setting(
+        30.0, "a goal whose formation is not within goal_tolerance this long after its "
+        "leader arrived ends aborted [s]", range=(0.0, 3600.0))
+    feedback_rate: float = setting(5.0, "action feedback rate [Hz]", range=(0.5, 50.0))
     key_file: str = setting(
         "", "file of the station's own Ed25519 private key (docs/security.md): it signs "
         "the station's commands, to its own formation and to the peer's while covering "

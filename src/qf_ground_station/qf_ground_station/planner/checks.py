@@ -42,8 +42,9 @@ def check_plan(mission: Mission) -> None:
         docstring; ``error.source`` is ``mission.source``.
     """
     _check_initial_positions(mission)
-    _check_plan_geometry(mission)
-    _check_geofence(mission, times=separation.plan_times(mission, mission.sample_dt))
+    if mission.planned().formations:  # interactive formations: their goals are checked
+        _check_plan_geometry(mission)  # when the station gets them
+    _check_geofence(mission)
 
 
 def _refuse(mission: Mission, path: str, detail: str) -> MissionError:
@@ -69,8 +70,10 @@ def _check_initial_positions(mission: Mission) -> None:
 
 
 def _check_plan_geometry(mission: Mission) -> None:
-    """Sampled checks: slots above ground, slot separation, altitude separation."""
+    """Sampled checks: slots above ground, slot separation, altitude separation (of the
+    planned formations; paths name their index in the whole mission)."""
     index_of = {formation.id: i for i, formation in enumerate(mission.formations)}
+    mission = mission.planned()
     times = separation.plan_times(mission, mission.sample_dt)
     for formation in mission.formations:
         positions = VirtualLeaderTrajectory(formation).sample_many(times)
@@ -101,11 +104,15 @@ def _check_plan_geometry(mission: Mission) -> None:
                       f'{conflict.vertical_gap:.3g} m between their slots')
 
 
-def _check_geofence(mission: Mission, times: np.ndarray) -> None:
-    """Start positions and every sampled slot inside the mission's geofence."""
+def _check_geofence(mission: Mission) -> None:
+    """Start positions and every sampled slot of a planned formation inside the
+    mission's geofence."""
     fence = mission.geofence
     if fence is None:
         return
+    planned = mission.planned()
+    times = (separation.plan_times(planned, mission.sample_dt) if planned.formations
+             else np.zeros(0))
     for f_index, formation in enumerate(mission.formations):
         for a_index, agent in enumerate(formation.agents):
             if not fence.contains(agent.initial_position):
@@ -115,6 +122,8 @@ def _check_geofence(mission: Mission, times: np.ndarray) -> None:
                               f'found quadcopter {agent.id} at '
                               f'{list(agent.initial_position)} m')
     for f_index, formation in enumerate(mission.formations):
+        if formation.interactive:
+            continue
         positions = VirtualLeaderTrajectory(formation).sample_many(times)
         for agent in formation.agents:
             slots = positions + np.asarray(agent.offset)

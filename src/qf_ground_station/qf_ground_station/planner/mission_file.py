@@ -410,6 +410,8 @@ _FORMATION_KEYS = ('id', 'scheme', 'mass', 'agents', 'plan')
 _FORMATION_OPTIONAL = ('relay_graph', 'feedforward', 'leader_blend')
 _AGENT_KEYS = ('id', 'offset', 'initial_position')
 _PLAN_KEYS = ('start', 'yaw', 'legs')
+INTERACTIVE_PLAN = 'interactive'
+"""``plan: interactive``: the formation waits on the ground for goals (the station's actions)."""
 _PLAN_OPTIONAL = ('repeat',)
 _LEG_KEYS: dict[Phase, tuple[str, ...]] = {
     Phase.JOIN: ('phase', 'duration'),
@@ -502,7 +504,11 @@ def _parse(data: Any, source: str) -> Mission:
 
 
 def _check_plan_samples(mission: Mission) -> None:
-    """The plan checks sample at most :data:`MAX_PLAN_SAMPLES` times."""
+    """The plan checks sample at most :data:`MAX_PLAN_SAMPLES` times (the planned
+    formations: an interactive one has no plan to sample)."""
+    mission = mission.planned()
+    if not mission.formations:
+        return
     samples = mission.duration / mission.sample_dt
     if samples > MAX_PLAN_SAMPLES:
         longest = max(range(len(mission.formations)),
@@ -629,9 +635,24 @@ def _parse_formation(raw: Any, path: str, limits: _Limits,
                                       'flies its track legs at constant speed)')
     blend = (_number(entry.get('leader_blend', DEFAULT_LEADER_BLEND), f'{path}.leader_blend',
                      nonnegative=True) if feedforward else 0.0)
+    if entry['plan'] == INTERACTIVE_PLAN:
+        return FormationPlan(formation_id, scheme, mass, tuple(agents), relay_graph,
+                             ground_point(agents), 0.0, (), feedforward, blend,
+                             interactive=True)
+    if isinstance(entry['plan'], str):
+        _fail(f'{path}.plan', f'expected a plan (start, yaw, legs) or {INTERACTIVE_PLAN!r}, '
+                              f'found {_show(entry["plan"])}')
     start, yaw, legs = _parse_plan(entry['plan'], f'{path}.plan', limits, agents, blend)
     return FormationPlan(formation_id, scheme, mass, tuple(agents), relay_graph,
                          start, yaw, legs, feedforward, blend)
+
+
+def ground_point(agents: Sequence[AgentSpec]) -> Vector3:
+    """Where an interactive formation's virtual leader is on the ground [m; world]: the
+    mean over its agents of ``initial_position - offset`` in x and y, at z = 0 (the point
+    whose slots are nearest, in the mean, to where the quadcopters stand)."""
+    xy = np.mean([np.subtract(a.initial_position, a.offset)[:2] for a in agents], axis=0)
+    return (float(xy[0]), float(xy[1]), 0.0)
 
 
 def _parse_relay_graph(raw: Any, path: str, agent_ids: tuple[int, ...],

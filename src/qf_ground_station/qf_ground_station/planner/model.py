@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 import numpy as np
@@ -194,6 +194,9 @@ class FormationPlan:
         (:attr:`Leg.blend`).
     :ivar leader_blend: the speed-ramp time asked for the track legs [s] (each leg's
         :attr:`Leg.blend` is this, or half the leg if shorter); 0 without feed-forward.
+    :ivar interactive: ``plan: interactive``: no legs; the formation waits on the ground
+        for an operator's goals (the station's actions), ``start`` being its ground point
+        (the mean of its agents' initial positions less their offsets, at z = 0).
     """
 
     id: int
@@ -206,16 +209,18 @@ class FormationPlan:
     legs: tuple[Leg, ...]
     feedforward: bool = True
     leader_blend: float = 0.0
+    interactive: bool = False
 
     @property
     def duration(self) -> float:
-        """Mission time at which the last leg ends [s]."""
-        return self.legs[-1].end_time
+        """Mission time at which the last leg ends [s]; ``inf`` for an interactive plan
+        (it ends when the operator's goals do)."""
+        return math.inf if self.interactive else self.legs[-1].end_time
 
     @property
     def end(self) -> Vector3:
-        """VL position held after the last leg [m; world frame]."""
-        return self.legs[-1].end
+        """VL position held after the last leg [m; world frame]; ``start`` when interactive."""
+        return self.legs[-1].end if self.legs else self.start
 
     @property
     def agent_ids(self) -> tuple[int, ...]:
@@ -329,8 +334,19 @@ class Mission:
 
     @property
     def duration(self) -> float:
-        """Mission time at which the last formation's last leg ends [s]."""
+        """Mission time at which the last formation's last leg ends [s]; ``inf`` when a
+        formation is interactive."""
         return max(formation.duration for formation in self.formations)
+
+    @property
+    def interactive(self) -> bool:
+        """True when a formation flies an operator's goals (``plan: interactive``)."""
+        return any(formation.interactive for formation in self.formations)
+
+    def planned(self) -> Mission:
+        """This mission with its planned formations only (the interactive ones left out):
+        what the plan checks sample."""
+        return replace(self, formations=tuple(f for f in self.formations if not f.interactive))
 
     @property
     def formation_ids(self) -> tuple[int, ...]:

@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment  # type: ignore[import-untyped]
 
+from qf_common.geofence import Geofence
 from qf_common.vocabulary import FormationShape, SlotShape
 from qf_ground_station.planner.fleet import FleetError, slot_offsets
 from qf_ground_station.planner.separation import Footprint, footprint, footprints_overlap
@@ -243,8 +244,11 @@ def sample_times(duration: float, dt: float) -> np.ndarray:
 def check_transition(table: SlotTable, vl_path: VirtualLeaderPath, *, min_separation: float,
                      dt: float, other: OtherFormation | None = None,
                      min_altitude_separation: float = 0.0, footprint_margin: float = 0.0,
-                     check_ground: bool = True) -> TransitionCheck:
-    """Check the transition of ``table`` over [t₀, t₀ + T] (module docstring, 1-3).
+                     check_ground: bool = True, fence: Geofence | None = None,
+                     span: tuple[float, float] | None = None,
+                     what: str = 'the transition') -> TransitionCheck:
+    """Check the transition of ``table`` over [t₀, t₀ + T] (module docstring, 1-3), and
+    with a ``fence`` that every slot stays inside it.
 
     :param table: the table to fly, from its ``start_time``.
     :param vl_path: the VL position at τ seconds into the transition [m; world].
@@ -254,10 +258,15 @@ def check_transition(table: SlotTable, vl_path: VirtualLeaderPath, *, min_separa
     :param min_altitude_separation: least height gap to the other formation [m].
     :param footprint_margin: margin around the slot hulls [m].
     :param check_ground: check 2 (off for a join leg, which starts on the ground).
+    :param fence: the mission's geofence, None: none.
+    :param span: (t₀, T) [s; mission time] to check over instead of the table's own
+        transition (a goal of the virtual leader, the slots as the table has them then).
+    :param what: what τ counts into, for the reasons.
     :return: the first problem in time (in the order 1-3 at one time), or acceptance.
     """
-    taus = sample_times(table.duration, dt)
-    offsets = np.stack([table.at(table.start_time + tau) for tau in taus])  # (k, n, 3)
+    start, duration = (table.start_time, table.duration) if span is None else span
+    taus = sample_times(duration, dt)
+    offsets = np.stack([table.at(start + tau) for tau in taus])  # (k, n, 3)
     members, n = table.members, len(table.members)
     closest = math.inf
     for k, tau in enumerate(taus):
@@ -271,7 +280,15 @@ def check_transition(table: SlotTable, vl_path: VirtualLeaderPath, *, min_separa
         if check_ground and n and slots[low, 2] <= 0.0:
             return TransitionCheck(False, f'slot of quadcopter {members[low]} at or below '
                                    f'the ground (z = {slots[low, 2]:.3g} m) at t = +{tau:.2f} s '
-                                   f'into the transition', (members[low],), float(tau), closest)
+                                   f'into {what}', (members[low],), float(tau), closest)
+        outside = ([k for k in range(n) if not fence.contains(slots[k])]
+                   if fence is not None else [])
+        if outside and fence is not None:
+            k = outside[0]
+            return TransitionCheck(False, f'geofence: slot of quadcopter {members[k]} at '
+                                   f'{np.round(slots[k], 2).tolist()} m outside the geofence '
+                                   f'({fence.describe()}) at t = +{tau:.2f} s into {what}',
+                                   (members[k],), float(tau), closest)
         known = other(float(tau)) if (other is not None and n) else None
         if known is not None:
             altitude, theirs = known
@@ -282,10 +299,10 @@ def check_transition(table: SlotTable, vl_path: VirtualLeaderPath, *, min_separa
                 return TransitionCheck(
                     False, f'altitude separation: footprint over the other formation with a '
                     f'height gap of {gap:.3g} m (min_altitude_separation '
-                    f'{min_altitude_separation:g} m) at t = +{tau:.2f} s into the transition',
+                    f'{min_altitude_separation:g} m) at t = +{tau:.2f} s into {what}',
                     members, float(tau), closest)
     return TransitionCheck(True, f'ok: {n} slots, closest pair {closest:.3g} m, '
-                           f'over {table.duration:g} s', closest=closest)
+                           f'over {duration:g} s', closest=closest)
 
 
 def _pair_problem(offsets: np.ndarray, members: Sequence[int], min_separation: float,

@@ -102,14 +102,16 @@ class VirtualLeaderSample:
 class VirtualLeaderTrajectory:
     """The VL trajectory of one formation's plan.
 
-    :param plan: a validated formation (from :func:`~.mission_file.parse_mission`).
+    :param plan: a validated formation (from :func:`~.mission_file.parse_mission`); an
+        interactive one without legs holds its ground point, ``done`` (its station flies
+        its goals as plans of their own, :mod:`~.goals`).
     :raises ValueError: the legs do not chain (a leg starting elsewhere or at
         another time than where and when the previous one ended), which can only
         happen with hand-built :class:`~.model.Leg` objects.
     """
 
     def __init__(self, plan: FormationPlan) -> None:
-        if not plan.legs:
+        if not plan.legs and not plan.interactive:
             raise ValueError(f'formation {plan.id}: expected at least one leg, found none')
         position = np.asarray(plan.start, dtype=float)
         time = 0.0
@@ -147,7 +149,7 @@ class VirtualLeaderTrajectory:
     @property
     def end_position(self) -> np.ndarray:
         """Position held once done, shape (3,) [m; world frame]."""
-        return np.asarray(self._legs[-1].end, dtype=float)
+        return np.asarray(self._plan.end, dtype=float)
 
     def leg_index(self, t: float) -> int:
         """Index of the leg flown at mission time ``t``; ``len(plan.legs)`` once done."""

@@ -1,0 +1,188 @@
+"""The ground station's actions, an adapter of the node (goals in, core, feedback out).
+
+``/formation{F}/ground_station/takeoff``, ``go_to``, ``follow_path`` and ``land``
+(``qf_interfaces/action/...``, :class:`~qf_common.vocabulary.StationAction`) are
+served for every formation the station commands now: its own, and its peer's
+while it covers it (a hand-back takes them away again), so one server at a time
+answers a formation's goals. Every goal is accepted by the action protocol and
+handed to the core (:class:`~.goal_runner.GoalRunner`), which checks it; a goal
+its checks refuse ends at once ``aborted``, with ``refused: <reason>`` as its
+result's message, so that a client, ``ros2 action send_goal`` included, sees the
+reason. Feedback is published at ``feedback_rate`` on the run's clock; a goal
+ends when the core says so (``succeeded``, ``aborted``, ``canceled``), and a
+cancel holds the formation where it is.
+
+A goal is not an execute coroutine here: rclpy's executor resumes a pending
+coroutine at every wake-up, and a goal runs for minutes. The station's feedback
+timer ends goals instead (:class:`_GoalServer`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Final
+
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.node import Node
+
+from qf_common.names import station_action
+from qf_common.vocabulary import StationAction
+from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
+
+from . import conversions as cv
+from .coordination import StationCore
+from .goal_runner import GoalOutcome, GoalProgress, GoalRequest
+
+ACTION_TYPES: Final[dict[StationAction, Any]] = {
+    StationAction.TAKEOFF: Takeoff, StationAction.GO_TO: GoTo,
+    StationAction.FOLLOW_PATH: FollowPath, StationAction.LAND: Land,
+}
+
+
+def goal_request(action: StationAction, goal: Any) -> GoalRequest:
+    """The core's view of an action's goal message."""
+    if action == StationAction.TAKEOFF:
+        return GoalRequest(action, height=float(goal.height), duration=float(goal.duration))
+    if action == StationAction.GO_TO:
+        return GoalRequest(action, waypoints=(cv.triple(goal.position),), yaw=float(goal.yaw),
+                           speed=float(goal.speed))
+    if action == StationAction.FOLLOW_PATH:
+        return GoalRequest(action, waypoints=tuple(cv.triple(p) for p in goal.waypoints),
+                           speed=float(goal.speed))
+    return GoalRequest(action)
+
+
+class _GoalServer(ActionServer):  # type: ignore[misc]
+    """rclpy's ActionServer whose goals the station's timer ends (:meth:`finish`).
+
+    ``execute`` moves a goal to executing and then, in rclpy, starts a coroutine
+    that must return its result; here nothing is started, and :meth:`finish` does
+    what the end of that coroutine does (rclpy 7.1: ``ActionServer._execute_goal``).
+    """
+
+    def notify_execute(self, goal_handle: ServerGoalHandle, execute_callback: Any) -> None:
+        pass  # the goal runs in the station's core; finish() ends it
+
+    def finish(self, goal_handle: ServerGoalHandle, outcome: GoalOutcome, result: Any) -> None:
+        """End ``goal_handle`` with ``outcome`` and send ``result`` to its clients."""
+        {GoalOutcome.SUCCEEDED: goal_handle.succeed, GoalOutcome.ABORTED: goal_handle.abort,
+         GoalOutcome.CANCELED: goal_handle.canceled}[outcome]()
+        response = self._action_type.Impl.GetResultService.Response()
+        response.status, response.result = goal_handle.status, result
+        self._result_futures[bytes(goal_handle.goal_id.uuid)].set_result(response)
+
+
+@dataclass
+class _Active:
+    formation: int
+    action: StationAction
+    server: _GoalServer
+    handle: ServerGoalHandle
+    token: int
+
+
+class StationActions:
+    """The actions of the formations one station commands.
+
+    :param node: the station node.
+    :param core: its core.
+    :param now: the node clock [s].
+    :param name: the station's name, for the log.
+    """
+
+    def __init__(self, node: Node, core: StationCore, now: Callable[[], float],
+                 name: str) -> None:
+        self._node, self._core, self._now, self.name = node, core, now, name
+        self._servers: dict[int, list[_GoalServer]] = {}
+        self._active: dict[bytes, _Active] = {}
+
+    def update(self) -> None:
+        """Serve the formations commanded now; publish feedback; end the goals that ended."""
+        commanding = set(self._core.commanding)
+        now = self._now()
+        for key, active in list(self._active.items()):
+            progress = self._core.goals.progress(active.formation, active.token, now)
+            if progress.outcome is None:
+                active.handle.publish_feedback(self._feedback(active.action, progress))
+            else:
+                self._finish(key, active, progress)
+        for formation in commanding - set(self._servers):
+            self._servers[formation] = [self._serve(formation, a) for a in StationAction]
+        for formation in set(self._servers) - commanding:
+            for key, active in list(self._active.items()):
+                if active.formation == formation:
+                    self._finish(key, active, self._core.goals.progress(
+                        formation, active.token, now))
+            for server in self._servers.pop(formation):
+                server.destroy()
+
+    def _serve(self, formation: int, action: StationAction) -> _GoalServer:
+        kind = ACTION_TYPES[action]
+        return _GoalServer(
+            self._node, kind, station_action(formation, action), lambda handle: None,
+            goal_callback=lambda goal: GoalResponse.ACCEPT,
+            handle_accepted_callback=lambda handle: self._on_goal(formation, action, handle),
+            cancel_callback=lambda handle: self._on_cancel(handle))
+
+    def _server(self, formation: int, action: StationAction) -> _GoalServer:
+        return self._servers[formation][list(StationAction).index(action)]
+
+    def _on_goal(self, formation: int, action: StationAction,
+                 handle: ServerGoalHandle) -> None:
+        handle.execute()  # accepted -> executing (no coroutine: _GoalServer)
+        now = self._now()
+        token, check = self._core.goals.submit(formation, goal_request(action, handle.request),
+                                               now)
+        log = self._node.get_logger()
+        active = _Active(formation, action, self._server(formation, action), handle, token)
+        key = bytes(handle.goal_id.uuid)
+        self._active[key] = active
+        if check.accepted:
+            log.info(f"{self.name}: formation{formation} {action}: {check.reason}")
+        else:
+            log.warning(f"{self.name}: formation{formation} {action} refused: {check.reason}")
+        for other_key, other in list(self._active.items()):  # preempted, refused: end now
+            progress = self._core.goals.progress(other.formation, other.token, now)
+            if progress.outcome is not None:
+                self._finish(other_key, other, progress)
+
+    def _on_cancel(self, handle: ServerGoalHandle) -> CancelResponse:
+        active = self._active.get(bytes(handle.goal_id.uuid))
+        if active is None:
+            return CancelResponse.REJECT
+        check = self._core.goals.cancel(active.formation, active.token, self._now())
+        self._node.get_logger().info(f"{self.name}: formation{active.formation} "
+                                     f"{active.action} cancel: {check.reason}")
+        return CancelResponse.ACCEPT if check.accepted else CancelResponse.REJECT
+
+    def _finish(self, key: bytes, active: _Active, progress: GoalProgress) -> None:
+        outcome = progress.outcome or GoalOutcome.ABORTED
+        if outcome == GoalOutcome.CANCELED and not active.handle.is_cancel_requested:
+            return  # the cancel callback has not moved it to canceling yet: next period
+        del self._active[key]
+        result = ACTION_TYPES[active.action].Result()
+        result.success = outcome == GoalOutcome.SUCCEEDED
+        result.message = progress.message
+        result.position = cv.point(progress.leader_position)
+        try:
+            active.server.finish(active.handle, outcome, result)
+        except Exception as error:  # an rcl state the client's cancel raced: say, go on
+            self._node.get_logger().warning(f"{self.name}: ending a {active.action} goal "
+                                            f"as {outcome}: {error}")
+        line = f"{self.name}: formation{active.formation} {active.action} {outcome}: " \
+               f"{progress.message}"
+        if outcome == GoalOutcome.SUCCEEDED:
+            self._node.get_logger().info(line)
+        else:
+            self._node.get_logger().warning(line)
+
+    @staticmethod
+    def _feedback(action: StationAction, progress: GoalProgress) -> Any:
+        feedback = ACTION_TYPES[action].Feedback()
+        feedback.leader_position = cv.point(progress.leader_position)
+        feedback.distance_left = progress.distance_left
+        feedback.formation_rms_error = progress.formation_rms_error
+        feedback.mission_time = progress.mission_time
+        return feedback
