@@ -1,19 +1,28 @@
-"""The operator's services on a live lockstep run (issue 19 item 2): one run, in order.
+"""The operator's actions and services on a live lockstep run (issue 19): one run, in order.
 
-``missions/test_operator.yaml``: both formations at 4 m, formation 2's leader moving at
-1 m/s. Against the live run, as ``ros2 service call`` would (a node of the test's own
-on the run's domain, std_srvs/srv/Trigger clients):
+``missions/interactive.yaml``: both formations wait on the ground. Against the live
+run, as ``ros2 action send_goal`` and ``ros2 service call`` would (a node of the
+test's own on the run's domain, rclpy action and service clients):
 
-1. every service is listed with its type by the graph API (``ros2 service list -t``);
-2. ``/formation1/quad3/agent/land``: quad3 lands where it is; quads 1 and 2 stay in
+1. every action and service is listed with its type by the graph API (``ros2 action
+   list -t``, ``ros2 service list -t``);
+2. ``takeoff`` of both formations to 4 m (footprints 60 m apart in y): both succeed
+   with the formation in its slots; a ``go_to`` of formation 1 succeeds at its point;
+3. goals that break the limits are refused with the reason: formation 1 over
+   formation 2 at its height (height separation), formation 2 out of the geofence;
+4. ``/formation2/ground_station/hold`` during a ``go_to`` at 1 m/s: the goal ends
+   aborted, the virtual leader stops and its mission clock with it; the formation
+   overshoots the stop as one body (every quadcopter by the same distance, so its
+   shape is kept) and settles in its slots; a new ``go_to`` flies on from the hold,
+   and cancelling it mid-leg holds the formation where it is;
+5. ``/formation1/quad3/agent/land``: quad3 lands where it is; quads 1 and 2 stay in
    their slots, and the station's ``members`` no longer list quad3 (released);
-3. ``/formation2/ground_station/hold``: the virtual leader stops and its mission clock
-   with it; the formation overshoots the stop from 1 m/s as one body (every quadcopter
-   by the same distance, so its shape is kept) and settles in its slots;
-4. ``/qf/land_all``, called by ``tools/qf_fleet.py land-all`` as a user types it: every
+6. formation 2's station is killed; formation 1's takes formation 2 over and serves
+   its actions: a ``go_to`` of formation 2 succeeds;
+7. ``/qf/land_all``, called by ``tools/qf_fleet.py land-all`` as a user types it: every
    quadcopter lands; a hold after it is refused, with the reason.
 
-Waits are on conditions (sim-time statuses), never on fixed sleeps.
+Waits are on conditions (sim-time statuses, goal results), never on fixed sleeps.
 """
 
 from __future__ import annotations
@@ -26,7 +35,9 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import Point, PoseStamped
+from rclpy.action import ActionClient
+from rclpy.action.graph import get_action_names_and_types
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
@@ -36,22 +47,30 @@ from qf_common.names import (
     agent_land_service,
     hold_service,
     quad_topic,
+    station_action,
     station_status_topic,
     virtual_leader_topic,
 )
 from qf_common.qos import STATUS_QOS
+from qf_common.vocabulary import StationAction
+from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
 
 from .conftest import ROOT, processes_in_domain, run_tool, start_live_run
 
 STARTUP_TIMEOUT = 180.0  # [s; wall] until the run says it flies (a loaded 2-core host)
 CONDITION_TIMEOUT = 90.0  # [s; wall] for each awaited condition
+GOAL_ANSWER = 10.0  # [s; wall] for a station to answer a goal request
 TRIGGER = "std_srvs/srv/Trigger"
+ACTIONS = {StationAction.TAKEOFF: Takeoff, StationAction.GO_TO: GoTo,
+           StationAction.FOLLOW_PATH: FollowPath, StationAction.LAND: Land}
+SUCCEEDED, CANCELED, ABORTED = 4, 5, 6  # action_msgs/msg/GoalStatus
 FORMATIONS = {1: (1, 2, 3), 2: (4, 5, 6, 7)}
 IN_SLOT = 0.1  # [m] formation error of a quadcopter in its slot (1e-6 m measured)
 STOP_OVERSHOOT = 1.5  # [m] formation 2's overshoot when its leader stops from 1 m/s (0.92)
 SAME_SHAPE = 0.05  # [m] spread of that overshoot over the formation: its shape is kept
 MOVED = 1e-6  # [m] the held leader moves less than this
+SETTLED = 10.0  # [s] after its leader's stop the servo formation is in its slots (6 s)
 
 
 def in_slot(status: AgentStatus) -> bool:
@@ -72,6 +91,7 @@ class Operator:
         self.stations: dict[int, GroundStationStatus] = {}
         self.leaders: dict[int, list[PoseStamped]] = {1: [], 2: []}
         self.worst: dict[int, float] = {}  # largest formation error since the last reset [m]
+        self._clients: list[ActionClient] = []
         for f, agents in FORMATIONS.items():
             self.node.create_subscription(GroundStationStatus, station_status_topic(f),
                                           self._station, STATUS_QOS)
@@ -107,6 +127,38 @@ class Operator:
         finally:
             self.node.destroy_client(client)
 
+    def send(self, formation: int, action: StationAction, goal: Any) -> Any:
+        """Send ``goal`` (as ``ros2 action send_goal``); the accepted goal's handle.
+
+        A request sent while a server is matched that is gone (a killed station, its
+        endpoints not yet expired) is lost: it is sent again after ``GOAL_ANSWER``.
+        """
+        client = ActionClient(self.node, ACTIONS[action], station_action(formation, action))
+        self._clients.append(client)
+        assert client.wait_for_server(timeout_sec=CONDITION_TIMEOUT), (formation, action)
+        deadline = time.monotonic() + CONDITION_TIMEOUT
+        while True:
+            future = client.send_goal_async(goal)
+            answer_by = time.monotonic() + GOAL_ANSWER
+            while not future.done() and time.monotonic() < answer_by:
+                self.executor.spin_once(timeout_sec=0.05)
+            if future.done():
+                break
+            assert time.monotonic() < deadline, f"formation {formation}'s {action} unanswered"
+        handle = future.result()
+        assert handle.accepted  # the checks answer in the result (refused: <reason>)
+        return handle
+
+    def result(self, handle: Any, what: str) -> tuple[int, Any]:
+        """Wait for a goal's end: its status and result."""
+        future = handle.get_result_async()
+        self.wait_for(future.done, what)
+        return int(future.result().status), future.result().result
+
+    def fly(self, formation: int, action: StationAction, goal: Any) -> tuple[int, Any]:
+        return self.result(self.send(formation, action, goal),
+                           f"formation {formation}'s {action} to end")
+
     def mode(self, agent: int) -> str:
         status = self.agents.get(agent)
         return "" if status is None else str(status.mode)
@@ -117,30 +169,62 @@ class Operator:
         rclpy.try_shutdown(context=self.context)
 
 
-def test_hold_one_quadcopter_s_land_and_land_all_on_a_live_lockstep_run(tmp_path: Path
-                                                                         ) -> None:
-    run, env = start_live_run("test_operator.yaml", tmp_path, "--clock", "lockstep",
+def go_to(x: float, y: float, z: float, speed: float) -> GoTo.Goal:
+    return GoTo.Goal(position=Point(x=x, y=y, z=z), speed=speed)
+
+
+def test_actions_and_services_on_a_live_lockstep_run(tmp_path: Path) -> None:
+    run, env = start_live_run("interactive.yaml", tmp_path, "--clock", "lockstep",
                               "--layout", "per-formation", "--duration", "3600",
                               startup_timeout=STARTUP_TIMEOUT)
     op = Operator(int(env["ROS_DOMAIN_ID"]))
     try:
-        op.wait_for(lambda: all(s.mission_time > 12.0 for s in op.stations.values())
-                    and len(op.stations) == 2, "both formations past their join")
-        expected = {hold_service(1), hold_service(2), LAND_ALL_SERVICE,
+        op.wait_for(lambda: len(op.stations) == 2, "both stations")
+        actions = {station_action(f, a): [f"qf_interfaces/action/{ACTIONS[a].__name__}"]
+                   for f in FORMATIONS for a in StationAction}
+        listed: dict[str, list[str]] = {}
+        op.wait_for(lambda: set(actions) <= set(listed.update(
+            get_action_names_and_types(op.node)) or listed), "every action to be listed")
+        assert {name: listed[name] for name in actions} == actions
+        services = {hold_service(1), hold_service(2), LAND_ALL_SERVICE,
                     *(agent_land_service(f, a) for f, agents in FORMATIONS.items()
                       for a in agents)}
-        listed: dict[str, list[str]] = {}
-        op.wait_for(lambda: expected <= set(listed.update(
+        op.wait_for(lambda: services <= set(listed.update(
             op.node.get_service_names_and_types()) or listed), "every service to be listed")
-        assert {name: listed[name] for name in expected} == {n: [TRIGGER] for n in expected}
+        assert {name: listed[name] for name in services} == {n: [TRIGGER] for n in services}
+        assert all(op.mode(a) == "waiting" for a in (1, 4))  # on the ground, waiting
 
+        rising = op.send(1, StationAction.TAKEOFF, Takeoff.Goal(height=4.0, duration=10.0))
+        status, result = op.fly(2, StationAction.TAKEOFF, Takeoff.Goal(height=4.0,
+                                                                        duration=10.0))
+        assert status == SUCCEEDED and result.success, result.message
+        status, result = op.result(rising, "formation 1's takeoff")
+        assert status == SUCCEEDED and abs(result.position.z - 4.0) < 1e-9, result.message
+        status, result = op.fly(1, StationAction.GO_TO, go_to(20.0, 60.0, 4.0, 2.0))
+        assert status == SUCCEEDED and result.success, result.message
+        arrived = op.stations[1].mission_time
+
+        status, result = op.fly(1, StationAction.GO_TO, go_to(20.0, 20.0, 4.0, 2.0))
+        assert status == ABORTED and result.message.startswith("refused: altitude separation"), \
+            result.message
+        status, result = op.fly(2, StationAction.GO_TO, go_to(200.0, 0.0, 4.0, 2.0))
+        assert status == ABORTED and result.message.startswith("refused: geofence"), \
+            result.message
+
+        moving = op.send(2, StationAction.GO_TO, go_to(-30.0, 0.0, 4.0, 1.0))
+        op.wait_for(lambda: op.stations[2].mission_time > 30.0 and op.stations[2].phase
+                    == "track", "formation 2 to move")
+        op.wait_for(lambda: op.stations[1].mission_time > arrived + SETTLED,
+                    "formation 1 to settle at its point")  # it rings after the stop
         op.worst.clear()
-        released = op.call(agent_land_service(1, 3))
-        assert released.success, released.message
         held = op.call(hold_service(2))
         assert held.success and "held at" in held.message, held.message
+        status, result = op.result(moving, "the held go_to to end")
+        assert status == ABORTED and "hold" in result.message, result.message
         hold_time = op.stations[2].mission_time
         op.leaders[2].clear()
+        released = op.call(agent_land_service(1, 3))
+        assert released.success, released.message
         op.wait_for(lambda: op.mode(3) == "landed", "quad3 to land")
         assert list(op.stations[1].members) == [1, 2]
         op.wait_for(lambda: len(op.leaders[2]) > 20 and op.stations[2].phase == "hold",
@@ -157,10 +241,29 @@ def test_hold_one_quadcopter_s_land_and_land_all_on_a_live_lockstep_run(tmp_path
         stop = [kept[a] for a in FORMATIONS[2]]  # the stop from 1 m/s: one overshoot for all
         assert max(stop) < STOP_OVERSHOOT and max(stop) - min(stop) < SAME_SHAPE, kept
 
+        again = op.send(2, StationAction.GO_TO, go_to(-10.0, -10.0, 4.0, 1.0))
+        op.wait_for(lambda: op.stations[2].phase == "track", "formation 2 to fly on")
+        cancel = again.cancel_goal_async()
+        op.wait_for(cancel.done, "the cancel's answer")
+        status, result = op.result(again, "the cancelled go_to to end")
+        assert status == CANCELED and result.message.startswith("cancelled: held at"), \
+            result.message
+        op.leaders[2].clear()
+        op.wait_for(lambda: len(op.leaders[2]) > 20, "formation 2's leader after the cancel")
+        points = [(p.pose.position.x, p.pose.position.y, p.pose.position.z)
+                  for p in op.leaders[2]]
+        assert max(math.dist(points[0], p) for p in points) < MOVED, points[:3]
+
+        killed = run_tool(env, str(ROOT / "tools" / "qf_fault.py"), "kill", "station", "2")
+        assert killed.returncode == 0, killed.stdout + killed.stderr
+        op.wait_for(lambda: 2 in op.stations[1].covering, "formation 1's station to cover 2")
+        status, result = op.fly(2, StationAction.GO_TO, go_to(-20.0, 0.0, 4.0, 2.0))
+        assert status == SUCCEEDED and result.success, result.message  # served by station 1
+        assert abs(result.position.x + 20.0) < 1e-9, result.message
+
         landing = run_tool(env, str(ROOT / "tools" / "qf_fleet.py"), "land-all")  # as typed
         assert landing.returncode == 0, landing.stdout + landing.stderr
         assert "formation1/ground_station" in landing.stdout
-        assert "formation2/ground_station" in landing.stdout
         op.wait_for(lambda: all(op.mode(a) == "landed" for agents in FORMATIONS.values()
                                 for a in agents), "every quadcopter to land")
         refused = op.call(hold_service(1))

@@ -397,6 +397,7 @@ class StationCore:
                                         s.join_duration)
         self.land_ordered = False  # /qf/land_all heard: land all it commands, start none
         self.modes: dict[int, str] = {}  # own agent -> its latest mode (AgentMode)
+        self._dropped: set[int] = set()  # released, landed and dropped
         self.goals = GoalRunner(
             mission, self.commanders,
             GoalLimits(s.goal_speed, s.takeoff_duration, s.goal_tolerance,
@@ -415,6 +416,8 @@ class StationCore:
             unknown quadcopter, a position that is infinite or absurd).
         """
         own = self.recipients(self.formation)  # members now, and those leaving
+        if formation == self.formation and agent in self._dropped and agent not in own:
+            return None  # released and landed: it may report on, nothing to take
         if formation != self.formation or agent not in own:
             return (f"status naming quad{agent} of formation {formation}, expected one of "
                     f"{sorted(own)} of formation {self.formation}")
@@ -433,6 +436,7 @@ class StationCore:
         (its uplink goes, and it is no longer reported lost)."""
         if not self.changes.landed(agent):
             return False
+        self._dropped.add(agent)
         self.positions.pop(agent, None)
         self._heard.pop(agent, None)
         return True
