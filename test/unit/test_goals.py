@@ -216,3 +216,16 @@ def test_a_goal_for_a_formation_not_commanded_here_is_refused() -> None:
     s.commanding = [1]
     _, check = s.runner.submit(2, GoalRequest(StationAction.TAKEOFF, height=12.0), 0.0)
     assert not check.accepted and "not commanded by this station" in check.reason
+
+
+def test_after_the_land_order_only_land_goals_are_taken() -> None:
+    s = Station()
+    ordered = [False]
+    s.runner = GoalRunner(MISSION, s.commanders, LIMITS, lambda: s.commanding,
+                          lambda f, now: None, s.positions, s.modes, 1, lambda: ordered[0])
+    s.runner.submit(1, GoalRequest(StationAction.TAKEOFF, height=30.0), 0.0)
+    ordered[0] = True
+    _, check = s.runner.submit(1, GoalRequest(StationAction.GO_TO,
+                                              waypoints=((0.0, 60.0, 20.0),)), 5.0)
+    assert not check.accepted and "/qf/land_all" in check.reason
+    assert s.runner.submit(1, GoalRequest(StationAction.LAND), 5.0)[1].accepted

@@ -403,7 +403,7 @@ class StationCore:
             GoalLimits(s.goal_speed, s.takeoff_duration, s.goal_tolerance,
                        s.goal_settle_timeout),
             lambda: self.commanding, self.other_path, self.positions, self.modes,
-            s.formation)
+            s.formation, lambda: self.land_ordered)
 
     def on_agent(self, agent: int, formation: int, position: Vector3,
                  now: float, mode: str = "") -> str | None:

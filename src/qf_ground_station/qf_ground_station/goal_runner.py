@@ -131,14 +131,18 @@ class GoalRunner:
         (:meth:`~.coordination.StationCore.other_path`).
     :param positions: the own formation's members' last positions [m; world].
     :param modes: their last modes (:class:`~qf_common.vocabulary.AgentMode`).
+    :param own: the station's own formation (whose members it hears).
+    :param land_ordered: True once ``/qf/land_all`` was heard: goals other than land
+        are refused.
     """
 
     def __init__(self, mission: Mission, commanders: Mapping[int, FormationCommander],
                  limits: GoalLimits, commanding: Callable[[], Sequence[int]],
                  other_path: Callable[[int, float], OtherFormation | None],
                  positions: Mapping[int, Vector3], modes: Mapping[int, str],
-                 own: int) -> None:
+                 own: int, land_ordered: Callable[[], bool] = lambda: False) -> None:
         self.mission, self.commanders, self.limits = mission, commanders, limits
+        self._land_ordered = land_ordered
         self._commanding, self._other_path = commanding, other_path
         self._positions, self._modes, self._own = positions, modes, own
         self._running: dict[int, _Running] = {}
@@ -172,6 +176,9 @@ class GoalRunner:
                                           "station now (standby, or the peer covers it)")
         c = self.commanders[formation]
         action = request.action
+        if self._land_ordered() and action != StationAction.LAND:
+            return TransitionCheck(False, "the land order (/qf/land_all) is in force: "
+                                          "nothing takes off or moves on this station")
         if action == StationAction.LAND:
             if not c.started:
                 return TransitionCheck(False, f"formation {formation} has not taken off")
