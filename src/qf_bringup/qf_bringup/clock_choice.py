@@ -49,7 +49,7 @@ from enum import StrEnum
 from typing import Final
 
 __all__ = ["HEADROOM", "LAYOUT_COST", "MESSAGES_PER_STEP", "ClockChoice", "FleetLoad",
-           "MachineFigures", "RunClock", "choose_clock", "wall_warning"]
+           "MachineFigures", "RunClock", "SCRIPT_CLOCK_ENV", "choose_clock", "wall_warning"]
 
 
 class RunClock(StrEnum):
@@ -61,6 +61,11 @@ class RunClock(StrEnum):
     """Real time (what a field deployment runs)."""
     LOCKSTEP = "lockstep"
     """Sim time over ``/clock``, stepped by ``run_mission.py``."""
+
+
+SCRIPT_CLOCK_ENV: Final = "QF_CLOCK"
+"""Set by ``run_mission.py --script`` for the script it starts: the run's clock,
+``wall`` or ``lockstep`` (a :class:`RunClock`), which ``qf_client.Fleet`` sleeps on."""
 
 
 MESSAGES_PER_STEP: Final = 60.0

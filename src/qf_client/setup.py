@@ -1,0 +1,20 @@
+from setuptools import find_packages, setup
+
+package_name = 'qf_client'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='qf developers',
+    maintainer_email='dev@qf.invalid',
+    description=('The Python scripting API of a qf run: find its formations, fly them by the '
+                 'ground stations\' actions and services, sleep on the run\'s clock.'),
+    license='Apache-2.0',
+)
