@@ -3,7 +3,7 @@
 
     python tools/run_mission.py --mission missions/paper_scenario.yaml [--duration S] \
         [--bag-dir DIR]
-        [--clock auto|wall|lockstep] [--max-speed X] [--layout L]
+        [--clock auto|wall|lockstep] [--max-speed X] [--layout L] [--script FILE]
 
 The mission file is validated before anything starts (exit code 2 on a bad
 file, with the field named). The script starts the recorder, the ground
@@ -20,6 +20,11 @@ does not, and says which and why (``summary.json``: ``clock``, ``clock_reason``)
 ``--clock wall`` forces real time, with a warning when the measurement says the
 rates will not hold; the agents then go into overrun below the rate their design is
 stable at (hold, then land).
+
+``--script FILE`` runs ``python FILE`` once the graph is up (the run's
+ROS_DOMAIN_ID, and QF_CLOCK=wall|lockstep for ``qf_client``), its output on this
+terminal; the run ends when it exits and exits with its code (the summary still
+written). A Ctrl-C or ``--duration`` stops the script first (the latter: exit 1).
 
 ``--clock lockstep`` runs the whole graph on sim time stepped by this script
 (``/clock``, :mod:`qf_common.lockstep`): trajectories no longer depend on the

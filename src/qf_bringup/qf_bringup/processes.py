@@ -139,6 +139,12 @@ class NodeProcess:
 RESIGNAL_PERIOD = 2.0  # [s] between stop signals to a process that has not reacted
 
 
+def die_with_parent() -> None:  # runs in the child before exec
+    """SIGTERM to this child when the process that started it (the entry script) dies."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
 def _child_setup(netns: str = "") -> None:  # runs in the child before exec
     """Die with the entry script, and ignore stop signals until the child handles them.
 
@@ -151,8 +157,7 @@ def _child_setup(netns: str = "") -> None:  # runs in the child before exec
     """
     if netns:
         enter(netns)
-    with contextlib.suppress(OSError):
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    die_with_parent()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.SIG_IGN)
 

@@ -14,12 +14,18 @@ why; a forced ``--clock wall`` is measured too, and warned about when it cannot 
 A full disk (:mod:`qf_bringup.full_disk`): refused at the start (exit 2) without room
 to record; filled during the run, the bag is kept readable as far as it got, the
 run says so and exits :data:`~qf_bag.errors.DISK_FULL_EXIT` when the flight went well.
+
+The end: ``--duration`` when given; else with ``--script FILE`` (:mod:`qf_bringup.script`)
+when the script exits, whose exit code is then the run's; else the plan's end and
+``--settle``. A mission flown by goals (``plan: interactive``, its duration infinite)
+without either runs until Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import random
 import shutil
@@ -49,6 +55,7 @@ from .crashes import DEFAULT_RESPAWN_LIMIT
 from .land_all import offer_land_all
 from .monitor import MissionMonitor
 from .run import CLOCKS, LockstepClock, Run, StopRequest
+from .script import Script, script_problem
 
 STARTUP_CHECK_PERIOD = 0.5  # [s] between two looks at the graph while it comes up
 
@@ -108,6 +115,10 @@ def run_parser(description: str, root: Path) -> argparse.ArgumentParser:
                         help="restart a process that dies unexpectedly at most this many "
                              f"times, with a doubling backoff (default {DEFAULT_RESPAWN_LIMIT}; "
                              "0: no respawn)")
+    parser.add_argument("--script", type=Path, metavar="FILE",
+                        help="once the graph is up, run python FILE against the run "
+                             "(qf_client; QF_CLOCK says the clock); the run ends when it "
+                             "exits, with its exit code")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
     return parser
 
@@ -241,6 +252,10 @@ def prepare(args: argparse.Namespace, prog: str,
     except (MissionError, OSError) as error:
         print(f"{prog}: {error}", file=sys.stderr)
         return 2
+    problem = script_problem(args.script) if args.script is not None else None
+    if problem is not None:
+        print(f"{prog}: {problem}", file=sys.stderr)
+        return 2
     domain = choose_domain(args, prog)
     stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
     bag = (args.bag_dir / f"{stamp}_{mission.name}").resolve()
@@ -277,11 +292,14 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
     :param on_summary: may add entries to the summary before it is written.
     :param clock_choice: how the clock was chosen (:attr:`Prepared.clock`), for the summary.
     :return: 0 when every quadcopter ended within ``--tolerance`` of its slot, 1
-        otherwise, 128 + the signal on a stop signal.
+        otherwise, 128 + the signal on a stop signal. With ``--script`` (:mod:`.script`)
+        the run ends when the script exits, and its exit code is the script's (1 when
+        ``--duration`` ended the run first).
     """
     mission, bag = run.mission, run.bag
+    plan = "flown by goals" if math.isinf(mission.duration) else f"{mission.duration:.0f} s plan"
     print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, "
-          f"{mission.duration:.0f} s plan, {args.clock} clock, layout {args.layout}), "
+          f"{plan}, {args.clock} clock, layout {args.layout}), "
           f"ROS_DOMAIN_ID={domain}; inspect with: "
           f"ROS_DOMAIN_ID={domain} python tools/qf_topic.py echo "
           f"/formation1/quad1/status", flush=True)
@@ -303,7 +321,8 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
     monitor.offer_start_quad(lambda request: run.start_quad(
         request, lockstep.barrier if lockstep else None))
     offer_land_all(monitor)
-    end_time = args.duration if args.duration else mission.duration + args.settle
+    script = Script(args.script) if args.script is not None else None
+    end_time = run_end(args.duration, mission.duration + args.settle, script is not None)
     result = 1
     rtf = float("nan")
     try:
@@ -339,6 +358,13 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
             run.graph_up_after = time.monotonic() - started
             print(f"qf: graph up after {time.monotonic() - started:.1f} s, flying "
                   f"({args.clock} clock)", flush=True)
+            if script is not None:
+                print(f"qf: running {args.script}; the run ends when it exits", flush=True)
+                script.start(run.env, args.clock)
+            elif math.isinf(end_time):
+                print(f"qf: flown by goals, until Ctrl-C: send them with a script "
+                      f"(run_mission.py --script FILE, see examples/) or qf_client with "
+                      f"ROS_DOMAIN_ID={domain}", flush=True)
         last_line = 0.0
         clock: float | None = None
         first: tuple[float, float] | None = None  # (mission clock, wall) when it started
@@ -360,6 +386,10 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
                     break
             for line in run.supervise(monitor, time.monotonic()):
                 print(line, flush=True)
+            if script is not None and script.poll() is not None:
+                print(f"qf: {args.script} exited with {script.poll()}", flush=True)
+                result = 0
+                break
             run.take_live_faults(monitor, clock)
             if clock is not None:
                 first = first or (clock, time.monotonic())
@@ -384,6 +414,8 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         if stop.requested:
             print(f"\n{prog}: interrupted, stopping every node (recorder last)",
                   file=sys.stderr)
+        if script is not None:
+            script.stop()
         unclean = run.stop_all()
         monitor.destroy_node()
         rclpy.try_shutdown()
@@ -415,13 +447,26 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
                                       expected=[a for _, a in run.quads], lost=run.lost_quads,
                                       tolerance=args.tolerance)
         print(full_disk.disk_full_line(bag), flush=True)
+        if script is not None and not stop.requested:
+            return script.verdict(prog)
         return stop.exit_code if stop.requested else code
-    if summary is None and not (bag / "metadata.yaml").is_file():
-        return stop.exit_code if stop.requested else 1
     if stop.requested:
         return stop.exit_code
+    if script is not None:  # the script judged the run
+        return script.verdict(prog)
+    if summary is None and not (bag / "metadata.yaml").is_file():
+        return 1
     return verdict(summary, prog, flown=result == 0, expected=[a for _, a in run.quads],
                    lost=run.lost_quads, tolerance=args.tolerance)
+
+
+def run_end(duration: float | None, planned: float, scripted: bool) -> float:
+    """When the run ends [s; mission time]: at ``--duration`` when given; else with a script
+    when it exits (never by the clock), else at the plan's end and settle (never for a
+    mission flown by goals, whose plan has no end: until Ctrl-C)."""
+    if duration:
+        return duration
+    return math.inf if scripted else planned
 
 
 def _with_disk_full(bag: Path, live: dict[int, float],
