@@ -47,7 +47,7 @@ test-long: setup
 	  python -m pytest test -q
 
 lint: setup
-	@source tools/qf_env.sh && ruff check src tools test && mypy
+	@source tools/qf_env.sh && ruff check src tools test examples && mypy
 
 clean:
 	rm -rf build install log .venv
