@@ -7,7 +7,8 @@ test's own on the run's domain, rclpy action and service clients):
 1. every action and service is listed with its type by the graph API (``ros2 action
    list -t``, ``ros2 service list -t``);
 2. ``takeoff`` of both formations to 4 m (footprints 60 m apart in y): both succeed
-   with the formation in its slots; a ``go_to`` of formation 1 succeeds at its point;
+   with the formation in its slots; a ``follow_path`` of formation 1 through two
+   points succeeds at the last, its feedback's distance left falling all the way;
 3. goals that break the limits are refused with the reason: formation 1 over
    formation 2 at its height (height separation), formation 2 out of the geofence;
 4. ``/formation2/ground_station/hold`` during a ``go_to`` at 1 m/s: the goal ends
@@ -19,8 +20,9 @@ test's own on the run's domain, rclpy action and service clients):
    their slots, and the station's ``members`` no longer list quad3 (released);
 6. formation 2's station is killed; formation 1's takes formation 2 over and serves
    its actions: a ``go_to`` of formation 2 succeeds;
-7. ``/qf/land_all``, called by ``tools/qf_fleet.py land-all`` as a user types it: every
-   quadcopter lands; a hold after it is refused, with the reason.
+7. ``land`` of formation 1 ends when its members report landed; ``/qf/land_all``,
+   called by ``tools/qf_fleet.py land-all`` as a user types it, lands formation 2 (its
+   covering station); a hold after it is refused, with the reason.
 
 Waits are on conditions (sim-time statuses, goal results), never on fixed sleeps.
 """
@@ -127,7 +129,8 @@ class Operator:
         finally:
             self.node.destroy_client(client)
 
-    def send(self, formation: int, action: StationAction, goal: Any) -> Any:
+    def send(self, formation: int, action: StationAction, goal: Any,
+             feedback: list[Any] | None = None) -> Any:
         """Send ``goal`` (as ``ros2 action send_goal``); the accepted goal's handle.
 
         A request sent while a server is matched that is gone (a killed station, its
@@ -138,7 +141,9 @@ class Operator:
         assert client.wait_for_server(timeout_sec=CONDITION_TIMEOUT), (formation, action)
         deadline = time.monotonic() + CONDITION_TIMEOUT
         while True:
-            future = client.send_goal_async(goal)
+            future = client.send_goal_async(
+                goal, feedback_callback=None if feedback is None
+                else (lambda message: feedback.append(message.feedback)))
             answer_by = time.monotonic() + GOAL_ANSWER
             while not future.done() and time.monotonic() < answer_by:
                 self.executor.spin_once(timeout_sec=0.05)
@@ -155,8 +160,9 @@ class Operator:
         self.wait_for(future.done, what)
         return int(future.result().status), future.result().result
 
-    def fly(self, formation: int, action: StationAction, goal: Any) -> tuple[int, Any]:
-        return self.result(self.send(formation, action, goal),
+    def fly(self, formation: int, action: StationAction, goal: Any,
+            feedback: list[Any] | None = None) -> tuple[int, Any]:
+        return self.result(self.send(formation, action, goal, feedback),
                            f"formation {formation}'s {action} to end")
 
     def mode(self, agent: int) -> str:
@@ -194,14 +200,26 @@ def test_actions_and_services_on_a_live_lockstep_run(tmp_path: Path) -> None:
         assert {name: listed[name] for name in services} == {n: [TRIGGER] for n in services}
         assert all(op.mode(a) == "waiting" for a in (1, 4))  # on the ground, waiting
 
-        rising = op.send(1, StationAction.TAKEOFF, Takeoff.Goal(height=4.0, duration=10.0))
+        climb: list[Any] = []
+        rising = op.send(1, StationAction.TAKEOFF, Takeoff.Goal(height=4.0, duration=10.0),
+                         climb)
         status, result = op.fly(2, StationAction.TAKEOFF, Takeoff.Goal(height=4.0,
                                                                         duration=10.0))
         assert status == SUCCEEDED and result.success, result.message
         status, result = op.result(rising, "formation 1's takeoff")
         assert status == SUCCEEDED and abs(result.position.z - 4.0) < 1e-9, result.message
-        status, result = op.fly(1, StationAction.GO_TO, go_to(20.0, 60.0, 4.0, 2.0))
+        assert climb and climb[0].distance_left > 3.0 > climb[-1].distance_left, \
+            [f.distance_left for f in climb]  # the members' distance from their slots
+        path: list[Any] = []
+        status, result = op.fly(1, StationAction.FOLLOW_PATH, FollowPath.Goal(
+            waypoints=[Point(x=10.0, y=60.0, z=4.0), Point(x=20.0, y=60.0, z=4.0)],
+            speed=2.0), path)
         assert status == SUCCEEDED and result.success, result.message
+        assert abs(result.position.x - 20.0) < 1e-9 and "reached" in result.message
+        left = [f.distance_left for f in path]  # 21 m of path: 11 to the first, 10 more
+        assert len(path) > 10 and left[0] > 15.0 and left[-1] < 1.0, left
+        assert all(b <= a + 1e-6 for a, b in zip(left, left[1:])), left
+        assert all(f.formation_rms_error < 1.0 for f in path), path
         arrived = op.stations[1].mission_time
 
         status, result = op.fly(1, StationAction.GO_TO, go_to(20.0, 20.0, 4.0, 2.0))
@@ -261,6 +279,10 @@ def test_actions_and_services_on_a_live_lockstep_run(tmp_path: Path) -> None:
         assert status == SUCCEEDED and result.success, result.message  # served by station 1
         assert abs(result.position.x + 20.0) < 1e-9, result.message
 
+        down: list[Any] = []
+        status, result = op.fly(1, StationAction.LAND, Land.Goal(), down)
+        assert status == SUCCEEDED and result.message == "landed", result.message
+        assert all(op.mode(a) == "landed" for a in (1, 2)) and down
         landing = run_tool(env, str(ROOT / "tools" / "qf_fleet.py"), "land-all")  # as typed
         assert landing.returncode == 0, landing.stdout + landing.stderr
         assert "formation1/ground_station" in landing.stdout
