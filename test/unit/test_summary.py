@@ -284,3 +284,21 @@ def test_a_bag_recorded_before_the_rate_fields_reads_them_as_nan(tmp_path: Path)
     (quad,) = summarize(bag).quads
     assert math.isnan(quad.min_stable_rate_hz) and math.isnan(quad.lowest_control_rate_hz)
     assert quad.overrun_seconds == 0.0
+
+
+def test_a_quadcopter_landed_on_command_has_arrived_one_landed_alone_has_not() -> None:
+    from qf_bringup.session import verdict
+
+    def quad(agent: int, mode: str, source: str, error: float) -> QuadSummary:
+        return QuadSummary(agent, 1, "servo", error, 0.1, mode, source, [source])
+
+    def judged(*quads: QuadSummary) -> int:
+        summary = RunSummary(list(quads), 30.0, (1, 2), {})
+        return verdict(summary, "test", flown=True, expected=[q.agent for q in quads],
+                       lost=(), tolerance=1.0)
+
+    in_slot = quad(1, "tracking", "ground_station", 0.01)
+    assert judged(in_slot, quad(2, "landed", "ground_station", 30.0)) == 0  # a land goal
+    assert judged(in_slot, quad(2, "landed", "relay:quad1", 30.0)) == 0  # told by a relay
+    assert judged(in_slot, quad(2, "landed", "none", 30.0)) == 1  # landed hearing no one
+    assert judged(in_slot, quad(2, "holding", "ground_station", 30.0)) == 1

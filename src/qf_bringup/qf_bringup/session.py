@@ -41,10 +41,11 @@ import rclpy
 from rclpy.signals import SignalHandlerOptions
 
 from qf_agent.settings import AgentSettings
-from qf_analysis.summary import RunSummary, render, summarize
+from qf_analysis.summary import QuadSummary, RunSummary, render, summarize
 from qf_bag.errors import BagError, is_disk_full
 from qf_bag.join import join_bag, join_pending, keep_unjoined
 from qf_bag.recovery import SplitStatus, recover_bag
+from qf_common.vocabulary import AgentMode, CommandSource
 from qf_ground_station.planner import Mission, MissionError, load_mission
 
 from . import calibration, full_disk
@@ -291,8 +292,8 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         process onto the run's ground host, :func:`qf_bringup.netns.enter`).
     :param on_summary: may add entries to the summary before it is written.
     :param clock_choice: how the clock was chosen (:attr:`Prepared.clock`), for the summary.
-    :return: 0 when every quadcopter ended within ``--tolerance`` of its slot, 1
-        otherwise, 128 + the signal on a stop signal. With ``--script`` (:mod:`.script`)
+    :return: 0 when every quadcopter ended within ``--tolerance`` of its slot or landed
+        on a station's command, 1 otherwise, 128 + the signal on a stop signal. With ``--script`` (:mod:`.script`)
         the run ends when the script exits, and its exit code is the script's (1 when
         ``--duration`` ended the run first).
     """
@@ -538,10 +539,18 @@ def summarize_run(bag: Path, mission_file: Path, prog: str, *, clock: str, layou
     return summary
 
 
+def landed_on_command(quad: QuadSummary) -> bool:
+    """A quadcopter that ended ``landed`` while a station still commanded it (a land
+    goal, ``land_all``, a release): where it was told to be, whatever its slot.
+    One that landed hearing no one (source ``none``) did not arrive."""
+    return quad.final_mode == AgentMode.LANDED and quad.final_source != CommandSource.NONE
+
+
 def verdict(summary: RunSummary | None, prog: str, *, flown: bool, expected: Collection[int],
             lost: Collection[int], tolerance: float) -> int:
     """The exit code of a run: 0 when it flew to its end and every quadcopter it
-    flew, except those lost to kills, ended within ``tolerance`` [m] of its slot; else 1.
+    flew, except those lost to kills, ended within ``tolerance`` [m] of its slot or
+    landed on command (:func:`landed_on_command`); else 1.
 
     Says on stderr which quadcopters were lost, late, or had no status read.
 
@@ -556,7 +565,8 @@ def verdict(summary: RunSummary | None, prog: str, *, flown: bool, expected: Col
     if summary is None:
         return 1
     late = [f"quad{q.agent}" for q in summary.quads
-            if q.final_formation_error > tolerance and q.agent not in lost]
+            if q.final_formation_error > tolerance and q.agent not in lost
+            and not landed_on_command(q)]
     unread = sorted(set(expected) - {q.agent for q in summary.quads})
     if flown and late:
         print(f"{prog}: not within {tolerance:g} m of the slot at the end: {', '.join(late)}",
