@@ -70,6 +70,17 @@ def test_sleep_counts_sim_seconds_on_a_lockstep_clock(fleet: Fleet) -> None:
     assert time.monotonic() - wall < 2.0 / SIM_RATE + 0.5  # not 2 wall seconds
 
 
+def test_qf_clock_says_the_clock_before_the_graph_does(station: FakeStation,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(SCRIPT_CLOCK_ENV, "wall")  # as run_mission --script sets it
+    with Fleet(domain_id=DOMAIN_ID, timeout=20.0) as wall:
+        assert wall.clock == RunClock.WALL  # although /clock has a publisher
+        assert wall.now == pytest.approx(time.time(), abs=1.0)
+        start = wall.now
+        wall.sleep(0.2)
+        assert wall.now - start >= 0.2
+
+
 def test_a_goal_flown_to_its_end_succeeds_with_feedback_on_the_way(f1: Formation) -> None:
     handle = f1.go_to((3.0, 4.0, 5.0), speed=MAX_SPEED)
     outcome = handle.wait(timeout=TIMEOUT)
