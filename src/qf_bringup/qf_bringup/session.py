@@ -293,9 +293,9 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
     :param on_summary: may add entries to the summary before it is written.
     :param clock_choice: how the clock was chosen (:attr:`Prepared.clock`), for the summary.
     :return: 0 when every quadcopter ended within ``--tolerance`` of its slot or landed
-        on a station's command, 1 otherwise, 128 + the signal on a stop signal. With ``--script`` (:mod:`.script`)
-        the run ends when the script exits, and its exit code is the script's (1 when
-        ``--duration`` ended the run first).
+        on a station's command, 1 otherwise, 128 + the signal on a stop signal. With
+        ``--script`` (:mod:`.script`) the run ends when the script exits, and its exit
+        code is the script's (1 when ``--duration`` ended the run first).
     """
     mission, bag = run.mission, run.bag
     plan = "flown by goals" if math.isinf(mission.duration) else f"{mission.duration:.0f} s plan"
