@@ -6,15 +6,16 @@
    off, fly to their points and land; the run exits 0 (the script's code) and its bag
    shows the legs: each virtual leader climbed to its height and reached its point,
    every quadcopter climbed with it and ended on the ground.
-3. A script on a planned mission: it finds both formations and the lockstep clock from
-   ``QF_CLOCK``, sleeps on sim time, holds a formation, and exits 7; the run ends with it
-   (before its plan does), exits 7 and still writes its summary.
+3. A script on a planned mission: it waits for both formations, finds the lockstep
+   clock from ``QF_CLOCK``, sleeps on sim time, holds a formation, and exits 7; the run
+   ends with it (before its plan does), exits 7 and still writes its summary.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import runpy
 from pathlib import Path
 
@@ -31,14 +32,15 @@ AT_POINT = 0.5  # [m] a virtual leader counts as at its point within this
 ON_GROUND = 0.3  # [m] height of a landed quadcopter's body
 IN_SLOT = 1.0  # [m] a quadcopter's highest point against its formation's height
 FORMATIONS = {1: (1, 2, 3), 2: (4, 5, 6, 7)}
+SLEEP_LATE = 0.5  # [s; sim] a sleep may end this late (the script's thread not run at once)
 PROBE = '''
 import sys
 from qf_client import Fleet, RunClock
-with Fleet() as fleet:
+with Fleet(formations=(1, 2)) as fleet:
     assert fleet.clock == RunClock.LOCKSTEP, fleet.clock
     start = fleet.now
     fleet.sleep(2.0)
-    print(f"probe: formations {fleet.formations}, slept {fleet.now - start:.2f} sim s")
+    print(f"probe: formations {fleet.formations}, slept {fleet.now - start:.3f} sim s")
     print("probe:", fleet.formation(2).hold().wait(timeout=30).message)
 sys.exit(7)
 '''
@@ -89,8 +91,11 @@ def test_a_script_ends_a_planned_run_early_with_its_exit_code(tmp_path: Path) ->
     probe = tmp_path / "probe.py"
     probe.write_text(PROBE)
     flown = fly("test_short.yaml", tmp_path, *BEHAVIOUR_RUN, "--script", str(probe))
-    assert flown.returncode == 7, (flown.stdout + flown.stderr)[-4000:]
-    assert "probe: formations (1, 2), slept 2.0" in flown.stdout
-    assert "probe: formation 2 held at" in flown.stdout
+    said = flown.stdout + flown.stderr
+    assert flown.returncode == 7, said[-4000:]
+    slept = re.search(r"probe: formations \(1, 2\), slept (\S+) sim s", flown.stdout)
+    assert slept is not None, said[-4000:]
+    assert 2.0 <= float(slept.group(1)) < 2.0 + SLEEP_LATE, said[-4000:]
+    assert "probe: formation 2 held at" in flown.stdout, said[-4000:]
     summary = json.loads((flown.bag / "summary.json").read_text())
     assert summary["clock"] == "lockstep"
