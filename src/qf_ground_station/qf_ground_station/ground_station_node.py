@@ -6,8 +6,10 @@ VirtualLeaderCommand on every quadcopter's ``uplink`` at ``command_rate``
 peer station, which covers the formation while the heartbeat is silent
 (``standby.py``); it holds its altitude whenever the other formation's report
 would break the height separation, and starts the mission when its agents and
-the peer are in (``coordination.py``). With ``lockstep`` (:mod:`qf_common.lockstep`)
-inputs are held to the tick after their stamp and every tick is acknowledged.
+the peer are in (``coordination.py``). Its services and actions (an operator's hold,
+land and goals) are ``station_services.py`` and ``station_actions.py``. With
+``lockstep`` (:mod:`qf_common.lockstep`) inputs are held to the tick after their
+stamp and every tick is acknowledged.
 """
 
 from __future__ import annotations
@@ -22,11 +24,7 @@ from visualization_msgs.msg import MarkerArray
 from qf_common.lifecycle import run_node
 from qf_common.links import change_cuts, unknown_agents
 from qf_common.lockstep import NodeInputs
-from qf_common.names import (
-    formation_markers_topic,
-    station_name,
-    station_status_topic,
-)
+from qf_common.names import formation_markers_topic, station_name, station_status_topic
 from qf_common.node_clock import HostClockNode
 from qf_common.parameters import declare_settings
 from qf_common.qos import STATUS_QOS
@@ -86,8 +84,8 @@ class GroundStationNode(HostClockNode):
         self.create_timer(1.0 / s.status_rate, self._heartbeat)
         self.create_timer(MARKER_PERIOD, self._publish_markers)
         StationServices(self, self.core, self._now, self.links.take_in)
-        self._actions = StationActions(self, self.core, self._now, self.name)
-        self.create_timer(1.0 / s.feedback_rate, self._update_actions)
+        StationActions(self, self.core, self._now, self.name, s.feedback_rate,
+                       self._inputs.release)
         self._inputs.take_part(inputs)  # last: acknowledges after the other timers
         own = self.mission.formation(f)
         self.get_logger().info(
@@ -171,10 +169,6 @@ class GroundStationNode(HostClockNode):
                 if agent not in self._cut:
                     self.links.uplink(formation, agent).publish(command)
             self._leaders.publish(formation, plan, stamp)
-
-    def _update_actions(self) -> None:
-        self._inputs.release()
-        self._actions.update()
 
     def _publish_markers(self) -> None:
         self._inputs.release()

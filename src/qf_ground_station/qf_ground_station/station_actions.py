@@ -90,16 +90,21 @@ class StationActions:
     :param core: its core.
     :param now: the node clock [s].
     :param name: the station's name, for the log.
+    :param rate: of the feedback and of the servers' update [Hz].
+    :param release: called first at every update (the node's lockstep inputs).
     """
 
     def __init__(self, node: Node, core: StationCore, now: Callable[[], float],
-                 name: str) -> None:
+                 name: str, rate: float, release: Callable[[], None]) -> None:
         self._node, self._core, self._now, self.name = node, core, now, name
         self._servers: dict[int, list[_GoalServer]] = {}
         self._active: dict[bytes, _Active] = {}
+        self._release = release
+        node.create_timer(1.0 / rate, self.update)
 
     def update(self) -> None:
         """Serve the formations commanded now; publish feedback; end the goals that ended."""
+        self._release()
         commanding = set(self._core.commanding)
         now = self._now()
         for key, active in list(self._active.items()):
