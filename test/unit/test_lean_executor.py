@@ -114,6 +114,86 @@ def test_serves_parameters_and_hands_clients_to_rclpy(context: Any) -> None:
         executor.shutdown()
 
 
+def test_an_action_server_is_served_on_the_lean_path(context: Any) -> None:
+    """A node with an action server stays on the lean path (no fallback to rclpy's
+    spin_once) and its goals, feedback, results and cancels go through."""
+    from rclpy.action import ActionClient, ActionServer, CancelResponse
+    from rclpy.executors import SingleThreadedExecutor
+
+    from qf_common.executor import LeanExecutor
+    from qf_common.lean_node import LeanNode
+    from qf_interfaces.action import Land
+
+    server_node = LeanNode("station", context=context)
+    handles: list[Any] = []
+
+    def execute(handle: Any) -> Any:
+        handle.publish_feedback(Land.Feedback(distance_left=3.0))
+        if handle.is_cancel_requested:
+            handle.canceled()
+            return Land.Result(message="cancelled")
+        handle.succeed()
+        return Land.Result(success=True, message="landed")
+
+    def accepted(handle: Any) -> None:
+        handles.append(handle)
+        if len(handles) == 1:
+            handle.execute()  # the second waits for its cancel
+
+    ActionServer(server_node, Land, "/formation1/ground_station/land", execute,
+                 handle_accepted_callback=accepted,
+                 cancel_callback=lambda handle: CancelResponse.ACCEPT)
+    lean = LeanExecutor(context=context)
+    lean.add_node(server_node)
+    fallbacks: list[int] = []
+    original = SingleThreadedExecutor.spin_once
+
+    def counted(self: Any, timeout_sec: float | None = None) -> None:
+        if self is lean:  # not the client's executor
+            fallbacks.append(1)
+        original(self, timeout_sec)
+
+    client_node = LeanNode("operator", context=context)
+    client = ActionClient(client_node, Land, "/formation1/ground_station/land")
+    other = SingleThreadedExecutor(context=context)
+    other.add_node(client_node)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [other.spin_once(timeout_sec=0.02)
+                                               for _ in iter(stop.is_set, True)])
+    spinner.start()
+    try:
+        _until(client.server_is_ready, lambda: lean.spin_once(timeout_sec=0.05))
+        assert lean._plan_for(lean.get_nodes()) is not None  # the lean path takes it
+        feedback: list[float] = []
+        sent = client.send_goal_async(Land.Goal(), feedback_callback=lambda m: feedback.append(
+            m.feedback.distance_left))
+        SingleThreadedExecutor.spin_once = counted  # type: ignore[method-assign]
+        _until(sent.done, lambda: lean.spin_once(timeout_sec=0.05))
+        result = sent.result().get_result_async()
+        _until(result.done, lambda: lean.spin_once(timeout_sec=0.05))
+        assert result.result().result.message == "landed" and feedback == [3.0]
+        second = client.send_goal_async(Land.Goal())
+        _until(lambda: second.done() and len(handles) == 2,
+               lambda: lean.spin_once(timeout_sec=0.05))
+        cancel = second.result().cancel_goal_async()
+        _until(cancel.done, lambda: lean.spin_once(timeout_sec=0.05))
+        assert len(cancel.result().goals_canceling) == 1
+        handles[1].execute()  # its coroutine ends it as cancelled
+        _until(lambda: not handles[1].is_active, lambda: lean.spin_once(timeout_sec=0.05))
+        for _ in range(3):  # rclpy's tasks (result futures' callbacks) run, then are gone
+            lean.spin_once(timeout_sec=0.05)
+        before = len(fallbacks)
+        for _ in range(5):
+            lean.spin_once(timeout_sec=0.02)
+        assert len(fallbacks) == before  # no task left: every wake-up on the lean path
+    finally:
+        SingleThreadedExecutor.spin_once = original  # type: ignore[method-assign]
+        stop.set()
+        spinner.join()
+        other.shutdown()
+        lean.shutdown()
+
+
 def test_spin_ends_when_the_context_shuts_down(context: Any) -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException

@@ -28,9 +28,10 @@ and made again only when a node's entities change (``entities_version``,
 :data:`SERVICE_PERIOD` only. With 8 nodes of 6 subscriptions each, one wake-up
 cost about 380 µs of CPU before, 160 µs of it in ``rcl_wait`` over the 56
 parameter services.
-What it does not do itself (clients, waitables, guard conditions of a node,
-tasks, coroutine callbacks) it hands to rclpy's own ``spin_once``, so
-nothing is lost, only not sped up.
+Action servers (a station's) are waited on with the services; their requests are
+run at once (a goal's callbacks do not wait). What it does not do itself (clients,
+other waitables, guard conditions of a node, tasks, coroutine callbacks) it hands to
+rclpy's own ``spin_once``, so nothing is lost, only not sped up.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ import time
 from collections.abc import Callable
 from typing import Any, Final
 
+from rclpy.action import ActionServer
 from rclpy.clock_type import ClockType
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
@@ -103,7 +105,7 @@ class LeanExecutor(SingleThreadedExecutor):
         if not all(_lean(node) for node in nodes):
             return None
         quiet = self.handoff.quiet if self.handoff is not None else frozenset()
-        plan = self._plan = _Plan(key, nodes, quiet, self._aligned)
+        plan = self._plan = _Plan(key, nodes, quiet, self._aligned, self._run_waitable)
         return plan
 
     def _wait_and_run(self, plan: _Plan, timeout_sec: float | None) -> None:
@@ -124,8 +126,11 @@ class LeanExecutor(SingleThreadedExecutor):
             raise ShutdownException()
         with context:  # the context outlives the wait set, which is destroyed here
             services = plan.services if with_services else ()
-            wait_set = _rclpy.WaitSet(len(plan.subscriptions), 2, len(plan.timers), 0,
-                                      len(services), 0, context)
+            waitables = plan.waitables if with_services else ()
+            extra = plan.waitable_entities if with_services else (0, 0, 0, 0, 0)
+            wait_set = _rclpy.WaitSet(len(plan.subscriptions) + extra[0], 2 + extra[1],
+                                      len(plan.timers) + extra[2], extra[3],
+                                      len(services) + extra[4], 0, context)
             try:
                 try:
                     add = wait_set.add_subscription
@@ -137,6 +142,8 @@ class LeanExecutor(SingleThreadedExecutor):
                     add = wait_set.add_service
                     for handle in services:
                         add(handle)
+                    for waitable in waitables:
+                        waitable.add_to_wait_set(wait_set)
                 except (InvalidHandle, RCLError):  # an entity destroyed behind its node's back
                     self._plan = None  # made again, from the nodes as they are, next time
                     return
@@ -154,7 +161,9 @@ class LeanExecutor(SingleThreadedExecutor):
                     ready += plan.wall_timers.due(ready_timers, index)
                 ready += [index[p] for p in wait_set.get_ready_entities("subscription")]
                 if services:
-                    ready += [index[p] for p in wait_set.get_ready_entities("service")]
+                    ready += [index[p] for p in wait_set.get_ready_entities("service")
+                              if p in index]  # an action server's own: its waitable runs them
+                ready += [index[id(w)] for w in waitables if w.is_ready(wait_set)]
             finally:
                 wait_set.destroy_when_not_in_use()
         ready.sort(key=_position)
@@ -163,6 +172,16 @@ class LeanExecutor(SingleThreadedExecutor):
             run(entity)
             after()
         plan.wall_timers.align()
+
+    def _run_waitable(self, waitable: Any) -> None:
+        """Take what ``waitable`` (an action server) has and run its ``execute``: to its end
+        at once when it does not wait; else as rclpy's task, which rclpy's own path resumes."""
+        coroutine = waitable.execute(waitable.take_data())
+        try:
+            coroutine.send(None)
+        except StopIteration:
+            return
+        self.create_task(coroutine)
 
     _services_at = -SERVICE_PERIOD
     _plan: _Plan | None = None
@@ -247,11 +266,14 @@ class _Plan:
     """
 
     def __init__(self, key: tuple[tuple[int, int | None], ...], nodes: list[Any],
-                 quiet: frozenset[int], aligned: set[int]) -> None:
+                 quiet: frozenset[int], aligned: set[int],
+                 run_waitable: Callable[[Any], object] = lambda waitable: None) -> None:
         self.key = key
         self.timers: list[Any] = []
         self.subscriptions: list[Any] = []
         self.services: list[Any] = []
+        self.waitables: list[Any] = []  # action servers: waited on with the services
+        counts = [0, 0, 0, 0, 0]  # their subscriptions, guards, timers, clients, services
         self.wall_timers = _WallTimers([timer for node in nodes for timer in node.timers
                                         if not _on_sim_time(timer)], aligned)
         self.index: dict[int, tuple[int, Callable[[Any], object], Any]] = {}
@@ -268,6 +290,14 @@ class _Plan:
                     if pointer not in quiet:  # quiet: only the hand-off reaches it
                         handles.append(entity.handle)
                     self.index[pointer] = (len(self.index), run, entity)
+            for waitable in node.waitables:
+                self.waitables.append(waitable)
+                n = waitable.get_num_entities()
+                counts = [a + b for a, b in zip(counts, (
+                    n.num_subscriptions, n.num_guard_conditions, n.num_timers, n.num_clients,
+                    n.num_services))]
+                self.index[id(waitable)] = (len(self.index), run_waitable, waitable)
+        self.waitable_entities = tuple(counts)
 
 
 def _on_sim_time(timer: Any) -> bool:
@@ -288,9 +318,10 @@ def _nothing() -> None:
 
 
 def _lean(node: Any) -> bool:
-    """Whether every entity of ``node`` is one the lean path runs (no clients, waitables...)."""
-    return not (any(True for _ in node.clients) or any(True for _ in node.waitables)
-                or any(True for _ in node.guards))
+    """Whether every entity of ``node`` is one the lean path runs: no clients, guard
+    conditions or waitables other than action servers."""
+    return not (any(True for _ in node.clients) or any(True for _ in node.guards)
+                or not all(isinstance(w, ActionServer) for w in node.waitables))
 
 
 def _plain(result: Any, callback: Any) -> Any:
