@@ -55,6 +55,7 @@ from qf_ground_station.planner import (
     parse_mission,
     plan_times,
 )
+from qf_ground_station.planner.mission_file import INTERACTIVE_PLAN
 
 MISSIONS = Path(__file__).resolve().parents[2] / 'missions'
 SHIPPED = sorted(MISSIONS.glob('*.yaml'))
@@ -376,8 +377,9 @@ def formation_mapping(formation: FormationPlan) -> dict[str, Any]:
                     'initial_position': list(a.initial_position)} for a in formation.agents],
         'relay_graph': {agent: list(sources) for agent, sources in formation.relay_graph},
         'feedforward': formation.feedforward,
-        'plan': {'start': list(formation.start), 'yaw': formation.yaw,
-                 'legs': [leg_mapping(leg) for leg in formation.legs]}}
+        'plan': INTERACTIVE_PLAN if formation.interactive else {
+            'start': list(formation.start), 'yaw': formation.yaw,
+            'legs': [leg_mapping(leg) for leg in formation.legs]}}
     if formation.feedforward:
         entry['leader_blend'] = formation.leader_blend
     return entry
@@ -439,8 +441,9 @@ def assert_valid(mission: Mission) -> None:
     for formation in mission.formations:
         assert 1 <= formation.id <= ID_MAX
         assert all(1 <= agent.id <= ID_MAX for agent in formation.agents)
-    times = plan_times(mission, mission.sample_dt)
-    for formation in mission.formations:
+    planned = mission.planned()  # an interactive formation has no plan to sample
+    times = plan_times(planned, mission.sample_dt) if planned.formations else np.zeros(1)
+    for formation in planned.formations:
         slots = (VirtualLeaderTrajectory(formation).sample_many(times)[:, np.newaxis, :]
                  + formation.offsets[np.newaxis, :, :])
         assert np.all(np.isfinite(slots)), f'formation {formation.id}: non-finite slots'
