@@ -8,11 +8,12 @@ or, against a run already flying ``missions/interactive.yaml`` (its ROS_DOMAIN_I
 
     ROS_DOMAIN_ID=<the run's> python examples/first_flight.py
 
-Formation 1 (the triangle, quads 1-3, on the ground around (0, 60, 0)) flies at 22 m,
-formation 2 (the parallelogram, quads 4-7, around (0, 0, 0)) at 10 m: 12 m apart in
+Formation 1 (the triangle, quads 1-3, on the ground around (0, 60, 0)) flies at 14 m,
+formation 2 (the parallelogram, quads 4-7, around (0, 0, 0)) at 5 m: 9 m apart in
 height, more than the 8 m the stations keep between formations whose footprints
-overlap, and here they do not overlap either (60 m apart in y). Exit code 0 when every
-goal was flown to its end; else 1, with the goal and the station's reason on stderr.
+overlap, and here they do not overlap either (60 m apart in y). Each climbs in 12 s.
+Exit code 0 when every goal was flown to its end; else 1, with the goal and the
+station's reason on stderr.
 """
 
 from __future__ import annotations
@@ -21,10 +22,11 @@ import sys
 
 from qf_client import Fleet, Outcome, run_script, wait_all
 
-HIGH = 22.0  # [m] formation 1's height
-LOW = 10.0  # [m] formation 2's height
+HIGH = 14.0  # [m] formation 1's height
+LOW = 5.0  # [m] formation 2's height
+CLIMB = 12.0  # [s] of each take-off
 SPEED = 3.0  # [m/s] along each leg
-TIMEOUT = 180.0  # [s; the run's clock] for each step (a take-off joins in about 30 s)
+TIMEOUT = 180.0  # [s; the run's clock] for each step (a take-off joins in about 15 s)
 POINTS = {1: (30.0, 60.0, HIGH), 2: (30.0, 0.0, LOW)}  # [m; world] where each flies
 
 
@@ -35,7 +37,7 @@ def say(step: str, outcomes: list[Outcome]) -> None:
 
 def first_flight(fleet: Fleet) -> None:
     f1, f2 = fleet.formation(1), fleet.formation(2)
-    say("took off", wait_all([f1.takeoff(HIGH), f2.takeoff(LOW)], TIMEOUT))
+    say("took off", wait_all([f1.takeoff(HIGH, CLIMB), f2.takeoff(LOW, CLIMB)], TIMEOUT))
     say("arrived", wait_all([f1.go_to(POINTS[1], speed=SPEED),
                              f2.go_to(POINTS[2], speed=SPEED)], TIMEOUT))
     fleet.sleep(3.0)  # a hover there, on the run's clock

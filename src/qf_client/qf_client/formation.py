@@ -50,7 +50,7 @@ class Formation:
     def takeoff(self, height: float, duration: float = 0.0) -> GoalHandle:
         """Climb to ``height`` [m; world z] and take the slots.
 
-        :param duration: of the climb [s]; 0: the station's default (``join_duration``).
+        :param duration: of the climb [s]; 0: the station's default (``takeoff_duration``).
         :raises ValueError: ``height`` not > 0 or ``duration`` < 0.
         """
         goal = conversions.takeoff_goal(at_least(height, 0.0, "takeoff height", "m",
