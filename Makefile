@@ -19,12 +19,16 @@ BENCH_ARGS ?=
 bench: setup
 	@source tools/qf_env.sh && python tools/bench.py $(BENCH_ARGS)
 
-# pytest exits 5 when it collected no test: that is a failure here too.
+# pytest exits 5 when it collected no test: that is a failure here too. The unit tests
+# run on two workers, a file per worker (each file keeps its own ROS domain); the graph
+# tests one at a time, since each run uses both cores.
+UNIT_ARGS := -n 2 --dist loadfile
 test: setup lint
-	@source tools/qf_env.sh && python -m pytest test -q
+	@source tools/qf_env.sh && python -m pytest test/unit -q $(UNIT_ARGS) \
+	  && python -m pytest test/integration -q
 
 test-unit: setup
-	@source tools/qf_env.sh && python -m pytest test/unit -q
+	@source tools/qf_env.sh && python -m pytest test/unit -q $(UNIT_ARGS)
 
 test-integration: setup
 	@source tools/qf_env.sh && python -m pytest test/integration -q

@@ -205,7 +205,8 @@ DECODERS = {"odometry": decode_odometry, "control": decode_control}
 TYPES = {"odometry": Odometry, "control": ControlInput}
 
 
-@pytest.mark.parametrize(("kind", "buf"), valid_messages())
+@pytest.mark.parametrize(("kind", "buf"), valid_messages(),  # ids: the bytes' padding varies
+                         ids=[f"{kind}-{k}" for k, (kind, _) in enumerate(valid_messages())])
 def test_a_message_truncated_at_any_length_is_refused(kind: str, buf: bytes) -> None:
     decoders = [DECODERS[kind]] + ([decode_odometry_motion] if kind == "odometry" else [])
     for decoder in decoders:
