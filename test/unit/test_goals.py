@@ -229,3 +229,12 @@ def test_after_the_land_order_only_land_goals_are_taken() -> None:
                                               waypoints=((0.0, 60.0, 20.0),)), 5.0)
     assert not check.accepted and "/qf/land_all" in check.reason
     assert s.runner.submit(1, GoalRequest(StationAction.LAND), 5.0)[1].accepted
+
+
+def test_a_land_of_a_covered_formation_says_its_members_are_not_heard() -> None:
+    s = Station()
+    s.runner.submit(2, GoalRequest(StationAction.TAKEOFF, height=12.0), 0.0)
+    token, check = s.runner.submit(2, GoalRequest(StationAction.LAND), 20.0)
+    ended = s.runner.progress(2, token, 20.5)
+    assert check.accepted and ended.outcome == GoalOutcome.SUCCEEDED
+    assert ended.message.startswith("landing:") and "does not hear" in ended.message

@@ -10,7 +10,8 @@ A goal ends:
 * ``succeeded``: takeoff, go_to and follow_path once the virtual leader (VL) has
   flown the goal's legs and the formation's RMS slot error is within
   ``goal_tolerance`` (at once when the station hears no member: a formation it
-  covers for its peer); land once every member reports ``landed``;
+  covers for its peer); land once every member reports ``landed`` (a covered
+  formation's: once the landing is ordered, and the message says so);
 * ``aborted``: preempted by a newer goal; the formation held or landed by another
   command (the ``hold`` service, ``/qf/land_all``); no longer commanded by this
   station (a hand-back); the formation did not settle within
@@ -264,6 +265,10 @@ class GoalRunner:
         elif action == StationAction.LAND:
             if c.hold is None or c.hold.phase != Phase.LAND:
                 self._end(formation, running, GoalOutcome.ABORTED, "the landing was stopped")
+            elif formation != self._own:  # covering the peer's: its members are not heard
+                self._end(formation, running, GoalOutcome.SUCCEEDED,
+                          "landing: every member descends where it is (this station covers "
+                          "the formation and does not hear its members land)")
             elif self._landed(formation, c):
                 self._end(formation, running, GoalOutcome.SUCCEEDED, "landed")
         elif c.hold is not None:
@@ -285,8 +290,6 @@ class GoalRunner:
         return self._ended.get(running.token)
 
     def _landed(self, formation: int, c: FormationCommander) -> bool:
-        if formation != self._own:
-            return True  # a covered formation's members are not heard: the order is given
         members = c.slots.members
         return bool(members) and all(self._modes.get(a) == AgentMode.LANDED for a in members)
 
