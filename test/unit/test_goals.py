@@ -57,6 +57,13 @@ def _slots(plan: object) -> object:
     return SlotTable.fixed(plan.agent_ids, plan.offsets, "mission")  # type: ignore[attr-defined]
 
 
+def test_a_takeoff_in_the_air_to_the_height_it_is_at_hovers_where_the_leader_is() -> None:
+    here = np.array([1.0, 2.0, 20.0004])  # within MIN_LEG_LENGTH of 20 m
+    goal = takeoff_goal(F1, 30.0, here, 0.0, 20.0, 10.0, on_ground=False)
+    assert [leg.phase for leg in goal.legs] == [Phase.HOVER]
+    assert goal.trajectory.sample(35.0).position == pytest.approx(here)  # its legs chain
+
+
 def test_takeoff_from_the_ground_is_a_join_above_the_ground_point() -> None:
     goal = takeoff_goal(F1, 0.0, np.array(F1.start), 0.0, 30.0, 20.0, on_ground=True)
     assert [leg.phase for leg in goal.legs] == [Phase.JOIN]

@@ -63,19 +63,18 @@ class Goal:
 
     :ivar action: which action it came from.
     :ivar plan: the formation's plan with the goal's legs (chained from t = 0 by a
-        hover at ``start`` up to ``start_time``).
+        hover at the first leg's start up to ``start_time``).
     :ivar start_time: t₀ [s; mission time].
-    :ivar start: the VL at t₀ [m; world], shape (3,).
-    :ivar end: the VL once the legs are flown [m; world], shape (3,).
-    :ivar waypoints: the VL's corners from ``start`` to ``end`` [m; world], shape (k, 3).
     """
 
     action: StationAction
     plan: FormationPlan
     start_time: float
-    start: np.ndarray
-    end: np.ndarray
-    waypoints: np.ndarray
+
+    @property
+    def end(self) -> np.ndarray:
+        """The VL once the legs are flown [m; world], shape (3,)."""
+        return np.asarray(self.plan.end, dtype=float)
 
     @property
     def end_time(self) -> float:
@@ -126,14 +125,15 @@ def _point(p: np.ndarray) -> Vector3:
     return (float(p[0]), float(p[1]), float(p[2]))
 
 
-def _goal(action: StationAction, formation: FormationPlan, t0: float, vl: np.ndarray,
-          legs: list[Leg], yaw: float) -> Goal:
-    chained = ([Leg(Phase.HOVER, 0.0, t0, _point(vl), _point(vl))] if t0 > 0.0 else [])
-    start = np.asarray(legs[0].start, dtype=float) if legs else vl
-    plan = replace(formation, start=chained[0].start if chained else _point(start),
-                   yaw=float(yaw), legs=tuple(chained + legs), interactive=False)
-    corners = np.array([start, *(np.asarray(leg.end, dtype=float) for leg in legs)])
-    return Goal(action, plan, t0, start, corners[-1], corners)
+def _goal(action: StationAction, formation: FormationPlan, t0: float, legs: list[Leg],
+          yaw: float) -> Goal:
+    """``legs`` from mission time ``t0`` [s] as a plan of their own, chained from t = 0 by
+    a hover at the first leg's start, holding ``yaw`` [rad]."""
+    first = legs[0].start
+    chained = [Leg(Phase.HOVER, 0.0, t0, first, first)] if t0 > 0.0 else []
+    plan = replace(formation, start=first, yaw=float(yaw), legs=tuple(chained + legs),
+                   interactive=False)
+    return Goal(action, plan, t0)
 
 
 def takeoff_goal(formation: FormationPlan, t0: float, vl: np.ndarray, yaw: float,
@@ -143,28 +143,23 @@ def takeoff_goal(formation: FormationPlan, t0: float, vl: np.ndarray, yaw: float
     :param vl: the VL now [m; world] (on the ground: the point above which it rises).
     :param yaw: the VL yaw to keep [rad].
     :param on_ground: the formation is on the ground (before its first takeoff, or
-        landed): the climb is a join above ``vl``; else a track straight up or down.
+        landed): the climb is a join above ``vl``; else a track straight up or down
+        (a hover where the VL is, when it is at ``height`` already).
     :raises GoalError: height or duration not a finite number > 0.
     """
     if not (math.isfinite(height) and height > 0.0):
         raise GoalError(f"height: expected a finite number > 0 m, found {height!r}")
     if not (math.isfinite(duration) and duration > 0.0):
         raise GoalError(f"duration: expected a finite number > 0 s, found {duration!r}")
+    here, top = _point(vl), (float(vl[0]), float(vl[1]), float(height))
     if on_ground:
-        top = np.array([vl[0], vl[1], height])
-        chained = [Leg(Phase.HOVER, 0.0, t0, _point(top), _point(top))] if t0 > 0.0 else []
-        plan = replace(formation, start=_point(top), yaw=float(yaw), interactive=False,
-                       legs=tuple(chained + [Leg(Phase.JOIN, t0, duration, _point(top),
-                                                 _point(top))]))
-        return Goal(StationAction.TAKEOFF, plan, t0, top, top, np.array([top]))
-    top = np.array([vl[0], vl[1], height])
-    if abs(height - vl[2]) < MIN_LEG_LENGTH:
-        leg = Leg(Phase.HOVER, t0, duration, _point(top), _point(top))
-        return _goal(StationAction.TAKEOFF, formation, t0, vl, [leg], yaw)
-    climb = Leg(Phase.TRACK, t0, duration, _point(vl), _point(top),
-                speed=abs(height - float(vl[2])) / duration,
-                blend=min(formation.leader_blend, 0.5 * duration))
-    return _goal(StationAction.TAKEOFF, formation, t0, vl, [climb], yaw)
+        leg = Leg(Phase.JOIN, t0, duration, top, top)
+    elif abs(height - vl[2]) < MIN_LEG_LENGTH:
+        leg = Leg(Phase.HOVER, t0, duration, here, here)
+    else:
+        leg = Leg(Phase.TRACK, t0, duration, here, top, speed=abs(height - here[2]) / duration,
+                  blend=min(formation.leader_blend, 0.5 * duration))
+    return _goal(StationAction.TAKEOFF, formation, t0, [leg], yaw)
 
 
 def path_goal(action: StationAction, formation: FormationPlan, t0: float, vl: np.ndarray,
@@ -194,7 +189,7 @@ def path_goal(action: StationAction, formation: FormationPlan, t0: float, vl: np
         here, time = point, leg.end_time
     if not legs:  # already there: a goal that holds the point (and its yaw) a moment
         legs = [Leg(Phase.HOVER, t0, GOAL_CHECK_DT, _point(here), _point(here))]
-    return _goal(action, formation, t0, vl, legs, yaw)
+    return _goal(action, formation, t0, legs, yaw)
 
 
 def check_goal(goal: Goal, mission: Mission, slots: SlotTable,
