@@ -102,7 +102,6 @@ class _Running:
     token: int
     request: GoalRequest
     arrived_at: float | None = None  # [s; node clock] when the VL finished the legs
-    ended: tuple[GoalOutcome, str] | None = None
 
 
 @dataclass(frozen=True)
@@ -147,7 +146,7 @@ class GoalRunner:
         self._commanding, self._other_path = commanding, other_path
         self._positions, self._modes, self._own = positions, modes, own
         self._running: dict[int, _Running] = {}
-        self._ended: dict[int, tuple[int, tuple[GoalOutcome, str]]] = {}
+        self._ended: dict[int, tuple[GoalOutcome, str]] = {}  # token -> how it ended
         self._tokens = 0
 
     def submit(self, formation: int, request: GoalRequest,
@@ -161,11 +160,11 @@ class GoalRunner:
         token = self._tokens
         check = self._fly(formation, request, now)
         if not check.accepted:
-            self._ended[token] = (formation, (GoalOutcome.ABORTED, REFUSED + check.reason))
+            self._ended[token] = (GoalOutcome.ABORTED, REFUSED + check.reason)
             return token, check
         old = self._running.get(formation)
-        if old is not None and old.ended is None:
-            self._end(formation, old, GoalOutcome.ABORTED,
+        if old is not None and old.token not in self._ended:
+            self._end(old, GoalOutcome.ABORTED,
                       f"{PREEMPTED} by a {request.action} goal at mission time "
                       f"{self.commanders[formation].mission_time(now):.2f} s")
         self._running[formation] = _Running(token, request)
@@ -213,20 +212,18 @@ class GoalRunner:
     def cancel(self, formation: int, token: int, now: float) -> TransitionCheck:
         """Cancel the goal ``token``: the formation holds where it is."""
         running = self._running.get(formation)
-        if running is None or running.token != token or running.ended is not None:
+        if running is None or running.token != token or token in self._ended:
             return TransitionCheck(False, "the goal is not running")
         c = self.commanders[formation]
         if c.started and c.hold is None:
             c.hold_here(Phase.HOLD, now)
         x, y, z = (float(v) for v in c.leader(now)[0])
-        self._end(formation, running, GoalOutcome.CANCELED,
+        self._end(running, GoalOutcome.CANCELED,
                   f"cancelled: held at ({x:.2f}, {y:.2f}, {z:.2f}) m")
         return TransitionCheck(True, "cancelled: the formation holds where it is")
 
-    def _end(self, formation: int, running: _Running, outcome: GoalOutcome,
-             message: str) -> None:
-        running.ended = (outcome, message)
-        self._ended[running.token] = (formation, running.ended)
+    def _end(self, running: _Running, outcome: GoalOutcome, message: str) -> None:
+        self._ended[running.token] = (outcome, message)
 
     def progress(self, formation: int, token: int, now: float) -> GoalProgress:
         """Feedback of goal ``token`` at ``now`` [s], its outcome once it has ended."""
@@ -248,7 +245,7 @@ class GoalRunner:
             left = c.goal.distance_left(t, vl)
         else:
             left = math.nan
-        outcome, message = ended[1] if ended is not None else (None, "")
+        outcome, message = ended if ended is not None else (None, "")
         return GoalProgress(vl, float(left), rms, t, outcome, message)
 
     def _request(self, formation: int, token: int) -> StationAction | None:
@@ -257,33 +254,33 @@ class GoalRunner:
             else None
 
     def _judge(self, formation: int, running: _Running, c: FormationCommander, now: float,
-               rms: float, highest: float) -> tuple[int, tuple[GoalOutcome, str]] | None:
+               rms: float, highest: float) -> tuple[GoalOutcome, str] | None:
         action = running.request.action
         if formation not in self._commanding():
-            self._end(formation, running, GoalOutcome.ABORTED,
+            self._end(running, GoalOutcome.ABORTED,
                       f"formation {formation} is no longer commanded by this station")
         elif action == StationAction.LAND:
             if c.hold is None or c.hold.phase != Phase.LAND:
-                self._end(formation, running, GoalOutcome.ABORTED, "the landing was stopped")
+                self._end(running, GoalOutcome.ABORTED, "the landing was stopped")
             elif formation != self._own:  # covering the peer's: its members are not heard
-                self._end(formation, running, GoalOutcome.SUCCEEDED,
+                self._end(running, GoalOutcome.SUCCEEDED,
                           "landing: every member descends where it is (this station covers "
                           "the formation and does not hear its members land)")
             elif self._landed(formation, c):
-                self._end(formation, running, GoalOutcome.SUCCEEDED, "landed")
+                self._end(running, GoalOutcome.SUCCEEDED, "landed")
         elif c.hold is not None:
-            self._end(formation, running, GoalOutcome.ABORTED,
+            self._end(running, GoalOutcome.ABORTED,
                       f"the formation was put in {c.hold.phase} by another command")
         elif c.goal is not None and c.mission_time(now) >= c.goal.end_time:
             if running.arrived_at is None:
                 running.arrived_at = now
             if math.isnan(rms) or rms <= self.limits.goal_tolerance:
                 x, y, z = (float(v) for v in c.goal.end)
-                self._end(formation, running, GoalOutcome.SUCCEEDED,
+                self._end(running, GoalOutcome.SUCCEEDED,
                           f"reached ({x:.2f}, {y:.2f}, {z:.2f}) m"
                           + ("" if math.isnan(rms) else f", formation RMS error {rms:.2f} m"))
             elif now - running.arrived_at > self.limits.goal_settle_timeout:
-                self._end(formation, running, GoalOutcome.ABORTED,
+                self._end(running, GoalOutcome.ABORTED,
                           f"the formation did not settle: RMS error {rms:.2f} m > "
                           f"goal_tolerance {self.limits.goal_tolerance:g} m "
                           f"{self.limits.goal_settle_timeout:g} s after the leader arrived")

@@ -97,7 +97,7 @@ class StationActions:
     def __init__(self, node: Node, core: StationCore, now: Callable[[], float],
                  name: str, rate: float, release: Callable[[], None]) -> None:
         self._node, self._core, self._now, self.name = node, core, now, name
-        self._servers: dict[int, list[_GoalServer]] = {}
+        self._servers: dict[int, dict[StationAction, _GoalServer]] = {}
         self._active: dict[bytes, _Active] = {}
         self._release = release
         node.create_timer(1.0 / rate, self.update)
@@ -114,13 +114,13 @@ class StationActions:
             else:
                 self._finish(key, active, progress)
         for formation in commanding - set(self._servers):
-            self._servers[formation] = [self._serve(formation, a) for a in StationAction]
+            self._servers[formation] = {a: self._serve(formation, a) for a in StationAction}
         for formation in set(self._servers) - commanding:
             for key, active in list(self._active.items()):
                 if active.formation == formation:
                     self._finish(key, active, self._core.goals.progress(
                         formation, active.token, now))
-            for server in self._servers.pop(formation):
+            for server in self._servers.pop(formation).values():
                 server.destroy()
 
     def _serve(self, formation: int, action: StationAction) -> _GoalServer:
@@ -131,9 +131,6 @@ class StationActions:
             handle_accepted_callback=lambda handle: self._on_goal(formation, action, handle),
             cancel_callback=lambda handle: self._on_cancel(handle))
 
-    def _server(self, formation: int, action: StationAction) -> _GoalServer:
-        return self._servers[formation][list(StationAction).index(action)]
-
     def _on_goal(self, formation: int, action: StationAction,
                  handle: ServerGoalHandle) -> None:
         handle.execute()  # accepted -> executing (no coroutine: _GoalServer)
@@ -141,7 +138,7 @@ class StationActions:
         token, check = self._core.goals.submit(formation, goal_request(action, handle.request),
                                                now)
         log = self._node.get_logger()
-        active = _Active(formation, action, self._server(formation, action), handle, token)
+        active = _Active(formation, action, self._servers[formation][action], handle, token)
         key = bytes(handle.goal_id.uuid)
         self._active[key] = active
         if check.accepted:
