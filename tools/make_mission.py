@@ -3,7 +3,7 @@
 
     python tools/make_mission.py --formations F --agents N [--shape polygon|grid|line] [--out FILE]
 
-The mission is built by ``qf_ground_station.planner.fleet`` (layout, numbering,
+The mission is built by ``qf_mission.fleet`` (layout, numbering,
 relay graph and plan: ``docs/mission-format.md``, "Generated fleet missions").
 The YAML text is checked with ``load_mission`` before it is written, to
 ``--out`` or to stdout, under a header comment that says how it was made. An
@@ -26,7 +26,7 @@ from typing import Any
 import yaml
 
 from qf_common.vocabulary import FleetPlan, FormationShape
-from qf_ground_station.planner import (
+from qf_mission import (
     MISSION_NAME_PATTERN,
     FleetError,
     Mission,

@@ -10,6 +10,7 @@
   <exec_depend>qf_agent</exec_depend>
   <exec_depend>qf_bag</exec_depend>
   <exec_depend>qf_common</exec_depend>
+  <exec_depend>qf_mission</exec_depend>
   <exec_depend>qf_ground_station</exec_depend>
   <exec_depend>qf_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

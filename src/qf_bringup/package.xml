@@ -12,6 +12,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>qf_common</exec_depend>
+  <exec_depend>qf_mission</exec_depend>
   <exec_depend>qf_agent</exec_depend>
   <exec_depend>qf_plant_sim</exec_depend>
   <exec_depend>qf_ground_station</exec_depend>

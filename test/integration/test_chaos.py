@@ -34,8 +34,8 @@ from rosgraph_msgs.msg import Clock
 
 from qf_bringup.chaos import chaos_mission, chaos_schedule
 from qf_common.qos import COMMAND_QOS
-from qf_ground_station.planner import load_mission
 from qf_interfaces.msg import VirtualLeaderCommand
+from qf_mission import load_mission
 
 from .conftest import ROOT, bag_folder, free_domain_id
 from .domain_node import DomainNode

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 from .conftest import ROOT, FlownMission
 from .flight_data import mission_time, norm, run

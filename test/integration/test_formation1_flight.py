@@ -15,7 +15,7 @@ import pytest
 from mcap.reader import make_reader
 
 from qf_bag.reader import read_messages, topics
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 from .conftest import ROOT, FlownMission, fly, long_test
 

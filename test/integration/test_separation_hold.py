@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from qf_bag.reader import read_messages
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 from .conftest import BEHAVIOUR_RUN, ROOT, FlownMission, bag_folder, fly, long_test
 from .flight_data import norm, positions_on_grid, run

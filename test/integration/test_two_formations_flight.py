@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 from .conftest import ROOT, FlownMission
 from .flight_data import flight_grid, norm, positions_on_grid, run

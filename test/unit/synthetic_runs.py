@@ -33,8 +33,8 @@ from rosbags.interfaces import (
 
 from qf_bag.typestore import qf_typestore
 from qf_bag.writer import BagWriter
-from qf_ground_station.planner import load_mission
-from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
+from qf_mission import load_mission
+from qf_mission.virtual_leader import VirtualLeaderTrajectory
 
 TOOLS = Path(__file__).resolve().parents[2] / "tools"
 """The command-line scripts."""

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from qf_bringup.chaos import KINDS, ChaosSettings, chaos_mission, chaos_schedule
-from qf_ground_station.planner import load_mission, parse_mission
+from qf_mission import load_mission, parse_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 FILE = ROOT / "missions" / "test_two_formations.yaml"

@@ -20,7 +20,7 @@ from qf_bringup.clock_choice import (
     choose_clock,
     wall_warning,
 )
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "missions" / "paper_scenario.yaml"

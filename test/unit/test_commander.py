@@ -17,8 +17,8 @@ from numpy.testing import assert_allclose
 
 from qf_common.vocabulary import Phase
 from qf_ground_station.commander import FormationCommander
-from qf_ground_station.planner import FormationPlan, parse_mission
-from qf_ground_station.planner.separation import Footprint
+from qf_mission import FormationPlan, parse_mission
+from qf_mission.separation import Footprint
 
 TOL = 1e-9
 SEPARATION = 5.0  # min_altitude_separation [m]

@@ -16,7 +16,7 @@ from numpy.testing import assert_array_equal
 
 import qf_model as dyn
 from qf_agent.control.lqr_pi import make_controller
-from qf_ground_station.planner import MissionError, parse_mission
+from qf_mission import MissionError, parse_mission
 from qf_plant_sim.disturbance import (
     DisturbanceConfig,
     DisturbanceError,

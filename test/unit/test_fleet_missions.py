@@ -15,7 +15,7 @@ import pytest
 from synthetic_runs import tool
 
 from qf_common.vocabulary import FleetPlan, FormationShape, Phase, Scheme
-from qf_ground_station.planner import (
+from qf_mission import (
     FleetError,
     Mission,
     check_altitude_separation,
@@ -26,7 +26,7 @@ from qf_ground_station.planner import (
     relay_range,
     slot_offsets,
 )
-from qf_ground_station.planner.fleet import (
+from qf_mission.fleet import (
     DEFAULT_SPACING,
     MASS,
     MIN_SEPARATION,

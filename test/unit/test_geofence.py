@@ -11,13 +11,13 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from test_mission_validation import valid
 
-from qf_common.geofence import (
+from qf_common.vocabulary import FenceShape
+from qf_mission import MissionError, parse_mission
+from qf_mission.geofence import (
     Geofence,
     GeofenceError,
     fence_from_parameters,
 )
-from qf_common.vocabulary import FenceShape
-from qf_ground_station.planner import MissionError, parse_mission
 
 BOX = Geofence(FenceShape.BOX, (-10.0, 10.0, -5.0, 5.0), 30.0)
 CYLINDER = Geofence(FenceShape.CYLINDER, (0.0, 0.0, 10.0), 30.0)

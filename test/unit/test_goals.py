@@ -19,8 +19,8 @@ from qf_ground_station.goal_runner import (
     GoalRequest,
     GoalRunner,
 )
-from qf_ground_station.planner import MissionError, load_mission, parse_mission
-from qf_ground_station.planner.goals import check_goal, path_goal, takeoff_goal
+from qf_mission import MissionError, load_mission, parse_mission
+from qf_mission.goals import check_goal, path_goal, takeoff_goal
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = load_mission(ROOT / "missions" / "interactive.yaml")
@@ -53,7 +53,7 @@ def test_a_planned_and_an_interactive_formation_load_together() -> None:
 
 
 def _slots(plan: object) -> object:
-    from qf_ground_station.planner.reshape import SlotTable
+    from qf_mission.reshape import SlotTable
     return SlotTable.fixed(plan.agent_ids, plan.offsets, "mission")  # type: ignore[attr-defined]
 
 
@@ -114,7 +114,7 @@ def test_a_goal_breaking_a_limit_is_refused_with_the_reason(speed: float, point:
 
 
 def test_a_goal_over_the_other_formation_too_close_in_height_is_refused() -> None:
-    from qf_ground_station.planner.separation import footprint
+    from qf_mission.separation import footprint
     theirs = footprint(np.array([0.0, 0.0, 12.0]), F2.offsets, MISSION.footprint_margin)
     goal = path_goal(StationAction.GO_TO, F1, 0.0, np.array([0.0, 60.0, 30.0]), 0.0,
                      [(0.0, 0.0, 15.0)], 3.0)

@@ -15,7 +15,7 @@ from qf_bringup.lockstep import (
     participants,
 )
 from qf_common.inbox import StepInbox
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 NODES = {"/f1/q1/plant": "plant", "/f1/q1/agent": "agent", "/f1/ground_station": "ground_station"}

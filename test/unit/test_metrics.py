@@ -49,7 +49,7 @@ from qf_analysis.sampling import ALIGN_DT, resample
 from qf_analysis.separation import IN_FLIGHT_ALTITUDE, formations_overlap, min_pairwise_distance
 from qf_analysis.step_response import step_metrics
 from qf_bag.errors import BagError
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 # --------------------------------------------------------------------------
 # The known run

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from qf_common.vocabulary import Phase, Scheme
-from qf_ground_station.planner import (
+from qf_mission import (
     AgentSpec,
     Fault,
     FaultKind,

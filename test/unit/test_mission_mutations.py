@@ -5,10 +5,10 @@ Property (issue 18, item 5): take a shipped mission (``missions/*.yaml``), mutat
 NaN, inf, huge, negative and zero numbers; duplicate list entries, agent ids and YAML
 keys; unicode names and keys; YAML-level oddities: unhashable keys, deep nesting,
 aliases, tags, huge integer literals), write it out and load it with
-:func:`~qf_ground_station.planner.load_mission`, the loader ``tools/run_mission.py``
+:func:`~qf_mission.load_mission`, the loader ``tools/run_mission.py``
 uses.  Then either
 
-* it is refused with a :class:`~qf_ground_station.planner.MissionError` whose path
+* it is refused with a :class:`~qf_mission.MissionError` whose path
   names the field (a path into the mutated document, or ``(file)`` with the line
   and column for a file that is no YAML mapping), or
 * it loads, and the mission is valid: every number finite, every id a uint32 of the
@@ -40,10 +40,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from qf_common.disturbance import DisturbanceConfig
-from qf_common.geofence import Geofence
 from qf_common.vocabulary import FenceShape, Phase
-from qf_ground_station.planner import (
+from qf_mission import (
     Fault,
     FaultKind,
     FormationPlan,
@@ -55,7 +53,9 @@ from qf_ground_station.planner import (
     parse_mission,
     plan_times,
 )
-from qf_ground_station.planner.mission_file import INTERACTIVE_PLAN
+from qf_mission.disturbance import DisturbanceConfig
+from qf_mission.geofence import Geofence
+from qf_mission.mission_file import INTERACTIVE_PLAN
 
 MISSIONS = Path(__file__).resolve().parents[2] / 'missions'
 SHIPPED = sorted(MISSIONS.glob('*.yaml'))

@@ -11,8 +11,8 @@ from typing import Any
 import pytest
 import yaml
 
-from qf_ground_station.planner import Mission, MissionError, load_mission, parse_mission
-from qf_ground_station.planner.mission_file import (
+from qf_mission import Mission, MissionError, load_mission, parse_mission
+from qf_mission.mission_file import (
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,
     DEFAULT_SAMPLE_DT,
@@ -719,7 +719,7 @@ def test_kill_of_something_still_dead_is_refused() -> None:
 
 
 def test_a_live_fault_is_checked_as_a_mission_fault_without_its_time() -> None:
-    from qf_ground_station.planner import parse_live_fault
+    from qf_mission import parse_live_fault
 
     mission = parse_mission(valid())
     fault = parse_live_fault({'kind': 'kill', 'target': 'agent', 'agent': 2,

@@ -13,7 +13,7 @@ from synthetic_runs import tool
 from qf_bringup import netns
 from qf_bringup.multihost import MultihostRun, clock_offset, host_of, link_fault
 from qf_bringup.processes import mission_nodes
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "test_multihost.yaml"

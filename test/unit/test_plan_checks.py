@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qf_ground_station.planner import MissionError, check_plan, load_mission
-from qf_ground_station.planner.separation import first_close_pair
+from qf_mission import MissionError, check_plan, load_mission
+from qf_mission.separation import first_close_pair
 
 MISSIONS = Path(__file__).resolve().parents[2] / 'missions'
 

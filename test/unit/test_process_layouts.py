@@ -15,7 +15,7 @@ from qf_bringup.processes import (
     resolve_layout,
     standby_peers,
 )
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = load_mission(ROOT / "missions" / "paper_scenario.yaml")

@@ -18,7 +18,7 @@ import pytest
 
 from qf_bringup import processes as proc
 from qf_bringup.lockstep import expected_subscribers
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 DOMAIN_ID = 103

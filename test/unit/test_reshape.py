@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from qf_common.vocabulary import SlotShape
-from qf_ground_station.planner.reshape import (
+from qf_mission.reshape import (
     ReshapeError,
     SlotTable,
     assign_slots,
@@ -18,7 +18,7 @@ from qf_ground_station.planner.reshape import (
     shape_offsets,
     smooth_step,
 )
-from qf_ground_station.planner.separation import footprint
+from qf_mission.separation import footprint
 
 TRIANGLE = np.array([[-10.0, 0.0, 0.0], [20.0, -20.0, 0.0], [20.0, 20.0, 0.0]])
 MEMBERS = (1, 2, 3)

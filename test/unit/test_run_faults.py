@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from qf_bringup.run import Run
-from qf_ground_station.planner import load_mission, parse_live_fault
+from qf_mission import load_mission, parse_live_fault
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "test_crashes.yaml"

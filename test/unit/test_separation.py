@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from qf_ground_station.planner import (
+from qf_mission import (
     Footprint,
     Mission,
     check_altitude_separation,
@@ -22,7 +22,7 @@ from qf_ground_station.planner import (
     plan_times,
     safe_altitude,
 )
-from qf_ground_station.planner.separation import convex_hull, footprint_distance, vertical_gap
+from qf_mission.separation import convex_hull, footprint_distance, vertical_gap
 
 MISSIONS = Path(__file__).resolve().parents[2] / 'missions'
 

@@ -14,7 +14,7 @@ from qf_common.vocabulary import Phase, StationPhase
 from qf_ground_station import conversions as cv
 from qf_ground_station.commander import VirtualLeaderCommandPlan
 from qf_ground_station.coordination import StationReport
-from qf_ground_station.planner import load_mission
+from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 STAMP = Time(sec=40, nanosec=500_000_000)

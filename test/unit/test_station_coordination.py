@@ -20,7 +20,6 @@ from qf_ground_station.coordination import (
     other_formation_report,
 )
 from qf_ground_station.formation_changes import ReshapeRequest
-from qf_ground_station.planner import load_mission
 from qf_ground_station.settings import StationSettings
 from qf_ground_station.standby import (
     Decision,
@@ -29,6 +28,7 @@ from qf_ground_station.standby import (
     Transition,
     TransitionKind,
 )
+from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "test_two_formations.yaml"

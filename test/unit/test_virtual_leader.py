@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from qf_ground_station.planner import FormationPlan, VirtualLeaderTrajectory, parse_mission
-from qf_ground_station.planner.model import DEFAULT_LEADER_BLEND
+from qf_mission import FormationPlan, VirtualLeaderTrajectory, parse_mission
+from qf_mission.model import DEFAULT_LEADER_BLEND
 
 TOL = 1e-9
 

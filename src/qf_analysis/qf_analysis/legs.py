@@ -54,7 +54,7 @@ class PhaseSegment:
 
 
 def legs_from_plan(plan: Any, eps: float = 1e-9) -> list[LegSpec]:
-    """:class:`LegSpec` of a mission's ``FormationPlan`` (``qf_ground_station.planner``).
+    """:class:`LegSpec` of a mission's ``FormationPlan`` (``qf_mission``).
 
     An axis moves when the leg's end differs from its start by more than ``eps`` [m];
     a sweep moves in X-Y whatever its ends (the sinusoid is across the leg).

@@ -2,7 +2,7 @@
 
 Positions are time-aligned on a common grid (:data:`~qf_analysis.sampling.ALIGN_DT`)
 by linear interpolation before they are compared. Footprints follow the plan
-checks of ``qf_ground_station.planner``: the convex hull in X-Y of a formation's
+checks of ``qf_mission``: the convex hull in X-Y of a formation's
 positions grown by a margin.
 """
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from qf_ground_station.planner import footprint, footprints_overlap
+from qf_mission import footprint, footprints_overlap
 
 from .data import FloatArray
 from .sampling import ALIGN_DT, resample, time_grid
@@ -108,7 +108,7 @@ def formations_overlap(positions_a: Sequence[FloatArray], positions_b: Sequence[
     """Per grid time, whether two formations' footprints overlap horizontally.
 
     A footprint is the convex hull in X-Y of the formation's measured positions,
-    grown by ``margin`` (``qf_ground_station.planner.footprint``, the same rule as
+    grown by ``margin`` (``qf_mission.footprint``, the same rule as
     the plan checks); agents without a position at that time are left out.
 
     :param positions_a: one (G, 3) array per agent of the first formation [m], NaN where

@@ -44,7 +44,7 @@ from rclpy.signals import SignalHandlerOptions
 from qf_common.executor import LeanExecutor
 from qf_common.lean_node import LeanNode
 from qf_common.qos import ODOMETRY_QOS
-from qf_ground_station.planner import Mission
+from qf_mission import Mission
 
 from .bench.maths import fly
 from .clock_choice import MachineFigures

@@ -29,7 +29,7 @@ import random
 from dataclasses import dataclass
 from typing import Any
 
-from qf_ground_station.planner import Mission
+from qf_mission import Mission
 
 KINDS: tuple[str, ...] = ("cut_uplink", "cut_relay", "kill_agent", "kill_station",
                           "kill_recorder", "forge")

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Final
 
 from qf_common.clock_offset import CLOCK_OFFSET_ENV, MAX_OFFSET
-from qf_ground_station.planner import Mission
+from qf_mission import Mission
 
 from . import processes as proc
 from .monitor import MissionMonitor

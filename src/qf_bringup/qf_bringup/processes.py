@@ -23,10 +23,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from qf_bag.recorder_node import RecorderSettings
-from qf_common.geofence import NO_FENCE_PARAMETERS
 from qf_common.names import formation_namespace, quad_namespace, quad_topic, station_name
 from qf_common.signing import RunKeys, agent_holder
-from qf_ground_station.planner import Mission
+from qf_mission import Mission
+from qf_mission.geofence import NO_FENCE_PARAMETERS
 
 from .netns import enter
 

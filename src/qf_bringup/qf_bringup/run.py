@@ -26,7 +26,7 @@ from qf_common.lockstep import RECORDER_NODE, STEP_NS
 from qf_common.signing import agent_holder, write_key_pair, write_run_keys
 from qf_common.stamps import seconds
 from qf_common.vocabulary import AgentMode
-from qf_ground_station.planner import Mission, parse_live_fault, relay_neighbours
+from qf_mission import Mission, parse_live_fault, relay_neighbours
 
 from . import processes as proc
 from .clock_choice import RunClock

@@ -46,7 +46,7 @@ from qf_bag.errors import BagError, is_disk_full
 from qf_bag.join import join_bag, join_pending, keep_unjoined
 from qf_bag.recovery import SplitStatus, recover_bag
 from qf_common.vocabulary import AgentMode, CommandSource
-from qf_ground_station.planner import Mission, MissionError, load_mission
+from qf_mission import Mission, MissionError, load_mission
 
 from . import calibration, full_disk
 from . import processes as proc

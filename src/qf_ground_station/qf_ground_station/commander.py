@@ -9,7 +9,7 @@ station never commands an altitude that breaks the separation (it holds and
 says so); horizontal motion is never held.
 
 The formation's members and their offsets Δ_i(t) are the commander's
-:class:`~.planner.reshape.SlotTable` (the mission's offsets at first): every
+:class:`qf_mission.reshape.SlotTable` (the mission's offsets at first): every
 command carries the offsets in force, so a reshape or a change of members
 reaches the agents with the command, relays included, and the footprint of the
 altitude guard is that of the slots in force. A ``reshape`` leg of the plan
@@ -18,7 +18,7 @@ clock reaches it, from the slots where they are then; it is skipped, and said
 so in :attr:`VirtualLeaderCommandPlan.reason`, when the members have changed
 since the mission file (the leg's offsets are for its agents).
 
-An operator's goal (:meth:`FormationCommander.fly`, :mod:`.planner.goals`) replaces
+An operator's goal (:meth:`FormationCommander.fly`, :mod:`qf_mission.goals`) replaces
 the rest of the plan by its own legs from the mission time it arrives at; a formation
 with ``plan: interactive`` flies goals only, and is not started before its first.
 
@@ -38,8 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qf_common.vocabulary import Phase, SlotShape
-
-from .planner import (
+from qf_mission import (
     Footprint,
     FormationPlan,
     VirtualLeaderTrajectory,
@@ -47,8 +46,8 @@ from .planner import (
     formation_footprint,
     safe_altitude,
 )
-from .planner.goals import Goal
-from .planner.reshape import SlotTable
+from qf_mission.goals import Goal
+from qf_mission.reshape import SlotTable
 
 
 @dataclass(frozen=True)
@@ -158,7 +157,7 @@ class FormationCommander:
         return 0.0 if self.epoch is None else max(0.0, now - self.epoch)
 
     def fly(self, goal: Goal, now: float) -> None:
-        """Fly an operator's ``goal`` (:mod:`.planner.goals`) from ``now`` [s; node clock]:
+        """Fly an operator's ``goal`` (:mod:`qf_mission.goals`) from ``now`` [s; node clock]:
         its legs replace the rest of the plan (reshape legs included); a hold or land ends
         and the mission clock runs on from where it stood (0 before the first goal)."""
         t = self.mission_time(now)

@@ -17,11 +17,11 @@ from qf_common.signing import Claim, Signed, signed
 from qf_common.stamps import seconds
 from qf_interfaces.msg import GroundStationStatus, VirtualLeaderCommand
 from qf_interfaces.srv import Reconfigure
+from qf_mission import FormationPlan
 
 from .commander import VirtualLeaderCommandPlan
 from .coordination import StationReport
 from .formation_changes import ReshapeRequest
-from .planner import FormationPlan
 from .standby import PeerStatus
 
 

@@ -29,13 +29,13 @@ import numpy as np
 
 from qf_common.checks import position_problem
 from qf_common.vocabulary import Phase, StationPhase
+from qf_mission import Mission
+from qf_mission.reshape import OtherFormation, SlotTable, TransitionCheck
+from qf_mission.separation import Footprint
 
 from .commander import FormationCommander, VirtualLeaderCommandPlan
 from .formation_changes import FormationChanges, ReshapeRequest, in_use_by
 from .goal_runner import GoalLimits, GoalRunner
-from .planner import Mission
-from .planner.reshape import OtherFormation, SlotTable, TransitionCheck
-from .planner.separation import Footprint
 from .settings import StationSettings
 from .standby import (
     Decision,

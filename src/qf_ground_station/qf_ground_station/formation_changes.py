@@ -1,7 +1,7 @@
 """Reshapes and membership changes a station flies (pure, no rclpy).
 
-A station changes its formation's :class:`~.planner.reshape.SlotTable` only
-after :func:`~.planner.reshape.check_transition` has passed on the change:
+A station changes its formation's :class:`qf_mission.reshape.SlotTable` only
+after :func:`qf_mission.reshape.check_transition` has passed on the change:
 
 * **reshape** (service ``reconfigure``): every slot flies from where it is now
   to the requested shape over ``duration``;
@@ -29,9 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .commander import FormationCommander
-from .planner import Mission, Vector3
-from .planner.reshape import (
+from qf_mission import Mission, Vector3
+from qf_mission.reshape import (
     OtherFormation,
     ReshapeError,
     SlotTable,
@@ -39,6 +38,8 @@ from .planner.reshape import (
     check_transition,
     requested_offsets,
 )
+
+from .commander import FormationCommander
 
 
 @dataclass(frozen=True)

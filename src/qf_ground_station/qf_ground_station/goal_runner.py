@@ -2,7 +2,7 @@
 
 Each formation has at most one goal running. A goal arrives from the station's
 actions (:class:`~qf_common.vocabulary.StationAction`), is checked
-(:func:`~.planner.goals.check_goal`: peak speed, ground, separation within the
+(:func:`qf_mission.goals.check_goal`: peak speed, ground, separation within the
 formation, geofence, height separation from the other formation) and, when it
 passes, flown from the mission time it arrived at; it preempts the goal that ran.
 A goal ends:
@@ -33,11 +33,11 @@ from enum import StrEnum
 import numpy as np
 
 from qf_common.vocabulary import AgentMode, Phase, StationAction
+from qf_mission import Mission
+from qf_mission.goals import GoalError, check_goal, path_goal, takeoff_goal
+from qf_mission.reshape import OtherFormation, TransitionCheck
 
 from .commander import FormationCommander
-from .planner import Mission
-from .planner.goals import GoalError, check_goal, path_goal, takeoff_goal
-from .planner.reshape import OtherFormation, TransitionCheck
 
 Vector3 = tuple[float, float, float]
 

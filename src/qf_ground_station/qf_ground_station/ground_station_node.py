@@ -31,11 +31,11 @@ from qf_common.qos import STATUS_QOS
 from qf_common.signing import Gate, new_session, node_keys, sign_message
 from qf_common.vocabulary import AgentMode
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
+from qf_mission import load_mission
 
 from . import conversions as cv
 from . import coordination as co
 from .leader_broadcast import LeaderBroadcast
-from .planner import load_mission
 from .settings import StationSettings
 from .station_actions import StationActions
 from .station_services import StationLinks, StationServices

@@ -38,10 +38,10 @@ from qf_common.names import (
 from qf_common.qos import COMMAND_QOS, LATCHED_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 from qf_interfaces.srv import Membership, Reconfigure
+from qf_mission.reshape import TransitionCheck
 
 from . import conversions as cv
 from .coordination import StationCore
-from .planner.reshape import TransitionCheck
 
 ADD, REMOVE = "add", "remove"
 """The actions of a membership request."""

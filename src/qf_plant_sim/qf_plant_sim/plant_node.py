@@ -29,7 +29,6 @@ from tf2_msgs.msg import TFMessage
 
 from qf_common.cdr import CdrError
 from qf_common.checks import all_finite
-from qf_common.geofence import fence_from_parameters
 from qf_common.lifecycle import run_node
 from qf_common.lockstep import STEP_PHASE, LockstepParticipant, nanoseconds, subscribe_steps
 from qf_common.names import TF_TOPIC, quad_topic
@@ -38,6 +37,7 @@ from qf_common.parameters import declare_settings
 from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, TF_QOS
 from qf_common.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
+from qf_mission.geofence import fence_from_parameters
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
 
 from .control_gate import ControlGate, Refusal

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from qf_common.disturbance import DisturbanceConfig
 from qf_common.parameters import setting
+from qf_mission.disturbance import DisturbanceConfig
 
 from .simulator import DEFAULT_INTEGRATION_STEP
 

@@ -68,7 +68,7 @@ from typing import Any, Final
 
 from qf_common.checks import finite_number, positive_number
 from qf_common.vocabulary import FleetPlan, FormationShape, Phase, Scheme
-from qf_ground_station.planner.model import (
+from qf_mission.model import (
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,
     DEFAULT_SAMPLE_DT,

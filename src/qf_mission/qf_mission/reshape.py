@@ -44,10 +44,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment  # type: ignore[import-untyped]
 
-from qf_common.geofence import Geofence
 from qf_common.vocabulary import FormationShape, SlotShape
-from qf_ground_station.planner.fleet import FleetError, slot_offsets
-from qf_ground_station.planner.separation import Footprint, footprint, footprints_overlap
+from qf_mission.fleet import FleetError, slot_offsets
+from qf_mission.geofence import Geofence
+from qf_mission.separation import Footprint, footprint, footprints_overlap
 
 OtherFormation = Callable[[float], tuple[float, Footprint] | None]
 """τ [s into the transition] -> the other formation's VL altitude [m] and footprint."""

@@ -1,4 +1,5 @@
-"""The planner's modules form layers: top-level imports only, no cycle, the model at the bottom."""
+"""The mission model's modules (``qf_mission``) form layers: top-level imports only, no
+cycle, the model at the bottom with the geofence and the disturbance beneath it."""
 
 from __future__ import annotations
 
@@ -8,14 +9,14 @@ from pathlib import Path
 
 import pytest
 
-import qf_ground_station.planner as planner
+import qf_mission
 
-PACKAGE = 'qf_ground_station.planner'
-SOURCES = {path.stem: path for path in Path(planner.__file__).parent.glob('*.py')}
+PACKAGE = 'qf_mission'
+SOURCES = {path.stem: path for path in Path(qf_mission.__file__).parent.glob('*.py')}
 
 
 def imported_modules(node: ast.Import | ast.ImportFrom) -> list[str]:
-    """Planner modules one import statement names (``__init__`` for the package itself)."""
+    """Mission modules one import statement names (``__init__`` for the package itself)."""
     if isinstance(node, ast.Import):
         targets = [alias.name for alias in node.names]
     else:
@@ -37,7 +38,7 @@ def imported_modules(node: ast.Import | ast.ImportFrom) -> list[str]:
 
 
 def import_graph() -> dict[str, set[str]]:
-    """Planner module -> the planner modules it imports."""
+    """Mission module -> the mission modules it imports."""
     graph: dict[str, set[str]] = {}
     for name, path in SOURCES.items():
         tree = ast.parse(path.read_text(encoding='utf-8'))
@@ -47,18 +48,24 @@ def import_graph() -> dict[str, set[str]]:
     return graph
 
 
-def test_planner_modules_import_each_other_without_a_cycle() -> None:
+def test_mission_modules_import_each_other_without_a_cycle() -> None:
     graph = import_graph()
     try:
         order = list(TopologicalSorter(graph).static_order())
     except CycleError as error:  # pragma: no cover - the failure message is the point
-        pytest.fail(f'import cycle among the planner modules: {error.args[1]}')
+        pytest.fail(f'import cycle among the mission modules: {error.args[1]}')
     assert order.index('model') < order.index('virtual_leader') < order.index('separation')
     assert order.index('separation') < order.index('checks') < order.index('mission_file')
 
 
-def test_model_imports_no_other_planner_module() -> None:
-    assert import_graph()['model'] == set()
+LEAVES = {'geofence', 'disturbance'}
+"""Mission settings the model is made of; they import no other mission module."""
+
+
+def test_the_model_imports_only_the_leaves_and_the_leaves_nothing() -> None:
+    graph = import_graph()
+    assert graph['model'] <= LEAVES
+    assert all(graph[leaf] == set() for leaf in LEAVES)
 
 
 def test_trajectory_and_separation_import_only_the_model_and_each_other() -> None:
@@ -68,7 +75,7 @@ def test_trajectory_and_separation_import_only_the_model_and_each_other() -> Non
 
 
 @pytest.mark.parametrize('name', sorted(SOURCES))
-def test_planner_module_imports_only_at_its_top_level(name: str) -> None:
+def test_mission_module_imports_only_at_its_top_level(name: str) -> None:
     tree = ast.parse(SOURCES[name].read_text(encoding='utf-8'))
     top = {id(node) for node in tree.body}
     nested = [node.lineno for node in ast.walk(tree)
@@ -77,7 +84,7 @@ def test_planner_module_imports_only_at_its_top_level(name: str) -> None:
 
 
 @pytest.mark.parametrize('name', sorted(SOURCES))
-def test_planner_module_does_not_import_rclpy(name: str) -> None:
+def test_mission_module_does_not_import_rclpy(name: str) -> None:
     tree = ast.parse(SOURCES[name].read_text(encoding='utf-8'))
     modules = {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
                for alias in node.names}

@@ -4,7 +4,7 @@ A mission describes one or more formations (paper, Sections 2 and 4): for each
 formation its control scheme, agent mass, the agents with their offsets from
 the formation's virtual leader (VL), an optional relay graph, and the mission
 planner's legs (join, track, sweep, hover) that drive the VL.  Missions are
-built by :func:`~qf_ground_station.planner.mission_file.parse_mission`, which
+built by :func:`~qf_mission.mission_file.parse_mission`, which
 checks them; this module only holds the data and the small properties derived
 from it, and imports no other planner module.
 
@@ -24,9 +24,9 @@ from enum import StrEnum
 
 import numpy as np
 
-from qf_common.disturbance import DisturbanceConfig
-from qf_common.geofence import Geofence
 from qf_common.vocabulary import Phase, Scheme
+from qf_mission.disturbance import DisturbanceConfig
+from qf_mission.geofence import Geofence
 
 DEFAULT_MAX_SPEED = 4.0
 """Default bound on the peak virtual-leader speed of any leg [m/s]."""

@@ -68,7 +68,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from qf_common.vocabulary import HOLD_PHASES, Phase
-from qf_ground_station.planner.model import FormationPlan, Leg
+from qf_mission.model import FormationPlan, Leg
 
 _CHAIN_TOLERANCE = 1e-9
 """How far a leg may start from the previous leg's end [s and m]."""

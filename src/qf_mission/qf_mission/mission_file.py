@@ -64,8 +64,6 @@ import numpy as np
 import yaml
 
 from qf_common.checks import is_finite_number
-from qf_common.disturbance import DisturbanceConfig, DisturbanceError
-from qf_common.geofence import Geofence, GeofenceError
 from qf_common.vocabulary import (
     FLIGHT_PHASES,
     FenceShape,
@@ -74,8 +72,10 @@ from qf_common.vocabulary import (
     Scheme,
     SlotShape,
 )
-from qf_ground_station.planner.checks import check_plan
-from qf_ground_station.planner.model import (
+from qf_mission.checks import check_plan
+from qf_mission.disturbance import DisturbanceConfig, DisturbanceError
+from qf_mission.geofence import Geofence, GeofenceError
+from qf_mission.model import (
     DEFAULT_LEADER_BLEND,
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,
@@ -90,7 +90,7 @@ from qf_ground_station.planner.model import (
     MissionError,
     Vector3,
 )
-from qf_ground_station.planner.reshape import (
+from qf_mission.reshape import (
     NAMED_SHAPES,
     ReshapeError,
     SlotTable,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .checks import finite_vector
+from qf_common.checks import finite_vector
 
 __all__ = ['DisturbanceConfig', 'DisturbanceError']
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .checks import finite_vector
-from .vocabulary import FenceShape
+from qf_common.checks import finite_vector
+from qf_common.vocabulary import FenceShape
 
 FloatArray = NDArray[np.float64]
 

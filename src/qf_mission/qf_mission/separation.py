@@ -39,8 +39,8 @@ from typing import NamedTuple
 import numpy as np
 
 from qf_common.checks import all_finite, is_finite_number
-from qf_ground_station.planner.model import FormationPlan, Mission
-from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
+from qf_mission.model import FormationPlan, Mission
+from qf_mission.virtual_leader import VirtualLeaderTrajectory
 
 Point2 = tuple[float, float]
 

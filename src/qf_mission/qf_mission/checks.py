@@ -29,9 +29,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from qf_ground_station.planner import separation
-from qf_ground_station.planner.model import AgentSpec, Mission, MissionError
-from qf_ground_station.planner.virtual_leader import VirtualLeaderTrajectory
+from qf_mission import separation
+from qf_mission.model import AgentSpec, Mission, MissionError
+from qf_mission.virtual_leader import VirtualLeaderTrajectory
 
 
 def check_plan(mission: Mission) -> None:

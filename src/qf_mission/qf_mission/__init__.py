@@ -2,7 +2,7 @@
 
 Import the public API from here::
 
-    from qf_ground_station.planner import load_mission, Mission, MissionError
+    from qf_mission import load_mission, Mission, MissionError
 
 The modules are layered, each importing only the ones above it:
 
@@ -30,8 +30,8 @@ The modules are layered, each importing only the ones above it:
 No module of the package imports rclpy.
 """
 
-from qf_ground_station.planner.checks import check_plan
-from qf_ground_station.planner.fleet import (
+from qf_mission.checks import check_plan
+from qf_mission.fleet import (
     FleetError,
     default_name,
     fleet_mission,
@@ -39,13 +39,13 @@ from qf_ground_station.planner.fleet import (
     relay_range,
     slot_offsets,
 )
-from qf_ground_station.planner.mission_file import (
+from qf_mission.mission_file import (
     MISSION_NAME_PATTERN,
     load_mission,
     parse_live_fault,
     parse_mission,
 )
-from qf_ground_station.planner.model import (
+from qf_mission.model import (
     AgentSpec,
     Fault,
     FaultKind,
@@ -55,7 +55,7 @@ from qf_ground_station.planner.model import (
     MissionError,
     Vector3,
 )
-from qf_ground_station.planner.separation import (
+from qf_mission.separation import (
     AltitudeConflict,
     AltitudeDecision,
     Footprint,
@@ -68,7 +68,7 @@ from qf_ground_station.planner.separation import (
     plan_times,
     safe_altitude,
 )
-from qf_ground_station.planner.virtual_leader import (
+from qf_mission.virtual_leader import (
     VirtualLeaderSample,
     VirtualLeaderTrajectory,
 )
