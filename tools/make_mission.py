@@ -25,7 +25,7 @@ from typing import Any
 
 import yaml
 
-from qf_common.vocabulary import FleetPlan, FormationShape
+from qf_core.vocabulary import FleetPlan, FormationShape
 from qf_mission import (
     MISSION_NAME_PATTERN,
     FleetError,

@@ -32,9 +32,9 @@ from rcl_interfaces.srv import GetParameters
 from std_msgs.msg import String
 
 from qf_bringup.monitor import MissionMonitor
-from qf_common.names import FAULT_REQUEST_TOPIC, FAULT_RESULT_TOPIC
-from qf_common.qos import COMMAND_QOS
-from qf_common.vocabulary import KillTarget
+from qf_core.names import FAULT_REQUEST_TOPIC, FAULT_RESULT_TOPIC
+from qf_core.vocabulary import KillTarget
+from qf_ros.qos import COMMAND_QOS
 
 DISCOVERY_TIMEOUT = 15.0  # [s] to find the nodes of the graph (discovery is slow on a loaded host)
 SETTLE_ROUNDS = 5  # spins after the first station is seen, for the rest of the graph

@@ -33,7 +33,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 from qf_bringup import fleet
-from qf_common.names import LAND_ALL_SERVICE, agent_land_service, hold_service
+from qf_core.names import LAND_ALL_SERVICE, agent_land_service, hold_service
 from qf_mission.reshape import NAMED_SHAPES
 
 TIMEOUT = 30.0  # [s] for discovery and each answer (discovery is slow on a loaded host)

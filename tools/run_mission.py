@@ -39,7 +39,7 @@ from pathlib import Path
 
 # A Ctrl-C while the modules below import (seconds on a loaded machine) ends the
 # script quietly with 130; once the run starts, StopRequest takes the signals.
-from qf_common.bootstrap import exit_quietly_on_stop_signals
+from qf_ros.bootstrap import exit_quietly_on_stop_signals
 
 exit_quietly_on_stop_signals()
 

@@ -22,14 +22,14 @@ import os
 import sys
 from pathlib import Path
 
-from qf_common.bootstrap import exit_quietly_on_stop_signals
+from qf_ros.bootstrap import exit_quietly_on_stop_signals
 
 exit_quietly_on_stop_signals()
 
 from qf_bringup import netns  # noqa: E402
-from qf_bringup.clock_choice import RunClock  # noqa: E402
 from qf_bringup.multihost import DISCOVERY, GROUND, HOSTS, MultihostRun, clock_offset, link_fault  # noqa: E402,E501
 from qf_bringup.session import Prepared, fly, prepare, run_parser  # noqa: E402
+from qf_core.vocabulary import RunClock  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PROG = "run_multihost"

@@ -9,13 +9,13 @@
 
   <exec_depend>qf_agent</exec_depend>
   <exec_depend>qf_bag</exec_depend>
-  <exec_depend>qf_common</exec_depend>
   <exec_depend>qf_mission</exec_depend>
   <exec_depend>qf_ground_station</exec_depend>
   <exec_depend>qf_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-control</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>qf_core</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -19,6 +19,8 @@
   <exec_depend>qf_bag</exec_depend>
   <exec_depend>qf_interfaces</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>qf_core</exec_depend>
+  <exec_depend>qf_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

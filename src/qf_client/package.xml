@@ -11,9 +11,9 @@
   <exec_depend>action_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>qf_common</exec_depend>
-  <exec_depend>qf_bringup</exec_depend>
   <exec_depend>qf_interfaces</exec_depend>
+  <exec_depend>qf_core</exec_depend>
+  <exec_depend>qf_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

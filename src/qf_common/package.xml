@@ -3,12 +3,16 @@
 <package format="3">
   <name>qf_common</name>
   <version>0.1.0</version>
-  <description>Shared pure helpers of qf: names of nodes and topics, frames and rotations.</description>
+  <description>The node side of lockstep sim time: the process participant, the step inbox and the host clock.</description>
   <maintainer email="dev@qf.invalid">qf developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-nacl</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>qf_interfaces</exec_depend>
+  <exec_depend>qf_core</exec_depend>
+  <exec_depend>qf_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

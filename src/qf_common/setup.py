@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='qf developers',
     maintainer_email='dev@qf.invalid',
-    description='Shared pure helpers of qf: names of nodes and topics, frames and rotations.',
+    description=('The node side of lockstep sim time: the process participant, the step inbox'
+                 ' and the host clock.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [],

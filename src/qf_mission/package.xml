@@ -7,10 +7,10 @@
   <maintainer email="dev@qf.invalid">qf developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>qf_common</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>qf_core</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -16,6 +16,8 @@
   <exec_depend>qf_mission</exec_depend>
   <exec_depend>qf_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>qf_core</exec_depend>
+  <exec_depend>qf_ros</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

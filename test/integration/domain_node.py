@@ -10,8 +10,8 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
-from qf_common.qos import STATUS_QOS
 from qf_interfaces.msg import AgentStatus
+from qf_ros.qos import STATUS_QOS
 
 
 class DomainNode:

@@ -28,8 +28,8 @@ from pathlib import Path
 
 from nav_msgs.msg import Odometry
 
-from qf_common.qos import COMMAND_QOS, CONTROL_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
+from qf_ros.qos import COMMAND_QOS, CONTROL_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 
 from .conftest import BEHAVIOUR_RUN, ROOT, bag_folder, finish, free_domain_id, long_test
 from .domain_node import DomainNode

@@ -33,9 +33,9 @@ from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 
 from qf_bringup.chaos import chaos_mission, chaos_schedule
-from qf_common.qos import COMMAND_QOS
 from qf_interfaces.msg import VirtualLeaderCommand
 from qf_mission import load_mission
+from qf_ros.qos import COMMAND_QOS
 
 from .conftest import ROOT, bag_folder, free_domain_id
 from .domain_node import DomainNode

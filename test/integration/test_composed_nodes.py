@@ -18,11 +18,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from qf_agent.agent_node import AgentNode
-from qf_common.names import quad_topic
-from qf_common.qos import COMMAND_QOS, STATUS_QOS
-from qf_common.signing import read_signer, sign_message, write_run_keys
+from qf_core.names import quad_topic
+from qf_core.signing import read_signer, sign_message, write_run_keys
 from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 from qf_plant_sim.plant_node import PlantNode
+from qf_ros.qos import COMMAND_QOS, STATUS_QOS
 
 from .conftest import free_domain_id
 

@@ -27,9 +27,9 @@ import numpy as np
 
 from qf_agent.conversions import relay_message
 from qf_bag.reader import read_messages
-from qf_common.qos import COMMAND_QOS
-from qf_common.signing import SIGNATURE_BYTES, Signer, read_signer, sign_message
+from qf_core.signing import SIGNATURE_BYTES, Signer, read_signer, sign_message
 from qf_interfaces.msg import AgentStatus, CommandRelay, VirtualLeaderCommand
+from qf_ros.qos import COMMAND_QOS
 
 from .conftest import ROOT, finish, free_domain_id
 from .domain_node import DomainNode

@@ -30,7 +30,6 @@ from typing import Any
 from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
 
-from qf_common.qos import COMMAND_QOS, CONTROL_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 from qf_interfaces.msg import (
     AgentStatus,
     CommandRelay,
@@ -38,6 +37,7 @@ from qf_interfaces.msg import (
     GroundStationStatus,
     VirtualLeaderCommand,
 )
+from qf_ros.qos import COMMAND_QOS, CONTROL_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 
 from .conftest import BEHAVIOUR_RUN, ROOT, bag_folder, finish, free_domain_id, run_tool
 from .domain_node import DomainNode

@@ -44,7 +44,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from std_srvs.srv import Trigger
 
-from qf_common.names import (
+from qf_core.names import (
     LAND_ALL_SERVICE,
     agent_land_service,
     hold_service,
@@ -53,10 +53,10 @@ from qf_common.names import (
     station_status_topic,
     virtual_leader_topic,
 )
-from qf_common.qos import STATUS_QOS
-from qf_common.vocabulary import StationAction
+from qf_core.vocabulary import StationAction
 from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
+from qf_ros.qos import STATUS_QOS
 
 from .conftest import ROOT, processes_in_domain, run_tool, start_live_run
 

@@ -29,7 +29,7 @@ import yaml
 
 from qf_analysis.loading import SUMMARY_STREAMS, load_run
 from qf_bag.columns import read_columns
-from qf_common.vocabulary import AgentMode
+from qf_core.vocabulary import AgentMode
 
 from .conftest import ROOT, bag_folder, free_domain_id
 

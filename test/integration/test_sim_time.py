@@ -18,11 +18,11 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 from qf_agent.agent_node import AgentNode
-from qf_common.names import quad_topic
-from qf_common.qos import COMMAND_QOS, CONTROL_QOS
+from qf_core.names import quad_topic
 from qf_interfaces.msg import ControlInput, VirtualLeaderCommand
 from qf_model import Z
 from qf_plant_sim.plant_node import PlantNode
+from qf_ros.qos import COMMAND_QOS, CONTROL_QOS
 
 from .conftest import free_domain_id
 

@@ -41,7 +41,7 @@ from qf_analysis.loading import Stream, load_run
 from qf_bag.columns import read_columns
 from qf_bringup.bench.procs import RunProcesses, Snapshot
 from qf_bringup.bench.soak import soak_resources
-from qf_common.vocabulary import Phase
+from qf_core.vocabulary import Phase
 from qf_mission import Mission, load_mission
 
 from .conftest import BEHAVIOUR_RUN, ROOT, SUMMARY_PROPERTY, free_domain_id

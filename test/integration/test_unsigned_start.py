@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from qf_common.signing import write_run_keys
+from qf_core.signing import write_run_keys
 
 from .conftest import ROOT, free_domain_id
 

@@ -1,4 +1,4 @@
-"""rclpy's CDR bytes as the reference of qf_common.cdr, with their padding zeroed.
+"""rclpy's CDR bytes as the reference of qf_ros.cdr, with their padding zeroed.
 
 rmw_fastrtps' ``serialize_message`` leaves padding bytes uninitialised (whatever
 was in memory: ``61 62 00 64`` for a frame id ``ab``), so its bytes are compared

@@ -27,18 +27,18 @@ from rclpy.executors import MultiThreadedExecutor
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from qf_common.names import (
+from qf_core.names import (
     LAND_ALL_SERVICE,
     hold_service,
     reconfigure_service,
     station_action,
     station_status_topic,
 )
-from qf_common.qos import STATUS_QOS
-from qf_common.vocabulary import StationAction, StationPhase
+from qf_core.vocabulary import StationAction, StationPhase
 from qf_interfaces.action import GoTo, Land, Takeoff
 from qf_interfaces.msg import GroundStationStatus
 from qf_interfaces.srv import Reconfigure
+from qf_ros.qos import STATUS_QOS
 
 FORMATION = 1
 MAX_SPEED = 4.0  # [m/s] above it a goal is refused

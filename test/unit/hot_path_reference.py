@@ -49,7 +49,7 @@ import qf_model as dyn
 from qf_agent.agent_core import AgentCore
 from qf_agent.failover.source_selection import Command
 from qf_agent.settings import AgentSettings
-from qf_common.vocabulary import PlantControl
+from qf_core.vocabulary import PlantControl
 from qf_mission.disturbance import DisturbanceConfig
 from qf_plant_sim.disturbance import Disturbances
 from qf_plant_sim.failsafe import PlantFailsafe

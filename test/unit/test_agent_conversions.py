@@ -15,10 +15,10 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from qf_agent import conversions as cv
 from qf_agent.agent_core import AgentReport
-from qf_common.cdr import CdrError
-from qf_common.lockstep import time_of
-from qf_common.vocabulary import AgentMode, CommandSource, Phase, Scheme, relay_source
+from qf_core.stamps import time_of
+from qf_core.vocabulary import AgentMode, CommandSource, Phase, Scheme, relay_source
 from qf_interfaces.msg import VirtualLeaderCommand
+from qf_ros.cdr import CdrError
 
 STAMP = Time(sec=12, nanosec=250_000_000)
 

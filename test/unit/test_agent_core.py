@@ -17,7 +17,7 @@ from qf_agent.failover.source_selection import Command
 from qf_agent.guidance import GuidanceOutput
 from qf_agent.neighbours import NearestNeighbour
 from qf_agent.settings import AgentSettings
-from qf_common.vocabulary import AgentMode, CommandSource
+from qf_core.vocabulary import AgentMode, CommandSource
 
 MASS = 2.0
 MOTORS_OFF = (-MASS * 9.81, 0.0, 0.0, 0.0)
@@ -189,7 +189,7 @@ def test_status_names_the_nearest_watched_agent() -> None:
 
 
 def test_the_status_counts_refused_commands_per_reason() -> None:
-    from qf_common.signing import UNSIGNED, Claim, Keyring, Signed, Signer
+    from qf_core.signing import UNSIGNED, Claim, Keyring, Signed, Signer
 
     station, signer = "formation1/ground_station", Signer(bytes(range(32)))
     core = AgentCore(AgentSettings(), (Signer(bytes(32)), Keyring({station: signer.public_key})))

@@ -20,7 +20,7 @@ import qf_model as dyn
 from qf_agent.agent_core import AgentCore, AgentReport
 from qf_agent.failover.source_selection import Command
 from qf_agent.settings import AgentSettings
-from qf_common.vocabulary import AgentMode
+from qf_core.vocabulary import AgentMode
 from qf_plant_sim.simulator import PlantSimulator
 
 TICK = 0.01  # [s] the plant's step

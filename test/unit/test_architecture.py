@@ -7,6 +7,7 @@ with the module named, before any graph runs.
 from __future__ import annotations
 
 import ast
+import re
 import xml.etree.ElementTree as ET
 from graphlib import CycleError, TopologicalSorter
 from pathlib import Path
@@ -42,13 +43,26 @@ PURE = [
     "qf_client.outcome",
     "qf_client.requests",
     "qf_client.run_clock",
-    "qf_common.vocabulary",
-    "qf_common.checks",
-    "qf_common.state_machine",
-    "qf_common.frames",
-    "qf_common.signing",
-    "qf_common.clock_offset",
+    "qf_core",
 ]
+
+
+LAYERS = {
+    "qf_core": 0,
+    "qf_model": 1, "qf_mission": 1, "qf_ros": 1,
+    "qf_common": 2,
+    "qf_agent": 3, "qf_plant_sim": 3, "qf_ground_station": 3, "qf_bag": 3,
+    "qf_analysis": 4, "qf_client": 4,
+    "qf_bringup": 5,
+}
+"""Each qf package's layer: a package imports only packages of lower layers.
+
+0 the pure core (vocabulary, names, checks, signing, stamps); 1 the models (the
+quadcopter, the mission) and the ROS runtime; 2 the node side of lockstep; 3 the
+nodes; 4 what reads their bags or drives their graph; 5 the bring-up of a run."""
+MESSAGES = {"qf_interfaces", "tf2_msgs"}  # message packages, below every layer
+RCLPY_INTERNALS = "qf_ros"
+"""The one package that may use rclpy's private names (:mod:`qf_ros.rclpy_internals`)."""
 
 
 def modules(package: Path) -> dict[str, Path]:
@@ -127,3 +141,100 @@ def test_tools_are_thin_command_lines(tool: Path) -> None:
 def test_node_files_are_thin_adapters(node: Path) -> None:
     lines = len(node.read_text(encoding="utf-8").splitlines())
     assert lines < MAX_NODE_LINES, f"{node.name}: {lines} lines; move logic into a pure core"
+
+
+def package_of(module: str) -> str:
+    return module.split(".")[0]
+
+
+def test_every_package_has_a_layer() -> None:
+    assert {p.name for p in PACKAGES} - MESSAGES == set(LAYERS)
+
+
+def test_no_package_imports_a_package_of_its_own_layer_or_above() -> None:
+    for name, path in ALL_MODULES.items():
+        own = package_of(name)
+        for imported in imports_of(name, path):
+            other = package_of(imported)
+            assert other not in LAYERS or other == own or LAYERS[other] < LAYERS[own], (
+                f"{name} (layer {LAYERS[own]}) imports {imported} (layer {LAYERS[other]})")
+
+
+def test_the_mission_model_is_imported_from_qf_mission_only() -> None:
+    for name, path in ALL_MODULES.items():
+        if package_of(name) == "qf_ground_station":
+            continue
+        station = {m for m in imports_of(name, path) if package_of(m) == "qf_ground_station"}
+        assert not station, f"{name} imports {sorted(station)}: the mission model is qf_mission"
+
+
+def module_imports(name: str, path: Path) -> set[str]:
+    """The qf modules ``name`` imports; ``from pkg import submodule`` imports the submodule
+    only, ``from module import name`` the module."""
+    is_package = path.name == "__init__.py"
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            module = node.module or ""
+            if node.level:
+                base = name.split(".")
+                base = base[: len(base) - node.level + (1 if is_package else 0)]
+                module = ".".join(base + ([node.module] if node.module else []))
+            for alias in node.names:
+                sub = f"{module}.{alias.name}"
+                found.add(sub if sub in ALL_MODULES else module)
+    return {m for m in found if m in ALL_MODULES and m != name}
+
+
+def test_the_tree_has_no_import_cycle() -> None:
+    graph = {name: module_imports(name, path) for name, path in ALL_MODULES.items()}
+    try:
+        tuple(TopologicalSorter(graph).static_order())
+    except CycleError as error:
+        pytest.fail(f"import cycle {' -> '.join(error.args[1])}")
+
+
+def rclpy_private_names() -> set[str]:
+    """Private attribute names that rclpy's own classes set (``self._name = ...``)."""
+    import rclpy
+
+    found: set[str] = set()
+    for path in Path(rclpy.__file__).parent.rglob("*.py"):
+        found.update(re.findall(r"self\.(_[A-Za-z]\w*)\s*[:=]", path.read_text(encoding="utf-8")))
+    return {n for n in found if not n.startswith("__")}
+
+
+def own_attributes(tree: ast.AST) -> set[str]:
+    """Attribute names a module's own classes set: ``self.x = ...`` (tuples too) and
+    class-level ``x = ...`` or ``x: T``."""
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        targets: list[ast.expr] = []
+        if isinstance(node, ast.Assign):
+            targets = list(node.targets)
+        elif isinstance(node, ast.AnnAssign | ast.AugAssign):
+            targets = [node.target]
+        for target in targets:
+            for leaf in ast.walk(target):
+                if isinstance(leaf, ast.Attribute) and isinstance(leaf.value, ast.Name) \
+                        and leaf.value.id == "self":
+                    found.add(leaf.attr)
+                elif isinstance(leaf, ast.Name):
+                    found.add(leaf.id)
+    return found
+
+
+def test_only_qf_ros_uses_private_names_of_rclpy() -> None:
+    private = rclpy_private_names()
+    assert "_time_source" in private  # the scan finds what qf_ros.rclpy_internals uses
+    for name, path in ALL_MODULES.items():
+        if package_of(name) == RCLPY_INTERNALS:
+            continue
+        text = path.read_text(encoding="utf-8")
+        imported = {m for m in imports_of(name, path) if m.startswith("rclpy.impl")}
+        assert not imported, f"{name} imports {sorted(imported)}: use qf_ros.rclpy_internals"
+        own = own_attributes(ast.parse(text))
+        used = {m for m in re.findall(r"\w\.(_[A-Za-z]\w*)\b", text) if m in private} - own
+        assert not used, f"{name} reads rclpy's private {sorted(used)}: use qf_ros.rclpy_internals"

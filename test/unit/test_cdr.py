@@ -1,4 +1,4 @@
-"""qf_common.cdr against rclpy's own serialization, field by field and byte by byte.
+"""qf_ros.cdr against rclpy's own serialization, field by field and byte by byte.
 
 The reference is ``rclpy.serialization.serialize_message`` / ``deserialize_message``
 (rmw_fastrtps_cpp), whose padding bytes are uninitialised memory: they are zeroed
@@ -23,8 +23,9 @@ from cdr_reference import zero_padding
 from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 
-from qf_common import cdr
-from qf_common.cdr import (
+from qf_interfaces.msg import ControlInput
+from qf_ros import cdr
+from qf_ros.cdr import (
     CdrError,
     ControlEncoder,
     OdometryEncoder,
@@ -33,7 +34,6 @@ from qf_common.cdr import (
     decode_odometry_motion,
     encode_control,
 )
-from qf_interfaces.msg import ControlInput
 
 NS = 1_000_000_000
 SEC_MIN, SEC_MAX = -(2**31), 2**31 - 1

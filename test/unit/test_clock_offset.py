@@ -1,12 +1,12 @@
-"""Remote clocks mapped to the receiver's (qf_common.clock_offset) and the gate under skew."""
+"""Remote clocks mapped to the receiver's (qf_core.clock_offset) and the gate under skew."""
 
 from __future__ import annotations
 
 import pytest
 
-from qf_common.clock_offset import CLOCK_OFFSET_ENV, ClockOffsets, own_offset
-from qf_common.signing import KEY_BYTES, Claim, Gate, Keyring, Signed, Signer
-from qf_common.vocabulary import Refusal
+from qf_core.clock_offset import CLOCK_OFFSET_ENV, ClockOffsets, own_offset
+from qf_core.signing import KEY_BYTES, Claim, Gate, Keyring, Signed, Signer
+from qf_core.vocabulary import Refusal
 
 STATION = "formation1/ground_station"
 SIGNER = Signer(bytes(range(KEY_BYTES)))

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from qf_common.vocabulary import Phase
+from qf_core.vocabulary import Phase
 from qf_ground_station.commander import FormationCommander
 from qf_mission import FormationPlan, parse_mission
 from qf_mission.separation import Footprint

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from synthetic_runs import tool
 
-from qf_common.vocabulary import FleetPlan, FormationShape, Phase, Scheme
+from qf_core.vocabulary import FleetPlan, FormationShape, Phase, Scheme
 from qf_mission import (
     FleetError,
     Mission,

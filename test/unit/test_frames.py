@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from qf_common.frames import (
+from qf_core.frames import (
     body_rates_from_euler_rates,
     body_to_world,
     euler_from_quaternion,

@@ -11,7 +11,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 from test_mission_validation import valid
 
-from qf_common.vocabulary import FenceShape
+from qf_core.vocabulary import FenceShape
 from qf_mission import MissionError, parse_mission
 from qf_mission.geofence import (
     Geofence,

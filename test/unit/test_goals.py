@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qf_common.vocabulary import AgentMode, Phase, StationAction
+from qf_core.vocabulary import AgentMode, Phase, StationAction
 from qf_ground_station.commander import FormationCommander
 from qf_ground_station.goal_runner import (
     PREEMPTED,

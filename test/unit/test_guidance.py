@@ -17,7 +17,7 @@ from numpy.testing import assert_allclose
 
 from qf_agent.failover.source_selection import Command
 from qf_agent.guidance import SlotGuidance
-from qf_common.vocabulary import AgentMode, Phase
+from qf_core.vocabulary import AgentMode, Phase
 
 TOL = 1e-12
 OFFSET = (1.0, -2.0, 0.5)  # Delta_i [m; world frame]

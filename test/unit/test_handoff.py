@@ -1,4 +1,4 @@
-"""qf_common.handoff: messages between the nodes of a process, and DDS only for outside readers.
+"""qf_ros.handoff: messages between the nodes of a process, and DDS only for outside readers.
 
 Real rclpy nodes in private ``Context`` objects on a private domain (:data:`DOMAIN_ID`);
 a second context is a second DDS participant, so its reader is "outside the process"
@@ -60,9 +60,9 @@ def _until(condition: Callable[[], bool], spin: Callable[[], None]) -> None:
 
 def _process(context: Any, recording: _Recording | None = None) -> tuple[Any, Any, Any, Any]:
     """A process of two nodes on one lean executor and hand-off: source and sink."""
-    from qf_common.executor import LeanExecutor
-    from qf_common.handoff import ProcessHandoff
-    from qf_common.lean_node import LeanNode
+    from qf_ros.executor import LeanExecutor
+    from qf_ros.handoff import ProcessHandoff
+    from qf_ros.lean_node import LeanNode
 
     handoff = ProcessHandoff(recording)
     executor = LeanExecutor(context=context, handoff=handoff)

@@ -1,4 +1,4 @@
-"""qf_common.executor.LeanExecutor: rclpy's callback order, services, fallback and shutdown.
+"""qf_ros.executor.LeanExecutor: rclpy's callback order, services, fallback and shutdown.
 
 Real rclpy nodes in a private ``Context`` on a private domain (:data:`DOMAIN_ID`,
 outside the range ``run_mission.py`` picks from); waits are on conditions with
@@ -44,7 +44,7 @@ def _callback_order(context: Any, executor_class: type) -> list[str]:
     """Two nodes, each with two timers and a subscription, all ready for one wait."""
     from std_msgs.msg import Int32
 
-    from qf_common.lean_node import LeanNode
+    from qf_ros.lean_node import LeanNode
 
     log: list[str] = []
     executor = executor_class(context=context)
@@ -78,7 +78,7 @@ def _callback_order(context: Any, executor_class: type) -> list[str]:
 def test_runs_ready_callbacks_in_rclpy_order(context: Any) -> None:
     from rclpy.executors import SingleThreadedExecutor
 
-    from qf_common.executor import LeanExecutor
+    from qf_ros.executor import LeanExecutor
 
     # node by node (in the executor's node order, a set in rclpy), in each node its
     # timers in creation order, then its subscriptions
@@ -93,7 +93,7 @@ def test_serves_parameters_and_hands_clients_to_rclpy(context: Any) -> None:
     from rcl_interfaces.srv import GetParameters
     from rclpy.node import Node
 
-    from qf_common.executor import LeanExecutor
+    from qf_ros.executor import LeanExecutor
 
     server = Node("server", context=context)
     server.declare_parameter("formation_offset_x", 2.5)
@@ -120,9 +120,9 @@ def test_an_action_server_is_served_on_the_lean_path(context: Any) -> None:
     from rclpy.action import ActionClient, ActionServer, CancelResponse
     from rclpy.executors import SingleThreadedExecutor
 
-    from qf_common.executor import LeanExecutor
-    from qf_common.lean_node import LeanNode
     from qf_interfaces.action import Land
+    from qf_ros.executor import LeanExecutor
+    from qf_ros.lean_node import LeanNode
 
     server_node = LeanNode("station", context=context)
     handles: list[Any] = []
@@ -198,8 +198,8 @@ def test_spin_ends_when_the_context_shuts_down(context: Any) -> None:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from qf_common.executor import LeanExecutor
-    from qf_common.lean_node import LeanNode
+    from qf_ros.executor import LeanExecutor
+    from qf_ros.lean_node import LeanNode
 
     node = LeanNode("spinner", context=context)
     ticks: list[int] = []
@@ -226,8 +226,8 @@ def test_spin_ends_when_the_context_shuts_down(context: Any) -> None:
 
 
 def test_a_coroutine_callback_is_refused_before_its_body_runs(context: Any) -> None:
-    from qf_common.executor import LeanExecutor
-    from qf_common.lean_node import LeanNode
+    from qf_ros.executor import LeanExecutor
+    from qf_ros.lean_node import LeanNode
 
     node = LeanNode("async_timer", context=context)
     ran: list[int] = []
@@ -250,8 +250,8 @@ def test_a_coroutine_callback_is_refused_before_its_body_runs(context: Any) -> N
 def test_wall_timers_started_apart_share_one_wake_up_per_period(context: Any) -> None:
     """Six nodes' 100 Hz timers and two 10 Hz ones, started milliseconds apart: once
     aligned they run in one wake-up per period, and each still runs at its own rate."""
-    from qf_common.executor import LeanExecutor
-    from qf_common.lean_node import LeanNode
+    from qf_ros.executor import LeanExecutor
+    from qf_ros.lean_node import LeanNode
 
     executor = LeanExecutor(context=context)
     calls: dict[str, int] = {}
@@ -296,8 +296,8 @@ def test_sim_time_timers_never_run_early(context: Any) -> None:
     from rclpy.parameter import Parameter
     from rclpy.time import Time
 
-    from qf_common.executor import LeanExecutor
-    from qf_common.lean_node import LeanNode
+    from qf_ros.executor import LeanExecutor
+    from qf_ros.lean_node import LeanNode
 
     executor = LeanExecutor(context=context)
     node = LeanNode("sim_timed", context=context,

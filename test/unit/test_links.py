@@ -1,8 +1,8 @@
-"""Behaviour of the fault-injection cut sets (qf_common.links)."""
+"""Behaviour of the fault-injection cut sets (qf_core.links)."""
 
 from __future__ import annotations
 
-from qf_common.links import change_cuts, cut_agents, unknown_agents
+from qf_core.links import change_cuts, cut_agents, unknown_agents
 
 
 def test_zero_and_negative_entries_mean_no_link_cut() -> None:

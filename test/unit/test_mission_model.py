@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from qf_common.vocabulary import Phase, Scheme
+from qf_core.vocabulary import Phase, Scheme
 from qf_mission import (
     AgentSpec,
     Fault,

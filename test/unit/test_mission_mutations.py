@@ -40,7 +40,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from qf_common.vocabulary import FenceShape, Phase
+from qf_core.vocabulary import FenceShape, Phase
 from qf_mission import (
     Fault,
     FaultKind,

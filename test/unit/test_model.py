@@ -130,4 +130,4 @@ def test_model_package_needs_only_numpy_and_the_shared_checks_no_ros() -> None:
             elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
                 imported.add(node.module)
     outside = {name for name in imported if name.split('.')[0] not in sys.stdlib_module_names}
-    assert outside <= {'numpy', 'numpy.typing', 'qf_common.checks'}
+    assert outside <= {'numpy', 'numpy.typing', 'qf_core.checks'}

@@ -1,4 +1,4 @@
-"""Behaviour of the parameter table (qf_common.parameters) on a real node.
+"""Behaviour of the parameter table (qf_ros.parameters) on a real node.
 
 Each node lives in a private rclpy Context, so no global state is touched.
 """
@@ -14,7 +14,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from qf_common.parameters import ParameterError, declare_settings, parameter_specs, setting
+from qf_ros.parameters import ParameterError, declare_settings, parameter_specs, setting
 
 
 @dataclass(frozen=True)

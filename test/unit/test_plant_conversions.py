@@ -11,10 +11,10 @@ from rclpy.serialization import serialize_message
 
 import qf_model as dyn
 from qf_agent import conversions as agent_cv
-from qf_common.cdr import CdrError
-from qf_common.checks import all_finite
-from qf_common.lockstep import nanoseconds, time_of
+from qf_core.checks import all_finite
+from qf_core.stamps import nanoseconds, time_of
 from qf_plant_sim import conversions as cv
+from qf_ros.cdr import CdrError
 
 STAMP = Time(sec=3, nanosec=500)
 

@@ -82,7 +82,7 @@ def test_stations_back_each_other_up_in_pairs() -> None:
 
 
 def test_each_node_gets_its_own_private_key_only_and_the_public_folder() -> None:
-    from qf_common.signing import RunKeys
+    from qf_core.signing import RunKeys
 
     keys = RunKeys(Path("/run/keys"))
     nodes = mission_nodes(MISSION, ROOT / "missions" / "paper_scenario.yaml", Path("/tmp/bag"),
@@ -108,7 +108,7 @@ def test_each_node_gets_its_own_private_key_only_and_the_public_folder() -> None
 def test_a_run_writes_one_owner_only_key_pair_per_station_and_agent_beside_the_bag(
         tmp_path: Path) -> None:
     from qf_bringup.run import Run
-    from qf_common.signing import read_public_key, read_signer
+    from qf_core.signing import read_public_key, read_signer
 
     bag = tmp_path / "bags" / "20260101T000000Z_paper"
     run = Run(MISSION, ROOT / "missions" / "paper_scenario.yaml", bag, domain=7)

@@ -85,7 +85,8 @@ def clock_subscriptions(n: Any) -> int:
 def test_one_clock_subscription_drives_every_node_of_the_process(graph: dict[str, Any]) -> None:
     from rosgraph_msgs.msg import Clock
 
-    from qf_common.lockstep import LOCKSTEP_QOS, ProcessLockstep, time_of
+    from qf_common.lockstep import LOCKSTEP_QOS, ProcessLockstep
+    from qf_core.stamps import time_of
 
     shared = ProcessLockstep()
     first, second = (node(graph, n, process_lockstep=shared) for n in ("first", "second"))
@@ -113,8 +114,8 @@ def test_a_phase_is_acknowledged_once_when_every_member_is_done(graph: dict[str,
         STEP_PHASE,
         LockstepParticipant,
         ProcessLockstep,
-        time_of,
     )
+    from qf_core.stamps import time_of
     from qf_interfaces.msg import LockstepAck
 
     shared = ProcessLockstep()

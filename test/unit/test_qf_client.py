@@ -11,15 +11,14 @@ import math
 import pytest
 from action_msgs.msg import GoalStatus
 
-from qf_bringup.clock_choice import SCRIPT_CLOCK_ENV, RunClock
 from qf_client import conversions
 from qf_client.errors import ClientError, GoalAborted, GoalPreempted, GoalRefused, settle
 from qf_client.graph import Heartbeat, formations_seen, missing_line, ready, status_formation
 from qf_client.outcome import Ending, Outcome, aborted_ending, refusal_reason
 from qf_client.requests import path, point3, reshape_request
 from qf_client.run_clock import clock_from_env
-from qf_common.names import station_status_topic
-from qf_common.vocabulary import SlotShape, StationPhase
+from qf_core.names import SCRIPT_CLOCK_ENV, station_status_topic
+from qf_core.vocabulary import RunClock, SlotShape, StationPhase
 from qf_interfaces.action import GoTo
 
 

@@ -14,10 +14,10 @@ from typing import Any
 import pytest
 
 import qf_client.script
-from qf_bringup.clock_choice import SCRIPT_CLOCK_ENV
 from qf_bringup.script import Script, exit_code, script_problem
 from qf_client import GoalRefused, Outcome, run_script
 from qf_client.outcome import Ending
+from qf_core.names import SCRIPT_CLOCK_ENV
 
 
 def test_a_script_that_cannot_run_is_named_with_why(tmp_path: Path) -> None:

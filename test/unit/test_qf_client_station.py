@@ -16,7 +16,6 @@ from collections.abc import Iterator
 import pytest
 from fake_station import MAX_SPEED, SIM_RATE, FakeStation
 
-from qf_bringup.clock_choice import SCRIPT_CLOCK_ENV
 from qf_client import (
     Ending,
     Fleet,
@@ -27,6 +26,7 @@ from qf_client import (
     NotFound,
     RunClock,
 )
+from qf_core.names import SCRIPT_CLOCK_ENV
 
 DOMAIN_ID = 115
 """Private ROS domain of the test (run_mission.py picks 1-100)."""

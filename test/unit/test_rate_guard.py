@@ -15,7 +15,7 @@ from qf_agent.rate_guard import (
     RateWindow,
     law_period,
 )
-from qf_common.vocabulary import AgentMode
+from qf_core.vocabulary import AgentMode
 
 F_MIN = 17.2  # [Hz]
 

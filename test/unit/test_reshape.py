@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from qf_common.vocabulary import SlotShape
+from qf_core.vocabulary import SlotShape
 from qf_mission.reshape import (
     ReshapeError,
     SlotTable,

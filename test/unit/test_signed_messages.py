@@ -3,7 +3,7 @@
 The fields are enumerated from the message types themselves, so a field added to
 ``VirtualLeaderCommand.msg``, ``GroundStationStatus.msg`` or ``CommandRelay.msg`` is
 tampered with here too, and the test fails if the encoding
-(:func:`qf_common.signing.message_tree`) misses it. Stations and agents sign with keys
+(:func:`qf_core.signing.message_tree`) misses it. Stations and agents sign with keys
 of their own (Ed25519); the receiver holds only public keys.
 """
 
@@ -17,7 +17,7 @@ import pytest
 from geometry_msgs.msg import Point
 
 from qf_agent import conversions as agent_cv
-from qf_common.signing import (
+from qf_core.signing import (
     RELAYER_SIGNATURE_FIELD,
     SIGNATURE_FIELD,
     Gate,
@@ -25,7 +25,7 @@ from qf_common.signing import (
     Signer,
     sign_message,
 )
-from qf_common.vocabulary import Refusal
+from qf_core.vocabulary import Refusal
 from qf_ground_station import conversions as station_cv
 from qf_interfaces.msg import CommandRelay, GroundStationStatus, VirtualLeaderCommand
 

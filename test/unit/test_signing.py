@@ -1,5 +1,5 @@
 """The pure signing core: encoding, Ed25519 keys and key files, replay window
-(qf_common.signing)."""
+(qf_core.signing)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from qf_common.signing import (
+from qf_core.signing import (
     KEY_BYTES,
     SIGNATURE_BYTES,
     UNSIGNED,
@@ -30,7 +30,7 @@ from qf_common.signing import (
     write_key_pair,
     write_run_keys,
 )
-from qf_common.vocabulary import Refusal
+from qf_core.vocabulary import Refusal
 
 STATION = "formation1/ground_station"
 SIGNER = Signer(bytes(range(KEY_BYTES)))

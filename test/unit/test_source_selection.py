@@ -19,7 +19,7 @@ from qf_agent.failover.source_selection import (
     SourceSelectionConfig,
     SourceSelector,
 )
-from qf_common.vocabulary import AgentMode, CommandSource, relay_source, relayer_of
+from qf_core.vocabulary import AgentMode, CommandSource, relay_source, relayer_of
 
 STATION = "formation1/ground_station"
 STANDBY = "formation2/ground_station"

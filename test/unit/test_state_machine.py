@@ -11,7 +11,7 @@ from enum import StrEnum
 
 import pytest
 
-from qf_common.state_machine import Change, Freshness, StateMachine
+from qf_core.state_machine import Change, Freshness, StateMachine
 
 TOL = 1e-12  # [s]
 

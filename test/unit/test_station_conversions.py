@@ -9,8 +9,8 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from visualization_msgs.msg import Marker
 
-from qf_common.frames import euler_from_quaternion
-from qf_common.vocabulary import Phase, StationPhase
+from qf_core.frames import euler_from_quaternion
+from qf_core.vocabulary import Phase, StationPhase
 from qf_ground_station import conversions as cv
 from qf_ground_station.commander import VirtualLeaderCommandPlan
 from qf_ground_station.coordination import StationReport

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qf_common.vocabulary import Phase, StationPhase
+from qf_core.vocabulary import Phase, StationPhase
 from qf_ground_station.coordination import (
     PeerReport,
     StartGate,

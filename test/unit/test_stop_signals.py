@@ -26,7 +26,7 @@ def _disposition_at_exit(setup: str) -> str:
 
 
 def test_bootstrapped_process_ignores_stop_signals_at_exit() -> None:
-    setup = ("from qf_common.bootstrap import exit_quietly_on_stop_signals\n"
+    setup = ("from qf_ros.bootstrap import exit_quietly_on_stop_signals\n"
              "exit_quietly_on_stop_signals()")
     assert _disposition_at_exit(setup) == "True True"
 
@@ -46,7 +46,7 @@ def test_a_stop_signal_before_rclpy_ends_the_process_even_inside_a_handler() -> 
     """No exception that code (or a C extension's init) could catch and turn into a traceback."""
     script = """
 import os, signal, sys, time
-from qf_common.bootstrap import exit_quietly_on_stop_signals
+from qf_ros.bootstrap import exit_quietly_on_stop_signals
 exit_quietly_on_stop_signals()
 print("started", flush=True)
 try:

@@ -22,11 +22,11 @@ from rclpy.serialization import deserialize_message, serialize_message
 from spinning import spin_until
 
 import qf_model as dyn
-from qf_common.cdr import CdrError, TransformEncoder
-from qf_common.frames import quaternion_from_euler
-from qf_common.lockstep import time_of
+from qf_core.frames import quaternion_from_euler
+from qf_core.stamps import time_of
 from qf_plant_sim import conversions as cv
 from qf_plant_sim.settings import PlantSettings
+from qf_ros.cdr import CdrError, TransformEncoder
 
 DOMAIN_ID = 113
 """Private ROS domain of the node tests (run_mission.py picks 1-100)."""
@@ -160,9 +160,9 @@ def test_a_station_broadcasts_each_commanded_virtual_leader_on_tf() -> None:
     from rclpy.executors import SingleThreadedExecutor
     from tf2_msgs.msg import TFMessage
 
-    from qf_common.qos import TF_QOS
     from qf_ground_station.commander import VirtualLeaderCommandPlan
     from qf_ground_station.leader_broadcast import LeaderBroadcast
+    from qf_ros.qos import TF_QOS
 
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)

@@ -25,9 +25,9 @@ from typing import Final, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from qf_common.signing import Gate, Keyring, Signer
-from qf_common.state_machine import Change
-from qf_common.vocabulary import AgentMode, CommandSource, Refusal, Scheme
+from qf_core.signing import Gate, Keyring, Signer
+from qf_core.state_machine import Change
+from qf_core.vocabulary import AgentMode, CommandSource, Refusal, Scheme
 from qf_mission.geofence import fence_from_parameters
 from qf_model import (
     POSITION_INDICES,

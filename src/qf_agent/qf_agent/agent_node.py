@@ -1,7 +1,7 @@
 """Agent node ``/formation{F}/quad{i}/agent``: one quadcopter's on-board controller.
 
 A node-clock timer runs the control period (:mod:`qf_agent.agent_core`) on the commands
-the signature gate admits (:mod:`qf_common.signing`), relays and reports (lockstep too).
+the signature gate admits (:mod:`qf_core.signing`), relays and reports (lockstep too).
 """
 
 from __future__ import annotations
@@ -13,16 +13,16 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 
-from qf_common.cdr import CdrError
-from qf_common.lifecycle import run_node
-from qf_common.links import change_cuts
 from qf_common.lockstep import NodeInputs
-from qf_common.names import quad_topic
 from qf_common.node_clock import HostClockNode
-from qf_common.parameters import declare_settings
-from qf_common.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
-from qf_common.signing import Sealed, node_keys
+from qf_core.links import change_cuts
+from qf_core.names import quad_topic
+from qf_core.signing import Sealed, node_keys
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
+from qf_ros.cdr import CdrError
+from qf_ros.lifecycle import run_node
+from qf_ros.parameters import declare_settings
+from qf_ros.qos import COMMAND_QOS, CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, STATUS_QOS
 
 from . import conversions as cv
 from . import input_checks as checks
@@ -62,7 +62,7 @@ class AgentNode(HostClockNode):
                                             self._inputs.callback(2, self._on_neighbour_status),
                                             STATUS_QOS)
                    for namespace in s.watched]
-        inputs.append(self.create_subscription(  # CDR bytes, decoded by qf_common.cdr
+        inputs.append(self.create_subscription(  # CDR bytes, decoded by qf_ros.cdr
             Odometry, quad_topic(f, i, "odom"), self._on_odometry,
             RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS, raw=True))
         self.create_timer(self.core.period, self._control_step)

@@ -10,10 +10,9 @@ from geometry_msgs.msg import Point, Vector3
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
 
-from qf_common.cdr import ControlEncoder, decode_odometry_motion
-from qf_common.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
-from qf_common.names import WORLD_FRAME, body_frame
-from qf_common.signing import (
+from qf_core.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
+from qf_core.names import WORLD_FRAME, body_frame
+from qf_core.signing import (
     RELAYER_SIGNATURE_FIELD,
     Claim,
     Sealed,
@@ -24,8 +23,9 @@ from qf_common.signing import (
     sign_message,
     signed,
 )
-from qf_common.stamps import seconds
+from qf_core.stamps import seconds
 from qf_interfaces.msg import AgentStatus, CommandRelay, ControlInput, VirtualLeaderCommand
+from qf_ros.cdr import ControlEncoder, decode_odometry_motion
 
 from .agent_core import AgentReport
 from .failover.source_selection import Command
@@ -55,7 +55,7 @@ def state_from_odometry_bytes(buf: bytes) -> tuple[FloatArray, int]:
     """x_q (paper order) and header.stamp [ns] of a serialized Odometry (a raw
     subscription's bytes): the fast path of :func:`state_from_odometry`, same formulas.
 
-    :raises qf_common.cdr.CdrError: on bytes that are not an Odometry.
+    :raises qf_ros.cdr.CdrError: on bytes that are not an Odometry.
     """
     o = decode_odometry_motion(buf)
     x, y, z = o.position
@@ -152,7 +152,7 @@ class ControlWriter:
         """CDR of Υ = [u − m g, τ_ψ, τ_θ, τ_φ] stamped ``stamp_ns`` [ns].
 
         :raises ValueError: on a control of another length than 4.
-        :raises qf_common.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
+        :raises qf_ros.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
         """
         thrust, tau_yaw, tau_pitch, tau_roll = control.tolist()
         return self._encoder.encode(stamp_ns, thrust, tau_yaw, tau_pitch, tau_roll)

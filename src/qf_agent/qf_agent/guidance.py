@@ -17,7 +17,7 @@ slot (no fresh source) and the landing reference have no rates.
 When no command source is fresh the agent holds the last commanded slot (hover);
 after the land timeout it descends from where it is at ``landing_rate``, down to
 the ground height, and once within ``landed_height`` of the ground it switches the
-motors off. The modes are those of :class:`qf_common.vocabulary.AgentMode`, as
+motors off. The modes are those of :class:`qf_core.vocabulary.AgentMode`, as
 :class:`~qf_agent.failover.source_selection.SourceSelector` returns them.
 """
 
@@ -29,8 +29,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qf_common.checks import finite_vector, positive_number
-from qf_common.vocabulary import AgentMode, Phase
+from qf_core.checks import finite_vector, positive_number
+from qf_core.vocabulary import AgentMode, Phase
 
 from .failover.source_selection import Command
 

@@ -23,8 +23,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike
 
-from qf_common.checks import MAX_POSITION, position_problem
-from qf_common.names import quad_namespace
+from qf_core.checks import MAX_POSITION, position_problem
+from qf_core.names import quad_namespace
 from qf_model import PHI, PHI_DOT, PSI, PSI_DOT, THETA, THETA_DOT, X_DOT, Y_DOT, Z_DOT, X, Y, Z
 
 from .failover.source_selection import Command

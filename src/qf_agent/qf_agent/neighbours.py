@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qf_common.checks import positive_number
+from qf_core.checks import positive_number
 
 FloatArray = NDArray[np.float64]
 

@@ -38,9 +38,9 @@ from collections import deque
 from enum import StrEnum
 from typing import Final
 
-from qf_common.checks import positive_number
-from qf_common.state_machine import Change, StateMachine
-from qf_common.vocabulary import AgentMode
+from qf_core.checks import positive_number
+from qf_core.state_machine import Change, StateMachine
+from qf_core.vocabulary import AgentMode
 
 __all__ = ["LONGEST_LAW_PERIOD", "RECOVER_HOLD", "RECOVER_RATIO", "RETIME_TOLERANCE",
            "OverrunGuard", "RateState", "RateWindow", "law_period"]

@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from qf_common.checks import finite_number
+from qf_core.checks import finite_number
 
 FloatArray = NDArray[np.float64]
 

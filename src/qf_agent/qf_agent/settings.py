@@ -1,4 +1,4 @@
-"""The agent node's parameters: one table (see :mod:`qf_common.parameters`).
+"""The agent node's parameters: one table (see :mod:`qf_ros.parameters`).
 
 Names, defaults, ranges and read-only flags are the user interface of
 ``/formation{F}/quad{i}/agent`` (docs/interfaces.md). Parameters that are not
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from qf_common.names import station_name
-from qf_common.parameters import setting
-from qf_common.signing import agent_holder
+from qf_core.names import station_name
+from qf_core.signing import agent_holder
+from qf_ros.parameters import setting
 
 from .control.lqr_pi import (
     DEFAULT_Q_INTEGRAL,
@@ -146,7 +146,7 @@ class AgentSettings:
     @property
     def trusted(self) -> tuple[str, ...]:
         """Whose signatures are accepted: the own station, the peer station, the relay
-        neighbours (:func:`qf_common.signing.agent_holder`)."""
+        neighbours (:func:`qf_core.signing.agent_holder`)."""
         stations = [station_name(f) for f in (self.formation, self.peer_formation) if f]
         return (*stations, *(agent_holder(n) for n in sorted(self.neighbours)))
 

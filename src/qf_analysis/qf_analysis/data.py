@@ -87,7 +87,7 @@ class StatusSeries:
 
     :ivar t: header stamp [s since bag start], shape (K,).
     :ivar mode: ``waiting|tracking|holding|landing|landed|overrun``
-        (:class:`qf_common.vocabulary.AgentMode`).
+        (:class:`qf_core.vocabulary.AgentMode`).
     :ivar source: ``command_source``: ``ground_station``, ``relay:quadN``, ``none``.
     :ivar station: station named in the command in use ('' when none).
     :ivar phase: phase of the command in use ('' when none).

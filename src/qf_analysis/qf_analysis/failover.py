@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qf_common.vocabulary import CommandSource
+from qf_core.vocabulary import CommandSource
 
 from .data import FloatArray
 

@@ -40,7 +40,7 @@ import numpy as np
 import yaml
 
 from qf_bag.reader import read_messages
-from qf_common.vocabulary import AgentMode
+from qf_core.vocabulary import AgentMode
 
 from .data import RunData
 from .loading import load_run

@@ -20,7 +20,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
-from qf_common.vocabulary import CommandSource, Phase, Scheme, relayer_of
+from qf_core.vocabulary import CommandSource, Phase, Scheme, relayer_of
 
 from .data import AXES, RunData
 from .formation_error import commanded

@@ -14,7 +14,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from qf_common.vocabulary import AgentMode
+from qf_core.vocabulary import AgentMode
 
 from .data import FloatArray, StrArray
 

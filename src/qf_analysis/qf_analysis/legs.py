@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from qf_common.vocabulary import Phase
+from qf_core.vocabulary import Phase
 
 from .data import FloatArray, RunData, empty
 from .sampling import value_before

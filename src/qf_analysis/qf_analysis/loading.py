@@ -38,7 +38,7 @@ import numpy.typing as npt
 
 from qf_bag.columns import TopicColumns, read_columns
 from qf_bag.errors import BagError
-from qf_common.vocabulary import StationPhase
+from qf_core.vocabulary import StationPhase
 from qf_mission import MissionError, load_mission
 
 from .data import (

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from qf_common.checks import is_finite_number
+from qf_core.checks import is_finite_number
 
 from .data import MissionClock, RunData
 from .effort import control_energy, peak_norm

@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import control  # type: ignore[import-untyped]
 import numpy as np
 
-from qf_common.checks import is_finite_number
-from qf_common.vocabulary import Phase
+from qf_core.checks import is_finite_number
+from qf_core.vocabulary import Phase
 
 from .data import AXES, FloatArray
 from .legs import MIN_STEP, LegSpec

@@ -28,7 +28,7 @@ from typing import Final
 
 import numpy as np
 
-from qf_common.vocabulary import AgentMode, Phase
+from qf_core.vocabulary import AgentMode, Phase
 
 from .data import FloatArray, RunData, StrArray
 from .loading import SUMMARY_STREAMS, load_run

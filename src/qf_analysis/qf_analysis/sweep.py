@@ -22,7 +22,7 @@ import numpy as np
 
 from qf_agent.control.closed_loop import amplitude_and_lag
 from qf_agent.control.lqr_pi import make_controller
-from qf_common.vocabulary import Phase
+from qf_core.vocabulary import Phase
 from qf_model import QuadcopterParameters, linear_model, reference_state_matrices
 
 from .data import RunData

@@ -33,7 +33,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from qf_common.vocabulary import Phase
+from qf_core.vocabulary import Phase
 
 from .data import RunData
 from .formation_error import commanded, error_stats

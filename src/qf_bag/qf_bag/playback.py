@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
-from qf_common.checks import is_finite_number, positive_number
+from qf_core.checks import is_finite_number, positive_number
 
 CLOCK_RATE = 50.0
 """``/clock`` messages per wall second [Hz]."""

@@ -1,7 +1,7 @@
 """The topics a composed process records itself, into its part of the run's bag.
 
 A container hands odometry and control between its plants and agents in the
-process (:mod:`qf_common.handoff`); :class:`ProducedTopics` writes those
+process (:mod:`qf_ros.handoff`); :class:`ProducedTopics` writes those
 messages, as the serialized bytes they were published as, to the process's
 part (:class:`qf_bag.writer.PartWriter`), which :func:`qf_bag.join.join_bag`
 joins into the bag at the end of the run.

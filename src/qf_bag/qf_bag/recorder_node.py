@@ -26,11 +26,11 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.subscription import Subscription
 
-from qf_common.lean_node import LeanNode
-from qf_common.lifecycle import run_node
 from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, RECORDER_NODE
-from qf_common.parameters import declare_settings, setting
 from qf_interfaces.msg import LockstepAck
+from qf_ros.lean_node import LeanNode
+from qf_ros.lifecycle import run_node
+from qf_ros.parameters import declare_settings, setting
 
 from .conversions import bag_qos, message_class, subscription_qos
 from .errors import DISK_FULL_EXIT, BagTypeError, DiskFullError, is_disk_full
@@ -40,7 +40,7 @@ from .typestore import qf_typestore
 
 @dataclass(frozen=True)
 class RecorderSettings:
-    """Parameters of the recorder (see :mod:`qf_common.parameters`)."""
+    """Parameters of the recorder (see :mod:`qf_ros.parameters`)."""
 
     bag_path: str = setting(
         "", "bag folder to create (must not exist, unless append is set)")
@@ -79,7 +79,7 @@ class Recorder(LeanNode):
         self._recorded: dict[str, Subscription] = {}
         self._refused: set[str] = set()
         self._stopped = False  # by a full disk
-        self.exit_status = 0  #: the process's (:func:`qf_common.lifecycle.run_node`)
+        self.exit_status = 0  #: the process's (:func:`qf_ros.lifecycle.run_node`)
         # restarted into a lockstep run: it tells the clock, which holds for it, once it records
         self._announce = (self.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
                           if self._wait_for_clock else None)

@@ -9,7 +9,7 @@ core the measurement got, about a second in all, before any node starts
   :data:`MATHS_STEPS` periods, for each kind of quadcopter of the mission (scheme,
   feed-forward), averaged over the fleet;
 * **message** (c_msg): one raw ``Odometry`` published, waited for, taken and handed
-  to its callback by qf's executor (:class:`~qf_common.executor.LeanExecutor`), a
+  to its callback by qf's executor (:class:`~qf_ros.executor.LeanExecutor`), a
   loopback in one node on a private rclpy context in the run's domain: the median of
   :data:`REPEAT` batches of :data:`MESSAGES`.
 
@@ -41,10 +41,10 @@ from rclpy.context import Context
 from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 
-from qf_common.executor import LeanExecutor
-from qf_common.lean_node import LeanNode
-from qf_common.qos import ODOMETRY_QOS
 from qf_mission import Mission
+from qf_ros.executor import LeanExecutor
+from qf_ros.lean_node import LeanNode
+from qf_ros.qos import ODOMETRY_QOS
 
 from .bench.maths import fly
 from .clock_choice import MachineFigures

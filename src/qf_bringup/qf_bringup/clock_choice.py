@@ -45,27 +45,12 @@ path changes (a later bench's CPU per quadcopter over today's loopback).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import StrEnum
 from typing import Final
 
+from qf_core.vocabulary import RunClock
+
 __all__ = ["HEADROOM", "LAYOUT_COST", "MESSAGES_PER_STEP", "ClockChoice", "FleetLoad",
-           "MachineFigures", "RunClock", "SCRIPT_CLOCK_ENV", "choose_clock", "wall_warning"]
-
-
-class RunClock(StrEnum):
-    """``run_mission.py --clock``."""
-
-    AUTO = "auto"
-    """Measure the machine at start: wall where it holds the rates, else lockstep."""
-    WALL = "wall"
-    """Real time (what a field deployment runs)."""
-    LOCKSTEP = "lockstep"
-    """Sim time over ``/clock``, stepped by ``run_mission.py``."""
-
-
-SCRIPT_CLOCK_ENV: Final = "QF_CLOCK"
-"""Set by ``run_mission.py --script`` for the script it starts: the run's clock,
-``wall`` or ``lockstep`` (a :class:`RunClock`), which ``qf_client.Fleet`` sleeps on."""
+           "MachineFigures", "choose_clock", "wall_warning"]
 
 
 MESSAGES_PER_STEP: Final = 60.0

@@ -33,11 +33,11 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from qf_common.executor import LeanExecutor
-from qf_common.handoff import ProcessHandoff
-from qf_common.lifecycle import exit_quietly_on_stop_signals, leave_stop_signals_to_rclpy
 from qf_common.lockstep import ProcessLockstep
 from qf_common.node_clock import HostClockNode
+from qf_ros.executor import LeanExecutor
+from qf_ros.handoff import ProcessHandoff
+from qf_ros.lifecycle import exit_quietly_on_stop_signals, leave_stop_signals_to_rclpy
 
 NODE_CLASSES: dict[str, str] = {
     "agent": "qf_agent.agent_node:AgentNode",
@@ -48,7 +48,7 @@ NODE_CLASSES: dict[str, str] = {
 """Node kind -> ``module:Class``; each class takes rclpy ``Node`` keyword arguments."""
 
 EXECUTORS = ("lean", "single", "events")
-"""``lean``: :class:`qf_common.executor.LeanExecutor`, rclpy's single-threaded order without
+"""``lean``: :class:`qf_ros.executor.LeanExecutor`, rclpy's single-threaded order without
 its per-wake Python overhead; ``single``: rclpy's SingleThreadedExecutor; ``events``:
 rclpy.experimental.EventsExecutor."""
 

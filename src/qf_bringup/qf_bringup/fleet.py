@@ -30,16 +30,16 @@ from geometry_msgs.msg import Point, PoseStamped
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from qf_common.names import (
+from qf_core.names import (
     membership_service,
     quad_topic,
     reconfigure_service,
     station_status_topic,
     virtual_leader_topic,
 )
-from qf_common.qos import STATUS_QOS
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
 from qf_interfaces.srv import Membership, Reconfigure
+from qf_ros.qos import STATUS_QOS
 
 from .monitor import START_QUAD_SERVICE
 

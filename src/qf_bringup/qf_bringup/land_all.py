@@ -21,8 +21,8 @@ from __future__ import annotations
 from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
 
-from qf_common.names import LAND_ALL_SERVICE, LAND_ORDER_TOPIC
-from qf_common.qos import LATCHED_QOS
+from qf_core.names import LAND_ALL_SERVICE, LAND_ORDER_TOPIC
+from qf_ros.qos import LATCHED_QOS
 
 from .monitor import MissionMonitor
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from typing import Final
 
 from qf_common.lockstep import STEP_PHASE, STEP_TOPIC, TICK_PHASE
-from qf_common.names import quad_namespace, quad_topic, station_status_topic
+from qf_core.names import quad_namespace, quad_topic, station_status_topic
 
 from .processes import NodeSpec
 

@@ -19,8 +19,6 @@ from rcl_interfaces.srv import SetParameters
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from qf_common.executor import LeanExecutor
-from qf_common.lean_node import LeanNode
 from qf_common.lockstep import (
     ACK_TOPIC,
     LOCKSTEP_QOS,
@@ -28,19 +26,19 @@ from qf_common.lockstep import (
     STEP_TOPIC,
     SUBSCRIBERS_QOS,
     SUBSCRIBERS_TOPIC,
-    nanoseconds,
-    time_of,
 )
-from qf_common.names import (
+from qf_core.names import (
     FAULT_REQUEST_TOPIC,
     FAULT_RESULT_TOPIC,
     quad_topic,
     station_status_topic,
 )
-from qf_common.qos import COMMAND_QOS, STATUS_QOS
-from qf_common.stamps import seconds
+from qf_core.stamps import nanoseconds, seconds, time_of
 from qf_interfaces.msg import AgentStatus, GroundStationStatus, LockstepAck, LockstepSubscribers
 from qf_interfaces.srv import Membership
+from qf_ros.executor import LeanExecutor
+from qf_ros.lean_node import LeanNode
+from qf_ros.qos import COMMAND_QOS, STATUS_QOS
 
 from .lockstep import Barrier
 

@@ -18,7 +18,7 @@ or, with ``static-peers``, unicast to every host's address
 (``ROS_STATIC_PEERS``, discovery range ``LOCALHOST``: no multicast at all).
 
 A host's clock offset (``--clock-offset HOST=S``) reaches its nodes as
-``QF_CLOCK_OFFSET`` (:mod:`qf_common.clock_offset`). A link fault pulls a host's
+``QF_CLOCK_OFFSET`` (:mod:`qf_core.clock_offset`). A link fault pulls a host's
 cable at a mission time and plugs it back in after its duration.
 """
 
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
 
-from qf_common.clock_offset import CLOCK_OFFSET_ENV, MAX_OFFSET
+from qf_core.clock_offset import CLOCK_OFFSET_ENV, MAX_OFFSET
 from qf_mission import Mission
 
 from . import processes as proc

@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from qf_bag.recorder_node import RecorderSettings
-from qf_common.names import formation_namespace, quad_namespace, quad_topic, station_name
-from qf_common.signing import RunKeys, agent_holder
+from qf_core.names import formation_namespace, quad_namespace, quad_topic, station_name
+from qf_core.signing import RunKeys, agent_holder
 from qf_mission import Mission
 from qf_mission.geofence import NO_FENCE_PARAMETERS
 
@@ -86,9 +86,9 @@ class NodeSpec:
 
     def command(self) -> list[str]:
         """The node alone in a process: ``python -m MODULE --ros-args ...``."""
-        # the module runs as __main__ under qf_common.bootstrap: a stop signal
+        # the module runs as __main__ under qf_ros.bootstrap: a stop signal
         # during its imports ends it quietly (ros2 run starts the same module)
-        args = [sys.executable, "-m", "qf_common.bootstrap", self.module,
+        args = [sys.executable, "-m", "qf_ros.bootstrap", self.module,
                 "--ros-args", "-r", f"__node:={self.node}"]
         if self.namespace != "/":
             args += ["-r", f"__ns:={self.namespace}"]
@@ -129,7 +129,7 @@ class NodeProcess:
                               "topics": list(self.recorded)}
         path = spec_dir / f"{self.label.strip('/').replace('/', '_')}.json"
         path.write_text(json.dumps(spec, indent=1))
-        return [sys.executable, "-m", "qf_common.bootstrap", "qf_bringup.container", str(path)]
+        return [sys.executable, "-m", "qf_ros.bootstrap", "qf_bringup.container", str(path)]
 
     @property
     def running(self) -> bool:
@@ -150,7 +150,7 @@ def _child_setup(netns: str = "") -> None:  # runs in the child before exec
 
     With ``netns`` the child moves into that network namespace first (:func:`.netns.enter`).
 
-    Python itself imports for tens of milliseconds before ``qf_common.bootstrap``
+    Python itself imports for tens of milliseconds before ``qf_ros.bootstrap``
     installs its handlers; a SIGINT in that window would end the child with a
     traceback from ``site``. Ignored there, the signal is lost instead, and
     :func:`stop` sends it again.
@@ -218,7 +218,7 @@ def standby_peers(formations: tuple[int, ...]) -> dict[int, int]:
 
 
 def key_holders(mission: Mission) -> list[str]:
-    """Who gets a key pair of the run (:func:`qf_common.signing.write_run_keys`): every
+    """Who gets a key pair of the run (:func:`qf_core.signing.write_run_keys`): every
     ground station and every agent."""
     return [*(station_name(f) for f in mission.formation_ids),
             *(agent_holder(a.id) for f in mission.formations for a in f.agents)]
@@ -231,7 +231,7 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
 
     :param lockstep: every node on sim time, the stations, plants and agents
         taking part in the lockstep barrier (:mod:`qf_common.lockstep`).
-    :param keys: the run's keys (:func:`qf_common.signing.write_run_keys`, for
+    :param keys: the run's keys (:func:`qf_core.signing.write_run_keys`, for
         :func:`key_holders`): each station and agent is given the file of its own
         private key, none of another's, and the public folder. Without keys they are
         given none and refuse to start.
@@ -346,7 +346,7 @@ def record_where_produced(processes: list[NodeProcess]) -> tuple[str, ...]:
     """Have each composed process record :data:`PRODUCED_TOPICS` of its quadcopters itself.
 
     A container (lean executor) hands odometry and control between its plants and
-    agents in the process (:mod:`qf_common.handoff`); recorded by the run's recorder
+    agents in the process (:mod:`qf_ros.handoff`); recorded by the run's recorder
     instead, every one of those messages would still go through DDS to another
     process. So the container writes them to its own part of the bag
     (:mod:`qf_bag.join`), the recorder leaves them out (``exclude_topics``), and the

@@ -21,15 +21,14 @@ from typing import Any
 from qf_agent.settings import AgentSettings
 from qf_bag.errors import DISK_FULL_EXIT
 from qf_bag.recorder_node import RecorderSettings
-from qf_common.bootstrap import ignore_stop_signals
 from qf_common.lockstep import RECORDER_NODE, STEP_NS
-from qf_common.signing import agent_holder, write_key_pair, write_run_keys
-from qf_common.stamps import seconds
-from qf_common.vocabulary import AgentMode
+from qf_core.signing import agent_holder, write_key_pair, write_run_keys
+from qf_core.stamps import seconds
+from qf_core.vocabulary import AgentMode, RunClock
 from qf_mission import Mission, parse_live_fault, relay_neighbours
+from qf_ros.bootstrap import ignore_stop_signals
 
 from . import processes as proc
-from .clock_choice import RunClock
 from .crashes import DEFAULT_RESPAWN_LIMIT, CrashBook
 from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
 from .monitor import MissionMonitor, Seen, fmt
@@ -166,7 +165,7 @@ class Run:
                 continue
             code = p.popen.returncode
             killed_by_fault = p.label in self.crashes.killed and code == -signal.SIGKILL
-            # 128 + signal: stopped before rclpy was up (qf_common.bootstrap), also clean
+            # 128 + signal: stopped before rclpy was up (qf_ros.bootstrap), also clean
             stopped_early = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
             stopped = p.label in self.crashes.stopped  # said why, when it exited (supervise)
             if code != 0 and not killed_by_fault and not stopped_early and not stopped:

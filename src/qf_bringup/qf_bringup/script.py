@@ -3,7 +3,7 @@ the run's.
 
 The script starts once the graph is up, as ``python FILE`` with this interpreter, in the
 run's environment: its ``ROS_DOMAIN_ID``, ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (``LOCALHOST``
-unless set) and :data:`~qf_bringup.clock_choice.SCRIPT_CLOCK_ENV` (``QF_CLOCK=wall`` or
+unless set) and :data:`~qf_core.names.SCRIPT_CLOCK_ENV` (``QF_CLOCK=wall`` or
 ``lockstep``), which :class:`qf_client.Fleet` reads. It runs in the caller's working
 directory; its stdout and stderr are run_mission's (the terminal), its stdin is not: it
 runs in a process group of its own, so that a Ctrl-C reaches run_mission alone, which
@@ -20,7 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .clock_choice import SCRIPT_CLOCK_ENV
+from qf_core.names import SCRIPT_CLOCK_ENV
+
 from .processes import die_with_parent
 
 STOP_TIMEOUT = 5.0

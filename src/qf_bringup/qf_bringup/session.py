@@ -45,12 +45,12 @@ from qf_analysis.summary import QuadSummary, RunSummary, render, summarize
 from qf_bag.errors import BagError, is_disk_full
 from qf_bag.join import join_bag, join_pending, keep_unjoined
 from qf_bag.recovery import SplitStatus, recover_bag
-from qf_common.vocabulary import AgentMode, CommandSource
+from qf_core.vocabulary import AgentMode, CommandSource, RunClock
 from qf_mission import Mission, MissionError, load_mission
 
 from . import calibration, full_disk
 from . import processes as proc
-from .clock_choice import ClockChoice, FleetLoad, RunClock, choose_clock, wall_warning
+from .clock_choice import ClockChoice, FleetLoad, choose_clock, wall_warning
 from .container import EXECUTORS
 from .crashes import DEFAULT_RESPAWN_LIMIT
 from .land_all import offer_land_all

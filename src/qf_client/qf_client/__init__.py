@@ -16,7 +16,7 @@ handles (:mod:`qf_client.handles`) whose ``wait()`` gives an :class:`Outcome` or
 the run it flies and ends with it.
 """
 
-from qf_bringup.clock_choice import RunClock
+from qf_core.vocabulary import RunClock
 
 from .errors import ClientError, GoalAborted, GoalPreempted, GoalRefused, GoalTimeout, NotFound
 from .fleet import Fleet

@@ -16,7 +16,7 @@ from action_msgs.srv import CancelGoal
 from geometry_msgs.msg import Point
 from std_srvs.srv import Trigger
 
-from qf_common.vocabulary import StationAction
+from qf_core.vocabulary import StationAction
 from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
 from qf_interfaces.msg import GroundStationStatus
 from qf_interfaces.srv import Reconfigure

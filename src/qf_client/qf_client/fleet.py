@@ -26,10 +26,10 @@ from types import TracebackType
 
 from std_srvs.srv import Trigger
 
-from qf_bringup.clock_choice import RunClock
-from qf_common.names import LAND_ALL_SERVICE, station_status_topic
-from qf_common.qos import STATUS_QOS
+from qf_core.names import LAND_ALL_SERVICE, station_status_topic
+from qf_core.vocabulary import RunClock
 from qf_interfaces.msg import GroundStationStatus
+from qf_ros.qos import STATUS_QOS
 
 from . import conversions
 from .errors import NotFound

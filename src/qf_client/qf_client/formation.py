@@ -1,7 +1,7 @@
 """One formation of a run, flown through its ground station (``fleet.formation(F)``).
 
 Goals go to the station's actions, ``/formation{F}/ground_station/{takeoff, go_to,
-follow_path, land}`` (:func:`qf_common.names.station_action`); a reshape and a hold to
+follow_path, land}`` (:func:`qf_core.names.station_action`); a reshape and a hold to
 its services ``reconfigure`` and ``hold``. Only one station serves a formation at a time:
 after a takeover the peer serves the same names, and for the few seconds between the
 two none does, so every call first waits for a server (``server_timeout``).
@@ -18,8 +18,8 @@ from typing import Any
 
 from std_srvs.srv import Trigger
 
-from qf_common.names import hold_service, reconfigure_service, station_action
-from qf_common.vocabulary import SlotShape, StationAction
+from qf_core.names import hold_service, reconfigure_service, station_action
+from qf_core.vocabulary import SlotShape, StationAction
 from qf_interfaces.srv import Reconfigure
 
 from . import conversions

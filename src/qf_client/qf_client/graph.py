@@ -1,7 +1,7 @@
 """The run's formations as the graph shows them (pure, no rclpy).
 
 Every ground station publishes its heartbeat on
-``/formation{F}/ground_station/status`` (:func:`qf_common.names.station_status_topic`),
+``/formation{F}/ground_station/status`` (:func:`qf_core.names.station_status_topic`),
 and a station that covers its peer's formation lists it in the heartbeat's
 ``covering``. A formation is there when a station's heartbeat topic has a publisher
 or a heartbeat covers it; it can take goals once a station covering it is past
@@ -14,8 +14,8 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
-from qf_common.names import station_status_topic
-from qf_common.vocabulary import StationPhase
+from qf_core.names import station_status_topic
+from qf_core.vocabulary import StationPhase
 
 _STATUS = re.compile(r"^/formation(\d+)/ground_station/status$")
 

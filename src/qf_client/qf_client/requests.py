@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from qf_common.vocabulary import SlotShape
+from qf_core.vocabulary import SlotShape
 
 from .outcome import Point3
 

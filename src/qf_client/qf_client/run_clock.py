@@ -1,7 +1,7 @@
 """Which clock a script sleeps and waits on: the run's (pure, no rclpy).
 
 ``run_mission.py --script`` tells the script in
-:data:`~qf_bringup.clock_choice.SCRIPT_CLOCK_ENV` (``QF_CLOCK=wall|lockstep``). A script
+:data:`~qf_core.names.SCRIPT_CLOCK_ENV` (``QF_CLOCK=wall|lockstep``). A script
 started by hand against a running mission has no such variable: the client then looks
 at the graph and takes sim time when ``/clock`` has a publisher (a lockstep run), else
 the wall clock.
@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from qf_bringup.clock_choice import SCRIPT_CLOCK_ENV, RunClock
+from qf_core.names import SCRIPT_CLOCK_ENV
+from qf_core.vocabulary import RunClock
 
 CLOCK_TOPIC = "/clock"
 """``rosgraph_msgs/msg/Clock``: published by a lockstep run, never by a wall-clock one."""

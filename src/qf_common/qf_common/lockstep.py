@@ -61,16 +61,18 @@ from collections.abc import Callable
 from typing import Any, Final
 
 from builtin_interfaces.msg import Time
-from rclpy.clock import Clock, ClockType, ROSClock
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMessage
 
-from qf_common.executor import take_and_run
 from qf_common.inbox import Handler, StepInbox
+from qf_core.stamps import nanoseconds
 from qf_interfaces.msg import LockstepAck, LockstepSubscribers
+from qf_ros.executor import take_and_run
+from qf_ros.rclpy_internals import follow_time_source
 
 STEP: Final = 0.01
 """h [s]: one lockstep step, the default odometry period and control period."""
@@ -91,16 +93,6 @@ SUBSCRIBERS_QOS: Final = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL)
 """The subscription table: latched, so a node started (or restarted) later still gets it."""
-
-
-def nanoseconds(stamp: Time) -> int:
-    """``builtin_interfaces/Time`` as integer nanoseconds (sim time is exact)."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def time_of(ns: int) -> Time:
-    """Integer nanoseconds as ``builtin_interfaces/Time``."""
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 def shared_lockstep(node: Node) -> ProcessLockstep | None:
@@ -265,18 +257,15 @@ class ProcessLockstep:
         """Drive ``node``'s sim clock from the process's one ``/clock`` subscription.
 
         The first sim-time node keeps its time source's subscription; every later
-        one drops its own and has its clock attached to that time source (rclpy has
-        no public accessor for a node's time source, hence ``_time_source``).
+        one drops its own and has its clock attached to that time source
+        (:func:`qf_ros.rclpy_internals.follow_time_source`).
         """
         if not node.get_parameter("use_sim_time").value:
             return
         if self._clock_host is None:
             self._clock_host = node
             return
-        node._time_source.detach_node()  # destroys its /clock subscription
-        clock = Node.get_clock(node)  # the node's own ROS clock, not a host's offset view
-        assert isinstance(clock, ROSClock)
-        self._clock_host._time_source.attach_clock(clock)
+        follow_time_source(self._clock_host, node)
 
     def subscribe_steps(self, node: Node, handler: Callable[[ClockMessage], None],
                         inputs: list[Subscription]) -> None:

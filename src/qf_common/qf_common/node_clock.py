@@ -1,11 +1,11 @@
-"""A node whose clock runs :func:`qf_common.clock_offset.own_offset` seconds ahead.
+"""A node whose clock runs :func:`qf_core.clock_offset.own_offset` seconds ahead.
 
 For tests of clock skew between hosts on one machine (``run_multihost.py
 --clock-offset``): a namespace cannot have a system clock of its own, so the
 nodes of a skewed host add the offset to every time they read from their
 clock, which is every stamp they publish and every "now" of their logic. Their
 timers keep the clock's rate (a skewed host's periods are as long as anyone's).
-Without :data:`~qf_common.clock_offset.CLOCK_OFFSET_ENV` a node is a plain
+Without :data:`~qf_core.clock_offset.CLOCK_OFFSET_ENV` a node is a plain
 ``rclpy`` node.
 """
 
@@ -16,8 +16,9 @@ from typing import Any
 from rclpy.clock import Clock
 from rclpy.time import Time
 
-from .clock_offset import own_offset
-from .lean_node import LeanNode
+from qf_core.clock_offset import own_offset
+from qf_ros.lean_node import LeanNode
+
 from .lockstep import ProcessLockstep
 
 

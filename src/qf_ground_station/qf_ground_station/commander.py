@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qf_common.vocabulary import Phase, SlotShape
+from qf_core.vocabulary import Phase, SlotShape
 from qf_mission import (
     Footprint,
     FormationPlan,
@@ -60,11 +60,11 @@ class VirtualLeaderCommandPlan:
         altitude guard holds.
     :ivar acceleration: virtual-leader acceleration [m/s²; world ENU], likewise.
     :ivar yaw: [rad].
-    :ivar phase: leg phase (a :class:`qf_common.vocabulary.Phase` value), ``done``
+    :ivar phase: leg phase (a :class:`qf_core.vocabulary.Phase` value), ``done``
         after the last leg.
     :ivar altitude_held: True when the guard held the altitude this period.
     :ivar reason: the guard's reason when held.
-    :ivar shape: the shape in force (a :class:`~qf_common.vocabulary.SlotShape` value).
+    :ivar shape: the shape in force (a :class:`~qf_core.vocabulary.SlotShape` value).
     :ivar members: the formation's quadcopters, in agent order.
     :ivar offsets: their offsets Δ_i(t) now, shape (n, 3) [m; world]; None: not sent.
     """

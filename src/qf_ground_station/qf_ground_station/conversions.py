@@ -11,10 +11,10 @@ from geometry_msgs.msg import Point, PoseStamped, Vector3
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from qf_common.frames import quaternion_from_euler
-from qf_common.names import WORLD_FRAME
-from qf_common.signing import Claim, Signed, signed
-from qf_common.stamps import seconds
+from qf_core.frames import quaternion_from_euler
+from qf_core.names import WORLD_FRAME
+from qf_core.signing import Claim, Signed, signed
+from qf_core.stamps import seconds
 from qf_interfaces.msg import GroundStationStatus, VirtualLeaderCommand
 from qf_interfaces.srv import Reconfigure
 from qf_mission import FormationPlan
@@ -30,7 +30,7 @@ def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str
     """The uplink command of a plan: the virtual leader [m; world], its yaw [rad], its
     velocity [m/s; world] and acceleration [m/s²; world] (the agents' feed-forward).
 
-    It is unsigned: :func:`qf_common.signing.sign_message` signs it.
+    It is unsigned: :func:`qf_core.signing.sign_message` signs it.
     """
     msg = VirtualLeaderCommand()
     msg.session = session

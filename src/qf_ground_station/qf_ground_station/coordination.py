@@ -27,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from qf_common.checks import position_problem
-from qf_common.vocabulary import Phase, StationPhase
+from qf_core.checks import position_problem
+from qf_core.vocabulary import Phase, StationPhase
 from qf_mission import Mission
 from qf_mission.reshape import OtherFormation, SlotTable, TransitionCheck
 from qf_mission.separation import Footprint
@@ -58,7 +58,7 @@ class StationReport:
     :param covering: formations it commands now.
     :param covering_mission_time: mission time of each, in that order [s].
     :param covering_altitude: commanded virtual-leader altitude of each [m; world z].
-    :param phase: :class:`~qf_common.vocabulary.StationPhase` or the mission phase.
+    :param phase: :class:`~qf_core.vocabulary.StationPhase` or the mission phase.
     :param mission_time: mission time of its own formation [s].
     :param commanded_altitude: VL altitude it commands for its own formation [m; world z].
     :param altitude_hold: True while it holds its altitude for the height separation.
@@ -411,7 +411,7 @@ class StationCore:
 
         :param agent: the quadcopter the status names; :param formation: the formation
             it names; :param position: its position [m; world], NaN before odometry;
-            :param mode: its mode (:class:`~qf_common.vocabulary.AgentMode`).
+            :param mode: its mode (:class:`~qf_core.vocabulary.AgentMode`).
         :return: None when taken, else why it was refused (another formation's or an
             unknown quadcopter, a position that is infinite or absurd).
         """

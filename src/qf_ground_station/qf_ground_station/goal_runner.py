@@ -1,7 +1,7 @@
 """The operator's goals of the formations a station commands (pure, no rclpy).
 
 Each formation has at most one goal running. A goal arrives from the station's
-actions (:class:`~qf_common.vocabulary.StationAction`), is checked
+actions (:class:`~qf_core.vocabulary.StationAction`), is checked
 (:func:`qf_mission.goals.check_goal`: peak speed, ground, separation within the
 formation, geofence, height separation from the other formation) and, when it
 passes, flown from the mission time it arrived at; it preempts the goal that ran.
@@ -32,7 +32,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from qf_common.vocabulary import AgentMode, Phase, StationAction
+from qf_core.vocabulary import AgentMode, Phase, StationAction
 from qf_mission import Mission
 from qf_mission.goals import GoalError, check_goal, path_goal, takeoff_goal
 from qf_mission.reshape import OtherFormation, TransitionCheck
@@ -130,7 +130,7 @@ class GoalRunner:
     :param other_path: the other formation over τ from ``now``
         (:meth:`~.coordination.StationCore.other_path`).
     :param positions: the own formation's members' last positions [m; world].
-    :param modes: their last modes (:class:`~qf_common.vocabulary.AgentMode`).
+    :param modes: their last modes (:class:`~qf_core.vocabulary.AgentMode`).
     :param own: the station's own formation (whose members it hears).
     :param land_ordered: True once ``/qf/land_all`` was heard: goals other than land
         are refused.

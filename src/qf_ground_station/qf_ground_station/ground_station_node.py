@@ -21,17 +21,17 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from visualization_msgs.msg import MarkerArray
 
-from qf_common.lifecycle import run_node
-from qf_common.links import change_cuts, unknown_agents
 from qf_common.lockstep import NodeInputs
-from qf_common.names import formation_markers_topic, station_name, station_status_topic
 from qf_common.node_clock import HostClockNode
-from qf_common.parameters import declare_settings
-from qf_common.qos import STATUS_QOS
-from qf_common.signing import Gate, new_session, node_keys, sign_message
-from qf_common.vocabulary import AgentMode
+from qf_core.links import change_cuts, unknown_agents
+from qf_core.names import formation_markers_topic, station_name, station_status_topic
+from qf_core.signing import Gate, new_session, node_keys, sign_message
+from qf_core.vocabulary import AgentMode
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
 from qf_mission import load_mission
+from qf_ros.lifecycle import run_node
+from qf_ros.parameters import declare_settings
+from qf_ros.qos import STATUS_QOS
 
 from . import conversions as cv
 from . import coordination as co

@@ -15,11 +15,11 @@ from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from tf2_msgs.msg import TFMessage
 
-from qf_common.cdr import TransformEncoder
-from qf_common.frames import quaternion_from_euler
-from qf_common.lockstep import nanoseconds
-from qf_common.names import TF_TOPIC, WORLD_FRAME, virtual_leader_frame, virtual_leader_topic
-from qf_common.qos import STATUS_QOS, TF_QOS
+from qf_core.frames import quaternion_from_euler
+from qf_core.names import TF_TOPIC, WORLD_FRAME, virtual_leader_frame, virtual_leader_topic
+from qf_core.stamps import nanoseconds
+from qf_ros.cdr import TransformEncoder
+from qf_ros.qos import STATUS_QOS, TF_QOS
 
 from .commander import VirtualLeaderCommandPlan
 from .conversions import virtual_leader_pose

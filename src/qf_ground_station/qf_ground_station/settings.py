@@ -1,4 +1,4 @@
-"""The ground station node's parameters: one table (see :mod:`qf_common.parameters`).
+"""The ground station node's parameters: one table (see :mod:`qf_ros.parameters`).
 
 Names, defaults, ranges and read-only flags are the user interface of
 ``/formation{F}/ground_station`` (docs/interfaces.md). ``cut_uplinks`` (fault
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from qf_common.parameters import setting
+from qf_ros.parameters import setting
 
 
 @dataclass(frozen=True)

@@ -63,8 +63,8 @@ from dataclasses import dataclass
 from enum import StrEnum
 from typing import Final
 
-from qf_common.checks import finite_number, is_finite_number, positive_number
-from qf_common.state_machine import Freshness, StateMachine
+from qf_core.checks import finite_number, is_finite_number, positive_number
+from qf_core.state_machine import Freshness, StateMachine
 
 __all__ = [
     "HANDBACK_HOLD_DEFAULT",

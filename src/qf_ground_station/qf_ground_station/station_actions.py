@@ -1,7 +1,7 @@
 """The ground station's actions, an adapter of the node (goals in, core, feedback out).
 
 ``/formation{F}/ground_station/takeoff``, ``go_to``, ``follow_path`` and ``land``
-(``qf_interfaces/action/...``, :class:`~qf_common.vocabulary.StationAction`) are
+(``qf_interfaces/action/...``, :class:`~qf_core.vocabulary.StationAction`) are
 served for every formation the station commands now: its own, and its peer's
 while it covers it (a hand-back takes them away again), so one server at a time
 answers a formation's goals. Every goal is accepted by the action protocol and
@@ -14,7 +14,7 @@ cancel holds the formation where it is.
 
 A goal is not an execute coroutine here: rclpy's executor resumes a pending
 coroutine at every wake-up, and a goal runs for minutes. The station's feedback
-timer ends goals instead (:class:`_GoalServer`).
+timer ends goals instead (:class:`qf_ros.actions.GoalServer`).
 """
 
 from __future__ import annotations
@@ -23,13 +23,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Final
 
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.node import Node
 
-from qf_common.names import station_action
-from qf_common.vocabulary import StationAction
+from qf_core.names import station_action
+from qf_core.vocabulary import StationAction
 from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
+from qf_ros.actions import GoalServer
 
 from . import conversions as cv
 from .coordination import StationCore
@@ -54,31 +55,19 @@ def goal_request(action: StationAction, goal: Any) -> GoalRequest:
     return GoalRequest(action)
 
 
-class _GoalServer(ActionServer):  # type: ignore[misc]
-    """rclpy's ActionServer whose goals the station's timer ends (:meth:`finish`).
-
-    ``execute`` moves a goal to executing and then, in rclpy, starts a coroutine
-    that must return its result; here nothing is started, and :meth:`finish` does
-    what the end of that coroutine does (rclpy 7.1: ``ActionServer._execute_goal``).
-    """
-
-    def notify_execute(self, goal_handle: ServerGoalHandle, execute_callback: Any) -> None:
-        pass  # the goal runs in the station's core; finish() ends it
-
-    def finish(self, goal_handle: ServerGoalHandle, outcome: GoalOutcome, result: Any) -> None:
-        """End ``goal_handle`` with ``outcome`` and send ``result`` to its clients."""
-        {GoalOutcome.SUCCEEDED: goal_handle.succeed, GoalOutcome.ABORTED: goal_handle.abort,
-         GoalOutcome.CANCELED: goal_handle.canceled}[outcome]()
-        response = self._action_type.Impl.GetResultService.Response()
-        response.status, response.result = goal_handle.status, result
-        self._result_futures[bytes(goal_handle.goal_id.uuid)].set_result(response)
+def end_goal(server: GoalServer, handle: ServerGoalHandle, outcome: GoalOutcome,
+             result: Any) -> None:
+    """End ``handle`` with ``outcome`` and send ``result`` to its clients."""
+    {GoalOutcome.SUCCEEDED: handle.succeed, GoalOutcome.ABORTED: handle.abort,
+     GoalOutcome.CANCELED: handle.canceled}[outcome]()
+    server.send_result(handle, result)
 
 
 @dataclass
 class _Active:
     formation: int
     action: StationAction
-    server: _GoalServer
+    server: GoalServer
     handle: ServerGoalHandle
     token: int
 
@@ -97,7 +86,7 @@ class StationActions:
     def __init__(self, node: Node, core: StationCore, now: Callable[[], float],
                  name: str, rate: float, release: Callable[[], None]) -> None:
         self._node, self._core, self._now, self.name = node, core, now, name
-        self._servers: dict[int, dict[StationAction, _GoalServer]] = {}
+        self._servers: dict[int, dict[StationAction, GoalServer]] = {}
         self._active: dict[bytes, _Active] = {}
         self._release = release
         node.create_timer(1.0 / rate, self.update)
@@ -123,9 +112,9 @@ class StationActions:
             for server in self._servers.pop(formation).values():
                 server.destroy()
 
-    def _serve(self, formation: int, action: StationAction) -> _GoalServer:
+    def _serve(self, formation: int, action: StationAction) -> GoalServer:
         kind = ACTION_TYPES[action]
-        return _GoalServer(
+        return GoalServer(
             self._node, kind, station_action(formation, action), lambda handle: None,
             goal_callback=lambda goal: GoalResponse.ACCEPT,
             handle_accepted_callback=lambda handle: self._on_goal(formation, action, handle),
@@ -133,7 +122,7 @@ class StationActions:
 
     def _on_goal(self, formation: int, action: StationAction,
                  handle: ServerGoalHandle) -> None:
-        handle.execute()  # accepted -> executing (no coroutine: _GoalServer)
+        handle.execute()  # accepted -> executing (no coroutine: GoalServer)
         now = self._now()
         token, check = self._core.goals.submit(formation, goal_request(action, handle.request),
                                                now)
@@ -169,7 +158,7 @@ class StationActions:
         result.message = progress.message
         result.position = cv.point(progress.leader_position)
         try:
-            active.server.finish(active.handle, outcome, result)
+            end_goal(active.server, active.handle, outcome, result)
         except Exception as error:  # an rcl state the client's cancel raced: say, go on
             self._node.get_logger().warning(f"{self.name}: ending a {active.action} goal "
                                             f"as {outcome}: {error}")

@@ -27,7 +27,7 @@ from rclpy.subscription import Subscription
 from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
 
-from qf_common.names import (
+from qf_core.names import (
     LAND_ORDER_TOPIC,
     agent_land_service,
     hold_service,
@@ -35,10 +35,10 @@ from qf_common.names import (
     quad_topic,
     reconfigure_service,
 )
-from qf_common.qos import COMMAND_QOS, LATCHED_QOS, STATUS_QOS
 from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 from qf_interfaces.srv import Membership, Reconfigure
 from qf_mission.reshape import TransitionCheck
+from qf_ros.qos import COMMAND_QOS, LATCHED_QOS, STATUS_QOS
 
 from . import conversions as cv
 from .coordination import StationCore

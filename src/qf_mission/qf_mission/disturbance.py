@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from qf_common.checks import finite_vector
+from qf_core.checks import finite_vector
 
 __all__ = ['DisturbanceConfig', 'DisturbanceError']
 

@@ -66,8 +66,8 @@ from __future__ import annotations
 import math
 from typing import Any, Final
 
-from qf_common.checks import finite_number, positive_number
-from qf_common.vocabulary import FleetPlan, FormationShape, Phase, Scheme
+from qf_core.checks import finite_number, positive_number
+from qf_core.vocabulary import FleetPlan, FormationShape, Phase, Scheme
 from qf_mission.model import (
     DEFAULT_MAX_SPEED,
     DEFAULT_MIN_SWEEP_PERIOD,

@@ -1,6 +1,6 @@
 """The volume a mission may fly in: a box or a cylinder, the ground and a ceiling (pure).
 
-A :class:`Geofence` is a horizontal shape (:class:`~qf_common.vocabulary.FenceShape`)
+A :class:`Geofence` is a horizontal shape (:class:`~qf_core.vocabulary.FenceShape`)
 between the ground ``floor`` (z = 0 by default) and a ``ceiling`` [m; world ENU, z up]:
 
 * ``box``: ``x_min ≤ x ≤ x_max`` and ``y_min ≤ y ≤ y_max``;
@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qf_common.checks import finite_vector
-from qf_common.vocabulary import FenceShape
+from qf_core.checks import finite_vector
+from qf_core.vocabulary import FenceShape
 
 FloatArray = NDArray[np.float64]
 

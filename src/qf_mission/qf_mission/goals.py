@@ -1,7 +1,7 @@
 """An operator's goals as legs of the virtual leader, and their checks (pure, no rclpy).
 
 A goal of a station's actions (``takeoff``, ``go_to``, ``follow_path``;
-:class:`~qf_common.vocabulary.StationAction`) becomes legs of the formation's
+:class:`~qf_core.vocabulary.StationAction`) becomes legs of the formation's
 virtual leader (VL) from where it is at the goal's mission time t₀, with the laws
 of mission legs (:mod:`~.virtual_leader`):
 
@@ -40,7 +40,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from qf_common.vocabulary import Phase, StationAction
+from qf_core.vocabulary import Phase, StationAction
 
 from .model import FormationPlan, Leg, Mission, Vector3
 from .reshape import OtherFormation, SlotTable, TransitionCheck, check_transition

@@ -63,8 +63,8 @@ from typing import Any, NoReturn, TypeVar
 import numpy as np
 import yaml
 
-from qf_common.checks import is_finite_number
-from qf_common.vocabulary import (
+from qf_core.checks import is_finite_number
+from qf_core.vocabulary import (
     FLIGHT_PHASES,
     FenceShape,
     KillTarget,

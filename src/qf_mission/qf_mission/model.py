@@ -24,7 +24,7 @@ from enum import StrEnum
 
 import numpy as np
 
-from qf_common.vocabulary import Phase, Scheme
+from qf_core.vocabulary import Phase, Scheme
 from qf_mission.disturbance import DisturbanceConfig
 from qf_mission.geofence import Geofence
 
@@ -119,7 +119,7 @@ class Leg:
     :ivar phase: ``join`` or ``hover`` (hold ``start``), ``track`` (straight line at
         constant speed, with speed ramps of ``blend`` at both ends) or ``sweep``
         (straight line plus a sinusoid across it in X-Y); one of
-        :data:`~qf_common.vocabulary.FLIGHT_PHASES`.
+        :data:`~qf_core.vocabulary.FLIGHT_PHASES`.
     :ivar start_time: mission time the leg begins [s].
     :ivar duration: length of the leg in time [s], > 0. For track and sweep it is
         ``|end - start| / speed``.
@@ -136,7 +136,7 @@ class Leg:
         ``feedforward: false``) is the paper's constant-speed law.  See
         :mod:`~.virtual_leader`.
     :ivar shape: reshape only: the shape flown into (a
-        :class:`~qf_common.vocabulary.SlotShape` value); empty otherwise.
+        :class:`~qf_core.vocabulary.SlotShape` value); empty otherwise.
     :ivar offsets: reshape only: the offsets flown into over the leg, one per agent in
         the formation's order [m; world frame] (named shapes resolved by
         :func:`~.reshape.requested_offsets`); empty otherwise.
@@ -269,7 +269,7 @@ class Fault:
     :ivar to_agent: receiving quadcopter of a cut relay (``cut_relay``), else ``None``.
     :ivar duration: how long a cut lasts [s]; ``None`` for "until the end of the
         run" and always ``None`` for station and kill faults.
-    :ivar target: what a ``kill`` kills (:class:`~qf_common.vocabulary.KillTarget`:
+    :ivar target: what a ``kill`` kills (:class:`~qf_core.vocabulary.KillTarget`:
         ``agent``, ``plant``, ``station``, ``recorder``), else ``None``; the quadcopter
         is ``agent``, the station's formation ``formation``.
     :ivar restart_after: a ``kill``'s process is started again this long after the

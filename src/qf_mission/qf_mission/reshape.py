@@ -25,7 +25,7 @@ refuses, naming the check, the pair of agents and the time, when
    (:func:`~.separation.footprints_overlap`) while their height bands are less
    than ``min_altitude_separation`` apart.
 
-Named shapes (:func:`shape_offsets`, :class:`qf_common.vocabulary.SlotShape`)
+Named shapes (:func:`shape_offsets`, :class:`qf_core.vocabulary.SlotShape`)
 are centred on the VL at z = 0: ``triangle`` (3 slots, equilateral, pointing
 east, side s), ``parallelogram`` (4 slots, 60° interior angle, side s) and the
 generated shapes ``line``, ``polygon`` and ``grid`` of :func:`~.fleet.slot_offsets`
@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment  # type: ignore[import-untyped]
 
-from qf_common.vocabulary import FormationShape, SlotShape
+from qf_core.vocabulary import FormationShape, SlotShape
 from qf_mission.fleet import FleetError, slot_offsets
 from qf_mission.geofence import Geofence
 from qf_mission.separation import Footprint, footprint, footprints_overlap

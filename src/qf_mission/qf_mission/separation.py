@@ -38,7 +38,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qf_common.checks import all_finite, is_finite_number
+from qf_core.checks import all_finite, is_finite_number
 from qf_mission.model import FormationPlan, Mission
 from qf_mission.virtual_leader import VirtualLeaderTrajectory
 

@@ -67,7 +67,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qf_common.vocabulary import HOLD_PHASES, Phase
+from qf_core.vocabulary import HOLD_PHASES, Phase
 from qf_mission.model import FormationPlan, Leg
 
 _CHAIN_TOLERANCE = 1e-9

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from qf_common.checks import FloatArray
+from qf_core.checks import FloatArray
 
 from .parameters import QuadcopterParameters
 from .state import (

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from qf_common.checks import finite_number, positive_number
+from qf_core.checks import finite_number, positive_number
 
 
 class PlantParameterError(ValueError):

@@ -28,7 +28,7 @@ from typing import Final
 
 import numpy as np
 
-from qf_common.checks import FloatArray
+from qf_core.checks import FloatArray
 
 # State indices.
 X: Final = 0            #: x [m; world]

@@ -24,7 +24,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike
 
-from qf_common.names import body_frame
+from qf_core.names import body_frame
 from qf_model import QuadcopterParameters
 
 ABSURD_FACTOR: Final = 10.0  # times the actuator limit: beyond it a control is refused

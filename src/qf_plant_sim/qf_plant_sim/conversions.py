@@ -6,11 +6,11 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 
-from qf_common.cdr import OdometryEncoder, TransformEncoder, decode_control
-from qf_common.checks import FloatArray
-from qf_common.frames import body_rates_from_euler_rates, quaternion_from_euler, world_to_body
-from qf_common.names import WORLD_FRAME, body_frame, tf_body_frame
+from qf_core.checks import FloatArray
+from qf_core.frames import body_rates_from_euler_rates, quaternion_from_euler, world_to_body
+from qf_core.names import WORLD_FRAME, body_frame, tf_body_frame
 from qf_interfaces.msg import ControlInput
+from qf_ros.cdr import OdometryEncoder, TransformEncoder, decode_control
 
 
 def control_from_message(msg: ControlInput) -> FloatArray:
@@ -56,7 +56,7 @@ class OdometryWriter:
     def encode(self, state: FloatArray, stamp_ns: int) -> bytes:
         """CDR of the Odometry of ``state`` (x_q, paper order), stamped ``stamp_ns`` [ns].
 
-        :raises qf_common.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
+        :raises qf_ros.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
         """
         (x, vx, y, vy, z, vz, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate) = state.tolist()
         return self._encoder.encode(
@@ -79,7 +79,7 @@ class TransformWriter:
     def encode(self, state: FloatArray, stamp_ns: int) -> bytes:
         """CDR of the TFMessage of ``state`` (x_q, paper order), stamped ``stamp_ns`` [ns].
 
-        :raises qf_common.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
+        :raises qf_ros.cdr.CdrError: on a stamp outside builtin_interfaces/Time.
         """
         (x, _, y, _, z, _, yaw, _, pitch, _, roll, _) = state.tolist()
         return self._encoder.encode(stamp_ns, (x, y, z), quaternion_from_euler(yaw, pitch, roll))
@@ -91,7 +91,7 @@ def control_from_bytes(buf: bytes) -> tuple[FloatArray, str, int]:
 
     The fast path of :func:`control_from_message` with ``msg.header``.
 
-    :raises qf_common.cdr.CdrError: on bytes that are not a ControlInput.
+    :raises qf_ros.cdr.CdrError: on bytes that are not a ControlInput.
     """
     c = decode_control(buf)
     return (np.array([c.thrust, c.tau_yaw, c.tau_pitch, c.tau_roll], dtype=float), c.frame_id,

@@ -36,7 +36,7 @@ from typing import Final
 import numpy as np
 import scipy.linalg  # type: ignore[import-untyped]
 
-from qf_common.checks import FloatArray
+from qf_core.checks import FloatArray
 from qf_mission.disturbance import DisturbanceConfig, DisturbanceError
 from qf_model import N_STATES, X_DOT, Y_DOT, Z_DOT, X, Y, Z
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from qf_common.checks import FloatArray
-from qf_common.vocabulary import PlantControl
+from qf_core.checks import FloatArray
+from qf_core.vocabulary import PlantControl
 from qf_model import QuadcopterParameters, Z
 
 from .simulator import failsafe_control
@@ -26,7 +26,7 @@ from .simulator import failsafe_control
 class Switch:
     """A change of whose control the plant applies.
 
-    :param to: the new :class:`~qf_common.vocabulary.PlantControl`.
+    :param to: the new :class:`~qf_core.vocabulary.PlantControl`.
     :param line: what to log (a warning into the failsafe, a note out of it).
     """
 

@@ -27,18 +27,19 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from tf2_msgs.msg import TFMessage
 
-from qf_common.cdr import CdrError
-from qf_common.checks import all_finite
-from qf_common.lifecycle import run_node
-from qf_common.lockstep import STEP_PHASE, LockstepParticipant, nanoseconds, subscribe_steps
-from qf_common.names import TF_TOPIC, quad_topic
+from qf_common.lockstep import STEP_PHASE, LockstepParticipant, subscribe_steps
 from qf_common.node_clock import HostClockNode
-from qf_common.parameters import declare_settings
-from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, TF_QOS
-from qf_common.vocabulary import PlantControl
+from qf_core.checks import all_finite
+from qf_core.names import TF_TOPIC, quad_topic
+from qf_core.stamps import nanoseconds
+from qf_core.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
 from qf_mission.geofence import fence_from_parameters
 from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
+from qf_ros.cdr import CdrError
+from qf_ros.lifecycle import run_node
+from qf_ros.parameters import declare_settings
+from qf_ros.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, TF_QOS
 
 from .control_gate import ControlGate, Refusal
 from .conversions import OdometryWriter, TransformWriter, control_from_bytes
@@ -81,7 +82,7 @@ class PlantNode(HostClockNode):
             Odometry, quad_topic(self.formation, self.agent, "odom"),
             RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS,
         )
-        self._odometry = OdometryWriter(self.agent)  # published as CDR bytes (qf_common.cdr)
+        self._odometry = OdometryWriter(self.agent)  # published as CDR bytes (qf_ros.cdr)
         self._tf_every, self._published = s.tf_every(), 0
         self._tf = TransformWriter(self.formation, self.agent)
         self._tf_pub = (self.create_publisher(TFMessage, TF_TOPIC, TF_QOS)

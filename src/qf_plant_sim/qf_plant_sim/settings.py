@@ -1,4 +1,4 @@
-"""The plant node's parameters: one table (see :mod:`qf_common.parameters`).
+"""The plant node's parameters: one table (see :mod:`qf_ros.parameters`).
 
 Names, defaults and ranges are the user interface of ``/formation{F}/quad{i}/plant``
 (docs/interfaces.md); the disturbance options come from the mission's
@@ -9,15 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from qf_common.parameters import setting
 from qf_mission.disturbance import DisturbanceConfig
+from qf_ros.parameters import setting
 
 from .simulator import DEFAULT_INTEGRATION_STEP
 
 
 @dataclass(frozen=True)
 class PlantSettings:
-    """Parameters of one plant (see :mod:`qf_common.parameters`)."""
+    """Parameters of one plant (see :mod:`qf_ros.parameters`)."""
 
     formation: int = setting(1, "formation number", range=(1, 1000))
     agent: int = setting(1, "quadcopter number (global)", range=(1, 100000))

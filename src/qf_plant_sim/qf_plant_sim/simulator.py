@@ -18,7 +18,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike
 
-from qf_common.checks import FloatArray, finite_number, finite_vector, positive_number
+from qf_core.checks import FloatArray, finite_number, finite_vector, positive_number
 from qf_model import (
     N_CONTROLS,
     N_STATES,
@@ -73,7 +73,7 @@ def _floats(value: ArrayLike, length: int, name: str) -> list[float]:
 
     A float array of shape (length,) is checked by the sum of its entries (finite entries
     have a finite sum; an overflow goes to the full check, which then passes); anything
-    else by :func:`qf_common.checks.finite_vector`.
+    else by :func:`qf_core.checks.finite_vector`.
     """
     if isinstance(value, np.ndarray) and value.shape == (length,) and value.dtype.kind == 'f':
         values: list[float] = value.tolist()

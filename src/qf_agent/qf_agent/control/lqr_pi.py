@@ -88,8 +88,8 @@ import numpy as np
 import scipy.linalg  # type: ignore[import-untyped]
 from numpy.typing import ArrayLike, NDArray
 
-from qf_common.checks import finite_vector
-from qf_common.vocabulary import Scheme
+from qf_core.checks import finite_vector
+from qf_core.vocabulary import Scheme
 
 from .reference_model import (
     ControlDesignError,
@@ -533,7 +533,7 @@ def _finite(value: ArrayLike, length: int, name: str) -> FloatArray:
     finite (finite entries have a finite sum; an overflow goes on to the full check,
     which then passes): one sum per vector rather than numpy's shape, cast and isfinite
     calls on each period.  Anything else goes through
-    :func:`qf_common.checks.finite_vector` and its message.
+    :func:`qf_core.checks.finite_vector` and its message.
     """
     if (isinstance(value, np.ndarray) and value.dtype is _FLOAT64 and value.shape == (length,)
             and math.isfinite(sum(value.tolist()))):

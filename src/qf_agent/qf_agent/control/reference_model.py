@@ -22,7 +22,7 @@ import numpy as np
 import scipy.linalg  # type: ignore[import-untyped]
 from numpy.typing import ArrayLike, NDArray
 
-from qf_common.checks import finite_vector, positive_number
+from qf_core.checks import finite_vector, positive_number
 
 FloatArray = NDArray[np.float64]
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qf_common.vocabulary import AgentMode
+from qf_core.vocabulary import AgentMode
 
 from .lqr_pi import LqrPiController
 

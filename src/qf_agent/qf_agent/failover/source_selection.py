@@ -29,7 +29,7 @@ Ordering
     newer than the channel's latest is ignored (duplicate or out of order); a
     command from a new station or session is accepted when it is stamped later,
     and its ``seq`` counts afresh. (The node lets only signed, fresh commands
-    through to here: :mod:`qf_common.signing`.)
+    through to here: :mod:`qf_core.signing`.)
 Relay acceptance
     A relay from agent ``j`` is acceptable only when ``j`` is a configured
     neighbour (directed relay graph), the relay is fresh, ``||p_own - p_j||_2 <
@@ -66,9 +66,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qf_common.checks import finite_number, finite_vector, positive_number
-from qf_common.state_machine import Freshness, StateMachine
-from qf_common.vocabulary import AgentMode, CommandSource, relay_source, relayer_of
+from qf_core.checks import finite_number, finite_vector, positive_number
+from qf_core.state_machine import Freshness, StateMachine
+from qf_core.vocabulary import AgentMode, CommandSource, relay_source, relayer_of
 
 __all__ = [
     "Command",
@@ -150,7 +150,7 @@ def _triple(value: ArrayLike, name: str) -> tuple[float, float, float]:
 
     A tuple of three floats with a finite sum (what the message conversion and
     ``dataclasses.replace`` give) is taken as it is; anything else goes through
-    :func:`qf_common.checks.finite_vector` and its message.
+    :func:`qf_core.checks.finite_vector` and its message.
     """
     if type(value) is tuple and len(value) == 3:
         x, y, z = value

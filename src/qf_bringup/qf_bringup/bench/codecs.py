@@ -6,7 +6,7 @@ call [µs] of the old and the new way, for the two messages of every control per
 plant, 100 Hz per quadcopter each):
 
 * **message level**: ``serialize_message`` of a built message against the encoders of
-  :mod:`qf_common.cdr`, and ``deserialize_message`` against its decoders (the
+  :mod:`qf_ros.cdr`, and ``deserialize_message`` against its decoders (the
   odometry's with and without its covariances: rclpy reads them anyway);
 * **state level**, what a node does per message: the plant's
   ``serialize_message(odometry_from_state(...))`` against ``OdometryWriter.encode``
@@ -34,17 +34,17 @@ from nav_msgs.msg import Odometry
 from rclpy.serialization import deserialize_message, serialize_message
 
 from qf_agent import conversions as agent_cv
-from qf_common.cdr import (
+from qf_core.names import WORLD_FRAME, body_frame
+from qf_core.stamps import time_of
+from qf_interfaces.msg import ControlInput
+from qf_plant_sim import conversions as plant_cv
+from qf_ros.cdr import (
     ControlEncoder,
     OdometryEncoder,
     decode_control,
     decode_odometry,
     decode_odometry_motion,
 )
-from qf_common.lockstep import time_of
-from qf_common.names import WORLD_FRAME, body_frame
-from qf_interfaces.msg import ControlInput
-from qf_plant_sim import conversions as plant_cv
 
 from .procs import machine_line
 

@@ -2,11 +2,11 @@
 
 ``python -m qf_bringup.bench.handoff [--messages N] [--repeat R]`` prints the CPU
 time per message [µs] of each way a composed process can carry the plant's
-odometry (CDR bytes, :mod:`qf_common.cdr`) to its agent's raw subscription:
+odometry (CDR bytes, :mod:`qf_ros.cdr`) to its agent's raw subscription:
 
 * **DDS**: rclpy's ``Publisher.publish`` and the lean executor's take, in one
   process (what every composed process did before the local hand-off);
-* **hand-off**: :class:`qf_common.handoff.ProcessHandoff`, published and run by the
+* **hand-off**: :class:`qf_ros.handoff.ProcessHandoff`, published and run by the
   same executor (no reader outside the process);
 * **hand-off + recording**: the same, with the topic recorded where it is produced
   (:class:`qf_bag.produced.ProducedTopics`, a part of a scratch bag).
@@ -35,10 +35,10 @@ from nav_msgs.msg import Odometry
 from rclpy.context import Context
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from qf_common.executor import LeanExecutor
-from qf_common.handoff import ProcessHandoff
-from qf_common.lean_node import LeanNode
 from qf_plant_sim.conversions import OdometryWriter
+from qf_ros.executor import LeanExecutor
+from qf_ros.handoff import ProcessHandoff
+from qf_ros.lean_node import LeanNode
 
 DOMAIN_ID = 110
 """Private ROS domain (run_mission.py picks 1-100)."""

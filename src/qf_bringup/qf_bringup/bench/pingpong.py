@@ -26,8 +26,8 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from qf_common.qos import CONTROL_QOS, ODOMETRY_QOS
 from qf_interfaces.msg import ControlInput
+from qf_ros.qos import CONTROL_QOS, ODOMETRY_QOS
 
 ODOM_TOPIC = "/bench/odom"
 CONTROL_TOPIC = "/bench/control"

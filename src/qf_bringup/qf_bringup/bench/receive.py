@@ -7,7 +7,7 @@ statuses at 10 Hz, 7 uplinks at 20 Hz and 2 heartbeats at 10 Hz, about 230 a
 second on 16 topics), and receives them here on raw subscriptions, as the recorder
 does (:mod:`qf_bag.recorder_node`), with each executor in turn:
 
-* **lean**: :class:`qf_common.executor.LeanExecutor`, what the recorder runs;
+* **lean**: :class:`qf_ros.executor.LeanExecutor`, what the recorder runs;
 * **events**: rclpy's experimental ``EventsExecutor`` (C++ event queue, no wait set).
 
 The recorder stays on the lean executor although events is cheaper here (about
@@ -43,7 +43,7 @@ MATCH_TIMEOUT = 20.0  # [s] for discovery of the publisher
 
 
 def _qos() -> Any:
-    from qf_common.qos import STATUS_QOS
+    from qf_ros.qos import STATUS_QOS
     return STATUS_QOS
 
 
@@ -52,8 +52,8 @@ def publish(topics: int, rate: float) -> None:
     import rclpy
     from rclpy.serialization import serialize_message
 
-    from qf_common.lean_node import LeanNode
     from qf_interfaces.msg import AgentStatus
+    from qf_ros.lean_node import LeanNode
 
     rclpy.init(domain_id=DOMAIN_ID)
     node = LeanNode("bench_receive_publisher")
@@ -71,7 +71,7 @@ def _executor(kind: str, context: Any) -> Any:
     if kind == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)
-    from qf_common.executor import LeanExecutor
+    from qf_ros.executor import LeanExecutor
     return LeanExecutor(context=context)
 
 
@@ -80,8 +80,8 @@ def window(kind: str, topics: int, seconds: float) -> float:
     import rclpy
     from rclpy.context import Context
 
-    from qf_common.lean_node import LeanNode
     from qf_interfaces.msg import AgentStatus
+    from qf_ros.lean_node import LeanNode
 
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN_ID)

@@ -3,9 +3,9 @@
 ``python -m qf_bringup.bench.signing [--number N] [--repeat R]`` prints the time per
 message [µs] of:
 
-* the **encoding** every scheme signs (:func:`qf_common.signing.message_encoding` and
-  :func:`~qf_common.signing.canonical_bytes`; the same bytes by way of
-  :func:`~qf_common.signing.message_tree`, the reference, for comparison), for the
+* the **encoding** every scheme signs (:func:`qf_core.signing.message_encoding` and
+  :func:`~qf_core.signing.canonical_bytes`; the same bytes by way of
+  :func:`~qf_core.signing.message_tree`, the reference, for comparison), for the
   three signed messages: a
   station's ``VirtualLeaderCommand`` (20 Hz per quadcopter), its
   ``GroundStationStatus`` heartbeat, and an agent's ``CommandRelay``;
@@ -36,7 +36,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 
 from qf_agent import conversions as agent_cv
-from qf_common.signing import (
+from qf_core.signing import (
     RELAYER_SIGNATURE_FIELD,
     Gate,
     Keyring,

@@ -1,12 +1,12 @@
 """Start a node module as ``__main__`` with Ctrl-C handled from the first instruction.
 
-    python -m qf_common.bootstrap qf_agent.agent_node --ros-args ...
+    python -m qf_ros.bootstrap qf_agent.agent_node --ros-args ...
 
 This is what ``run_mission.py`` starts for a node alone in a process. It runs
 the same module ``ros2 run`` runs, but a SIGINT or SIGTERM that arrives while
 the module still imports ends the process quietly (exit 128 + signal) instead
 of with a KeyboardInterrupt traceback; once rclpy is up, the node's own
-``main`` (:func:`qf_common.lifecycle.run_node`) takes the signals over.
+``main`` (:func:`qf_ros.lifecycle.run_node`) takes the signals over.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def ignore_stop_signals() -> None:
 def main() -> None:
     exit_quietly_on_stop_signals()
     if len(sys.argv) < 2:
-        raise SystemExit("usage: python -m qf_common.bootstrap MODULE [ARGS...]")
+        raise SystemExit("usage: python -m qf_ros.bootstrap MODULE [ARGS...]")
     module = sys.argv[1]
     sys.argv = [module, *sys.argv[2:]]
     runpy.run_module(module, run_name="__main__", alter_sys=True)

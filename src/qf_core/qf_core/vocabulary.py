@@ -212,3 +212,14 @@ def relayer_of(source: str) -> int | None:
         if suffix.isdigit():
             return int(suffix)
     return None
+
+
+class RunClock(StrEnum):
+    """``run_mission.py --clock``."""
+
+    AUTO = "auto"
+    """Measure the machine at start: wall where it holds the rates, else lockstep."""
+    WALL = "wall"
+    """Real time (what a field deployment runs)."""
+    LOCKSTEP = "lockstep"
+    """Sim time over ``/clock``, stepped by ``run_mission.py``."""

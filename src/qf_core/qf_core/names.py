@@ -92,7 +92,7 @@ def agent_land_service(formation: int, agent: int) -> str:
 
 def station_action(formation: int, action: str) -> str:
     """``/formation{F}/ground_station/{action}``: an action of the station of formation F
-    (``action`` a :class:`~qf_common.vocabulary.StationAction`; types in
+    (``action`` a :class:`~qf_core.vocabulary.StationAction`; types in
     ``qf_interfaces/action``)."""
     return f"/{station_name(formation)}/{action}"
 
@@ -101,3 +101,8 @@ LAND_ALL_SERVICE = "/qf/land_all"
 """``std_srvs/srv/Trigger``, served by the run's monitor: it publishes the land order."""
 LAND_ORDER_TOPIC = "/qf/land_order"
 """``std_msgs/msg/Empty``, latched: every station that hears it lands what it commands."""
+
+SCRIPT_CLOCK_ENV = "QF_CLOCK"
+"""Set by ``run_mission.py --script`` for the script it starts: the run's clock,
+``wall`` or ``lockstep`` (a :class:`~qf_core.vocabulary.RunClock`), which
+``qf_client.Fleet`` sleeps on."""

@@ -7,13 +7,13 @@ wait, and then look up in a list (``wt in waitables``, executors.py), which is
 quadratic in their number. An agent has 26 of them, a plant 12: with 7
 quadcopters in one process most of a lockstep step went into those loops, and
 with 49 a single wait took longer than the step. qf's own topics all take
-their QoS from :mod:`qf_common.qos`, so among qf nodes the warnings these
+their QoS from :mod:`qf_ros.qos`, so among qf nodes the warnings these
 handlers log cannot fire; a foreign subscriber with an incompatible profile
 (``ros2 topic echo --qos-reliability ...``) is still warned on its own side.
 Handlers passed explicitly (``event_callbacks=...``) are kept.
 
 In a composed process the node also takes part in the process's local hand-off
-(:class:`qf_common.handoff.ProcessHandoff`, given as ``handoff``): its
+(:class:`qf_ros.handoff.ProcessHandoff`, given as ``handoff``): its
 publishers hand messages to the process's subscriptions, and its subscriptions
 are registered there.
 """
@@ -28,6 +28,7 @@ from rclpy.publisher import Publisher
 from rclpy.subscription import Subscription
 
 from .handoff import ProcessHandoff
+from .rclpy_internals import takes_message_only
 
 
 class LeanNode(Node):
@@ -39,7 +40,7 @@ class LeanNode(Node):
 
     entities_version = 0
     """Changes whenever a timer, subscription, service, client, guard condition or
-    waitable is created or destroyed: :class:`qf_common.executor.LeanExecutor` keeps
+    waitable is created or destroyed: :class:`qf_ros.executor.LeanExecutor` keeps
     what it waits on until then."""
 
     def __init__(self, *args: Any, handoff: ProcessHandoff | None = None,
@@ -105,7 +106,7 @@ class LeanNode(Node):
         subscription = super().create_subscription(*args, **kwargs)
         handoff = getattr(self, "_handoff", None)
         if (handoff is not None
-                and subscription._callback_type is Subscription.CallbackType.MessageOnly):
+                and takes_message_only(subscription)):
             handoff.add_subscription(self, subscription, subscription.callback,
                                      subscription.msg_type, subscription.raw)
         return subscription

@@ -24,7 +24,7 @@ destroyed before the callbacks run, while the context is held: a wait set
 kept across calls outlived the context at exit and crashed the interpreter.
 What it waits on (the entities' handles, in that order) is kept between waits
 and made again only when a node's entities change (``entities_version``,
-:class:`qf_common.lean_node.LeanNode`); services are waited on every
+:class:`qf_ros.lean_node.LeanNode`); services are waited on every
 :data:`SERVICE_PERIOD` only. With 8 nodes of 6 subscriptions each, one wake-up
 cost about 380 µs of CPU before, 160 µs of it in ``rcl_wait`` over the 56
 parameter services.
@@ -46,13 +46,12 @@ from rclpy.action import ActionServer
 from rclpy.clock_type import ClockType
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, ShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
 from .handoff import ProcessHandoff
+from .rclpy_internals import RCLError, WaitSet, takes_message_only
 
 __all__ = ["SERVICE_PERIOD", "TIMER_SLACK", "LeanExecutor", "take_and_run"]
 
-RCLError = _rclpy.RCLError
 
 SERVICE_PERIOD: Final = 0.05
 """[s; wall] between two waits that include the nodes' services."""
@@ -67,7 +66,7 @@ class LeanExecutor(SingleThreadedExecutor):
 
     ``spin``, ``spin_once``, ``add_node`` and ``shutdown`` behave as in rclpy.
 
-    :param handoff: the process's local hand-off (:mod:`qf_common.handoff`): what a
+    :param handoff: the process's local hand-off (:mod:`qf_ros.handoff`): what a
         callback published to the process's own subscriptions runs right after it.
     """
 
@@ -128,7 +127,7 @@ class LeanExecutor(SingleThreadedExecutor):
             services = plan.services if with_services else ()
             waitables = plan.waitables if with_services else ()
             extra = plan.waitable_entities if with_services else (0, 0, 0, 0, 0)
-            wait_set = _rclpy.WaitSet(len(plan.subscriptions) + extra[0], 2 + extra[1],
+            wait_set = WaitSet(len(plan.subscriptions) + extra[0], 2 + extra[1],
                                       len(plan.timers) + extra[2], extra[3],
                                       len(services) + extra[4], 0, context)
             try:
@@ -261,7 +260,7 @@ class _Plan:
 
     :ivar index: entity pointer -> (position in that order, how to run it, the entity).
     :ivar wall_timers: the timers not on sim time, aligned and run early (:data:`TIMER_SLACK`).
-    :param quiet: subscriptions not to wait on (:attr:`qf_common.handoff.ProcessHandoff.quiet`).
+    :param quiet: subscriptions not to wait on (:attr:`qf_ros.handoff.ProcessHandoff.quiet`).
     :param aligned: the executor's wall timers already in phase (:class:`_WallTimers`).
     """
 
@@ -368,7 +367,7 @@ def take_and_run(sub: Any) -> bool:
         return False
     if taken is None:
         return False
-    if sub._callback_type is sub.CallbackType.MessageOnly:
+    if takes_message_only(sub):
         _plain(sub.callback(taken[0]), sub.callback)
     else:
         _plain(sub.callback(*taken), sub.callback)

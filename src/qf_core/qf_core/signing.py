@@ -31,7 +31,7 @@ Replay window
     :class:`ReplayWindow`, one per channel (an agent's uplink, each relayer, a
     station's peer): a message is refused when its stamp, mapped to the
     receiver's clock by the offset estimated for its station
-    (:class:`~qf_common.clock_offset.ClockOffsets`: hosts' clocks differ), is more
+    (:class:`~qf_core.clock_offset.ClockOffsets`: hosts' clocks differ), is more
     than ``window`` seconds from the receiver's clock; per station, within the station's current
     session, when its ``seq`` is not above the newest accepted; and when it is of a
     session the station has left. A new session (a restarted station draws a new

@@ -36,7 +36,7 @@ its queue.
 The graph is unchanged: every node keeps its publishers and subscriptions, so
 ``ros2 topic info`` counts them and ``ros2 topic echo`` sees every message of
 a topic as soon as it has matched. Messages published as serialized bytes
-(the hot topics, :mod:`qf_common.cdr`) are handed over as bytes to raw
+(the hot topics, :mod:`qf_ros.cdr`) are handed over as bytes to raw
 subscriptions; a subscription that wants the other form gets it converted
 (rclpy's serializer: slow, and only for mixed uses such as a foreign tool's
 node composed in).

@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+package_name = 'qf_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='qf developers',
+    maintainer_email='dev@qf.invalid',
+    description=('The ROS runtime of qf: settings tables, QoS, the lean executor and node, the'
+                 ' local hand-off, CDR codecs, bootstrap and run_node.'),
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [],
+    },
+)
