@@ -8,7 +8,7 @@ Prints a table, writes ``--out`` (default ``bench.json``) and, unless
 ``--no-docs``, refreshes ``docs/performance.md`` (keeping what follows its
 ``report.KEPT_MARKER`` line) and
 ``docs/figures/bench_scaling.png``.
-The runs and the statistics are the package ``qf_bringup.bench``; this script
+The runs and the statistics are the package ``qf_bench``; this script
 parses the arguments and prints. ``--quick`` is one layout, the paper's seven
 quadcopters and a few seconds of flight, for checking the suite itself. Exit
 codes: 0 written, 2 bad arguments, 130 interrupted.
@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from qf_bringup.bench import report, suite
+from qf_bench import report, suite
 
 ROOT = Path(__file__).resolve().parents[1]
 

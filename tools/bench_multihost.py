@@ -7,7 +7,7 @@
 Flies the mission twice with ``run_multihost.py`` on the wall clock
 (``--layout per-formation``: few processes, so start-up stays short), one run
 after the other: every node on one host (``--hosts single``), then on several
-hosts. It prints the figures of :mod:`qf_bringup.bench.multihost` with the
+hosts. It prints the figures of :mod:`qf_bench.multihost` with the
 ratio several / one and writes them as JSON to ``--out``. Needs root (exit 2
 without). The machine's load changes the absolute figures; the ratios are of
 runs made minutes apart under the same load.
@@ -20,8 +20,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from qf_bench.multihost import as_json, measure, table
 from qf_bringup import netns
-from qf_bringup.bench.multihost import as_json, measure, table
 
 ROOT = Path(__file__).resolve().parents[1]
 

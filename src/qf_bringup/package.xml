@@ -21,6 +21,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>qf_core</exec_depend>
   <exec_depend>qf_ros</exec_depend>
+  <exec_depend>qf_bench</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,6 +1,6 @@
 """Chaos: a seeded random schedule of faults over a lockstep run, and the invariants.
 
-The schedule (:func:`qf_bringup.chaos.chaos_schedule`) cuts uplinks and relay links,
+The schedule (:func:`qf_bench.chaos.chaos_schedule`) cuts uplinks and relay links,
 kills agents, ground stations and the recorder and restarts them, and this test's
 own node publishes forged commands on random uplinks at the drawn times. The run is
 lockstep in the per-node layout (a killed agent takes only itself). After it:
@@ -32,7 +32,7 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 
-from qf_bringup.chaos import chaos_mission, chaos_schedule
+from qf_bench.chaos import chaos_mission, chaos_schedule
 from qf_interfaces.msg import VirtualLeaderCommand
 from qf_mission import load_mission
 from qf_ros.qos import COMMAND_QOS

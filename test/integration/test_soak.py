@@ -39,8 +39,8 @@ import pytest
 
 from qf_analysis.loading import Stream, load_run
 from qf_bag.columns import read_columns
-from qf_bringup.bench.procs import RunProcesses, Snapshot
-from qf_bringup.bench.soak import soak_resources
+from qf_bench.procs import RunProcesses, Snapshot
+from qf_bench.soak import soak_resources
 from qf_core.vocabulary import Phase
 from qf_mission import Mission, load_mission
 

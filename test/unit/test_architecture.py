@@ -53,13 +53,15 @@ LAYERS = {
     "qf_common": 2,
     "qf_agent": 3, "qf_plant_sim": 3, "qf_ground_station": 3, "qf_bag": 3,
     "qf_analysis": 4, "qf_client": 4,
-    "qf_bringup": 5,
+    "qf_bench": 5,
+    "qf_bringup": 6,
 }
 """Each qf package's layer: a package imports only packages of lower layers.
 
 0 the pure core (vocabulary, names, checks, signing, stamps); 1 the models (the
 quadcopter, the mission) and the ROS runtime; 2 the node side of lockstep; 3 the
-nodes; 4 what reads their bags or drives their graph; 5 the bring-up of a run."""
+nodes; 4 what reads their bags or drives their graph; 5 the benchmarks; 6 the
+bring-up of a run (whose ``--clock auto`` times the maths of the bench)."""
 MESSAGES = {"qf_interfaces", "tf2_msgs"}  # message packages, below every layer
 RCLPY_INTERNALS = "qf_ros"
 """The one package that may use rclpy's private names (:mod:`qf_ros.rclpy_internals`)."""

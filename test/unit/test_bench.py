@@ -1,4 +1,4 @@
-"""The benchmark's pure parts on synthetic stamps and results (qf_bringup.bench).
+"""The benchmark's pure parts on synthetic stamps and results (qf_bench).
 
 * Stamp statistics: rates, missed periods (gaps over 1.5 periods), jitter,
   latency pairing with the latest odometry at or before a control's stamp,
@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from qf_bringup.bench import report, stats, suite
-from qf_bringup.bench.procs import Snapshot, usage
+from qf_bench import report, stats, suite
+from qf_bench.procs import Snapshot, usage
 
 MS = 1_000_000  # ns
 T0 = 1_700_000_000 * 1_000_000_000  # an epoch stamp [ns]

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from qf_bringup.chaos import KINDS, ChaosSettings, chaos_mission, chaos_schedule
+from qf_bench.chaos import KINDS, ChaosSettings, chaos_mission, chaos_schedule
 from qf_mission import load_mission, parse_mission
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -37,8 +37,8 @@ from qf_analysis.summary import summarize
 from qf_bag.columns import SkippedMessages
 from qf_bag.reader import read_messages, well_formed
 from qf_bag.writer import BagWriter
+from qf_bench.bags import read_bag
 from qf_bringup import session
-from qf_bringup.bench.bags import read_bag
 
 ODOM, CONTROL = "/formation1/quad1/odom", "/formation1/quad1/control"
 UPLINK, STATUS = "/formation1/quad2/uplink", "/formation2/quad5/status"

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from qf_bringup.bench.procs import RunProcesses, Snapshot
-from qf_bringup.bench.soak import soak_resources
+from qf_bench.procs import RunProcesses, Snapshot
+from qf_bench.soak import soak_resources
 
 MIB = 2**20
 

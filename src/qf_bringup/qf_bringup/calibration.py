@@ -5,7 +5,7 @@ core the measurement got, about a second in all, before any node starts
 (:mod:`qf_bringup.clock_choice` decides from them):
 
 * **maths** (c_maths): the pure work of one quadcopter-period, the plant's step and
-  ``AgentCore.step`` in a closed loop (:func:`qf_bringup.bench.maths.fly`) over
+  ``AgentCore.step`` in a closed loop (:func:`qf_bench.maths.fly`) over
   :data:`MATHS_STEPS` periods, for each kind of quadcopter of the mission (scheme,
   feed-forward), averaged over the fleet;
 * **message** (c_msg): one raw ``Odometry`` published, waited for, taken and handed
@@ -41,12 +41,12 @@ from rclpy.context import Context
 from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 
+from qf_bench.maths import fly
 from qf_mission import Mission
 from qf_ros.executor import LeanExecutor
 from qf_ros.lean_node import LeanNode
 from qf_ros.qos import ODOMETRY_QOS
 
-from .bench.maths import fly
 from .clock_choice import MachineFigures
 
 __all__ = ["MATHS_STEPS", "MESSAGES", "MESSAGE_PER_MATHS", "REPEAT", "Timed", "measure",

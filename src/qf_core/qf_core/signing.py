@@ -39,7 +39,7 @@ Replay window
     that station, so a ``seq`` counted before the restart cannot lock it out.
 
 The signature algorithm was chosen by its measured cost
-(``python -m qf_bringup.bench.signing``, docs/performance.md). This module does not
+(``python -m qf_bench.signing``, docs/performance.md). This module does not
 import rclpy. Times are seconds on the receiver's clock.
 """
 

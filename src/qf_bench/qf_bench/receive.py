@@ -1,6 +1,6 @@
 """Micro-benchmark of the recorder's side: CPU per message received from another process.
 
-``python -m qf_bringup.bench.receive [--topics N] [--rate R] [--seconds S] [--repeat K]``
+``python -m qf_bench.receive [--topics N] [--rate R] [--seconds S] [--repeat K]``
 starts a publisher process that sends ``AgentStatus`` CDR bytes on ``N`` topics, ``R``
 messages a second in all (the recorder's slow topics of the paper scenario: 7
 statuses at 10 Hz, 7 uplinks at 20 Hz and 2 heartbeats at 10 Hz, about 230 a
@@ -37,7 +37,7 @@ from .procs import machine_line
 
 DOMAIN_ID = 107
 """Private ROS domain of the benchmark (run_mission.py picks 1-100)."""
-MODULE = "qf_bringup.bench.receive"
+MODULE = "qf_bench.receive"
 TOPIC = "/bench_receive/t{}"
 MATCH_TIMEOUT = 20.0  # [s] for discovery of the publisher
 

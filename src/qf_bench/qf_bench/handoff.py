@@ -1,6 +1,6 @@
 """Micro-benchmark of carrying one odometry message between two nodes of a process.
 
-``python -m qf_bringup.bench.handoff [--messages N] [--repeat R]`` prints the CPU
+``python -m qf_bench.handoff [--messages N] [--repeat R]`` prints the CPU
 time per message [µs] of each way a composed process can carry the plant's
 odometry (CDR bytes, :mod:`qf_ros.cdr`) to its agent's raw subscription:
 

@@ -1,9 +1,11 @@
 """The qf benchmark suite behind ``make bench`` / ``tools/bench.py``.
 
-It lives in ``qf_bringup`` because it starts runs (``tools/run_mission.py`` per
-layout and fleet size) and an rclpy ping-pong between two processes, and reads
-``/proc`` of the processes it started; ``qf_analysis`` is a pure core without
-rclpy. The numerics are pure modules with their own unit tests:
+A package of its own, apart from the bring-up: it starts runs as a user does
+(``tools/run_mission.py`` per layout and fleet size, in subprocesses), an rclpy
+ping-pong between two processes, and reads ``/proc`` of the processes it
+started; :mod:`.chaos` draws the seeded fault schedules of the chaos run. The
+bring-up uses only :func:`.maths.fly` (``--clock auto`` measures the machine).
+The numerics are pure modules with their own unit tests:
 
 * :mod:`.stats`: statistics of stamps (rates, missed periods, jitter, latency
   pairing, sequence losses);

@@ -1,6 +1,6 @@
 """Micro-benchmark of the maths of one quadcopter-step: the plant step and the control law.
 
-``python -m qf_bringup.bench.maths [--steps N] [--repeat R]`` flies one quadcopter in a
+``python -m qf_bench.maths [--steps N] [--repeat R]`` flies one quadcopter in a
 closed loop of the pure cores, without ROS, as the nodes call them once per period
 T = 10 ms, and prints the time per quadcopter-step [µs] of
 
@@ -141,7 +141,7 @@ def table(timings: list[Timing]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m qf_bringup.bench.maths",
+        prog="python -m qf_bench.maths",
         description="µs per quadcopter-step of the plant maths and the control maths")
     parser.add_argument("--steps", type=int, default=2000,
                         help="control periods per run (default 2000: 20 s)")

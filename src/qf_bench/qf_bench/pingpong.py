@@ -1,7 +1,7 @@
 """The bare rclpy baseline of qf's control path: a ping-pong between two processes.
 
-    python -m qf_bringup.bench.pingpong --role echo
-    python -m qf_bringup.bench.pingpong --role source --duration S --out FILE.json
+    python -m qf_bench.pingpong --role echo
+    python -m qf_bench.pingpong --role source --duration S --out FILE.json
 
 ``source`` publishes ``nav_msgs/Odometry`` on ``/bench/odom`` at ``--rate`` from a
 timer, stamped with the node clock, with qf's odometry QoS; ``echo`` answers

@@ -1,6 +1,6 @@
 """Micro-benchmark of the hot messages' codecs: rclpy's serialization against ``struct``.
 
-``python -m qf_bringup.bench.codecs [--number N] [--repeat R]`` prints the time per
+``python -m qf_bench.codecs [--number N] [--repeat R]`` prints the time per
 call [µs] of the old and the new way, for the two messages of every control period
 (``nav_msgs/Odometry`` plant -> agent and ``qf_interfaces/ControlInput`` agent ->
 plant, 100 Hz per quadcopter each):
@@ -160,7 +160,7 @@ def micro_main(argv: list[str] | None, module: str, description: str, number: in
 
 
 def main(argv: list[str] | None = None) -> int:
-    return micro_main(argv, "qf_bringup.bench.codecs",
+    return micro_main(argv, "qf_bench.codecs",
                       "µs per call of rclpy's (de)serialization and the struct codecs", 20000,
                       lambda number, repeat: table(measure(number, repeat)))
 

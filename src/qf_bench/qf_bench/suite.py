@@ -233,7 +233,7 @@ def pingpong(duration: float) -> dict[str, Any]:
     """The ping-pong baseline: round-trip percentiles and the source timer's periods."""
     domain = free_domain()
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
-    module = [sys.executable, "-m", "qf_bringup.bench.pingpong"]
+    module = [sys.executable, "-m", "qf_bench.pingpong"]
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "pingpong.json"
         echo = subprocess.Popen([*module, "--role", "echo"], env=env,

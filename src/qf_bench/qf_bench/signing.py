@@ -1,6 +1,6 @@
 """Micro-benchmark of message signing: what each signed message costs its sender and receiver.
 
-``python -m qf_bringup.bench.signing [--number N] [--repeat R]`` prints the time per
+``python -m qf_bench.signing [--number N] [--repeat R]`` prints the time per
 message [µs] of:
 
 * the **encoding** every scheme signs (:func:`qf_core.signing.message_encoding` and
@@ -185,7 +185,7 @@ def table(rows: list[Row]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return micro_main(argv, "qf_bringup.bench.signing",
+    return micro_main(argv, "qf_bench.signing",
                       "µs per message of the signed messages' encoding, sign and verify", 2000,
                       lambda number, repeat: table(measure(number, repeat)))
 

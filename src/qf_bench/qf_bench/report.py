@@ -1,6 +1,6 @@
 """The benchmark result (``bench.json``'s dict) as a text table and as ``docs/performance.md``.
 
-Pure: takes the result dict of :func:`qf_bringup.bench.suite.run_suite` and
+Pure: takes the result dict of :func:`qf_bench.suite.run_suite` and
 renders it; the figure is drawn with matplotlib's Agg backend.
 """
 

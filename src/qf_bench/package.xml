@@ -1,0 +1,30 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>qf_bench</name>
+  <version>0.1.0</version>
+  <description>The benchmarks of qf (maths, codecs, hand-off, signing, runs) and the chaos schedule.</description>
+  <maintainer email="dev@qf.invalid">qf developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>qf_interfaces</exec_depend>
+  <exec_depend>qf_core</exec_depend>
+  <exec_depend>qf_ros</exec_depend>
+  <exec_depend>qf_model</exec_depend>
+  <exec_depend>qf_mission</exec_depend>
+  <exec_depend>qf_agent</exec_depend>
+  <exec_depend>qf_plant_sim</exec_depend>
+  <exec_depend>qf_bag</exec_depend>
+  <exec_depend>qf_analysis</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
