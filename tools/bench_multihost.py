@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from qf_bench.multihost import as_json, measure, table
-from qf_bringup import netns
+from qf_bringup.multihost import netns
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from qf_bag.conversions import message_class, subscription_qos
-from qf_bringup.yaml_echo import message_to_yaml, select_field
+from qf_ros.yaml_echo import message_to_yaml, select_field
 
 
 def positive(text: str) -> float:

@@ -8,7 +8,7 @@
 
 Every ground station is a host of its own (``gs1``, ``gs2``), the quadcopters are
 one host per formation (``f1``, ...) or one per quadcopter (``q1``, ...), and the
-recorder and this script are the ``ground`` host (:mod:`qf_bringup.multihost`).
+recorder and this script are the ``ground`` host (:mod:`qf_bringup.multihost.plan`).
 The same nodes as ``run_mission.py`` run, recorded to a bag with the same
 summary. ``--link-down gs1@20+8`` pulls host gs1's link at mission time 20 s and
 plugs it back at 28 s; ``--clock-offset gs2=-2`` runs gs2's clocks 2 s behind
@@ -26,8 +26,15 @@ from qf_ros.bootstrap import exit_quietly_on_stop_signals
 
 exit_quietly_on_stop_signals()
 
-from qf_bringup import netns  # noqa: E402
-from qf_bringup.multihost import DISCOVERY, GROUND, HOSTS, MultihostRun, clock_offset, link_fault  # noqa: E402,E501
+from qf_bringup.multihost import netns  # noqa: E402
+from qf_bringup.multihost.plan import (  # noqa: E402,E501
+    DISCOVERY,
+    GROUND,
+    HOSTS,
+    MultihostRun,
+    clock_offset,
+    link_fault,
+)
 from qf_bringup.session import Prepared, fly, prepare, run_parser  # noqa: E402
 from qf_core.vocabulary import RunClock  # noqa: E402
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from qf_bag.columns import read_columns
-from qf_bringup import netns
+from qf_bringup.multihost import netns
 
 from . import flight_data as fd
 from .conftest import FlownMission, fly, long_test

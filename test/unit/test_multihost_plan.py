@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from synthetic_runs import tool
 
-from qf_bringup import netns
-from qf_bringup.multihost import MultihostRun, clock_offset, host_of, link_fault
+from qf_bringup.multihost import netns
+from qf_bringup.multihost.plan import MultihostRun, clock_offset, host_of, link_fault
 from qf_bringup.processes import mission_nodes
 from qf_mission import load_mission
 

@@ -28,7 +28,7 @@ from qf_core.signing import RunKeys, agent_holder
 from qf_mission import Mission
 from qf_mission.geofence import NO_FENCE_PARAMETERS
 
-from .netns import enter
+from .multihost.netns import enter
 
 _PR_SET_PDEATHSIG = 1
 

@@ -4,7 +4,7 @@
 run's processes, waits until the graph is up, flies (wall clock or lockstep),
 applies the scripted faults, stops every node (the recorder last) and writes
 ``summary.json`` next to the bag. The entry scripts only build the :class:`Run`
-(one host, or several network hosts: :mod:`qf_bringup.multihost`).
+(one host, or several network hosts: :mod:`qf_bringup.multihost.plan`).
 
 :func:`prepare` also settles the clock: ``--clock auto`` (the default) measures the
 machine first (:mod:`qf_bringup.calibration`) and flies ``wall`` where it holds the
@@ -289,7 +289,7 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
     """Fly ``run`` to its end or a stop signal; write ``summary.json``; return the exit code.
 
     :param before_init: called just before rclpy is initialised (e.g. to move this
-        process onto the run's ground host, :func:`qf_bringup.netns.enter`).
+        process onto the run's ground host, :func:`qf_bringup.multihost.netns.enter`).
     :param on_summary: may add entries to the summary before it is written.
     :param clock_choice: how the clock was chosen (:attr:`Prepared.clock`), for the summary.
     :return: 0 when every quadcopter ended within ``--tolerance`` of its slot or landed

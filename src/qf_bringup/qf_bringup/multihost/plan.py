@@ -34,10 +34,10 @@ from typing import Final
 from qf_core.clock_offset import CLOCK_OFFSET_ENV, MAX_OFFSET
 from qf_mission import Mission
 
-from . import processes as proc
-from .monitor import MissionMonitor
+from .. import processes as proc
+from ..monitor import MissionMonitor
+from ..run import Run
 from .netns import Network
-from .run import Run
 
 HOSTS: Final = ("per-formation", "per-quadcopter", "single")
 """``run_multihost.py --hosts``: how the nodes are spread over network hosts."""
