@@ -1,4 +1,11 @@
+import runpy
+from pathlib import Path
+
 from setuptools import find_packages, setup
+
+# the executables come from qf's one registry of node kinds (stdlib only, read by path)
+_REGISTRY = Path(__file__).resolve().parent.parent / 'qf_core' / 'qf_core' / 'node_kinds.py'
+console_scripts = runpy.run_path(str(_REGISTRY))['console_scripts']
 
 package_name = 'qf_agent'
 
@@ -18,6 +25,6 @@ setup(
                 'following) and command-source failover.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': ['agent = qf_agent.agent_node:main'],
+        'console_scripts': console_scripts(package_name),
     },
 )

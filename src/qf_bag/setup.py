@@ -1,4 +1,11 @@
+import runpy
+from pathlib import Path
+
 from setuptools import find_packages, setup
+
+# the executables come from qf's one registry of node kinds (stdlib only, read by path)
+_REGISTRY = Path(__file__).resolve().parent.parent / 'qf_core' / 'qf_core' / 'node_kinds.py'
+console_scripts = runpy.run_path(str(_REGISTRY))['console_scripts']
 
 package_name = 'qf_bag'
 
@@ -17,7 +24,6 @@ setup(
     description='Recording of qf runs to rosbag2 MCAP bags, playback and bag reading.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': ['recorder = qf_bag.recorder_node:main',
-                            'play = qf_bag.play_node:main'],
+        'console_scripts': console_scripts(package_name) + ['play = qf_bag.play_node:main'],
     },
 )

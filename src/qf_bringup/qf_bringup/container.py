@@ -25,7 +25,6 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import rclpy
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -35,40 +34,17 @@ from rclpy.parameter import Parameter
 
 from qf_common.lockstep import ProcessLockstep
 from qf_common.node_clock import HostClockNode
+from qf_core.node_kinds import ENTRY_POINTS, NodeKind
 from qf_ros.executor import LeanExecutor
 from qf_ros.handoff import ProcessHandoff
 from qf_ros.lifecycle import exit_quietly_on_stop_signals, leave_stop_signals_to_rclpy
 
-NODE_CLASSES: dict[str, str] = {
-    "agent": "qf_agent.agent_node:AgentNode",
-    "plant": "qf_plant_sim.plant_node:PlantNode",
-    "ground_station": "qf_ground_station.ground_station_node:GroundStationNode",
-    "recorder": "qf_bag.recorder_node:Recorder",
-}
-"""Node kind -> ``module:Class``; each class takes rclpy ``Node`` keyword arguments."""
+from .node_spec import NodeSpec, SpecError
 
 EXECUTORS = ("lean", "single", "events")
 """``lean``: :class:`qf_ros.executor.LeanExecutor`, rclpy's single-threaded order without
 its per-wake Python overhead; ``single``: rclpy's SingleThreadedExecutor; ``events``:
 rclpy.experimental.EventsExecutor."""
-
-
-class SpecError(ValueError):
-    """The container spec is malformed; the message names the field."""
-
-
-@dataclass(frozen=True)
-class NodeSpec:
-    """One node of a container.
-
-    :param kind: a key of :data:`NODE_CLASSES`.
-    :param namespace: the node's namespace, e.g. ``/formation1/quad2``; ``/`` for none.
-    :param parameters: ROS parameters (name -> bool, int, float, str or a list of one of them).
-    """
-
-    kind: str
-    namespace: str
-    parameters: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -106,24 +82,9 @@ def parse_spec(raw: object) -> ContainerSpec:
     entries = raw.get("nodes")
     if not isinstance(entries, list) or not entries:
         raise SpecError("spec.nodes: expected a non-empty list of nodes")
-    nodes = []
-    for index, entry in enumerate(entries):
-        path = f"spec.nodes[{index}]"
-        if not isinstance(entry, dict):
-            raise SpecError(f"{path}: expected a mapping, found {type(entry).__name__}")
-        kind = entry.get("kind")
-        if kind not in NODE_CLASSES:
-            raise SpecError(f"{path}.kind: expected one of {', '.join(NODE_CLASSES)}, "
-                            f"found {kind!r}")
-        namespace = entry.get("namespace", "/")
-        if not isinstance(namespace, str) or not namespace.startswith("/"):
-            raise SpecError(f"{path}.namespace: expected an absolute namespace, "
-                            f"found {namespace!r}")
-        parameters = entry.get("parameters", {})
-        if not isinstance(parameters, dict):
-            raise SpecError(f"{path}.parameters: expected a mapping, found {parameters!r}")
-        nodes.append(NodeSpec(kind, namespace, dict(parameters)))
-    return ContainerSpec(executor, tuple(nodes), _record_spec(raw.get("record")))
+    nodes = tuple(NodeSpec.from_json(entry, f"spec.nodes[{index}]")
+                  for index, entry in enumerate(entries))
+    return ContainerSpec(executor, nodes, _record_spec(raw.get("record")))
 
 
 def _record_spec(raw: object) -> RecordSpec | None:
@@ -145,9 +106,10 @@ NodeFactory = Callable[..., Node]
 """A node class: it names itself and takes rclpy ``Node`` keyword arguments."""
 
 
-def node_class(kind: str) -> NodeFactory:
-    module, name = NODE_CLASSES[kind].split(":")
-    cls: NodeFactory = getattr(importlib.import_module(module), name)
+def node_class(kind: NodeKind) -> NodeFactory:
+    """The class a container builds for ``kind`` (:data:`qf_core.node_kinds.ENTRY_POINTS`)."""
+    entry = ENTRY_POINTS[kind]
+    cls: NodeFactory = getattr(importlib.import_module(entry.module), entry.node_class)
     return cls
 
 

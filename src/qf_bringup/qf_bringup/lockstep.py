@@ -32,10 +32,12 @@ from typing import Final
 
 from qf_common.lockstep import STEP_PHASE, STEP_TOPIC, TICK_PHASE
 from qf_core.names import quad_namespace, quad_topic, station_status_topic
+from qf_core.node_kinds import QUADCOPTER_KINDS, NodeKind
 
-from .processes import NodeSpec
+from .node_spec import NodeSpec
 
-PHASE_KINDS: Final = {STEP_PHASE: ("plant",), TICK_PHASE: ("agent", "ground_station")}
+PHASE_KINDS: Final = {STEP_PHASE: (NodeKind.PLANT,),
+                      TICK_PHASE: (NodeKind.AGENT, NodeKind.GROUND_STATION)}
 PACE_WINDOW: Final = 50  # phases whose wall time sets the pace
 PACE_FACTOR: Final = 50.0  # a live participant is dead after this many typical phases
 FIRST_WAIT: Final = 60.0  # [s; wall] the longest wait for a live participant, and the first
@@ -51,7 +53,7 @@ class Barrier:
         (:attr:`wait`).
     """
 
-    participants: dict[str, str]
+    participants: dict[str, NodeKind]
     timeout: float
     announced: set[str] = field(default_factory=set)
     dead: set[str] = field(default_factory=set)
@@ -60,7 +62,7 @@ class Barrier:
     began: float = 0.0
     pace: deque[float] = field(default_factory=lambda: deque(maxlen=PACE_WINDOW))
     rejoining: set[str] = field(default_factory=set)  #: restarted, not announced since
-    joining: dict[str, str] = field(default_factory=dict)  #: started mid-run, not acked yet
+    joining: dict[str, NodeKind] = field(default_factory=dict)  #: started mid-run, not acked yet
 
     @property
     def wait(self) -> float:
@@ -109,7 +111,7 @@ class Barrier:
             return f"{node} acknowledges again: taken back into the lockstep barrier"
         return None
 
-    def expect(self, node: str, kind: str) -> None:
+    def expect(self, node: str, kind: NodeKind) -> None:
         """A node started during the run (``qf_fleet.py add-quad``) takes part from its
         first acknowledgement on, so its start-up never holds the clock."""
         self.joining[node] = kind
@@ -142,9 +144,10 @@ class Barrier:
         return True, gone + late
 
 
-def participants(nodes: Iterable[NodeSpec]) -> dict[str, str]:
+def participants(nodes: Iterable[NodeSpec]) -> dict[str, NodeKind]:
     """Node name -> kind of every node that takes part in the barrier (not the recorder)."""
-    return {n.name: n.kind for n in nodes if n.kind in ("plant", "agent", "ground_station")}
+    kinds = (*QUADCOPTER_KINDS, NodeKind.GROUND_STATION)
+    return {n.name: n.kind for n in nodes if n.kind in kinds}
 
 
 def expected_subscribers(nodes: list[NodeSpec],
@@ -166,36 +169,38 @@ def expected_subscribers(nodes: list[NodeSpec],
         (:func:`qf_bringup.processes.record_where_produced`): the recorder does not
         subscribe to them.
     """
-    quads = [n for n in nodes if n.kind == "agent"]
+    quads = [n for n in nodes if n.kind == NodeKind.AGENT]
     kinds = {(n.kind, n.formation, n.agent) for n in nodes}
-    recorder = int(any(n.kind == "recorder" for n in nodes))
+    recorder = int(any(n.kind == NodeKind.RECORDER for n in nodes))
     monitor = 1  # the run's monitor: agents' and stations' status
 
     def listed(node: NodeSpec, name: str) -> list[object]:
         value = node.parameters.get(name, [])
         return list(value) if isinstance(value, list | tuple) else []
 
-    def alive(kind: str, formation: int, agent: int = 0) -> int:
+    def alive(kind: NodeKind, formation: int, agent: int = 0) -> int:
         return int((kind, formation, agent) in kinds)
 
     groups = processes if processes is not None else [[n] for n in nodes]
     expected: dict[str, int] = {"/clock": len(groups),
-                                STEP_TOPIC: sum(any(n.kind == "plant" for n in g) for g in groups)}
-    for f, i in sorted({(n.formation, n.agent) for n in nodes if n.kind in ("plant", "agent")}):
-        for name, reader in (("odom", "agent"), ("control", "plant")):
+                                STEP_TOPIC: sum(any(n.kind == NodeKind.PLANT for n in g)
+                                                for g in groups)}
+    for f, i in sorted({(n.formation, n.agent) for n in nodes if n.kind in QUADCOPTER_KINDS}):
+        for name, reader in (("odom", NodeKind.AGENT), ("control", NodeKind.PLANT)):
             topic = quad_topic(f, i, name)
             expected[topic] = (alive(reader, f, i)
                                + (0 if topic in recorded_where_produced else recorder))
-        expected[quad_topic(f, i, "uplink")] = alive("agent", f, i) + recorder
+        expected[quad_topic(f, i, "uplink")] = alive(NodeKind.AGENT, f, i) + recorder
         watchers = sum(quad_namespace(f, i) in listed(b, "watch_namespaces") for b in quads)
-        expected[quad_topic(f, i, "status")] = (recorder + monitor + alive("ground_station", f)
+        expected[quad_topic(f, i, "status")] = (recorder + monitor
+                                                + alive(NodeKind.GROUND_STATION, f)
                                                 + watchers)
         listeners = sum(i in listed(b, "relay_neighbours") for b in quads if b.formation == f)
         relay = quad_topic(f, i, "relay")
         expected[relay] = (0 if relay in recorded_where_produced else recorder) + listeners
-    for st in (n for n in nodes if n.kind == "ground_station"):
+    for st in (n for n in nodes if n.kind == NodeKind.GROUND_STATION):
         peer = int(st.parameters.get("peer_formation", 0))  # type: ignore[call-overload]
         expected[station_status_topic(st.formation)] = (recorder + monitor
-                                                        + (alive("ground_station", peer)
+                                                        + (alive(NodeKind.GROUND_STATION, peer)
                                                            if peer else 0))
     return expected

@@ -24,11 +24,13 @@ from pathlib import Path
 
 from qf_bag.recorder_node import RecorderSettings
 from qf_core.names import formation_namespace, quad_namespace, quad_topic, station_name
+from qf_core.node_kinds import QUADCOPTER_KINDS, NodeKind
 from qf_core.signing import RunKeys, agent_holder
 from qf_mission import Mission
 from qf_mission.geofence import NO_FENCE_PARAMETERS
 
 from .multihost.netns import enter
+from .node_spec import NodeSpec
 
 _PR_SET_PDEATHSIG = 1
 
@@ -72,32 +74,6 @@ def resolve_layout(layout: str, clock: str) -> str:
 
 
 @dataclass
-class NodeSpec:
-    """One node: what class it is, its name and parameters."""
-
-    name: str  # full node name, e.g. /formation1/quad2/agent
-    module: str
-    namespace: str
-    node: str
-    parameters: dict[str, object]
-    kind: str  # recorder, ground_station, plant, agent
-    formation: int = 0
-    agent: int = 0
-
-    def command(self) -> list[str]:
-        """The node alone in a process: ``python -m MODULE --ros-args ...``."""
-        # the module runs as __main__ under qf_ros.bootstrap: a stop signal
-        # during its imports ends it quietly (ros2 run starts the same module)
-        args = [sys.executable, "-m", "qf_ros.bootstrap", self.module,
-                "--ros-args", "-r", f"__node:={self.node}"]
-        if self.namespace != "/":
-            args += ["-r", f"__ns:={self.namespace}"]
-        for key, value in self.parameters.items():
-            args += ["-p", f"{key}:={json.dumps(value)}"]
-        return args
-
-
-@dataclass
 class NodeProcess:
     """One process of a run, hosting one node or several (a container)."""
 
@@ -115,15 +91,15 @@ class NodeProcess:
         return self.label
 
     @property
-    def kind(self) -> str:
-        return self.nodes[0].kind if len(self.nodes) == 1 else "container"
+    def kind(self) -> NodeKind | None:
+        """The kind of its one node; None for a container of several."""
+        return self.nodes[0].kind if len(self.nodes) == 1 else None
 
     def command(self, spec_dir: Path) -> list[str]:
         if len(self.nodes) == 1:
             return self.nodes[0].command()
         spec: dict[str, object] = {"executor": self.executor, "nodes": [
-            {"kind": n.kind, "namespace": n.namespace, "parameters": n.parameters}
-            for n in self.nodes]}
+            n.as_json() for n in self.nodes]}
         if self.recorded:
             spec["record"] = {"bag": self.bag, "part": self.label.strip("/").replace("/", "_"),
                               "topics": list(self.recorded)}
@@ -236,9 +212,8 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
         private key, none of another's, and the public folder. Without keys they are
         given none and refuse to start.
     """
-    nodes = [NodeSpec("/recorder", "qf_bag.recorder_node", "/", "recorder",
-                      {"use_sim_time": use_sim_time or lockstep, "bag_path": str(bag_path)},
-                      "recorder")]
+    nodes = [NodeSpec(NodeKind.RECORDER, "/",
+                      {"use_sim_time": use_sim_time or lockstep, "bag_path": str(bag_path)})]
     common: dict[str, object] = {"use_sim_time": use_sim_time or lockstep}
     if lockstep:
         common["lockstep"] = True
@@ -247,10 +222,9 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
         peer = peers[plan.id]
         ns = formation_namespace(plan.id)
         nodes.append(NodeSpec(
-            f"{ns}/ground_station", "qf_ground_station.ground_station_node", ns, "ground_station",
+            NodeKind.GROUND_STATION, ns,
             {**common, "mission_file": str(mission_file.resolve()), "formation": plan.id,
-             "peer_formation": peer, **_key_files(keys, station_name(plan.id))},
-            "ground_station", plan.id))
+             "peer_formation": peer, **_key_files(keys, station_name(plan.id))}, plan.id))
         for agent in plan.agents:
             nodes += quad_nodes(mission, plan.id, agent.id, agent.offset,
                                 agent.initial_position, plan.relay_sources(agent.id),
@@ -287,12 +261,12 @@ def quad_nodes(mission: Mission, formation: int, agent: int, offset: Sequence[fl
     disturbance = {} if mission.disturbance is None else mission.disturbance.parameters()
     qns = quad_namespace(formation, agent)
     return [
-        NodeSpec(f"{qns}/plant", "qf_plant_sim.plant_node", qns, "plant",
+        NodeSpec(NodeKind.PLANT, qns,
                  {**common, "formation": formation, "agent": agent, "mass": plan.mass,
                   "initial_position": [float(v) for v in initial_position], **fence,
                   **disturbance},
-                 "plant", formation, agent),
-        NodeSpec(f"{qns}/agent", "qf_agent.agent_node", qns, "agent",
+                 formation, agent),
+        NodeSpec(NodeKind.AGENT, qns,
                  {**common, "formation": formation, "agent": agent, "scheme": plan.scheme,
                   "feedforward": plan.feedforward,
                   "mass": plan.mass, "formation_offset": [float(v) for v in offset],
@@ -302,7 +276,7 @@ def quad_nodes(mission: Mission, formation: int, agent: int, offset: Sequence[fl
                   "min_separation": mission.min_separation, **fence,
                   "peer_formation": standby_peers(mission.formation_ids)[formation],
                   **_key_files(keys, agent_holder(agent))},
-                 "agent", formation, agent)]
+                 formation, agent)]
 
 
 def group_processes(nodes: list[NodeSpec], layout: str, cores: int,
@@ -317,8 +291,8 @@ def group_processes(nodes: list[NodeSpec], layout: str, cores: int,
         raise ValueError(f"layout: expected one of {', '.join(LAYOUTS)}, found {layout!r}")
     if cores < 1:
         raise ValueError(f"cores: expected at least 1, found {cores}")
-    alone = [n for n in nodes if n.kind in ("recorder", "ground_station")]
-    quads = [n for n in nodes if n.kind in ("plant", "agent")]
+    alone = [n for n in nodes if n.kind not in QUADCOPTER_KINDS]
+    quads = [n for n in nodes if n.kind in QUADCOPTER_KINDS]
     processes = [NodeProcess(n.name, [n]) for n in alone]
     if layout == "per-node":
         return processes + [NodeProcess(n.name, [n]) for n in quads]
@@ -354,7 +328,8 @@ def record_where_produced(processes: list[NodeProcess]) -> tuple[str, ...]:
 
     :return: every topic now recorded where it is produced.
     """
-    recorder = next((n for p in processes for n in p.nodes if n.kind == "recorder"), None)
+    recorder = next((n for p in processes for n in p.nodes if n.kind == NodeKind.RECORDER),
+                    None)
     if recorder is None:
         return ()
     bag = str(recorder.parameters.get("bag_path", ""))
@@ -363,7 +338,7 @@ def record_where_produced(processes: list[NodeProcess]) -> tuple[str, ...]:
         if len(process.nodes) < 2 or process.executor != "lean":
             continue  # a node alone, or an executor that does not run the hand-off
         quads = sorted({(n.formation, n.agent) for n in process.nodes
-                        if n.kind in ("plant", "agent")})
+                        if n.kind in QUADCOPTER_KINDS})
         process.recorded = tuple(quad_topic(f, i, name) for f, i in quads
                                  for name in PRODUCED_TOPICS)
         process.bag = bag

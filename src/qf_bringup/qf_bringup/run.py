@@ -22,9 +22,10 @@ from qf_agent.settings import AgentSettings
 from qf_bag.errors import DISK_FULL_EXIT
 from qf_bag.recorder_node import RecorderSettings
 from qf_common.lockstep import RECORDER_NODE, STEP_NS
+from qf_core.node_kinds import QUADCOPTER_KINDS, NodeKind
 from qf_core.signing import agent_holder, write_key_pair, write_run_keys
 from qf_core.stamps import seconds
-from qf_core.vocabulary import AgentMode, RunClock
+from qf_core.vocabulary import AgentMode, KillTarget, RunClock
 from qf_mission import Mission, parse_live_fault, relay_neighbours
 from qf_ros.bootstrap import ignore_stop_signals
 
@@ -32,6 +33,7 @@ from . import processes as proc
 from .crashes import DEFAULT_RESPAWN_LIMIT, CrashBook
 from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
 from .monitor import MissionMonitor, Seen, fmt
+from .node_spec import NodeSpec
 
 REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
 REAPPLY_TRIES = 10
@@ -139,11 +141,11 @@ class Run:
         self.rejoining: set[str] = set()  # restarted nodes, for the lockstep clock
         self.graph_up_after: float | None = None  # [s; wall] from the start to the graph up
 
-    def node(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeSpec:
+    def node(self, kind: NodeKind, formation: int = 0, agent: int = 0) -> NodeSpec:
         return next(n for n in self.nodes
                     if n.kind == kind and n.formation == formation and n.agent == agent)
 
-    def process(self, kind: str, formation: int = 0, agent: int = 0) -> proc.NodeProcess:
+    def process(self, kind: NodeKind, formation: int = 0, agent: int = 0) -> proc.NodeProcess:
         """The process that hosts the node: a fault on it acts on every node it hosts."""
         node = self.node(kind, formation, agent)
         return next(p for p in self.processes if node in p.nodes)
@@ -156,7 +158,7 @@ class Run:
 
     def stop_all(self) -> list[str]:
         """Stop every node, the recorder last; return the nodes that did not end cleanly."""
-        nodes = [p for p in self.processes if p.kind != "recorder"]
+        nodes = [p for p in self.processes if p.kind != NodeKind.RECORDER]
         proc.stop(nodes, timeout=10.0)
         proc.stop([self.processes[0]], timeout=30.0)
         unclean = []
@@ -245,7 +247,7 @@ class Run:
             src, dst = fault.from_agent, fault.to_agent  # type: ignore[attr-defined]
             cut = self.cut_relays.setdefault(dst, set())
             (cut.add if edge == "begin" else cut.discard)(src)
-            receiver = self.node("agent", self.mission.formation_of(dst).id, dst)
+            receiver = self.node(NodeKind.AGENT, self.mission.formation_of(dst).id, dst)
             error = monitor.set_parameter(receiver.name, "cut_relays_from", sorted(cut) or [0])
             print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""),
                   flush=True)
@@ -264,7 +266,7 @@ class Run:
                 return
             self.restart(target, monitor)
             print(f"{say}: restarted {target.name}{self.hosted(target)}", flush=True)
-            if self.cut_uplinks and any(n.kind == "ground_station" for n in target.nodes):
+            if self.cut_uplinks and any(n.kind == NodeKind.GROUND_STATION for n in target.nodes):
                 # a restarted station must honour the cuts still in force
                 self.pending.append((now + 2.0, "reapply", fault))
                 self.pending.sort(key=lambda item: item[0])
@@ -306,13 +308,13 @@ class Run:
 
     def fault_process(self, fault: object) -> proc.NodeProcess:
         """The process a station or kill fault acts on."""
-        target = getattr(fault, "target", None) or "station"
-        if target == "recorder":
-            return self.process("recorder")
-        if target == "station":
-            return self.process("ground_station", fault.formation)  # type: ignore[attr-defined]
+        target = getattr(fault, "target", None) or KillTarget.STATION
+        if target == KillTarget.RECORDER:
+            return self.process(NodeKind.RECORDER)
+        if target == KillTarget.STATION:
+            return self.process(NodeKind.GROUND_STATION, fault.formation)  # type: ignore[attr-defined]
         agent = fault.agent  # type: ignore[attr-defined]
-        return self.process(target, self.mission.formation_of(agent).id, agent)
+        return self.process(NodeKind(target), self.mission.formation_of(agent).id, agent)
 
     @staticmethod
     def hosted(process: proc.NodeProcess) -> str:
@@ -342,9 +344,9 @@ class Run:
         :param agents: the monitor's latest status per quadcopter.
         """
         for node in process.nodes:
-            if node.kind == "recorder":
+            if node.kind == NodeKind.RECORDER:
                 node.parameters["append"] = True
-            elif node.kind == "plant":
+            elif node.kind == NodeKind.PLANT:
                 seen = agents.get(node.agent)
                 position = getattr(getattr(seen, "message", None), "position", None)
                 if position is not None and all(math.isfinite(v) for v in
@@ -363,7 +365,7 @@ class Run:
             if (p.popen is not None and not p.running
                     and not self.crashes.expected_dead(p.label)):
                 code = p.popen.returncode
-                why = RECORDER_STOPS.get(code) if p.kind == "recorder" else None
+                why = RECORDER_STOPS.get(code) if p.kind == NodeKind.RECORDER else None
                 lines.append(self.crashes.on_exit(p.label, code, wall, why).line
                              + self.hosted(p))
         for label in self.crashes.due_now(wall):
@@ -375,9 +377,9 @@ class Run:
     @property
     def disk_full(self) -> bool:
         """Whether the recorder stopped because the bag's disk is full."""
-        return self.crashes.stopped.get(self.process("recorder").label) == DISK_FULL
+        return self.crashes.stopped.get(self.process(NodeKind.RECORDER).label) == DISK_FULL
 
-    def quad_process_dead(self, kind: str, formation: int, agent: int) -> bool:
+    def quad_process_dead(self, kind: NodeKind, formation: int, agent: int) -> bool:
         """Whether the process hosting that quadcopter's node has died."""
         p = self.process(kind, formation, agent)
         return p.popen is not None and not p.running
@@ -391,7 +393,7 @@ class Run:
                    if edge == "restart"}
         return {a for f, a in self.quads
                 if any(self.process(k, f, a).label in dead - pending
-                       for k in ("agent", "plant"))}
+                       for k in QUADCOPTER_KINDS)}
 
     def push_uplink_cuts(self, monitor: MissionMonitor, say: str) -> bool:
         """Every running station stops sending on the cut links (either may cover a formation).
@@ -400,7 +402,7 @@ class Run:
         """
         ok = True
         for p in self.processes:
-            if p.kind == "ground_station" and p.running:
+            if p.kind == NodeKind.GROUND_STATION and p.running:
                 error = monitor.set_parameter(p.name, "cut_uplinks",
                                               sorted(self.cut_uplinks) or [0])
                 if error:
@@ -418,7 +420,7 @@ class Run:
                          + (f" dead:{','.join(dead)}" if dead else ""))
         for formation in self.mission.formation_ids:
             seen = monitor.stations.get(formation)
-            if self.quad_process_dead("ground_station", formation, 0):
+            if self.quad_process_dead(NodeKind.GROUND_STATION, formation, 0):
                 parts.append(f"GS{formation}:DEAD")
             elif seen is not None:
                 msg: Any = seen.message
@@ -429,7 +431,7 @@ class Run:
         now = lockstep.now if lockstep is not None else time.monotonic()
         for formation, agent in self.quads:
             seen = monitor.agents.get(agent)
-            if self.quad_process_dead("agent", formation, agent):
+            if self.quad_process_dead(NodeKind.AGENT, formation, agent):
                 parts.append(f"q{agent}:DEAD")
                 continue
             if seen is None:

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Final
 
 from qf_core.clock_offset import CLOCK_OFFSET_ENV, MAX_OFFSET
+from qf_core.node_kinds import NodeKind
 from qf_mission import Mission
 
 from .. import processes as proc
@@ -50,9 +51,9 @@ LINK_DOWN: Final = "link_down"
 
 def host_of(node: proc.NodeSpec, hosts: str) -> str:
     """The host a node runs on (see the module docstring)."""
-    if hosts == "single" or node.kind == "recorder":
+    if hosts == "single" or node.kind == NodeKind.RECORDER:
         return GROUND
-    if node.kind == "ground_station":
+    if node.kind == NodeKind.GROUND_STATION:
         return f"gs{node.formation}"
     return f"f{node.formation}" if hosts == "per-formation" else f"q{node.agent}"
 
