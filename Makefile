@@ -21,17 +21,18 @@ bench: setup
 
 # pytest exits 5 when it collected no test: that is a failure here too. The unit tests
 # run on two workers, a file per worker (each file keeps its own ROS domain); the graph
-# tests one at a time, since each run uses both cores.
+# tests one at a time, since each run uses both cores; their slowest are listed (CI's budget).
 UNIT_ARGS := -n 2 --dist loadfile
+GRAPH_ARGS := --durations=15 --durations-min=20
 test: setup lint
 	@source tools/qf_env.sh && python -m pytest test/unit -q $(UNIT_ARGS) \
-	  && python -m pytest test/integration -q
+	  && python -m pytest test/integration -q $(GRAPH_ARGS)
 
 test-unit: setup
 	@source tools/qf_env.sh && python -m pytest test/unit -q $(UNIT_ARGS)
 
 test-integration: setup
-	@source tools/qf_env.sh && python -m pytest test/integration -q
+	@source tools/qf_env.sh && python -m pytest test/integration -q $(GRAPH_ARGS)
 
 # The 49-quadcopter lockstep fleet alone, printing its real-time factor (QF_LONG=1: whole plan).
 test-fleet: setup
