@@ -6,6 +6,7 @@ from pathlib import Path
 
 from qf_bringup.run import Run
 from qf_mission import load_mission, parse_live_fault
+from qf_mission.fault_events import FaultEdge, FaultSchedule
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "test_crashes.yaml"
@@ -35,13 +36,13 @@ def test_a_quadcopter_is_lost_when_its_node_is_killed_with_no_restart_to_come(
         tmp_path: Path) -> None:
     r = run(tmp_path, "per-node")
     # the mission's faults: quad1's agent comes back, quad3's plant does not
-    assert [(at, edge) for at, edge, _ in r.pending] == [
-        (8.0, "begin"), (11.0, "begin"), (12.0, "restart"), (16.0, "begin"), (22.0, "restart"),
-        (25.0, "begin")]
+    assert [(e.time, e.edge) for e in r.pending] == [
+        (8.0, FaultEdge.BEGIN), (11.0, FaultEdge.BEGIN), (12.0, FaultEdge.RESTART),
+        (16.0, FaultEdge.BEGIN), (22.0, FaultEdge.RESTART), (25.0, FaultEdge.BEGIN)]
     r.crashes.on_kill("/formation1/quad1/agent")
     r.crashes.on_kill("/formation1/quad3/plant")
     assert r.lost_quads == {3}  # quad1's restart is still pending
-    r.pending = [p for p in r.pending if p[1] != "restart"]
+    r.pending = FaultSchedule(e for e in r.pending if e.edge != FaultEdge.RESTART)
     assert r.lost_quads == {1, 3}
 
 

@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from qf_agent.settings import AgentSettings
 from qf_bag.errors import DISK_FULL_EXIT
@@ -26,7 +26,8 @@ from qf_core.node_kinds import QUADCOPTER_KINDS, NodeKind
 from qf_core.signing import agent_holder, write_key_pair, write_run_keys
 from qf_core.stamps import seconds
 from qf_core.vocabulary import AgentMode, KillTarget, RunClock
-from qf_mission import Mission, parse_live_fault, relay_neighbours
+from qf_mission import Fault, FaultKind, Mission, parse_live_fault, relay_neighbours
+from qf_mission.fault_events import FaultEdge, FaultEvent, FaultSchedule, fault_events
 from qf_ros.bootstrap import ignore_stop_signals
 
 from . import processes as proc
@@ -48,6 +49,15 @@ DISK_FULL = RECORDER_STOPS[DISK_FULL_EXIT]
 CLOCKS: tuple[str, ...] = tuple(RunClock)
 """``run_mission.py --clock``: ``auto`` (measure, then one of the others), real time, or
 lockstep sim time over ``/clock`` (:class:`~.clock_choice.RunClock`)."""
+
+
+class OtherFault(Protocol):
+    """A fault the mission does not know, scheduled with the mission's and applied by
+    :meth:`Run.apply_other` of a subclass (a multi-host run's pulled link)."""
+
+    @property
+    def at(self) -> float:
+        """When it begins [s; mission time]."""
 
 
 class StopRequest:
@@ -125,15 +135,8 @@ class Run:
         self.recorded_where_produced = (proc.record_where_produced(self.processes)
                                         if self.RECORD_WHERE_PRODUCED else ())
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
-        self.faults = sorted(mission.faults, key=lambda f: f.at)
-        self.pending: list[tuple[float, str, object]] = []
-        for fault in self.faults:
-            self.pending.append((fault.at, "begin", fault))
-            if fault.duration is not None and fault.kind in ("cut_uplink", "cut_relay"):
-                self.pending.append((fault.until, "end", fault))
-            if fault.kind == "kill" and fault.restart_after is not None:
-                self.pending.append((fault.until, "restart", fault))
-        self.pending.sort(key=lambda item: item[0])
+        self.pending: FaultSchedule[Fault | OtherFault] = FaultSchedule(
+            fault_events(sorted(mission.faults, key=lambda f: f.at)))
         self.cut_uplinks: set[int] = set()
         self.cut_relays: dict[int, set[int]] = {}
         self.crashes = CrashBook(respawn_limit)
@@ -225,33 +228,36 @@ class Run:
         return max(times) if times else None
 
     def apply_due_faults(self, monitor: MissionMonitor, now: float) -> None:
-        while self.pending and self.pending[0][0] <= now:
-            _, edge, fault = self.pending.pop(0)
-            self.apply(monitor, edge, fault, now)
+        while (event := self.pending.pop_due(now)) is not None:
+            self.apply(monitor, event, now)
 
-    def apply(self, monitor: MissionMonitor, edge: str, fault: object, now: float) -> None:
-        kind = fault.kind  # type: ignore[attr-defined]
-        say = f"[fault t={now:6.1f} s] {kind} {edge}"
-        if edge.startswith("reapply"):
-            tries = int(edge.split(":")[1]) if ":" in edge else 0
-            if not self.push_uplink_cuts(monitor, say) and tries < REAPPLY_TRIES:
-                self.pending.append((now + REAPPLY_PERIOD, f"reapply:{tries + 1}", fault))
-                self.pending.sort(key=lambda item: item[0])
+    def apply(self, monitor: MissionMonitor, event: FaultEvent[Fault | OtherFault],
+              now: float) -> None:
+        fault, edge = event.fault, event.edge
+        if not isinstance(fault, Fault):
+            self.apply_other(event, now)
             return
-        if kind == "cut_uplink":
-            agent = fault.agent  # type: ignore[attr-defined]
-            (self.cut_uplinks.add if edge == "begin" else self.cut_uplinks.discard)(agent)
+        kind = fault.kind
+        say = f"[fault t={now:6.1f} s] {kind} {event.label}"
+        if edge == FaultEdge.REAPPLY:
+            if not self.push_uplink_cuts(monitor, say) and event.attempt < REAPPLY_TRIES:
+                self.pending.push(FaultEvent(now + REAPPLY_PERIOD, FaultEdge.REAPPLY, fault,
+                                             event.attempt + 1))
+            return
+        if kind == FaultKind.CUT_UPLINK:
+            agent = _number(fault.agent)
+            (self.cut_uplinks.add if edge == FaultEdge.BEGIN else self.cut_uplinks.discard)(agent)
             print(f"{say}: uplink ground station -> quad{agent}", flush=True)
             self.push_uplink_cuts(monitor, say)
-        elif kind == "cut_relay":
-            src, dst = fault.from_agent, fault.to_agent  # type: ignore[attr-defined]
+        elif kind == FaultKind.CUT_RELAY:
+            src, dst = _number(fault.from_agent), _number(fault.to_agent)
             cut = self.cut_relays.setdefault(dst, set())
-            (cut.add if edge == "begin" else cut.discard)(src)
+            (cut.add if edge == FaultEdge.BEGIN else cut.discard)(src)
             receiver = self.node(NodeKind.AGENT, self.mission.formation_of(dst).id, dst)
             error = monitor.set_parameter(receiver.name, "cut_relays_from", sorted(cut) or [0])
             print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""),
                   flush=True)
-        elif kind in ("stop_station", "kill") and edge == "begin":
+        elif kind in (FaultKind.STOP_STATION, FaultKind.KILL) and edge == FaultEdge.BEGIN:
             target = self.fault_process(fault)
             if not target.running:
                 print(f"{say}: {target.name} is not running; nothing to kill", flush=True)
@@ -259,7 +265,7 @@ class Run:
             proc.kill(target)
             self.crashes.on_kill(target.label)
             print(f"{say}: killed {target.name} (kill -9){self.hosted(target)}", flush=True)
-        elif kind in ("restart_station", "kill"):
+        elif kind in (FaultKind.RESTART_STATION, FaultKind.KILL):
             target = self.fault_process(fault)
             if target.running:
                 print(f"{say}: {target.name} is running already", flush=True)
@@ -268,8 +274,7 @@ class Run:
             print(f"{say}: restarted {target.name}{self.hosted(target)}", flush=True)
             if self.cut_uplinks and any(n.kind == NodeKind.GROUND_STATION for n in target.nodes):
                 # a restarted station must honour the cuts still in force
-                self.pending.append((now + 2.0, "reapply", fault))
-                self.pending.sort(key=lambda item: item[0])
+                self.pending.push(FaultEvent(now + REAPPLY_PERIOD, FaultEdge.REAPPLY, fault))
 
     def take_live_faults(self, monitor: MissionMonitor, now: float | None) -> None:
         """Apply the faults ``tools/qf_fault.py kill`` asked for, and answer each request.
@@ -296,24 +301,28 @@ class Run:
                 ok, line = False, str(error)
             else:
                 fault = replace(fault, at=now)
-                self.apply(monitor, "begin", fault, now)
+                self.apply(monitor, FaultEvent(now, FaultEdge.BEGIN, fault), now)
                 if fault.restart_after is not None:
-                    self.pending.append((fault.until, "restart", fault))
-                    self.pending.sort(key=lambda item: item[0])
+                    self.pending.push(FaultEvent(fault.until, FaultEdge.RESTART, fault))
                 ok, line = True, f"applied at mission time {now:.2f} s: {raw}"
             print(f"[fault] live request {raw}: {'applied' if ok else 'refused: ' + line}",
                   flush=True)
             self.live_results[request_id] = (ok, line)
             monitor.answer_fault(request_id, ok, line)
 
-    def fault_process(self, fault: object) -> proc.NodeProcess:
+    def apply_other(self, event: FaultEvent[OtherFault], now: float) -> None:
+        """Apply a fault that is not the mission's: a subclass's own kind (a multi-host
+        run's pulled link, :class:`~.multihost.plan.MultihostRun`); none here."""
+        raise TypeError(f"no fault of this run: {event.fault!r}")
+
+    def fault_process(self, fault: Fault) -> proc.NodeProcess:
         """The process a station or kill fault acts on."""
-        target = getattr(fault, "target", None) or KillTarget.STATION
+        target = fault.target or KillTarget.STATION
         if target == KillTarget.RECORDER:
             return self.process(NodeKind.RECORDER)
         if target == KillTarget.STATION:
-            return self.process(NodeKind.GROUND_STATION, fault.formation)  # type: ignore[attr-defined]
-        agent = fault.agent  # type: ignore[attr-defined]
+            return self.process(NodeKind.GROUND_STATION, _number(fault.formation))
+        agent = _number(fault.agent)
         return self.process(NodeKind(target), self.mission.formation_of(agent).id, agent)
 
     @staticmethod
@@ -389,8 +398,8 @@ class Run:
         """Quadcopters whose agent or plant is dead for good (killed without a restart, or
         given up on): they cannot finish in their slots."""
         dead = self.crashes.killed | self.crashes.given_up
-        pending = {self.fault_process(f).label for _, edge, f in self.pending
-                   if edge == "restart"}
+        pending = {self.fault_process(e.fault).label for e in self.pending
+                   if e.edge == FaultEdge.RESTART and isinstance(e.fault, Fault)}
         return {a for f, a in self.quads
                 if any(self.process(k, f, a).label in dead - pending
                        for k in QUADCOPTER_KINDS)}
@@ -610,3 +619,10 @@ class LockstepClock:
         lines += self.monitor.events
         self.monitor.events.clear()
         return lines
+
+
+def _number(value: int | None) -> int:
+    """A fault's quadcopter or formation, which the mission's checks require for its kind."""
+    if value is None:
+        raise ValueError("a fault without the quadcopter or formation its kind acts on")
+    return value

@@ -32,6 +32,9 @@ from qf_mission.model import Fault, FaultKind
 
 F = TypeVar("F")
 """The fault an event carries: a mission's :class:`Fault`, or one of the run's own kinds."""
+F_co = TypeVar("F_co", covariant=True)
+"""The same, for the events themselves, which are frozen: an event of a ``Fault`` is also
+an event of ``Fault | OtherKind``."""
 
 LINK_CUTS = (FaultKind.CUT_UPLINK, FaultKind.CUT_RELAY)
 """Fault kinds that cut a link; with a duration, the link is restored at their end."""
@@ -51,7 +54,7 @@ class FaultEdge(StrEnum):
 
 
 @dataclass(frozen=True)
-class FaultEvent(Generic[F]):
+class FaultEvent(Generic[F_co]):
     """One edge of one fault.
 
     :ivar time: when it is applied [s; mission time].
@@ -62,7 +65,7 @@ class FaultEvent(Generic[F]):
 
     time: float
     edge: FaultEdge
-    fault: F
+    fault: F_co
     attempt: int = 0
 
     @property

@@ -34,10 +34,10 @@ from typing import Final
 from qf_core.clock_offset import CLOCK_OFFSET_ENV, MAX_OFFSET
 from qf_core.node_kinds import NodeKind
 from qf_mission import Mission
+from qf_mission.fault_events import FaultEdge, FaultEvent
 
 from .. import processes as proc
-from ..monitor import MissionMonitor
-from ..run import Run
+from ..run import OtherFault, Run
 from .netns import Network
 
 HOSTS: Final = ("per-formation", "per-quadcopter", "single")
@@ -155,21 +155,21 @@ class MultihostRun(Run):
             if machine.name in offsets:
                 p.host_env[CLOCK_OFFSET_ENV] = repr(offsets[machine.name])
         for fault in links:
-            self.pending.append((fault.at, "begin", fault))
+            self.pending.push(FaultEvent(fault.at, FaultEdge.BEGIN, fault))
             if fault.duration is not None:
-                self.pending.append((fault.until, "end", fault))
-        self.pending.sort(key=lambda item: item[0])
+                self.pending.push(FaultEvent(fault.until, FaultEdge.END, fault))
 
     def host_of_process(self, process: proc.NodeProcess) -> str:
         return next(h.name for h in self.network.hosts.values() if h.netns == process.netns)
 
-    def apply(self, monitor: MissionMonitor, edge: str, fault: object, now: float) -> None:
+    def apply_other(self, event: FaultEvent[OtherFault], now: float) -> None:
+        fault = event.fault
         if not isinstance(fault, LinkFault):
-            super().apply(monitor, edge, fault, now)
+            super().apply_other(event, now)
             return
-        up = edge == "end"
+        up = event.edge == FaultEdge.END
         self.network.set_link(fault.host, up)
-        print(f"[fault t={now:6.1f} s] {LINK_DOWN} {edge}: host {fault.host} "
+        print(f"[fault t={now:6.1f} s] {LINK_DOWN} {event.label}: host {fault.host} "
               f"({self.network.hosts[fault.host].address}) link {'up' if up else 'down'}",
               flush=True)
 
