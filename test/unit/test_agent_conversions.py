@@ -95,6 +95,26 @@ def test_relay_carries_the_command_unchanged_with_the_relayer_position() -> None
     assert cv.command_from_message(msg.command, 5) == cv.command_from_message(uplink(), 5)
 
 
+def test_a_relay_reads_back_as_its_relayer_its_command_and_where_it_was() -> None:
+    msg = cv.relay_message(uplink(), 4, np.array([1.0, 2.0, 3.0]), STAMP, None)
+    relayed_by, command = cv.relay_of(msg)
+    assert relayed_by == 4 and command == uplink()
+    assert cv.command_formation(command) == 2
+    assert_allclose(cv.relayer_position(msg), [1.0, 2.0, 3.0])
+
+
+def test_a_neighbour_status_gives_its_quadcopter_formation_and_position() -> None:
+    agent, formation, position = cv.neighbour_of(cv.status_message(report(), STAMP))
+    assert (agent, formation) == (5, 2)
+    assert_allclose(position, [29.0, 19.0, 6.2])
+    _, _, unknown = cv.neighbour_of(cv.status_message(report(position=(math.nan,) * 3), STAMP))
+    assert np.all(np.isnan(unknown))  # no odometry yet: NaN, for the caller to ignore
+
+
+def test_the_agent_takes_every_change_of_parameters() -> None:
+    assert cv.parameters_taken().successful
+
+
 def test_control_message_holds_the_control_vector_in_paper_order() -> None:
     msg = cv.control_message(np.array([1.5, -0.1, 0.2, -0.3]), STAMP, 3)
     assert msg.header.frame_id == "quad3/base_link"  # the plant it is meant for

@@ -9,6 +9,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
 from nav_msgs.msg import Odometry
 from numpy.typing import NDArray
+from rcl_interfaces.msg import SetParametersResult
 
 from qf_core.frames import body_to_world, euler_from_quaternion, euler_rates_from_body_rates
 from qf_core.names import WORLD_FRAME, body_frame
@@ -99,6 +100,11 @@ def command_from_message(msg: VirtualLeaderCommand, agent: int) -> Command:
     )
 
 
+def command_formation(msg: VirtualLeaderCommand) -> int:
+    """The formation a VirtualLeaderCommand is meant for."""
+    return int(msg.formation)
+
+
 def signed_command(msg: VirtualLeaderCommand) -> Signed:
     """What the signature gate checks of a command: every field, and its claim."""
     return signed(msg, Claim(station=msg.station, session=int(msg.session), seq=int(msg.seq),
@@ -123,6 +129,16 @@ def relay_message(
 def sealed_relay(msg: CommandRelay) -> Sealed:
     """What the signature gate checks of a relay's own fields: signed by ``relayed_by``."""
     return sealed(msg, agent_holder(int(msg.relayed_by)), RELAYER_SIGNATURE_FIELD)
+
+
+def relay_of(msg: CommandRelay) -> tuple[int, VirtualLeaderCommand]:
+    """The relaying quadcopter (global number) and the command it relays, as received."""
+    return int(msg.relayed_by), msg.command
+
+
+def relayer_position(msg: CommandRelay) -> FloatArray:
+    """Where the relaying quadcopter was when it relayed [m; world]."""
+    return position_of(msg.relayer_position)
 
 
 def control_message(control: FloatArray, stamp: Time, agent: int) -> ControlInput:
@@ -210,6 +226,17 @@ def report_from_status(msg: AgentStatus) -> AgentReport:
         odometry_age=float(msg.odometry_age), odometry_lost=bool(msg.odometry_lost),
         control_rate=float(msg.control_rate), min_stable_rate=float(msg.min_stable_rate),
         law_period=float(msg.law_period))
+
+
+def neighbour_of(msg: AgentStatus) -> tuple[int, int, FloatArray]:
+    """The quadcopter an AgentStatus names (global number), its formation and its
+    position [m; world] (NaN: no odometry yet)."""
+    return int(msg.agent), int(msg.formation), position_of(msg.position)
+
+
+def parameters_taken() -> SetParametersResult:
+    """The answer to a change of parameters the agent takes (their descriptors check them)."""
+    return SetParametersResult(successful=True)
 
 
 def point(values: Sequence[float] | FloatArray) -> Point:
