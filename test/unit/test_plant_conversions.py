@@ -8,12 +8,14 @@ from builtin_interfaces.msg import Time
 from cdr_reference import zero_padding
 from numpy.testing import assert_allclose
 from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock
 
 import qf_model as dyn
 from qf_agent import conversions as agent_cv
 from qf_core.checks import all_finite
 from qf_core.stamps import nanoseconds, time_of
 from qf_plant_sim import conversions as cv
+from qf_plant_sim.settings import PlantSettings
 from qf_ros.cdr import CdrError
 
 STAMP = Time(sec=3, nanosec=500)
@@ -103,3 +105,22 @@ def test_control_from_bytes_passes_nan_through_and_refuses_bad_bytes() -> None:
     assert not all_finite(cv.control_from_bytes(buf)[0])
     with pytest.raises(CdrError, match="control: 67 bytes end before the control"):
         cv.control_from_bytes(buf[:-1])
+
+
+def test_a_lockstep_step_ends_at_its_clock() -> None:
+    end = time_of(2_010_000_000)
+    assert cv.step_end(Clock(clock=end)) == end
+
+
+def test_the_initial_state_is_at_rest_on_the_initial_position_and_yaw() -> None:
+    settings = PlantSettings(agent=4, initial_position=(1.0, -2.0, 0.5), initial_yaw=0.3)
+    assert_allclose(settings.initial_state(), dyn.hover_state((1.0, -2.0, 0.5), 0.3))
+    for position in ((1.0, 2.0), (0.0, float("nan"), 0.0)):
+        with pytest.raises(ValueError, match="plant quad4: initial_position: expected 3 finite"):
+            PlantSettings(agent=4, initial_position=position).initial_state()
+
+
+def test_the_plant_summary_names_model_mass_start_and_rates() -> None:
+    line = PlantSettings(agent=2, mass=3.0, initial_position=(1.0, 2.0, 0.0)).summary()
+    assert line.startswith("quad2: nonlinear model, m = 3.0 kg, at [1.0, 2.0, 0.0] m, "
+                           "100 Hz odometry, RK4 step ")

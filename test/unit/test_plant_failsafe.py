@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from qf_mission.geofence import fence_from_parameters
 from qf_model import PHI, THETA, X_DOT, Y_DOT, Z_DOT, QuadcopterParameters, X, Y, Z, hover_state
 from qf_plant_sim.failsafe import PlantFailsafe
 from qf_plant_sim.simulator import PlantSimulator, failsafe_control
@@ -88,6 +89,19 @@ def test_a_plant_out_of_the_geofence_lands_at_once_and_for_good() -> None:
     assert switch is not None and switch.to == "land" and "geofence" in switch.line
     failsafe.on_control(0.02)
     assert failsafe.update(0.02, state) is None and failsafe.mode == "land"
+
+
+def test_leaving_the_geofence_breaches_it_once_with_the_line_to_log() -> None:
+    params = QuadcopterParameters(mass=2.0)
+    failsafe = PlantFailsafe(3, params, control_timeout=0.5, hold_time=10.0, descent_rate=0.5)
+    fence = fence_from_parameters("box", (-10.0, 10.0, -10.0, 10.0), 50.0, params.ground_height)
+    assert failsafe.check_fence(None, hover_state((99.0, 0.0, 8.0))) is None  # no fence
+    assert failsafe.check_fence(fence, hover_state((9.0, -9.0, 8.0))) is None
+    assert not failsafe.fence_breached
+    line = failsafe.check_fence(fence, hover_state((10.504, -2.0, 8.0)))
+    assert line is not None and failsafe.fence_breached
+    assert line.startswith("quad3: left the geofence (") and "[10.5, -2.0, 8.0] m" in line
+    assert failsafe.check_fence(fence, hover_state((20.0, 0.0, 8.0))) is None  # said once
 
 
 def test_a_plant_started_in_the_air_holds_there_from_its_first_tick() -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
 
 from qf_core.checks import FloatArray
 from qf_core.frames import body_rates_from_euler_rates, quaternion_from_euler, world_to_body
@@ -96,3 +97,9 @@ def control_from_bytes(buf: bytes) -> tuple[FloatArray, str, int]:
     c = decode_control(buf)
     return (np.array([c.thrust, c.tau_yaw, c.tau_pitch, c.tau_roll], dtype=float), c.frame_id,
             c.stamp_ns)
+
+
+def step_end(msg: Clock) -> Time:
+    """The end t_k + h of a ``/lockstep/step`` [sim time]: what the plant integrates to,
+    stamps its odometry with and acknowledges."""
+    return msg.clock

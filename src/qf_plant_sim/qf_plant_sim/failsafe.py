@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 from qf_core.checks import FloatArray
 from qf_core.vocabulary import PlantControl
-from qf_model import QuadcopterParameters, Z
+from qf_mission.geofence import Geofence
+from qf_model import QuadcopterParameters, X, Y, Z
 
 from .simulator import failsafe_control
 
@@ -62,6 +63,16 @@ class PlantFailsafe:
     def breach(self) -> None:
         """The state left the geofence: land now, never hand back."""
         self.fence_breached = True
+
+    def check_fence(self, fence: Geofence | None, state: FloatArray) -> str | None:
+        """Whether the state x_q has just left ``fence`` (None: no fence): then
+        :meth:`breach`, and the line to log (an error); else None."""
+        if fence is None or self.fence_breached or fence.contains(state[[X, Y, Z]]):
+            return None
+        self.breach()
+        return (f"quad{self.agent}: left the geofence ({fence.describe()}) at "
+                f"{[round(float(v), 2) for v in state[[X, Y, Z]]]} m: failsafe (brake, "
+                "descend, motors off on the ground) for the rest of the run")
 
     def update(self, now: float, state: FloatArray) -> Switch | None:
         """Whose control applies at ``now`` [s] with the state x_q; the switch made, if any."""

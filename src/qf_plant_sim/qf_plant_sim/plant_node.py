@@ -23,28 +23,26 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from tf2_msgs.msg import TFMessage
 
 from qf_common.lockstep import STEP_PHASE, LockstepParticipant, subscribe_steps
 from qf_common.node_clock import HostClockNode
-from qf_core.checks import all_finite
-from qf_core.names import TF_TOPIC, quad_topic
+from qf_core.names import quad_topic
 from qf_core.stamps import nanoseconds
 from qf_core.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
 from qf_mission.geofence import fence_from_parameters
-from qf_model import N_CONTROLS, N_STATES, PSI, QuadcopterParameters, X, Y, Z
+from qf_model import N_CONTROLS, QuadcopterParameters
 from qf_ros.cdr import CdrError
 from qf_ros.lifecycle import run_node
 from qf_ros.parameters import declare_settings
-from qf_ros.qos import CONTROL_QOS, ODOMETRY_QOS, RELIABLE_ODOMETRY_QOS, TF_QOS
+from qf_ros.qos import CONTROL_QOS
 
 from .control_gate import ControlGate, Refusal
-from .conversions import OdometryWriter, TransformWriter, control_from_bytes
+from .conversions import control_from_bytes, step_end
 from .disturbance import Disturbances
 from .failsafe import PlantFailsafe
+from .plant_outputs import PlantOutputs
 from .settings import PlantSettings
 from .simulator import PlantSimulator
 
@@ -56,37 +54,22 @@ class PlantNode(HostClockNode):
         super().__init__("plant", **kwargs)
         s = declare_settings(self, PlantSettings)
         self.formation, self.agent = s.formation, s.agent
-        mass, initial_position, initial_yaw = s.mass, list(s.initial_position), s.initial_yaw
-        model, step, rate = s.model, s.integration_step, s.publish_rate
-
-        if len(initial_position) != 3 or not all_finite(np.array(initial_position, dtype=float)):
-            raise ValueError(f"plant quad{self.agent}: initial_position: expected 3 finite "
-                             f"numbers [m], found {initial_position}")
-        self.params = QuadcopterParameters(mass=float(mass))
+        state = s.initial_state()  # refuses a position that is not 3 finite numbers
+        self.params = QuadcopterParameters(mass=float(s.mass))
         self.geofence = fence_from_parameters(s.geofence_shape, s.geofence_bounds,
                                               s.geofence_ceiling, self.params.ground_height)
         self.failsafe = PlantFailsafe(self.agent, self.params, s.control_timeout,
                                       s.failsafe_hold_time, s.failsafe_descent_rate)
-        state = np.zeros(N_STATES)
-        state[[X, Y, Z]] = initial_position
-        state[PSI] = initial_yaw
-        self.sim = PlantSimulator(self.params, state, model=str(model), step=float(step))
-        self.disturbances = Disturbances(s.disturbance(), 1.0 / float(rate), self.agent)
+        self.sim = PlantSimulator(self.params, state, model=str(s.model),
+                                  step=float(s.integration_step))
+        self.disturbances = Disturbances(s.disturbance(), 1.0 / float(s.publish_rate), self.agent)
 
         self._gate = ControlGate(self.agent, self.params)  # NaN, absurd, another quad's
         self._control = np.zeros(N_CONTROLS)
         self._last_tick = self._now()
         self._lockstep = s.lockstep
 
-        self._odom_pub = self.create_publisher(
-            Odometry, quad_topic(self.formation, self.agent, "odom"),
-            RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS,
-        )
-        self._odometry = OdometryWriter(self.agent)  # published as CDR bytes (qf_ros.cdr)
-        self._tf_every, self._published = s.tf_every(), 0
-        self._tf = TransformWriter(self.formation, self.agent)
-        self._tf_pub = (self.create_publisher(TFMessage, TF_TOPIC, TF_QOS)
-                        if self._tf_every else None)
+        self._outputs = PlantOutputs(self, s)  # odom and, decimated, /tf
         control_sub = self.create_subscription(
             ControlInput, quad_topic(self.formation, self.agent, "control"), self._on_control,
             CONTROL_QOS, raw=True,
@@ -96,11 +79,8 @@ class PlantNode(HostClockNode):
             self._participant = LockstepParticipant(self, [control_sub], phase=STEP_PHASE)
             subscribe_steps(self, self._on_step, [control_sub])
         else:
-            self.create_timer(1.0 / float(rate), self._tick)
-        self.get_logger().info(
-            f"quad{self.agent}: {model} model, m = {mass} kg, at {initial_position} m, "
-            f"{rate:g} Hz odometry, RK4 step {step:g} s; {s.disturbance().describe()}"
-        )
+            self.create_timer(1.0 / float(s.publish_rate), self._tick)
+        self.get_logger().info(s.summary())
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -138,21 +118,17 @@ class PlantNode(HostClockNode):
 
     def _on_step(self, msg: Clock) -> None:
         """Lockstep: integrate [t_k, t_k + h], publish odometry(t_k + h), acknowledge."""
-        end = nanoseconds(msg.clock)
+        stamp = step_end(msg)
+        end = nanoseconds(stamp)
         if end > self._state_ns:  # a repeated step (the clock resends) is only acknowledged
             self._advance(self._state_ns * 1e-9, (end - self._state_ns) * 1e-9)
             self._state_ns = end
             self._publish(end)
-        self._participant.ack(msg.clock)
+        self._participant.ack(stamp)
 
     def _publish(self, stamp_ns: int) -> None:
-        """Odometry of the state stamped ``stamp_ns`` [ns], and every ``tf_every``-th time
-        the same measured pose on ``/tf`` (a viewer needs no 100 Hz)."""
-        measured = self.disturbances.measured(self.sim.state)
-        self._odom_pub.publish(self._odometry.encode(measured, stamp_ns))
-        self._published += 1
-        if self._tf_pub is not None and self._published % self._tf_every == 0:
-            self._tf_pub.publish(self._tf.encode(measured, stamp_ns))
+        """Odometry (and /tf) of the measured state, stamped ``stamp_ns`` [ns]."""
+        self._outputs.publish(self.disturbances.measured(self.sim.state), stamp_ns)
 
     def _advance(self, now: float, elapsed: float) -> None:
         """Integrate ``elapsed`` [s] from ``now`` [s] with the agent's or the failsafe control."""
@@ -166,13 +142,9 @@ class PlantNode(HostClockNode):
         # long gaps (a stalled process) are integrated with the held control
         state = self.sim.advance(control, min(elapsed, 1.0), self.disturbances.wind(),
                                  self.disturbances.drag_coefficient)
-        if (self.geofence is not None and not self.failsafe.fence_breached
-                and not self.geofence.contains(state[[X, Y, Z]])):
-            self.failsafe.breach()
-            self.get_logger().error(
-                f"quad{self.agent}: left the geofence ({self.geofence.describe()}) at "
-                f"{[round(float(v), 2) for v in state[[X, Y, Z]]]} m: failsafe (brake, "
-                "descend, motors off on the ground) for the rest of the run")
+        breach = self.failsafe.check_fence(self.geofence, state)
+        if breach is not None:
+            self.get_logger().error(breach)
 
 
 def main(args: list[str] | None = None) -> int:

@@ -9,7 +9,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
+from qf_core.checks import FloatArray, all_finite
 from qf_mission.disturbance import DisturbanceConfig
+from qf_model import hover_state
 from qf_ros.parameters import setting
 
 from .simulator import DEFAULT_INTEGRATION_STEP
@@ -68,6 +72,24 @@ class PlantSettings:
     disturbance_seed: int = setting(
         0, "seed of the gusts and the noise (with the quadcopter number)",
         range=(0, 2**31 - 1))
+
+    def initial_state(self) -> FloatArray:
+        """x_q at rest on ``initial_position`` [m; world ENU] with ``initial_yaw`` [rad].
+
+        :raises ValueError: when ``initial_position`` is not three finite numbers.
+        """
+        position = list(self.initial_position)
+        if len(position) != 3 or not all_finite(np.array(position, dtype=float)):
+            raise ValueError(f"plant quad{self.agent}: initial_position: expected 3 finite "
+                             f"numbers [m], found {position}")
+        return hover_state(position, self.initial_yaw)
+
+    def summary(self) -> str:
+        """One line of what the plant flies: model, mass [kg], start [m; world ENU],
+        odometry rate [Hz], RK4 step [s] and disturbances."""
+        return (f"quad{self.agent}: {self.model} model, m = {self.mass} kg, at "
+                f"{list(self.initial_position)} m, {self.publish_rate:g} Hz odometry, RK4 step "
+                f"{self.integration_step:g} s; {self.disturbance().describe()}")
 
     def tf_every(self) -> int:
         """Odometry messages per ``/tf`` broadcast (the nearest decimation of
