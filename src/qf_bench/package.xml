@@ -21,6 +21,7 @@
   <exec_depend>qf_bag</exec_depend>
   <exec_depend>qf_analysis</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-psutil</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

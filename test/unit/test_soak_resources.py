@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 
@@ -77,3 +78,29 @@ def test_the_sampler_counts_the_descriptors_a_process_opens() -> None:
     assert after.fds[child.pid] == before.fds[child.pid] + 5
     assert after.rss_bytes[child.pid] > 0
     assert '-c' in procs.names[child.pid]
+
+
+def test_the_sampler_keeps_the_descendants_of_the_root_in_the_runs_domain_only() -> None:
+    root = subprocess.Popen(
+        [sys.executable, '-c', 'import os, subprocess, time\n'
+         'kids = [subprocess.Popen(["sh", "-c", "sleep 60 & wait"]),\n'
+         '        subprocess.Popen(["sleep", "60"], env=dict(os.environ, ROS_DOMAIN_ID="7"))]\n'
+         'print(*[k.pid for k in kids], flush=True)\n'
+         'time.sleep(60)'],
+        stdout=subprocess.PIPE, text=True, start_new_session=True,
+        env=dict(os.environ, ROS_DOMAIN_ID='101'))
+    assert root.stdout is not None
+    try:
+        shell, elsewhere = map(int, root.stdout.readline().split())
+        procs = RunProcesses(101, root.pid)
+        for _ in range(100):  # until the shell has started its sleeper
+            members = set(procs.sample().cpu_s)
+            if len(members) == 3:
+                break
+    finally:
+        os.killpg(root.pid, signal.SIGKILL)  # its group: the root, the shell, the sleepers
+        root.communicate(timeout=10)
+    assert {root.pid, shell} < members and elsewhere not in members
+    assert procs.names[shell] == 'sh -c sleep 60 & wait'
+    (grandchild,) = members - {root.pid, shell}
+    assert procs.names[grandchild] == 'sleep 60'

@@ -1,10 +1,15 @@
-"""CPU and memory of one run's processes, sampled from ``/proc`` (Linux).
+"""CPU and memory of one run's processes, sampled with psutil (Linux: ``/proc``).
 
 A run's processes are those whose environment holds its ``ROS_DOMAIN_ID`` and
 that descend from the process the benchmark started (another developer's run
-on the same domain is not counted). CPU is user + system time from
-``/proc/PID/stat``, memory the resident set from ``/proc/PID/statm``, open file
-descriptors the entries of ``/proc/PID/fd``, the name the command line.
+on the same domain is not counted). CPU is user + system time
+(``Process.cpu_times``, from ``/proc/PID/stat``), memory the resident set
+(``memory_info().rss``, from ``/proc/PID/statm``), open file descriptors the
+entries of ``/proc/PID/fd`` (``num_fds``), the name the command line. psutil reads
+the same files as the hand-written reader it replaced, so the figures and their
+units are the same; it also leaves out a process older than the run's root (a pid
+reused below a parent that died). One sample costs less than that reader's
+(``python -m qf_bench.libraries procs``).
 """
 
 from __future__ import annotations
@@ -14,11 +19,8 @@ import os
 import platform
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
-PROC = Path("/proc")
-CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
-PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
+import psutil
 
 
 @dataclass(frozen=True)
@@ -38,52 +40,16 @@ class Snapshot:
     fds: dict[int, int] = field(default_factory=dict)
 
 
-def _stat(pid: int) -> tuple[int, float] | None:
-    """(parent pid, CPU seconds) of ``pid``, None when it is gone."""
-    try:
-        text = (PROC / str(pid) / "stat").read_text()
-    except OSError:
-        return None
-    fields = text[text.rindex(")") + 2:].split()  # the name may hold spaces
-    return int(fields[1]), (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
-
-
-def _rss(pid: int) -> int:
-    try:
-        return int((PROC / str(pid) / "statm").read_text().split()[1]) * PAGE_BYTES
-    except (OSError, IndexError, ValueError):
-        return 0
-
-
-def _fds(pid: int) -> int | None:
-    try:
-        return len(os.listdir(PROC / str(pid) / "fd"))
-    except OSError:
-        return None
-
-
-def _name(pid: int) -> str:
-    """The command line of ``pid``, its arguments joined by spaces ('' when gone)."""
-    try:
-        return (PROC / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
-    except OSError:
-        return ""
-
-
 def domains_in_use() -> set[int]:
     """ROS_DOMAIN_IDs in the environment of the processes this user can read."""
     found: set[int] = set()
-    for entry in PROC.iterdir():
-        if not entry.name.isdigit():
-            continue
+    for process in psutil.process_iter():
         try:
-            environ = (entry / "environ").read_bytes()
-        except OSError:
+            domain = process.environ().get("ROS_DOMAIN_ID", "")
+        except psutil.Error:
             continue
-        for item in environ.split(b"\0"):
-            if item.startswith(b"ROS_DOMAIN_ID="):
-                with contextlib.suppress(ValueError):
-                    found.add(int(item.split(b"=", 1)[1]))
+        if domain.isdigit():
+            found.add(int(domain))
     return found
 
 
@@ -100,41 +66,50 @@ class RunProcesses:
     snapshots: list[Snapshot] = field(default_factory=list)
     names: dict[int, str] = field(default_factory=dict)
     """pid -> command line, read when the process is first seen."""
+    _root: psutil.Process | None = None
     _match: dict[int, bool] = field(default_factory=dict)
 
-    def _in_domain(self, pid: int) -> bool:
-        if pid not in self._match:
-            try:
-                environ = (PROC / str(pid) / "environ").read_bytes().split(b"\0")
-            except OSError:
-                return False
-            self._match[pid] = f"ROS_DOMAIN_ID={self.domain}".encode() in environ
-        return self._match[pid]
+    def _in_domain(self, process: psutil.Process) -> bool:
+        if process.pid not in self._match:
+            environ = process.environ()
+            self._match[process.pid] = environ.get("ROS_DOMAIN_ID") == str(self.domain)
+        return self._match[process.pid]
+
+    def _tree(self) -> list[psutil.Process]:
+        """The root and its descendants now; [] once the root is gone."""
+        try:
+            if self._root is None:  # kept, so that a reused pid is not taken for the root
+                self._root = psutil.Process(self.root)
+            return [self._root, *self._root.children(recursive=True)]
+        except psutil.NoSuchProcess:
+            return []
 
     def sample(self) -> Snapshot:
-        """Take one snapshot and keep it."""
-        parents: dict[int, int] = {}
+        """Take one snapshot and keep it.
+
+        A process gone while it is read is left out; a zombie keeps its CPU time, with an
+        RSS of 0 and no open descriptors, as ``/proc`` has them.
+        """
         cpu: dict[int, float] = {}
-        for entry in PROC.iterdir():
-            if entry.name.isdigit() and (stat := _stat(int(entry.name))) is not None:
-                parents[int(entry.name)], cpu[int(entry.name)] = stat
-        members = [pid for pid in cpu if self._descends(pid, parents) and self._in_domain(pid)]
-        fds = {p: n for p in members if (n := _fds(p)) is not None}
-        snap = Snapshot(time.time(), {p: cpu[p] for p in members},
-                        {p: _rss(p) for p in members}, fds)
-        for pid in members:
-            if pid not in self.names:
-                self.names[pid] = _name(pid)
+        rss: dict[int, int] = {}
+        fds: dict[int, int] = {}
+        for process in self._tree():
+            pid = process.pid
+            try:
+                with process.oneshot():  # one read of /proc/PID/stat
+                    if not self._in_domain(process):
+                        continue
+                    times, resident = process.cpu_times(), process.memory_info().rss
+            except psutil.Error:  # gone, or not ours to read
+                continue
+            cpu[pid], rss[pid] = times.user + times.system, resident
+            with contextlib.suppress(psutil.Error):  # gone since, or a zombie: no command line
+                fds[pid] = process.num_fds()
+                if pid not in self.names:
+                    self.names[pid] = " ".join(process.cmdline())
+        snap = Snapshot(time.time(), cpu, rss, fds)
         self.snapshots.append(snap)
         return snap
-
-    def _descends(self, pid: int, parents: dict[int, int]) -> bool:
-        seen = 0
-        while pid > 1 and seen < 64:
-            if pid == self.root:
-                return True
-            pid, seen = parents.get(pid, 0), seen + 1
-        return False
 
 
 def usage(snapshots: list[Snapshot], start: float, end: float) -> tuple[float, int, int]:
