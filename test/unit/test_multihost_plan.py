@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from synthetic_runs import tool
 
+from qf_bench.libraries import ip_commands
 from qf_bringup.multihost import netns
 from qf_bringup.multihost.plan import MultihostRun, clock_offset, host_of, link_fault
 from qf_bringup.processes import mission_nodes
@@ -76,6 +77,21 @@ def test_host_names_are_checked() -> None:
         netns.Network(["ground", "net"])
     with pytest.raises(ValueError, match="distinct"):
         netns.Network(["a", "a"])
+
+
+def test_the_network_is_built_by_the_ip_commands_the_library_bench_times(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    run: list[tuple[str, ...]] = []
+
+    def record(*args: str) -> str:
+        run.append(args)
+        return ""
+
+    monkeypatch.setattr(netns, "_ip", record)
+    network = netns.Network(["ground", "gs1", "f1"], pid=4242)
+    network.create()
+    assert run == ip_commands(network.bridge,
+                              tuple((h.netns, h.address) for h in network.hosts.values()))
 
 
 def test_without_root_the_script_says_so_and_exits_2(monkeypatch: pytest.MonkeyPatch,

@@ -16,6 +16,15 @@ Processes join a namespace with ``setns(2)`` (:func:`enter`): a node process
 before it executes its program (``qf_bringup.processes``, ``NodeProcess.netns``),
 the entry script itself before rclpy creates any thread, so its monitor node
 is on the ground host.
+
+The network is built by the ``ip`` commands, not by pyroute2's netlink calls, on
+purpose (``python -m qf_bench.libraries netns``, 10 hosts, on a loaded machine):
+pyroute2 built it in 200 ms against 280 ms and tore it down in 3 ms against 36 ms,
+but its import takes 200 ms (every ``run_mission.py`` imports this module), a link
+fault takes it 14 ms against 4 ms, and it forks the calling process for every
+namespace it makes or opens a socket in, a process that runs rclpy's threads when a
+link fault comes. The commands are the ones a reader types to look at a run's
+network, and an error names the command that failed.
 """
 
 from __future__ import annotations
