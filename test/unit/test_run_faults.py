@@ -1,10 +1,12 @@
-"""Which process a kill acts on in each layout, and which quadcopters a run has lost."""
+"""Which process a kill acts on in each layout, which quadcopters a run has lost, and how
+a process restarts."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from qf_bringup.run import Run
+from qf_bringup.supervisor import hosted, prepare_restart
 from qf_mission import load_mission, parse_live_fault
 from qf_mission.fault_events import FaultEdge, FaultSchedule
 
@@ -19,30 +21,30 @@ def run(tmp_path: Path, layout: str) -> Run:
 def test_in_a_composed_layout_a_kill_takes_every_node_of_the_process(tmp_path: Path) -> None:
     composed = run(tmp_path, "per-formation")
     fault = parse_live_fault({"kind": "kill", "target": "agent", "agent": 1}, composed.mission)
-    target = composed.fault_process(fault)
+    target = composed.faults.fault_process(fault)
     assert target.label == "container_formation1"
-    assert composed.hosted(target) == (
+    assert hosted(target) == (
         " with every node it hosts: /formation1/quad1/plant, /formation1/quad1/agent, "
         "/formation1/quad2/plant, /formation1/quad2/agent, /formation1/quad3/plant, "
         "/formation1/quad3/agent")
     alone = run(tmp_path / "b", "per-node")
-    target = alone.fault_process(fault)
-    assert target.label == "/formation1/quad1/agent" and alone.hosted(target) == ""
+    target = alone.faults.fault_process(fault)
+    assert target.label == "/formation1/quad1/agent" and hosted(target) == ""
     recorder = parse_live_fault({"kind": "kill", "target": "recorder"}, alone.mission)
-    assert alone.fault_process(recorder).label == "/recorder"
+    assert alone.faults.fault_process(recorder).label == "/recorder"
 
 
 def test_a_quadcopter_is_lost_when_its_node_is_killed_with_no_restart_to_come(
         tmp_path: Path) -> None:
     r = run(tmp_path, "per-node")
     # the mission's faults: quad1's agent comes back, quad3's plant does not
-    assert [(e.time, e.edge) for e in r.pending] == [
+    assert [(e.time, e.edge) for e in r.faults.pending] == [
         (8.0, FaultEdge.BEGIN), (11.0, FaultEdge.BEGIN), (12.0, FaultEdge.RESTART),
         (16.0, FaultEdge.BEGIN), (22.0, FaultEdge.RESTART), (25.0, FaultEdge.BEGIN)]
-    r.crashes.on_kill("/formation1/quad1/agent")
-    r.crashes.on_kill("/formation1/quad3/plant")
+    r.supervisor.crashes.on_kill("/formation1/quad1/agent")
+    r.supervisor.crashes.on_kill("/formation1/quad3/plant")
     assert r.lost_quads == {3}  # quad1's restart is still pending
-    r.pending = FaultSchedule(e for e in r.pending if e.edge != FaultEdge.RESTART)
+    r.faults.pending = FaultSchedule(e for e in r.faults.pending if e.edge != FaultEdge.RESTART)
     assert r.lost_quads == {1, 3}
 
 
@@ -56,13 +58,13 @@ def test_a_restarted_recorder_appends_and_a_restarted_plant_starts_where_it_was_
     r = run(tmp_path, "per-quadcopter")
     recorder = r.process("recorder")
     assert "append" not in recorder.nodes[0].parameters
-    r.prepare_restart(recorder, {})
+    prepare_restart(recorder, {})
     assert recorder.nodes[0].parameters["append"] is True
     quad = r.process("plant", 1, 2)
     plant = next(n for n in quad.nodes if n.kind == "plant")
-    r.prepare_restart(quad, {2: Seen(AgentStatus(position=Point(x=float("nan"))), 0.0)})
+    prepare_restart(quad, {2: Seen(AgentStatus(position=Point(x=float("nan"))), 0.0)})
     assert plant.parameters["initial_position"] == [16.0, -15.0, 0.0]  # no position: start
-    r.prepare_restart(quad, {2: Seen(AgentStatus(position=Point(x=3.0, y=4.0, z=9.5)), 0.0)})
+    prepare_restart(quad, {2: Seen(AgentStatus(position=Point(x=3.0, y=4.0, z=9.5)), 0.0)})
     assert plant.parameters["initial_position"] == [3.0, 4.0, 9.5]
 
 

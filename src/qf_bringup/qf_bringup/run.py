@@ -1,63 +1,48 @@
-"""One run of a mission: its processes, the scripted faults and the progress line.
+"""One run of a mission: its processes and nodes, and in lockstep the run's clock.
 
-``tools/run_mission.py`` is the command line over this; the run's monitor
-(:mod:`qf_bringup.monitor`) sees the graph, and :mod:`qf_bringup.processes`
-starts and stops the nodes.
+``tools/run_mission.py`` is the command line over this (:mod:`qf_bringup.session`
+flies it). :mod:`qf_bringup.processes` starts and stops the nodes; a :class:`Run`
+composes the :class:`~.supervisor.Supervisor` (crashes and respawns) and the
+:class:`~.fault_injection.FaultInjection` (scripted and live faults); the run's
+monitor (:mod:`qf_bringup.monitor`) sees the graph, and :mod:`qf_bringup.progress`
+makes the progress line.
 """
 
 from __future__ import annotations
 
 import atexit
-import json
-import math
 import os
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 from qf_agent.settings import AgentSettings
-from qf_bag.errors import DISK_FULL_EXIT
 from qf_bag.recorder_node import RecorderSettings
 from qf_common.lockstep import RECORDER_NODE, STEP_NS
-from qf_core.node_kinds import QUADCOPTER_KINDS, NodeKind
+from qf_core.node_kinds import NodeKind
 from qf_core.signing import agent_holder, write_key_pair, write_run_keys
-from qf_core.stamps import seconds
-from qf_core.vocabulary import AgentMode, KillTarget, RunClock
-from qf_mission import Fault, FaultKind, Mission, parse_live_fault, relay_neighbours
-from qf_mission.fault_events import FaultEdge, FaultEvent, FaultSchedule, fault_events
+from qf_core.vocabulary import RunClock
+from qf_mission import Mission, relay_neighbours
+from qf_mission.fault_events import FaultEvent
 from qf_ros.bootstrap import ignore_stop_signals
 
 from . import processes as proc
-from .crashes import DEFAULT_RESPAWN_LIMIT, CrashBook
+from .crashes import DEFAULT_RESPAWN_LIMIT
+from .fault_injection import FaultInjection, OtherFault
 from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
-from .monitor import MissionMonitor, Seen, fmt
+from .monitor import MissionMonitor
 from .node_spec import NodeSpec
+from .supervisor import Supervisor
 
-REAPPLY_PERIOD = 2.0  # [s] between attempts to hand a restarted station the cuts in force
-REAPPLY_TRIES = 10
-LOST_AFTER = 1.0  # [s] an agent status older than this shows the agent LOST
 REJOIN_TIMEOUT = 60.0  # [s; wall] longest hold of the lockstep clock for a restarted node
 RESEND_PERIOD = 0.25  # [s; wall] a step or tick not acknowledged by then is sent again
 EXIT_CHECK_AFTER = 0.05  # [s; wall] a phase waits this long before it looks for exited processes
 NOT_RECORDED = frozenset(RecorderSettings().exclude_topics)  # the recorder's defaults
-RECORDER_STOPS: dict[int, str] = {DISK_FULL_EXIT: "disk full"}
-"""Exit statuses of the recorder that mean it stopped for good (no respawn), and why."""
-DISK_FULL = RECORDER_STOPS[DISK_FULL_EXIT]
 CLOCKS: tuple[str, ...] = tuple(RunClock)
 """``run_mission.py --clock``: ``auto`` (measure, then one of the others), real time, or
 lockstep sim time over ``/clock`` (:class:`~.clock_choice.RunClock`)."""
-
-
-class OtherFault(Protocol):
-    """A fault the mission does not know, scheduled with the mission's and applied by
-    :meth:`Run.apply_other` of a subclass (a multi-host run's pulled link)."""
-
-    @property
-    def at(self) -> float:
-        """When it begins [s; mission time]."""
 
 
 class StopRequest:
@@ -92,9 +77,8 @@ class StopRequest:
         return 128 + (self.signum or signal.SIGINT)
 
 
-
 class Run:
-    """The processes of one run, the faults it applies and its progress line.
+    """The processes and nodes of one run; its supervisor and its fault injection.
 
     :param mission: the validated mission.
     :param mission_file: its file, which the ground stations load too.
@@ -135,13 +119,8 @@ class Run:
         self.recorded_where_produced = (proc.record_where_produced(self.processes)
                                         if self.RECORD_WHERE_PRODUCED else ())
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
-        self.pending: FaultSchedule[Fault | OtherFault] = FaultSchedule(
-            fault_events(sorted(mission.faults, key=lambda f: f.at)))
-        self.cut_uplinks: set[int] = set()
-        self.cut_relays: dict[int, set[int]] = {}
-        self.crashes = CrashBook(respawn_limit)
-        self.live_results: dict[str, tuple[bool, str]] = {}  # live request id -> answer
-        self.rejoining: set[str] = set()  # restarted nodes, for the lockstep clock
+        self.supervisor = Supervisor(self, respawn_limit)
+        self.faults = FaultInjection(self, self.supervisor, self.apply_other)
         self.graph_up_after: float | None = None  # [s; wall] from the start to the graph up
 
     def node(self, kind: NodeKind, formation: int = 0, agent: int = 0) -> NodeSpec:
@@ -169,10 +148,10 @@ class Run:
             if p.popen is None:
                 continue
             code = p.popen.returncode
-            killed_by_fault = p.label in self.crashes.killed and code == -signal.SIGKILL
+            killed_by_fault = p.label in self.supervisor.crashes.killed and code == -signal.SIGKILL
             # 128 + signal: stopped before rclpy was up (qf_ros.bootstrap), also clean
             stopped_early = code in (128 + signal.SIGINT, 128 + signal.SIGTERM)
-            stopped = p.label in self.crashes.stopped  # said why, when it exited (supervise)
+            stopped = p.label in self.supervisor.crashes.stopped  # said why, when it exited
             if code != 0 and not killed_by_fault and not stopped_early and not stopped:
                 unclean.append(f"{p.name} (exit code {code})")
         return unclean
@@ -216,7 +195,6 @@ class Run:
                 barrier.expect(node.name, node.kind)
         return ""
 
-    # -- faults ---------------------------------------------------------------
     def mission_clock(self, monitor: MissionMonitor,
                       sim_now: float | None = None) -> float | None:
         """The mission time [s] (of the formation furthest on), None before the start.
@@ -227,243 +205,21 @@ class Run:
                  if (t := monitor.mission_time(f, sim_now)) is not None]
         return max(times) if times else None
 
-    def apply_due_faults(self, monitor: MissionMonitor, now: float) -> None:
-        while (event := self.pending.pop_due(now)) is not None:
-            self.apply(monitor, event, now)
-
-    def apply(self, monitor: MissionMonitor, event: FaultEvent[Fault | OtherFault],
-              now: float) -> None:
-        fault, edge = event.fault, event.edge
-        if not isinstance(fault, Fault):
-            self.apply_other(event, now)
-            return
-        kind = fault.kind
-        say = f"[fault t={now:6.1f} s] {kind} {event.label}"
-        if edge == FaultEdge.REAPPLY:
-            if not self.push_uplink_cuts(monitor, say) and event.attempt < REAPPLY_TRIES:
-                self.pending.push(FaultEvent(now + REAPPLY_PERIOD, FaultEdge.REAPPLY, fault,
-                                             event.attempt + 1))
-            return
-        if kind == FaultKind.CUT_UPLINK:
-            agent = _number(fault.agent)
-            (self.cut_uplinks.add if edge == FaultEdge.BEGIN else self.cut_uplinks.discard)(agent)
-            print(f"{say}: uplink ground station -> quad{agent}", flush=True)
-            self.push_uplink_cuts(monitor, say)
-        elif kind == FaultKind.CUT_RELAY:
-            src, dst = _number(fault.from_agent), _number(fault.to_agent)
-            cut = self.cut_relays.setdefault(dst, set())
-            (cut.add if edge == FaultEdge.BEGIN else cut.discard)(src)
-            receiver = self.node(NodeKind.AGENT, self.mission.formation_of(dst).id, dst)
-            error = monitor.set_parameter(receiver.name, "cut_relays_from", sorted(cut) or [0])
-            print(f"{say}: relay quad{src} -> quad{dst}" + (f" ({error})" if error else ""),
-                  flush=True)
-        elif kind in (FaultKind.STOP_STATION, FaultKind.KILL) and edge == FaultEdge.BEGIN:
-            target = self.fault_process(fault)
-            if not target.running:
-                print(f"{say}: {target.name} is not running; nothing to kill", flush=True)
-                return
-            proc.kill(target)
-            self.crashes.on_kill(target.label)
-            print(f"{say}: killed {target.name} (kill -9){self.hosted(target)}", flush=True)
-        elif kind in (FaultKind.RESTART_STATION, FaultKind.KILL):
-            target = self.fault_process(fault)
-            if target.running:
-                print(f"{say}: {target.name} is running already", flush=True)
-                return
-            self.restart(target, monitor)
-            print(f"{say}: restarted {target.name}{self.hosted(target)}", flush=True)
-            if self.cut_uplinks and any(n.kind == NodeKind.GROUND_STATION for n in target.nodes):
-                # a restarted station must honour the cuts still in force
-                self.pending.push(FaultEvent(now + REAPPLY_PERIOD, FaultEdge.REAPPLY, fault))
-
-    def take_live_faults(self, monitor: MissionMonitor, now: float | None) -> None:
-        """Apply the faults ``tools/qf_fault.py kill`` asked for, and answer each request.
-
-        :param now: mission time [s]; None before the mission clock started.
-        """
-        while monitor.fault_requests:
-            text = monitor.fault_requests.pop(0)
-            try:
-                request = json.loads(text)
-                request_id, raw = str(request["id"]), request["fault"]
-            except (ValueError, KeyError, TypeError) as error:
-                print(f"[fault] refused a live request {text[:80]!r}: {error}", flush=True)
-                continue
-            if not monitor.first_time(request_id):
-                ok, line = self.live_results.get(request_id, (False, "still being applied"))
-                monitor.answer_fault(request_id, ok, line)
-                continue
-            try:
-                fault = parse_live_fault(raw, self.mission)
-                if now is None:
-                    raise ValueError("the mission has not started yet")
-            except ValueError as error:
-                ok, line = False, str(error)
-            else:
-                fault = replace(fault, at=now)
-                self.apply(monitor, FaultEvent(now, FaultEdge.BEGIN, fault), now)
-                if fault.restart_after is not None:
-                    self.pending.push(FaultEvent(fault.until, FaultEdge.RESTART, fault))
-                ok, line = True, f"applied at mission time {now:.2f} s: {raw}"
-            print(f"[fault] live request {raw}: {'applied' if ok else 'refused: ' + line}",
-                  flush=True)
-            self.live_results[request_id] = (ok, line)
-            monitor.answer_fault(request_id, ok, line)
+    def quad_process_dead(self, kind: NodeKind, formation: int, agent: int) -> bool:
+        """Whether the process hosting that quadcopter's node has died."""
+        p = self.process(kind, formation, agent)
+        return p.popen is not None and not p.running
 
     def apply_other(self, event: FaultEvent[OtherFault], now: float) -> None:
         """Apply a fault that is not the mission's: a subclass's own kind (a multi-host
         run's pulled link, :class:`~.multihost.plan.MultihostRun`); none here."""
         raise TypeError(f"no fault of this run: {event.fault!r}")
 
-    def fault_process(self, fault: Fault) -> proc.NodeProcess:
-        """The process a station or kill fault acts on."""
-        target = fault.target or KillTarget.STATION
-        if target == KillTarget.RECORDER:
-            return self.process(NodeKind.RECORDER)
-        if target == KillTarget.STATION:
-            return self.process(NodeKind.GROUND_STATION, _number(fault.formation))
-        agent = _number(fault.agent)
-        return self.process(NodeKind(target), self.mission.formation_of(agent).id, agent)
-
-    @staticmethod
-    def hosted(process: proc.NodeProcess) -> str:
-        """``" with every node it hosts: ..."`` for a composed process, else ``""``."""
-        if len(process.nodes) == 1:
-            return ""
-        return f" with every node it hosts: {', '.join(n.name for n in process.nodes)}"
-
-    def restart(self, process: proc.NodeProcess, monitor: MissionMonitor) -> None:
-        """Start a dead process again (:meth:`prepare_restart`)."""
-        self.prepare_restart(process, monitor.agents)
-        proc.start(process, self.log_dir, self.env)
-        self.crashes.on_restart(process.label)
-        self.rejoining.update(n.name for n in process.nodes)
-
-    def take_rejoining(self) -> list[str]:
-        """Nodes restarted since the last call (the lockstep clock waits for them)."""
-        names, self.rejoining = sorted(self.rejoining), set()
-        return names
-
-    @staticmethod
-    def prepare_restart(process: proc.NodeProcess, agents: dict[int, Seen]) -> None:
-        """The parameters a process restarts with: the recorder records the next split of
-        its bag, a plant starts at rest where its quadcopter was last reported (the
-        simulator's state died with it; on the ground if never reported).
-
-        :param agents: the monitor's latest status per quadcopter.
-        """
-        for node in process.nodes:
-            if node.kind == NodeKind.RECORDER:
-                node.parameters["append"] = True
-            elif node.kind == NodeKind.PLANT:
-                seen = agents.get(node.agent)
-                position = getattr(getattr(seen, "message", None), "position", None)
-                if position is not None and all(math.isfinite(v) for v in
-                                                (position.x, position.y, position.z)):
-                    node.parameters["initial_position"] = [
-                        float(position.x), float(position.y), max(float(position.z), 0.0)]
-
-    def supervise(self, monitor: MissionMonitor, wall: float) -> list[str]:
-        """Respawn what died unexpectedly, with backoff and limit (:mod:`.crashes`).
-
-        :param wall: now [s; monotonic wall clock of this script].
-        :return: lines to print.
-        """
-        lines = []
-        for p in self.processes:
-            if (p.popen is not None and not p.running
-                    and not self.crashes.expected_dead(p.label)):
-                code = p.popen.returncode
-                why = RECORDER_STOPS.get(code) if p.kind == NodeKind.RECORDER else None
-                lines.append(self.crashes.on_exit(p.label, code, wall, why).line
-                             + self.hosted(p))
-        for label in self.crashes.due_now(wall):
-            p = next(q for q in self.processes if q.label == label)
-            self.restart(p, monitor)
-            lines.append(f"[respawn] {label} started again")
-        return lines
-
-    @property
-    def disk_full(self) -> bool:
-        """Whether the recorder stopped because the bag's disk is full."""
-        return self.crashes.stopped.get(self.process(NodeKind.RECORDER).label) == DISK_FULL
-
-    def quad_process_dead(self, kind: NodeKind, formation: int, agent: int) -> bool:
-        """Whether the process hosting that quadcopter's node has died."""
-        p = self.process(kind, formation, agent)
-        return p.popen is not None and not p.running
-
     @property
     def lost_quads(self) -> set[int]:
-        """Quadcopters whose agent or plant is dead for good (killed without a restart, or
-        given up on): they cannot finish in their slots."""
-        dead = self.crashes.killed | self.crashes.given_up
-        pending = {self.fault_process(e.fault).label for e in self.pending
-                   if e.edge == FaultEdge.RESTART and isinstance(e.fault, Fault)}
-        return {a for f, a in self.quads
-                if any(self.process(k, f, a).label in dead - pending
-                       for k in QUADCOPTER_KINDS)}
-
-    def push_uplink_cuts(self, monitor: MissionMonitor, say: str) -> bool:
-        """Every running station stops sending on the cut links (either may cover a formation).
-
-        :return: False when a station did not take them (e.g. still starting).
-        """
-        ok = True
-        for p in self.processes:
-            if p.kind == NodeKind.GROUND_STATION and p.running:
-                error = monitor.set_parameter(p.name, "cut_uplinks",
-                                              sorted(self.cut_uplinks) or [0])
-                if error:
-                    ok = False
-                    print(f"{say}: {error}", flush=True)
-        return ok
-
-    # -- progress ---------------------------------------------------------------
-    def progress_line(self, monitor: MissionMonitor, clock: float | None,
-                      lockstep: LockstepClock | None = None) -> str:
-        parts = [f"t={fmt(clock, '6.1f')} s"]
-        if lockstep is not None:
-            dead = sorted(lockstep.barrier.dead)
-            parts.append(f"sim={lockstep.now:.2f} s x{lockstep.real_time_factor:.1f}"
-                         + (f" dead:{','.join(dead)}" if dead else ""))
-        for formation in self.mission.formation_ids:
-            seen = monitor.stations.get(formation)
-            if self.quad_process_dead(NodeKind.GROUND_STATION, formation, 0):
-                parts.append(f"GS{formation}:DEAD")
-            elif seen is not None:
-                msg: Any = seen.message
-                covering = ",".join(map(str, msg.covering)) or "-"
-                lost = ",".join(f"q{a}" for a in msg.agents_lost)
-                parts.append(f"GS{formation}:{msg.phase}/{covering}"
-                             + (f" lost:{lost}" if lost else ""))
-        now = lockstep.now if lockstep is not None else time.monotonic()
-        for formation, agent in self.quads:
-            seen = monitor.agents.get(agent)
-            if self.quad_process_dead(NodeKind.AGENT, formation, agent):
-                parts.append(f"q{agent}:DEAD")
-                continue
-            if seen is None:
-                parts.append(f"q{agent}:?")
-                continue
-            status: Any = seen.message
-            heard = seen.at if lockstep is None else seconds(status.header.stamp)
-            if now - heard > LOST_AFTER:
-                parts.append(f"q{agent}:LOST")
-                continue
-            if status.odometry_lost:
-                parts.append(f"q{agent}:NO-ODOM")
-                continue
-            if status.mode == AgentMode.OVERRUN:  # below its stable rate: holding or landing
-                parts.append(f"q{agent}:OVERRUN@{status.control_rate:.0f}Hz")
-                continue
-            e = status.formation_error
-            err = (e.x**2 + e.y**2 + e.z**2) ** 0.5
-            source = str(status.command_source)
-            src = {"ground_station": "GS", "none": "--"}.get(source,
-                                                             source.replace("relay:quad", "R"))
-            parts.append(f"q{agent}:{src}/{err:.1f}m")
-        return " ".join(parts)
+        """Quadcopters whose agent or plant is dead for good (killed without a restart to
+        come, or given up on): they cannot finish in their slots."""
+        return self.supervisor.lost_quads(self.faults.restarting())
 
 
 class LockstepClock:
@@ -619,10 +375,3 @@ class LockstepClock:
         lines += self.monitor.events
         self.monitor.events.clear()
         return lines
-
-
-def _number(value: int | None) -> int:
-    """A fault's quadcopter or formation, which the mission's checks require for its kind."""
-    if value is None:
-        raise ValueError("a fault without the quadcopter or formation its kind acts on")
-    return value

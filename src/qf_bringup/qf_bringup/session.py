@@ -55,6 +55,7 @@ from .container import EXECUTORS
 from .crashes import DEFAULT_RESPAWN_LIMIT
 from .land_all import offer_land_all
 from .monitor import MissionMonitor
+from .progress import progress_line
 from .run import CLOCKS, LockstepClock, Run, StopRequest
 from .script import Script, script_problem
 
@@ -377,7 +378,7 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
                     print(line, flush=True)
                 monitor.events.clear()
             else:
-                for line in lockstep.advance(run.take_rejoining()):
+                for line in lockstep.advance(run.supervisor.take_rejoining()):
                     print(line, flush=True)
                 clock = run.mission_clock(monitor, lockstep.now)
                 if lockstep.now > 3 * end_time + args.startup_timeout + 60:
@@ -385,22 +386,22 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
                           file=sys.stderr)
                     result = 0
                     break
-            for line in run.supervise(monitor, time.monotonic()):
+            for line in run.supervisor.supervise(monitor, time.monotonic()):
                 print(line, flush=True)
             if script is not None and script.poll() is not None:
                 print(f"qf: {args.script} exited with {script.poll()}", flush=True)
                 result = 0
                 break
-            run.take_live_faults(monitor, clock)
+            run.faults.take_live(monitor, clock)
             if clock is not None:
                 first = first or (clock, time.monotonic())
-                run.apply_due_faults(monitor, clock)
+                run.faults.apply_due(monitor, clock)
                 if clock >= end_time:
                     result = 0
                     break
             if not args.quiet and time.monotonic() - last_line >= 5.0:
                 last_line = time.monotonic()
-                print(run.progress_line(monitor, clock, lockstep), flush=True)
+                print(progress_line(run, monitor, clock, lockstep), flush=True)
             if lockstep is None and (time.monotonic() - started
                                      > args.startup_timeout + 3 * end_time + 60):
                 print(f"{prog}: the mission clock did not advance as planned; stopping",
@@ -424,7 +425,7 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         print(f"{prog}: nodes that did not end cleanly: {', '.join(unclean)} "
               f"(logs in {run.log_dir})",
               file=sys.stderr)
-    disk_full = run.disk_full
+    disk_full = run.supervisor.disk_full
     if not (bag / "metadata.yaml").is_file():
         recovered = recover_unclosed_bag(bag)
         disk_full |= recovered.disk_full

@@ -37,7 +37,8 @@ from qf_mission import Mission
 from qf_mission.fault_events import FaultEdge, FaultEvent
 
 from .. import processes as proc
-from ..run import OtherFault, Run
+from ..fault_injection import OtherFault
+from ..run import Run
 from .netns import Network
 
 HOSTS: Final = ("per-formation", "per-quadcopter", "single")
@@ -155,9 +156,9 @@ class MultihostRun(Run):
             if machine.name in offsets:
                 p.host_env[CLOCK_OFFSET_ENV] = repr(offsets[machine.name])
         for fault in links:
-            self.pending.push(FaultEvent(fault.at, FaultEdge.BEGIN, fault))
+            self.faults.pending.push(FaultEvent(fault.at, FaultEdge.BEGIN, fault))
             if fault.duration is not None:
-                self.pending.push(FaultEvent(fault.until, FaultEdge.END, fault))
+                self.faults.pending.push(FaultEvent(fault.until, FaultEdge.END, fault))
 
     def host_of_process(self, process: proc.NodeProcess) -> str:
         return next(h.name for h in self.network.hosts.values() if h.netns == process.netns)
