@@ -1,14 +1,18 @@
-"""Which process a kill acts on in each layout, which quadcopters a run has lost, and how
-a process restarts."""
+"""Which process a kill acts on in each layout, which quadcopters a run has lost, how a
+process restarts, and how link cuts reach the nodes."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
+from qf_bringup.fault_injection import REAPPLY_PERIOD, REAPPLY_TRIES
 from qf_bringup.run import Run
 from qf_bringup.supervisor import hosted, prepare_restart
-from qf_mission import load_mission, parse_live_fault
-from qf_mission.fault_events import FaultEdge, FaultSchedule
+from qf_core.node_kinds import NodeKind
+from qf_mission import Fault, FaultKind, load_mission, parse_live_fault
+from qf_mission.fault_events import FaultEdge, FaultEvent, FaultSchedule, fault_events
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "test_crashes.yaml"
@@ -77,3 +81,65 @@ def test_qf_fault_kill_refuses_a_target_without_its_number_before_touching_ros()
         result = subprocess.run([sys.executable, str(ROOT / "tools" / "qf_fault.py"), *args],
                                 capture_output=True, text=True, timeout=60)
         assert result.returncode == 2 and expected in result.stderr, result.stderr
+
+
+class FakeMonitor:
+    """What the fault injection asks of the monitor to cut links: parameters set."""
+
+    def __init__(self, refusals: int = 0) -> None:
+        self.calls: list[tuple[str, str, list[int]]] = []
+        self.refusals = refusals  # this many calls are refused, then every one is taken
+
+    def set_parameter(self, node: str, name: str, values: list[int]) -> str:
+        self.calls.append((node, name, values))
+        if len(self.calls) <= self.refusals:
+            return f"{node}: refused"
+        return ""
+
+
+class Running:
+    """A process's Popen that has not exited."""
+
+    returncode = None
+
+    def poll(self) -> None:
+        return None
+
+
+def test_an_uplink_cut_goes_to_every_running_station_and_is_lifted_at_its_end(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    r = run(tmp_path, "per-node")
+    r.process(NodeKind.GROUND_STATION, 1).popen = Running()  # type: ignore[assignment]
+    cut = Fault(3.0, FaultKind.CUT_UPLINK, agent=2, duration=2.0)
+    r.faults.pending = FaultSchedule(fault_events([cut]))
+    monitor = FakeMonitor()
+    r.faults.apply_due(monitor, 3.5)  # type: ignore[arg-type]
+    assert r.faults.cut_uplinks == {2} and len(r.faults.pending) == 1
+    r.faults.apply_due(monitor, 5.0)  # type: ignore[arg-type]
+    assert r.faults.cut_uplinks == set() and len(r.faults.pending) == 0
+    assert monitor.calls == [("/formation1/ground_station", "cut_uplinks", [2]),
+                             ("/formation1/ground_station", "cut_uplinks", [0])]
+    assert capsys.readouterr().out.splitlines() == [
+        "[fault t=   3.5 s] cut_uplink begin: uplink ground station -> quad2",
+        "[fault t=   5.0 s] cut_uplink end: uplink ground station -> quad2"]
+
+
+def test_a_restarted_station_is_handed_the_cuts_again_until_it_takes_them_or_tries_run_out(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    r = run(tmp_path, "per-node")
+    r.process(NodeKind.GROUND_STATION, 1).popen = Running()  # type: ignore[assignment]
+    restart = Fault(10.0, FaultKind.RESTART_STATION, formation=1)
+    r.faults.cut_uplinks = {2}
+    r.faults.pending = FaultSchedule([FaultEvent(12.0, FaultEdge.REAPPLY, restart)])
+    taken_third_time = FakeMonitor(refusals=2)
+    for now in (12.0, 14.0, 16.0, 18.0):
+        r.faults.apply_due(taken_third_time, now)  # type: ignore[arg-type]
+    assert len(taken_third_time.calls) == 3 and len(r.faults.pending) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "[fault t=  12.0 s] restart_station reapply: /formation1/ground_station: refused",
+        "[fault t=  14.0 s] restart_station reapply:1: /formation1/ground_station: refused"]
+    r.faults.pending = FaultSchedule([FaultEvent(12.0, FaultEdge.REAPPLY, restart)])
+    never = FakeMonitor(refusals=1000)
+    for k in range(2 * REAPPLY_TRIES):
+        r.faults.apply_due(never, 12.0 + k * REAPPLY_PERIOD)  # type: ignore[arg-type]
+    assert len(never.calls) == REAPPLY_TRIES + 1 and len(r.faults.pending) == 0

@@ -54,9 +54,11 @@ from .clock_choice import ClockChoice, FleetLoad, choose_clock, wall_warning
 from .container import EXECUTORS
 from .crashes import DEFAULT_RESPAWN_LIMIT
 from .land_all import offer_land_all
+from .membership import StartQuadService
 from .monitor import MissionMonitor
 from .progress import progress_line
-from .run import CLOCKS, LockstepClock, Run, StopRequest
+from .run import CLOCKS, LockstepClock, LockstepClockNode, Run, StopRequest
+from .run_executor import RunExecutor
 from .script import Script, script_problem
 
 STARTUP_CHECK_PERIOD = 0.5  # [s] between two looks at the graph while it comes up
@@ -315,12 +317,14 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     lockstep = (LockstepClock(run, args.lockstep_timeout, args.max_speed)
                 if args.clock == "lockstep" else None)
-    monitor = MissionMonitor(run.quads, list(mission.formation_ids),
-                             lockstep.barrier if lockstep else None, live_faults=True)
+    executor = RunExecutor()
+    monitor = MissionMonitor(run.quads, list(mission.formation_ids), live_faults=True)
+    executor.add(monitor)
     if lockstep:
-        lockstep.monitor, lockstep.stopping = monitor, lambda: stop.requested
-        lockstep.publish_subscribers()
-    monitor.offer_start_quad(lambda request: run.start_quad(
+        clock_node = LockstepClockNode(lockstep.barrier, monitor.events)
+        executor.add(clock_node)
+        lockstep.attach(clock_node, executor, lambda: stop.requested)
+    StartQuadService(monitor, lambda request: run.start_quad(
         request, lockstep.barrier if lockstep else None))
     offer_land_all(monitor)
     script = Script(args.script) if args.script is not None else None
@@ -343,7 +347,7 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
                     break
             if stop.requested:
                 break
-            monitor.drain(0.1)
+            executor.drain(0.1)
             dead = [p.name for p in run.processes
                     if p.popen is not None and p.popen.poll() is not None]
             if dead:
@@ -372,15 +376,15 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         first: tuple[float, float] | None = None  # (mission clock, wall) when it started
         while not stop.requested:
             if lockstep is None:
-                monitor.drain(0.05)
-                clock = run.mission_clock(monitor)
+                executor.drain(0.05)
+                clock = monitor.mission_clock()
                 for line in monitor.events:  # quadcopters started live
                     print(line, flush=True)
                 monitor.events.clear()
             else:
                 for line in lockstep.advance(run.supervisor.take_rejoining()):
                     print(line, flush=True)
-                clock = run.mission_clock(monitor, lockstep.now)
+                clock = monitor.mission_clock(lockstep.now)
                 if lockstep.now > 3 * end_time + args.startup_timeout + 60:
                     print(f"{prog}: the mission clock did not start in sim time; stopping",
                           file=sys.stderr)
@@ -419,7 +423,7 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         if script is not None:
             script.stop()
         unclean = run.stop_all()
-        monitor.destroy_node()
+        executor.destroy()
         rclpy.try_shutdown()
     if unclean:
         print(f"{prog}: nodes that did not end cleanly: {', '.join(unclean)} "
