@@ -11,9 +11,11 @@ import pytest
 
 from qf_core.vocabulary import Phase, StationPhase
 from qf_ground_station.coordination import (
+    GateDecision,
     PeerReport,
     StartGate,
     StationCore,
+    StationPeriod,
     StationReport,
     apply_decision,
     make_arbiter,
@@ -339,3 +341,17 @@ def test_a_formation_the_peer_held_is_held_after_a_takeover() -> None:
     plan = taken.command(50.0, None, None)
     assert plan.phase == Phase.HOLD and plan.position[2] == 7.5
     assert plan.position[:2].tolist() == taken.trajectory.sample(10.0).position[:2].tolist()
+
+
+def test_a_period_warns_of_its_transitions_lost_agents_and_a_start_without_some() -> None:
+    period = StationPeriod(
+        (Transition(TransitionKind.TAKEOVER, 2, 10.0, 31.254, "peer silent for 1.5 s"),
+         Transition(TransitionKind.HANDBACK, 2, 10.0, None, "peer back")),
+        GateDecision(0.0, None, (3, 5)), (), ("formation1: quad2 lost: no status for 2 s",))
+    assert period.warning_lines("formation1/ground_station") == [
+        "formation1/ground_station: takeover formation2 (peer silent for 1.5 s) "
+        "from mission time 31.25 s",
+        "formation1/ground_station: hand-back formation2 (peer back)",
+        "formation1: quad2 lost: no status for 2 s",
+        "formation1/ground_station: starting without agents [3, 5]"]
+    assert StationPeriod((), None, ()).warning_lines("formation1/ground_station") == []

@@ -1,29 +1,44 @@
-"""The only place of qf_ground_station that knows message fields."""
+"""The only place of qf_ground_station that knows message fields: topics, services,
+actions and the parameters' answer."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Final, TypeVar
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, PoseStamped, Vector3
+from rcl_interfaces.msg import SetParametersResult
 from std_msgs.msg import ColorRGBA
+from std_srvs.srv import Trigger
+from unique_identifier_msgs.msg import UUID
 from visualization_msgs.msg import Marker, MarkerArray
 
 from qf_core.frames import quaternion_from_euler
 from qf_core.names import WORLD_FRAME
 from qf_core.signing import Claim, Signed, signed
 from qf_core.stamps import seconds
-from qf_interfaces.msg import GroundStationStatus, VirtualLeaderCommand
-from qf_interfaces.srv import Reconfigure
+from qf_core.vocabulary import StationAction
+from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
+from qf_interfaces.msg import AgentStatus, GroundStationStatus, VirtualLeaderCommand
+from qf_interfaces.srv import Membership, Reconfigure
 from qf_mission import FormationPlan
+from qf_mission.reshape import TransitionCheck
 
 from .commander import VirtualLeaderCommandPlan
 from .coordination import StationReport
-from .formation_changes import ReshapeRequest
+from .formation_changes import MembershipRequest, ReshapeRequest
+from .goal_runner import GoalOutcome, GoalProgress, GoalRequest
 from .standby import PeerStatus
 
+ACTION_TYPES: Final[dict[StationAction, Any]] = {
+    StationAction.TAKEOFF: Takeoff, StationAction.GO_TO: GoTo,
+    StationAction.FOLLOW_PATH: FollowPath, StationAction.LAND: Land,
+}
+"""The ``qf_interfaces/action`` type of each action of a station."""
+
+ChangeResponse = TypeVar("ChangeResponse", Reconfigure.Response, Membership.Response)
 
 def command_message(plan: VirtualLeaderCommandPlan, formation: int, station: str, seq: int,
                     stamp: Time, session: int = 0) -> VirtualLeaderCommand:
@@ -141,6 +156,78 @@ def reshape_request(msg: Reconfigure.Request) -> ReshapeRequest:
     """The core's view of a ``Reconfigure`` request."""
     return ReshapeRequest(shape=msg.shape, offsets=tuple(triple(p) for p in msg.offsets),
                           spacing=float(msg.spacing), duration=float(msg.duration))
+
+
+def membership_request(msg: Membership.Request) -> MembershipRequest:
+    """The core's view of a ``Membership`` request."""
+    return MembershipRequest(agent=int(msg.agent), action=msg.action, offset=triple(msg.offset),
+                             start=triple(msg.start))
+
+
+def change_answer(response: ChangeResponse, check: TransitionCheck) -> ChangeResponse:
+    """``response`` of a ``Reconfigure`` or ``Membership`` request: ``accepted`` and
+    ``reason`` of the core's check."""
+    response.accepted, response.reason = check.accepted, check.reason
+    return response
+
+
+def trigger_answer(response: Trigger.Response, check: TransitionCheck) -> Trigger.Response:
+    """``response`` of a ``std_srvs/Trigger`` command: ``success`` whether it was taken,
+    ``message`` what it did or why not."""
+    response.success, response.message = check.accepted, check.reason
+    return response
+
+
+def agent_heard(msg: AgentStatus) -> tuple[int, int, tuple[float, float, float], str]:
+    """(quadcopter, formation, position [m; world], mode) of an own agent's status; the
+    position is NaN before its odometry, the mode an :class:`~qf_core.vocabulary.AgentMode`."""
+    return int(msg.agent), int(msg.formation), triple(msg.position), msg.mode
+
+
+def parameters_answer(refusal: str | None = None) -> SetParametersResult:
+    """The answer to a change of parameters: taken (None), or refused for ``refusal``."""
+    if refusal is None:
+        return SetParametersResult(successful=True)
+    return SetParametersResult(successful=False, reason=refusal)
+
+
+def goal_request(action: StationAction, goal: Any) -> GoalRequest:
+    """The core's view of an action's goal message (its type: :data:`ACTION_TYPES`)."""
+    if action == StationAction.TAKEOFF:
+        return GoalRequest(action, height=float(goal.height), duration=float(goal.duration))
+    if action == StationAction.GO_TO:
+        return GoalRequest(action, waypoints=(triple(goal.position),), yaw=float(goal.yaw),
+                           speed=float(goal.speed))
+    if action == StationAction.FOLLOW_PATH:
+        return GoalRequest(action, waypoints=tuple(triple(p) for p in goal.waypoints),
+                           speed=float(goal.speed))
+    return GoalRequest(action)
+
+
+def goal_key(goal_id: UUID) -> bytes:
+    """A goal's key: the 16 bytes of its ``unique_identifier_msgs/UUID``."""
+    return bytes(goal_id.uuid)
+
+
+def goal_feedback(action: StationAction, progress: GoalProgress) -> Any:
+    """The feedback of a running goal of ``action``: the leader [m; world], the distance
+    left [m], the formation's RMS error [m] and the mission time [s]."""
+    feedback = ACTION_TYPES[action].Feedback()
+    feedback.leader_position = point(progress.leader_position)
+    feedback.distance_left = progress.distance_left
+    feedback.formation_rms_error = progress.formation_rms_error
+    feedback.mission_time = progress.mission_time
+    return feedback
+
+
+def goal_result(action: StationAction, outcome: GoalOutcome, progress: GoalProgress) -> Any:
+    """The result of a goal of ``action`` that ended ``outcome``: ``success`` (succeeded),
+    its message and where the leader is [m; world]."""
+    result = ACTION_TYPES[action].Result()
+    result.success = outcome == GoalOutcome.SUCCEEDED
+    result.message = progress.message
+    result.position = point(progress.leader_position)
+    return result
 
 
 def triple(p: Point) -> tuple[float, float, float]:

@@ -365,6 +365,19 @@ class StationPeriod:
     commands: tuple[tuple[int, VirtualLeaderCommandPlan, int], ...]
     agent_lines: tuple[str, ...] = ()
 
+    def warning_lines(self, station: str) -> list[str]:
+        """The warnings of this period for the station named ``station``, in order: each
+        transition (from which mission time [s]), the agents lost or heard again, and the
+        agents the start gate opened without."""
+        lines = []
+        for t in self.transitions:
+            since = "" if t.mission_time is None else f" from mission time {t.mission_time:.2f} s"
+            lines.append(f"{station}: {t.kind} formation{t.formation} ({t.reason}){since}")
+        lines += self.agent_lines
+        if self.gate is not None and self.gate.started_without:
+            lines.append(f"{station}: starting without agents {list(self.gate.started_without)}")
+        return lines
+
 
 class StationCore:
     """The decisions of one ground station, fed by its node.

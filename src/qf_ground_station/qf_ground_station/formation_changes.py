@@ -58,6 +58,22 @@ class ReshapeRequest:
     duration: float
 
 
+@dataclass(frozen=True)
+class MembershipRequest:
+    """A ``Membership`` request.
+
+    :param agent: the quadcopter (global number).
+    :param action: ``add`` or ``remove`` (any other word is refused).
+    :param offset: its slot's offset, to add it [m; world].
+    :param start: where it is, to add it [m; world].
+    """
+
+    agent: int
+    action: str
+    offset: Vector3
+    start: Vector3
+
+
 def refuse(reason: str) -> TransitionCheck:
     """A refusal that is not about a pair of agents."""
     return TransitionCheck(False, reason)

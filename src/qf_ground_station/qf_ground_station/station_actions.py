@@ -21,7 +21,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Final
 
 from rclpy.action import CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
@@ -29,34 +28,16 @@ from rclpy.node import Node
 
 from qf_core.names import station_action
 from qf_core.vocabulary import StationAction
-from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
 from qf_ros.actions import GoalServer
 
 from . import conversions as cv
+from .conversions import ACTION_TYPES
 from .coordination import StationCore
-from .goal_runner import GoalOutcome, GoalProgress, GoalRequest
-
-ACTION_TYPES: Final[dict[StationAction, Any]] = {
-    StationAction.TAKEOFF: Takeoff, StationAction.GO_TO: GoTo,
-    StationAction.FOLLOW_PATH: FollowPath, StationAction.LAND: Land,
-}
-
-
-def goal_request(action: StationAction, goal: Any) -> GoalRequest:
-    """The core's view of an action's goal message."""
-    if action == StationAction.TAKEOFF:
-        return GoalRequest(action, height=float(goal.height), duration=float(goal.duration))
-    if action == StationAction.GO_TO:
-        return GoalRequest(action, waypoints=(cv.triple(goal.position),), yaw=float(goal.yaw),
-                           speed=float(goal.speed))
-    if action == StationAction.FOLLOW_PATH:
-        return GoalRequest(action, waypoints=tuple(cv.triple(p) for p in goal.waypoints),
-                           speed=float(goal.speed))
-    return GoalRequest(action)
+from .goal_runner import GoalOutcome, GoalProgress
 
 
 def end_goal(server: GoalServer, handle: ServerGoalHandle, outcome: GoalOutcome,
-             result: Any) -> None:
+             result: object) -> None:
     """End ``handle`` with ``outcome`` and send ``result`` to its clients."""
     {GoalOutcome.SUCCEEDED: handle.succeed, GoalOutcome.ABORTED: handle.abort,
      GoalOutcome.CANCELED: handle.canceled}[outcome]()
@@ -99,7 +80,7 @@ class StationActions:
         for key, active in list(self._active.items()):
             progress = self._core.goals.progress(active.formation, active.token, now)
             if progress.outcome is None:
-                active.handle.publish_feedback(self._feedback(active.action, progress))
+                active.handle.publish_feedback(cv.goal_feedback(active.action, progress))
             else:
                 self._finish(key, active, progress)
         for formation in commanding - set(self._servers):
@@ -124,11 +105,11 @@ class StationActions:
                  handle: ServerGoalHandle) -> None:
         handle.execute()  # accepted -> executing (no coroutine: GoalServer)
         now = self._now()
-        token, check = self._core.goals.submit(formation, goal_request(action, handle.request),
-                                               now)
+        token, check = self._core.goals.submit(formation,
+                                               cv.goal_request(action, handle.request), now)
         log = self._node.get_logger()
         active = _Active(formation, action, self._servers[formation][action], handle, token)
-        key = bytes(handle.goal_id.uuid)
+        key = cv.goal_key(handle.goal_id)
         self._active[key] = active
         if check.accepted:
             log.info(f"{self.name}: formation{formation} {action}: {check.reason}")
@@ -140,7 +121,7 @@ class StationActions:
                 self._finish(other_key, other, progress)
 
     def _on_cancel(self, handle: ServerGoalHandle) -> CancelResponse:
-        active = self._active.get(bytes(handle.goal_id.uuid))
+        active = self._active.get(cv.goal_key(handle.goal_id))
         if active is None:
             return CancelResponse.REJECT
         check = self._core.goals.cancel(active.formation, active.token, self._now())
@@ -153,10 +134,7 @@ class StationActions:
         if outcome == GoalOutcome.CANCELED and not active.handle.is_cancel_requested:
             return  # the cancel callback has not moved it to canceling yet: next period
         del self._active[key]
-        result = ACTION_TYPES[active.action].Result()
-        result.success = outcome == GoalOutcome.SUCCEEDED
-        result.message = progress.message
-        result.position = cv.point(progress.leader_position)
+        result = cv.goal_result(active.action, outcome, progress)
         try:
             end_goal(active.server, active.handle, outcome, result)
         except Exception as error:  # an rcl state the client's cancel raced: say, go on
@@ -168,12 +146,3 @@ class StationActions:
             self._node.get_logger().info(line)
         else:
             self._node.get_logger().warning(line)
-
-    @staticmethod
-    def _feedback(action: StationAction, progress: GoalProgress) -> Any:
-        feedback = ACTION_TYPES[action].Feedback()
-        feedback.leader_position = cv.point(progress.leader_position)
-        feedback.distance_left = progress.distance_left
-        feedback.formation_rms_error = progress.formation_rms_error
-        feedback.mission_time = progress.mission_time
-        return feedback

@@ -18,12 +18,9 @@ commands. Each reaches the agents only as the station's signed commands.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 from rclpy.node import Node
-from rclpy.publisher import Publisher
 from rclpy.service import Service
-from rclpy.subscription import Subscription
 from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
 
@@ -32,59 +29,17 @@ from qf_core.names import (
     agent_land_service,
     hold_service,
     membership_service,
-    quad_topic,
     reconfigure_service,
 )
-from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 from qf_interfaces.srv import Membership, Reconfigure
 from qf_mission.reshape import TransitionCheck
-from qf_ros.qos import COMMAND_QOS, LATCHED_QOS, STATUS_QOS
+from qf_ros.qos import LATCHED_QOS
 
 from . import conversions as cv
 from .coordination import StationCore
 
 ADD, REMOVE = "add", "remove"
 """The actions of a membership request."""
-
-
-class StationLinks:
-    """Uplink publishers and agent-status subscriptions, made as quadcopters come in.
-
-    :param node: the station node.
-    :param formation: its own formation (whose agents' statuses it listens to).
-    :param on_status: the status callback (the node's lockstep-aware wrapper).
-    """
-
-    def __init__(self, node: Node, formation: int, on_status: Callable[[Any], None]) -> None:
-        self._node, self._formation, self._on_status = node, formation, on_status
-        self._uplinks: dict[tuple[int, int], Publisher] = {}
-        self._listening: dict[int, Subscription] = {}
-
-    @property
-    def agents(self) -> set[int]:
-        """Every quadcopter with an uplink."""
-        return {a for (_, a) in self._uplinks}
-
-    def uplink(self, formation: int, agent: int) -> Publisher:
-        """The uplink publisher of ``agent`` (made on first use)."""
-        key = (formation, agent)
-        if key not in self._uplinks:
-            self._uplinks[key] = self._node.create_publisher(
-                VirtualLeaderCommand, quad_topic(formation, agent, "uplink"), COMMAND_QOS)
-        return self._uplinks[key]
-
-    def listen(self, agent: int) -> Subscription:
-        """Subscribe to the status of an own agent (once)."""
-        if agent not in self._listening:
-            self._listening[agent] = self._node.create_subscription(
-                AgentStatus, quad_topic(self._formation, agent, "status"), self._on_status,
-                STATUS_QOS)
-        return self._listening[agent]
-
-    def take_in(self, agent: int) -> None:
-        """A quadcopter taken into the own formation: its uplink, and its status."""
-        self.uplink(self._formation, agent)
-        self.listen(agent)
 
 
 class StationServices:
@@ -119,8 +74,7 @@ class StationServices:
     def _trigger(self, what: str, check: TransitionCheck,
                  response: Trigger.Response) -> Trigger.Response:
         self._log(what, check)
-        response.success, response.message = check.accepted, check.reason
-        return response
+        return cv.trigger_answer(response, check)
 
     def _on_hold(self, request: Trigger.Request,
                  response: Trigger.Response) -> Trigger.Response:
@@ -141,32 +95,27 @@ class StationServices:
         else:
             log.warning(f"{self.name}: {what} refused: {check.reason}")
 
-    def _answer(self, what: str, check: TransitionCheck, response: object) -> object:
-        self._log(what, check)
-        response.accepted, response.reason = check.accepted, check.reason  # type: ignore
-        return response
-
     def _on_reconfigure(self, request: Reconfigure.Request,
                         response: Reconfigure.Response) -> Reconfigure.Response:
         reshape = cv.reshape_request(request)
         check = self._core.reconfigure(reshape, self._now())
-        what = f"reshape to {reshape.shape or 'explicit offsets'} over {reshape.duration:g} s"
-        self._answer(what, check, response)
-        return response
+        self._log(f"reshape to {reshape.shape or 'explicit offsets'} over "
+                  f"{reshape.duration:g} s", check)
+        return cv.change_answer(response, check)
 
     def _on_membership(self, request: Membership.Request,
                        response: Membership.Response) -> Membership.Response:
-        agent, now = int(request.agent), self._now()
-        if request.action == ADD:
-            check = self._core.add_member(agent, cv.triple(request.offset),
-                                          cv.triple(request.start), now)
+        change, now = cv.membership_request(request), self._now()
+        agent = change.agent
+        if change.action == ADD:
+            check = self._core.add_member(agent, change.offset, change.start, now)
             if check.accepted:
                 self._on_member(agent)
                 self._serve_agent_land(agent)
-        elif request.action == REMOVE:
+        elif change.action == REMOVE:
             check = self._core.remove_member(agent, now)
         else:
             check = TransitionCheck(False, f"action: expected {ADD} or {REMOVE}, found "
-                                           f"{request.action!r}")
-        self._answer(f"{request.action} quadcopter {agent}", check, response)
-        return response
+                                           f"{change.action!r}")
+        self._log(f"{change.action} quadcopter {agent}", check)
+        return cv.change_answer(response, check)
