@@ -285,11 +285,48 @@ def prepare(args: argparse.Namespace, prog: str,
     return Prepared(mission, bag, domain, choice)
 
 
+@dataclass
+class Flight:
+    """What flying a run takes in the entry script: the run, this script's nodes, the end.
+
+    :ivar executor: spins :attr:`monitor` and, in lockstep, the clock's node.
+    :ivar lockstep: the run's clock in lockstep; None on the wall clock.
+    :ivar script: the ``--script`` that ends the run, or None.
+    :ivar end_time: when the run ends [s; mission time] (:func:`run_end`).
+    """
+
+    args: argparse.Namespace
+    run: Run
+    prog: str
+    stop: StopRequest
+    executor: RunExecutor
+    monitor: MissionMonitor
+    lockstep: LockstepClock | None
+    script: Script | None
+    end_time: float
+
+
+@dataclass(frozen=True)
+class FlightEnd:
+    """How the flight loop ended.
+
+    :ivar flown: it reached its planned end (or the script's), not stopped or given up on.
+    :ivar real_time_factor: mission seconds per wall second while it flew (NaN: unknown).
+    """
+
+    flown: bool
+    real_time_factor: float = float("nan")
+
+
 def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         before_init: Callable[[], None] | None = None,
         on_summary: Callable[[dict[str, Any]], None] | None = None,
         clock_choice: ClockChoice | None = None) -> int:
     """Fly ``run`` to its end or a stop signal; write ``summary.json``; return the exit code.
+
+    Starts the nodes, waits for the graph (:func:`wait_for_graph`), flies
+    (:func:`fly_to_end`), stops every node, whatever happened (:func:`stop_nodes`),
+    then judges the run (:func:`finish`).
 
     :param before_init: called just before rclpy is initialised (e.g. to move this
         process onto the run's ground host, :func:`qf_bringup.multihost.netns.enter`).
@@ -300,14 +337,14 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         ``--script`` (:mod:`.script`) the run ends when the script exits, and its exit
         code is the script's (1 when ``--duration`` ended the run first).
     """
-    mission, bag = run.mission, run.bag
+    mission = run.mission
     plan = "flown by goals" if math.isinf(mission.duration) else f"{mission.duration:.0f} s plan"
     print(f"qf: mission {mission.name!r} ({len(run.quads)} quadcopters, "
           f"{plan}, {args.clock} clock, layout {args.layout}), "
           f"ROS_DOMAIN_ID={domain}; inspect with: "
           f"ROS_DOMAIN_ID={domain} python tools/qf_topic.py echo "
           f"/formation1/quad1/status", flush=True)
-    print(f"qf: recording to {bag}", flush=True)
+    print(f"qf: recording to {run.bag}", flush=True)
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     stop = StopRequest()
@@ -315,10 +352,26 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
     if before_init is not None:
         before_init()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    flight = _flight(args, run, prog, stop)
+    try:
+        run.start_all()
+        started = time.monotonic()
+        failed = wait_for_graph(flight, started, domain)
+        if failed is not None:
+            return failed
+        end = fly_to_end(flight, started)
+    finally:
+        unclean = stop_nodes(flight)
+    return finish(flight, end, unclean, on_summary, clock_choice)
+
+
+def _flight(args: argparse.Namespace, run: Run, prog: str, stop: StopRequest) -> Flight:
+    """This script's nodes for ``run``: the monitor, in lockstep the clock's node, the
+    services (start_quad, land_all); and the script and end of the run."""
     lockstep = (LockstepClock(run, args.lockstep_timeout, args.max_speed)
                 if args.clock == "lockstep" else None)
     executor = RunExecutor()
-    monitor = MissionMonitor(run.quads, list(mission.formation_ids), live_faults=True)
+    monitor = MissionMonitor(run.quads, list(run.mission.formation_ids), live_faults=True)
     executor.add(monitor)
     if lockstep:
         clock_node = LockstepClockNode(lockstep.barrier, monitor.events)
@@ -328,103 +381,147 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         request, lockstep.barrier if lockstep else None))
     offer_land_all(monitor)
     script = Script(args.script) if args.script is not None else None
-    end_time = run_end(args.duration, mission.duration + args.settle, script is not None)
-    result = 1
-    rtf = float("nan")
-    try:
-        run.start_all()
-        started = time.monotonic()
-        run.graph_up_after = None
-        # the graph is up when every agent and station has reported (lockstep: when
-        # every participant has announced itself and every topic is matched)
-        checked = 0.0
-        while True:
-            if time.monotonic() - checked >= STARTUP_CHECK_PERIOD:  # graph queries are dear
-                checked = time.monotonic()
-                if not (lockstep.waiting_for() if lockstep else
-                        len(monitor.agents) < len(run.quads)
-                        or len(monitor.stations) < len(mission.formation_ids)):
-                    break
-            if stop.requested:
+    end_time = run_end(args.duration, run.mission.duration + args.settle, script is not None)
+    return Flight(args, run, prog, stop, executor, monitor, lockstep, script, end_time)
+
+
+def wait_for_graph(flight: Flight, started: float, domain: int) -> int | None:
+    """Wait until the graph is up: every agent and station has reported (lockstep: every
+    participant has announced itself and every topic is matched); then say so and
+    start the script.
+
+    :param started: when the processes were started [s; monotonic wall clock].
+    :return: None when it is up, or a stop was requested; 1 when a node exited or
+        the graph was not up after ``--startup-timeout`` (said why).
+    """
+    args, run, prog, monitor, lockstep = (flight.args, flight.run, flight.prog,
+                                          flight.monitor, flight.lockstep)
+    run.graph_up_after = None
+    checked = 0.0
+    while True:
+        if time.monotonic() - checked >= STARTUP_CHECK_PERIOD:  # graph queries are dear
+            checked = time.monotonic()
+            if not (lockstep.waiting_for() if lockstep else
+                    len(monitor.agents) < len(run.quads)
+                    or len(monitor.stations) < len(run.mission.formation_ids)):
                 break
-            executor.drain(0.1)
-            dead = [p.name for p in run.processes
-                    if p.popen is not None and p.popen.poll() is not None]
-            if dead:
-                print(f"{prog}: nodes exited during start-up: {', '.join(dead)} "
-                      f"(logs in {run.log_dir})", file=sys.stderr)
-                return 1
-            if time.monotonic() - started > args.startup_timeout:
-                missing = ([str(a) for _, a in run.quads if a not in monitor.agents]
-                           if lockstep is None else lockstep.waiting_for())
-                print(f"{prog}: graph not up after {args.startup_timeout:g} s "
-                      f"(waiting for {', '.join(missing[:10])})", file=sys.stderr)
-                return 1
-        if not stop.requested:
-            run.graph_up_after = time.monotonic() - started
-            print(f"qf: graph up after {time.monotonic() - started:.1f} s, flying "
-                  f"({args.clock} clock)", flush=True)
-            if script is not None:
-                print(f"qf: running {args.script}; the run ends when it exits", flush=True)
-                script.start(run.env, args.clock)
-            elif math.isinf(end_time):
-                print(f"qf: flown by goals, until Ctrl-C: send them with a script "
-                      f"(run_mission.py --script FILE, see examples/) or qf_client with "
-                      f"ROS_DOMAIN_ID={domain}", flush=True)
-        last_line = 0.0
-        clock: float | None = None
-        first: tuple[float, float] | None = None  # (mission clock, wall) when it started
-        while not stop.requested:
-            if lockstep is None:
-                executor.drain(0.05)
-                clock = monitor.mission_clock()
-                for line in monitor.events:  # quadcopters started live
-                    print(line, flush=True)
-                monitor.events.clear()
-            else:
-                for line in lockstep.advance(run.supervisor.take_rejoining()):
-                    print(line, flush=True)
-                clock = monitor.mission_clock(lockstep.now)
-                if lockstep.now > 3 * end_time + args.startup_timeout + 60:
-                    print(f"{prog}: the mission clock did not start in sim time; stopping",
-                          file=sys.stderr)
-                    result = 0
-                    break
-            for line in run.supervisor.supervise(monitor, time.monotonic()):
+        if flight.stop.requested:
+            break
+        flight.executor.drain(0.1)
+        dead = [p.name for p in run.processes
+                if p.popen is not None and p.popen.poll() is not None]
+        if dead:
+            print(f"{prog}: nodes exited during start-up: {', '.join(dead)} "
+                  f"(logs in {run.log_dir})", file=sys.stderr)
+            return 1
+        if time.monotonic() - started > args.startup_timeout:
+            missing = ([str(a) for _, a in run.quads if a not in monitor.agents]
+                       if lockstep is None else lockstep.waiting_for())
+            print(f"{prog}: graph not up after {args.startup_timeout:g} s "
+                  f"(waiting for {', '.join(missing[:10])})", file=sys.stderr)
+            return 1
+    if not flight.stop.requested:
+        run.graph_up_after = time.monotonic() - started
+        print(f"qf: graph up after {time.monotonic() - started:.1f} s, flying "
+              f"({args.clock} clock)", flush=True)
+        if flight.script is not None:
+            print(f"qf: running {args.script}; the run ends when it exits", flush=True)
+            flight.script.start(run.env, args.clock)
+        elif math.isinf(flight.end_time):
+            print(f"qf: flown by goals, until Ctrl-C: send them with a script "
+                  f"(run_mission.py --script FILE, see examples/) or qf_client with "
+                  f"ROS_DOMAIN_ID={domain}", flush=True)
+    return None
+
+
+def fly_to_end(flight: Flight, started: float) -> FlightEnd:
+    """The flight loop: step the clock (lockstep) or listen (wall), respawn what died,
+    apply the faults, print the progress line, until the end, the script's exit, a
+    stop, or a mission clock that does not advance.
+
+    :param started: when the processes were started [s; monotonic wall clock].
+    """
+    args, run, prog, monitor, lockstep, script = (flight.args, flight.run, flight.prog,
+                                                  flight.monitor, flight.lockstep,
+                                                  flight.script)
+    end_time = flight.end_time
+    flown = False
+    last_line = 0.0
+    clock: float | None = None
+    first: tuple[float, float] | None = None  # (mission clock, wall) when it started
+    while not flight.stop.requested:
+        if lockstep is None:
+            flight.executor.drain(0.05)
+            clock = monitor.mission_clock()
+            for line in monitor.events:  # quadcopters started live
                 print(line, flush=True)
-            if script is not None and script.poll() is not None:
-                print(f"qf: {args.script} exited with {script.poll()}", flush=True)
-                result = 0
-                break
-            run.faults.take_live(monitor, clock)
-            if clock is not None:
-                first = first or (clock, time.monotonic())
-                run.faults.apply_due(monitor, clock)
-                if clock >= end_time:
-                    result = 0
-                    break
-            if not args.quiet and time.monotonic() - last_line >= 5.0:
-                last_line = time.monotonic()
-                print(progress_line(run, monitor, clock, lockstep), flush=True)
-            if lockstep is None and (time.monotonic() - started
-                                     > args.startup_timeout + 3 * end_time + 60):
-                print(f"{prog}: the mission clock did not advance as planned; stopping",
+            monitor.events.clear()
+        else:
+            for line in lockstep.advance(run.supervisor.take_rejoining()):
+                print(line, flush=True)
+            clock = monitor.mission_clock(lockstep.now)
+            if lockstep.now > 3 * end_time + args.startup_timeout + 60:
+                print(f"{prog}: the mission clock did not start in sim time; stopping",
                       file=sys.stderr)
-                result = 0
+                flown = True
                 break
-        if lockstep is not None:
-            rtf = lockstep.real_time_factor
-        elif first is not None and clock is not None and time.monotonic() > first[1]:
-            rtf = (clock - first[0]) / (time.monotonic() - first[1])
-    finally:
-        if stop.requested:
-            print(f"\n{prog}: interrupted, stopping every node (recorder last)",
+        for line in run.supervisor.supervise(monitor, time.monotonic()):
+            print(line, flush=True)
+        if script is not None and script.poll() is not None:
+            print(f"qf: {args.script} exited with {script.poll()}", flush=True)
+            flown = True
+            break
+        run.faults.take_live(monitor, clock)
+        if clock is not None:
+            first = first or (clock, time.monotonic())
+            run.faults.apply_due(monitor, clock)
+            if clock >= end_time:
+                flown = True
+                break
+        if not args.quiet and time.monotonic() - last_line >= 5.0:
+            last_line = time.monotonic()
+            print(progress_line(run, monitor, clock, lockstep), flush=True)
+        if lockstep is None and (time.monotonic() - started
+                                 > args.startup_timeout + 3 * end_time + 60):
+            print(f"{prog}: the mission clock did not advance as planned; stopping",
                   file=sys.stderr)
-        if script is not None:
-            script.stop()
-        unclean = run.stop_all()
-        executor.destroy()
-        rclpy.try_shutdown()
+            flown = True
+            break
+    if lockstep is not None:
+        return FlightEnd(flown, lockstep.real_time_factor)
+    if first is not None and clock is not None and time.monotonic() > first[1]:
+        return FlightEnd(flown, (clock - first[0]) / (time.monotonic() - first[1]))
+    return FlightEnd(flown)
+
+
+def stop_nodes(flight: Flight) -> list[str]:
+    """Stop the script, every node (the recorder last) and this script's nodes and rclpy.
+
+    :return: the nodes that did not end cleanly.
+    """
+    if flight.stop.requested:
+        print(f"\n{flight.prog}: interrupted, stopping every node (recorder last)",
+              file=sys.stderr)
+    if flight.script is not None:
+        flight.script.stop()
+    unclean = flight.run.stop_all()
+    flight.executor.destroy()
+    rclpy.try_shutdown()
+    return unclean
+
+
+def finish(flight: Flight, end: FlightEnd, unclean: list[str],
+           on_summary: Callable[[dict[str, Any]], None] | None = None,
+           clock_choice: ClockChoice | None = None) -> int:
+    """After the nodes stopped: say which did not end cleanly, recover and join the bag,
+    write and print the summary, and return the exit code (:func:`fly`).
+
+    :param end: how the flight loop ended.
+    :param unclean: the nodes that did not end cleanly (:func:`stop_nodes`).
+    """
+    args, run, prog, stop, script = (flight.args, flight.run, flight.prog, flight.stop,
+                                     flight.script)
+    bag = run.bag
     if unclean:
         print(f"{prog}: nodes that did not end cleanly: {', '.join(unclean)} "
               f"(logs in {run.log_dir})",
@@ -439,17 +536,17 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
     if joined is not None:
         disk_full |= joined.disk_full
         print(f"{prog}: {joined.line}", file=sys.stderr)
-    live = full_disk.live_errors(monitor.agents)
+    live = full_disk.live_errors(flight.monitor.agents)
     if disk_full:
         on_summary = _with_disk_full(bag, live, on_summary)
     summary = None
     if (bag / "metadata.yaml").is_file():
         summary = summarize_run(bag, args.mission, prog, clock=args.clock, layout=args.layout,
-                                real_time_factor=rtf, on_summary=on_summary,
+                                real_time_factor=end.real_time_factor, on_summary=on_summary,
                                 clock_choice=clock_choice)
         print(f"qf: bag {bag}")
     if disk_full:
-        code = full_disk.live_verdict(live, prog, flown=result == 0,
+        code = full_disk.live_verdict(live, prog, flown=end.flown,
                                       expected=[a for _, a in run.quads], lost=run.lost_quads,
                                       tolerance=args.tolerance)
         print(full_disk.disk_full_line(bag), flush=True)
@@ -462,7 +559,7 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
         return script.verdict(prog)
     if summary is None and not (bag / "metadata.yaml").is_file():
         return 1
-    return verdict(summary, prog, flown=result == 0, expected=[a for _, a in run.quads],
+    return verdict(summary, prog, flown=end.flown, expected=[a for _, a in run.quads],
                    lost=run.lost_quads, tolerance=args.tolerance)
 
 
