@@ -16,8 +16,9 @@ recorder on a full disk, :data:`qf_bag.errors.DISK_FULL_EXIT`: a respawn would
 only lose more) is not respawned either; the run tells :meth:`CrashBook.on_exit`
 why, and it is kept in :attr:`CrashBook.stopped`.
 
-No rclpy and no processes here: :class:`qf_bringup.run.Run` feeds it what it
-sees and acts on its answers.
+No rclpy and no processes here: the run's supervisor
+(:class:`qf_bringup.supervisor.Supervisor`) feeds it what it sees and acts on its
+answers.
 """
 
 from __future__ import annotations

@@ -1,15 +1,15 @@
 """The clock side of lockstep sim time: who must acknowledge what (pure, no rclpy).
 
-The run's monitor publishes the steps and ticks (:mod:`qf_common.lockstep`) and
-feeds a :class:`Barrier` with the acknowledgements it receives; the barrier says
-when the next message may go out. A participant that does not acknowledge
-within the timeout is declared dead and no longer waited for; any
-acknowledgement or announcement from it takes it back in. A participant whose
-process has exited (killed, crashed) is declared dead at once, so a killed node
-costs the run nothing and never stalls it. A participant the run restarts is
-expected back (:meth:`Barrier.expect_rejoin`): the clock waits for its
-announcement before the next step, so it rejoins at the same sim time whatever
-the machine's load made its start-up cost in wall time.
+The run's clock node (:class:`qf_bringup.run.LockstepClockNode`) publishes the
+steps and ticks (:mod:`qf_common.lockstep`) and feeds a :class:`Barrier` with the
+acknowledgements it receives; the barrier says when the next message may go out. A
+participant that does not acknowledge within the timeout is declared dead and no
+longer waited for; any acknowledgement or announcement from it takes it back in. A
+participant whose process has exited (killed, crashed) is declared dead at once,
+so a killed node costs the run nothing and never stalls it. A participant the run
+restarts is expected back (:meth:`Barrier.expect_rejoin`): the clock waits for its
+announcement before the next step, so it rejoins at the same sim time whatever the
+machine's load made its start-up cost in wall time.
 
 The timeout is a floor: a live process that is merely slow is not dead. On a
 loaded machine (or with a large fleet on few cores) a phase can take seconds of
