@@ -16,9 +16,14 @@ import pytest
 import yaml
 from spinning import spin_until
 
+import qf_model as dyn
 from qf_bag.errors import BagExistsError
 from qf_bag.reader import read_messages, topics
+from qf_bag.recording import stop_split
+from qf_bag.rolling import RollingBag
 from qf_bag.splits import split_files
+from qf_bag.typestore import qf_typestore
+from qf_plant_sim.conversions import OdometryWriter
 
 DOMAIN_ID = 101
 """Private ROS domain of the test (run_mission.py picks 1-100)."""
@@ -84,3 +89,18 @@ def test_a_restarted_recorder_with_append_writes_the_next_split(tmp_path: Path) 
     assert stamps == sorted(stamps) and len(received) == first + second
     numbers = [int(m.message.data[1:]) for m in received]
     assert numbers == sorted(numbers)
+
+
+def test_a_recorder_stopped_by_a_full_disk_says_what_its_split_kept(tmp_path: Path) -> None:
+    bag = RollingBag(tmp_path / "run", qf_typestore())
+    bag.add_topic("/formation1/quad1/odom", "nav_msgs/msg/Odometry")
+    encode = OdometryWriter(1).encode
+    for k in range(3):
+        bag.write("/formation1/quad1/odom", 1_000_000_000 + k * 10_000_000,
+                  encode(dyn.hover_state((0.0, 0.0, 5.0)), k))
+    line = stop_split(bag, OSError(28, "No space left on device"))
+    messages, size = bag.writer.kept  # whole chunks only: the open one is not kept
+    assert line.startswith(f"disk full at {bag.writer.split}: recording stopped ([Errno 28] ")
+    assert f"; kept {messages} messages ({size} bytes) up to t = " in line
+    assert line.endswith(" s of its clock, the split closed, readable up to there")
+    assert sum(1 for _ in read_messages(tmp_path / "run")) == messages

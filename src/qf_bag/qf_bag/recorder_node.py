@@ -18,7 +18,6 @@ and it has the time.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -30,34 +29,13 @@ from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, RECORDER_NODE
 from qf_interfaces.msg import LockstepAck
 from qf_ros.lean_node import LeanNode
 from qf_ros.lifecycle import run_node
-from qf_ros.parameters import declare_settings, setting
+from qf_ros.parameters import declare_settings
 
 from .conversions import bag_qos, message_class, subscription_qos
 from .errors import DISK_FULL_EXIT, BagTypeError, DiskFullError, is_disk_full
+from .recording import RecorderSettings, stop_split
 from .rolling import RollingBag
 from .typestore import qf_typestore
-
-
-@dataclass(frozen=True)
-class RecorderSettings:
-    """Parameters of the recorder (see :mod:`qf_ros.parameters`)."""
-
-    bag_path: str = setting(
-        "", "bag folder to create (must not exist, unless append is set)")
-    append: bool = setting(
-        False, "record into the existing bag folder bag_path as its next split "
-        "(a recorder restarted during its run)")
-    exclude_topics: tuple[str, ...] = setting(
-        ("/rosout", "/parameter_events", "/lockstep/ack", "/lockstep/step"),
-        "topics never recorded (the lockstep barrier's traffic is not flight data)",
-        read_only=False)
-    max_bag_duration: float = setting(
-        600.0, "log time one split of the bag spans before the next begins, as rosbag2's "
-        "--max-bag-duration (bounds each file and what its writer holds) [s; the "
-        "recorder's clock]; 0: one split", range=(0.0, 1e9))
-    discovery_period: float = setting(
-        0.25, "how often the graph is scanned for new topics [s; wall clock]",
-        read_only=False)
 
 
 class Recorder(LeanNode):
@@ -149,18 +127,9 @@ class Recorder(LeanNode):
         if not is_disk_full(error):
             raise error
         self._stopped = True
-        try:
-            self._bag.writer.stop(error)
-            closed = "closed, readable up to there"
-        except OSError as again:
-            closed = (f"cut short after its last whole chunk ({again}); tools/recover_bag.py "
-                      "rebuilds it on a disk with room")
-        messages, size = self._bag.writer.kept
-        end = (self._bag.writer.end_ns or 0) * 1e-9
         self.get_logger().error(
-            f"disk full at {self._bag.writer.split}: recording stopped ({error}); kept {messages} "
-            f"messages ({size} bytes) up to t = {end:.2f} s of its clock, the split {closed}; "
-            f"exiting with status {DISK_FULL_EXIT} (stopped: disk full, not respawned)")
+            f"{stop_split(self._bag, error)}; exiting with status {DISK_FULL_EXIT} (stopped: "
+            "disk full, not respawned)")
         self.exit_status = DISK_FULL_EXIT
         self.context.try_shutdown()
 
