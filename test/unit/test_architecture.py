@@ -19,7 +19,7 @@ PACKAGES = sorted(p for p in (ROOT / "src").iterdir() if (p / "setup.py").is_fil
 TOOLS = sorted((ROOT / "tools").glob("*.py"))
 NODE_FILES = sorted((ROOT / "src").glob("*/*/*_node.py"))
 MAX_TOOL_LINES = 300
-MAX_NODE_LINES = 200
+MAX_NODE_LINES = 160
 # Modules that hold the maths and the decisions: never rclpy (STYLE.md, habit 1).
 PURE = [
     "qf_model",
@@ -143,6 +143,90 @@ def test_tools_are_thin_command_lines(tool: Path) -> None:
 def test_node_files_are_thin_adapters(node: Path) -> None:
     lines = len(node.read_text(encoding="utf-8").splitlines())
     assert lines < MAX_NODE_LINES, f"{node.name}: {lines} lines; move logic into a pure core"
+
+
+MESSAGE_MODULES = ("msg", "srv", "action")
+"""The last part of the modules that hold ROS interface types (``qf_interfaces.msg``, ...)."""
+
+
+def message_types(tree: ast.AST) -> set[str]:
+    """The names a module imports from message modules (``from std_srvs.srv import Trigger``)."""
+    return {alias.asname or alias.name for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom) and node.module
+            and node.module.split(".")[-1] in MESSAGE_MODULES for alias in node.names}
+
+
+def field_accesses(path: Path) -> list[str]:
+    """Where a module reads or writes a field of a ROS message, as ``line: what``.
+
+    A message is a parameter annotated with a message type (``msg: AgentStatus``,
+    ``response: Trigger.Response``, ``CommandRelay | None``) or with ``Any`` (rclpy leaves
+    an action's goal untyped), or a local made by calling a message type. An attribute of
+    one read or written is a field access; so are a message type called with arguments
+    (fields set by keyword) and an attribute set on anything but ``self``.
+    """
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    types = message_types(tree)
+
+    def is_type(expr: ast.expr) -> bool:
+        return (isinstance(expr, ast.Name) and expr.id in types
+                or isinstance(expr, ast.Attribute) and is_type(expr.value))
+
+    def is_message(annotation: ast.expr | None) -> bool:
+        return annotation is not None and (
+            isinstance(annotation, ast.Name) and annotation.id == "Any"
+            or any(is_type(n) for n in ast.walk(annotation) if isinstance(n, ast.expr)))
+
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and is_type(node.func) and (node.args or node.keywords):
+            found.add(f"{node.lineno}: {ast.unparse(node.func)}(...) sets fields")
+        elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store) \
+                and not (isinstance(node.value, ast.Name) and node.value.id == "self"):
+            found.add(f"{node.lineno}: sets {ast.unparse(node)}")
+    for function in ast.walk(tree):
+        if not isinstance(function, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        arguments = function.args
+        messages = {a.arg for a in arguments.posonlyargs + arguments.args + arguments.kwonlyargs
+                    if is_message(a.annotation)}
+        messages |= {target.id for node in ast.walk(function) if isinstance(node, ast.Assign)
+                     and isinstance(node.value, ast.Call) and is_type(node.value.func)
+                     for target in node.targets if isinstance(target, ast.Name)}
+        found |= {f"{node.lineno}: reads {node.value.id}.{node.attr}"
+                  for node in ast.walk(function) if isinstance(node, ast.Attribute)
+                  and isinstance(node.ctx, ast.Load)
+                  and isinstance(node.value, ast.Name) and node.value.id in messages
+                  and not node.attr.startswith("_")}  # a ROS field begins with a letter
+    return sorted(found, key=lambda line: int(line.split(":")[0]))
+
+
+def touches_ros(name: str, path: Path) -> bool:
+    return any(m.split(".")[0] == "rclpy" or m.split(".")[-1] in MESSAGE_MODULES
+               for m in imports_of(name, path))
+
+
+NODE_PACKAGES = sorted({n.parents[1] for n in NODE_FILES} - {ROOT / "src" / RCLPY_INTERNALS})
+ADAPTERS = sorted(set(NODE_FILES) | {
+    path for package in NODE_PACKAGES for name, path in modules(package).items()
+    if path.name != "conversions.py" and touches_ros(name, path)})
+"""The node files and every module of a node's package that uses rclpy or message types,
+but its conversions module (qf_ros is the ROS runtime, not a node's package)."""
+STILL_SETS_FIELDS = {
+    "recorder_node.py": "LockstepAck(node=..., stamp=...) of a restarted recorder: its builder "
+                        "belongs in qf_bag.conversions (or qf_common.lockstep)",
+}
+"""Known debts, each failing this test until it is paid (strict: then the entry goes)."""
+
+
+@pytest.mark.parametrize("adapter", [
+    pytest.param(a, id=f"{a.parents[1].name}/{a.name}", marks=[pytest.mark.xfail(
+        strict=True, reason=STILL_SETS_FIELDS[a.name])] if a.name in STILL_SETS_FIELDS else [])
+    for a in ADAPTERS])
+def test_nodes_and_their_adapters_leave_message_fields_to_conversions(adapter: Path) -> None:
+    accesses = field_accesses(adapter)
+    assert not accesses, (f"{adapter.name} reads or writes message fields: {accesses}; "
+                          "convert in the package's conversions.py")
 
 
 def package_of(module: str) -> str:
