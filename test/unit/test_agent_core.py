@@ -11,13 +11,14 @@ from numpy.testing import assert_allclose
 
 import qf_model as dyn
 from qf_agent.agent_core import MAX_STEP, AgentCore
+from qf_agent.control import lqr_pi
 from qf_agent.control.lqr_pi import make_controller
 from qf_agent.control.restart import RestartingController
 from qf_agent.failover.source_selection import Command
 from qf_agent.guidance import GuidanceOutput
 from qf_agent.neighbours import NearestNeighbour
 from qf_agent.settings import AgentSettings
-from qf_core.vocabulary import AgentMode, CommandSource
+from qf_core.vocabulary import AgentMode, CommandSource, Scheme
 
 MASS = 2.0
 MOTORS_OFF = (-MASS * 9.81, 0.0, 0.0, 0.0)
@@ -38,6 +39,22 @@ def command(seq: int, stamp: float, position: tuple[float, float, float] = (0.0,
             station: str = "formation1/ground_station") -> Command:
     return Command(station=station, seq=seq, phase="join", mission_time=stamp,
                    position=position, yaw=0.0, stamp=stamp)
+
+
+@pytest.mark.parametrize("scheme", list(Scheme))
+def test_an_agent_checks_the_plant_matrices_of_its_design_once(
+        scheme: Scheme, monkeypatch: pytest.MonkeyPatch) -> None:
+    checked = []
+    check = lqr_pi.check_plant_matrices
+
+    def counted(plant: lqr_pi.PlantMatrices) -> tuple[np.ndarray, ...]:
+        checked.append(plant)
+        return check(plant)
+
+    monkeypatch.setattr(lqr_pi, "check_plant_matrices", counted)
+    core = AgentCore(AgentSettings(scheme=scheme, feedforward=True, actuator_guard=True))
+    assert len(checked) == 1  # the design, its sampled stability and its restarts: one check
+    assert core.controller.running is False and core.stability.design_holds
 
 
 # -- restarts ---------------------------------------------------------------------------
