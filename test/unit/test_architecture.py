@@ -212,17 +212,8 @@ ADAPTERS = sorted(set(NODE_FILES) | {
     if path.name != "conversions.py" and touches_ros(name, path)})
 """The node files and every module of a node's package that uses rclpy or message types,
 but its conversions module (qf_ros is the ROS runtime, not a node's package)."""
-STILL_SETS_FIELDS = {
-    "recorder_node.py": "LockstepAck(node=..., stamp=...) of a restarted recorder: its builder "
-                        "belongs in qf_bag.conversions (or qf_common.lockstep)",
-}
-"""Known debts, each failing this test until it is paid (strict: then the entry goes)."""
-
-
-@pytest.mark.parametrize("adapter", [
-    pytest.param(a, id=f"{a.parents[1].name}/{a.name}", marks=[pytest.mark.xfail(
-        strict=True, reason=STILL_SETS_FIELDS[a.name])] if a.name in STILL_SETS_FIELDS else [])
-    for a in ADAPTERS])
+@pytest.mark.parametrize("adapter", ADAPTERS,
+                         ids=[f"{a.parents[1].name}/{a.name}" for a in ADAPTERS])
 def test_nodes_and_their_adapters_leave_message_fields_to_conversions(adapter: Path) -> None:
     accesses = field_accesses(adapter)
     assert not accesses, (f"{adapter.name} reads or writes message fields: {accesses}; "

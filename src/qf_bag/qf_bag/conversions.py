@@ -6,6 +6,7 @@ import importlib
 from collections.abc import Sequence
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_endpoint_info import TopicEndpointInfo
@@ -17,6 +18,9 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
+
+from qf_common.lockstep import RECORDER_NODE
+from qf_interfaces.msg import LockstepAck
 
 from .errors import BagTypeError
 
@@ -71,3 +75,8 @@ def subscription_qos(publishers: Sequence[TopicEndpointInfo]) -> QoSProfile:
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
+
+
+def recorder_announcement(stamp: Time) -> LockstepAck:
+    """A restarted recorder's word to the lockstep clock that it records again, at ``stamp``."""
+    return LockstepAck(node=RECORDER_NODE, stamp=stamp)

@@ -25,13 +25,13 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.subscription import Subscription
 
-from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS, RECORDER_NODE
+from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS
 from qf_interfaces.msg import LockstepAck
 from qf_ros.lean_node import LeanNode
 from qf_ros.lifecycle import run_node
 from qf_ros.parameters import declare_settings
 
-from .conversions import bag_qos, message_class, subscription_qos
+from .conversions import bag_qos, message_class, recorder_announcement, subscription_qos
 from .errors import DISK_FULL_EXIT, BagTypeError, DiskFullError, is_disk_full
 from .recording import RecorderSettings, stop_split
 from .rolling import RollingBag
@@ -108,7 +108,7 @@ class Recorder(LeanNode):
                 sub.get_publisher_count() == 0 and self.count_publishers(topic) > 0
                 for topic, sub in self._recorded.items()):
             return
-        self._announce.publish(LockstepAck(node=RECORDER_NODE, stamp=now.to_msg()))
+        self._announce.publish(recorder_announcement(now.to_msg()))
         self._announce = None
 
     def _on_message(self, topic: str, data: bytes) -> None:
