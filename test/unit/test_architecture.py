@@ -44,6 +44,17 @@ PURE = [
     "qf_client.requests",
     "qf_client.run_clock",
     "qf_core",
+    "qf_agent.input_checks",
+    "qf_agent.separation_guard",
+    "qf_plant_sim.failsafe",
+    "qf_plant_sim.control_gate",
+    "qf_ground_station.goal_runner",
+    "qf_bag.recording",
+    "qf_bringup.crashes",
+    "qf_bringup.lockstep",
+    "qf_bringup.node_spec",
+    "qf_common.inbox",
+    "qf_ros.cdr",
 ]
 
 
