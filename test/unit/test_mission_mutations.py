@@ -590,6 +590,13 @@ FOUND: list[tuple[str, str, list[tuple[str, str]], str, str]] = [
      'formations[0].plan.legs[1].duration', 'at most 600 s'),
     ('cut_of_1e300_s', 'test_reshape.yaml', [('duration: 14.0}', 'duration: 1.0e+300}')],
      'faults[0].duration', 'at most 86400 s'),
+    # pydantic reprs a discriminator's tag it does not find, and Enum a value it refuses
+    ('alias_bomb_as_a_fault_kind', 'test_reshape.yaml', [('kind: cut_uplink', 'kind: ' + BOMB)],
+     'faults[0].kind', r"expected a fault kind: one of cut_uplink, .*; found \[\['x'"),
+    ('alias_bomb_as_a_leg_phase', 'test_short.yaml', [('{phase: track', '{phase: ' + BOMB)],
+     'formations[0].plan.legs[1].phase', r"expected a leg phase: one of join, .*found \[\["),
+    ('alias_bomb_as_a_scheme', 'test_short.yaml', [('scheme: servo', 'scheme: ' + BOMB)],
+     'formations[0].scheme', r"expected a control scheme: one of servo, .*found \[\["),
 ]
 
 

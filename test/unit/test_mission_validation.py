@@ -267,13 +267,14 @@ def test_offset_that_is_not_three_numbers_is_refused_with_what_was_found() -> No
     data['formations'][0]['agents'][2]['offset'] = [1, 'a', 3]
     error = refuses(data, 'formations[0].agents[2].offset')
     assert str(error) == ("unit.yaml: formations[0].agents[2].offset: expected 3 finite "
-                          "numbers, found [1, 'a', 3]")
+                          "numbers within +-1e+06 m, found [1, 'a', 3]")
 
 
 def test_vector_of_wrong_length_is_refused() -> None:
     data = valid()
     data['formations'][1]['plan']['start'] = [0, 0]
-    refuses(data, 'formations[1].plan.start', 'expected 3 finite numbers, found \\[0, 0\\]')
+    refuses(data, 'formations[1].plan.start',
+            r'expected 3 finite numbers within \+-1e\+06 m, found \[0, 0\]')
 
 
 def test_string_number_is_refused() -> None:
@@ -353,6 +354,31 @@ def test_bad_mission_name_is_refused() -> None:
     data = valid()
     data['mission']['name'] = 'my mission/1'
     refuses(data, 'mission.name', 'letters, digits')
+
+
+def test_null_for_an_optional_key_without_a_default_is_the_same_as_leaving_it_out() -> None:
+    data = valid()
+    data.update(faults=None, geofence=None, disturbance=None)
+    data['formations'][0]['relay_graph'] = None
+    without = valid()
+    del without['formations'][0]['relay_graph']
+    assert parse_mission(data) == parse_mission(without)
+
+
+def test_null_for_an_optional_key_with_a_default_is_refused() -> None:
+    data = valid()
+    data['mission']['max_speed'] = None
+    refuses(data, 'mission.max_speed', 'expected a finite number > 0, found null None')
+
+
+def test_a_leg_that_is_no_mapping_or_whose_phase_is_no_word_is_refused() -> None:
+    data = valid()
+    data['formations'][0]['plan']['legs'][1]['phase'] = 5
+    refuses(data, 'formations[0].plan.legs[1].phase', 'expected a leg phase: one of join, '
+            'track, sweep, hover, reshape; found 5')
+    data['formations'][0]['plan']['legs'][1] = 5
+    refuses(data, 'formations[0].plan.legs[1]', r'expected a leg \(a mapping with a phase: '
+            r'join, .*\), found int 5')
 
 
 def test_empty_agent_list_is_refused() -> None:
