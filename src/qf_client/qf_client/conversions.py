@@ -16,19 +16,14 @@ from action_msgs.srv import CancelGoal
 from geometry_msgs.msg import Point
 from std_srvs.srv import Trigger
 
-from qf_core.vocabulary import StationAction
 from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
 from qf_interfaces.msg import GroundStationStatus
 from qf_interfaces.srv import Reconfigure
+from qf_ros.interface_types import ACTION_TYPES as ACTION_TYPES
 
 from .graph import Heartbeat
 from .outcome import Ending, Feedback, Outcome, Point3, aborted_ending
 from .requests import ReshapeRequest
-
-ACTION_TYPES: dict[StationAction, Any] = {
-    StationAction.TAKEOFF: Takeoff, StationAction.GO_TO: GoTo,
-    StationAction.FOLLOW_PATH: FollowPath, StationAction.LAND: Land}
-"""The ``qf_interfaces/action`` type of each action of a station."""
 
 
 def to_point(p: Point3) -> Point:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any, Final, TypeVar
+from typing import Any, TypeVar
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, PoseStamped, Vector3
@@ -20,23 +20,17 @@ from qf_core.names import WORLD_FRAME
 from qf_core.signing import Claim, Signed, signed
 from qf_core.stamps import seconds
 from qf_core.vocabulary import StationAction
-from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
 from qf_interfaces.msg import AgentStatus, GroundStationStatus, VirtualLeaderCommand
 from qf_interfaces.srv import Membership, Reconfigure
 from qf_mission import FormationPlan
 from qf_mission.reshape import TransitionCheck
+from qf_ros.interface_types import ACTION_TYPES as ACTION_TYPES
 
 from .commander import VirtualLeaderCommandPlan
 from .coordination import StationReport
 from .formation_changes import MembershipRequest, ReshapeRequest
 from .goal_runner import GoalOutcome, GoalProgress, GoalRequest
 from .standby import PeerStatus
-
-ACTION_TYPES: Final[dict[StationAction, Any]] = {
-    StationAction.TAKEOFF: Takeoff, StationAction.GO_TO: GoTo,
-    StationAction.FOLLOW_PATH: FollowPath, StationAction.LAND: Land,
-}
-"""The ``qf_interfaces/action`` type of each action of a station."""
 
 ChangeResponse = TypeVar("ChangeResponse", Reconfigure.Response, Membership.Response)
 
