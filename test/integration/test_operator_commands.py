@@ -53,6 +53,7 @@ from qf_core.names import (
     station_status_topic,
     virtual_leader_topic,
 )
+from qf_core.stamps import seconds
 from qf_core.vocabulary import StationAction
 from qf_interfaces.action import FollowPath, GoTo, Land, Takeoff
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
@@ -61,7 +62,9 @@ from qf_ros.qos import STATUS_QOS
 from .conftest import ROOT, processes_in_domain, run_tool, start_live_run
 
 STARTUP_TIMEOUT = 180.0  # [s; wall] until the run says it flies (a loaded 2-core host)
-CONDITION_TIMEOUT = 90.0  # [s; wall] for each awaited condition
+CONDITION_TIMEOUT = 90.0  # [s; wall] for a service or action server to be matched
+CONDITION_SIM = 120.0  # [s; sim] for each awaited condition (the longest takes ~40 s)
+STALL = 90.0  # [s; wall] without the stations' clock moving: the run is stuck
 GOAL_ANSWER = 10.0  # [s; wall] for a station to answer a goal request
 TRIGGER = "std_srvs/srv/Trigger"
 ACTIONS = {StationAction.TAKEOFF: Takeoff, StationAction.GO_TO: GoTo,
@@ -113,10 +116,26 @@ class Operator:
         if msg.mode == "tracking":
             self.worst[agent] = max(self.worst.get(agent, 0.0), math.hypot(e.x, e.y, e.z))
 
+    def sim_now(self) -> float:
+        """The latest station status's stamp [s; sim]: the run's clock, which goes on
+        while a formation's mission time is held."""
+        return max((seconds(m.header.stamp) for m in self.stations.values()), default=0.0)
+
     def wait_for(self, predicate: Callable[[], bool], what: str) -> None:
-        deadline = time.monotonic() + CONDITION_TIMEOUT
+        """Spin until ``predicate``: for ``CONDITION_SIM`` of the run's sim time, so a
+        loaded machine, which slows lockstep down, cannot fail it; a run whose clock
+        stands still for ``STALL`` of wall time fails it."""
+        began = moved = self.sim_now()
+        moved_at = time.monotonic()
         while not predicate():
-            assert time.monotonic() < deadline, f"timed out waiting for {what}"
+            now = self.sim_now()
+            if now > moved:
+                moved, moved_at = now, time.monotonic()
+            assert now - began < CONDITION_SIM, \
+                f"{what}: not within {CONDITION_SIM:g} s of sim time"
+            assert time.monotonic() - moved_at < STALL, (
+                f"timed out waiting for {what}: the run's clock stood at {now:.2f} s "
+                f"for {STALL:g} s")
             self.executor.spin_once(timeout_sec=0.05)
 
     def call(self, service: str) -> Any:
