@@ -27,7 +27,7 @@ terminal; the run ends when it exits and exits with its code (the summary still
 written). A Ctrl-C or ``--duration`` stops the script first (the latter: exit 1).
 
 ``--clock lockstep`` runs the whole graph on sim time stepped by this script
-(``/clock``, :mod:`qf_common.lockstep`): trajectories no longer depend on the
+(``/clock``, :mod:`qf_lockstep.node_side`): trajectories no longer depend on the
 machine's load or the process layout, and the run goes as fast as the CPU
 allows, or at most ``--max-speed`` times real time.
 """

@@ -10,7 +10,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>qf_interfaces</exec_depend>
-  <exec_depend>qf_common</exec_depend>
+  <exec_depend>qf_lockstep</exec_depend>
   <exec_depend>qf_mission</exec_depend>
   <exec_depend>qf_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

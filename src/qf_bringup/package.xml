@@ -11,7 +11,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>qf_common</exec_depend>
+  <exec_depend>qf_lockstep</exec_depend>
   <exec_depend>qf_mission</exec_depend>
   <exec_depend>qf_agent</exec_depend>
   <exec_depend>qf_plant_sim</exec_depend>

@@ -12,7 +12,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>qf_interfaces</exec_depend>
-  <exec_depend>qf_common</exec_depend>
+  <exec_depend>qf_lockstep</exec_depend>
   <exec_depend>qf_mission</exec_depend>
   <exec_depend>qf_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

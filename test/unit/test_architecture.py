@@ -51,9 +51,10 @@ PURE = [
     "qf_ground_station.goal_runner",
     "qf_bag.recording",
     "qf_bringup.crashes",
-    "qf_bringup.lockstep",
     "qf_bringup.node_spec",
-    "qf_common.inbox",
+    "qf_lockstep.clock_side",
+    "qf_lockstep.inbox",
+    "qf_lockstep.protocol",
     "qf_ros.cdr",
 ]
 
@@ -61,7 +62,7 @@ PURE = [
 LAYERS = {
     "qf_core": 0,
     "qf_model": 1, "qf_mission": 1, "qf_ros": 1,
-    "qf_common": 2,
+    "qf_lockstep": 2,
     "qf_agent": 3, "qf_plant_sim": 3, "qf_ground_station": 3, "qf_bag": 3,
     "qf_analysis": 4, "qf_client": 4,
     "qf_bench": 5,
@@ -70,7 +71,7 @@ LAYERS = {
 """Each qf package's layer: a package imports only packages of lower layers.
 
 0 the pure core (vocabulary, names, checks, signing, stamps); 1 the models (the
-quadcopter, the mission) and the ROS runtime; 2 the node side of lockstep; 3 the
+quadcopter, the mission) and the ROS runtime; 2 lockstep sim time (both sides); 3 the
 nodes; 4 what reads their bags or drives their graph; 5 the benchmarks; 6 the
 bring-up of a run (whose ``--clock auto`` times the maths of the bench)."""
 MESSAGES = {"qf_interfaces", "tf2_msgs"}  # message packages, below every layer

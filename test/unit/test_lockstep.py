@@ -5,16 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from qf_bringup import processes as proc
-from qf_bringup.lockstep import (
+from qf_lockstep.clock_side import (
     FIRST_WAIT,
     PACE_FACTOR,
-    STEP_PHASE,
-    TICK_PHASE,
     Barrier,
     expected_subscribers,
     participants,
 )
-from qf_common.inbox import StepInbox
+from qf_lockstep.inbox import StepInbox
+from qf_lockstep.protocol import STEP_PHASE, TICK_PHASE
 from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]

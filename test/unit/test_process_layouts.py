@@ -145,8 +145,8 @@ def test_a_composed_process_records_its_quadcopters_odometry_and_control_itself(
         tmp_path: Path) -> None:
     import json
 
-    from qf_bringup.lockstep import expected_subscribers
     from qf_bringup.processes import record_where_produced
+    from qf_lockstep.clock_side import expected_subscribers
 
     nodes = _nodes()
     processes = group_processes(nodes, "per-formation", cores=2)

@@ -1,6 +1,6 @@
 """What the nodes of one composed process share: lockstep plumbing, timer phases.
 
-``qf_common.lockstep.ProcessLockstep`` and ``qf_bringup.container.align_timers``.
+``qf_lockstep.node_side.ProcessLockstep`` and ``qf_bringup.container.align_timers``.
 
 Real rclpy nodes in a private ``Context`` on a private domain (:data:`DOMAIN_ID`,
 outside the range ``run_mission.py`` picks from); the tests wait on conditions
@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from qf_bringup import processes as proc
-from qf_bringup.lockstep import expected_subscribers
+from qf_lockstep.clock_side import expected_subscribers
 from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -62,7 +62,7 @@ def graph() -> Iterator[dict[str, Any]]:
 def node(graph: dict[str, Any], name: str, sim_time: bool = True, **kwargs: Any) -> Any:
     from rclpy.parameter import Parameter
 
-    from qf_common.node_clock import HostClockNode
+    from qf_lockstep.node_clock import HostClockNode
 
     made = HostClockNode(name, context=graph["context"],
                          parameter_overrides=[Parameter("use_sim_time", value=sim_time)],
@@ -85,8 +85,8 @@ def clock_subscriptions(n: Any) -> int:
 def test_one_clock_subscription_drives_every_node_of_the_process(graph: dict[str, Any]) -> None:
     from rosgraph_msgs.msg import Clock
 
-    from qf_common.lockstep import LOCKSTEP_QOS, ProcessLockstep
     from qf_core.stamps import time_of
+    from qf_lockstep.node_side import LOCKSTEP_QOS, ProcessLockstep
 
     shared = ProcessLockstep()
     first, second = (node(graph, n, process_lockstep=shared) for n in ("first", "second"))
@@ -108,15 +108,10 @@ def test_one_clock_subscription_drives_every_node_of_the_process(graph: dict[str
 
 
 def test_a_phase_is_acknowledged_once_when_every_member_is_done(graph: dict[str, Any]) -> None:
-    from qf_common.lockstep import (
-        ACK_TOPIC,
-        LOCKSTEP_QOS,
-        STEP_PHASE,
-        LockstepParticipant,
-        ProcessLockstep,
-    )
     from qf_core.stamps import time_of
     from qf_interfaces.msg import LockstepAck
+    from qf_lockstep.node_side import LOCKSTEP_QOS, LockstepParticipant, ProcessLockstep
+    from qf_lockstep.protocol import ACK_TOPIC, STEP_PHASE
 
     shared = ProcessLockstep()
     plants = [LockstepParticipant(node(graph, f"plant{i}", process_lockstep=shared), [],
@@ -142,7 +137,8 @@ def test_each_plant_takes_its_waiting_control_before_the_step(graph: dict[str, A
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
 
-    from qf_common.lockstep import LOCKSTEP_QOS, STEP_TOPIC, ProcessLockstep, subscribe_steps
+    from qf_lockstep.node_side import LOCKSTEP_QOS, ProcessLockstep, subscribe_steps
+    from qf_lockstep.protocol import STEP_TOPIC
 
     shared = ProcessLockstep()
     seen: list[str] = []
@@ -190,15 +186,14 @@ def test_a_participant_announces_only_once_its_publishers_have_the_tables_subscr
         graph: dict[str, Any]) -> None:
     from std_msgs.msg import Empty
 
-    from qf_common.lockstep import (
-        ACK_TOPIC,
+    from qf_interfaces.msg import LockstepAck, LockstepSubscribers
+    from qf_lockstep.node_side import (
         ANNOUNCE_PERIOD,
         LOCKSTEP_QOS,
         SUBSCRIBERS_QOS,
-        SUBSCRIBERS_TOPIC,
         LockstepParticipant,
     )
-    from qf_interfaces.msg import LockstepAck, LockstepSubscribers
+    from qf_lockstep.protocol import ACK_TOPIC, SUBSCRIBERS_TOPIC
 
     talker = node(graph, "talker")
     talker.create_publisher(Empty, "/talk", 10)

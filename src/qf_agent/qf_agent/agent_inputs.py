@@ -21,11 +21,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
 
-from qf_common.lockstep import NodeInputs
 from qf_core.links import change_cuts
 from qf_core.names import quad_topic
 from qf_core.signing import Sealed
 from qf_interfaces.msg import AgentStatus, CommandRelay, VirtualLeaderCommand
+from qf_lockstep.node_side import NodeInputs
 from qf_ros.qos import COMMAND_QOS, STATUS_QOS
 
 from . import conversions as cv

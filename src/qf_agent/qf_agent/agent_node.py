@@ -10,11 +10,11 @@ from typing import Any
 
 from nav_msgs.msg import Odometry
 
-from qf_common.lockstep import NodeInputs
-from qf_common.node_clock import HostClockNode
 from qf_core.names import quad_topic
 from qf_core.signing import node_keys
 from qf_interfaces.msg import AgentStatus, ControlInput
+from qf_lockstep.node_clock import HostClockNode
+from qf_lockstep.node_side import NodeInputs
 from qf_ros.cdr import CdrError
 from qf_ros.lifecycle import run_node
 from qf_ros.parameters import declare_settings

@@ -19,8 +19,8 @@ from rosbags.interfaces import (
     QosTime,
 )
 
-from qf_common.lockstep import RECORDER_NODE
 from qf_interfaces.msg import LockstepAck
+from qf_lockstep.protocol import RECORDER_NODE
 
 from .errors import BagTypeError
 

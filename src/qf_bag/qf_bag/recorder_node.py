@@ -25,8 +25,9 @@ from typing import Any
 from rclpy.clock import Clock, ClockType
 from rclpy.subscription import Subscription
 
-from qf_common.lockstep import ACK_TOPIC, LOCKSTEP_QOS
 from qf_interfaces.msg import LockstepAck
+from qf_lockstep.node_side import LOCKSTEP_QOS
+from qf_lockstep.protocol import ACK_TOPIC
 from qf_ros.lean_node import LeanNode
 from qf_ros.lifecycle import run_node
 from qf_ros.parameters import declare_settings

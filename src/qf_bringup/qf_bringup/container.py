@@ -32,9 +32,9 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from qf_common.lockstep import ProcessLockstep
-from qf_common.node_clock import HostClockNode
 from qf_core.node_kinds import ENTRY_POINTS, NodeKind
+from qf_lockstep.node_clock import HostClockNode
+from qf_lockstep.node_side import ProcessLockstep
 from qf_ros.executor import LeanExecutor
 from qf_ros.handoff import ProcessHandoff
 from qf_ros.lifecycle import exit_quietly_on_stop_signals, leave_stop_signals_to_rclpy

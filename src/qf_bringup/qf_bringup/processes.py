@@ -206,7 +206,7 @@ def mission_nodes(mission: Mission, mission_file: Path, bag_path: Path,
     """Recorder, then per formation its ground station, plants and agents.
 
     :param lockstep: every node on sim time, the stations, plants and agents
-        taking part in the lockstep barrier (:mod:`qf_common.lockstep`).
+        taking part in the lockstep barrier (:mod:`qf_lockstep.node_side`).
     :param keys: the run's keys (:func:`qf_core.signing.write_run_keys`, for
         :func:`key_holders`): each station and agent is given the file of its own
         private key, none of another's, and the public folder. Without keys they are

@@ -22,20 +22,23 @@ from rosgraph_msgs.msg import Clock
 
 from qf_agent.settings import AgentSettings
 from qf_bag.recorder_node import RecorderSettings
-from qf_common.lockstep import (
-    ACK_TOPIC,
-    LOCKSTEP_QOS,
-    RECORDER_NODE,
-    STEP_NS,
-    STEP_TOPIC,
-    SUBSCRIBERS_QOS,
-    SUBSCRIBERS_TOPIC,
-)
 from qf_core.node_kinds import NodeKind
 from qf_core.signing import agent_holder, write_key_pair, write_run_keys
 from qf_core.stamps import nanoseconds, time_of
 from qf_core.vocabulary import RunClock
 from qf_interfaces.msg import LockstepAck, LockstepSubscribers
+from qf_lockstep.clock_side import Barrier, expected_subscribers, participants
+from qf_lockstep.node_side import LOCKSTEP_QOS, SUBSCRIBERS_QOS
+from qf_lockstep.protocol import (
+    ACK_TOPIC,
+    CLOCK_TOPIC,
+    RECORDER_NODE,
+    STEP_NS,
+    STEP_PHASE,
+    STEP_TOPIC,
+    SUBSCRIBERS_TOPIC,
+    TICK_PHASE,
+)
 from qf_mission import Mission, relay_neighbours
 from qf_mission.fault_events import FaultEvent
 from qf_ros.bootstrap import ignore_stop_signals
@@ -43,7 +46,6 @@ from qf_ros.bootstrap import ignore_stop_signals
 from . import processes as proc
 from .crashes import DEFAULT_RESPAWN_LIMIT
 from .fault_injection import FaultInjection, OtherFault
-from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
 from .node_spec import NodeSpec
 from .run_executor import CountingNode, RunExecutor
 from .supervisor import Supervisor
@@ -227,10 +229,10 @@ class Run:
 
 class LockstepClockNode(CountingNode):
     """The lockstep clock's node: ``/clock``, ``/lockstep/step`` and the subscribers table
-    out, the acknowledgements in (:mod:`qf_common.lockstep`), handed to the barrier as
+    out, the acknowledgements in (:mod:`qf_lockstep.node_side`), handed to the barrier as
     they arrive.
 
-    :param barrier: the run's barrier (:class:`~.lockstep.Barrier`).
+    :param barrier: the run's barrier (:class:`qf_lockstep.clock_side.Barrier`).
     :param events: where the lines of the acknowledgements go, with the monitor's
         (:attr:`~.monitor.MissionMonitor.events`: one list, in the order they came).
     """
@@ -239,7 +241,7 @@ class LockstepClockNode(CountingNode):
         super().__init__(CLOCK_NODE, start_parameter_services=False)
         self.barrier, self.events = barrier, events
         self.recorder_ready = False  # a restarted recorder announced it records
-        self._clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, LOCKSTEP_QOS)
         self._step_pub = self.create_publisher(Clock, STEP_TOPIC, LOCKSTEP_QOS)
         self._subscribers_pub = self.create_publisher(LockstepSubscribers,
                                                       SUBSCRIBERS_TOPIC, SUBSCRIBERS_QOS)
@@ -284,7 +286,8 @@ class LockstepClockNode(CountingNode):
 
 
 class LockstepClock:
-    """The run's clock in lockstep: steps the graph through its node (:mod:`.lockstep`).
+    """The run's clock in lockstep: steps the graph through its node
+    (:mod:`qf_lockstep.clock_side`).
 
     It starts once :meth:`attach` gave it its node and the executor that spins it.
 
@@ -370,7 +373,7 @@ class LockstepClock:
     def publish_subscribers(self) -> None:
         """Tell participants how many subscriptions each topic has, counted over the
         processes alive now: a participant announces itself once its publishers have
-        that many (:class:`qf_common.lockstep.LockstepParticipant`)."""
+        that many (:class:`qf_lockstep.node_side.LockstepParticipant`)."""
         node, _ = self._attached()
         self._counted = self._alive()
         alive = [p.nodes for p in self.run.processes if p.label in self._counted]
@@ -397,8 +400,8 @@ class LockstepClock:
             topics = node.unrecorded(t for t in self.expected if t not in NOT_RECORDED)
             missing = [f"{len(topics)} topics"] if topics else []
             # and /clock matched with its reader: without a clock it records nothing
-            if node.clock_readers() < self.live_expected.get("/clock", 0):
-                missing.append("/clock")
+            if node.clock_readers() < self.live_expected.get(CLOCK_TOPIC, 0):
+                missing.append(CLOCK_TOPIC)
             if not node.recorder_ready:  # its readers matched, its clock running
                 missing.append("its announcement")
             self._recorder_back = bool(missing)

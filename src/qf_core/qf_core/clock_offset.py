@@ -30,7 +30,7 @@ sample), so a link that comes back is judged by the offset learnt before.
 
 The offset of the host's *own* clock, for tests of skew on one machine
 (``tools/run_multihost.py --clock-offset``), comes from the environment variable
-:data:`CLOCK_OFFSET_ENV` (:func:`own_offset`); :mod:`qf_common.node_clock`
+:data:`CLOCK_OFFSET_ENV` (:func:`own_offset`); :mod:`qf_lockstep.node_clock`
 applies it to the nodes' clocks.
 
 This module does not import rclpy. Times are seconds.

@@ -9,7 +9,7 @@ other formation's report would break the height separation, and starts the missi
 when its agents and the peer are in (``coordination.py``). Its services and actions
 (an operator's hold, land and goals) are ``station_services.py`` and
 ``station_actions.py``; what it shows people, ``leader_broadcast.py``. With
-``lockstep`` (:mod:`qf_common.lockstep`) inputs are held to the tick after their
+``lockstep`` (:mod:`qf_lockstep.node_side`) inputs are held to the tick after their
 stamp and every tick is acknowledged.
 """
 
@@ -17,12 +17,12 @@ from __future__ import annotations
 
 from typing import Any, Final
 
-from qf_common.lockstep import NodeInputs
-from qf_common.node_clock import HostClockNode
 from qf_core.names import station_name
 from qf_core.signing import new_session, node_keys, sign_message
 from qf_core.vocabulary import AgentMode
 from qf_interfaces.msg import AgentStatus
+from qf_lockstep.node_clock import HostClockNode
+from qf_lockstep.node_side import NodeInputs
 from qf_mission import load_mission
 from qf_ros.lifecycle import run_node
 from qf_ros.parameters import declare_settings

@@ -19,10 +19,10 @@ from typing import Final
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
-from qf_common.lockstep import NodeInputs
 from qf_core.names import station_status_topic
 from qf_core.signing import Gate, Keyring, Signer, sign_message
 from qf_interfaces.msg import GroundStationStatus
+from qf_lockstep.node_side import NodeInputs
 from qf_ros.qos import STATUS_QOS
 
 from . import conversions as cv

@@ -12,6 +12,6 @@ geometry_msgs/Point relayer_position
 VirtualLeaderCommand command
 # Ed25519 signature by the relaying quadcopter's own private key over the
 # canonical encoding of every other field, header and the whole command (with
-# its station signature) included (qf_common.signing, docs/security.md); all
+# its station signature) included (qf_core.signing, docs/security.md); all
 # zero: unsigned
 uint8[64] relayer_signature

@@ -44,6 +44,6 @@ uint64 session
 # heartbeat sequence number within the session, from 1
 uint64 seq
 # Ed25519 signature by the station's private key (its peer holds the public key)
-# over the canonical encoding of every other field (qf_common.signing); all
+# over the canonical encoding of every other field (qf_core.signing); all
 # zero: unsigned
 uint8[64] signature

@@ -39,6 +39,6 @@ uint32[] members
 # so that a restarted station, whose seq counts from 1 again, is told from a replay
 uint64 session
 # Ed25519 signature by the issuing station's private key over the canonical
-# encoding of every other field, header included (qf_common.signing,
+# encoding of every other field, header included (qf_core.signing,
 # docs/security.md); all zero: unsigned
 uint8[64] signature

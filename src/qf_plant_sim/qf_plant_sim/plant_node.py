@@ -13,7 +13,7 @@ agent (the fence: never).
 
 Time comes from the node clock: each tick advances the model by the clock time
 elapsed since the last one. With ``lockstep`` (``run_mission.py --clock
-lockstep``, :mod:`qf_common.lockstep`) it integrates one step per
+lockstep``, :mod:`qf_lockstep.node_side`) it integrates one step per
 ``/lockstep/step``, publishes odometry stamped with the step's end and
 acknowledges it.
 """
@@ -25,12 +25,13 @@ from typing import Any
 import numpy as np
 from rosgraph_msgs.msg import Clock
 
-from qf_common.lockstep import STEP_PHASE, LockstepParticipant, subscribe_steps
-from qf_common.node_clock import HostClockNode
 from qf_core.names import quad_topic
 from qf_core.stamps import nanoseconds
 from qf_core.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
+from qf_lockstep.node_clock import HostClockNode
+from qf_lockstep.node_side import LockstepParticipant, subscribe_steps
+from qf_lockstep.protocol import STEP_PHASE
 from qf_mission.geofence import fence_from_parameters
 from qf_model import N_CONTROLS, QuadcopterParameters
 from qf_ros.cdr import CdrError

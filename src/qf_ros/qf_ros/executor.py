@@ -12,7 +12,7 @@ scenario in lockstep), more than the control laws and the plant together.
 wait, node by node in the executor's order of its nodes (rclpy's, a set), the
 node's ready timers in creation order, then its ready subscriptions in
 creation order (one message each), then its ready services. Lockstep relies
-on that order (:mod:`qf_common.lockstep`), so trajectories are the same as
+on that order (:mod:`qf_lockstep.node_side`), so trajectories are the same as
 with rclpy's executor. A timer of the wall clock (steady, system, or ROS time
 without sim time) that is due within :data:`TIMER_SLACK` of a wake-up is run in
 that wake-up, as if it were ready: the 100 Hz timers of a container's plants and

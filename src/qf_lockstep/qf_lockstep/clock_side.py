@@ -1,7 +1,7 @@
 """The clock side of lockstep sim time: who must acknowledge what (pure, no rclpy).
 
 The run's clock node (:class:`qf_bringup.run.LockstepClockNode`) publishes the
-steps and ticks (:mod:`qf_common.lockstep`) and feeds a :class:`Barrier` with the
+steps and ticks (:mod:`qf_lockstep.node_side`) and feeds a :class:`Barrier` with the
 acknowledgements it receives; the barrier says when the next message may go out. A
 participant that does not acknowledge within the timeout is declared dead and no
 longer waited for; any acknowledgement or announcement from it takes it back in. A
@@ -26,15 +26,14 @@ from __future__ import annotations
 
 import statistics
 from collections import deque
-from collections.abc import Collection, Iterable
+from collections.abc import Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Final
+from typing import Any, Final, Protocol
 
-from qf_common.lockstep import STEP_PHASE, STEP_TOPIC, TICK_PHASE
 from qf_core.names import quad_namespace, quad_topic, station_status_topic
 from qf_core.node_kinds import QUADCOPTER_KINDS, NodeKind
 
-from .node_spec import NodeSpec
+from .protocol import CLOCK_TOPIC, STEP_PHASE, STEP_TOPIC, TICK_PHASE
 
 PHASE_KINDS: Final = {STEP_PHASE: (NodeKind.PLANT,),
                       TICK_PHASE: (NodeKind.AGENT, NodeKind.GROUND_STATION)}
@@ -144,14 +143,37 @@ class Barrier:
         return True, gone + late
 
 
-def participants(nodes: Iterable[NodeSpec]) -> dict[str, NodeKind]:
+class RunNode(Protocol):
+    """One node of a run as the clock sees it (the bring-up's ``NodeSpec`` is one)."""
+
+    @property
+    def kind(self) -> NodeKind: ...
+
+    @property
+    def formation(self) -> int:
+        """Its formation (0: none, the recorder)."""
+
+    @property
+    def agent(self) -> int:
+        """Its quadcopter (0: none, a station or the recorder)."""
+
+    @property
+    def name(self) -> str:
+        """The full node name, e.g. ``/formation1/quad2/agent``."""
+
+    @property
+    def parameters(self) -> Mapping[str, Any]:
+        """Its ROS parameters."""
+
+
+def participants(nodes: Iterable[RunNode]) -> dict[str, NodeKind]:
     """Node name -> kind of every node that takes part in the barrier (not the recorder)."""
     kinds = (*QUADCOPTER_KINDS, NodeKind.GROUND_STATION)
     return {n.name: n.kind for n in nodes if n.kind in kinds}
 
 
-def expected_subscribers(nodes: list[NodeSpec],
-                         processes: list[list[NodeSpec]] | None = None,
+def expected_subscribers(nodes: Sequence[RunNode],
+                         processes: Sequence[Sequence[RunNode]] | None = None,
                          recorded_where_produced: Collection[str] = ()) -> dict[str, int]:
     """Topic -> how many subscribers it has once the graph is up (the recorder included).
 
@@ -163,8 +185,8 @@ def expected_subscribers(nodes: list[NodeSpec],
     restarted node does not wait for a subscriber that is gone.
 
     :param processes: the nodes of each process; a process subscribes to ``/clock``
-        and to the step topic once for all its nodes (:class:`qf_common.lockstep.ProcessLockstep`).
-        None: one process per node.
+        and to the step topic once for all its nodes
+        (:class:`qf_lockstep.node_side.ProcessLockstep`). None: one process per node.
     :param recorded_where_produced: topics their producing process records itself
         (:func:`qf_bringup.processes.record_where_produced`): the recorder does not
         subscribe to them.
@@ -174,7 +196,7 @@ def expected_subscribers(nodes: list[NodeSpec],
     recorder = int(any(n.kind == NodeKind.RECORDER for n in nodes))
     monitor = 1  # the run's monitor: agents' and stations' status
 
-    def listed(node: NodeSpec, name: str) -> list[object]:
+    def listed(node: RunNode, name: str) -> list[object]:
         value = node.parameters.get(name, [])
         return list(value) if isinstance(value, list | tuple) else []
 
@@ -182,7 +204,7 @@ def expected_subscribers(nodes: list[NodeSpec],
         return int((kind, formation, agent) in kinds)
 
     groups = processes if processes is not None else [[n] for n in nodes]
-    expected: dict[str, int] = {"/clock": len(groups),
+    expected: dict[str, int] = {CLOCK_TOPIC: len(groups),
                                 STEP_TOPIC: sum(any(n.kind == NodeKind.PLANT for n in g)
                                                 for g in groups)}
     for f, i in sorted({(n.formation, n.agent) for n in nodes if n.kind in QUADCOPTER_KINDS}):

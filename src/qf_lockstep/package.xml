@@ -1,9 +1,9 @@
 <?xml version="1.0"?>
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
-  <name>qf_common</name>
+  <name>qf_lockstep</name>
   <version>0.1.0</version>
-  <description>The node side of lockstep sim time: the process participant, the step inbox and the host clock.</description>
+  <description>Lockstep sim time, both sides: the node side (participants, the step inbox, the process's shared plumbing, the host clock) and the clock side (the barrier and what it waits for).</description>
   <maintainer email="dev@qf.invalid">qf developers</maintainer>
   <license>Apache-2.0</license>
 

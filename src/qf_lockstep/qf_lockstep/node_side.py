@@ -1,6 +1,8 @@
 """A node's side of lockstep sim time (``run_mission.py --clock lockstep``).
 
-The run's monitor (:mod:`qf_bringup.lockstep`) is the clock and the barrier.
+The run's clock node (:class:`qf_bringup.run.LockstepClockNode`) is the clock; the
+barrier it feeds is :mod:`qf_lockstep.clock_side`, the words both sides share
+:mod:`qf_lockstep.protocol`.
 One step of h = :data:`STEP` seconds from t_k:
 
 1. ``/lockstep/step`` (``rosgraph_msgs/Clock``, t_k + h): every plant integrates
@@ -68,21 +70,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.subscription import Subscription
 from rosgraph_msgs.msg import Clock as ClockMessage
 
-from qf_common.inbox import Handler, StepInbox
 from qf_core.stamps import nanoseconds
 from qf_interfaces.msg import LockstepAck, LockstepSubscribers
 from qf_ros.executor import take_and_run
 from qf_ros.rclpy_internals import follow_time_source
 
-STEP: Final = 0.01
-"""h [s]: one lockstep step, the default odometry period and control period."""
-STEP_NS: Final = 10_000_000
-ACK_TOPIC: Final = "/lockstep/ack"
-STEP_TOPIC: Final = "/lockstep/step"
-SUBSCRIBERS_TOPIC: Final = "/lockstep/subscribers"  # the clock's table of subscription counts
-RECORDER_NODE: Final = "/recorder"  # restarted, it announces on ACK_TOPIC once it records
-STEP_PHASE: Final = "step"  # /lockstep/step: the plants integrate
-TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
+from .inbox import Handler, StepInbox
+from .protocol import ACK_TOPIC, STEP, STEP_TOPIC, SUBSCRIBERS_TOPIC, TICK_PHASE
+
 ANNOUNCE_PERIOD: Final = 0.2  # [s; wall] between two announcements before the first step
 UNMATCHED_WARN_AFTER: Final = 150  # periods (30 s) until unmatched inputs are logged
 LOCKSTEP_QOS: Final = QoSProfile(
@@ -97,7 +92,7 @@ SUBSCRIBERS_QOS: Final = QoSProfile(
 
 def shared_lockstep(node: Node) -> ProcessLockstep | None:
     """The :class:`ProcessLockstep` of ``node``'s process,
-    if a container gave it one (:class:`qf_common.node_clock.HostClockNode`)."""
+    if a container gave it one (:class:`qf_lockstep.node_clock.HostClockNode`)."""
     return getattr(node, "process_lockstep", None)
 
 

@@ -19,7 +19,7 @@ from rclpy.time import Time
 from qf_core.clock_offset import own_offset
 from qf_ros.lean_node import LeanNode
 
-from .lockstep import ProcessLockstep
+from .node_side import ProcessLockstep
 
 
 class OffsetClock:
@@ -40,7 +40,7 @@ class HostClockNode(LeanNode):
     """A node on the host's clock: the machine's, plus the host's offset when one is set.
 
     :param process_lockstep: what the nodes of a composed process share in lockstep
-        (:class:`qf_common.lockstep.ProcessLockstep`): the node's sim clock follows the
+        (:class:`qf_lockstep.node_side.ProcessLockstep`): the node's sim clock follows the
         process's one ``/clock`` subscription. None for a node alone in its process.
     :raises ValueError: when the offset variable is not a number of seconds in range.
     """

@@ -1,6 +1,6 @@
 from setuptools import find_packages, setup
 
-package_name = 'qf_common'
+package_name = 'qf_lockstep'
 
 setup(
     name=package_name,
@@ -14,8 +14,9 @@ setup(
     zip_safe=True,
     maintainer='qf developers',
     maintainer_email='dev@qf.invalid',
-    description=('The node side of lockstep sim time: the process participant, the step inbox'
-                 ' and the host clock.'),
+    description=('Lockstep sim time, both sides: the node side (participants, the step inbox,'
+                 ' the process\'s shared plumbing, the host clock) and the clock side (the'
+                 ' barrier and what it waits for).'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [],
