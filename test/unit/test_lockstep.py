@@ -5,11 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from qf_bringup import processes as proc
+from qf_bringup.subscriptions import lockstep_table
 from qf_lockstep.clock_side import (
     FIRST_WAIT,
     PACE_FACTOR,
     Barrier,
-    expected_subscribers,
     participants,
 )
 from qf_lockstep.inbox import StepInbox
@@ -82,9 +82,10 @@ def test_inbox_releases_only_earlier_stamps_in_stamp_then_rank_order() -> None:
 
 def test_expected_subscribers_count_every_reader_of_a_quadcopter() -> None:
     mission_file = ROOT / "missions" / "test_formation1_short.yaml"
-    nodes = proc.mission_nodes(load_mission(mission_file), mission_file, Path("/tmp/bag"),
-                               lockstep=True)
-    expected = expected_subscribers(nodes)
+    mission = load_mission(mission_file)
+    nodes = proc.mission_nodes(mission, mission_file, Path("/tmp/bag"), lockstep=True)
+    quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
+    expected = lockstep_table([[n] for n in nodes], quads, mission.formation_ids)
     assert expected["/clock"] == len(nodes)
     assert expected["/lockstep/step"] == 3
     assert expected["/formation1/quad1/odom"] == 2

@@ -146,7 +146,7 @@ def test_a_composed_process_records_its_quadcopters_odometry_and_control_itself(
     import json
 
     from qf_bringup.processes import record_where_produced
-    from qf_lockstep.clock_side import expected_subscribers
+    from qf_bringup.subscriptions import lockstep_table
 
     nodes = _nodes()
     processes = group_processes(nodes, "per-formation", cores=2)
@@ -163,7 +163,8 @@ def test_a_composed_process_records_its_quadcopters_odometry_and_control_itself(
     assert spec.record is not None and spec.record.part == "container_formation2"
     assert spec.record.topics == formation2.recorded and spec.record.bag == "/tmp/bag"
     # the clock waits for no recorder subscription on those topics
-    counts = expected_subscribers(nodes, [p.nodes for p in processes], recorded)
+    quads = [(f.id, a.id) for f in MISSION.formations for a in f.agents]
+    counts = lockstep_table([p.nodes for p in processes], quads, MISSION.formation_ids)
     assert counts["/formation2/quad5/odom"] == 1 and counts["/formation2/quad5/status"] >= 2
 
 

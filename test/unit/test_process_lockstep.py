@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 
 from qf_bringup import processes as proc
-from qf_lockstep.clock_side import expected_subscribers
+from qf_bringup.subscriptions import lockstep_table
 from qf_mission import load_mission
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,15 +29,17 @@ TIMEOUT = 15.0
 
 def test_a_composed_process_subscribes_to_the_clock_and_the_steps_once() -> None:
     mission_file = ROOT / "missions" / "test_two_formations.yaml"
-    nodes = proc.mission_nodes(load_mission(mission_file), mission_file, Path("/tmp/bag"),
-                               lockstep=True)
+    mission = load_mission(mission_file)
+    nodes = proc.mission_nodes(mission, mission_file, Path("/tmp/bag"), lockstep=True)
     groups = [p.nodes for p in proc.group_processes(nodes, "per-formation", 2)]
-    expected = expected_subscribers(nodes, groups)
+    quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
+    expected = lockstep_table(groups, quads, mission.formation_ids)
     # recorder, two stations, two containers of a formation's plants and agents
     assert len(groups) == 5
     assert expected["/clock"] == 5
     assert expected["/lockstep/step"] == 2
-    assert expected_subscribers(nodes)["/clock"] == len(nodes)  # one process per node
+    alone = lockstep_table([[n] for n in nodes], quads, mission.formation_ids)
+    assert alone["/clock"] == len(nodes)  # one process per node
 
 
 @pytest.fixture

@@ -52,15 +52,16 @@ class AgentInputs:
         f, i = settings.formation, settings.agent
         self._relay_pub = node.create_publisher(CommandRelay, quad_topic(f, i, "relay"),
                                                 COMMAND_QOS)
+        topics = settings.subscriptions()  # the agent's declaration, which the clock counts
         self.subscriptions: list[Subscription] = [node.create_subscription(
-            VirtualLeaderCommand, quad_topic(f, i, "uplink"),
-            inputs.callback(0, self._on_uplink), COMMAND_QOS)]
+            VirtualLeaderCommand, topics.uplink, inputs.callback(0, self._on_uplink),
+            COMMAND_QOS)]
         self.subscriptions += [node.create_subscription(
-            CommandRelay, quad_topic(f, n, "relay"), inputs.callback(1, self._on_relay),
-            COMMAND_QOS) for n in sorted(settings.neighbours)]
+            CommandRelay, topic, inputs.callback(1, self._on_relay), COMMAND_QOS)
+            for topic in topics.relays]
         self.subscriptions += [node.create_subscription(
-            AgentStatus, f"{namespace}/status", inputs.callback(2, self._on_neighbour_status),
-            STATUS_QOS) for namespace in settings.watched]
+            AgentStatus, topic, inputs.callback(2, self._on_neighbour_status), STATUS_QOS)
+            for topic in topics.statuses]
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Take a change of ``cut_relays_from``: the relay links cut and restored."""

@@ -47,7 +47,7 @@ class AgentNode(HostClockNode):
         self._commands = AgentInputs(self, self.core, s, self._inputs)
         self.add_on_set_parameters_callback(self._commands.on_set_parameters)
         inputs = [*self._commands.subscriptions, self.create_subscription(  # CDR bytes
-            Odometry, quad_topic(f, i, "odom"), self._on_odometry,
+            Odometry, s.subscriptions().odometry, self._on_odometry,
             RELIABLE_ODOMETRY_QOS if s.lockstep else ODOMETRY_QOS, raw=True)]
         self.create_timer(self.core.period, self._control_step)
         self.create_timer(1.0 / s.status_rate, self._publish_status)

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from qf_core.names import station_name
 from qf_core.signing import agent_holder
+from qf_core.subscriptions import AgentSubscriptions
 from qf_ros.parameters import setting
 
 from .control.lqr_pi import (
@@ -154,6 +155,11 @@ class AgentSettings:
     def watched(self) -> tuple[str, ...]:
         """Namespaces whose status is watched (``watch_namespaces`` without the empties)."""
         return tuple(n for n in self.watch_namespaces if n)
+
+    def subscriptions(self) -> AgentSubscriptions:
+        """What this agent subscribes to (:mod:`qf_core.subscriptions`): its uplink, the
+        relays of its relay neighbours, the statuses it watches and its odometry."""
+        return AgentSubscriptions.of(self.formation, self.agent, self.neighbours, self.watched)
 
     @property
     def control_period(self) -> float:

@@ -45,7 +45,7 @@ class Recorder(LeanNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
         s = declare_settings(self, RecorderSettings)
-        bag_path, period, self._exclude = s.bag_path, s.discovery_period, set(s.exclude_topics)
+        bag_path, period, self._subscribes = s.bag_path, s.discovery_period, s.subscriptions()
         if not bag_path:
             raise ValueError("recorder: parameter bag_path is required (the bag folder to create)")
         try:
@@ -76,7 +76,7 @@ class Recorder(LeanNode):
         if self._stopped:
             return
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._recorded or topic in self._exclude or topic in self._refused:
+            if topic in self._recorded or topic not in self._subscribes or topic in self._refused:
                 continue
             publishers = self.get_publishers_info_by_topic(topic)
             if not publishers:

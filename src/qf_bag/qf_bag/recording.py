@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from qf_core.subscriptions import RecorderSubscriptions
 from qf_ros.parameters import setting
 
 from .rolling import RollingBag
@@ -35,6 +36,11 @@ class RecorderSettings:
     discovery_period: float = setting(
         0.25, "how often the graph is scanned for new topics [s; wall clock]",
         read_only=False)
+
+    def subscriptions(self) -> RecorderSubscriptions:
+        """What this recorder subscribes to (:mod:`qf_core.subscriptions`): every topic
+        but ``exclude_topics``."""
+        return RecorderSubscriptions(frozenset(self.exclude_topics))
 
 
 def stop_split(bag: RollingBag, error: OSError) -> str:

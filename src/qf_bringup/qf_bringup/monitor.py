@@ -15,16 +15,12 @@ import json
 import math
 import time
 from dataclasses import dataclass
+from typing import Any
 
 from rclpy.executors import Executor
 from std_msgs.msg import String
 
-from qf_core.names import (
-    FAULT_REQUEST_TOPIC,
-    FAULT_RESULT_TOPIC,
-    quad_topic,
-    station_status_topic,
-)
+from qf_core.names import FAULT_RESULT_TOPIC
 from qf_core.stamps import seconds
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
 from qf_ros.executor import LeanExecutor
@@ -32,6 +28,7 @@ from qf_ros.qos import COMMAND_QOS, STATUS_QOS
 
 from .parameter_setter import SET_TIMEOUT, set_int_array
 from .run_executor import CountingNode
+from .subscriptions import monitor_subscriptions
 
 START_QUAD_SERVICE = "/qf_monitor/start_quad"
 """The run's service that starts the agent and plant of a quadcopter taken in live
@@ -53,32 +50,36 @@ class MissionMonitor(CountingNode):
     :param formations: the formations whose stations to listen to.
     :param live_faults: take live faults (``run_mission``): :attr:`fault_requests`,
         :meth:`answer_fault`.
+    :param kwargs: rclpy ``Node`` keyword arguments (a test's ``context``).
+
+    What it subscribes to is :func:`.subscriptions.monitor_subscriptions`, which the
+    lockstep clock counts too.
     """
 
     def __init__(self, quads: list[tuple[int, int]], formations: list[int],
-                 live_faults: bool = False) -> None:
-        super().__init__("qf_monitor")
+                 live_faults: bool = False, **kwargs: Any) -> None:
+        super().__init__("qf_monitor", **kwargs)
+        topics = monitor_subscriptions(quads, formations, live_faults)
         self.fault_requests: list[str] = []  # JSON texts on FAULT_REQUEST_TOPIC, in order
         self._fault_ids: set[str] = set()
         if live_faults:  # run_mission: take live faults (tools/qf_fault.py kill)
             self._result_pub = self.create_publisher(String, FAULT_RESULT_TOPIC, COMMAND_QOS)
-            self.create_subscription(String, FAULT_REQUEST_TOPIC, self._on_fault_request,
-                                     COMMAND_QOS)
+        for topic in topics.faults:
+            self.create_subscription(String, topic, self._on_fault_request, COMMAND_QOS)
         self.agents: dict[int, Seen] = {}
         self.stations: dict[int, Seen] = {}
         self.formations = list(formations)
         self.events: list[str] = []  # lines of the run's callbacks to print, in order
         self._own_executor: Executor | None = None  # a tool's monitor alone (spin_once)
-        for formation, agent in quads:
-            self.watch_agent(formation, agent)
-        for formation in formations:
-            self.create_subscription(GroundStationStatus, station_status_topic(formation),
-                                     self._on_station, STATUS_QOS)
+        for topic in topics.agents:
+            self.create_subscription(AgentStatus, topic, self._on_agent, STATUS_QOS)
+        for topic in topics.stations:
+            self.create_subscription(GroundStationStatus, topic, self._on_station, STATUS_QOS)
 
     def watch_agent(self, formation: int, agent: int) -> None:
         """Listen to the status of quadcopter ``agent`` of ``formation`` (one taken in live)."""
-        self.create_subscription(AgentStatus, quad_topic(formation, agent, "status"),
-                                 self._on_agent, STATUS_QOS)
+        for topic in monitor_subscriptions([(formation, agent)], []).agents:
+            self.create_subscription(AgentStatus, topic, self._on_agent, STATUS_QOS)
 
     def spin_once(self, timeout_sec: float) -> None:
         """Handle at most one ready callback of the executor this node is on, waiting up to

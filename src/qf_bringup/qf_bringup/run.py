@@ -27,7 +27,7 @@ from qf_core.signing import agent_holder, write_key_pair, write_run_keys
 from qf_core.stamps import nanoseconds, time_of
 from qf_core.vocabulary import RunClock
 from qf_interfaces.msg import LockstepAck, LockstepSubscribers
-from qf_lockstep.clock_side import Barrier, expected_subscribers, participants
+from qf_lockstep.clock_side import Barrier, participants
 from qf_lockstep.node_side import LOCKSTEP_QOS, SUBSCRIBERS_QOS
 from qf_lockstep.protocol import (
     ACK_TOPIC,
@@ -48,6 +48,7 @@ from .crashes import DEFAULT_RESPAWN_LIMIT
 from .fault_injection import FaultInjection, OtherFault
 from .node_spec import NodeSpec
 from .run_executor import CountingNode, RunExecutor
+from .subscriptions import lockstep_table
 from .supervisor import Supervisor
 
 REJOIN_TIMEOUT = 60.0  # [s; wall] longest hold of the lockstep clock for a restarted node
@@ -299,8 +300,7 @@ class LockstepClock:
     def __init__(self, run: Run, timeout: float, max_speed: float | None = None) -> None:
         self.barrier = Barrier(participants(run.nodes), timeout)
         self.run = run
-        self.expected = expected_subscribers(run.nodes, [p.nodes for p in run.processes],
-                                             run.recorded_where_produced)
+        self.expected = self.table(run.processes)
         self.max_speed = max_speed
         self.now_ns = 0
         self._wall0: float | None = None
@@ -376,10 +376,15 @@ class LockstepClock:
         that many (:class:`qf_lockstep.node_side.LockstepParticipant`)."""
         node, _ = self._attached()
         self._counted = self._alive()
-        alive = [p.nodes for p in self.run.processes if p.label in self._counted]
-        self.live_expected = expected_subscribers([n for g in alive for n in g], alive,
-                                                  self.run.recorded_where_produced)
+        self.live_expected = self.table(
+            [p for p in self.run.processes if p.label in self._counted])
         node.publish_subscribers(self.live_expected)
+
+    def table(self, processes: Iterable[proc.NodeProcess]) -> dict[str, int]:
+        """Topic -> subscriptions over the nodes of ``processes`` and the run's monitor, as
+        the nodes declare them (:func:`.subscriptions.lockstep_table`)."""
+        return lockstep_table([p.nodes for p in processes], self.run.quads,
+                              self.run.mission.formation_ids)
 
     def _alive(self) -> frozenset[str]:
         """The processes not found exited (not started yet counts as alive): a process

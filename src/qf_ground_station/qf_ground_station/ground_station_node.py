@@ -19,6 +19,7 @@ from typing import Any, Final
 
 from qf_core.names import station_name
 from qf_core.signing import new_session, node_keys, sign_message
+from qf_core.subscriptions import StationSubscriptions
 from qf_core.vocabulary import AgentMode
 from qf_interfaces.msg import AgentStatus
 from qf_lockstep.node_clock import HostClockNode
@@ -58,7 +59,8 @@ class GroundStationNode(HostClockNode):
 
         self._leaders = LeaderBroadcast(self, commanders)  # pose and /tf
         self._inputs = NodeInputs(self, s.lockstep)
-        self.links = StationLinks(self, f, self._inputs.callback(0, self._on_agent_status),
+        topics = StationSubscriptions(f, peer)  # its declaration, which the clock counts
+        self.links = StationLinks(self, topics, self._inputs.callback(0, self._on_agent_status),
                                   self.name)
         self.add_on_set_parameters_callback(self.links.on_set_parameters)
         inputs = [self.links.listen(a) for a in self.mission.formation(f).agent_ids]
@@ -67,10 +69,11 @@ class GroundStationNode(HostClockNode):
                 self.links.uplink(g, a)
         self.create_timer(1.0 / s.command_rate, self._send_commands)
         heartbeats = Heartbeats(self, self.core, self._now, self.name, keys, s.signature_window,
-                                self.session, s.status_rate, self._inputs)  # the peer's too
+                                self.session, s.status_rate, self._inputs,
+                                topics.peer_status)  # the peer's too
         inputs += [heartbeats.subscription] if heartbeats.subscription is not None else []
         FormationMarkers(self, self.core, self._inputs.release)
-        StationServices(self, self.core, self._now, self.links.take_in)
+        StationServices(self, self.core, self._now, self.links.take_in, topics.land_order)
         StationActions(self, self.core, self._now, self.name, s.feedback_rate,
                        self._inputs.release)
         self._inputs.take_part(inputs)  # last: acknowledges after the other timers

@@ -45,11 +45,13 @@ class Heartbeats:
     :param rate: of its heartbeat [Hz].
     :param inputs: the node's inputs (wall clock or lockstep): they call the peer's
         handler and are released first at every heartbeat.
+    :param peer_status: the peer's heartbeat topic; None without a peer
+        (:attr:`qf_core.subscriptions.StationSubscriptions.peer_status`).
     """
 
     def __init__(self, node: Node, core: StationCore, now: Callable[[], float], name: str,
                  keys: tuple[Signer, Keyring] | None, window: float, session: int,
-                 rate: float, inputs: NodeInputs) -> None:
+                 rate: float, inputs: NodeInputs, peer_status: str | None) -> None:
         self._node, self._core, self._now, self._name = node, core, now, name
         self._signer = None if keys is None else keys[0]
         self._gate = Gate(None if keys is None else keys[1], window)
@@ -57,10 +59,10 @@ class Heartbeats:
         self._pub = node.create_publisher(GroundStationStatus,
                                           station_status_topic(core.formation), STATUS_QOS)
         self.subscription: Subscription | None = None
-        if core.peer:
+        if peer_status is not None:
             self.subscription = node.create_subscription(
-                GroundStationStatus, station_status_topic(core.peer),
-                inputs.callback(1, self._on_peer_status), STATUS_QOS)
+                GroundStationStatus, peer_status, inputs.callback(1, self._on_peer_status),
+                STATUS_QOS)
         node.create_timer(1.0 / rate, self.beat)
 
     def beat(self) -> None:

@@ -21,6 +21,7 @@ from rclpy.subscription import Subscription
 
 from qf_core.links import change_cuts, unknown_agents
 from qf_core.names import quad_topic
+from qf_core.subscriptions import StationSubscriptions
 from qf_interfaces.msg import AgentStatus, VirtualLeaderCommand
 from qf_ros.qos import COMMAND_QOS, STATUS_QOS
 
@@ -31,14 +32,15 @@ class StationLinks:
     """Uplink publishers and agent-status subscriptions, made as quadcopters come in.
 
     :param node: the station node.
-    :param formation: its own formation (whose agents' statuses it listens to).
+    :param subscriptions: what it subscribes to: the statuses of its formation's agents.
     :param on_status: the status callback (the node's lockstep-aware wrapper).
     :param name: the station's name, for the log.
     """
 
-    def __init__(self, node: Node, formation: int, on_status: Callable[[Any], None],
-                 name: str) -> None:
-        self._node, self._formation, self._on_status = node, formation, on_status
+    def __init__(self, node: Node, subscriptions: StationSubscriptions,
+                 on_status: Callable[[Any], None], name: str) -> None:
+        self._node, self._on_status = node, on_status
+        self._formation, self._status_topic = subscriptions.formation, subscriptions.status
         self._name = name
         self._uplinks: dict[tuple[int, int], Publisher] = {}
         self._listening: dict[int, Subscription] = {}
@@ -67,8 +69,7 @@ class StationLinks:
         """Subscribe to the status of an own agent (once)."""
         if agent not in self._listening:
             self._listening[agent] = self._node.create_subscription(
-                AgentStatus, quad_topic(self._formation, agent, "status"), self._on_status,
-                STATUS_QOS)
+                AgentStatus, self._status_topic(agent), self._on_status, STATUS_QOS)
         return self._listening[agent]
 
     def take_in(self, agent: int) -> None:

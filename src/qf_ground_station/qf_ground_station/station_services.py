@@ -25,7 +25,6 @@ from std_msgs.msg import Empty
 from std_srvs.srv import Trigger
 
 from qf_core.names import (
-    LAND_ORDER_TOPIC,
     agent_land_service,
     hold_service,
     membership_service,
@@ -50,17 +49,19 @@ class StationServices:
     :param now: the node clock [s].
     :param on_member: called with a quadcopter number when one is taken in
         (the node starts its uplink and listens to its status).
+    :param land_order: the land order's topic
+        (:class:`qf_core.subscriptions.StationSubscriptions`).
     """
 
     def __init__(self, node: Node, core: StationCore, now: Callable[[], float],
-                 on_member: Callable[[int], None]) -> None:
+                 on_member: Callable[[int], None], land_order: str) -> None:
         self._node, self._core, self._now, self._on_member = node, core, now, on_member
         f = core.formation
         self.name = f"formation{f}/ground_station"
         node.create_service(Reconfigure, reconfigure_service(f), self._on_reconfigure)
         node.create_service(Membership, membership_service(f), self._on_membership)
         node.create_service(Trigger, hold_service(f), self._on_hold)
-        node.create_subscription(Empty, LAND_ORDER_TOPIC, self._on_land_order, LATCHED_QOS)
+        node.create_subscription(Empty, land_order, self._on_land_order, LATCHED_QOS)
         self._agent_land: dict[int, Service] = {}
         for agent in core.commanders[f].slots.members:
             self._serve_agent_land(agent)

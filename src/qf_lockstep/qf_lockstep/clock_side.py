@@ -26,11 +26,11 @@ from __future__ import annotations
 
 import statistics
 from collections import deque
-from collections.abc import Collection, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Container, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Final, Protocol
+from typing import Final, Protocol, TypeVar
 
-from qf_core.names import quad_namespace, quad_topic, station_status_topic
+from qf_core.names import quad_topic, station_status_topic
 from qf_core.node_kinds import QUADCOPTER_KINDS, NodeKind
 
 from .protocol import CLOCK_TOPIC, STEP_PHASE, STEP_TOPIC, TICK_PHASE
@@ -161,9 +161,8 @@ class RunNode(Protocol):
     def name(self) -> str:
         """The full node name, e.g. ``/formation1/quad2/agent``."""
 
-    @property
-    def parameters(self) -> Mapping[str, Any]:
-        """Its ROS parameters."""
+
+N = TypeVar("N", bound=RunNode)
 
 
 def participants(nodes: Iterable[RunNode]) -> dict[str, NodeKind]:
@@ -172,57 +171,52 @@ def participants(nodes: Iterable[RunNode]) -> dict[str, NodeKind]:
     return {n.name: n.kind for n in nodes if n.kind in kinds}
 
 
-def expected_subscribers(nodes: Sequence[RunNode],
-                         processes: Sequence[Sequence[RunNode]] | None = None,
-                         recorded_where_produced: Collection[str] = ()) -> dict[str, int]:
+QUAD_TOPICS: Final = ("odom", "control", "uplink", "status", "relay")
+"""A quadcopter's topics (:func:`qf_core.names.quad_topic`) whose subscribers the clock counts."""
+
+
+def lockstep_topics(nodes: Iterable[RunNode]) -> list[str]:
+    """The topics whose subscriptions the clock counts, besides its own two: the
+    :data:`QUAD_TOPICS` of every quadcopter with a node among ``nodes``, and the
+    heartbeat of every station among them. What participants publish elsewhere (markers,
+    ``/tf``) is not waited for."""
+    quads = sorted({(n.formation, n.agent) for n in nodes if n.kind in QUADCOPTER_KINDS})
+    stations = sorted(n.formation for n in nodes if n.kind == NodeKind.GROUND_STATION)
+    return ([quad_topic(f, i, leaf) for f, i in quads for leaf in QUAD_TOPICS]
+            + [station_status_topic(f) for f in stations])
+
+
+def expected_subscribers(processes: Sequence[Sequence[N]],
+                         subscribes: Callable[[N], Container[str]],
+                         others: Iterable[Container[str]] = ()) -> dict[str, int]:
     """Topic -> how many subscribers it has once the graph is up (the recorder included).
 
     The clock starts only when every count is reached, so no first message of a
     step is lost to a subscriber that was not matched yet; participants announce
     themselves only once their publishers reach these counts (the table on
-    ``/lockstep/subscribers``). Only the given nodes count, and the run's monitor:
-    after a crash the table is made again from the nodes still alive, so a
-    restarted node does not wait for a subscriber that is gone.
+    ``/lockstep/subscribers``). Only the given nodes count, and ``others``: after a
+    crash the table is made again from the nodes still alive, so a restarted node
+    does not wait for a subscriber that is gone.
 
-    :param processes: the nodes of each process; a process subscribes to ``/clock``
-        and to the step topic once for all its nodes
-        (:class:`qf_lockstep.node_side.ProcessLockstep`). None: one process per node.
-    :param recorded_where_produced: topics their producing process records itself
-        (:func:`qf_bringup.processes.record_where_produced`): the recorder does not
-        subscribe to them.
+    Each count is the number of subscribers that declare the topic: nothing here
+    knows who hears what. ``/clock`` and the steps are the protocol's own: a process
+    subscribes to them once for all its nodes
+    (:class:`qf_lockstep.node_side.ProcessLockstep`), to ``/clock`` always (every node
+    of a lockstep run is on sim time), to the steps when it hosts a participant of
+    the step phase (a plant).
+
+    :param processes: the nodes of each process.
+    :param subscribes: what a node subscribes to, as its kind declares it
+        (``topic in subscribes(node)``; the bring-up's :mod:`qf_bringup.subscriptions`).
+    :param others: what subscribers that are not among the nodes declare (the run's
+        monitor).
     """
-    quads = [n for n in nodes if n.kind == NodeKind.AGENT]
-    kinds = {(n.kind, n.formation, n.agent) for n in nodes}
-    recorder = int(any(n.kind == NodeKind.RECORDER for n in nodes))
-    monitor = 1  # the run's monitor: agents' and stations' status
-
-    def listed(node: RunNode, name: str) -> list[object]:
-        value = node.parameters.get(name, [])
-        return list(value) if isinstance(value, list | tuple) else []
-
-    def alive(kind: NodeKind, formation: int, agent: int = 0) -> int:
-        return int((kind, formation, agent) in kinds)
-
-    groups = processes if processes is not None else [[n] for n in nodes]
-    expected: dict[str, int] = {CLOCK_TOPIC: len(groups),
-                                STEP_TOPIC: sum(any(n.kind == NodeKind.PLANT for n in g)
-                                                for g in groups)}
-    for f, i in sorted({(n.formation, n.agent) for n in nodes if n.kind in QUADCOPTER_KINDS}):
-        for name, reader in (("odom", NodeKind.AGENT), ("control", NodeKind.PLANT)):
-            topic = quad_topic(f, i, name)
-            expected[topic] = (alive(reader, f, i)
-                               + (0 if topic in recorded_where_produced else recorder))
-        expected[quad_topic(f, i, "uplink")] = alive(NodeKind.AGENT, f, i) + recorder
-        watchers = sum(quad_namespace(f, i) in listed(b, "watch_namespaces") for b in quads)
-        expected[quad_topic(f, i, "status")] = (recorder + monitor
-                                                + alive(NodeKind.GROUND_STATION, f)
-                                                + watchers)
-        listeners = sum(i in listed(b, "relay_neighbours") for b in quads if b.formation == f)
-        relay = quad_topic(f, i, "relay")
-        expected[relay] = (0 if relay in recorded_where_produced else recorder) + listeners
-    for st in (n for n in nodes if n.kind == NodeKind.GROUND_STATION):
-        peer = int(st.parameters.get("peer_formation", 0))  # type: ignore[call-overload]
-        expected[station_status_topic(st.formation)] = (recorder + monitor
-                                                        + (alive(NodeKind.GROUND_STATION, peer)
-                                                           if peer else 0))
+    nodes = [n for process in processes for n in process]
+    readers = [*(subscribes(n) for n in nodes), *others]
+    expected: dict[str, int] = {
+        CLOCK_TOPIC: len(processes),
+        STEP_TOPIC: sum(any(n.kind in PHASE_KINDS[STEP_PHASE] for n in process)
+                        for process in processes)}
+    for topic in lockstep_topics(nodes):
+        expected[topic] = sum(topic in reader for reader in readers)
     return expected

@@ -25,7 +25,6 @@ from typing import Any
 import numpy as np
 from rosgraph_msgs.msg import Clock
 
-from qf_core.names import quad_topic
 from qf_core.stamps import nanoseconds
 from qf_core.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
@@ -72,7 +71,7 @@ class PlantNode(HostClockNode):
 
         self._outputs = PlantOutputs(self, s)  # odom and, decimated, /tf
         control_sub = self.create_subscription(
-            ControlInput, quad_topic(self.formation, self.agent, "control"), self._on_control,
+            ControlInput, s.subscriptions().control, self._on_control,
             CONTROL_QOS, raw=True,
         )
         if s.lockstep:

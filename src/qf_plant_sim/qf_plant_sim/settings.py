@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qf_core.checks import FloatArray, all_finite
+from qf_core.subscriptions import PlantSubscriptions
 from qf_mission.disturbance import DisturbanceConfig
 from qf_model import hover_state
 from qf_ros.parameters import setting
@@ -72,6 +73,10 @@ class PlantSettings:
     disturbance_seed: int = setting(
         0, "seed of the gusts and the noise (with the quadcopter number)",
         range=(0, 2**31 - 1))
+
+    def subscriptions(self) -> PlantSubscriptions:
+        """What this plant subscribes to (:mod:`qf_core.subscriptions`): its agent's control."""
+        return PlantSubscriptions.of(self.formation, self.agent)
 
     def initial_state(self) -> FloatArray:
         """x_q at rest on ``initial_position`` [m; world ENU] with ``initial_yaw`` [rad].

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import typing
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Final, TypeVar
 
@@ -44,6 +45,7 @@ __all__ = [
     "int_range",
     "parameter_specs",
     "setting",
+    "settings_from",
 ]
 
 T = TypeVar("T")
@@ -191,3 +193,18 @@ def declare_settings(node: Node, settings: type[S]) -> S:
                 f"{node.get_name()}: parameter {spec.name} refused: {error}") from None
         values[spec.name] = spec.convert(parameter.value)
     return settings(**values)
+
+
+def settings_from(settings: type[S], parameters: Mapping[str, Any]) -> S:
+    """The values a node would declare from ``parameters`` (its overrides), without a node.
+
+    For what is read of a node's settings before it runs (the bring-up reads its
+    subscriptions from them); names not in the table are left out, missing ones
+    take their defaults, and nothing is range-checked (the node does that).
+
+    :param settings: a settings table (see :func:`parameter_specs`).
+    :param parameters: parameter name -> value, as given to the node (lists for arrays).
+    :return: a ``settings`` instance.
+    """
+    return settings(**{spec.name: spec.convert(parameters[spec.name])
+                       for spec in parameter_specs(settings) if spec.name in parameters})
