@@ -21,11 +21,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.subscription import Subscription
 
-from qf_common.lockstep import NodeInputs
 from qf_core.links import change_cuts
 from qf_core.names import quad_topic
 from qf_core.signing import Sealed
 from qf_interfaces.msg import AgentStatus, CommandRelay, VirtualLeaderCommand
+from qf_lockstep.node_side import NodeInputs
 from qf_ros.qos import COMMAND_QOS, STATUS_QOS
 
 from . import conversions as cv
@@ -52,15 +52,16 @@ class AgentInputs:
         f, i = settings.formation, settings.agent
         self._relay_pub = node.create_publisher(CommandRelay, quad_topic(f, i, "relay"),
                                                 COMMAND_QOS)
+        topics = settings.subscriptions()  # the agent's declaration, which the clock counts
         self.subscriptions: list[Subscription] = [node.create_subscription(
-            VirtualLeaderCommand, quad_topic(f, i, "uplink"),
-            inputs.callback(0, self._on_uplink), COMMAND_QOS)]
+            VirtualLeaderCommand, topics.uplink, inputs.callback(0, self._on_uplink),
+            COMMAND_QOS)]
         self.subscriptions += [node.create_subscription(
-            CommandRelay, quad_topic(f, n, "relay"), inputs.callback(1, self._on_relay),
-            COMMAND_QOS) for n in sorted(settings.neighbours)]
+            CommandRelay, topic, inputs.callback(1, self._on_relay), COMMAND_QOS)
+            for topic in topics.relays]
         self.subscriptions += [node.create_subscription(
-            AgentStatus, f"{namespace}/status", inputs.callback(2, self._on_neighbour_status),
-            STATUS_QOS) for namespace in settings.watched]
+            AgentStatus, topic, inputs.callback(2, self._on_neighbour_status), STATUS_QOS)
+            for topic in topics.statuses]
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Take a change of ``cut_relays_from``: the relay links cut and restored."""

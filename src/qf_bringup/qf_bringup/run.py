@@ -22,20 +22,23 @@ from rosgraph_msgs.msg import Clock
 
 from qf_agent.settings import AgentSettings
 from qf_bag.recorder_node import RecorderSettings
-from qf_common.lockstep import (
-    ACK_TOPIC,
-    LOCKSTEP_QOS,
-    RECORDER_NODE,
-    STEP_NS,
-    STEP_TOPIC,
-    SUBSCRIBERS_QOS,
-    SUBSCRIBERS_TOPIC,
-)
 from qf_core.node_kinds import NodeKind
 from qf_core.signing import agent_holder, write_key_pair, write_run_keys
 from qf_core.stamps import nanoseconds, time_of
 from qf_core.vocabulary import RunClock
 from qf_interfaces.msg import LockstepAck, LockstepSubscribers
+from qf_lockstep.clock_side import Barrier, participants
+from qf_lockstep.node_side import LOCKSTEP_QOS, SUBSCRIBERS_QOS
+from qf_lockstep.protocol import (
+    ACK_TOPIC,
+    CLOCK_TOPIC,
+    RECORDER_NODE,
+    STEP_NS,
+    STEP_PHASE,
+    STEP_TOPIC,
+    SUBSCRIBERS_TOPIC,
+    TICK_PHASE,
+)
 from qf_mission import Mission, relay_neighbours
 from qf_mission.fault_events import FaultEvent
 from qf_ros.bootstrap import ignore_stop_signals
@@ -43,9 +46,9 @@ from qf_ros.bootstrap import ignore_stop_signals
 from . import processes as proc
 from .crashes import DEFAULT_RESPAWN_LIMIT
 from .fault_injection import FaultInjection, OtherFault
-from .lockstep import STEP_PHASE, TICK_PHASE, Barrier, expected_subscribers, participants
 from .node_spec import NodeSpec
 from .run_executor import CountingNode, RunExecutor
+from .subscriptions import lockstep_table
 from .supervisor import Supervisor
 
 REJOIN_TIMEOUT = 60.0  # [s; wall] longest hold of the lockstep clock for a restarted node
@@ -227,10 +230,10 @@ class Run:
 
 class LockstepClockNode(CountingNode):
     """The lockstep clock's node: ``/clock``, ``/lockstep/step`` and the subscribers table
-    out, the acknowledgements in (:mod:`qf_common.lockstep`), handed to the barrier as
+    out, the acknowledgements in (:mod:`qf_lockstep.node_side`), handed to the barrier as
     they arrive.
 
-    :param barrier: the run's barrier (:class:`~.lockstep.Barrier`).
+    :param barrier: the run's barrier (:class:`qf_lockstep.clock_side.Barrier`).
     :param events: where the lines of the acknowledgements go, with the monitor's
         (:attr:`~.monitor.MissionMonitor.events`: one list, in the order they came).
     """
@@ -239,7 +242,7 @@ class LockstepClockNode(CountingNode):
         super().__init__(CLOCK_NODE, start_parameter_services=False)
         self.barrier, self.events = barrier, events
         self.recorder_ready = False  # a restarted recorder announced it records
-        self._clock_pub = self.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+        self._clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, LOCKSTEP_QOS)
         self._step_pub = self.create_publisher(Clock, STEP_TOPIC, LOCKSTEP_QOS)
         self._subscribers_pub = self.create_publisher(LockstepSubscribers,
                                                       SUBSCRIBERS_TOPIC, SUBSCRIBERS_QOS)
@@ -284,7 +287,8 @@ class LockstepClockNode(CountingNode):
 
 
 class LockstepClock:
-    """The run's clock in lockstep: steps the graph through its node (:mod:`.lockstep`).
+    """The run's clock in lockstep: steps the graph through its node
+    (:mod:`qf_lockstep.clock_side`).
 
     It starts once :meth:`attach` gave it its node and the executor that spins it.
 
@@ -296,8 +300,7 @@ class LockstepClock:
     def __init__(self, run: Run, timeout: float, max_speed: float | None = None) -> None:
         self.barrier = Barrier(participants(run.nodes), timeout)
         self.run = run
-        self.expected = expected_subscribers(run.nodes, [p.nodes for p in run.processes],
-                                             run.recorded_where_produced)
+        self.expected = self.table(run.processes)
         self.max_speed = max_speed
         self.now_ns = 0
         self._wall0: float | None = None
@@ -370,13 +373,18 @@ class LockstepClock:
     def publish_subscribers(self) -> None:
         """Tell participants how many subscriptions each topic has, counted over the
         processes alive now: a participant announces itself once its publishers have
-        that many (:class:`qf_common.lockstep.LockstepParticipant`)."""
+        that many (:class:`qf_lockstep.node_side.LockstepParticipant`)."""
         node, _ = self._attached()
         self._counted = self._alive()
-        alive = [p.nodes for p in self.run.processes if p.label in self._counted]
-        self.live_expected = expected_subscribers([n for g in alive for n in g], alive,
-                                                  self.run.recorded_where_produced)
+        self.live_expected = self.table(
+            [p for p in self.run.processes if p.label in self._counted])
         node.publish_subscribers(self.live_expected)
+
+    def table(self, processes: Iterable[proc.NodeProcess]) -> dict[str, int]:
+        """Topic -> subscriptions over the nodes of ``processes`` and the run's monitor, as
+        the nodes declare them (:func:`.subscriptions.lockstep_table`)."""
+        return lockstep_table([p.nodes for p in processes], self.run.quads,
+                              self.run.mission.formation_ids)
 
     def _alive(self) -> frozenset[str]:
         """The processes not found exited (not started yet counts as alive): a process
@@ -397,8 +405,8 @@ class LockstepClock:
             topics = node.unrecorded(t for t in self.expected if t not in NOT_RECORDED)
             missing = [f"{len(topics)} topics"] if topics else []
             # and /clock matched with its reader: without a clock it records nothing
-            if node.clock_readers() < self.live_expected.get("/clock", 0):
-                missing.append("/clock")
+            if node.clock_readers() < self.live_expected.get(CLOCK_TOPIC, 0):
+                missing.append(CLOCK_TOPIC)
             if not node.recorder_ready:  # its readers matched, its clock running
                 missing.append("its announcement")
             self._recorder_back = bool(missing)
