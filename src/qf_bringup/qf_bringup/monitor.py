@@ -22,6 +22,7 @@ from std_msgs.msg import String
 
 from qf_core.names import FAULT_RESULT_TOPIC
 from qf_core.stamps import seconds
+from qf_core.vocabulary import AgentMode
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
 from qf_ros.executor import LeanExecutor
 from qf_ros.qos import COMMAND_QOS, STATUS_QOS
@@ -35,6 +36,7 @@ START_QUAD_SERVICE = "/qf_monitor/start_quad"
 (``qf_interfaces/srv/Membership``, action ``start``; ``tools/qf_fleet.py add-quad``;
 served by :class:`~.membership.StartQuadService`)."""
 FRESH_FOR = 1.0  # [s] a station's report older than this says nothing of the mission time
+ON_GROUND = 0.05  # [m; world z] at or below: on the ground (the agent's landed height)
 
 
 @dataclass
@@ -142,6 +144,17 @@ class MissionMonitor(CountingNode):
                                                          "ready") or f != msg.formation):
                     return float(t) + (now - at)
         return None
+
+    def landing_in_overrun(self) -> dict[int, float]:
+        """Agent -> height [m; world z] of every agent whose latest status says it is in
+        overrun and still in the air (above :data:`ON_GROUND`): it holds, then lands."""
+        airborne = {}
+        for agent, seen in self.agents.items():
+            msg: AgentStatus = seen.message  # type: ignore[assignment]
+            z = float(msg.position.z)
+            if msg.mode == AgentMode.OVERRUN and math.isfinite(z) and z > ON_GROUND:
+                airborne[agent] = z
+        return airborne
 
     def mission_clock(self, sim_now: float | None = None) -> float | None:
         """The mission time [s] of the formation furthest on, None before the start.

@@ -434,6 +434,37 @@ def wait_for_graph(flight: Flight, started: float, domain: int) -> int | None:
     return None
 
 
+MARGIN_TO_LAND = 5.0  # [s; wall] beyond the hold and the descent of the highest one
+
+
+class OverrunLanding:
+    """At the plan's end, an agent in overrun may still be in the air: it holds, then
+    lands (:mod:`qf_agent.rate_guard`). The run waits for it to land, so it does not
+    end with a quadcopter hanging where its rate failed, for at most the hold
+    (``overrun_land_timeout``), the descent of the highest at ``landing_rate`` and
+    :data:`MARGIN_TO_LAND`, measured from when the plan ended (wall clock: an
+    overrun happens only there)."""
+
+    def __init__(self, prog: str) -> None:
+        self.prog = prog
+        self.until: float | None = None
+
+    def waits(self, airborne: dict[int, float]) -> bool:
+        """Whether the run goes on, with ``airborne`` the agents in overrun in the air
+        (agent -> height [m])."""
+        if not airborne:
+            return False
+        now = time.monotonic()
+        if self.until is None:
+            agent = AgentSettings()
+            self.until = now + (agent.overrun_land_timeout + max(airborne.values())
+                                / agent.landing_rate + MARGIN_TO_LAND)
+            names = ", ".join(f"quad{a}" for a in sorted(airborne))
+            print(f"{self.prog}: the plan is over; {names} in overrun, landing: the run "
+                  f"waits up to {self.until - now:.0f} s for them to land", flush=True)
+        return now < self.until
+
+
 def fly_to_end(flight: Flight, started: float) -> FlightEnd:
     """The flight loop: step the clock (lockstep) or listen (wall), respawn what died,
     apply the faults, print the progress line, until the end, the script's exit, a
@@ -445,6 +476,7 @@ def fly_to_end(flight: Flight, started: float) -> FlightEnd:
                                                   flight.monitor, flight.lockstep,
                                                   flight.script)
     end_time = flight.end_time
+    landing = OverrunLanding(prog)
     flown = False
     last_line = 0.0
     clock: float | None = None
@@ -475,7 +507,7 @@ def fly_to_end(flight: Flight, started: float) -> FlightEnd:
         if clock is not None:
             first = first or (clock, time.monotonic())
             run.faults.apply_due(monitor, clock)
-            if clock >= end_time:
+            if clock >= end_time and not landing.waits(monitor.landing_in_overrun()):
                 flown = True
                 break
         if not args.quiet and time.monotonic() - last_line >= 5.0:
