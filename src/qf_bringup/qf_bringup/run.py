@@ -132,8 +132,8 @@ class Run:
         self.nodes = proc.mission_nodes(mission, mission_file, bag,
                                         lockstep=clock == "lockstep", keys=keys)
         self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
-        self.recorded_where_produced = (proc.record_where_produced(self.processes)
-                                        if self.RECORD_WHERE_PRODUCED else ())
+        if self.RECORD_WHERE_PRODUCED:  # the containers record their 100 Hz topics
+            proc.record_where_produced(self.processes)
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
         self.supervisor = Supervisor(self, respawn_limit)
         self.faults = FaultInjection(self, self.supervisor, self.apply_other)
