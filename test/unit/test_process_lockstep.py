@@ -42,6 +42,26 @@ def test_a_composed_process_subscribes_to_the_clock_and_the_steps_once() -> None
     assert alone["/clock"] == len(nodes)  # one process per node
 
 
+@pytest.mark.parametrize(("layout", "one_phase"), [
+    ("per-node", False), ("per-quadcopter", True), ("per-formation", True), ("pool", True)])
+def test_a_run_has_one_phase_where_every_plant_shares_its_process_with_its_agent(
+        layout: str, one_phase: bool) -> None:
+    from qf_lockstep.clock_side import plants_step_on_clock
+
+    mission_file = ROOT / "missions" / "test_two_formations.yaml"
+    mission = load_mission(mission_file)
+    nodes = proc.mission_nodes(mission, mission_file, Path("/tmp/bag"), lockstep=True)
+    groups = [p.nodes for p in proc.group_processes(nodes, layout, 2)]
+    assert plants_step_on_clock(groups) is one_phase
+    quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
+    table = lockstep_table(groups, quads, mission.formation_ids, one_phase)
+    assert ("/lockstep/step" in table) is not one_phase  # nobody subscribes to the steps
+    # one plant away from its agent (a process of its own) makes the whole run two-phase
+    plant = next(n for n in nodes if n.kind.value == "plant")
+    split = [[n for n in g if n is not plant] for g in groups] + [[plant]]
+    assert not plants_step_on_clock([g for g in split if g])
+
+
 @pytest.fixture
 def graph() -> Iterator[dict[str, Any]]:
     import rclpy
@@ -139,7 +159,7 @@ def test_each_plant_takes_its_waiting_control_before_the_step(graph: dict[str, A
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
 
-    from qf_lockstep.node_side import LOCKSTEP_QOS, ProcessLockstep, subscribe_steps
+    from qf_lockstep.node_side import LOCKSTEP_QOS, ProcessLockstep
     from qf_lockstep.protocol import STEP_TOPIC
 
     shared = ProcessLockstep()
@@ -148,7 +168,7 @@ def test_each_plant_takes_its_waiting_control_before_the_step(graph: dict[str, A
     for i, plant in enumerate(plants, start=1):
         control = plant.create_subscription(String, f"/control{i}",
                                             lambda m: seen.append(m.data), LOCKSTEP_QOS)
-        subscribe_steps(plant, lambda m, i=i: seen.append(f"step{i}"), [control])
+        shared.subscribe_steps(plant, lambda m, i=i: seen.append(f"step{i}"), [control])
     talker = node(graph, "talker", sim_time=False)
     controls = [talker.create_publisher(String, f"/control{i}", LOCKSTEP_QOS) for i in (1, 2)]
     step = talker.create_publisher(Clock, STEP_TOPIC, LOCKSTEP_QOS)
@@ -163,6 +183,55 @@ def test_each_plant_takes_its_waiting_control_before_the_step(graph: dict[str, A
     graph["executor"].add_node(plants[0])
     spin_until(graph["executor"], lambda: "step2" in seen)
     assert seen == ["control1", "step1", "control2", "step2"]
+
+
+def test_with_one_phase_the_plants_step_on_the_clock_before_the_tick_runs(
+        graph: dict[str, Any]) -> None:
+    from rosgraph_msgs.msg import Clock
+
+    from qf_core.stamps import nanoseconds, time_of
+    from qf_interfaces.msg import LockstepAck
+    from qf_lockstep.node_side import LOCKSTEP_QOS, LockstepParticipant, ProcessLockstep
+    from qf_lockstep.protocol import ACK_TOPIC, STEP, STEP_PHASE
+
+    shared = ProcessLockstep(plants_step_on_clock=True)
+    plant, agent = (node(graph, n, process_lockstep=shared) for n in ("plant", "agent"))
+    seen: list[tuple[str, int, int]] = []  # (what, its stamp, the node's clock then)
+    plant_part = LockstepParticipant(plant, [], phase=STEP_PHASE)
+    agent_part = LockstepParticipant(agent, [])
+
+    def step(msg: Clock) -> None:
+        stamp = nanoseconds(msg.clock)
+        seen.append(("step", stamp, plant.get_clock().now().nanoseconds))
+        plant_part.ack(msg.clock)
+
+    def tick() -> None:
+        now = agent.get_clock().now()
+        seen.append(("tick", now.nanoseconds, now.nanoseconds))
+        agent_part.ack(now.to_msg())
+
+    shared.subscribe_steps(plant, step, [])
+    agent.create_timer(STEP, tick)
+    assert not any(s.topic_name == "/lockstep/step" for n in (plant, agent)
+                   for s in n.subscriptions)  # the step comes with /clock
+    clock = node(graph, "clock", sim_time=False)
+    heard: list[LockstepAck] = []
+    acks = clock.create_subscription(LockstepAck, ACK_TOPIC, heard.append, LOCKSTEP_QOS)
+    pub = clock.create_publisher(Clock, "/clock", LOCKSTEP_QOS)
+    for n in graph["nodes"]:
+        graph["executor"].add_node(n)
+    spin_until(graph["executor"], lambda: pub.get_subscription_count() == 1
+               and acks.get_publisher_count() == 3)
+    for k in (1, 2):
+        pub.publish(Clock(clock=time_of(k * 10_000_000)))
+        spin_until(graph["executor"], lambda k=k: any(
+            nanoseconds(m.stamp) == k * 10_000_000 for m in heard))
+    # each step reaches the plant while the process's clock still shows the step before
+    assert seen == [("step", 10_000_000, 0), ("tick", 10_000_000, 10_000_000),
+                    ("step", 20_000_000, 10_000_000), ("tick", 20_000_000, 20_000_000)]
+    # one acknowledgement per step, for the plant and the agent together
+    assert [(nanoseconds(m.stamp), m.node, list(m.nodes)) for m in heard] == [
+        (10_000_000, "/plant", ["/agent"]), (20_000_000, "/plant", ["/agent"])]
 
 
 def test_a_containers_timers_are_put_in_phase(graph: dict[str, Any]) -> None:

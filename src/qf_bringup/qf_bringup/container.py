@@ -6,7 +6,11 @@
 
     {"executor": "lean",
      "nodes": [{"kind": "plant", "namespace": "/formation1/quad1",
-                "parameters": {"formation": 1, "agent": 1, ...}}, ...]}
+                "parameters": {"formation": 1, "agent": 1, ...}}, ...],
+     "plants_step_on_clock": true}
+
+``plants_step_on_clock`` (lockstep, every plant's agent in the process): its plants
+step on ``/clock``, one phase per step (:mod:`qf_lockstep.node_side`).
 
 Every node keeps its own name, namespace and parameters, so the graph seen by
 ``ros2 node list`` is the same as with one process per node; only the
@@ -66,6 +70,7 @@ class ContainerSpec:
     executor: str
     nodes: tuple[NodeSpec, ...]
     record: RecordSpec | None = None
+    plants_step_on_clock: bool = False
 
 
 def parse_spec(raw: object) -> ContainerSpec:
@@ -84,7 +89,10 @@ def parse_spec(raw: object) -> ContainerSpec:
         raise SpecError("spec.nodes: expected a non-empty list of nodes")
     nodes = tuple(NodeSpec.from_json(entry, f"spec.nodes[{index}]")
                   for index, entry in enumerate(entries))
-    return ContainerSpec(executor, nodes, _record_spec(raw.get("record")))
+    one_phase = raw.get("plants_step_on_clock", False)
+    if not isinstance(one_phase, bool):
+        raise SpecError(f"spec.plants_step_on_clock: expected true or false, found {one_phase!r}")
+    return ContainerSpec(executor, nodes, _record_spec(raw.get("record")), one_phase)
 
 
 def _record_spec(raw: object) -> RecordSpec | None:
@@ -177,7 +185,7 @@ def run_container(spec: ContainerSpec, args: Sequence[str] | None = None) -> int
         if recording is not None:
             recording.close()
         return 0  # stopped before the executor was built
-    shared = ProcessLockstep()  # one /clock, one step subscription, one ack per phase
+    shared = ProcessLockstep(spec.plants_step_on_clock)  # the process's lockstep participant
     try:
         for cls, entry in zip(classes, spec.nodes):
             overrides = [Parameter(k, value=v) for k, v in entry.parameters.items()]

@@ -85,6 +85,7 @@ class NodeProcess:
     host_env: dict[str, str] = field(default_factory=dict)  # set over the run's environment
     recorded: tuple[str, ...] = ()  # topics it records itself (:func:`record_where_produced`)
     bag: str = ""  # the run's bag folder, where it records them
+    plants_step_on_clock: bool = False  # lockstep in one phase (qf_lockstep.node_side)
 
     @property
     def name(self) -> str:
@@ -100,6 +101,8 @@ class NodeProcess:
             return self.nodes[0].command()
         spec: dict[str, object] = {"executor": self.executor, "nodes": [
             n.as_json() for n in self.nodes]}
+        if self.plants_step_on_clock:
+            spec["plants_step_on_clock"] = True
         if self.recorded:
             spec["record"] = {"bag": self.bag, "part": self.label.strip("/").replace("/", "_"),
                               "topics": list(self.recorded)}

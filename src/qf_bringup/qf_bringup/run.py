@@ -27,7 +27,7 @@ from qf_core.signing import agent_holder, write_key_pair, write_run_keys
 from qf_core.stamps import nanoseconds, time_of
 from qf_core.vocabulary import RunClock
 from qf_interfaces.msg import LockstepAck, LockstepSubscribers
-from qf_lockstep.clock_side import Barrier, participants
+from qf_lockstep.clock_side import Barrier, participants, plants_step_on_clock
 from qf_lockstep.node_side import LOCKSTEP_QOS, SUBSCRIBERS_QOS
 from qf_lockstep.protocol import (
     ACK_TOPIC,
@@ -35,6 +35,7 @@ from qf_lockstep.protocol import (
     RECORDER_NODE,
     STEP_NS,
     STEP_PHASE,
+    STEP_TICK_PHASE,
     STEP_TOPIC,
     SUBSCRIBERS_TOPIC,
     TICK_PHASE,
@@ -132,6 +133,11 @@ class Run:
         self.nodes = proc.mission_nodes(mission, mission_file, bag,
                                         lockstep=clock == "lockstep", keys=keys)
         self.processes = proc.group_processes(self.nodes, layout, os.cpu_count() or 1, executor)
+        # lockstep in one phase where every plant's agent is in its process (composed layouts)
+        self.one_phase = clock == "lockstep" and plants_step_on_clock(
+            [p.nodes for p in self.processes])
+        for p in self.processes:
+            p.plants_step_on_clock = self.one_phase
         if self.RECORD_WHERE_PRODUCED:  # the containers record their 100 Hz topics
             proc.record_where_produced(self.processes)
         self.quads = [(f.id, a.id) for f in mission.formations for a in f.agents]
@@ -201,7 +207,8 @@ class Run:
             write_key_pair(self.keys, agent_holder(agent))
         nodes = proc.quad_nodes(self.mission, formation, agent, offset, start,
                                 graph.get(agent, []), members, self.common, self.keys)
-        process = proc.NodeProcess(f"container_formation{formation}_quad{agent}", nodes)
+        process = proc.NodeProcess(f"container_formation{formation}_quad{agent}", nodes,
+                                   plants_step_on_clock=self.one_phase)
         proc.start(process, self.log_dir, self.env)
         self.nodes += nodes
         self.processes.append(process)
@@ -361,8 +368,11 @@ class LockstepClock:
             self._recorder_back, node.recorder_ready = True, False
         lines = self._await_rejoin()
         stamp = self.now_ns + STEP_NS
-        lines += self._phase(STEP_PHASE, stamp, node.publish_step)
-        lines += self._phase(TICK_PHASE, stamp, node.publish_clock)
+        if self.run.one_phase:  # each process steps its plants on /clock, then ticks
+            lines += self._phase(STEP_TICK_PHASE, stamp, node.publish_clock)
+        else:
+            lines += self._phase(STEP_PHASE, stamp, node.publish_step)
+            lines += self._phase(TICK_PHASE, stamp, node.publish_clock)
         self.now_ns = stamp
         if self.max_speed is not None:
             ahead = self.now / self.max_speed - (time.monotonic() - self._wall0)
@@ -384,7 +394,7 @@ class LockstepClock:
         """Topic -> subscriptions over the nodes of ``processes`` and the run's monitor, as
         the nodes declare them (:func:`.subscriptions.lockstep_table`)."""
         return lockstep_table([p.nodes for p in processes], self.run.quads,
-                              self.run.mission.formation_ids)
+                              self.run.mission.formation_ids, self.run.one_phase)
 
     def _alive(self) -> frozenset[str]:
         """The processes not found exited (not started yet counts as alive): a process

@@ -88,14 +88,15 @@ def monitor_subscriptions(quads: Iterable[tuple[int, int]], formations: Iterable
 
 
 def lockstep_table(processes: Sequence[Sequence[NodeSpec]], quads: Quads,
-                   formations: Iterable[int]) -> dict[str, int]:
+                   formations: Iterable[int], one_phase: bool = False) -> dict[str, int]:
     """The clock's table of subscription counts over the nodes of ``processes`` and the
     run's monitor (:func:`qf_lockstep.clock_side.expected_subscribers`).
 
     :param processes: the nodes of each process (those alive, after a crash).
     :param quads: every quadcopter of the run: the monitor and the stations listen to them.
     :param formations: the mission's formations, whose heartbeats the monitor listens to.
+    :param one_phase: the plants step on ``/clock``: nobody subscribes to the steps.
     """
     monitor = monitor_subscriptions(quads, formations, live_faults=True)
     return expected_subscribers(processes, lambda node: DECLARATIONS[node.kind](node, quads),
-                                [monitor.topics])
+                                [monitor.topics], one_phase)

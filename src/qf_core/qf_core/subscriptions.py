@@ -47,8 +47,9 @@ class AgentSubscriptions:
 
 @dataclass(frozen=True)
 class PlantSubscriptions:
-    """What a plant subscribes to (``qf_plant_sim``'s ``plant_node``); in lockstep the
-    steps come on top (:func:`qf_lockstep.node_side.subscribe_steps`)."""
+    """What a plant subscribes to (``qf_plant_sim``'s ``plant_node``); in a two-phase
+    lockstep run its process subscribes to the steps on top
+    (:meth:`qf_lockstep.node_side.ProcessLockstep.subscribe_steps`)."""
 
     control: str  #: its agent's control (``ControlInput``)
 

@@ -33,10 +33,11 @@ from typing import Final, Protocol, TypeVar
 from qf_core.names import quad_topic, station_status_topic
 from qf_core.node_kinds import QUADCOPTER_KINDS, NodeKind
 
-from .protocol import CLOCK_TOPIC, STEP_PHASE, STEP_TOPIC, TICK_PHASE
+from .protocol import CLOCK_TOPIC, STEP_PHASE, STEP_TICK_PHASE, STEP_TOPIC, TICK_PHASE
 
 PHASE_KINDS: Final = {STEP_PHASE: (NodeKind.PLANT,),
-                      TICK_PHASE: (NodeKind.AGENT, NodeKind.GROUND_STATION)}
+                      TICK_PHASE: (NodeKind.AGENT, NodeKind.GROUND_STATION),
+                      STEP_TICK_PHASE: (NodeKind.PLANT, NodeKind.AGENT, NodeKind.GROUND_STATION)}
 PACE_WINDOW: Final = 50  # phases whose wall time sets the pace
 PACE_FACTOR: Final = 50.0  # a live participant is dead after this many typical phases
 FIRST_WAIT: Final = 60.0  # [s; wall] the longest wait for a live participant, and the first
@@ -186,9 +187,24 @@ def lockstep_topics(nodes: Iterable[RunNode]) -> list[str]:
             + [station_status_topic(f) for f in stations])
 
 
+def plants_step_on_clock(processes: Iterable[Sequence[RunNode]]) -> bool:
+    """Whether a step is one phase (:data:`STEP_TICK_PHASE`): every quadcopter's plant
+    and agent are in one process, which steps the plant before the agent ticks; else
+    (one process per node) the plants step on ``/lockstep/step`` first."""
+    for process in processes:
+        kinds: dict[tuple[int, int], set[NodeKind]] = {}
+        for n in process:
+            if n.kind in QUADCOPTER_KINDS:
+                kinds.setdefault((n.formation, n.agent), set()).add(n.kind)
+        if any(len(both) < len(QUADCOPTER_KINDS) for both in kinds.values()):
+            return False
+    return True
+
+
 def expected_subscribers(processes: Sequence[Sequence[N]],
                          subscribes: Callable[[N], Container[str]],
-                         others: Iterable[Container[str]] = ()) -> dict[str, int]:
+                         others: Iterable[Container[str]] = (),
+                         one_phase: bool = False) -> dict[str, int]:
     """Topic -> how many subscribers it has once the graph is up (the recorder included).
 
     The clock starts only when every count is reached, so no first message of a
@@ -203,20 +219,21 @@ def expected_subscribers(processes: Sequence[Sequence[N]],
     subscribes to them once for all its nodes
     (:class:`qf_lockstep.node_side.ProcessLockstep`), to ``/clock`` always (every node
     of a lockstep run is on sim time), to the steps when it hosts a participant of
-    the step phase (a plant).
+    the step phase (a plant) and the run has two phases.
 
     :param processes: the nodes of each process.
     :param subscribes: what a node subscribes to, as its kind declares it
         (``topic in subscribes(node)``; the bring-up's :mod:`qf_bringup.subscriptions`).
     :param others: what subscribers that are not among the nodes declare (the run's
         monitor).
+    :param one_phase: the plants step on ``/clock`` (:func:`plants_step_on_clock`).
     """
     nodes = [n for process in processes for n in process]
     readers = [*(subscribes(n) for n in nodes), *others]
-    expected: dict[str, int] = {
-        CLOCK_TOPIC: len(processes),
-        STEP_TOPIC: sum(any(n.kind in PHASE_KINDS[STEP_PHASE] for n in process)
-                        for process in processes)}
+    expected: dict[str, int] = {CLOCK_TOPIC: len(processes)}
+    if not one_phase:
+        expected[STEP_TOPIC] = sum(any(n.kind in PHASE_KINDS[STEP_PHASE] for n in process)
+                                   for process in processes)
     for topic in lockstep_topics(nodes):
         expected[topic] = sum(topic in reader for reader in readers)
     return expected

@@ -41,7 +41,8 @@ class HostClockNode(LeanNode):
 
     :param process_lockstep: what the nodes of a composed process share in lockstep
         (:class:`qf_lockstep.node_side.ProcessLockstep`): the node's sim clock follows the
-        process's one ``/clock`` subscription. None for a node alone in its process.
+        process's one ``/clock`` subscription. None for a node alone in its process,
+        which gets one of its own (two phases: its plant or agent is elsewhere).
     :raises ValueError: when the offset variable is not a number of seconds in range.
     """
 
@@ -49,9 +50,8 @@ class HostClockNode(LeanNode):
                  **kwargs: Any) -> None:
         offset = own_offset()  # a bad value is refused before the node exists
         super().__init__(*args, **kwargs)
-        self.process_lockstep = process_lockstep
-        if process_lockstep is not None:
-            process_lockstep.share_clock(self)
+        self.process_lockstep = process_lockstep or ProcessLockstep()
+        self.process_lockstep.share_clock(self)
         self._host_clock = (OffsetClock(super().get_clock(), round(offset * 1e9))
                             if offset else None)
         if offset:

@@ -28,33 +28,39 @@ graph that would lose first messages, and a restarted node's first messages
 reach every subscriber, the recorder included (a restarted agent that announced
 before it had discovered the recorder left its first controls out of the bag).
 
-Composed processes
-------------------
+Processes
+---------
 
 In a lockstep run every node would otherwise subscribe to ``/clock`` (rclpy's
 time source), every plant to ``/lockstep/step``, and every participant would
 send its own acknowledgement: with 49 quadcopters that is 105 ``/clock``
 samples, 49 step samples and 105 acknowledgements per 10 ms step, each one a
 DDS delivery and a Python callback, and the monitor's share of it is serial.
-A container (:mod:`qf_bringup.container`) gives its nodes one
-:class:`ProcessLockstep` instead:
+So the barrier's participant is the process: every process of the run has one
+:class:`ProcessLockstep` (a container's nodes share it, a node alone has its own,
+:class:`qf_lockstep.node_clock.HostClockNode`), and no node has a lockstep branch
+of its own: a plant's step is the same call on the wall clock and in lockstep.
 
-- one ``/clock`` subscription drives the sim clock of every node of the process
-  (the first node's time source; the others' clocks are attached to it);
-- one ``/lockstep/step`` subscription calls each plant's step handler in the
-  order the plants were built, each after taking what waits on the plant's
-  inputs (its control): alone, a plant takes its control before the step
-  because rclpy handles one node's ready subscriptions in creation order, but
-  the shared subscription belongs to one node and rclpy's executor visits
-  nodes in no set order;
-- one acknowledgement per phase and process, sent when the last member of the
-  phase has acknowledged: it names the first member in ``node`` and the others
-  in ``nodes``. It still goes out after everything of the step was published.
+- One ``/clock`` subscription drives the sim clock of every node of the process
+  (the first node's time source; the others' clocks are attached to it).
+- The plants of the process step in the order they were built, each after
+  taking what waits on its inputs (its control): the shared subscription
+  belongs to one node, and rclpy's executor visits nodes in no set order.
+- **One phase** (``plants_step_on_clock``: every quadcopter's plant and agent
+  share a process, the composed layouts): the plants step on ``/clock`` t_k + h
+  itself, before the process's clock shows t_k + h; their odometry is handed to
+  the agents beside them (:mod:`qf_ros.handoff`), then the tick's timers run.
+  The step needs no message and no round trip of its own.
+- **Two phases** (one process per node): a plant's agent is in another process,
+  so the plants step on ``/lockstep/step`` and the clock waits for them before
+  ``/clock``, as in the numbered protocol above.
+- One acknowledgement per phase and process, sent when the last member of the
+  phase has acknowledged (with one phase, the plants are members of the tick):
+  it names the first member in ``node`` and the others in ``nodes``. It still
+  goes out after everything of the step was published.
 
 Nodes keep their names, parameters (``use_sim_time`` stays true) and topics;
-announcements before the first step stay per node. A node started alone (one
-process per node, ``ros2 run``) has no :class:`ProcessLockstep` and does all
-of this itself.
+announcements before the first step stay per node.
 """
 
 from __future__ import annotations
@@ -73,7 +79,7 @@ from rosgraph_msgs.msg import Clock as ClockMessage
 from qf_core.stamps import nanoseconds
 from qf_interfaces.msg import LockstepAck, LockstepSubscribers
 from qf_ros.executor import take_and_run
-from qf_ros.rclpy_internals import follow_time_source
+from qf_ros.rclpy_internals import clock_subscription, follow_time_source
 
 from .inbox import Handler, StepInbox
 from .protocol import ACK_TOPIC, STEP, STEP_TOPIC, SUBSCRIBERS_TOPIC, TICK_PHASE
@@ -90,24 +96,14 @@ SUBSCRIBERS_QOS: Final = QoSProfile(
 """The subscription table: latched, so a node started (or restarted) later still gets it."""
 
 
-def shared_lockstep(node: Node) -> ProcessLockstep | None:
-    """The :class:`ProcessLockstep` of ``node``'s process,
-    if a container gave it one (:class:`qf_lockstep.node_clock.HostClockNode`)."""
-    return getattr(node, "process_lockstep", None)
-
-
-def subscribe_steps(node: Node, handler: Callable[[ClockMessage], None],
-                    inputs: list[Subscription]) -> None:
-    """Call ``handler`` with each ``/lockstep/step`` message (a plant integrates).
-
-    :param inputs: subscriptions whose waiting messages are handled before the step
-        (created before this call, so a node alone handles them first anyway).
-    """
-    shared = shared_lockstep(node)
-    if shared is not None:
-        shared.subscribe_steps(node, handler, inputs)
-    else:
-        node.create_subscription(ClockMessage, STEP_TOPIC, handler, LOCKSTEP_QOS)
+def process_lockstep(node: Node) -> ProcessLockstep:
+    """The :class:`ProcessLockstep` of ``node``'s process
+    (:class:`qf_lockstep.node_clock.HostClockNode` has one)."""
+    shared = getattr(node, "process_lockstep", None)
+    if not isinstance(shared, ProcessLockstep):
+        raise TypeError(f"{node.get_fully_qualified_name()}: a lockstep node must be a "
+                        "HostClockNode (qf_lockstep.node_clock)")
+    return shared
 
 
 class LockstepParticipant:
@@ -117,17 +113,16 @@ class LockstepParticipant:
     :param inputs: subscriptions that must be matched with a publisher before the
         node announces itself (the inputs whose first message it may not miss).
     :param phase: :data:`STEP_PHASE` for a plant (it acknowledges ``/lockstep/step``),
-        :data:`TICK_PHASE` for agents and stations (``/clock``); in a composed process
-        the phase's acknowledgements go out as one (:class:`ProcessLockstep`).
+        :data:`TICK_PHASE` for agents and stations (``/clock``); the acknowledgements
+        of a process's phase go out as one (:class:`ProcessLockstep`).
     """
 
     def __init__(self, node: Node, inputs: list[Subscription], phase: str = TICK_PHASE) -> None:
         self._node = node
         self._name = node.get_fully_qualified_name()
         self._phase = phase
-        self._shared = shared_lockstep(node)
-        if self._shared is not None:
-            self._shared.join(node, phase)
+        self._shared = process_lockstep(node)
+        self._shared.join(node, phase)
         self._pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
         self._inputs = inputs
         self._subscribers: dict[str, int] | None = None  # the clock's table, once received
@@ -140,10 +135,7 @@ class LockstepParticipant:
 
     def ack(self, stamp: Time) -> None:
         """Step ``stamp`` is done: everything of it has been published."""
-        if self._shared is not None:
-            self._shared.ack(self._name, self._phase, stamp)
-        else:
-            self._pub.publish(LockstepAck(node=self._name, stamp=stamp))
+        self._shared.ack(self._name, self._phase, stamp)
         if not self._acked:
             self._acked = True
             self._announcer.cancel()
@@ -238,9 +230,16 @@ class NodeInputs:
 
 
 class ProcessLockstep:
-    """One ``/clock`` subscription, one step subscription and batched acknowledgements."""
+    """The process's participant: one ``/clock`` subscription, its plants' steps in a
+    fixed order, one acknowledgement per phase.
 
-    def __init__(self) -> None:
+    :param plants_step_on_clock: one phase per step (every plant's agent is in this
+        process): the plants step on ``/clock`` before the clock moves; else on
+        ``/lockstep/step``.
+    """
+
+    def __init__(self, plants_step_on_clock: bool = False) -> None:
+        self.plants_step_on_clock = plants_step_on_clock
         self._clock_host: Node | None = None
         self._step_sub: Subscription | None = None
         self._step_handlers: list[tuple[Callable[[ClockMessage], None], list[Subscription]]] = []
@@ -253,33 +252,47 @@ class ProcessLockstep:
 
         The first sim-time node keeps its time source's subscription; every later
         one drops its own and has its clock attached to that time source
-        (:func:`qf_ros.rclpy_internals.follow_time_source`).
+        (:func:`qf_ros.rclpy_internals.follow_time_source`). With one phase, that
+        subscription steps the plants before it sets the time.
         """
         if not node.get_parameter("use_sim_time").value:
             return
         if self._clock_host is None:
             self._clock_host = node
+            if self.plants_step_on_clock:
+                subscription = clock_subscription(node)
+                set_time = subscription.callback
+
+                def step_then_tick(msg: ClockMessage) -> None:
+                    self._on_step(msg)  # the plants reach t_k + h, their odometry handed over
+                    set_time(msg)  # then the nodes' timers of the tick t_k + h run
+                subscription.callback = step_then_tick
             return
         follow_time_source(self._clock_host, node)
 
     def subscribe_steps(self, node: Node, handler: Callable[[ClockMessage], None],
                         inputs: list[Subscription]) -> None:
-        """Call ``handler`` with every ``/lockstep/step`` message, after earlier handlers
-        and after the callbacks of every message waiting on ``inputs``."""
+        """Call ``handler`` at every step (``/clock`` or ``/lockstep/step``, the process's
+        phases), after earlier handlers and after the callbacks of every message
+        waiting on ``inputs``."""
         self._step_handlers.append((handler, inputs))
-        if self._step_sub is None:
+        if self._step_sub is None and not self.plants_step_on_clock:
             self._step_sub = node.create_subscription(ClockMessage, STEP_TOPIC, self._on_step,
                                                       LOCKSTEP_QOS)
 
     def join(self, node: Node, phase: str) -> None:
         """``node`` acknowledges ``phase`` (:data:`STEP_PHASE` or :data:`TICK_PHASE`)
-        through :meth:`ack`."""
+        through :meth:`ack`; with one phase, a plant's step is part of the tick."""
+        if self.plants_step_on_clock:
+            phase = TICK_PHASE
         self._members.setdefault(phase, []).append(node.get_fully_qualified_name())
         if self._ack_pub is None:
             self._ack_pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
 
     def ack(self, name: str, phase: str, stamp: Time) -> None:
         """``name`` is done with ``phase`` of step ``stamp``; the last member sends for all."""
+        if self.plants_step_on_clock:
+            phase = TICK_PHASE
         stamp_ns = nanoseconds(stamp)
         done = self._pending.setdefault((phase, stamp_ns), set())
         done.add(name)

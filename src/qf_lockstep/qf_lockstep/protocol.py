@@ -19,3 +19,6 @@ SUBSCRIBERS_TOPIC: Final = "/lockstep/subscribers"  # the clock's table of subsc
 RECORDER_NODE: Final = "/recorder"  # restarted, it announces on ACK_TOPIC once it records
 STEP_PHASE: Final = "step"  # /lockstep/step: the plants integrate
 TICK_PHASE: Final = "tick"  # /clock: agents and ground stations act
+STEP_TICK_PHASE: Final = "step+tick"
+"""One phase per step: /clock, on which each process steps its plants, then its agents
+and stations act (every quadcopter's plant and agent share a process)."""

@@ -11,11 +11,12 @@ horizontally, and after ``failsafe_hold_time`` descends at
 left the mission's geofence it lands at once. Valid control hands it back to the
 agent (the fence: never).
 
-Time comes from the node clock: each tick advances the model by the clock time
-elapsed since the last one. With ``lockstep`` (``run_mission.py --clock
-lockstep``, :mod:`qf_lockstep.node_side`) it integrates one step per
-``/lockstep/step``, publishes odometry stamped with the step's end and
-acknowledges it.
+One time path: each step integrates the model from its own time to the step's
+end and publishes odometry stamped with that end (:meth:`PlantNode.step_to`). On
+the wall clock a timer of the node clock calls it with the time now; in lockstep
+(``run_mission.py --clock lockstep``) its process calls it with the end of every
+lockstep step, before the agents tick (:mod:`qf_lockstep.node_side`), and the
+plant acknowledges the step.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from qf_core.stamps import nanoseconds
 from qf_core.vocabulary import PlantControl
 from qf_interfaces.msg import ControlInput
 from qf_lockstep.node_clock import HostClockNode
-from qf_lockstep.node_side import LockstepParticipant, subscribe_steps
+from qf_lockstep.node_side import LockstepParticipant
 from qf_lockstep.protocol import STEP_PHASE
 from qf_mission.geofence import fence_from_parameters
 from qf_model import N_CONTROLS, QuadcopterParameters
@@ -66,28 +67,23 @@ class PlantNode(HostClockNode):
 
         self._gate = ControlGate(self.agent, self.params)  # NaN, absurd, another quad's
         self._control = np.zeros(N_CONTROLS)
-        self._last_tick = self._now()
-        self._lockstep = s.lockstep
+        self._state_ns = self.get_clock().now().nanoseconds  # the model's time [ns]
 
         self._outputs = PlantOutputs(self, s)  # odom and, decimated, /tf
         control_sub = self.create_subscription(
             ControlInput, s.subscriptions().control, self._on_control,
             CONTROL_QOS, raw=True,
         )
-        if s.lockstep:
-            self._state_ns = 0  # the model's time [ns; sim time]
+        if s.lockstep:  # the process steps it (and it acknowledges each step)
             self._participant = LockstepParticipant(self, [control_sub], phase=STEP_PHASE)
-            subscribe_steps(self, self._on_step, [control_sub])
+            self.process_lockstep.subscribe_steps(self, self._on_step, [control_sub])
         else:
             self.create_timer(1.0 / float(s.publish_rate), self._tick)
         self.get_logger().info(s.summary())
 
-    def _now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
     def _on_control(self, data: bytes) -> None:
         try:
-            control, frame_id, stamp_ns = control_from_bytes(data)
+            control, frame_id, _ = control_from_bytes(data)
         except CdrError as error:
             refusal: Refusal | None = self._gate.malformed(str(error))
         else:
@@ -96,42 +92,36 @@ class PlantNode(HostClockNode):
             self.get_logger().error(f"quad{self.agent}: refused control ({refusal.count} so "
                                     f"far): {refusal.reason}", throttle_duration_sec=1.0)
             return
-        if self._lockstep and stamp_ns < self._state_ns:
-            # control(t_k) must be here before the step [t_k, t_k + h] is integrated
-            self.get_logger().error(
-                f"quad{self.agent}: lockstep: control stamped {stamp_ns} "
-                f"ns arrived after its step (plant at {self._state_ns} ns)",
-                throttle_duration_sec=1.0)
         self._control = control
-        # in lockstep the stamp is the agent's tick: the plant's own clock may not
-        # have taken that tick yet when the control arrives
-        self.failsafe.on_control(stamp_ns * 1e-9 if self._lockstep else self._now())
+        # received at the model's time, not the clock's: in lockstep a process on
+        # another core may not have taken the agent's tick yet when the control arrives
+        self.failsafe.on_control(self._state_ns * 1e-9)
 
     def _tick(self) -> None:
-        now = self._now()
-        elapsed = now - self._last_tick
-        self._last_tick = now
-        if elapsed <= 0.0:
-            return  # sim clock paused or jumped back
-        self._advance(now, elapsed)
-        self._publish(self.get_clock().now().nanoseconds)
+        self.step_to(self.get_clock().now().nanoseconds)
 
     def _on_step(self, msg: Clock) -> None:
-        """Lockstep: integrate [t_k, t_k + h], publish odometry(t_k + h), acknowledge."""
+        """Lockstep: step to t_k + h and acknowledge it (a repeated step only acknowledges)."""
         stamp = step_end(msg)
-        end = nanoseconds(stamp)
-        if end > self._state_ns:  # a repeated step (the clock resends) is only acknowledged
-            self._advance(self._state_ns * 1e-9, (end - self._state_ns) * 1e-9)
-            self._state_ns = end
-            self._publish(end)
+        self.step_to(nanoseconds(stamp))
         self._participant.ack(stamp)
+
+    def step_to(self, end_ns: int) -> None:
+        """Integrate [model time, ``end_ns``] [ns], publish odometry(``end_ns``)."""
+        if end_ns <= self._state_ns:
+            return  # sim clock paused or jumped back, or a step repeated
+        start, elapsed = self._state_ns * 1e-9, (end_ns - self._state_ns) * 1e-9
+        self._state_ns = end_ns
+        self._advance(start + elapsed, elapsed)
+        self._publish(end_ns)
 
     def _publish(self, stamp_ns: int) -> None:
         """Odometry (and /tf) of the measured state, stamped ``stamp_ns`` [ns]."""
         self._outputs.publish(self.disturbances.measured(self.sim.state), stamp_ns)
 
     def _advance(self, now: float, elapsed: float) -> None:
-        """Integrate ``elapsed`` [s] from ``now`` [s] with the agent's or the failsafe control."""
+        """Integrate the ``elapsed`` [s] up to ``now`` [s] with the agent's or the failsafe
+        control (whose is decided at ``now``)."""
         switch = self.failsafe.update(now, self.sim.state)
         if switch is not None and switch.to == PlantControl.AGENT:
             self.get_logger().info(switch.line)

@@ -55,6 +55,18 @@ def takes_message_only(subscription: Subscription) -> bool:
     return bool(subscription._callback_type is Subscription.CallbackType.MessageOnly)
 
 
+def clock_subscription(node: Node) -> Subscription:
+    """The ``/clock`` subscription of ``node``'s time source (``use_sim_time`` true).
+
+    :raises RuntimeError: when the node is not on sim time.
+    """
+    subscription = node._time_source._clock_sub
+    if subscription is None:
+        raise RuntimeError(f"{node.get_fully_qualified_name()} has no /clock subscription "
+                           "(use_sim_time is false)")
+    return subscription
+
+
 def follow_time_source(host: Node, node: Node) -> None:
     """Drive ``node``'s ROS clock from ``host``'s time source, dropping ``node``'s own.
 
