@@ -3,7 +3,8 @@
 The run's clock node (:class:`qf_bringup.run.LockstepClockNode`) is the clock; the
 barrier it feeds is :mod:`qf_lockstep.clock_side`, the words both sides share
 :mod:`qf_lockstep.protocol`.
-One step of h = :data:`STEP` seconds from t_k:
+One step of h = :data:`STEP` seconds from t_k, in two phases (one process per
+node; the composed layouts fold them into one, see *Processes* below):
 
 1. ``/lockstep/step`` (``rosgraph_msgs/Clock``, t_k + h): every plant integrates
    [t_k, t_k + h] with the control it holds, publishes odometry stamped
