@@ -13,6 +13,7 @@ exactly as it came, signed by this agent's key.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Final
 
 import numpy as np
@@ -62,16 +63,27 @@ class AgentInputs:
         self.subscriptions += [node.create_subscription(
             AgentStatus, topic, inputs.callback(2, self._on_neighbour_status), STATUS_QOS)
             for topic in topics.statuses]
+        # cuts given at start-up hold from the first relay: the parameter callback
+        # only sees changes made after it was added
+        self._change_cuts(settings.cut_relays_from)
+
+    @property
+    def cut_relays(self) -> frozenset[int]:
+        """The quadcopters whose relays are dropped (``cut_relays_from``)."""
+        return self._cut_relays
 
     def on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         """Take a change of ``cut_relays_from``: the relay links cut and restored."""
         for param in params:
             if param.name == "cut_relays_from":
-                change, log = change_cuts(self._cut_relays, param.value), self._node.get_logger()
-                change.announce(log.warning, log.info,
-                                f"quad{self._settings.agent}: relay link from quad{{}}")
-                self._cut_relays = change.now_cut
+                self._change_cuts(param.value)
         return cv.parameters_taken()
+
+    def _change_cuts(self, values: Iterable[int]) -> None:
+        change, log = change_cuts(self._cut_relays, values), self._node.get_logger()
+        change.announce(log.warning, log.info,
+                        f"quad{self._settings.agent}: relay link from quad{{}}")
+        self._cut_relays = change.now_cut
 
     def refuse(self, kind: str, reason: str) -> None:
         """Count and log a refused input message of ``kind`` (one call site, one severity)."""

@@ -67,6 +67,7 @@ class GroundStationNode(HostClockNode):
         for g in commanders:
             for a in self.mission.formation(g).agent_ids:
                 self.links.uplink(g, a)
+        self.links.cut_at_start(s.cut_uplinks)  # unknown quadcopters refused, named
         self.create_timer(1.0 / s.command_rate, self._send_commands)
         heartbeats = Heartbeats(self, self.core, self._now, self.name, keys, s.signature_window,
                                 self.session, s.status_rate, self._inputs,

@@ -47,6 +47,11 @@ class StationLinks:
         self._cut: frozenset[int] = frozenset()
 
     @property
+    def cut(self) -> frozenset[int]:
+        """The quadcopters whose uplink is cut (``cut_uplinks``)."""
+        return self._cut
+
+    @property
     def agents(self) -> set[int]:
         """Every quadcopter with an uplink."""
         return {a for (_, a) in self._uplinks}
@@ -81,12 +86,30 @@ class StationLinks:
         """Take a change of ``cut_uplinks``, or refuse one naming an unknown quadcopter."""
         for param in params:
             if param.name == "cut_uplinks":
-                unknown = unknown_agents(param.value, known := self.agents)
-                if unknown:
-                    return cv.parameters_answer(
-                        f"cut_uplinks: unknown agents {unknown}; known {sorted(known)}")
-                change = change_cuts(self._cut, param.value)
-                log = self._node.get_logger()
-                change.announce(log.warning, log.info, f"{self._name}: uplink to quad{{}}")
-                self._cut = change.now_cut
+                problem = self._unknown(param.value)
+                if problem is not None:
+                    return cv.parameters_answer(problem)
+                self._change(param.value)
         return cv.parameters_answer()
+
+    def cut_at_start(self, values: Iterable[int]) -> None:
+        """The cuts ``cut_uplinks`` gives at start-up (the parameter callback sees only
+        later changes), once every uplink is made.
+
+        :raises ValueError: naming a quadcopter the station has no uplink to.
+        """
+        problem = self._unknown(values)
+        if problem is not None:
+            raise ValueError(f"{self._name}: {problem}")
+        self._change(values)
+
+    def _unknown(self, values: Iterable[int]) -> str | None:
+        unknown = unknown_agents(values, known := self.agents)
+        return (f"cut_uplinks: unknown agents {unknown}; known {sorted(known)}"
+                if unknown else None)
+
+    def _change(self, values: Iterable[int]) -> None:
+        change = change_cuts(self._cut, values)
+        log = self._node.get_logger()
+        change.announce(log.warning, log.info, f"{self._name}: uplink to quad{{}}")
+        self._cut = change.now_cut
