@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 
@@ -17,3 +18,18 @@ def spin_until(executor: Any, done: Callable[[], bool], timeout: float,
     while not done():
         assert time.monotonic() < deadline, "timed out"
         executor.spin_once(timeout_sec=step)
+
+
+@contextlib.contextmanager
+def private_context(domain_id: int) -> Iterator[Any]:
+    """An rclpy ``Context`` of its own on ``domain_id`` (outside run_mission.py's 1-100),
+    shut down at the end: the node tests' graph, apart from any run's."""
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)

@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
+from spinning import private_context
 
 DOMAIN_ID = 105
 """Private ROS domain of the test (run_mission.py picks 1-100)."""
@@ -22,15 +23,8 @@ TIMEOUT = 15.0
 
 @pytest.fixture
 def context() -> Iterator[Any]:
-    import rclpy
-    from rclpy.context import Context
-
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
-    try:
-        yield ctx
-    finally:
-        rclpy.try_shutdown(context=ctx)
+    with private_context(DOMAIN_ID) as made:
+        yield made
 
 
 def _until(condition: Callable[[], bool], spin: Callable[[], None]) -> None:

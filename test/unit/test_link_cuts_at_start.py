@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from spinning import private_context
 
 from qf_bringup import processes as proc
 from qf_core.node_kinds import ENTRY_POINTS, NodeKind
@@ -28,15 +29,8 @@ DOMAIN_ID = 121
 
 @pytest.fixture
 def context() -> Iterator[Any]:
-    import rclpy
-    from rclpy.context import Context
-
-    context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
-    try:
-        yield context
-    finally:
-        rclpy.try_shutdown(context=context)
+    with private_context(DOMAIN_ID) as made:
+        yield made
 
 
 def build(kind: NodeKind, context: Any, **parameters: object) -> Any:

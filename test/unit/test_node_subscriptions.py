@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from spinning import spin_until
+from spinning import private_context, spin_until
 
 from qf_bringup import processes as proc
 from qf_bringup.node_spec import NodeSpec
@@ -41,15 +41,8 @@ participant's table until its first acknowledgement, a plant's steps."""
 
 @pytest.fixture
 def context() -> Iterator[Any]:
-    import rclpy
-    from rclpy.context import Context
-
-    context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
-    try:
-        yield context
-    finally:
-        rclpy.try_shutdown(context=context)
+    with private_context(DOMAIN_ID) as made:
+        yield made
 
 
 def spec_of(kind: NodeKind, lockstep: bool) -> NodeSpec:
