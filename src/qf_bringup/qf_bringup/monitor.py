@@ -5,8 +5,8 @@ mission (the run's progress, its mission clock, where a restarted plant starts)
 and, for ``run_mission``, takes the live fault requests of ``tools/qf_fault.py``
 and answers them. The run's other services are attached to it
 (:mod:`.membership`, :mod:`.land_all`); in lockstep the clock is a node of its own
-(:class:`~qf_bringup.run.LockstepClockNode`) on the same executor
-(:mod:`.run_executor`).
+(:class:`~qf_lockstep.clock.LockstepClockNode`) on the same executor
+(:mod:`qf_ros.run_executor`).
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from qf_core.vocabulary import AgentMode
 from qf_interfaces.msg import AgentStatus, GroundStationStatus
 from qf_ros.executor import LeanExecutor
 from qf_ros.qos import COMMAND_QOS, STATUS_QOS
+from qf_ros.run_executor import CountingNode
 
 from .parameter_setter import SET_TIMEOUT, set_int_array
-from .run_executor import CountingNode
 from .subscriptions import monitor_subscriptions
 
 START_QUAD_SERVICE = "/qf_monitor/start_quad"

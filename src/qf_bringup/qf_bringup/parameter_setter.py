@@ -5,7 +5,7 @@ The fault injection cuts links this way (``cut_uplinks`` of the stations,
 (:meth:`~.monitor.MissionMonitor.set_parameter`), and so does ``tools/qf_fault.py``.
 The call waits for the answer while spinning the executor of the calling node, so
 in a run the lockstep clock's acknowledgements are still handled as they arrive
-(:mod:`.run_executor`).
+(:mod:`qf_ros.run_executor`).
 """
 
 from __future__ import annotations

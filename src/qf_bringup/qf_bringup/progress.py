@@ -17,9 +17,10 @@ from typing import Any
 from qf_core.node_kinds import NodeKind
 from qf_core.stamps import seconds
 from qf_core.vocabulary import AgentMode
+from qf_lockstep.clock import LockstepClock
 
 from .monitor import MissionMonitor, fmt
-from .run import LockstepClock, Run
+from .run import Run
 
 LOST_AFTER = 1.0  # [s] an agent status older than this shows the agent LOST
 

@@ -44,9 +44,12 @@ from qf_agent.settings import AgentSettings
 from qf_analysis.summary import QuadSummary, RunSummary, render, summarize
 from qf_bag.errors import BagError, is_disk_full
 from qf_bag.join import join_bag, join_pending, keep_unjoined
+from qf_bag.recording import RecorderSettings
 from qf_bag.recovery import SplitStatus, recover_bag
 from qf_core.vocabulary import AgentMode, CommandSource, RunClock
+from qf_lockstep.clock import LockstepClock, LockstepClockNode
 from qf_mission import Mission, MissionError, load_mission
+from qf_ros.run_executor import RunExecutor
 
 from . import calibration, full_disk
 from . import processes as proc
@@ -57,8 +60,7 @@ from .land_all import offer_land_all
 from .membership import StartQuadService
 from .monitor import MissionMonitor
 from .progress import progress_line
-from .run import CLOCKS, LockstepClock, LockstepClockNode, Run, StopRequest
-from .run_executor import RunExecutor
+from .run import CLOCKS, Run, StopRequest
 from .script import Script, script_problem
 
 STARTUP_CHECK_PERIOD = 0.5  # [s] between two looks at the graph while it comes up
@@ -368,7 +370,8 @@ def fly(args: argparse.Namespace, run: Run, domain: int, prog: str,
 def _flight(args: argparse.Namespace, run: Run, prog: str, stop: StopRequest) -> Flight:
     """This script's nodes for ``run``: the monitor, in lockstep the clock's node, the
     services (start_quad, land_all); and the script and end of the run."""
-    lockstep = (LockstepClock(run, args.lockstep_timeout, args.max_speed)
+    lockstep = (LockstepClock(run, args.lockstep_timeout,
+                              RecorderSettings().exclude_topics, args.max_speed)
                 if args.clock == "lockstep" else None)
     executor = RunExecutor()
     monitor = MissionMonitor(run.quads, list(run.mission.formation_ids), live_faults=True)

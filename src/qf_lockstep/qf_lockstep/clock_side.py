@@ -1,6 +1,6 @@
 """The clock side of lockstep sim time: who must acknowledge what (pure, no rclpy).
 
-The run's clock node (:class:`qf_bringup.run.LockstepClockNode`) publishes the
+The run's clock node (:class:`qf_lockstep.clock.LockstepClockNode`) publishes the
 steps and ticks (:mod:`qf_lockstep.node_side`) and feeds a :class:`Barrier` with the
 acknowledgements it receives; the barrier says when the next message may go out. A
 participant that does not acknowledge within the timeout is declared dead and no

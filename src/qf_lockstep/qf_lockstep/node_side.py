@@ -1,6 +1,6 @@
 """A node's side of lockstep sim time (``run_mission.py --clock lockstep``).
 
-The run's clock node (:class:`qf_bringup.run.LockstepClockNode`) is the clock; the
+The run's clock node (:class:`qf_lockstep.clock.LockstepClockNode`) is the clock; the
 barrier it feeds is :mod:`qf_lockstep.clock_side`, the words both sides share
 :mod:`qf_lockstep.protocol`.
 One step of h = :data:`STEP` seconds from t_k, in two phases (one process per

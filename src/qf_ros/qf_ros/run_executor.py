@@ -1,4 +1,5 @@
-"""One executor for the nodes of the entry script: the monitor and, in lockstep, the clock.
+"""One executor for the nodes of an entry script (``run_mission.py``: its monitor and, in
+lockstep, its clock).
 
 The script spins its nodes itself, between looks at its processes and the steps
 of the clock, so it needs an executor that handles what is ready and returns.
