@@ -11,8 +11,8 @@ process of the run:
 
 * the resident set grows by less than 5 % over its value at the end of warm-up;
 * the open file descriptors stay at their count at the end of warm-up. The recorder
-  splits its bag only when it is restarted, which a soak without faults never
-  does, so no step is allowed to any process;
+  splits its bag every 600 s of its clock (``max_bag_duration``), closing one file as
+  it opens the next, so no step is allowed to any process;
 
 and no process starts or ends (a respawn). The bag, once the recorder's split and
 the containers' parts are joined, holds exactly one odometry message per
