@@ -151,7 +151,9 @@ class LockstepParticipant:
         """What keeps the node from announcing itself: inputs without a publisher,
         publishers with fewer subscriptions than the clock's table lists, no clock."""
         unmatched = [s.topic_name for s in self._inputs if s.get_publisher_count() == 0]
-        if self._pub.get_subscription_count() == 0:
+        # its own writer (announcements) and the process's (acknowledgements): an
+        # acknowledgement the clock's reader has not matched yet would be lost
+        if self._pub.get_subscription_count() == 0 or not self._shared.clock_listens():
             unmatched.append(f"{ACK_TOPIC} (no clock listening)")
         if self._subscribers is None:
             return unmatched + [f"{SUBSCRIBERS_TOPIC} (no table yet)"]
@@ -289,6 +291,10 @@ class ProcessLockstep:
         self._members.setdefault(phase, []).append(node.get_fully_qualified_name())
         if self._ack_pub is None:
             self._ack_pub = node.create_publisher(LockstepAck, ACK_TOPIC, LOCKSTEP_QOS)
+
+    def clock_listens(self) -> bool:
+        """Whether the process's acknowledgements reach a clock (their writer is matched)."""
+        return self._ack_pub is not None and self._ack_pub.get_subscription_count() > 0
 
     def ack(self, name: str, phase: str, stamp: Time) -> None:
         """``name`` is done with ``phase`` of step ``stamp``; the last member sends for all."""
